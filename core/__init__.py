@@ -1,0 +1,28 @@
+"""Autostroke's core: stroke synthesis and inference in pure numpy, scipy and OpenCV.
+
+Nothing here imports bpy, so pipelines and tests use it without Blender.  Coordinates are
+reference-image pixels: x to the right, y down, origin at the top-left corner.
+
+Public names
+------------
+Stroke
+    A drawn stroke: points and per-point attributes; centroid and dominant direction.
+Reference
+    The reference image and its cached features.
+synthesize, synthesize_detailed, SynthesisResult
+    Fill a region with strokes in the style of an exemplar.
+"""
+
+from .reference import Reference
+from .stroke import Stroke, stroke_summaries, transform_stroke
+from .synthesis import SynthesisResult, synthesize, synthesize_detailed
+
+__all__ = [
+    "Reference",
+    "Stroke",
+    "SynthesisResult",
+    "stroke_summaries",
+    "synthesize",
+    "synthesize_detailed",
+    "transform_stroke",
+]

@@ -1,0 +1,136 @@
+"""Poisson-disk sampling of a region with a spatially varying minimum distance."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+__all__ = ["poisson_disk"]
+
+
+def _greedy_independent_set(points: np.ndarray, dist: np.ndarray,
+                            priority: np.ndarray) -> np.ndarray:
+    """Candidates kept by dart throwing in ``priority`` order, computed in parallel.
+
+    Two candidates conflict when they are closer than the mean of their distances.  Keeping
+    every candidate whose priority beats all its live conflicting neighbours, removing those
+    neighbours and repeating gives exactly the set that sequential dart throwing in priority
+    order keeps (Luby-style rounds with fixed priorities), in a handful of vectorised rounds.
+
+    Parameters
+    ----------
+    points : (C, 2) float array, pixels
+    dist : (C,) float array, pixels, minimum distance at each candidate
+    priority : (C,) float array, distinct values
+
+    Returns
+    -------
+    (C,) bool array, True for kept candidates.
+    """
+    c = len(points)
+    keep = np.zeros(c, bool)
+    if c == 0:
+        return keep
+    pairs = cKDTree(points).query_pairs(float(dist.max()), output_type="ndarray")
+    if len(pairs):
+        a, b = pairs[:, 0], pairs[:, 1]
+        gap = np.linalg.norm(points[a] - points[b], axis=1)
+        close = gap < 0.5 * (dist[a] + dist[b])
+        a, b = a[close], b[close]
+    else:
+        a = b = np.zeros(0, np.int64)
+    alive = np.ones(c, bool)
+    while alive.any():
+        live = alive[a] & alive[b]
+        la, lb = a[live], b[live]
+        best_neighbour = np.full(c, -np.inf)
+        np.maximum.at(best_neighbour, la, priority[lb])
+        np.maximum.at(best_neighbour, lb, priority[la])
+        winners = alive & (priority > best_neighbour)
+        keep |= winners
+        alive &= ~winners
+        # neighbours of winners can never be kept
+        lose = np.zeros(c, bool)
+        lose[lb[winners[la]]] = True
+        lose[la[winners[lb]]] = True
+        alive &= ~lose
+    return keep
+
+
+def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
+                 fixed: np.ndarray | None = None, oversample: float = 3.0,
+                 rounds: int = 3) -> np.ndarray:
+    """Sample points in ``region`` no closer to each other than the local ``distance``.
+
+    Parameters
+    ----------
+    region : (H, W) bool array
+        Pixels that may receive samples.
+    distance : float or (H, W) float array, pixels
+        Minimum distance between samples; two samples conflict when closer than the mean of
+        the distances at their two pixels.  Must be positive.
+    rng : numpy.random.Generator
+        Source of randomness; the same generator state gives the same samples.
+    fixed : (F, 2) float array, pixels, optional
+        Points already placed (existing strokes): new samples keep their distance from them.
+    oversample : float
+        Candidates per round, as a multiple of the region's area in units of distance**2.
+    rounds : int
+        Candidate rounds; later rounds fill gaps left by earlier ones.
+
+    Returns
+    -------
+    (N, 2) float array, pixels (x, y), in dart-throwing order.
+
+    Notes
+    -----
+    Candidates are drawn at random region pixels, with probability proportional to
+    1 / distance**2 so dense parts get as many darts per sample as sparse ones, and jittered
+    inside the pixel.  Each round keeps a maximal conflict-free subset in random order (see
+    :func:`_greedy_independent_set`), which is dart throwing run in parallel.  Three rounds of
+    three-fold oversampling reach about 97% of a maximal sampling.
+    """
+    region = np.asarray(region, bool)
+    rows, cols = np.nonzero(region)
+    if len(rows) == 0:
+        return np.zeros((0, 2))
+    dmap = np.broadcast_to(np.asarray(distance, dtype=np.float64), region.shape)
+    d_pix = dmap[rows, cols]
+    if not np.all(d_pix > 0):
+        raise ValueError("Poisson-disk distance must be positive everywhere in the region.")
+    uniform = np.ndim(distance) == 0
+    if uniform:
+        expected = len(rows) / float(d_pix[0]) ** 2
+    else:
+        weight = 1.0 / d_pix ** 2
+        expected = float(weight.sum())
+        cdf = np.cumsum(weight)
+        cdf /= cdf[-1]
+
+    accepted = np.zeros((0, 2))
+    accepted_d = np.zeros(0)
+    if fixed is not None and len(fixed):
+        fixed = np.asarray(fixed, dtype=np.float64).reshape(-1, 2)
+        h, w = region.shape
+        fr = np.clip(np.floor(fixed[:, 1]).astype(np.int64), 0, h - 1)
+        fc = np.clip(np.floor(fixed[:, 0]).astype(np.int64), 0, w - 1)
+        accepted, accepted_d = fixed, dmap[fr, fc]
+    n_fixed = len(accepted)
+    for _ in range(rounds):
+        n_cand = max(int(np.ceil(oversample * expected)), 8)
+        if uniform:
+            pick = rng.integers(0, len(rows), n_cand)
+        else:
+            pick = np.minimum(np.searchsorted(cdf, rng.random(n_cand)), len(rows) - 1)
+        cand = np.column_stack([cols[pick], rows[pick]]) + rng.random((n_cand, 2))
+        cand_d = d_pix[pick]
+        if len(accepted):
+            k = min(4, len(accepted))
+            gap, idx = cKDTree(accepted).query(cand, k=k)
+            gap, idx = gap.reshape(n_cand, k), idx.reshape(n_cand, k)
+            ok = np.all(gap >= 0.5 * (cand_d[:, None] + accepted_d[idx]), axis=1)
+            cand, cand_d = cand[ok], cand_d[ok]
+        keep = _greedy_independent_set(cand, cand_d, rng.permutation(len(cand)).astype(float))
+        accepted = np.concatenate([accepted, cand[keep]])
+        accepted_d = np.concatenate([accepted_d, cand_d[keep]])
+    return accepted[n_fixed:]

@@ -1,0 +1,203 @@
+"""Strokes as ordered point samples, and their summary by centroid and direction."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+__all__ = ["Stroke", "rebuild_strokes", "stroke_summaries", "transform_stroke"]
+
+
+def _per_point(name: str, value, n: int, width: int | None) -> np.ndarray | None:
+    if value is None:
+        return None
+    arr = np.asarray(value, dtype=np.float64)
+    shape = (n,) if width is None else (n, width)
+    if arr.shape != shape:
+        raise ValueError(f"Stroke {name} must have shape {shape} (one per point), got {arr.shape}.")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"Stroke {name} contains NaN or infinite values; clean the input.")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Stroke:
+    """One drawn stroke: an ordered list of samples with per-sample attributes.
+
+    Parameters
+    ----------
+    points : (N, 2) float array, reference pixels
+        Sample positions, x to the right and y down, origin at the image's top-left corner.
+        N >= 1. Points may lie outside the image (see ``core.synthesis``).
+    times : (N,) float array, seconds, optional
+        Time of each sample since the stroke started.
+    radius : (N,) float array, optional
+        Thickness per sample, in whatever unit the caller uses (the add-on stores Blender's
+        radius); carried through synthesis unchanged.
+    opacity : (N,) float array in [0, 1], optional
+    color : (N, 4) float array, linear RGBA in [0, 1], optional
+    extra : mapping of str to (N, ...) arrays, optional
+        Any other per-point attribute (pressure, custom layers). Copied along with the
+        points when the stroke is rebuilt elsewhere.
+    meta : mapping of str to scalars, optional
+        Per-stroke attributes (material index, layer name, ...) copied as they are.
+
+    Notes
+    -----
+    The centroid is the mean of the points.  The dominant direction is the mean of the
+    vectors from the first sample to every later sample, so the drawing order matters: the
+    same segment drawn right-to-left points the other way.  A one-point stroke has a zero
+    direction.
+    """
+
+    points: np.ndarray
+    times: np.ndarray | None = None
+    radius: np.ndarray | None = None
+    opacity: np.ndarray | None = None
+    color: np.ndarray | None = None
+    extra: Mapping[str, np.ndarray] = field(default_factory=dict)
+    meta: Mapping[str, object] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        pts = np.asarray(self.points, dtype=np.float64)
+        if pts.ndim != 2 or pts.shape[1] != 2:
+            raise ValueError(f"Stroke points must have shape (N, 2), got {pts.shape}.")
+        if len(pts) == 0:
+            raise ValueError("A stroke needs at least one point; this one has none.")
+        if not np.all(np.isfinite(pts)):
+            raise ValueError("Stroke points contain NaN or infinite coordinates; "
+                             "drop those samples before building the stroke.")
+        n = len(pts)
+        object.__setattr__(self, "points", pts)
+        object.__setattr__(self, "times", _per_point("times", self.times, n, None))
+        object.__setattr__(self, "radius", _per_point("radius", self.radius, n, None))
+        object.__setattr__(self, "opacity", _per_point("opacity", self.opacity, n, None))
+        object.__setattr__(self, "color", _per_point("color", self.color, n, 4))
+        extra = {}
+        for key, value in dict(self.extra).items():
+            arr = np.asarray(value)
+            if arr.shape[:1] != (n,):
+                raise ValueError(f"Stroke extra attribute {key!r} must have one value per "
+                                 f"point ({n}), got shape {arr.shape}.")
+            extra[key] = arr
+        object.__setattr__(self, "extra", extra)
+        object.__setattr__(self, "meta", dict(self.meta))
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    @property
+    def centroid(self) -> np.ndarray:
+        """(2,) float array, pixels: the mean of the points."""
+        return self.points.mean(axis=0)
+
+    @property
+    def direction(self) -> np.ndarray:
+        """(2,) float array, pixels: mean of the vectors from the first point to the others."""
+        if len(self.points) < 2:
+            return np.zeros(2)
+        return (self.points[1:] - self.points[0]).mean(axis=0)
+
+    @property
+    def angle(self) -> float:
+        """Angle of :attr:`direction` in radians, measured from +x towards +y (image y down)."""
+        d = self.direction
+        return float(np.arctan2(d[1], d[0]))
+
+    @classmethod
+    def _trusted(cls, points, times, radius, opacity, color, extra, meta) -> "Stroke":
+        """Build without checks from arrays already validated by another Stroke."""
+        obj = object.__new__(cls)
+        for name, value in (("points", points), ("times", times), ("radius", radius),
+                            ("opacity", opacity), ("color", color), ("extra", extra),
+                            ("meta", meta)):
+            object.__setattr__(obj, name, value)
+        return obj
+
+    def replace(self, **changes) -> "Stroke":
+        """A copy with some fields replaced (arrays are shared, not copied)."""
+        fields = dict(points=self.points, times=self.times, radius=self.radius,
+                      opacity=self.opacity, color=self.color, extra=self.extra, meta=self.meta)
+        fields.update(changes)
+        return Stroke(**fields)
+
+
+def stroke_summaries(strokes) -> tuple[np.ndarray, np.ndarray]:
+    """Centroids and dominant directions of many strokes at once.
+
+    Parameters
+    ----------
+    strokes : sequence of Stroke
+
+    Returns
+    -------
+    centroids : (K, 2) float array, pixels
+    directions : (K, 2) float array, pixels
+    """
+    k = len(strokes)
+    centroids = np.empty((k, 2))
+    directions = np.empty((k, 2))
+    for i, s in enumerate(strokes):
+        centroids[i] = s.centroid
+        directions[i] = s.direction
+    return centroids, directions
+
+
+def transform_stroke(stroke: Stroke, angle: float, centroid) -> Stroke:
+    """Rebuild ``stroke`` rotated by ``angle`` about its centroid and moved to ``centroid``.
+
+    Every per-point attribute (times, radius, opacity, colour, extras) and the per-stroke
+    ``meta`` come along unchanged; only the positions move.
+
+    Parameters
+    ----------
+    stroke : Stroke
+    angle : float, radians
+        Rotation from +x towards +y (clockwise on screen, since image y points down).
+    centroid : (2,) float array, pixels
+    """
+    c, s = np.cos(angle), np.sin(angle)
+    rot = np.array([[c, -s], [s, c]])
+    local = stroke.points - stroke.centroid
+    points = local @ rot.T + np.asarray(centroid, dtype=np.float64)
+    if not np.all(np.isfinite(points)):
+        raise ValueError("transform_stroke needs a finite angle and centroid.")
+    return Stroke._trusted(points, stroke.times, stroke.radius, stroke.opacity, stroke.color,
+                           dict(stroke.extra), dict(stroke.meta))
+
+
+def rebuild_strokes(exemplar, source: np.ndarray, angle: np.ndarray,
+                    centroid: np.ndarray) -> list[Stroke]:
+    """Many :func:`transform_stroke` calls at once, grouped by the exemplar stroke copied.
+
+    Parameters
+    ----------
+    exemplar : sequence of Stroke
+    source : (M,) int array, index into ``exemplar`` of each output
+    angle : (M,) float array, radians
+    centroid : (M, 2) float array, pixels
+
+    Returns
+    -------
+    list of M Stroke, in the order of ``source``.
+    """
+    source = np.asarray(source, dtype=np.int64)
+    angle = np.asarray(angle, dtype=np.float64)
+    centroid = np.asarray(centroid, dtype=np.float64).reshape(-1, 2)
+    if not (np.all(np.isfinite(angle)) and np.all(np.isfinite(centroid))):
+        raise ValueError("rebuild_strokes needs finite angles and centroids.")
+    out: list[Stroke | None] = [None] * len(source)
+    for i in np.unique(source):
+        ex = exemplar[i]
+        members = np.flatnonzero(source == i)
+        local = ex.points - ex.centroid                                   # (P, 2)
+        c, s = np.cos(angle[members]), np.sin(angle[members])            # (M_i,)
+        x = c[:, None] * local[None, :, 0] - s[:, None] * local[None, :, 1]
+        y = s[:, None] * local[None, :, 0] + c[:, None] * local[None, :, 1]
+        pts = np.stack([x, y], axis=2) + centroid[members, None, :]       # (M_i, P, 2)
+        for m, p in zip(members, pts):
+            out[m] = Stroke._trusted(p, ex.times, ex.radius, ex.opacity, ex.color,
+                                     dict(ex.extra), dict(ex.meta))
+    return out

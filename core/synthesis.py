@@ -1,0 +1,425 @@
+"""Stroke synthesis: fill a region with strokes in the style of an exemplar.
+
+The solver follows the paper's "Stroke Synthesis" section, an extension of discrete element
+textures (Ma et al. 2011) with a reference image:
+
+1. *Initialise.*  Remove from the region the area already covered by existing strokes,
+   Poisson-disk sample centroids with the spatially varying spacing, and copy at each the
+   exemplar stroke whose image feature (mean Lab of an R x R patch) is closest.
+2. *Iterate* m times, with w = (i / m)^2 at iteration i:
+   - search: for every output stroke find the exemplar stroke whose neighbourhood matches
+     best: quadrant neighbourhoods (n = 4 exemplar, n = 1 output) within 2R in the frame
+     rotated by the orientation field, neighbour offsets matched one to one, plus mu times
+     the squared image-feature difference;
+   - assign: each matched neighbour pair predicts where the two strokes should sit relative
+     to each other; each output moves to the mean of its predictions blended with the
+     1/R-weighted centroid of its Voronoi cell: (1 - w) * prediction + w * centroid.
+3. *Rebuild* each output from the exemplar stroke it matched: rotated from the exemplar's
+   local frame into the output's, moved to the output centroid, every per-point attribute
+   kept.
+
+Choices where the paper is silent are documented at the names below.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import cv2
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .neighbourhood import match_costs, neighbour_offsets, pack_exemplar, quadrant_neighbours
+from .poisson import poisson_disk
+from .reference import Reference, sample_nearest
+from .stroke import Stroke, rebuild_strokes, stroke_summaries
+from .voronoi import VoronoiRaster
+
+__all__ = ["synthesize", "synthesize_detailed", "SynthesisResult", "IMAGE_WEIGHT"]
+
+IMAGE_WEIGHT = 0.1
+"""mu, the weight of the image term against the neighbourhood term (the paper's value)."""
+
+POISSON_FACTOR = 0.855
+"""Poisson-disk distance as a fraction of the spacing R.
+
+R is the distance from a stroke to its nearest neighbour in the exemplar, so the output
+should show the same median nearest-neighbour distance.  Dart throwing at distance d leaves
+about 0.6 / d**2 samples per pixel, and the solver then relaxes them (the neighbourhood term
+lines them up, the correction term evens them out) to a median nearest-neighbour distance of
+about 1.17 d.  Sampling at R itself would leave the fill about 17% sparser than the
+exemplar; 0.855 R matches it within 3% on hatching and stippling
+(``tests/test_synthesis.py`` holds it to 7%).
+"""
+
+COVERED_FRACTION = 1.0
+"""Pixels closer than this fraction of R to an existing stroke's polyline count as covered.
+
+R is the gap the artist keeps between neighbouring strokes, so a pixel within R of a stroke
+already has its stroke.  Half of R (tried first) left the gaps between rows of an existing
+hatch open, and new strokes were seeded in between.
+"""
+
+INITIAL_COPY_TOLERANCE = 0.25
+"""Exemplar strokes within this squared feature distance (delta E of 5) of the best one are
+equally good initial copies; one is drawn at random so a uniform area does not start as
+copies of a single stroke."""
+
+NEIGHBOUR_REACH = 2.0
+"""Neighbourhood radius in units of the local spacing R (the paper's 2R)."""
+
+
+@dataclass
+class SynthesisResult:
+    """What :func:`synthesize_detailed` returns.
+
+    Attributes
+    ----------
+    strokes : list of Stroke
+        The synthesised strokes, in no particular order.
+    source : (M,) int array
+        Index into the exemplar of the stroke each output copies.
+    centroids : (M, 2) float array, pixels
+    rotation : (M,) float array, radians
+        Rotation applied to the copied exemplar stroke.
+    energy : list of dict
+        Per iteration: ``neighbourhood`` (summed matching cost), ``image`` (summed squared
+        feature difference), ``correction`` (summed squared distance to the cell centroid,
+        in units of R**2) and ``w``.
+    timings : dict of str to float, seconds
+        ``placement`` (Poisson sampling plus the initial copy), ``neighbourhoods``,
+        ``matching``, ``correction``, ``update``, ``rebuild`` and ``total``.
+    """
+
+    strokes: list[Stroke]
+    source: np.ndarray
+    centroids: np.ndarray
+    rotation: np.ndarray
+    energy: list[dict] = field(default_factory=list)
+    timings: dict[str, float] = field(default_factory=dict)
+
+
+def _check_field(value, shape, name: str, *, positive: bool, region: np.ndarray | None):
+    """A scalar or an (H, W) float map, validated; returns a float or an array."""
+    if value is None:
+        raise ValueError(f"{name} is required.")
+    arr = np.asarray(value, dtype=np.float64)
+    if arr.ndim == 0:
+        v = float(arr)
+        if not np.isfinite(v):
+            raise ValueError(f"{name} must be finite, got {v}.")
+        if positive and not v > 0:
+            raise ValueError(f"{name} must be positive (pixels), got {v}.")
+        return v
+    if arr.shape != tuple(shape):
+        raise ValueError(f"{name} map must have the reference image's shape {tuple(shape)}, "
+                         f"got {arr.shape}.")
+    where = region if region is not None else np.ones(shape, bool)
+    if not np.all(np.isfinite(arr[where])):
+        raise ValueError(f"{name} map contains NaN or infinite values inside the region.")
+    if positive and not np.all(arr[where] > 0):
+        raise ValueError(f"{name} map must be positive everywhere in the region "
+                         f"(smallest value {arr[where].min():g}).")
+    return arr
+
+
+def _sample(value, points: np.ndarray) -> np.ndarray:
+    if np.ndim(value) == 0:
+        return np.full(len(points), float(value))
+    return sample_nearest(value, points).astype(np.float64)
+
+
+def _rotate(vectors: np.ndarray, angle: np.ndarray) -> np.ndarray:
+    c, s = np.cos(angle), np.sin(angle)
+    return np.column_stack([c * vectors[:, 0] - s * vectors[:, 1],
+                            s * vectors[:, 0] + c * vectors[:, 1]])
+
+
+def _bbox(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
+    rows, cols = np.nonzero(mask)
+    h, w = mask.shape
+    return (slice(max(rows.min() - margin, 0), min(rows.max() + margin + 1, h)),
+            slice(max(cols.min() - margin, 0), min(cols.max() + margin + 1, w)))
+
+
+def covered_area(strokes: Sequence[Stroke], region: np.ndarray, radius) -> np.ndarray:
+    """Pixels of ``region`` within COVERED_FRACTION * R of any existing stroke's polyline.
+
+    Parameters
+    ----------
+    strokes : sequence of Stroke
+    region : (H, W) bool array
+    radius : float or (H, W) float array, pixels
+
+    Returns
+    -------
+    (H, W) bool array, a subset of ``region``.
+    """
+    covered = np.zeros(region.shape, bool)
+    if not strokes or not region.any():
+        return covered
+    rmap = np.broadcast_to(np.asarray(radius, dtype=np.float64), region.shape)
+    margin = int(np.ceil(COVERED_FRACTION * rmap[region].max())) + 2
+    rs, cs = _bbox(region, margin)
+    ink = np.zeros((rs.stop - rs.start, cs.stop - cs.start), np.uint8)
+    offset = np.array([cs.start, rs.start], dtype=np.float64)
+    for s in strokes:
+        pts = np.round(s.points - offset).astype(np.int32)
+        if len(pts) > 1:
+            cv2.polylines(ink, [pts.reshape(-1, 1, 2)], False, 1, thickness=1)
+        inside = ((pts[:, 0] >= 0) & (pts[:, 0] < ink.shape[1])
+                  & (pts[:, 1] >= 0) & (pts[:, 1] < ink.shape[0]))
+        ink[pts[inside, 1], pts[inside, 0]] = 1
+    if not ink.any():
+        return covered
+    dist = cv2.distanceTransform((1 - ink).astype(np.uint8), cv2.DIST_L2, 5)
+    covered[rs, cs] = (dist < COVERED_FRACTION * rmap[rs, cs]) & region[rs, cs]
+    return covered
+
+
+def _validate_strokes(strokes, name: str) -> list[Stroke]:
+    out = list(strokes)
+    for i, s in enumerate(out):
+        if not isinstance(s, Stroke):
+            raise ValueError(f"{name}[{i}] is a {type(s).__name__}, not a core.Stroke.")
+    return out
+
+
+def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndarray, *,
+               orientation=None, radius, existing: Sequence[Stroke] = (),
+               iterations: int = 15, seed: int = 0, image_weight: float = IMAGE_WEIGHT,
+               use_correction: bool = True, use_image: bool = True) -> list[Stroke]:
+    """Fill ``region`` with strokes in the style of ``exemplar`` over ``reference``.
+
+    Parameters
+    ----------
+    exemplar : sequence of Stroke
+        The repeated strokes to imitate, in reference pixels. At least one.
+    reference : Reference
+    region : (H, W) bool array
+        Where output centroids may go; the reference's shape.
+    orientation : None, float or (H, W) float array, radians
+        Orientation field O: None is one global frame (angle 0), a float a global frame at
+        that angle, a map a local frame per pixel (e.g. the edge tangent field).  Angles run
+        from +x towards +y (image y points down).
+    radius : float or (H, W) float array, pixels
+        Spacing R: the distance from a stroke to its nearest neighbour.  Positive.
+    existing : sequence of Stroke
+        Strokes already on the layer (usually including the exemplar).  Their area is taken
+        out of the region before sampling and they act as fixed neighbours; they never move
+        and are not returned.
+    iterations : int
+        m, the number of EM iterations (the paper shows 15).
+    seed : int
+        Same seed and inputs, same output.
+    image_weight : float
+        mu, weight of the image term (0.1 in the paper).
+    use_correction, use_image : bool
+        Switch off the correction term or the image term (both initial copy and search), for
+        the paper's ablations.
+
+    Returns
+    -------
+    list of Stroke
+        Output strokes; their centroids lie in the region.  Points of a stroke may reach
+        outside the region or the image: strokes are rebuilt whole, never clipped.
+
+    Raises
+    ------
+    ValueError
+        With a sentence saying what is wrong, for: no exemplar, a stroke with no points or
+        with NaN/infinite coordinates, a region of the wrong shape or with no pixels, a
+        radius that is not positive, a bad orientation map.
+
+    Notes
+    -----
+    Strokes partly or wholly outside the image are accepted: image features, spacing and
+    orientation are read at the nearest pixel on the image border.
+    """
+    return synthesize_detailed(exemplar, reference, region, orientation=orientation,
+                               radius=radius, existing=existing, iterations=iterations,
+                               seed=seed, image_weight=image_weight,
+                               use_correction=use_correction, use_image=use_image).strokes
+
+
+def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region: np.ndarray,
+                        *, orientation=None, radius, existing: Sequence[Stroke] = (),
+                        iterations: int = 15, seed: int = 0,
+                        image_weight: float = IMAGE_WEIGHT, use_correction: bool = True,
+                        use_image: bool = True) -> SynthesisResult:
+    """:func:`synthesize`, returning the matches, energies and timings too."""
+    t_start = time.perf_counter()
+    # ---- input checks -------------------------------------------------------------------
+    if not isinstance(reference, Reference):
+        raise ValueError("reference must be a core.Reference (use Reference.from_array or "
+                         "Reference.from_file).")
+    exemplar = _validate_strokes(exemplar, "exemplar")
+    if not exemplar:
+        raise ValueError("The exemplar is empty: give at least one stroke to imitate.")
+    existing = _validate_strokes(existing, "existing")
+    shape = reference.shape
+    region = np.asarray(region)
+    if region.shape != shape:
+        raise ValueError(f"The region must have the reference image's shape {shape}, "
+                         f"got {region.shape}.")
+    region = region.astype(bool)
+    if not region.any():
+        raise ValueError("The region has no pixels: choose a region to fill.")
+    rfield = _check_field(radius, shape, "radius", positive=True, region=region)
+    ofield = 0.0 if orientation is None else _check_field(orientation, shape, "orientation",
+                                                          positive=False, region=None)
+    if int(iterations) != iterations or iterations < 0:
+        raise ValueError(f"iterations must be a non-negative integer, got {iterations}.")
+    iterations = int(iterations)
+    rng = np.random.default_rng(seed)
+    mu = float(image_weight) if use_image else 0.0
+    timings = dict.fromkeys(("placement", "neighbourhoods", "matching", "correction",
+                             "update", "rebuild"), 0.0)
+
+    # ---- exemplar summary and neighbourhoods ---------------------------------------------
+    ex_p, ex_v = stroke_summaries(exemplar)
+    ex_r = _sample(rfield, ex_p)
+    ex_o = _sample(ofield, ex_p)
+    ex_angle = np.arctan2(ex_v[:, 1], ex_v[:, 0])
+    ex_feat = reference.patch_mean_lab(ex_p, ex_r)
+    ex_idx, ex_valid = quadrant_neighbours(ex_p, ex_p, ex_o, NEIGHBOUR_REACH * ex_r, 4,
+                                           exclude_self=np.arange(len(ex_p)))
+    ex_u = neighbour_offsets(ex_p, ex_v, ex_o, ex_r, ex_p, ex_v, ex_idx, ex_valid)
+    ex_u, ex_valid, _ = pack_exemplar(ex_u, ex_valid)
+    unmatched_slot = ex_u.shape[1]
+
+    # ---- fixed strokes near the region ----------------------------------------------------
+    r_max = float(np.max(rfield)) if np.ndim(rfield) == 0 else float(rfield[region].max())
+    rs, cs = _bbox(region, int(np.ceil(NEIGHBOUR_REACH * r_max)) + 1)
+    if existing:
+        fx_p, fx_v = stroke_summaries(existing)
+        near = ((fx_p[:, 0] >= cs.start) & (fx_p[:, 0] < cs.stop)
+                & (fx_p[:, 1] >= rs.start) & (fx_p[:, 1] < rs.stop))
+        nearby = [s for s, keep in zip(existing, near) if keep]
+        fx_p, fx_v = fx_p[near], fx_v[near]
+    else:
+        nearby, fx_p, fx_v = [], np.zeros((0, 2)), np.zeros((0, 2))
+
+    # ---- initialisation ---------------------------------------------------------------------
+    t0 = time.perf_counter()
+    fill = region & ~covered_area(nearby, region, rfield)
+    pos = poisson_disk(fill, POISSON_FACTOR * (rfield if np.ndim(rfield) else float(rfield)),
+                       rng, fixed=fx_p)
+    n = len(pos)
+    if n == 0:
+        timings["total"] = time.perf_counter() - t_start
+        return SynthesisResult([], np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros(0),
+                               [], timings)
+    pos_r = _sample(rfield, pos)
+    feat_dist = _feature_distance(reference.patch_mean_lab(pos, pos_r), ex_feat)
+    if mu > 0:
+        near_best = feat_dist <= feat_dist.min(axis=1, keepdims=True) + INITIAL_COPY_TOLERANCE
+    else:
+        near_best = np.ones_like(feat_dist, bool)
+    # random choice among the near-best exemplar strokes, vectorised
+    score = np.where(near_best, rng.random(feat_dist.shape), -1.0)
+    source = score.argmax(axis=1)
+    timings["placement"] += time.perf_counter() - t0
+
+    r_min = float(rfield) if np.ndim(rfield) == 0 else float(rfield[region].min())
+    step = max(r_min / 8.0, np.sqrt(region.sum() / 1.5e6), 0.5)
+    voronoi = VoronoiRaster(region, 1.0 / rfield if np.ndim(rfield) else 1.0, step)
+    out_self = np.arange(n)
+    energy = []
+
+    for it in range(1, iterations + 1):
+        w = (it / iterations) ** 2 if use_correction else 0.0
+        t0 = time.perf_counter()
+        pos_r = _sample(rfield, pos)
+        pos_o = _sample(ofield, pos)
+        rot = pos_o - ex_o[source]
+        pos_v = _rotate(ex_v[source], rot)
+        sites = np.concatenate([pos, fx_p])
+        site_v = np.concatenate([pos_v, fx_v])
+        tree = cKDTree(sites)
+        nb, nb_valid = quadrant_neighbours(sites, pos, pos_o, NEIGHBOUR_REACH * pos_r, 1,
+                                           tree=tree, exclude_self=out_self, candidates=10)
+        out_u = neighbour_offsets(pos, pos_v, pos_o, pos_r, sites, site_v, nb, nb_valid)
+        t1 = time.perf_counter()
+        timings["neighbourhoods"] += t1 - t0
+
+        cost, match = match_costs(out_u, nb_valid, ex_u, ex_valid)
+        total = cost
+        if mu > 0:
+            img = _feature_distance(reference.patch_mean_lab(pos, pos_r), ex_feat)
+            total = cost + mu * img
+        source = total.argmin(axis=1)
+        t2 = time.perf_counter()
+        timings["matching"] += t2 - t1
+
+        # neighbour predictions with the newly matched exemplar strokes
+        rot = pos_o - ex_o[source]
+        pos_v = _rotate(ex_v[source], rot)
+        slots = match[out_self, source]                                   # (N, J)
+        paired = nb_valid & (slots < unmatched_slot)
+        o_idx, j_idx = np.nonzero(paired)
+        local = ex_u[source[o_idx], slots[o_idx, j_idx], :2]              # (P, 2) units of R
+        c, s = np.cos(pos_o[o_idx]), np.sin(pos_o[o_idx])
+        delta = pos_r[o_idx, None] * np.column_stack([c * local[:, 0] - s * local[:, 1],
+                                                      s * local[:, 0] + c * local[:, 1]])
+        # an unmatched neighbour closer than R is pushed out to R along its own direction
+        gap = np.hypot(out_u[..., 0], out_u[..., 1])
+        crowd_o, crowd_j = np.nonzero(nb_valid & ~paired & (gap < 1.0))
+        away = out_u[crowd_o, crowd_j, :2] / gap[crowd_o, crowd_j, None]
+        c, s = np.cos(pos_o[crowd_o]), np.sin(pos_o[crowd_o])
+        push = pos_r[crowd_o, None] * np.column_stack([c * away[:, 0] - s * away[:, 1],
+                                                      s * away[:, 0] + c * away[:, 1]])
+        o_idx = np.concatenate([o_idx, crowd_o])
+        other = nb[o_idx, np.concatenate([j_idx, crowd_j])]
+        delta = np.concatenate([delta, push])
+        # the centre is predicted from each neighbour, and each moving neighbour from the
+        # centre
+        moving = other < n
+        target = np.concatenate([o_idx, other[moving]])
+        guess = np.concatenate([sites[other] - delta, pos[o_idx[moving]] + delta[moving]])
+        pred_cnt = np.bincount(target, minlength=n).astype(float)
+        pred_sum = np.column_stack([np.bincount(target, guess[:, 0], minlength=n),
+                                    np.bincount(target, guess[:, 1], minlength=n)])
+        has_pred = pred_cnt > 0
+        predicted = pos.copy()
+        predicted[has_pred] = pred_sum[has_pred] / pred_cnt[has_pred, None]
+        t3 = time.perf_counter()
+        timings["update"] += t3 - t2
+
+        if w > 0:
+            centroid, _ = voronoi.centroids(sites)
+            centroid = centroid[:n]
+            new = (1.0 - w) * predicted + w * centroid
+            corr = float((((pos - centroid) / pos_r[:, None]) ** 2).sum())
+        else:
+            new = predicted
+            corr = float("nan")
+        t4 = time.perf_counter()
+        timings["correction"] += t4 - t3
+
+        # a stroke the update would push out of the region stays where it was
+        rows = np.clip(np.floor(new[:, 1]).astype(np.int64), 0, shape[0] - 1)
+        cols = np.clip(np.floor(new[:, 0]).astype(np.int64), 0, shape[1] - 1)
+        inside = region[rows, cols] & (new[:, 0] >= 0) & (new[:, 1] >= 0) \
+            & (new[:, 0] < shape[1]) & (new[:, 1] < shape[0])
+        pos = np.where(inside[:, None], new, pos)
+        energy.append({"w": w, "neighbourhood": float(cost[out_self, source].sum()),
+                       "image": float(img[out_self, source].sum()) if mu > 0 else 0.0,
+                       "correction": corr})
+        timings["update"] += time.perf_counter() - t4
+
+    # ---- rebuild ----------------------------------------------------------------------------
+    t0 = time.perf_counter()
+    pos_o = _sample(ofield, pos)
+    rotation = pos_o - ex_o[source]
+    strokes = rebuild_strokes(exemplar, source, rotation, pos)
+    timings["rebuild"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - t_start
+    return SynthesisResult(strokes, source, pos, rotation, energy, timings)
+
+
+def _feature_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(N, K) squared distances between (N, 3) and (K, 3) feature rows."""
+    return ((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=2)

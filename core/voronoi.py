@@ -1,0 +1,111 @@
+"""Density-weighted centroidal Voronoi step (the correction term), on a coarse raster."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+__all__ = ["VoronoiRaster"]
+
+
+class VoronoiRaster:
+    """Voronoi cells of point sites over a region, and their density-weighted centroids.
+
+    The region is resampled on a grid of step ``step`` pixels covering its bounding box; each
+    grid pixel belongs to the nearest site (OpenCV's labelled Euclidean distance transform,
+    one label per seed pixel), and a cell's centroid is the mean of its grid pixels weighted
+    by ``density``.  Grid pixels outside the region count for no cell, so centroids stay in
+    the region's part of each cell.
+
+    Parameters
+    ----------
+    region : (H, W) bool array
+    density : float or (H, W) float array
+        Weight of each pixel in the centroid; the synthesis uses 1 / R.
+    step : float, pixels
+        Grid step; an eighth of the smallest spacing (about 55 grid pixels a cell) relaxes as well as
+        an exact per-pixel tessellation; a quarter visibly does not.
+
+    Notes
+    -----
+    Working on a grid coarser than the image keeps one correction step near a millisecond for
+    thousands of strokes; the centroid error this adds is a fraction of ``step``, far below
+    the spacing.  Sites that fall in the same grid pixel share it: one of them gets the cell,
+    the cell and move alike.
+    """
+
+    def __init__(self, region: np.ndarray, density, step: float):
+        region = np.asarray(region, bool)
+        if not region.any():
+            raise ValueError("The region is empty; there is nothing to tessellate.")
+        if not step > 0:
+            raise ValueError(f"The Voronoi grid step must be positive, got {step}.")
+        rows, cols = np.nonzero(region)
+        self.step = float(step)
+        self.x0, self.y0 = float(cols.min()), float(rows.min())
+        width = int(np.ceil((cols.max() + 1 - self.x0) / step))
+        height = int(np.ceil((rows.max() + 1 - self.y0) / step))
+        self.shape = (height, width)
+        # grid pixel centres in image pixels
+        gx = self.x0 + (np.arange(width) + 0.5) * step
+        gy = self.y0 + (np.arange(height) + 0.5) * step
+        ic = np.clip(np.floor(gx).astype(np.int64), 0, region.shape[1] - 1)
+        ir = np.clip(np.floor(gy).astype(np.int64), 0, region.shape[0] - 1)
+        inside = region[np.ix_(ir, ic)]
+        dens = np.broadcast_to(np.asarray(density, dtype=np.float64), region.shape)[np.ix_(ir, ic)]
+        # per grid pixel weight, zero outside the region, so a cell's sums need no masking
+        self._weight = np.where(inside, dens, 0.0).ravel()
+        gxx, gyy = np.meshgrid(gx, gy)
+        self._wx = self._weight * gxx.ravel()
+        self._wy = self._weight * gyy.ravel()
+
+    def grid_index(self, points: np.ndarray) -> np.ndarray:
+        """Flat grid index of the grid pixel under each point, clamped to the grid."""
+        h, w = self.shape
+        c = np.clip(np.floor((points[:, 0] - self.x0) / self.step).astype(np.int64), 0, w - 1)
+        r = np.clip(np.floor((points[:, 1] - self.y0) / self.step).astype(np.int64), 0, h - 1)
+        return r * w + c
+
+    def centroids(self, sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Density-weighted centroid of each site's Voronoi cell inside the region.
+
+        Parameters
+        ----------
+        sites : (S, 2) float array, pixels
+
+        Returns
+        -------
+        centroids : (S, 2) float array, pixels
+            The site moved by its cell centroid's offset; the site itself where it has no
+            cell in the region.
+        has_cell : (S,) bool array
+        """
+        sites = np.asarray(sites, dtype=np.float64).reshape(-1, 2)
+        n = len(sites)
+        h, w = self.shape
+        seed_index = self.grid_index(sites)
+        src = np.ones(h * w, np.uint8)
+        src[seed_index] = 0
+        _, labels = cv2.distanceTransformWithLabels(src.reshape(h, w), cv2.DIST_L2, 5,
+                                                    labelType=cv2.DIST_LABEL_PIXEL)
+        # DIST_LABEL_PIXEL numbers seed pixels 1.. in row-major order; sum per label, then
+        # give each site its seed pixel's sums (sites sharing a pixel share its cell).
+        seed_pixels = np.flatnonzero(src == 0)
+        label = labels.ravel()
+        size = len(seed_pixels) + 1
+        site_label = np.searchsorted(seed_pixels, seed_index) + 1
+        mass = np.bincount(label, self._weight, minlength=size)[site_label]
+        cx = np.bincount(label, self._wx, minlength=size)[site_label]
+        cy = np.bincount(label, self._wy, minlength=size)[site_label]
+        has_cell = mass > 0
+        # The cells are those of the seeds snapped to grid pixel centres.  Moving each true
+        # site by its cell's offset from the snapped seed (rather than onto the centroid)
+        # keeps sub-pixel motion alive; otherwise Lloyd iterations freeze once every
+        # centroid falls in its own seed's grid pixel.
+        r, c = np.divmod(seed_index, w)
+        snapped_x = self.x0 + (c + 0.5) * self.step
+        snapped_y = self.y0 + (r + 0.5) * self.step
+        out = sites.copy()
+        out[has_cell, 0] += cx[has_cell] / mass[has_cell] - snapped_x[has_cell]
+        out[has_cell, 1] += cy[has_cell] / mass[has_cell] - snapped_y[has_cell]
+        return out, has_cell

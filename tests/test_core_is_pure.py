@@ -1,0 +1,22 @@
+"""core/ must run without Blender: no bpy, no mathutils, anywhere."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_importing_core_pulls_in_no_blender_module():
+    code = ("import sys, core, core.synthesis, core.poisson, core.voronoi, core.neighbourhood;"
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('bpy', 'mathutils', 'bmesh')];"
+            "print(bad); sys.exit(1 if bad else 0)")
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout + done.stderr
+
+
+def test_no_core_source_mentions_bpy_imports():
+    for path in (ROOT / "core").rglob("*.py"):
+        text = path.read_text()
+        assert "import bpy" not in text and "from bpy" not in text, path
+        assert "import mathutils" not in text, path

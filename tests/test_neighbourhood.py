@@ -1,0 +1,106 @@
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from core import Reference, synthesize_detailed
+from core.neighbourhood import (MISSING_NEIGHBOUR_COST, hungarian_cost, match_costs,
+                                neighbour_offsets, pack_exemplar, quadrant_neighbours)
+from core.stroke import stroke_summaries
+from tests.scenes import disk, hatch_row, line_stroke
+
+
+def test_quadrants_are_taken_in_the_rotated_local_frame():
+    centre = np.array([[0.0, 0.0]])
+    sites = np.array([[0.0, 0.0], [3.0, 1.0], [-2.0, 1.0], [-1.0, -3.0], [2.0, -2.0]])
+    idx, valid = quadrant_neighbours(sites, centre, np.array([0.0]), np.array([5.0]), 1,
+                                     exclude_self=np.array([0]))
+    # anticlockwise on screen from +x: (+,+), (-,+), (-,-), (+,-)
+    assert valid.all() and idx[0].tolist() == [1, 2, 3, 4]
+    turned, _ = quadrant_neighbours(sites, centre, np.array([np.pi / 2]), np.array([5.0]), 1,
+                                    exclude_self=np.array([0]))
+    # in a frame turned by +90 degrees, site 2 (-2, 1) reads (1, 2): first quadrant
+    assert turned[0].tolist() == [2, 3, 4, 1]
+
+
+def test_reach_and_per_quadrant_limit():
+    centre = np.array([[0.0, 0.0]])
+    sites = np.array([[1.0, 0.5], [2.0, 0.5], [3.0, 0.5], [4.0, 0.5], [5.0, 0.5], [9.0, 0.5]])
+    idx, valid = quadrant_neighbours(sites, centre, np.zeros(1), np.array([6.0]), 4)
+    assert valid[0, :4].all() and not valid[0, 4:].any()
+    assert idx[0, :4].tolist() == [0, 1, 2, 3]          # nearest four, the fifth left out
+
+
+def test_offsets_are_in_units_of_spacing_in_the_local_frame():
+    u = neighbour_offsets(np.zeros((1, 2)), np.array([[1.0, 0.0]]), np.array([np.pi / 2]),
+                          np.array([2.0]), np.array([[0.0, 4.0]]), np.array([[0.0, 1.0]]),
+                          np.zeros((1, 1), int), np.ones((1, 1), bool))
+    # (0, 4) seen in a frame turned by 90 degrees is (4, 0); /R=2 -> (2, 0)
+    np.testing.assert_allclose(u[0, 0], [2.0, 0.0, 0.5, 0.5], atol=1e-12)
+
+
+def test_unique_cheapest_choices_are_optimal_and_clashes_are_settled():
+    ex_u = np.zeros((1, 2, 4))
+    ex_u[0, 0, :2] = [1, 0]
+    ex_u[0, 1, :2] = [0, 1]
+    out_u = np.zeros((1, 2, 4))
+    out_u[0, 0, :2] = [1.1, 0]       # both prefer slot 0 ...
+    out_u[0, 1, :2] = [0.7, 0.5]     # ... the second must take slot 1
+    cost, match = match_costs(out_u, np.ones((1, 2), bool), ex_u, np.ones((1, 2), bool))
+    assert match[0, 0].tolist() == [0, 1]
+    exact = hungarian_cost(out_u, np.ones((1, 2), bool), ex_u, np.ones((1, 2), bool))
+    assert np.isclose(cost[0, 0], exact[0, 0])
+
+
+def test_an_unexplained_close_neighbour_costs_more_than_a_far_one():
+    ex_u = np.zeros((1, 1, 4))
+    ex_u[0, 0, :2] = [1, 0]
+    valid = np.ones((1, 1), bool)
+    near = np.zeros((1, 1, 4))
+    near[0, 0, :2] = [0, -0.1]
+    far = np.zeros((1, 1, 4))
+    far[0, 0, :2] = [0, -1.8]
+    c_near, _ = match_costs(near, valid, ex_u, valid)
+    c_far, _ = match_costs(far, valid, ex_u, valid)
+    assert c_far[0, 0] == pytest.approx(MISSING_NEIGHBOUR_COST)
+    assert c_near[0, 0] > c_far[0, 0]
+
+
+def _suite_neighbourhoods():
+    """Exemplar and output neighbourhoods from real synthesis results (hatch and stipple)."""
+    rng = np.random.default_rng(0)
+    ref = Reference.from_array(np.full((160, 160, 3), 255, np.uint8))
+    region = disk((160, 160), (80, 80), 70)
+    hatch = hatch_row((50, 40), np.pi / 4, 12, 8.0, 14)
+    stipple = [line_stroke((60 + 8 * c + 4 * (r % 2) + rng.normal(0, 0.5),
+                            60 + 7 * r + rng.normal(0, 0.5)), rng.uniform(0, 3), 2, 2)
+               for r in range(4) for c in range(4)]
+    for ex in (hatch, stipple):
+        res = synthesize_detailed(ex, ref, region, radius=8.0, existing=ex, iterations=6)
+        ep, ev = stroke_summaries(ex)
+        ex_r = np.full(len(ep), 8.0)
+        ei, eok = quadrant_neighbours(ep, ep, np.zeros(len(ep)), 2 * ex_r, 4,
+                                      exclude_self=np.arange(len(ep)))
+        ex_u, ex_ok = pack_exemplar(*(neighbour_offsets(ep, ev, np.zeros(len(ep)), ex_r,
+                                                        ep, ev, ei, eok), eok))[:2]
+        pos = res.centroids
+        pv = np.array([s.direction for s in res.strokes])
+        n = len(pos)
+        sites, sv = np.concatenate([pos, ep]), np.concatenate([pv, ev])
+        oi, ook = quadrant_neighbours(sites, pos, np.zeros(n), np.full(n, 16.0), 1,
+                                      tree=cKDTree(sites), exclude_self=np.arange(n))
+        out_u = neighbour_offsets(pos, pv, np.zeros(n), np.full(n, 8.0), sites, sv, oi, ook)
+        # jitter so that the test also sees unsettled, clashing neighbourhoods
+        out_u[..., :2] += rng.normal(0, 0.15, out_u[..., :2].shape)
+        yield out_u[:150], ook[:150], ex_u, ex_ok
+
+
+def test_fast_matching_reaches_the_hungarian_energy_within_one_percent():
+    for out_u, ok, ex_u, ex_ok in _suite_neighbourhoods():
+        fast, _ = match_costs(out_u, ok, ex_u, ex_ok)
+        exact = hungarian_cost(out_u, ok, ex_u, ex_ok)
+        assert np.all(fast >= exact - 1e-5)          # a real assignment, never below optimum
+        # the energy the solver minimises: best exemplar match per output
+        e_fast, e_exact = fast.min(axis=1).sum(), exact.min(axis=1).sum()
+        assert e_fast <= 1.01 * e_exact
+        # and pair by pair, too
+        assert fast.sum() <= 1.01 * exact.sum()

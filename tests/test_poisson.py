@@ -1,0 +1,56 @@
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from core.poisson import poisson_disk
+from tests.scenes import disk
+
+
+def min_pair_ratio(points, dist_at):
+    pairs = cKDTree(points).query_pairs(float(dist_at.max()) * 1.01, output_type="ndarray")
+    gap = np.linalg.norm(points[pairs[:, 0]] - points[pairs[:, 1]], axis=1)
+    return np.min(gap / (0.5 * (dist_at[pairs[:, 0]] + dist_at[pairs[:, 1]])))
+
+
+def test_samples_keep_their_distance_stay_inside_and_nearly_fill():
+    region = disk((200, 200), (100, 100), 80)
+    pts = poisson_disk(region, 6.0, np.random.default_rng(0))
+    assert min_pair_ratio(pts, np.full(len(pts), 6.0)) >= 1.0
+    assert region[np.floor(pts[:, 1]).astype(int), np.floor(pts[:, 0]).astype(int)].all()
+    # maximal dart throwing reaches ~0.68 / d^2; three rounds get within 15% of that
+    density = len(pts) * 36.0 / region.sum()
+    assert 0.57 < density < 0.70
+
+
+def test_spatially_varying_distance_changes_local_density():
+    region = np.ones((120, 240), bool)
+    dist = np.where(np.arange(240)[None, :] < 120, 4.0, 8.0) * np.ones((120, 1))
+    pts = poisson_disk(region, dist, np.random.default_rng(1))
+    left = np.sum(pts[:, 0] < 110)
+    right = np.sum(pts[:, 0] >= 130)
+    assert 3.0 < left / right < 5.0        # density ~ 1 / d^2: ratio 4
+    d_at = dist[np.floor(pts[:, 1]).astype(int), np.floor(pts[:, 0]).astype(int)]
+    assert min_pair_ratio(pts, d_at) >= 1.0
+
+
+def test_fixed_points_are_respected_and_not_returned():
+    region = np.ones((60, 60), bool)
+    fixed = np.array([[30.0, 30.0], [10.0, 10.0]])
+    pts = poisson_disk(region, 5.0, np.random.default_rng(2), fixed=fixed)
+    assert np.min(np.linalg.norm(pts[:, None] - fixed[None], axis=2)) >= 5.0
+    assert not any(np.allclose(p, f) for p in pts for f in fixed)
+
+
+def test_same_generator_state_same_samples_and_empty_region_gives_none():
+    region = disk((80, 80), (40, 40), 30)
+    a = poisson_disk(region, 4.0, np.random.default_rng(5))
+    b = poisson_disk(region, 4.0, np.random.default_rng(5))
+    c = poisson_disk(region, 4.0, np.random.default_rng(6))
+    np.testing.assert_array_equal(a, b)
+    assert len(a) != len(c) or not np.allclose(a, c)
+    assert poisson_disk(np.zeros((10, 10), bool), 2.0, np.random.default_rng(0)).shape == (0, 2)
+
+
+def test_non_positive_distance_is_refused():
+    with pytest.raises(ValueError, match="positive"):
+        poisson_disk(np.ones((10, 10), bool), 0.0, np.random.default_rng(0))

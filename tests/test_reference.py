@@ -1,0 +1,86 @@
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from core import Reference
+
+DATA = Path(__file__).parent / "data"
+
+
+def two_colour(h=40, w=60):
+    img = np.zeros((h, w, 3), np.uint8)
+    img[:, : w // 2] = (220, 30, 30)     # red left
+    img[:, w // 2:] = (30, 30, 220)      # blue right
+    return img
+
+
+def test_grey_rgb_rgba_and_16_bit_give_the_same_features():
+    grey = np.tile(np.linspace(0, 255, 32).astype(np.uint8), (16, 1))
+    rgb = np.repeat(grey[:, :, None], 3, axis=2)
+    rgba = np.dstack([rgb, np.full_like(grey, 255)])
+    sixteen = rgb.astype(np.uint16) * 257
+    labs = [Reference.from_array(a).lab for a in (grey, rgb, rgba, sixteen)]
+    for lab in labs[1:]:
+        np.testing.assert_allclose(lab, labs[0], atol=1e-4)
+
+
+def test_alpha_is_composited_over_white():
+    rgba = np.zeros((4, 4, 4), np.uint8)          # black, fully transparent
+    ref = Reference.from_array(rgba)
+    np.testing.assert_allclose(ref.rgb, 1.0)
+
+
+def test_from_file_reads_8_and_16_bit_png_in_rgb_order(tmp_path):
+    img = two_colour()
+    cv2.imwrite(str(tmp_path / "a.png"), img[:, :, ::-1])
+    cv2.imwrite(str(tmp_path / "b.png"), (img[:, :, ::-1].astype(np.uint16) * 257))
+    a = Reference.from_file(tmp_path / "a.png")
+    b = Reference.from_file(tmp_path / "b.png")
+    assert a.shape == (40, 60)
+    np.testing.assert_allclose(a.rgb[0, 0], np.array([220, 30, 30]) / 255, atol=1e-6)
+    np.testing.assert_allclose(a.rgb, b.rgb, atol=1e-5)
+
+
+def test_real_photograph_loads():
+    ref = Reference.from_file(DATA / "coffee.png")
+    assert ref.shape == (240, 360)
+    assert 0 <= ref.lab[..., 0].min() and ref.lab[..., 0].max() <= 10.0 + 1e-6
+
+
+def test_missing_or_unreadable_file_says_what_to_do(tmp_path):
+    with pytest.raises(ValueError, match="does not exist"):
+        Reference.from_file(tmp_path / "nope.png")
+    junk = tmp_path / "junk.png"
+    junk.write_bytes(b"not an image")
+    with pytest.raises(ValueError, match="could not read"):
+        Reference.from_file(junk)
+
+
+@pytest.mark.parametrize("bad, message", [
+    (np.zeros((4, 4, 2)), "grey"),
+    (np.zeros((0, 4, 3)), "at least one pixel"),
+    (np.full((4, 4, 3), np.nan), "NaN"),
+    (np.zeros((4, 4, 3), np.int64), "uint8, uint16 or float"),
+])
+def test_bad_arrays_are_refused(bad, message):
+    with pytest.raises(ValueError, match=message):
+        Reference.from_array(bad)
+
+
+def test_labels_must_match_the_image():
+    with pytest.raises(ValueError, match="shape"):
+        Reference.from_array(two_colour(), labels=np.zeros((3, 3), int))
+    with pytest.raises(ValueError, match="integers"):
+        Reference.from_array(two_colour(), labels=np.zeros((40, 60)))
+
+
+def test_patch_mean_separates_colours_and_clamps_off_image_points():
+    ref = Reference.from_array(two_colour())
+    f = ref.patch_mean_lab(np.array([[5.0, 20], [55.0, 20], [-100.0, 20], [30.0, 20]]), 6)
+    red, blue, off_left, edge = f
+    np.testing.assert_allclose(off_left, red, atol=1e-6)          # clamped to the border
+    assert np.linalg.norm(red - blue) > 10                        # > delta E 100
+    # a patch straddling the edge is the mean of the two colours
+    np.testing.assert_allclose(edge, (red + blue) / 2, atol=0.5)
