@@ -8,7 +8,10 @@ from scipy.spatial import cKDTree
 
 __all__ = [
     "MISSING_NEIGHBOUR_COST",
+    "best_matches",
+    "candidate_sites",
     "quadrant_neighbours",
+    "select_quadrants",
     "neighbour_offsets",
     "match_costs",
     "missing_costs",
@@ -23,28 +26,65 @@ __all__ = [
 MISSING_NEIGHBOUR_COST = 1.0
 
 
-def quadrant_neighbours(sites: np.ndarray, centres: np.ndarray, frame_angle: np.ndarray,
-                        reach: np.ndarray, per_quadrant: int, *, tree: cKDTree | None = None,
-                        exclude_self: np.ndarray | None = None,
-                        candidates: int = 16) -> tuple[np.ndarray, np.ndarray]:
-    """The ``per_quadrant`` nearest sites in each quadrant of each centre's local frame.
+def candidate_sites(sites: np.ndarray, centres: np.ndarray, count: int, reach: float, *,
+                    tree: cKDTree | None = None,
+                    exclude_self: np.ndarray | None = None) -> np.ndarray:
+    """Indices of up to ``count`` nearest sites within ``reach`` of each centre.
 
     Parameters
     ----------
     sites : (S, 2) float array, pixels
-        Candidate neighbours.
     centres : (N, 2) float array, pixels
-    frame_angle : (N,) float array, radians
+    count : int
+    reach : float, pixels
+    tree : cKDTree over ``sites``, optional
+    exclude_self : (N,) int array, optional
+        Site index of each centre itself, left out.
+
+    Returns
+    -------
+    (N, count) int array, nearest first; S marks an empty slot.
+    """
+    n, total = len(centres), len(sites)
+    if n == 0 or total == 0:
+        return np.full((n, count), total, np.int64)
+    tree = tree or cKDTree(sites)
+    k = min(count + (exclude_self is not None), total)
+    _, idx = tree.query(centres, k=k, distance_upper_bound=float(reach))
+    idx = np.asarray(idx, np.int64).reshape(n, k)
+    if exclude_self is not None:
+        if np.array_equal(idx[:, 0], exclude_self):
+            idx = idx[:, 1:]               # each centre is its own nearest site: drop it
+        else:                              # a coincident site came first somewhere
+            idx = np.where(idx == exclude_self[:, None], total, idx)
+            # push the excluded slot to the end so the list stays nearest first
+            idx = np.take_along_axis(idx, np.argsort(idx == total, axis=1, kind="stable"),
+                                     axis=1)
+    if idx.shape[1] < count:
+        idx = np.concatenate([idx, np.full((n, count - idx.shape[1]), total)], axis=1)
+    return idx[:, :count]
+
+
+def select_quadrants(sites: np.ndarray, centres: np.ndarray, frame_angle: np.ndarray,
+                     reach: np.ndarray, candidates: np.ndarray, per_quadrant: int, *,
+                     nearest_first: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """The ``per_quadrant`` nearest candidates in each quadrant of each centre's local frame.
+
+    Parameters
+    ----------
+    sites : (S, 2) float array, pixels
+    centres : (N, 2) float array, pixels
+    frame_angle : float or (N,) float array, radians
         Orientation of each centre's local frame; quadrants are taken in that frame.
     reach : (N,) float array, pixels
         Only sites closer than this count (the method uses twice the local spacing).
+    candidates : (N, C) int array
+        Site indices to consider (S for none), e.g. :func:`candidate_sites`.
     per_quadrant : int
         n in the method: 4 for exemplar strokes, 1 for output strokes.
-    tree : cKDTree over ``sites``, optional
-    exclude_self : (N,) int array, optional
-        Site index of each centre itself (-1 for none), never returned as its neighbour.
-    candidates : int
-        How many nearest sites to examine per centre.
+    nearest_first : bool
+        True when each row of ``candidates`` is already sorted by distance (as
+        :func:`candidate_sites` returns it), which saves a sort.
 
     Returns
     -------
@@ -52,6 +92,10 @@ def quadrant_neighbours(sites: np.ndarray, centres: np.ndarray, frame_angle: np.
         Site indices, quadrant-major (quadrant q holds slots q*n .. q*n+n-1), nearest first.
         Quadrants are counted anticlockwise on screen from the frame's +x axis.
     valid : (N, 4 * per_quadrant) bool array
+
+    Notes
+    -----
+    A site exactly on the centre has no direction and is not a neighbour.
     """
     n = len(centres)
     width = 4 * per_quadrant
@@ -59,38 +103,64 @@ def quadrant_neighbours(sites: np.ndarray, centres: np.ndarray, frame_angle: np.
     valid = np.zeros((n, width), bool)
     if n == 0 or len(sites) == 0:
         return index, valid
-    tree = tree or cKDTree(sites)
-    k = min(candidates + (exclude_self is not None), len(sites))
-    dist, idx = tree.query(centres, k=k, distance_upper_bound=float(np.max(reach)))
-    dist, idx = dist.reshape(n, k), idx.reshape(n, k)
-    ok = np.isfinite(dist) & (dist < reach[:, None]) & (dist > 0)
-    if exclude_self is not None:
-        ok &= idx != exclude_self[:, None]
-    safe = np.where(ok, idx, 0)
+    present = candidates < len(sites)
+    safe = np.where(present, candidates, 0)
     rel = sites[safe] - centres[:, None, :]
-    c, s = np.cos(frame_angle)[:, None], np.sin(frame_angle)[:, None]
-    lx = c * rel[..., 0] + s * rel[..., 1]
-    ly = -s * rel[..., 0] + c * rel[..., 1]
-    quadrant = np.where(lx >= 0, np.where(ly >= 0, 0, 3), np.where(ly >= 0, 1, 2))
-    quadrant = np.where(ok, quadrant, 4)
+    d2 = rel[..., 0] ** 2 + rel[..., 1] ** 2
+    ok = present & (d2 < (reach ** 2)[:, None]) & (d2 > 0)
+    c, s = _frame_trig(frame_angle)
+    below = (c * rel[..., 1] - s * rel[..., 0]) < 0          # local y < 0
+    left = (c * rel[..., 0] + s * rel[..., 1]) < 0           # local x < 0
+    # (+,+) -> 0, (-,+) -> 1, (-,-) -> 2, (+,-) -> 3; 4 marks "not a neighbour"
+    quadrant = np.where(ok, 2 * below + (left ^ below), 4).astype(np.int8)
+    cand = candidates
+    if not nearest_first:
+        order = np.argsort(np.where(ok, d2, np.inf), axis=1, kind="stable")
+        quadrant = np.take_along_axis(quadrant, order, axis=1)
+        cand = np.take_along_axis(candidates, order, axis=1)
+    if per_quadrant == 1:
+        for q in range(4):
+            in_q = quadrant == q
+            col = in_q.argmax(axis=1)          # first hit is the nearest
+            has = in_q.any(axis=1)
+            index[has, q] = cand[has, col[has]]
+            valid[has, q] = True
+        return index, valid
     for q in range(4):
         in_q = quadrant == q
-        if per_quadrant == 1:
-            has = in_q.any(axis=1)
-            col = in_q.argmax(axis=1)          # candidates come nearest first
-            index[has, q] = idx[has, col[has]]
-            valid[has, q] = True
-            continue
-        # rank of each candidate within its quadrant, in distance order
-        rank = np.cumsum(in_q, axis=1) - 1
+        rank = np.cumsum(in_q, axis=1) - 1          # rank within the quadrant, nearest first
         for r in range(per_quadrant):
             hit = in_q & (rank == r)
             has = hit.any(axis=1)
             col = hit.argmax(axis=1)
             slot = q * per_quadrant + r
-            index[has, slot] = idx[has, col[has]]
+            index[has, slot] = cand[has, col[has]]
             valid[has, slot] = True
     return index, valid
+
+
+def quadrant_neighbours(sites: np.ndarray, centres: np.ndarray, frame_angle: np.ndarray,
+                        reach: np.ndarray, per_quadrant: int, *, tree: cKDTree | None = None,
+                        exclude_self: np.ndarray | None = None,
+                        candidates: int = 16) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`candidate_sites` then :func:`select_quadrants`, in one call.
+
+    ``candidates`` is how many nearest sites to examine per centre; ``exclude_self`` the
+    site index of each centre itself.  Returns what :func:`select_quadrants` returns.
+    """
+    reach = np.asarray(reach, dtype=np.float64)
+    cand = candidate_sites(sites, centres, candidates,
+                           float(np.max(reach)) if len(reach) else 0.0, tree=tree,
+                           exclude_self=exclude_self)
+    return select_quadrants(sites, centres, frame_angle, reach, cand, per_quadrant,
+                            nearest_first=True)
+
+
+def _frame_trig(frame_angle):
+    """cos and sin of the frame angle, shaped to broadcast over (N, C) arrays."""
+    if np.ndim(frame_angle) == 0:
+        return float(np.cos(frame_angle)), float(np.sin(frame_angle))
+    return np.cos(frame_angle)[:, None], np.sin(frame_angle)[:, None]
 
 
 def neighbour_offsets(centres: np.ndarray, directions: np.ndarray, frame_angle: np.ndarray,
@@ -109,8 +179,9 @@ def neighbour_offsets(centres: np.ndarray, directions: np.ndarray, frame_angle: 
     safe = np.where(valid, index, 0)
     dp = sites[safe] - centres[:, None, :]
     dv = site_directions[safe] - directions[:, None, :]
-    c = (np.cos(frame_angle) / spacing)[:, None]
-    s = (np.sin(frame_angle) / spacing)[:, None]
+    c, s = _frame_trig(frame_angle)
+    c = c / spacing[:, None]
+    s = s / spacing[:, None]
     out = np.empty(index.shape + (4,))
     out[..., 0] = c * dp[..., 0] + s * dp[..., 1]
     out[..., 1] = -s * dp[..., 0] + c * dp[..., 1]
@@ -185,6 +256,65 @@ def match_costs(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     within a fraction of a percent of the Hungarian optimum (``tests/test_neighbourhood.py``
     measures it against ``scipy.optimize.linear_sum_assignment``).
     """
+    cost, match, sq, miss = _unconstrained(out_u, out_valid, ex_u, ex_valid)
+    l = ex_u.shape[1]
+    clash = _clashes(match, l)
+    if clash.any():
+        ni, ki = np.nonzero(clash)
+        sub = sq[ni, :, ki, :]                                      # (P, J, L)
+        sub_match, sub_cost = _greedy_assign(sub, out_valid[ni], miss[ni])
+        match[ni, ki] = sub_match
+        cost[ni, ki] = sub_cost
+    return cost, match
+
+
+def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
+                 ex_valid: np.ndarray, extra: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each output, the exemplar stroke with the lowest matching cost plus ``extra``.
+
+    The same answer as taking the argmin of :func:`match_costs` + ``extra`` over exemplar
+    strokes, with less work: a colliding pair's unconstrained cost is a lower bound on its
+    settled cost, so only the pairs whose bound beats the output's best collision-free pair
+    need settling; the rest cannot win.
+
+    Parameters
+    ----------
+    out_u, out_valid, ex_u, ex_valid : as for :func:`match_costs`
+    extra : (N, K) float array, optional
+        Added to the matching cost before choosing (the image term).
+
+    Returns
+    -------
+    best : (N,) int array, index of the chosen exemplar stroke
+    cost : (N,) float array, its matching cost (without ``extra``)
+    match : (N, J) int array, exemplar slot matched to each output neighbour (L: none)
+    """
+    cost, match, sq, miss = _unconstrained(out_u, out_valid, ex_u, ex_valid)
+    n, k = cost.shape
+    l = ex_u.shape[1]
+    unsettled = _clashes(match, l)
+    total = cost if extra is None else cost + extra
+    rows = np.arange(n)
+    # every unsettled pair whose lower bound beats the output's best settled pair may win;
+    # settle all of them in one batch, after which the best is necessarily settled
+    best_settled = np.where(unsettled, np.inf, total).min(axis=1)
+    ni, ki = np.nonzero(unsettled & (total < best_settled[:, None]))
+    if len(ni):
+        sub_match, sub_cost = _greedy_assign(sq[ni, :, ki, :], out_valid[ni], miss[ni])
+        match[ni, ki] = sub_match
+        total[ni, ki] += sub_cost - cost[ni, ki]
+        cost[ni, ki] = sub_cost
+    best = total.argmin(axis=1)
+    return best, cost[rows, best], match[rows, best]
+
+
+def _unconstrained(out_u, out_valid, ex_u, ex_valid):
+    """Each output neighbour's cheapest exemplar neighbour, ignoring collisions.
+
+    Returns cost (N, K), match (N, K, J), the cost tensor sq (N, J, K, L) and the missing
+    costs (N, J).
+    """
     n, j, _ = out_u.shape
     k, l, _ = ex_u.shape
     miss = missing_costs(out_u, out_valid)                          # (N, J)
@@ -201,26 +331,36 @@ def match_costs(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     sq += out_norm
     sq += ex_norm
     sq = sq.reshape(n, j, k, l)
-    best = sq.argmin(axis=3)                                        # (N, J, K)
-    best_cost = np.take_along_axis(sq, best[..., None], axis=3)[..., 0].astype(np.float64)
+    if l <= 8:
+        # a running minimum over the few slots beats argmin on a short last axis
+        best_cost = sq[..., 0].copy()
+        best = np.zeros((n, j, k), np.int64)
+        for slot in range(1, l):
+            better = sq[..., slot] < best_cost
+            np.copyto(best_cost, sq[..., slot], where=better)
+            best[better] = slot
+        best_cost = best_cost.astype(np.float64)
+    else:
+        best = sq.argmin(axis=3)                                    # (N, J, K)
+        best_cost = np.take_along_axis(sq, best[..., None], axis=3)[..., 0].astype(np.float64)
     unmatched = (best_cost > miss[:, :, None]) | ~out_valid[:, :, None]
     best[unmatched] = l
     best_cost = np.where(unmatched, miss[:, :, None], best_cost)
     match = np.ascontiguousarray(best.transpose(0, 2, 1))           # (N, K, J)
     cost = best_cost.sum(axis=1)                                    # (N, K)
 
-    clash = np.zeros((n, k), bool)
+    return cost, match, sq, miss
+
+
+def _clashes(match: np.ndarray, unmatched: int) -> np.ndarray:
+    """(N, K) bool: True where two output neighbours took the same exemplar slot."""
+    j = match.shape[2]
+    clash = np.zeros(match.shape[:2], bool)
     for a in range(j):
         ma = match[:, :, a]
         for b in range(a + 1, j):
-            clash |= (ma == match[:, :, b]) & (ma < l)
-    if clash.any():
-        ni, ki = np.nonzero(clash)
-        sub = sq[ni, :, ki, :]                                      # (P, J, L)
-        sub_match, sub_cost = _greedy_assign(sub, out_valid[ni], miss[ni])
-        match[ni, ki] = sub_match
-        cost[ni, ki] = sub_cost
-    return cost, match
+            clash |= (ma == match[:, :, b]) & (ma < unmatched)
+    return clash
 
 
 def _greedy_assign(sq: np.ndarray, row_valid: np.ndarray,
@@ -238,8 +378,7 @@ def _greedy_assign(sq: np.ndarray, row_valid: np.ndarray,
     match : (P, J) int array, L for unmatched; cost : (P,) float array
     """
     p, j, l = sq.shape
-    work = np.where(row_valid[:, :, None] & (sq < miss[:, :, None]), sq, np.inf).astype(
-        np.float64)
+    work = np.where(row_valid[:, :, None] & (sq < miss[:, :, None]), sq, np.float32(np.inf))
     match = np.full((p, j), l, np.int64)
     cost = miss.sum(axis=1)
     rows = np.arange(p)
@@ -248,8 +387,10 @@ def _greedy_assign(sq: np.ndarray, row_valid: np.ndarray,
         r, c = np.divmod(flat, l)
         value = work[rows, r, c]
         ok = np.isfinite(value)
+        if not ok.any():
+            break
         match[rows[ok], r[ok]] = c[ok]
-        cost[ok] += value[ok] - miss[rows[ok], r[ok]]
+        cost[ok] += value[ok].astype(np.float64) - miss[rows[ok], r[ok]]
         work[rows[ok], r[ok], :] = np.inf
         work[rows[ok], :, c[ok]] = np.inf
     return match, cost

@@ -125,7 +125,8 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
         cand = np.column_stack([cols[pick], rows[pick]]) + rng.random((n_cand, 2))
         cand_d = d_pix[pick]
         if len(accepted):
-            k = min(4, len(accepted))
+            # with one distance everywhere the nearest accepted sample decides exactly
+            k = 1 if uniform else min(4, len(accepted))
             gap, idx = cKDTree(accepted).query(cand, k=k)
             gap, idx = gap.reshape(n_cand, k), idx.reshape(n_cand, k)
             ok = np.all(gap >= 0.5 * (cand_d[:, None] + accepted_d[idx]), axis=1)

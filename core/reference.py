@@ -153,6 +153,18 @@ class Reference:
         """(H, W, 3) float32 CIELAB (L in [0, 100]), divided by :data:`LAB_UNIT`."""
         return cv2.cvtColor(self.rgb, cv2.COLOR_RGB2Lab) / np.float32(LAB_UNIT)
 
+    def box_mean_lab(self, size: int) -> np.ndarray:
+        """(H, W, 3) float32 map of the mean Lab over a ``size`` x ``size`` box at each pixel.
+
+        Cached per size; reading it at a pixel gives what :meth:`patch_mean_lab` gives for a
+        point at that pixel's centre, except that boxes are clipped (not shifted) at the border.
+        """
+        size = max(int(size), 1)
+        cache = self.__dict__.setdefault("_box_cache", {})
+        if size not in cache:
+            cache[size] = cv2.blur(self.lab, (size, size), borderType=cv2.BORDER_REFLECT)
+        return cache[size]
+
     @cached_property
     def _lab_integral(self) -> np.ndarray:
         # float64 integral image so box means stay exact on large images.

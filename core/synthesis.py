@@ -23,15 +23,17 @@ Choices where the paper is silent are documented at the names below.
 
 from __future__ import annotations
 
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Sequence
 
 import cv2
 import numpy as np
-from scipy.spatial import cKDTree
 
-from .neighbourhood import match_costs, neighbour_offsets, pack_exemplar, quadrant_neighbours
+from .neighbourhood import (best_matches, candidate_sites, neighbour_offsets, pack_exemplar,
+                            quadrant_neighbours, select_quadrants)
 from .poisson import poisson_disk
 from .reference import Reference, sample_nearest
 from .stroke import Stroke, rebuild_strokes, stroke_summaries
@@ -69,6 +71,15 @@ copies of a single stroke."""
 
 NEIGHBOUR_REACH = 2.0
 """Neighbourhood radius in units of the local spacing R (the paper's 2R)."""
+
+VORONOI_STEPS_PER_SPACING = 6.0
+"""Grid pixels per spacing R on the raster that computes the correction term."""
+
+CANDIDATES = 10
+"""Nearest sites examined per output stroke when picking its quadrant neighbours.  The
+nearest site of each quadrant is almost always among the ten nearest overall; keeping the
+lists across iterations (Verlet lists) was measured slower, since longer lists cost more
+in every iteration than the queries they save."""
 
 
 @dataclass
@@ -129,6 +140,13 @@ def _sample(value, points: np.ndarray) -> np.ndarray:
     if np.ndim(value) == 0:
         return np.full(len(points), float(value))
     return sample_nearest(value, points).astype(np.float64)
+
+
+def _trig(angle, index: np.ndarray):
+    """cos and sin of ``angle`` (a float, or an (N,) array read at ``index``)."""
+    if np.ndim(angle) == 0:
+        return float(np.cos(angle)), float(np.sin(angle))
+    return np.cos(angle[index]), np.sin(angle[index])
 
 
 def _rotate(vectors: np.ndarray, angle: np.ndarray) -> np.ndarray:
@@ -313,7 +331,16 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         return SynthesisResult([], np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros(0),
                                [], timings)
     pos_r = _sample(rfield, pos)
-    feat_dist = _feature_distance(reference.patch_mean_lab(pos, pos_r), ex_feat)
+    if np.ndim(rfield) == 0 and n > 200:
+        # one spacing everywhere: read a box-filtered Lab map instead of four integral-image
+        # corners per point (the same feature, a quarter of the gathers)
+        box = reference.box_mean_lab(int(round(float(rfield))))
+
+        def feature_at(points, _size):
+            return sample_nearest(box, points).astype(np.float64)
+    else:
+        feature_at = reference.patch_mean_lab
+    feat_dist = _feature_distance(feature_at(pos, pos_r), ex_feat)
     if mu > 0:
         near_best = feat_dist <= feat_dist.min(axis=1, keepdims=True) + INITIAL_COPY_TOLERANCE
     else:
@@ -324,51 +351,54 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     timings["placement"] += time.perf_counter() - t0
 
     r_min = float(rfield) if np.ndim(rfield) == 0 else float(rfield[region].min())
-    step = max(r_min / 8.0, np.sqrt(region.sum() / 1.5e6), 0.5)
+    # Voronoi grid: R/6 relaxes the fill as well as R/8 (median spacing 0.98 vs 0.99 of R,
+    # spread 0.095 vs 0.093 on the hatch benchmark) in 60% of the time; R/4 visibly does not
+    # (0.95, 0.110).  The grid is also capped at about 1.5 million pixels.
+    step = max(r_min / VORONOI_STEPS_PER_SPACING, np.sqrt(region.sum() / 1.5e6), 0.5)
     voronoi = VoronoiRaster(region, 1.0 / rfield if np.ndim(rfield) else 1.0, step)
     out_self = np.arange(n)
     energy = []
+    global_frame = np.ndim(ofield) == 0
 
     for it in range(1, iterations + 1):
         w = (it / iterations) ** 2 if use_correction else 0.0
         t0 = time.perf_counter()
         pos_r = _sample(rfield, pos)
-        pos_o = _sample(ofield, pos)
-        rot = pos_o - ex_o[source]
-        pos_v = _rotate(ex_v[source], rot)
+        # one global frame: the angle is a constant and every rotation the identity
+        pos_o = float(ofield) if global_frame else _sample(ofield, pos)
+        pos_v = ex_v[source] if global_frame else _rotate(ex_v[source], pos_o - ex_o[source])
         sites = np.concatenate([pos, fx_p])
+        # The tessellation depends only on where the strokes are now.  It is one OpenCV call
+        # that releases the GIL, so it runs on the second core while this thread finds the
+        # neighbourhoods and matches them; the sums per cell stay on this thread.
+        pending = _tessellator().submit(voronoi.tessellate, sites) if w > 0 else None
         site_v = np.concatenate([pos_v, fx_v])
-        tree = cKDTree(sites)
-        nb, nb_valid = quadrant_neighbours(sites, pos, pos_o, NEIGHBOUR_REACH * pos_r, 1,
-                                           tree=tree, exclude_self=out_self, candidates=10)
+        reach = NEIGHBOUR_REACH * pos_r
+        cand = candidate_sites(sites, pos, CANDIDATES, float(reach.max()), exclude_self=out_self)
+        nb, nb_valid = select_quadrants(sites, pos, pos_o, reach, cand, 1, nearest_first=True)
         out_u = neighbour_offsets(pos, pos_v, pos_o, pos_r, sites, site_v, nb, nb_valid)
         t1 = time.perf_counter()
         timings["neighbourhoods"] += t1 - t0
 
-        cost, match = match_costs(out_u, nb_valid, ex_u, ex_valid)
-        total = cost
-        if mu > 0:
-            img = _feature_distance(reference.patch_mean_lab(pos, pos_r), ex_feat)
-            total = cost + mu * img
-        source = total.argmin(axis=1)
+        img = _feature_distance(feature_at(pos, pos_r), ex_feat) if mu > 0 else None
+        source, chosen_cost, slots = best_matches(out_u, nb_valid, ex_u, ex_valid,
+                                                  None if img is None else mu * img)
         t2 = time.perf_counter()
         timings["matching"] += t2 - t1
 
         # neighbour predictions with the newly matched exemplar strokes
-        rot = pos_o - ex_o[source]
-        pos_v = _rotate(ex_v[source], rot)
-        slots = match[out_self, source]                                   # (N, J)
+        pos_v = ex_v[source] if global_frame else _rotate(ex_v[source], pos_o - ex_o[source])
         paired = nb_valid & (slots < unmatched_slot)
         o_idx, j_idx = np.nonzero(paired)
         local = ex_u[source[o_idx], slots[o_idx, j_idx], :2]              # (P, 2) units of R
-        c, s = np.cos(pos_o[o_idx]), np.sin(pos_o[o_idx])
+        c, s = _trig(pos_o, o_idx)
         delta = pos_r[o_idx, None] * np.column_stack([c * local[:, 0] - s * local[:, 1],
                                                       s * local[:, 0] + c * local[:, 1]])
         # an unmatched neighbour closer than R is pushed out to R along its own direction
         gap = np.hypot(out_u[..., 0], out_u[..., 1])
         crowd_o, crowd_j = np.nonzero(nb_valid & ~paired & (gap < 1.0))
         away = out_u[crowd_o, crowd_j, :2] / gap[crowd_o, crowd_j, None]
-        c, s = np.cos(pos_o[crowd_o]), np.sin(pos_o[crowd_o])
+        c, s = _trig(pos_o, crowd_o)
         push = pos_r[crowd_o, None] * np.column_stack([c * away[:, 0] - s * away[:, 1],
                                                       s * away[:, 0] + c * away[:, 1]])
         o_idx = np.concatenate([o_idx, crowd_o])
@@ -388,8 +418,8 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         t3 = time.perf_counter()
         timings["update"] += t3 - t2
 
-        if w > 0:
-            centroid, _ = voronoi.centroids(sites)
+        if pending is not None:
+            centroid, _ = voronoi.centroids(sites, pending.result())
             centroid = centroid[:n]
             new = (1.0 - w) * predicted + w * centroid
             corr = float((((pos - centroid) / pos_r[:, None]) ** 2).sum())
@@ -405,7 +435,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         inside = region[rows, cols] & (new[:, 0] >= 0) & (new[:, 1] >= 0) \
             & (new[:, 0] < shape[1]) & (new[:, 1] < shape[0])
         pos = np.where(inside[:, None], new, pos)
-        energy.append({"w": w, "neighbourhood": float(cost[out_self, source].sum()),
+        energy.append({"w": w, "neighbourhood": float(chosen_cost.sum()),
                        "image": float(img[out_self, source].sum()) if mu > 0 else 0.0,
                        "correction": corr})
         timings["update"] += time.perf_counter() - t4
@@ -420,6 +450,21 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     return SynthesisResult(strokes, source, pos, rotation, energy, timings)
 
 
+_TESSELLATOR: ThreadPoolExecutor | None = None
+_TESSELLATOR_LOCK = threading.Lock()
+
+
+def _tessellator() -> ThreadPoolExecutor:
+    """One worker thread for the Voronoi labelling, created on first use and shared."""
+    global _TESSELLATOR
+    with _TESSELLATOR_LOCK:
+        if _TESSELLATOR is None:
+            _TESSELLATOR = ThreadPoolExecutor(max_workers=1,
+                                              thread_name_prefix="autostroke-voronoi")
+        return _TESSELLATOR
+
+
 def _feature_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(N, K) squared distances between (N, 3) and (K, 3) feature rows."""
-    return ((a[:, None, :] - b[None, :, :]) ** 2).sum(axis=2)
+    d = (a * a).sum(axis=1)[:, None] + (b * b).sum(axis=1)[None, :] - 2.0 * (a @ b.T)
+    return np.maximum(d, 0.0)

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import cv2
 import numpy as np
 
-__all__ = ["VoronoiRaster"]
+__all__ = ["Tessellation", "VoronoiRaster"]
 
 
 class VoronoiRaster:
@@ -23,8 +25,9 @@ class VoronoiRaster:
     density : float or (H, W) float array
         Weight of each pixel in the centroid; the synthesis uses 1 / R.
     step : float, pixels
-        Grid step; an eighth of the smallest spacing (about 55 grid pixels a cell) relaxes as well as
-        an exact per-pixel tessellation; a quarter visibly does not.
+        Grid step.  Pure Lloyd relaxation at an eighth of the spacing matches an exact
+        per-pixel tessellation; inside the synthesis a sixth does as well (see
+        ``core.synthesis.VORONOI_STEPS_PER_SPACING``); a quarter visibly does not.
 
     Notes
     -----
@@ -66,12 +69,32 @@ class VoronoiRaster:
         r = np.clip(np.floor((points[:, 1] - self.y0) / self.step).astype(np.int64), 0, h - 1)
         return r * w + c
 
-    def centroids(self, sites: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def tessellate(self, sites: np.ndarray) -> "Tessellation":
+        """Label every grid pixel with its nearest site (the expensive, GIL-free part).
+
+        Parameters
+        ----------
+        sites : (S, 2) float array, pixels
+        """
+        sites = np.asarray(sites, dtype=np.float64).reshape(-1, 2)
+        h, w = self.shape
+        seed_index = self.grid_index(sites)
+        src = np.ones(h * w, np.uint8)
+        src[seed_index] = 0
+        _, labels = cv2.distanceTransformWithLabels(src.reshape(h, w), cv2.DIST_L2, 5,
+                                                    labelType=cv2.DIST_LABEL_PIXEL)
+        return Tessellation(sites, seed_index, src, labels)
+
+    def centroids(self, sites: np.ndarray,
+                  tessellation: "Tessellation | None" = None) -> tuple[np.ndarray, np.ndarray]:
         """Density-weighted centroid of each site's Voronoi cell inside the region.
 
         Parameters
         ----------
         sites : (S, 2) float array, pixels
+        tessellation : Tessellation, optional
+            :meth:`tessellate` of the same sites, if already computed (for example on
+            another thread while this one did other work).
 
         Returns
         -------
@@ -80,18 +103,14 @@ class VoronoiRaster:
             cell in the region.
         has_cell : (S,) bool array
         """
-        sites = np.asarray(sites, dtype=np.float64).reshape(-1, 2)
-        n = len(sites)
-        h, w = self.shape
-        seed_index = self.grid_index(sites)
-        src = np.ones(h * w, np.uint8)
-        src[seed_index] = 0
-        _, labels = cv2.distanceTransformWithLabels(src.reshape(h, w), cv2.DIST_L2, 5,
-                                                    labelType=cv2.DIST_LABEL_PIXEL)
+        t = tessellation if tessellation is not None else self.tessellate(sites)
+        sites = t.sites
+        w = self.shape[1]
+        seed_index = t.seed_index
         # DIST_LABEL_PIXEL numbers seed pixels 1.. in row-major order; sum per label, then
         # give each site its seed pixel's sums (sites sharing a pixel share its cell).
-        seed_pixels = np.flatnonzero(src == 0)
-        label = labels.ravel()
+        seed_pixels = np.flatnonzero(t.src == 0)
+        label = t.labels.ravel().astype(np.intp)    # bincount would cast it three times
         size = len(seed_pixels) + 1
         site_label = np.searchsorted(seed_pixels, seed_index) + 1
         mass = np.bincount(label, self._weight, minlength=size)[site_label]
@@ -109,3 +128,13 @@ class VoronoiRaster:
         out[has_cell, 0] += cx[has_cell] / mass[has_cell] - snapped_x[has_cell]
         out[has_cell, 1] += cy[has_cell] / mass[has_cell] - snapped_y[has_cell]
         return out, has_cell
+
+
+@dataclass(frozen=True)
+class Tessellation:
+    """Grid labels of one set of sites, from :meth:`VoronoiRaster.tessellate`."""
+
+    sites: np.ndarray
+    seed_index: np.ndarray
+    src: np.ndarray
+    labels: np.ndarray

@@ -3,7 +3,8 @@ import pytest
 from scipy.spatial import cKDTree
 
 from core import Reference, synthesize_detailed
-from core.neighbourhood import (MISSING_NEIGHBOUR_COST, hungarian_cost, match_costs,
+from core.neighbourhood import (MISSING_NEIGHBOUR_COST, best_matches, hungarian_cost,
+                                match_costs,
                                 neighbour_offsets, pack_exemplar, quadrant_neighbours)
 from core.stroke import stroke_summaries
 from tests.scenes import disk, hatch_row, line_stroke
@@ -104,3 +105,16 @@ def test_fast_matching_reaches_the_hungarian_energy_within_one_percent():
         assert e_fast <= 1.01 * e_exact
         # and pair by pair, too
         assert fast.sum() <= 1.01 * exact.sum()
+
+
+def test_lazy_settling_picks_exactly_what_full_settling_picks():
+    rng = np.random.default_rng(9)
+    for out_u, ok, ex_u, ex_ok in _suite_neighbourhoods():
+        extra = rng.uniform(0, 0.3, (len(out_u), len(ex_u)))
+        cost, match = match_costs(out_u, ok, ex_u, ex_ok)
+        want = (cost + extra).argmin(axis=1)
+        best, best_cost, best_match = best_matches(out_u, ok, ex_u, ex_ok, extra)
+        rows = np.arange(len(out_u))
+        np.testing.assert_array_equal(best, want)
+        np.testing.assert_allclose(best_cost, cost[rows, want])
+        np.testing.assert_array_equal(best_match, match[rows, want])
