@@ -25,7 +25,7 @@ from core import synthesize_detailed  # noqa: E402
 from core.neighbourhood import hungarian_cost, match_costs  # noqa: E402
 from tests.scenes import hatch_disk_scene  # noqa: E402
 
-REPEATS = 9
+REPEATS = 15
 SPACING = 8.0
 
 

@@ -257,6 +257,7 @@ def match_costs(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     measures it against ``scipy.optimize.linear_sum_assignment``).
     """
     cost, match, sq, miss = _unconstrained(out_u, out_valid, ex_u, ex_valid)
+    match = match.astype(np.int64)
     l = ex_u.shape[1]
     clash = _clashes(match, l)
     if clash.any():
@@ -306,14 +307,15 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
         total[ni, ki] += sub_cost - cost[ni, ki]
         cost[ni, ki] = sub_cost
     best = total.argmin(axis=1)
-    return best, cost[rows, best], match[rows, best]
+    chosen = match[rows, best].astype(np.int64)
+    return best, cost[rows, best], chosen
 
 
 def _unconstrained(out_u, out_valid, ex_u, ex_valid):
     """Each output neighbour's cheapest exemplar neighbour, ignoring collisions.
 
-    Returns cost (N, K), match (N, K, J), the cost tensor sq (N, J, K, L) and the missing
-    costs (N, J).
+    Returns cost (N, K), match (N, K, J) int16 (a transposed view), the cost tensor sq
+    (N, J, K, L) float32 and the missing costs (N, J).
     """
     n, j, _ = out_u.shape
     k, l, _ = ex_u.shape
@@ -334,20 +336,20 @@ def _unconstrained(out_u, out_valid, ex_u, ex_valid):
     if l <= 8:
         # a running minimum over the few slots beats argmin on a short last axis
         best_cost = sq[..., 0].copy()
-        best = np.zeros((n, j, k), np.int64)
+        best = np.zeros((n, j, k), np.int16)
         for slot in range(1, l):
             better = sq[..., slot] < best_cost
             np.copyto(best_cost, sq[..., slot], where=better)
             best[better] = slot
-        best_cost = best_cost.astype(np.float64)
     else:
-        best = sq.argmin(axis=3)                                    # (N, J, K)
-        best_cost = np.take_along_axis(sq, best[..., None], axis=3)[..., 0].astype(np.float64)
-    unmatched = (best_cost > miss[:, :, None]) | ~out_valid[:, :, None]
+        best = sq.argmin(axis=3).astype(np.int16)                  # (N, J, K)
+        best_cost = np.take_along_axis(sq, best[..., None], axis=3)[..., 0]
+    miss32 = miss.astype(np.float32)[:, :, None]
+    unmatched = (best_cost > miss32) | ~out_valid[:, :, None]
     best[unmatched] = l
-    best_cost = np.where(unmatched, miss[:, :, None], best_cost)
-    match = np.ascontiguousarray(best.transpose(0, 2, 1))           # (N, K, J)
-    cost = best_cost.sum(axis=1)                                    # (N, K)
+    np.copyto(best_cost, miss32, where=unmatched)
+    match = best.transpose(0, 2, 1)                                 # (N, K, J) view
+    cost = best_cost.sum(axis=1, dtype=np.float64)                  # (N, K)
 
     return cost, match, sq, miss
 

@@ -75,11 +75,14 @@ NEIGHBOUR_REACH = 2.0
 VORONOI_STEPS_PER_SPACING = 6.0
 """Grid pixels per spacing R on the raster that computes the correction term."""
 
-CANDIDATES = 10
-"""Nearest sites examined per output stroke when picking its quadrant neighbours.  The
-nearest site of each quadrant is almost always among the ten nearest overall; keeping the
-lists across iterations (Verlet lists) was measured slower, since longer lists cost more
-in every iteration than the queries they save."""
+CANDIDATES = 8
+"""Nearest sites examined per output stroke when picking its quadrant neighbours.
+
+The nearest site of each quadrant is almost always among the eight nearest overall: 8 and
+10 gave the same spacing, spread and clutter on the hatch benchmark, 6 a little more
+clutter.  Keeping the lists across iterations (Verlet lists) was measured slower: longer
+lists cost more in every iteration than the queries they save.
+"""
 
 
 @dataclass
@@ -368,10 +371,10 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         pos_o = float(ofield) if global_frame else _sample(ofield, pos)
         pos_v = ex_v[source] if global_frame else _rotate(ex_v[source], pos_o - ex_o[source])
         sites = np.concatenate([pos, fx_p])
-        # The tessellation depends only on where the strokes are now.  It is one OpenCV call
-        # that releases the GIL, so it runs on the second core while this thread finds the
-        # neighbourhoods and matches them; the sums per cell stay on this thread.
-        pending = _tessellator().submit(voronoi.tessellate, sites) if w > 0 else None
+        # The correction term depends only on where the strokes are now.  Its OpenCV
+        # labelling and numpy sums release the GIL, so it runs on the second core while
+        # this thread finds the neighbourhoods and matches them.
+        pending = _tessellator().submit(voronoi.centroids, sites) if w > 0 else None
         site_v = np.concatenate([pos_v, fx_v])
         reach = NEIGHBOUR_REACH * pos_r
         cand = candidate_sites(sites, pos, CANDIDATES, float(reach.max()), exclude_self=out_self)
@@ -419,7 +422,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         timings["update"] += t3 - t2
 
         if pending is not None:
-            centroid, _ = voronoi.centroids(sites, pending.result())
+            centroid, _ = pending.result()
             centroid = centroid[:n]
             new = (1.0 - w) * predicted + w * centroid
             corr = float((((pos - centroid) / pos_r[:, None]) ** 2).sum())
@@ -455,7 +458,7 @@ _TESSELLATOR_LOCK = threading.Lock()
 
 
 def _tessellator() -> ThreadPoolExecutor:
-    """One worker thread for the Voronoi labelling, created on first use and shared."""
+    """One worker thread for the correction term, created on first use and shared."""
     global _TESSELLATOR
     with _TESSELLATOR_LOCK:
         if _TESSELLATOR is None:
