@@ -59,7 +59,7 @@ def _greedy_independent_set(points: np.ndarray, dist: np.ndarray,
 
 def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
                  fixed: np.ndarray | None = None, oversample: float = 3.0,
-                 rounds: int = 3) -> np.ndarray:
+                 rounds: int = 2) -> np.ndarray:
     """Sample points in ``region`` no closer to each other than the local ``distance``.
 
     Parameters
@@ -87,8 +87,10 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
     Candidates are drawn at random region pixels, with probability proportional to
     1 / distance**2 so dense parts get as many darts per sample as sparse ones, and jittered
     inside the pixel.  Each round keeps a maximal conflict-free subset in random order (see
-    :func:`_greedy_independent_set`), which is dart throwing run in parallel.  Three rounds of
-    three-fold oversampling reach about 97% of a maximal sampling.
+    :func:`_greedy_independent_set`), which is dart throwing run in parallel.  Two rounds of
+    three-fold oversampling reach about 0.58 / d**2 samples per pixel, 85% of a maximal
+    sampling (0.68); a third round adds 4% more samples for a third more time, which the
+    solver's relaxation makes unnecessary.
     """
     region = np.asarray(region, bool)
     rows, cols = np.nonzero(region)

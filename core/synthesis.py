@@ -44,16 +44,16 @@ __all__ = ["synthesize", "synthesize_detailed", "SynthesisResult", "IMAGE_WEIGHT
 IMAGE_WEIGHT = 0.1
 """mu, the weight of the image term against the neighbourhood term (the paper's value)."""
 
-POISSON_FACTOR = 0.855
+POISSON_FACTOR = 0.86
 """Poisson-disk distance as a fraction of the spacing R.
 
 R is the distance from a stroke to its nearest neighbour in the exemplar, so the output
 should show the same median nearest-neighbour distance.  Dart throwing at distance d leaves
-about 0.6 / d**2 samples per pixel, and the solver then relaxes them (the neighbourhood term
-lines them up, the correction term evens them out) to a median nearest-neighbour distance of
-about 1.17 d.  Sampling at R itself would leave the fill about 17% sparser than the
-exemplar; 0.855 R matches it within 3% on hatching and stippling
-(``tests/test_synthesis.py`` holds it to 7%).
+about 0.58 / d**2 samples per pixel (``core.poisson``), and the solver then relaxes them (the
+neighbourhood term lines them up, the correction term evens them out) to a median
+nearest-neighbour distance of about 1.16 d.  Sampling at R itself would leave the fill
+about 16% sparser than the exemplar; 0.86 R matches it within 3% on hatching and
+stippling (``tests/test_synthesis.py`` holds it to 7%).
 """
 
 COVERED_FRACTION = 1.0

@@ -67,8 +67,8 @@ def hatch_disk_scene(n_strokes: int, spacing: float = 8.0):
     """
     from core import Reference
 
-    # about 1.25 R**2 of area per output stroke (measured: see core.synthesis.POISSON_FACTOR)
-    radius = np.sqrt(n_strokes * 1.25 * spacing ** 2 / np.pi)
+    # about 1.32 R**2 of area per output stroke (measured: see core.synthesis.POISSON_FACTOR)
+    radius = np.sqrt(n_strokes * 1.32 * spacing ** 2 / np.pi)
     size = int(2 * radius + 4 * spacing)
     centre = (size / 2, size / 2)
     region = disk((size, size), centre, radius)

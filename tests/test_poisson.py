@@ -17,9 +17,11 @@ def test_samples_keep_their_distance_stay_inside_and_nearly_fill():
     pts = poisson_disk(region, 6.0, np.random.default_rng(0))
     assert min_pair_ratio(pts, np.full(len(pts), 6.0)) >= 1.0
     assert region[np.floor(pts[:, 1]).astype(int), np.floor(pts[:, 0]).astype(int)].all()
-    # maximal dart throwing reaches ~0.68 / d^2; three rounds get within 15% of that
+    # maximal dart throwing reaches ~0.68 / d^2; two rounds reach ~0.58 of it
     density = len(pts) * 36.0 / region.sum()
-    assert 0.57 < density < 0.70
+    assert 0.54 < density < 0.68
+    more = poisson_disk(region, 6.0, np.random.default_rng(0), rounds=4)
+    assert len(more) > len(pts)                    # later rounds fill the gaps
 
 
 def test_spatially_varying_distance_changes_local_density():
