@@ -11,16 +11,30 @@ Reference
     The reference image and its cached features.
 synthesize, synthesize_detailed, SynthesisResult
     Fill a region with strokes in the style of an exemplar.
+Autocompleter, Suggestion, FillParams
+    The autocomplete session: add strokes, get suggestions, accept, reject, edit.
+batch_fill, auto_colour, OnnxSegmenter
+    Fill without inference; colour strokes from the reference; a user's segmentation model.
 """
 
+from .analysis import OnnxSegmenter, load_label_image
+from .inference import FillParams
 from .reference import Reference
+from .session import Autocompleter, Suggestion, auto_colour, batch_fill
 from .stroke import Stroke, stroke_summaries, transform_stroke
 from .synthesis import SynthesisResult, synthesize, synthesize_detailed
 
 __all__ = [
+    "Autocompleter",
+    "FillParams",
+    "OnnxSegmenter",
     "Reference",
     "Stroke",
+    "Suggestion",
     "SynthesisResult",
+    "auto_colour",
+    "batch_fill",
+    "load_label_image",
     "stroke_summaries",
     "synthesize",
     "synthesize_detailed",

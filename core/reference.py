@@ -2,13 +2,54 @@
 
 from __future__ import annotations
 
+import hashlib
+import threading
+from collections import OrderedDict
 from functools import cached_property
 from pathlib import Path
 
 import cv2
 import numpy as np
 
+from . import analysis
+
 __all__ = ["Reference", "sample_nearest", "clamp_to_image"]
+
+DIRECT_PATCHES = 64
+"""Up to this many points, patch means are read from crops instead of an integral image."""
+
+# References built from the same pixels (and labels) share one object, so its features are
+# computed once per image content, however many times the add-on or a pipeline loads it.
+_CACHE: "OrderedDict[bytes, Reference]" = OrderedDict()
+_CACHE_SIZE = 6
+_CACHE_LOCK = threading.Lock()
+
+
+def _digest(*arrays) -> bytes:
+    h = hashlib.blake2b(digest_size=20)
+    for a in arrays:
+        if a is None:
+            h.update(b"none")
+            continue
+        a = np.ascontiguousarray(a)
+        h.update(str((a.shape, a.dtype.str)).encode())
+        if a.size:
+            h.update(memoryview(a).cast("B"))
+    return h.digest()
+
+
+def _cached(key: bytes, build) -> "Reference":
+    with _CACHE_LOCK:
+        hit = _CACHE.get(key)
+        if hit is not None:
+            _CACHE.move_to_end(key)
+            return hit
+    ref = build()
+    with _CACHE_LOCK:
+        _CACHE[key] = ref
+        while len(_CACHE) > _CACHE_SIZE:
+            _CACHE.popitem(last=False)
+    return ref
 
 # Lab distances are divided by this so one feature unit is a clearly visible colour
 # difference (CIE76 delta E of 10).  With the paper's image weight of 0.1 the image term then
@@ -100,12 +141,19 @@ class Reference:
     ----------
     rgb : (H, W, 3) float32 array
         sRGB in [0, 1], alpha already composited over white.
-    labels : (H, W) int32 array or None
-        Semantic labels supplied by the caller.
+    label_source : str
+        Where :attr:`labels` come from: ``"user"`` (a label array or image),
+        ``"onnx:<file>"`` (a model) or ``"graph-segmentation"`` (the built-in default).
+
+    Notes
+    -----
+    :meth:`from_array` and :meth:`from_file` return the same object for the same pixels and
+    labels (a small cache keyed by content), so analysis is done once per image.
     """
 
     def __init__(self, rgb: np.ndarray, labels: np.ndarray | None = None):
         self.rgb = rgb
+        self.label_source = "graph-segmentation" if labels is None else "user"
         if labels is not None:
             labels = np.asarray(labels)
             if labels.shape != rgb.shape[:2]:
@@ -114,7 +162,7 @@ class Reference:
             if not np.issubdtype(labels.dtype, np.integer):
                 raise ValueError(f"labels must be integers, got {labels.dtype}.")
             labels = labels.astype(np.int32)
-        self.labels = labels
+            self.__dict__["labels"] = labels
 
     @classmethod
     def from_array(cls, rgb: np.ndarray, labels: np.ndarray | None = None) -> "Reference":
@@ -126,11 +174,16 @@ class Reference:
             uint8, uint16, or float in [0, 1]; grey, RGB or RGBA.
         labels : (H, W) int array, optional
         """
-        return cls(_to_float_rgb(rgb, "rgb"), labels)
+        rgb = np.asarray(rgb)
+        return _cached(_digest(rgb, labels), lambda: cls(_to_float_rgb(rgb, "rgb"), labels))
 
     @classmethod
-    def from_file(cls, path, labels: np.ndarray | None = None) -> "Reference":
-        """A reference read from an image file (PNG, JPEG, TIFF, ...; 8 or 16 bit)."""
+    def from_file(cls, path, labels=None) -> "Reference":
+        """A reference read from an image file (PNG, JPEG, TIFF, ...; 8 or 16 bit).
+
+        ``labels`` may be an (H, W) int array or the path of a label image (see
+        :func:`core.analysis.load_label_image`).
+        """
         path = Path(path)
         if not path.is_file():
             raise ValueError(f"Reference image {str(path)!r} does not exist; check the path.")
@@ -138,15 +191,64 @@ class Reference:
         if data is None:
             raise ValueError(f"OpenCV could not read {str(path)!r} as an image; "
                              "save it as PNG or JPEG.")
+        if isinstance(labels, (str, Path)):
+            labels = analysis.load_label_image(labels, data.shape[:2])
         if data.ndim == 3 and data.shape[2] == 4:
             data = data[:, :, [2, 1, 0, 3]]  # BGRA -> RGBA
-            return cls(_to_float_rgb(data, "rgb"), labels)
-        return cls(_to_float_rgb(data, "bgr" if data.ndim == 3 else "rgb"), labels)
+        elif data.ndim == 3:
+            data = data[:, :, 2::-1] if data.shape[2] >= 3 else data
+        return cls.from_array(data, labels)
+
+    def with_labels(self, labels) -> "Reference":
+        """The same image with other labels: an (H, W) int array, a label image path, or
+        an :class:`core.analysis.OnnxSegmenter` run on this image."""
+        if isinstance(labels, analysis.OnnxSegmenter):
+            ref = Reference.from_array(self.rgb, labels(self.rgb))
+            ref.label_source = f"onnx:{labels.path.name}"
+            return ref
+        if isinstance(labels, (str, Path)):
+            labels = analysis.load_label_image(labels, self.shape)
+        return Reference.from_array(self.rgb, labels)
 
     @property
     def shape(self) -> tuple[int, int]:
         """(H, W) in pixels."""
         return self.rgb.shape[:2]
+
+    @cached_property
+    def labels(self) -> np.ndarray:
+        """(H, W) int32 semantic labels: the caller's, or the built-in segmentation's."""
+        return analysis.graph_segmentation(self.rgb)
+
+    @cached_property
+    def lightness(self) -> np.ndarray:
+        """(H, W) float32 CIE L* in [0, 100]."""
+        return self.lab[..., 0] * np.float32(LAB_UNIT)
+
+    @cached_property
+    def gradient(self) -> np.ndarray:
+        """(H, W) float32 |grad L*| in L* units per pixel (Gaussian derivative, 1 px)."""
+        return analysis.gradient_magnitude(self.lightness)
+
+    @cached_property
+    def _tangent(self) -> tuple[np.ndarray, np.ndarray]:
+        return analysis.tangent_field(self.rgb)
+
+    @property
+    def tangent(self) -> np.ndarray:
+        """(H, W) float32 edge tangent angle in radians, (-pi/2, pi/2], axial."""
+        return self._tangent[0]
+
+    @property
+    def coherence(self) -> np.ndarray:
+        """(H, W) float32 anisotropy of the structure tensor in [0, 1]."""
+        return self._tangent[1]
+
+    def analyse(self) -> "Reference":
+        """Compute every feature now (the first suggestion then costs no analysis)."""
+        for name in ("lab", "labels", "lightness", "gradient", "_tangent"):
+            getattr(self, name)
+        return self
 
     @cached_property
     def lab(self) -> np.ndarray:
@@ -164,6 +266,27 @@ class Reference:
         if size not in cache:
             cache[size] = cv2.blur(self.lab, (size, size), borderType=cv2.BORDER_REFLECT)
         return cache[size]
+
+    def _box_bounds(self, points: np.ndarray, size):
+        h, w = self.shape
+        half = np.maximum(np.broadcast_to(np.asarray(size, dtype=np.float64),
+                                          (len(points),)), 1.0) / 2.0
+        x = np.clip(points[:, 0], 0.0, w - 1e-6)
+        y = np.clip(points[:, 1], 0.0, h - 1e-6)
+        c0 = np.clip(np.ceil(x - half - 0.5).astype(np.int64), 0, w - 1)
+        c1 = np.clip(np.floor(x + half - 0.5).astype(np.int64) + 1, c0 + 1, w)
+        r0 = np.clip(np.ceil(y - half - 0.5).astype(np.int64), 0, h - 1)
+        r1 = np.clip(np.floor(y + half - 0.5).astype(np.int64) + 1, r0 + 1, h)
+        return r0, r1, c0, c1
+
+    def _patch_mean_direct(self, points: np.ndarray, size) -> np.ndarray:
+        # a few points: crop and average, no integral image needed
+        lab = self.lab
+        r0, r1, c0, c1 = self._box_bounds(points, size)
+        out = np.empty((len(points), 3))
+        for i in range(len(points)):
+            out[i] = lab[r0[i]:r1[i], c0[i]:c1[i]].reshape(-1, 3).mean(axis=0, dtype=np.float64)
+        return out
 
     @cached_property
     def _lab_integral(self) -> np.ndarray:
@@ -185,17 +308,11 @@ class Reference:
         (M, 3) float array, Lab in :data:`LAB_UNIT` units.
         """
         points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-        h, w = self.shape
-        half = np.maximum(np.broadcast_to(np.asarray(size, dtype=np.float64),
-                                          (len(points),)), 1.0) / 2.0
-        # points off the image move onto its border first
-        x = np.clip(points[:, 0], 0.0, w - 1e-6)
-        y = np.clip(points[:, 1], 0.0, h - 1e-6)
-        # pixels whose centres fall in [x - half, x + half) x [y - half, y + half)
-        c0 = np.clip(np.ceil(x - half - 0.5).astype(np.int64), 0, w - 1)
-        c1 = np.clip(np.floor(x + half - 0.5).astype(np.int64) + 1, c0 + 1, w)
-        r0 = np.clip(np.ceil(y - half - 0.5).astype(np.int64), 0, h - 1)
-        r1 = np.clip(np.floor(y + half - 0.5).astype(np.int64) + 1, r0 + 1, h)
+        if len(points) <= DIRECT_PATCHES and "_lab_integral" not in self.__dict__:
+            return self._patch_mean_direct(points, size)
+        # points off the image move onto the border; pixels whose centres fall in
+        # [x - size/2, x + size/2) x [y - size/2, y + size/2) count
+        r0, r1, c0, c1 = self._box_bounds(points, size)
         ii = self._lab_integral
         total = ii[r1, c1] - ii[r0, c1] - ii[r1, c0] + ii[r0, c0]
         return total / ((r1 - r0) * (c1 - c0))[:, None]

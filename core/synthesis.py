@@ -211,7 +211,8 @@ def _validate_strokes(strokes, name: str) -> list[Stroke]:
 def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndarray, *,
                orientation=None, radius, existing: Sequence[Stroke] = (),
                iterations: int = 15, seed: int = 0, image_weight: float = IMAGE_WEIGHT,
-               use_correction: bool = True, use_image: bool = True) -> list[Stroke]:
+               use_correction: bool = True, use_image: bool = True,
+               axial: bool = False) -> list[Stroke]:
     """Fill ``region`` with strokes in the style of ``exemplar`` over ``reference``.
 
     Parameters
@@ -240,6 +241,10 @@ def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndar
     use_correction, use_image : bool
         Switch off the correction term or the image term (both initial copy and search), for
         the paper's ablations.
+    axial : bool
+        The orientation map holds line directions (an angle and the angle + pi are the same
+        frame), as an edge tangent field does: frame-to-frame rotations are then wrapped to
+        [-pi/2, pi/2) so strokes never flip their drawing direction.
 
     Returns
     -------
@@ -262,14 +267,15 @@ def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndar
     return synthesize_detailed(exemplar, reference, region, orientation=orientation,
                                radius=radius, existing=existing, iterations=iterations,
                                seed=seed, image_weight=image_weight,
-                               use_correction=use_correction, use_image=use_image).strokes
+                               use_correction=use_correction, use_image=use_image,
+                               axial=axial).strokes
 
 
 def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region: np.ndarray,
                         *, orientation=None, radius, existing: Sequence[Stroke] = (),
                         iterations: int = 15, seed: int = 0,
                         image_weight: float = IMAGE_WEIGHT, use_correction: bool = True,
-                        use_image: bool = True) -> SynthesisResult:
+                        use_image: bool = True, axial: bool = False) -> SynthesisResult:
     """:func:`synthesize`, returning the matches, energies and timings too."""
     t_start = time.perf_counter()
     # ---- input checks -------------------------------------------------------------------
@@ -363,13 +369,19 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     energy = []
     global_frame = np.ndim(ofield) == 0
 
+    def turn(frame, copied):
+        """Rotation taking the copied exemplar strokes' frames to the outputs' frames."""
+        delta = frame - ex_o[copied]
+        return np.mod(delta + np.pi / 2, np.pi) - np.pi / 2 if axial else delta
+
+
     for it in range(1, iterations + 1):
         w = (it / iterations) ** 2 if use_correction else 0.0
         t0 = time.perf_counter()
         pos_r = _sample(rfield, pos)
         # one global frame: the angle is a constant and every rotation the identity
         pos_o = float(ofield) if global_frame else _sample(ofield, pos)
-        pos_v = ex_v[source] if global_frame else _rotate(ex_v[source], pos_o - ex_o[source])
+        pos_v = ex_v[source] if global_frame else _rotate(ex_v[source], turn(pos_o, source))
         sites = np.concatenate([pos, fx_p])
         # The correction term depends only on where the strokes are now.  Its OpenCV
         # labelling and numpy sums release the GIL, so it runs on the second core while
@@ -390,7 +402,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         timings["matching"] += t2 - t1
 
         # neighbour predictions with the newly matched exemplar strokes
-        pos_v = ex_v[source] if global_frame else _rotate(ex_v[source], pos_o - ex_o[source])
+        pos_v = ex_v[source] if global_frame else _rotate(ex_v[source], turn(pos_o, source))
         paired = nb_valid & (slots < unmatched_slot)
         o_idx, j_idx = np.nonzero(paired)
         local = ex_u[source[o_idx], slots[o_idx, j_idx], :2]              # (P, 2) units of R
@@ -445,8 +457,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
 
     # ---- rebuild ----------------------------------------------------------------------------
     t0 = time.perf_counter()
-    pos_o = _sample(ofield, pos)
-    rotation = pos_o - ex_o[source]
+    rotation = turn(_sample(ofield, pos), source)
     strokes = rebuild_strokes(exemplar, source, rotation, pos)
     timings["rebuild"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start

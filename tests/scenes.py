@@ -76,3 +76,40 @@ def hatch_disk_scene(n_strokes: int, spacing: float = 8.0):
     angle = np.pi / 4
     start = (centre[0] - 0.5 * radius, centre[1] - 0.6 * radius)
     return ref, region, hatch_row(start, angle, 12, spacing, 1.75 * spacing)
+
+
+def regions_scene(size: int = 256):
+    """Grey background, a red disk and a blue square; returns (rgb uint8, disk, square)."""
+    img = np.full((size, size, 3), 200, np.uint8)
+    d = disk((size, size), (0.35 * size, 0.4 * size), 0.2 * size)
+    img[d] = (200, 40, 40)
+    sq = np.zeros((size, size), bool)
+    sq[int(0.25 * size):int(0.78 * size), int(0.6 * size):int(0.9 * size)] = True
+    img[sq] = (40, 60, 200)
+    return img, d, sq
+
+
+def rings_scene(size: int = 256, period: float = 24.0):
+    """Concentric light and dark rings round the centre: an edge flow that goes round."""
+    yy, xx = np.mgrid[:size, :size] + 0.5
+    r = np.hypot(xx - size / 2, yy - size / 2)
+    grey = (127 + 100 * np.cos(2 * np.pi * r / period)).astype(np.uint8)
+    return np.dstack([grey] * 3)
+
+
+def ramp_scene(size: int = 256):
+    """Lightness rising from black on the left to white on the right."""
+    grey = np.tile(np.linspace(0, 255, size), (size, 1)).astype(np.uint8)
+    return np.dstack([grey] * 3)
+
+
+def sphere_scene(size: int = 256, radius: float = 100.0):
+    """A shaded blue ball on white: one hue, lightness falling towards its rim, so its edge
+    flow runs round it.  Returns (rgb uint8, ball mask)."""
+    yy, xx = np.mgrid[:size, :size] + 0.5
+    r = np.hypot(xx - size / 2, yy - size / 2)
+    ball = r < radius
+    shade = np.clip(1.0 - 0.7 * (r / radius) ** 2, 0, 1)
+    img = np.full((size, size, 3), 245.0)
+    img[ball] = np.array([60.0, 120.0, 220.0]) * (0.35 + 0.65 * shade[ball, None])
+    return img.astype(np.uint8), ball

@@ -1,0 +1,249 @@
+"""Reference-image analysis: lightness, gradient, edge tangent field, semantic labels.
+
+Everything here takes and returns numpy arrays; :class:`core.Reference` calls these lazily
+and caches the results per image content.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+__all__ = [
+    "GRADIENT_SIGMA",
+    "gradient_magnitude",
+    "tangent_field",
+    "tensor_sigma",
+    "graph_segmentation",
+    "load_label_image",
+    "OnnxSegmenter",
+]
+
+GRADIENT_SIGMA = 1.0
+"""Gaussian derivative scale, in pixels, for the gradient and the structure tensor."""
+
+TENSOR_MAX_SIDE = 1024
+"""The structure tensor is computed on a copy at most this many pixels on its long side."""
+
+
+def gradient_magnitude(lightness: np.ndarray, sigma: float = GRADIENT_SIGMA) -> np.ndarray:
+    """|grad L*| after a Gaussian blur, in L* units per pixel.
+
+    Parameters
+    ----------
+    lightness : (H, W) float array, L* in [0, 100]
+    sigma : float, pixels
+
+    Returns
+    -------
+    (H, W) float32 array.  A sharp black-to-white edge peaks near 100 / (sigma sqrt(2 pi)),
+    about 40 at sigma = 1.
+    """
+    blurred = cv2.GaussianBlur(lightness.astype(np.float32), (0, 0), sigma)
+    gx = cv2.Sobel(blurred, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
+    gy = cv2.Sobel(blurred, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
+    return cv2.magnitude(gx, gy)
+
+
+def tensor_sigma(shape: tuple[int, int]) -> float:
+    """Smoothing scale of the structure tensor: 1% of the long side, at least 2 pixels.
+
+    Hatching follows forms, not pixel noise, so the flow is smoothed over about a
+    hundredth of the picture (5 px on a 512 px reference, 20 px on 2048 px).
+    """
+    return max(2.0, 0.01 * max(shape))
+
+
+def tangent_field(rgb: np.ndarray, sigma_t: float | None = None,
+                  sigma_d: float = GRADIENT_SIGMA) -> tuple[np.ndarray, np.ndarray]:
+    """Edge tangent field from the smoothed structure tensor (Kyprianidis et al. 2011).
+
+    Parameters
+    ----------
+    rgb : (H, W, 3) float array in [0, 1]
+    sigma_t : float, pixels, optional
+        Tensor smoothing; default :func:`tensor_sigma`.
+    sigma_d : float, pixels
+        Derivative scale.
+
+    Returns
+    -------
+    angle : (H, W) float32 array, radians in (-pi/2, pi/2]
+        Direction of the minor eigenvector: along edges, across the gradient.  Axial: the
+        angle and the angle + pi are the same direction.
+    coherence : (H, W) float32 array in [0, 1]
+        ((l1 - l2) / (l1 + l2))^2: 1 along a clean edge, 0 in flat or isotropic areas.
+
+    Notes
+    -----
+    The tensor is summed over the three channels, so colour edges of equal lightness count.
+    Images larger than :data:`TENSOR_MAX_SIDE` are analysed on a reduced copy and the
+    smoothed tensor is resized back before the eigen-analysis, which keeps a 2048 x 2048
+    reference near a fifth of a second.
+    """
+    h, w = rgb.shape[:2]
+    sigma_t = tensor_sigma((h, w)) if sigma_t is None else float(sigma_t)
+    # derivatives and smoothing on a copy of at most TENSOR_MAX_SIDE pixels: the flow is
+    # smooth at the scale of sigma_t, far coarser than that copy's pixels
+    scale = min(1.0, TENSOR_MAX_SIDE / max(h, w))
+    img = rgb.astype(np.float32)
+    if scale < 1.0:
+        img = cv2.resize(img, (max(1, round(w * scale)), max(1, round(h * scale))),
+                         interpolation=cv2.INTER_AREA)
+    img = cv2.GaussianBlur(img, (0, 0), max(sigma_d * scale, 0.5))
+    gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
+    gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
+    tensor = np.dstack([(gx * gx).sum(axis=2), (gx * gy).sum(axis=2), (gy * gy).sum(axis=2)])
+    tensor = cv2.GaussianBlur(tensor, (0, 0), sigma_t * scale)
+    if scale < 1.0:
+        tensor = cv2.resize(tensor, (w, h), interpolation=cv2.INTER_LINEAR)
+    e, f, g = tensor[..., 0], tensor[..., 1], tensor[..., 2]
+    # major eigenvector (across edges) at 0.5 atan2(2F, E - G); the tangent is 90 deg off
+    angle = 0.5 * np.arctan2(2 * f, e - g) + np.float32(np.pi / 2)
+    angle[angle > np.pi / 2] -= np.float32(np.pi)
+    root = np.sqrt((e - g) ** 2 + 4 * f * f)
+    total = e + g
+    coherence = np.square(root / np.maximum(total, np.float32(1e-12)))
+    coherence[total <= 1e-12] = 0.0
+    return angle.astype(np.float32), coherence.astype(np.float32)
+
+
+def graph_segmentation(rgb: np.ndarray, *, max_side: int = 384, k: float = 400.0,
+                       sigma: float = 0.8, min_fraction: float = 0.002) -> np.ndarray:
+    """Unsupervised segmentation into regions (Felzenszwalb-Huttenlocher graph cut).
+
+    The default label source when no label image or model is given: it needs no model
+    weights, runs in about a tenth of a second, and its segments follow colour boundaries
+    the way a semantic region usually does (``bench/bench_segmentation.py`` compares it
+    with SLIC superpixels and mean-shift clustering).
+
+    Parameters
+    ----------
+    rgb : (H, W, 3) float array in [0, 1]
+    max_side : int
+        The image is segmented at this long side at most, then labels are resized back.
+    k : float
+        Scale of observation: larger gives larger segments.
+    sigma : float
+        Pre-smoothing of the graph cut, in working pixels.
+    min_fraction : float
+        Smallest segment, as a fraction of the working image's area.
+
+    Returns
+    -------
+    (H, W) int32 array of labels 0..n-1.
+    """
+    h, w = rgb.shape[:2]
+    scale = min(1.0, max_side / max(h, w))
+    work = (np.clip(rgb, 0, 1) * 255).astype(np.uint8)[:, :, ::-1]      # BGR for OpenCV
+    if scale < 1.0:
+        work = cv2.resize(work, (max(1, round(w * scale)), max(1, round(h * scale))),
+                          interpolation=cv2.INTER_AREA)
+    min_size = max(4, int(min_fraction * work.shape[0] * work.shape[1]))
+    seg = cv2.ximgproc.segmentation.createGraphSegmentation(sigma=sigma, k=k,
+                                                            min_size=min_size)
+    labels = seg.processImage(work).astype(np.int32)
+    if scale < 1.0:
+        labels = cv2.resize(labels, (w, h), interpolation=cv2.INTER_NEAREST)
+    return labels
+
+
+def load_label_image(path, shape: tuple[int, int] | None = None) -> np.ndarray:
+    """Read a user label image: an index PNG (one channel) or a colour-coded PNG.
+
+    Parameters
+    ----------
+    path : str or Path
+    shape : (H, W), optional
+        The reference's shape.  A label image of another size but the same aspect ratio
+        is resized with nearest-neighbour sampling; another aspect ratio is an error.
+
+    Returns
+    -------
+    (H, W) int32 array.  Index images keep their values; colour images get one label per
+    distinct colour, numbered in order of first appearance in raster order.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"Label image {str(path)!r} does not exist; check the path.")
+    data = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if data is None:
+        raise ValueError(f"OpenCV could not read {str(path)!r}; save the labels as PNG.")
+    if data.ndim == 3 and data.shape[2] == 1:
+        data = data[:, :, 0]
+    if data.ndim == 3:
+        colours = data[:, :, :3].reshape(-1, 3)
+        _, first, inverse = np.unique(colours, axis=0, return_index=True, return_inverse=True)
+        # renumber by first appearance so labels do not depend on colour values
+        order = np.argsort(np.argsort(first))
+        labels = order[inverse.ravel()].reshape(data.shape[:2]).astype(np.int32)
+    else:
+        labels = data.astype(np.int32)
+    if shape is not None and labels.shape != tuple(shape):
+        h, w = labels.shape
+        if abs(h * shape[1] - w * shape[0]) > max(h, w, *shape):
+            raise ValueError(f"The label image is {w} x {h} but the reference is "
+                             f"{shape[1]} x {shape[0]}; make them the same size.")
+        labels = cv2.resize(labels, (shape[1], shape[0]), interpolation=cv2.INTER_NEAREST)
+    return labels
+
+
+class OnnxSegmenter:
+    """A user-chosen ONNX segmentation model, run with OpenCV's dnn module.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.onnx`` file.  It must take one image tensor (1, 3, H, W) and return class
+        scores (1, C, h, w); labels are the argmax over C, resized to the reference.
+    input_size : (width, height)
+        The size the image is resized to before the model.
+    mean : (3,) floats, RGB, in 0..255
+        Subtracted after scaling.
+    scale : float
+        Multiplies the 0..255 pixel values (1/255 for models trained on [0, 1] input).
+    """
+
+    def __init__(self, path, input_size: tuple[int, int] = (512, 512),
+                 mean=(0.0, 0.0, 0.0), scale: float = 1 / 255):
+        path = Path(path)
+        if not path.is_file():
+            raise ValueError(f"Segmentation model {str(path)!r} does not exist; choose an "
+                             ".onnx file or leave the model empty to use the built-in "
+                             "segmentation.")
+        try:
+            self.net = cv2.dnn.readNetFromONNX(str(path))
+        except cv2.error as exc:
+            raise ValueError(f"OpenCV could not load {str(path)!r} as an ONNX model "
+                             f"({_first_line(exc)}); export the model again with a "
+                             "standard opset, or leave the model empty.") from exc
+        self.path = path
+        self.input_size = (int(input_size[0]), int(input_size[1]))
+        self.mean = tuple(float(m) for m in mean)
+        self.scale = float(scale)
+
+    def __call__(self, rgb: np.ndarray) -> np.ndarray:
+        """Labels (H, W) int32 for an (H, W, 3) float RGB image in [0, 1]."""
+        h, w = rgb.shape[:2]
+        img = (np.clip(rgb, 0, 1) * 255).astype(np.float32)
+        blob = cv2.dnn.blobFromImage(img, self.scale, self.input_size, self.mean,
+                                     swapRB=False, crop=False)
+        try:
+            self.net.setInput(blob)
+            out = self.net.forward()
+        except cv2.error as exc:
+            raise ValueError(f"The segmentation model {self.path.name!r} failed to run "
+                             f"({_first_line(exc)}); it must take a (1, 3, H, W) image "
+                             "and return (1, C, h, w) class scores.") from exc
+        if out.ndim != 4 or out.shape[0] != 1:
+            raise ValueError(f"The segmentation model returned shape {out.shape}; "
+                             "expected (1, C, h, w) class scores.")
+        labels = out[0].argmax(axis=0).astype(np.int32)
+        return cv2.resize(labels, (w, h), interpolation=cv2.INTER_NEAREST)
+
+
+def _first_line(exc: Exception) -> str:
+    text = str(exc).strip().splitlines()
+    return text[-1].strip() if text else type(exc).__name__

@@ -1,0 +1,409 @@
+"""The autocomplete session: stroke history in, suggestions out, edits in between.
+
+The Blender add-on and headless pipelines drive an :class:`Autocompleter` per layer and
+frame: ``add_stroke`` after every finished stroke, then ``accept``, ``reject`` or one of the
+edits, which all return the new :class:`Suggestion`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .grouping import group_exemplar
+from .inference import (FillParams, axial_difference, infer_density, infer_orientation,
+                        orientation_field, radius_map)
+from .reference import Reference, sample_nearest
+from .region import (check_mask, colour_region, combine_regions, expand_region,
+                     label_region, nearest_component, scissors_region)
+from .stroke import Stroke, transform_stroke
+from .synthesis import covered_area, synthesize_detailed
+
+__all__ = ["Autocompleter", "Suggestion", "batch_fill", "auto_colour", "srgb_to_linear"]
+
+
+@dataclass
+class Suggestion:
+    """What the artist is offered.
+
+    Attributes
+    ----------
+    exemplar : list of int
+        Indices into the session's history of the exemplar strokes, oldest first.
+    region : (H, W) bool array
+        The region being filled, without the area existing strokes already cover.
+    inferred_region : (H, W) bool array
+        The whole region (what inference or the artist chose), covered area included.
+    strokes : list of Stroke
+        The suggested strokes (never the artist's own).
+    params : FillParams
+        Spacing, lightness and gradient coefficients, follow-flow flag.
+    orientation : float or (H, W) float array
+        The frame the strokes were oriented in (radians).
+    colour_shared, label_shared : bool
+        How the region was found: GrabCut on colour, the label's region, or both.
+    density_r2 : float
+        R^2 of the density fit (the model is used from 0.5 on).
+    timings : dict of str to float, seconds
+    """
+
+    exemplar: list[int]
+    region: np.ndarray
+    strokes: list[Stroke]
+    params: FillParams
+    orientation: object
+    inferred_region: np.ndarray | None = None
+    colour_shared: bool = False
+    label_shared: bool = False
+    density_r2: float = 0.0
+    timings: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.strokes)
+
+
+def srgb_to_linear(c: np.ndarray) -> np.ndarray:
+    """sRGB in [0, 1] to linear light (Blender stores vertex colours linear)."""
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def auto_colour(strokes: Sequence[Stroke], reference: Reference) -> list[Stroke]:
+    """Copies of ``strokes`` whose per-point colour is the reference's colour under it.
+
+    Colours are linear RGB (what Blender's vertex colour holds); each point keeps its own
+    alpha, or 1 where the stroke had no colour.  Points off the image take the border's.
+    """
+    out = []
+    for s in strokes:
+        rgb = srgb_to_linear(sample_nearest(reference.rgb, s.points))
+        alpha = s.color[:, 3:4] if s.color is not None else np.ones((len(s), 1))
+        out.append(s.replace(color=np.hstack([rgb, alpha])))
+    return out
+
+
+def batch_fill(exemplar: Sequence[Stroke], reference: Reference, region: np.ndarray,
+               params: FillParams, *, existing: Sequence[Stroke] = (), iterations: int = 15,
+               seed: int = 0, orientation=None) -> tuple[list[Stroke], object]:
+    """Fill ``region`` with ``exemplar`` under ``params``, with no inference at all.
+
+    The paper's comparison mode: the artist picks the exemplar strokes, the region and the
+    properties.  ``orientation`` overrides the frame ``params.follow_flow`` implies.
+
+    Returns
+    -------
+    strokes : list of Stroke
+    orientation : float or (H, W) array, the frame used
+    """
+    exemplar = list(exemplar)
+    if not exemplar:
+        raise ValueError("Batch fill needs at least one exemplar stroke: select the strokes "
+                         "to repeat first.")
+    region = check_mask(region, reference.shape)
+    if not region.any():
+        raise ValueError("The batch-fill region is empty: draw or pick a region first.")
+    if orientation is None:
+        orientation = orientation_field(exemplar, reference, params.follow_flow)
+    res = synthesize_detailed(exemplar, reference, region, orientation=orientation,
+                              radius=radius_map(params, reference), existing=existing,
+                              iterations=iterations, seed=seed,
+                              axial=np.ndim(orientation) > 0)
+    return res.strokes, orientation
+
+
+class Autocompleter:
+    """An autocomplete session over one reference (one layer and frame of a drawing).
+
+    Parameters
+    ----------
+    reference : Reference
+    iterations : int
+        EM iterations of each synthesis.
+    seed : int
+        Base seed; every suggestion is deterministic for the same history.
+    auto_colour : bool
+        Colour suggested strokes from the reference under them.
+
+    Attributes
+    ----------
+    history : list of Stroke
+        Every stroke of the layer, in the order added: the artist's and accepted ones.
+    autocompleted : list of bool
+        Per history stroke, True for accepted suggestions.
+    suggestion : Suggestion or None
+        The pending suggestion.
+    """
+
+    def __init__(self, reference: Reference, *, iterations: int = 15, seed: int = 0,
+                 auto_colour: bool = False):
+        if not isinstance(reference, Reference):
+            raise ValueError("An Autocompleter needs a core.Reference.")
+        self.reference = reference
+        self.iterations = int(iterations)
+        self.seed = int(seed)
+        self.auto_colour = bool(auto_colour)
+        self.history: list[Stroke] = []
+        self.autocompleted: list[bool] = []
+        self.suggestion: Suggestion | None = None
+
+    # ---- the stroke stream -------------------------------------------------------------
+    def add_stroke(self, stroke: Stroke) -> Suggestion | None:
+        """Record a finished stroke of the artist's and look for a repetition.
+
+        Returns the new suggestion, or None when the recent strokes do not repeat (fewer
+        than two similar strokes, a stroke whose centre is off the reference, or a region
+        that comes out empty).  Any earlier suggestion is replaced either way.
+        """
+        if not isinstance(stroke, Stroke):
+            raise ValueError(f"add_stroke takes a core.Stroke, not {type(stroke).__name__}.")
+        self.history.append(stroke)
+        self.autocompleted.append(False)
+        self.suggestion = None
+        if not self._on_image(stroke):
+            return None
+        t0 = time.perf_counter()
+        manual = [i for i, auto in enumerate(self.autocompleted) if not auto]
+        grouping = group_exemplar(self.history, self.reference, manual)
+        t_group = time.perf_counter() - t0
+        if not grouping.valid:
+            return None
+        exemplar = [self.history[i] for i in grouping.indices]
+        exemplar = [s for s in exemplar if self._on_image(s)]
+        if len(exemplar) < 2:
+            return None
+        t1 = time.perf_counter()
+        region = self._infer_region(exemplar, grouping)
+        t_region = time.perf_counter() - t1
+        if not region.any():
+            return None
+        t2 = time.perf_counter()
+        spacing, lc, gc, r2 = infer_density(exemplar, self.reference)
+        params = FillParams(spacing, lc, gc, infer_orientation(exemplar, self.reference))
+        orientation = orientation_field(exemplar, self.reference, params.follow_flow)
+        t_infer = time.perf_counter() - t2
+        suggestion = self._fill(grouping.indices, region, params, orientation)
+        suggestion.colour_shared = grouping.colour_shared
+        suggestion.label_shared = grouping.label_shared
+        suggestion.density_r2 = r2
+        suggestion.timings.update(grouping=t_group, region=t_region, inference=t_infer,
+                                  total=time.perf_counter() - t0)
+        self.suggestion = suggestion
+        return suggestion
+
+    def accept(self, indices: Sequence[int] | None = None) -> list[int]:
+        """Move all (or the given) suggested strokes into the history as autocompleted.
+
+        Returns the history indices of the accepted strokes.  The suggestion is cleared.
+        """
+        sug = self._need_suggestion("accept")
+        chosen = range(len(sug.strokes)) if indices is None else self._check_indices(
+            indices, len(sug.strokes), "suggested stroke")
+        start = len(self.history)
+        for i in chosen:
+            self.history.append(sug.strokes[i])
+            self.autocompleted.append(True)
+        self.suggestion = None
+        return list(range(start, len(self.history)))
+
+    def reject(self) -> None:
+        """Drop the pending suggestion (nothing else changes)."""
+        self.suggestion = None
+
+    def remove_strokes(self, indices: Sequence[int]) -> None:
+        """Forget history strokes the artist erased or undid (indices into the history).
+
+        A pending suggestion survives, with its exemplar indices renumbered, unless one of
+        its exemplar strokes was removed; then it is cleared.
+        """
+        gone = set(self._check_indices(indices, len(self.history), "history stroke"))
+        if not gone:
+            return
+        keep = [i for i in range(len(self.history)) if i not in gone]
+        renumber = {old: new for new, old in enumerate(keep)}
+        self.history = [self.history[i] for i in keep]
+        self.autocompleted = [self.autocompleted[i] for i in keep]
+        if self.suggestion is not None:
+            if gone & set(self.suggestion.exemplar):
+                self.suggestion = None
+            else:
+                self.suggestion.exemplar = [renumber[i] for i in self.suggestion.exemplar]
+
+    # ---- edits of the pending suggestion ------------------------------------------------
+    def regenerate(self, *, region: np.ndarray | None = None, seed: int | None = None,
+                   **changes) -> Suggestion:
+        """Synthesise again with changed properties or a new region.
+
+        ``changes`` are FillParams fields: ``spacing``, ``lightness_coeff``,
+        ``gradient_coeff``, ``follow_flow``.  Changing ``follow_flow`` resets the frame to
+        the flow or the global one; otherwise the current (possibly bent) frame is kept.
+        """
+        sug = self._need_suggestion("regenerate")
+        params = sug.params.with_changes(**changes)
+        if region is not None:
+            region = check_mask(region, self.reference.shape)
+            if not region.any():
+                raise ValueError("The new region is empty; draw a region with some area.")
+        else:
+            region = sug.inferred_region
+        orientation = sug.orientation
+        if "follow_flow" in changes and changes["follow_flow"] != sug.params.follow_flow:
+            orientation = orientation_field(self._exemplar_strokes(sug), self.reference,
+                                            params.follow_flow)
+        if seed is not None:
+            self.seed = int(seed)
+        new = self._fill(sug.exemplar, region, params, orientation)
+        new.colour_shared, new.label_shared = sug.colour_shared, sug.label_shared
+        new.density_r2 = sug.density_r2
+        self.suggestion = new
+        return new
+
+    def edit_region(self, points, mode: str = "new") -> Suggestion:
+        """New / add / subtract region from a closed intelligent-scissors path."""
+        sug = self._need_suggestion("edit the region of")
+        cut = scissors_region(self.reference, points)
+        return self.regenerate(region=combine_regions(sug.inferred_region, cut, mode))
+
+    def expand_region(self, width: float) -> Suggestion:
+        """Grow the region by ``width`` pixels and fill again."""
+        sug = self._need_suggestion("expand the region of")
+        return self.regenerate(region=expand_region(sug.inferred_region, width))
+
+    def set_region(self, mask: np.ndarray) -> Suggestion:
+        """Replace the region with the artist's mask and fill again."""
+        self._need_suggestion("set the region of")
+        return self.regenerate(region=mask)
+
+    def bend_orientation(self, polyline, radius: float) -> Suggestion:
+        """Bend the orientation frame along a drag; the suggestions it touches turn with it.
+
+        Within ``radius`` pixels of the polyline the frame turns towards the drag direction
+        (fully on the line, fading to nothing at the radius).  Suggested strokes whose
+        centre lies within the radius rotate about their centre by how much the frame
+        turned there; the rest, and the artist's strokes, do not move.  Later
+        regenerations keep the bent frame.
+        """
+        sug = self._need_suggestion("bend the orientation of")
+        line = np.asarray(polyline, dtype=np.float64)
+        if line.ndim != 2 or line.shape[1] != 2 or len(line) < 2:
+            raise ValueError("An orientation gesture needs at least two points (a drag), "
+                             f"got shape {line.shape}.")
+        if not np.all(np.isfinite(line)):
+            raise ValueError("The gesture contains NaN or infinite coordinates.")
+        radius = float(radius)
+        if not radius > 0:
+            raise ValueError(f"The brush radius must be positive (pixels), got {radius}.")
+        seg = np.diff(line, axis=0)
+        keep = np.hypot(seg[:, 0], seg[:, 1]) > 1e-9
+        if not keep.any():
+            raise ValueError("The gesture does not move: drag across the canvas.")
+        old = sug.orientation
+        h, w = self.reference.shape
+        field = np.full((h, w), float(old)) if np.ndim(old) == 0 else np.array(old, float)
+        # sample the drag densely; each sample carries the direction of its segment
+        samples, dirs = [], []
+        for (a, b), ok in zip(zip(line[:-1], line[1:]), keep):
+            if not ok:
+                continue
+            n = max(2, int(np.ceil(np.hypot(*(b - a)) / max(radius / 8, 0.5))) + 1)
+            t = np.linspace(0, 1, n)[:, None]
+            samples.append(a + t * (b - a))
+            dirs.append(np.full(n, np.arctan2(b[1] - a[1], b[0] - a[0])))
+        samples, dirs = np.concatenate(samples), np.concatenate(dirs)
+        x0, y0 = np.floor(samples.min(axis=0) - radius).astype(int)
+        x1, y1 = np.ceil(samples.max(axis=0) + radius).astype(int)
+        x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1 + 1, w), min(y1 + 1, h)
+        if x0 >= x1 or y0 >= y1:
+            raise ValueError("The gesture is off the reference; drag over the image.")
+        yy, xx = np.mgrid[y0:y1, x0:x1]
+        pix = np.column_stack([xx.ravel() + 0.5, yy.ravel() + 0.5])
+        dist, idx = cKDTree(samples).query(pix, k=1)
+        weight = np.clip(1.0 - dist / radius, 0.0, 1.0).reshape(yy.shape)
+        target = dirs[idx].reshape(yy.shape)
+        patch = field[y0:y1, x0:x1]
+        field[y0:y1, x0:x1] = patch + weight * axial_difference(target, patch)
+        # turn the touched suggestions by the frame's change at their centre
+        strokes = list(sug.strokes)
+        if strokes:
+            cents = np.array([s.centroid for s in strokes])
+            near, _ = cKDTree(samples).query(cents, k=1)
+            touched = np.flatnonzero(near < radius)
+            before = (np.full(len(touched), float(old)) if np.ndim(old) == 0
+                      else sample_nearest(old, cents[touched]))
+            after = sample_nearest(field, cents[touched])
+            for i, turn in zip(touched, axial_difference(after, before)):
+                strokes[i] = transform_stroke(strokes[i], float(turn), cents[i])
+        new = Suggestion(list(sug.exemplar), sug.region, strokes, sug.params, field,
+                         sug.inferred_region, sug.colour_shared, sug.label_shared,
+                         sug.density_r2)
+        self.suggestion = new
+        return new
+
+    def batch_fill(self, exemplar: Sequence[int], region: np.ndarray,
+                   params: FillParams) -> Suggestion:
+        """Fill ``region`` with the given history strokes and properties; no inference."""
+        chosen = self._check_indices(exemplar, len(self.history), "history stroke")
+        if not chosen:
+            raise ValueError("Batch fill needs at least one exemplar stroke: select the "
+                             "strokes to repeat first.")
+        region = check_mask(region, self.reference.shape)
+        if not region.any():
+            raise ValueError("The batch-fill region is empty: draw or pick a region first.")
+        orientation = orientation_field([self.history[i] for i in chosen], self.reference,
+                                        params.follow_flow)
+        self.suggestion = self._fill(sorted(chosen), region, params, orientation)
+        return self.suggestion
+
+    # ---- internals -----------------------------------------------------------------------
+    def _fill(self, exemplar_idx: Sequence[int], region: np.ndarray, params: FillParams,
+              orientation) -> Suggestion:
+        t0 = time.perf_counter()
+        exemplar = [self.history[i] for i in exemplar_idx]
+        radius = radius_map(params, self.reference)
+        res = synthesize_detailed(exemplar, self.reference, region, orientation=orientation,
+                                  radius=radius, existing=self.history,
+                                  iterations=self.iterations, seed=self.seed,
+                                  axial=np.ndim(orientation) > 0)
+        strokes = auto_colour(res.strokes, self.reference) if self.auto_colour else res.strokes
+        shown = region & ~covered_area(self.history, region, radius)
+        timings = {f"synthesis_{k}": v for k, v in res.timings.items()}
+        timings["synthesis"] = time.perf_counter() - t0
+        return Suggestion(list(exemplar_idx), shown, strokes, params, orientation,
+                          inferred_region=region, timings=timings)
+
+    def _infer_region(self, exemplar: Sequence[Stroke], grouping) -> np.ndarray:
+        parts = []
+        if grouping.colour_shared:
+            parts.append(colour_region(self.reference, exemplar))
+        if grouping.label_shared:
+            parts.append(label_region(self.reference, grouping.label))
+        if not parts:
+            return np.zeros(self.reference.shape, bool)
+        region = parts[0] if len(parts) == 1 else parts[0] & parts[1]
+        return nearest_component(region, exemplar[-1].centroid)
+
+    def _exemplar_strokes(self, sug: Suggestion) -> list[Stroke]:
+        return [self.history[i] for i in sug.exemplar]
+
+    def _on_image(self, stroke: Stroke) -> bool:
+        h, w = self.reference.shape
+        x, y = stroke.centroid
+        return 0 <= x < w and 0 <= y < h
+
+    def _need_suggestion(self, action: str) -> Suggestion:
+        if self.suggestion is None:
+            raise ValueError(f"There is no suggestion to {action}: draw a few similar "
+                             "strokes first, or use batch fill.")
+        return self.suggestion
+
+    @staticmethod
+    def _check_indices(indices, size: int, what: str) -> list[int]:
+        out = []
+        for i in indices:
+            if int(i) != i or not 0 <= int(i) < size:
+                raise ValueError(f"{i} is not a valid {what} index (there are {size}).")
+            out.append(int(i))
+        return sorted(set(out))

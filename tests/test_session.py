@@ -1,0 +1,360 @@
+"""The autocomplete session: inference end to end, every edit, bad input."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from core import Autocompleter, FillParams, Reference, Stroke
+from core.inference import axial_difference
+from core.reference import sample_nearest
+from core.region import FAR_COLOUR, colour_distance, scissors_region
+from core.session import srgb_to_linear
+from tests.scenes import (disk, hatch_row, line_stroke, ramp_scene, regions_scene,
+                          sphere_scene)
+
+DATA = Path(__file__).parent / "data"
+
+
+def iou(a, b):
+    return (a & b).sum() / (a | b).sum()
+
+
+def inside(mask, strokes):
+    c = np.array([s.centroid for s in strokes])
+    return mask[np.floor(c[:, 1]).astype(int), np.floor(c[:, 0]).astype(int)]
+
+
+@pytest.fixture()
+def scene():
+    img, d, sq = regions_scene()
+    return Reference.from_array(img), d, sq
+
+
+def stipple_then_hatch(ac):
+    for k in range(6):
+        ac.add_stroke(Stroke([[165.0 + 6 * k, 110.0], [165.5 + 6 * k, 110.5]]))
+    sug = None
+    for s in hatch_row((80, 85), np.pi / 4, 6, 6.0, 10):
+        sug = ac.add_stroke(s)
+    return sug
+
+
+def test_hatching_one_region_after_stippling_another(scene):
+    ref, d, sq = scene
+    ac = Autocompleter(ref)
+    sug = stipple_then_hatch(ac)
+    assert sug is not None and sug.exemplar == list(range(6, 12))
+    assert iou(sug.inferred_region, d) >= 0.85
+    assert len(sug.strokes) > 50 and inside(d, sug.strokes).all()
+    assert not any(s is h for s in sug.strokes for h in ac.history)
+    assert sug.params.spacing == pytest.approx(6.0, rel=0.05)
+
+
+def test_the_second_stroke_already_suggests_and_a_different_stroke_clears(scene):
+    ref, d, _ = scene
+    ac = Autocompleter(ref)
+    assert ac.add_stroke(line_stroke((80, 90), 0.7, 10)) is None
+    assert ac.add_stroke(line_stroke((86, 90), 0.7, 10)) is not None
+    # a long curve, nothing like the hatches: no suggestion, and the old one is gone
+    curve = Stroke(np.column_stack([np.linspace(60, 120, 30),
+                                    100 + 20 * np.sin(np.linspace(0, 3, 30))]))
+    assert ac.add_stroke(curve) is None and ac.suggestion is None
+
+
+def test_a_neighbour_of_similar_colour_with_another_label_is_not_leaked_into():
+    img = np.full((200, 300, 3), 90, np.uint8)
+    img[40:160, 30:150] = (200, 60, 60)
+    img[40:160, 150:270] = (200, 60, 60)          # the same red: another object all the same
+    labels = np.zeros((200, 300), np.int32)
+    labels[40:160, 30:150] = 1
+    labels[40:160, 150:270] = 2
+    ref = Reference.from_array(img, labels=labels)
+    left = labels == 1
+    ac = Autocompleter(ref)
+    sug = None
+    for s in hatch_row((110, 70), np.pi / 3, 6, 7.0, 12):
+        sug = ac.add_stroke(s)
+    assert sug.colour_shared and sug.label_shared
+    assert iou(sug.inferred_region, left) >= 0.85
+    assert (sug.inferred_region & (labels == 2)).sum() < 0.02 * (labels == 2).sum()
+    # the same strokes without labels: colour alone takes both halves
+    blind = Autocompleter(Reference.from_array(img, labels=np.zeros((200, 300), np.int32)))
+    for s in hatch_row((110, 70), np.pi / 3, 6, 7.0, 12):
+        out = blind.add_stroke(s)
+    assert (out.inferred_region & (labels == 2)).sum() > 0.5 * (labels == 2).sum()
+
+
+def test_on_a_real_photograph_the_region_is_what_the_strokes_were_drawn_on():
+    """Hatching the wooden table of the coffee photo: the region is table, not cup."""
+    ref = Reference.from_file(DATA / "coffee.png")
+    ac = Autocompleter(ref)
+    sug = None
+    for s in hatch_row((300, 60), 0.3, 6, 6.0, 10):
+        sug = ac.add_stroke(s)
+    assert sug is not None
+    region = sug.inferred_region
+    assert 0.05 < region.mean() < 0.6
+    ex = [ac.history[i] for i in sug.exemplar]
+    colours = ref.patch_mean_lab(np.array([e.centroid for e in ex]), 6.0) * 10
+    near = colour_distance(ref.lab[region] * 10, colours) < FAR_COLOUR
+    assert near.mean() > 0.9
+    white_cup = ref.lightness > 85
+    assert (region & white_cup).sum() < 0.02 * region.sum()
+    # parallel strokes on wood grain keep one frame (they do not swirl with the texture)
+    assert not sug.params.follow_flow
+
+
+def test_strokes_along_the_image_flow_follow_it_in_the_suggestion():
+    img, ball = sphere_scene()
+    ref = Reference.from_array(img)
+    ac = Autocompleter(ref)
+    sug = None
+    for t in np.linspace(-0.6, 0.6, 7):                      # round the ball, along its rim
+        x, y = 128 + 70 * np.cos(t), 128 + 70 * np.sin(t)
+        sug = ac.add_stroke(line_stroke((x, y), np.arctan2(y - 128, x - 128) + np.pi / 2, 8))
+    assert sug is not None and sug.params.follow_flow
+    assert iou(sug.inferred_region, ball) > 0.85
+    c = np.array([s.centroid for s in sug.strokes])
+    angles = np.array([s.angle for s in sug.strokes])
+    field = sample_nearest(ref.tangent, c)
+    strong = sample_nearest(ref.coherence, c) > 0.3
+    assert np.degrees(np.median(np.abs(axial_difference(angles, field)[strong]))) < 10
+
+
+def test_density_following_lightness_reaches_the_properties():
+    ref = Reference.from_array(ramp_scene())
+    ac = Autocompleter(ref)
+    x, sug = 10.0, None
+    while x < 240:
+        sug = ac.add_stroke(line_stroke((x, 128), np.pi / 2, 6))
+        x += 4.0 + 0.12 * ref.lightness[128, int(x)]
+    assert sug is not None and sug.params.lightness_coeff > 0.05
+    c = np.array([s.centroid for s in sug.strokes])
+    assert np.sum(c[:, 0] < 80) > 2 * np.sum(c[:, 0] > 176)       # denser where darker
+
+
+# ---- edits -----------------------------------------------------------------------------
+
+@pytest.fixture()
+def hatched(scene):
+    ref, d, sq = scene
+    ac = Autocompleter(ref)
+    stipple_then_hatch(ac)
+    return ac, d, sq
+
+
+def test_spacing_changes_the_count_the_right_way(hatched):
+    ac, _, _ = hatched
+    base = len(ac.suggestion)
+    sparse = len(ac.regenerate(spacing=12.0))
+    dense = len(ac.regenerate(spacing=4.5))
+    assert sparse < 0.45 * base < base < dense
+    assert ac.suggestion.params.spacing == 4.5
+
+
+def test_lightness_coefficient_makes_dark_areas_denser():
+    ref = Reference.from_array(ramp_scene())
+    ac = Autocompleter(ref)
+    for k in range(4):
+        ac.add_stroke(line_stroke((100 + 8 * k, 128), np.pi / 2, 6))
+    sug = ac.regenerate(spacing=4.0, lightness_coeff=0.1)
+    c = np.array([s.centroid for s in sug.strokes])
+    assert np.sum(c[:, 0] < 64) > 2.5 * np.sum(c[:, 0] > 192)
+
+
+def test_follow_flow_toggle_switches_the_frame(hatched):
+    ac, _, _ = hatched
+    assert np.ndim(ac.suggestion.orientation) == 0
+    flowing = ac.regenerate(follow_flow=True)
+    assert flowing.params.follow_flow and np.ndim(flowing.orientation) == 2
+    assert np.ndim(ac.regenerate(follow_flow=False).orientation) == 0
+
+
+def test_scissors_new_add_and_subtract(hatched):
+    """Anchors are clicked on or near a boundary; the live wire snaps to it between them."""
+    ac, d, sq = hatched
+    corners = [(152, 62), (232, 62), (232, 202), (152, 202)]        # round the square
+    new = ac.edit_region(corners, "new")
+    assert iou(new.inferred_region, sq) > 0.85 and inside(sq, new.strokes).mean() > 0.97
+    t = np.linspace(0, 2 * np.pi, 7, endpoint=False)
+    rim = np.column_stack([89.6 + 53 * np.cos(t), 102.4 + 53 * np.sin(t)])   # near the disk
+    both = ac.edit_region(rim, "add")
+    assert iou(both.inferred_region, d | sq) > 0.85
+    cut = ac.edit_region(corners, "subtract")
+    assert iou(cut.inferred_region, d) > 0.85
+    assert not inside(scissors_region(ac.reference, corners), cut.strokes).any()
+    with pytest.raises(ValueError, match="three points"):
+        ac.edit_region([(10, 10), (20, 20)], "new")
+    with pytest.raises(ValueError, match="mode"):
+        ac.edit_region(corners, "sideways")
+
+
+def test_expand_grows_the_region_by_the_width(hatched):
+    ac, d, _ = hatched
+    before = ac.suggestion.inferred_region.sum()
+    n_before = len(ac.suggestion)
+    grown = ac.expand_region(8)
+    radius = np.sqrt(before / np.pi)
+    assert grown.inferred_region.sum() / before == pytest.approx(((radius + 8) / radius) ** 2,
+                                                                 rel=0.05)
+    assert len(grown) > n_before
+    with pytest.raises(ValueError, match="zero or more"):
+        ac.expand_region(-3)
+
+
+def test_set_region_keeps_strokes_in_the_mask(hatched):
+    ac, d, _ = hatched
+    half = d.copy()
+    half[:, 90:] = False
+    sug = ac.set_region(half)
+    assert inside(half, sug.strokes).all()
+    with pytest.raises(ValueError, match="empty"):
+        ac.set_region(np.zeros_like(d))
+    with pytest.raises(ValueError, match="shape"):
+        ac.set_region(np.ones((5, 5), bool))
+
+
+def test_a_gesture_turns_exactly_the_suggestions_it_touches(hatched):
+    ac, d, _ = hatched
+    before = ac.suggestion
+    history_before = [s.points.copy() for s in ac.history]
+    drag = np.array([[50.0, 100.0], [130.0, 100.0]])                 # horizontal
+    radius = 12.0
+    after = ac.bend_orientation(drag, radius)
+    c = np.array([s.centroid for s in before.strokes])
+    dist = np.where((c[:, 0] >= 50) & (c[:, 0] <= 130), np.abs(c[:, 1] - 100),
+                    np.minimum(np.hypot(c[:, 0] - 50, c[:, 1] - 100),
+                               np.hypot(c[:, 0] - 130, c[:, 1] - 100)))
+    moved = np.array([not np.allclose(a.points, b.points)
+                      for a, b in zip(before.strokes, after.strokes)])
+    close = dist < radius - 1
+    far = dist > radius + 1
+    assert moved[close].all() and not moved[far].any()
+    on_line = dist < 2
+    angles = np.array([s.angle for s in after.strokes])
+    assert np.degrees(np.abs(axial_difference(angles[on_line], 0.0))).max() < 15
+    for pts, s in zip(history_before, ac.history):
+        np.testing.assert_array_equal(pts, s.points)                # never the artist's
+    # the bent frame stays for the next regeneration
+    assert np.ndim(ac.regenerate(spacing=6.5).orientation) == 2
+    with pytest.raises(ValueError, match="at least two points"):
+        ac.bend_orientation([[50.0, 100.0]], radius)
+    with pytest.raises(ValueError, match="positive"):
+        ac.bend_orientation(drag, 0)
+
+
+def test_batch_fill_fills_only_the_chosen_region(scene):
+    ref, d, sq = scene
+    ac = Autocompleter(ref)
+    for s in hatch_row((170, 80), 0.0, 3, 7.0, 10):
+        ac.add_stroke(s)
+    ac.reject()
+    sug = ac.batch_fill([0, 1, 2], sq, FillParams(7.0))
+    assert len(sug) > 50 and inside(sq, sug.strokes).all()
+    assert sug.exemplar == [0, 1, 2]
+    with pytest.raises(ValueError, match="at least one exemplar"):
+        ac.batch_fill([], sq, FillParams(7.0))
+    with pytest.raises(ValueError, match="empty"):
+        ac.batch_fill([0], np.zeros_like(sq), FillParams(7.0))
+
+
+def test_auto_colour_takes_the_reference_colour(scene):
+    ref, d, _ = scene
+    ac = Autocompleter(ref, auto_colour=True)
+    sug = stipple_then_hatch(ac)
+    s = sug.strokes[0]
+    want = srgb_to_linear(sample_nearest(ref.rgb, s.points))
+    np.testing.assert_allclose(s.color[:, :3], want, atol=1e-6)
+    red = srgb_to_linear(np.array([200, 40, 40]) / 255)
+    assert np.mean([np.allclose(t.color[:, :3].mean(0), red, atol=0.05)
+                    for t in sug.strokes]) > 0.8
+
+
+def test_accept_all_or_some_and_reject(hatched):
+    ac, d, _ = hatched
+    n_hist = len(ac.history)
+    n_sug = len(ac.suggestion)
+    some = ac.accept([0, 2, 4])
+    assert some == [n_hist, n_hist + 1, n_hist + 2] and ac.suggestion is None
+    assert ac.autocompleted[-3:] == [True] * 3 and not any(ac.autocompleted[:n_hist])
+    # the artist goes on with the hatch row: the walk back skips the accepted strokes
+    row = hatch_row((80, 85), np.pi / 4, 8, 6.0, 10)
+    sug = ac.add_stroke(row[6])
+    assert sug is not None and all(not ac.autocompleted[i] for i in sug.exemplar)
+    assert len(sug.exemplar) == 7
+    everything = ac.accept()
+    assert len(everything) == len(sug.strokes) and len(ac.history) == n_hist + 4 + len(sug)
+    assert n_sug > 0
+    sug = ac.add_stroke(row[7])
+    # the accepted strokes cover the disk now: little is left to suggest
+    assert sug is None or len(sug.strokes) < 0.2 * n_sug
+    ac.reject()
+    assert ac.suggestion is None
+    with pytest.raises(ValueError, match="no suggestion"):
+        ac.accept()
+    with pytest.raises(ValueError, match="no suggestion"):
+        ac.regenerate(spacing=5)
+
+
+def test_erased_strokes_leave_the_history(hatched):
+    ac, _, _ = hatched
+    exemplar = list(ac.suggestion.exemplar)
+    ac.remove_strokes([0])                               # a stipple, not in the exemplar
+    assert len(ac.history) == 11 and ac.suggestion.exemplar == [e - 1 for e in exemplar]
+    ac.remove_strokes([ac.suggestion.exemplar[2]])       # one of the hatches
+    assert ac.suggestion is None
+    with pytest.raises(ValueError, match="not a valid"):
+        ac.remove_strokes([99])
+
+
+# ---- bad input ---------------------------------------------------------------------------
+
+def test_bad_strokes_and_off_image_strokes(scene):
+    ref, _, _ = scene
+    ac = Autocompleter(ref)
+    with pytest.raises(ValueError, match="core.Stroke"):
+        ac.add_stroke(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="NaN"):
+        ac.add_stroke(Stroke([[1.0, np.nan]]))
+    assert ac.add_stroke(line_stroke((-50, -50), 0.3, 10)) is None
+    assert ac.add_stroke(line_stroke((-56, -50), 0.3, 10)) is None
+    assert len(ac.history) == 2                      # kept, but nothing is inferred off it
+    assert ac.add_stroke(line_stroke((80, 90), 0.3, 10)) is None     # one stroke on image
+
+
+@pytest.mark.parametrize("kind", ["grey", "rgba", "16-bit"])
+def test_grey_rgba_and_16_bit_references_work(kind):
+    img, d, _ = regions_scene()
+    if kind == "grey":
+        arr = img.mean(axis=2).astype(np.uint8)
+    elif kind == "rgba":
+        arr = np.dstack([img, np.full(img.shape[:2], 255, np.uint8)])
+    else:
+        arr = img.astype(np.uint16) * 257
+    ac = Autocompleter(Reference.from_array(arr))
+    sug = None
+    for s in hatch_row((80, 85), np.pi / 4, 5, 6.0, 10):
+        sug = ac.add_stroke(s)
+    assert sug is not None and iou(sug.inferred_region, d) > 0.8
+
+
+def test_a_tiny_reference_does_not_crash():
+    img = np.zeros((8, 8, 3), np.uint8)
+    img[:, 4:] = 255
+    ac = Autocompleter(Reference.from_array(img))
+    out = [ac.add_stroke(line_stroke((1.5, 2 + k), 0.0, 2, 2)) for k in range(3)]
+    assert all(o is None or inside(np.ones((8, 8), bool), o.strokes).all() for o in out)
+
+
+def test_a_huge_reference_works():
+    size = 3000
+    img = np.full((size, size, 3), 235, np.uint8)
+    blob = disk((size, size), (1500, 1500), 90)
+    img[blob] = (30, 90, 160)
+    ac = Autocompleter(Reference.from_array(img))
+    sug = None
+    for s in hatch_row((1470, 1440), np.pi / 4, 5, 8.0, 12):
+        sug = ac.add_stroke(s)
+    assert sug is not None
+    assert iou(sug.inferred_region, blob) > 0.8 and inside(blob, sug.strokes).all()
