@@ -119,12 +119,12 @@ def select_quadrants(sites: np.ndarray, centres: np.ndarray, frame_angle: np.nda
         quadrant = np.take_along_axis(quadrant, order, axis=1)
         cand = np.take_along_axis(candidates, order, axis=1)
     if per_quadrant == 1:
-        for q in range(4):
-            in_q = quadrant == q
-            col = in_q.argmax(axis=1)          # first hit is the nearest
-            has = in_q.any(axis=1)
-            index[has, q] = cand[has, col[has]]
-            valid[has, q] = True
+        # one-hot over the quadrants: the first hit along the nearest-first axis is each
+        # quadrant's nearest candidate, for all four quadrants in one pass
+        hot = quadrant[:, :, None] == np.arange(4, dtype=np.int8)      # (N, C, 4)
+        col = hot.argmax(axis=1)                                       # (N, 4)
+        valid = np.take_along_axis(hot, col[:, None, :], axis=1)[:, 0, :]
+        index = np.where(valid, np.take_along_axis(cand, col, axis=1), 0)
         return index, valid
     for q in range(4):
         in_q = quadrant == q
