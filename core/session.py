@@ -158,16 +158,34 @@ class Autocompleter:
         than two similar strokes, a stroke whose centre is off the reference, or a region
         that comes out empty).  Any earlier suggestion is replaced either way.
         """
+        self.add_existing(stroke)
+        return self.suggest()
+
+    def add_existing(self, stroke: Stroke, autocompleted: bool = False) -> int:
+        """Record a stroke without looking for a repetition (strokes already on the layer
+        when the session starts, or suggestions accepted elsewhere).  Returns its index."""
         if not isinstance(stroke, Stroke):
             raise ValueError(f"add_stroke takes a core.Stroke, not {type(stroke).__name__}.")
         self.history.append(stroke)
-        self.autocompleted.append(False)
+        self.autocompleted.append(bool(autocompleted))
+        return len(self.history) - 1
+
+    def suggest(self) -> Suggestion | None:
+        """Look for a repetition ending at the newest of the artist's strokes, now.
+
+        What :meth:`add_stroke` does after recording the stroke; the pending suggestion is
+        replaced (by None when nothing repeats).
+        """
         self.suggestion = None
+        manual = [i for i, auto in enumerate(self.autocompleted) if not auto]
+        if not manual:
+            return None
+        stroke = self.history[manual[-1]]
         if not self._on_image(stroke):
             return None
         t0 = time.perf_counter()
-        manual = [i for i, auto in enumerate(self.autocompleted) if not auto]
-        grouping = group_exemplar(self.history, self.reference, manual)
+        history = self.history[:manual[-1] + 1]
+        grouping = group_exemplar(history, self.reference, manual)
         t_group = time.perf_counter() - t0
         if not grouping.valid:
             return None

@@ -1,0 +1,287 @@
+"""The one module that reads and writes Grease Pencil v3 drawings, in bulk numpy buffers.
+
+Nothing else in the add-on touches ``drawing.attributes``.  Reads take every attribute
+with ``foreach_get``; writes append strokes with ``add_strokes`` and fill every attribute
+with ``foreach_set``.  Traps handled here (see BLENDER_FACTS.md): new points get radius and
+opacity 0 unless written, ``remove_strokes(indices=[])`` removes everything, attribute
+references die when the drawing grows, and stale drawings after undo.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+__all__ = [
+    "KIND_ATTRIBUTE",
+    "KIND_MANUAL",
+    "KIND_AUTOCOMPLETED",
+    "KIND_SUGGESTION",
+    "StrokeBuffer",
+    "read_drawing",
+    "append_strokes",
+    "remove_strokes",
+    "move_strokes",
+    "selected_strokes",
+    "stroke_kinds",
+    "set_stroke_kinds",
+    "stroke_signatures",
+]
+
+KIND_ATTRIBUTE = ".autostroke_kind"
+"""Hidden CURVE attribute marking the strokes Autostroke wrote (0 or absent: the artist's)."""
+KIND_MANUAL = 0
+KIND_AUTOCOMPLETED = 1
+KIND_SUGGESTION = 2
+
+# data_type -> (foreach property, numpy dtype, components)
+_TYPES = {
+    "FLOAT": ("value", np.float32, 1),
+    "INT": ("value", np.int32, 1),
+    "INT8": ("value", np.int8, 1),
+    "BOOLEAN": ("value", bool, 1),
+    "FLOAT_VECTOR": ("vector", np.float32, 3),
+    "FLOAT2": ("vector", np.float32, 2),
+    "FLOAT_COLOR": ("color", np.float32, 4),
+    "BYTE_COLOR": ("color", np.float32, 4),
+    "INT32_2D": ("value", np.int32, 2),
+    "QUATERNION": ("value", np.float32, 4),
+    "FLOAT4X4": ("value", np.float32, 16),
+}
+
+# values for attributes the destination has but the strokes do not bring: Blender's own
+# defaults (a zero radius or opacity would make the stroke invisible)
+_DEFAULTS = {"radius": 0.01, "opacity": 1.0, "vertex_color": (0.0, 0.0, 0.0, 0.0)}
+
+
+@dataclass
+class StrokeBuffer:
+    """Strokes as flat arrays: every attribute of every point and every curve.
+
+    Attributes
+    ----------
+    offsets : (S + 1,) int array
+        Stroke s owns points ``offsets[s]:offsets[s + 1]``.
+    point : dict of name -> (data_type, (P, c) array)
+    curve : dict of name -> (data_type, (S, c) array)
+    """
+
+    offsets: np.ndarray
+    point: dict = field(default_factory=dict)
+    curve: dict = field(default_factory=dict)
+
+    @property
+    def count(self) -> int:
+        return len(self.offsets) - 1
+
+    @property
+    def sizes(self) -> np.ndarray:
+        return np.diff(self.offsets)
+
+    def positions(self) -> np.ndarray:
+        """(P, 3) float array, layer-local."""
+        return self.point["position"][1].reshape(-1, 3)
+
+    def take(self, indices) -> "StrokeBuffer":
+        """The given strokes, in the given order, as a new buffer."""
+        idx = np.asarray(indices, dtype=np.int64)
+        sizes = self.sizes[idx]
+        starts = self.offsets[idx]
+        ends = np.cumsum(sizes)
+        pidx = (np.arange(ends[-1] if len(idx) else 0)
+                - np.repeat(ends - sizes - starts, sizes))
+        offsets = np.concatenate([[0], ends]).astype(np.int64)
+        return StrokeBuffer(offsets,
+                            {k: (t, v[pidx]) for k, (t, v) in self.point.items()},
+                            {k: (t, v[idx]) for k, (t, v) in self.curve.items()})
+
+    @staticmethod
+    def concatenate(buffers) -> "StrokeBuffer":
+        buffers = [b for b in buffers if b.count]
+        if not buffers:
+            return StrokeBuffer(np.zeros(1, np.int64))
+        offsets = [np.zeros(1, np.int64)]
+        base = 0
+        for b in buffers:
+            offsets.append(b.offsets[1:] + base)
+            base += b.offsets[-1]
+        names = {domain: set.intersection(*(set(getattr(b, domain)) for b in buffers))
+                 for domain in ("point", "curve")}
+        return StrokeBuffer(
+            np.concatenate(offsets),
+            {k: (buffers[0].point[k][0], np.concatenate([b.point[k][1] for b in buffers]))
+             for k in names["point"]},
+            {k: (buffers[0].curve[k][0], np.concatenate([b.curve[k][1] for b in buffers]))
+             for k in names["curve"]})
+
+
+def _get(attribute, n: int) -> np.ndarray:
+    prop, dtype, comps = _TYPES[attribute.data_type]
+    buf = np.empty(n * comps, dtype)
+    if n:
+        attribute.data.foreach_get(prop, buf)
+    return buf.reshape(n, comps) if comps > 1 else buf
+
+
+def read_drawing(drawing, *, hidden: bool = True) -> StrokeBuffer:
+    """Every stroke of ``drawing`` with every attribute, in bulk.
+
+    ``hidden`` keeps dot-prefixed attributes (Autostroke's marker) but never
+    ``.selection``, which belongs to the edit tools.
+    """
+    offsets = np.empty(len(drawing.curve_offsets), np.int32)
+    drawing.curve_offsets.foreach_get("value", offsets)
+    offsets = offsets.astype(np.int64)
+    n_points = int(offsets[-1]) if len(offsets) else 0
+    n_curves = len(offsets) - 1
+    buf = StrokeBuffer(offsets)
+    for attr in drawing.attributes:
+        name = attr.name
+        if name == ".selection" or (name.startswith(".") and not hidden):
+            continue
+        if attr.data_type not in _TYPES:
+            continue
+        if attr.domain == "POINT":
+            buf.point[name] = (attr.data_type, _get(attr, n_points))
+        elif attr.domain == "CURVE":
+            buf.curve[name] = (attr.data_type, _get(attr, n_curves))
+    if "position" not in buf.point:
+        buf.point["position"] = ("FLOAT_VECTOR", np.zeros((n_points, 3), np.float32))
+    return buf
+
+
+def _attribute(drawing, name: str, data_type: str, domain: str):
+    attr = drawing.attributes.get(name)
+    if attr is None:
+        attr = drawing.attributes.new(name, data_type, domain)
+    elif (attr.domain, attr.data_type) != (domain, data_type):
+        raise TypeError(f"Attribute {name!r} is {attr.domain}/{attr.data_type} in the "
+                        f"drawing but {domain}/{data_type} in the strokes.")
+    return attr
+
+
+def append_strokes(drawing, buffer: StrokeBuffer) -> np.ndarray:
+    """Add ``buffer``'s strokes at the end of ``drawing``, every attribute written.
+
+    Attributes the drawing has and the buffer lacks get Blender's defaults (not the zeros
+    ``add_strokes`` leaves).  Returns the indices of the new strokes.
+    """
+    n_old_pts = len(drawing.attributes["position"].data) if "position" in drawing.attributes \
+        else 0
+    n_old_curves = len(drawing.curve_offsets) - 1
+    if buffer.count == 0:
+        return np.zeros(0, np.int64)
+    # read what exists first: attribute references die when the drawing grows
+    existing = {}
+    for attr in drawing.attributes:
+        if attr.name == ".selection" or attr.data_type not in _TYPES:
+            continue
+        if attr.domain in ("POINT", "CURVE"):
+            n = n_old_pts if attr.domain == "POINT" else n_old_curves
+            existing[(attr.name, attr.domain)] = (attr.data_type, _get(attr, n))
+    drawing.add_strokes([int(s) for s in buffer.sizes])
+    n_pts, n_curves = n_old_pts + int(buffer.offsets[-1]), n_old_curves + buffer.count
+    for domain, values, old_n, new_n in (("POINT", buffer.point, n_old_pts, n_pts),
+                                         ("CURVE", buffer.curve, n_old_curves, n_curves)):
+        names = {name for (name, dom) in existing if dom == domain} | set(values)
+        for name in names:
+            if name in values:
+                data_type, new = values[name]
+            else:
+                data_type = existing[(name, domain)][0]
+                default = _DEFAULTS.get(name, 0)
+                comps = _TYPES[data_type][2]
+                new = np.broadcast_to(np.asarray(default, _TYPES[data_type][1]),
+                                      (new_n - old_n,) + ((comps,) if comps > 1 else ()))
+            prop, dtype, comps = _TYPES[data_type]
+            full = np.empty((new_n, comps) if comps > 1 else (new_n,), dtype)
+            if (name, domain) in existing:
+                full[:old_n] = existing[(name, domain)][1]
+            else:
+                default = _DEFAULTS.get(name, 0)
+                full[:old_n] = default
+            full[old_n:] = new
+            _attribute(drawing, name, data_type, domain).data.foreach_set(prop, full.ravel())
+    drawing.tag_positions_changed()
+    return np.arange(n_old_curves, n_curves)
+
+
+def remove_strokes(drawing, indices) -> int:
+    """Remove the given strokes; an empty list removes nothing (Blender would remove all).
+
+    Returns how many were removed.
+    """
+    idx = sorted({int(i) for i in np.asarray(indices).ravel()})
+    if not idx:
+        return 0
+    count = len(drawing.curve_offsets) - 1
+    if idx[0] < 0 or idx[-1] >= count:
+        raise IndexError(f"Stroke index out of range: {idx[-1]} (the drawing has {count}).")
+    drawing.remove_strokes(indices=idx)
+    return len(idx)
+
+
+def move_strokes(src, dst, indices, *, kind: int | None = None) -> np.ndarray:
+    """Copy the given strokes of ``src`` into ``dst`` with every attribute, then remove
+    them from ``src``; ``kind`` overrides their marker.  Returns the new indices in dst."""
+    idx = sorted({int(i) for i in np.asarray(indices).ravel()})
+    if not idx:
+        return np.zeros(0, np.int64)
+    buf = read_drawing(src).take(idx)
+    if kind is not None:
+        buf.curve[KIND_ATTRIBUTE] = ("INT", np.full(buf.count, kind, np.int32))
+    new = append_strokes(dst, buf)
+    remove_strokes(src, idx)
+    return new
+
+
+def selected_strokes(drawing) -> np.ndarray:
+    """(S,) bool: strokes selected in Edit mode (a missing attribute means all selected)."""
+    count = len(drawing.curve_offsets) - 1
+    attr = drawing.attributes.get(".selection")
+    if attr is None:
+        return np.ones(count, bool)
+    if attr.domain == "CURVE":
+        return _get(attr, count).astype(bool)
+    offsets = np.empty(count + 1, np.int32)
+    drawing.curve_offsets.foreach_get("value", offsets)
+    points = _get(attr, int(offsets[-1])).astype(bool)
+    if count == 0:
+        return np.zeros(0, bool)
+    return np.logical_or.reduceat(points, offsets[:-1]) & (np.diff(offsets) > 0)
+
+
+def stroke_kinds(drawing) -> np.ndarray:
+    """(S,) int: KIND_MANUAL, KIND_AUTOCOMPLETED or KIND_SUGGESTION per stroke."""
+    count = len(drawing.curve_offsets) - 1
+    attr = drawing.attributes.get(KIND_ATTRIBUTE)
+    if attr is None:
+        return np.zeros(count, np.int32)
+    return _get(attr, count).astype(np.int32)
+
+
+def set_stroke_kinds(drawing, indices, kind: int) -> None:
+    kinds = stroke_kinds(drawing)
+    kinds[np.asarray(indices, dtype=np.int64)] = kind
+    _attribute(drawing, KIND_ATTRIBUTE, "INT", "CURVE").data.foreach_set("value", kinds)
+
+
+def stroke_signatures(buffer: StrokeBuffer) -> np.ndarray:
+    """(S,) int64 fingerprint of each stroke's geometry (point count and positions).
+
+    Lets the add-on recognise strokes between two looks at a drawing without writing
+    anything onto the artist's strokes.
+    """
+    if buffer.count == 0:
+        return np.zeros(0, np.int64)
+    pos = buffer.positions().astype(np.float64)
+    q = np.round(pos * 1e5).astype(np.int64)
+    weights = np.array([73856093, 19349663, 83492791], np.int64)
+    mixed = (q * weights).sum(axis=1)
+    mixed ^= (mixed >> 17) * 0x9E3779B1
+    order = np.arange(len(pos), dtype=np.int64) - np.repeat(buffer.offsets[:-1], buffer.sizes)
+    mixed = mixed * (order * 2 + 1)
+    sums = np.add.reduceat(mixed, buffer.offsets[:-1]) if len(pos) else np.zeros(0, np.int64)
+    sums = np.where(buffer.sizes > 0, sums, 0)
+    return sums ^ (buffer.sizes.astype(np.int64) << 48)

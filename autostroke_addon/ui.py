@@ -1,0 +1,97 @@
+"""The sidebar panel (3D viewport, tab "Autostroke") and the add-on preferences."""
+
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+from . import gp_adapter as gpa
+from .controller import PREVIEW_LAYER
+
+
+def layer_counts(obj):
+    """(layer name, manual strokes, autocompleted strokes) on the current frame."""
+    frame = bpy.context.scene.frame_current
+    out = []
+    for layer in obj.data.layers:
+        if layer.name == PREVIEW_LAYER:
+            continue
+        shown = layer.get_frame_at(frame)
+        if shown is None:
+            out.append((layer.name, 0, 0))
+            continue
+        kinds = gpa.stroke_kinds(shown.drawing)
+        out.append((layer.name, int(np.sum(kinds == gpa.KIND_MANUAL)),
+                    int(np.sum(kinds == gpa.KIND_AUTOCOMPLETED))))
+    return out
+
+
+class AUTOSTROKE_PT_panel(bpy.types.Panel):
+    bl_label = "Autostroke"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Autostroke"
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return obj is not None and obj.type == "GREASEPENCIL"
+
+    def draw(self, context):
+        layout = self.layout
+        obj = context.active_object
+        s = obj.autostroke
+        row = layout.row(align=True)
+        row.operator("autostroke.autocomplete", text="Stop" if s.running else "Autocomplete",
+                     icon="PAUSE" if s.running else "PLAY", depress=s.running)
+        row.operator("autostroke.suggest", text="", icon="FILE_REFRESH")
+        col = layout.column(align=True)
+        col.prop(s, "reference")
+        col.operator("autostroke.set_reference", text="Reference from File…",
+                     icon="IMAGE_DATA")
+        box = layout.box()
+        box.label(text=f"Exemplar {s.exemplar_size}  ·  Region {s.region_pixels} px")
+        box.label(text=f"Suggested {s.suggestion_count}  ·  {s.analysis_ms:.0f} ms")
+        if s.status:
+            box.label(text=s.status, icon="ERROR")
+        col = layout.column(align=True)
+        col.label(text="Filling")
+        col.prop(s, "spacing")
+        col.prop(s, "lightness_coeff")
+        col.prop(s, "gradient_coeff")
+        col.prop(s, "follow_flow")
+        row = layout.row(align=True)
+        row.operator("autostroke.accept", icon="CHECKMARK")
+        row.operator("autostroke.accept_selected", text="Selected")
+        row.operator("autostroke.reject", icon="X")
+        row = layout.row(align=True)
+        row.operator("autostroke.toggle_auto_colour", depress=s.auto_colour,
+                     icon="COLOR")
+        row.operator("autostroke.switch_view", text=f"View: {s.view.title()}")
+        box = layout.box()
+        box.label(text="Strokes (manual / autocompleted)")
+        for name, manual, auto in layer_counts(obj):
+            box.label(text=f"{name}: {manual} / {auto}")
+
+
+class AutostrokePreferences(bpy.types.AddonPreferences):
+    bl_idname = __package__
+
+    def draw(self, context):
+        import rna_keymap_ui
+
+        from . import keymaps
+
+        layout = self.layout
+        layout.label(text="Hotkeys (Draw and Edit mode)")
+        kc = context.window_manager.keyconfigs.user
+        for km_name, idname in keymaps.ITEMS:
+            km = kc.keymaps.get(km_name)
+            if km is None:
+                continue
+            for kmi in km.keymap_items:
+                if kmi.idname == idname:
+                    rna_keymap_ui.draw_kmi([], kc, km, kmi, layout, 0)
+
+
+CLASSES = (AUTOSTROKE_PT_panel, AutostrokePreferences)

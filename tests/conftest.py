@@ -1,0 +1,38 @@
+"""Test set-up: Blender's user folders in a temporary place, a clean file per Blender test."""
+
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+# Before bpy is imported anywhere: never write to the user's real Blender configuration.
+_USER = tempfile.mkdtemp(prefix="autostroke-blender-user-")
+os.environ.setdefault("BLENDER_USER_RESOURCES", _USER)
+os.environ.setdefault("BLENDER_USER_CONFIG", os.path.join(_USER, "config"))
+os.environ.setdefault("BLENDER_USER_SCRIPTS", os.path.join(_USER, "scripts"))
+os.environ.setdefault("BLENDER_USER_EXTENSIONS", os.path.join(_USER, "extensions"))
+
+_REGISTERED = False
+
+
+@pytest.fixture()
+def bpy_clean():
+    """bpy with the add-on registered and an empty factory file, reset after the test."""
+    import bpy
+
+    import autostroke_addon
+
+    global _REGISTERED
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    if not _REGISTERED:
+        autostroke_addon.register()
+        _REGISTERED = True
+    yield bpy
+    autostroke_addon.operators.close_controllers()
+    bpy.ops.wm.read_factory_settings(use_empty=True)

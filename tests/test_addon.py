@@ -1,0 +1,349 @@
+"""The add-on in real Blender (bpy from PyPI, headless): no mocks of bpy."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.blender
+
+bpy = pytest.importorskip("bpy")
+
+from autostroke_addon import gp_adapter as gpa  # noqa: E402
+from autostroke_addon import operators  # noqa: E402
+from autostroke_addon.controller import PREVIEW_LAYER, ControllerError  # noqa: E402
+from autostroke_addon.reference_map import ReferenceMap, layer_to_world  # noqa: E402
+from tests.blender_scene import draw_strokes, hatch_disk, make_scene  # noqa: E402
+from tests.scenes import line_stroke  # noqa: E402
+
+
+def count(drawing):
+    return len(drawing.curve_offsets) - 1
+
+
+def preview(obj):
+    layer = obj.data.layers.get(PREVIEW_LAYER)
+    return None if layer is None or not len(layer.frames) else layer.frames[0].drawing
+
+
+def snapshot(drawing):
+    buf = gpa.read_drawing(drawing)
+    return buf.offsets.copy(), {k: v.copy() for k, (_, v) in buf.point.items()}, \
+        {k: v.copy() for k, (_, v) in buf.curve.items()}
+
+
+def assert_same(a, b):
+    np.testing.assert_array_equal(a[0], b[0])
+    for i in (1, 2):
+        assert set(a[i]) == set(b[i])
+        for k in a[i]:
+            np.testing.assert_array_equal(a[i][k], b[i][k], err_msg=k)
+
+
+@pytest.fixture()
+def scene(bpy_clean, tmp_path):
+    return make_scene(bpy_clean, tmp_path)
+
+
+# ---- the reference mapping ---------------------------------------------------------------
+
+def test_mapping_of_a_rotated_scaled_offset_image_empty(bpy_clean, tmp_path):
+    import cv2
+
+    cv2.imwrite(str(tmp_path / "ref.png"), np.zeros((100, 200, 3), np.uint8))
+    img = bpy.data.images.load(str(tmp_path / "ref.png"))
+    empty = bpy.data.objects.new("Ref", None)
+    empty.empty_display_type = "IMAGE"
+    empty.data = img
+    empty.empty_display_size = 3.0
+    empty.empty_image_offset = (-0.2, -0.7)
+    empty.location = (1, 2, 3)
+    empty.rotation_euler = (np.pi / 2, 0.3, 0.2)
+    empty.scale = (1.5, 1.5, 1.5)
+    bpy.context.scene.collection.objects.link(empty)
+    bpy.context.view_layer.update()
+    mapping = ReferenceMap.from_object(empty)
+    # Blender itself turns the empty into a mesh plane with the image's corners
+    bpy.context.view_layer.objects.active = empty
+    empty.select_set(True)
+    names = {o.name for o in bpy.data.objects}
+    assert bpy.ops.image.convert_to_mesh_plane() == {"FINISHED"}
+    plane = next(o for o in bpy.data.objects if o.type == "MESH" and
+                 (o.name not in names or o.name == "Ref"))
+    world = np.array(plane.matrix_world)
+    corners = np.array([world @ np.array([*v.co, 1.0]) for v in plane.data.vertices])[:, :3]
+    pix, depth = mapping.pixels_from_local(corners, np.eye(4))
+    expected = {(0, 0), (200, 0), (0, 100), (200, 100)}
+    assert {tuple(np.round(p).astype(int)) for p in pix} == expected
+    np.testing.assert_allclose(depth, 0, atol=1e-5)
+    centre = mapping.local_from_pixels([[100.0, 50.0]], 0.0, np.eye(4))
+    np.testing.assert_allclose(centre[0], corners.mean(axis=0), atol=1e-5)
+
+
+def test_mapping_through_object_and_layer_transforms(scene):
+    obj, layer, *_ = scene
+    obj.location = (0.3, -0.2, 0.1)
+    obj.rotation_euler = (0.1, 0.0, 0.2)
+    obj.scale = (1.2, 1.2, 1.2)
+    layer.translation = (0.05, 0.0, -0.1)
+    bpy.context.view_layer.update()
+    mapping = ReferenceMap.from_object(obj.autostroke.reference)
+    l2w = layer_to_world(obj, layer)
+    pix = np.array([[0.0, 0.0], [256.0, 256.0], [128.0, 64.0]])
+    local = mapping.local_from_pixels(pix, 0.02, l2w)
+    back, depth = mapping.pixels_from_local(local, l2w)
+    np.testing.assert_allclose(back, pix, atol=1e-6)
+    np.testing.assert_allclose(depth, 0.02, atol=1e-9)
+    # the pixel (0, 0) is the plane's top-left vertex in world space
+    plane = obj.autostroke.reference
+    verts = np.array([np.array(plane.matrix_world) @ np.array([*v.co, 1]) for v in
+                      plane.data.vertices])[:, :3]
+    top_left = verts[np.argmax(verts[:, 2] - verts[:, 0])]
+    world = np.array(l2w) @ np.array([*mapping.local_from_pixels(pix[:1], 0.0, l2w)[0], 1])
+    np.testing.assert_allclose(world[:3], top_left, atol=1e-5)
+
+
+# ---- suggesting, accepting, rejecting ---------------------------------------------------------
+
+def test_drawing_strokes_fills_the_preview_layer(scene):
+    obj, layer, disk, *_ = scene
+    ctl = operators.controller_for(obj)
+    draw_strokes(obj, layer, hatch_disk(1))
+    assert ctl.tick(wait=True) == "watching"                 # the first look: history only
+    draw_strokes(obj, layer, hatch_disk(6)[1:])
+    assert ctl.tick(wait=True) == "suggested"
+    prev = preview(obj)
+    assert prev is not None and count(prev) > 50
+    assert (gpa.stroke_kinds(prev) == gpa.KIND_SUGGESTION).all()
+    pl = obj.data.layers[PREVIEW_LAYER]
+    assert pl.lock and pl.opacity < 1 and not pl.use_lights
+    assert obj.data.layers.active.name == "Lines"
+    # the preview strokes lie on the disk of the reference
+    mapping = ReferenceMap.from_object(obj.autostroke.reference)
+    pix, _ = mapping.pixels_from_local(gpa.read_drawing(prev).positions(),
+                                       layer_to_world(obj, layer))
+    assert disk[np.floor(pix[:, 1]).astype(int), np.floor(pix[:, 0]).astype(int)].mean() > 0.97
+    # the session excludes the preview: its history is the artist's six strokes
+    assert len(ctl.session(obj).history) == 6
+
+
+def test_accept_moves_every_attribute_and_marks_the_strokes(scene):
+    obj, layer, *_ = scene
+    draw_strokes(obj, layer, hatch_disk())
+    assert bpy.ops.autostroke.suggest() == {"FINISHED"}
+    drawing = layer.frames[0].drawing
+    artist_before = snapshot(drawing)
+    suggested = gpa.read_drawing(preview(obj))
+    n = suggested.count
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    assert count(preview(obj)) == 0
+    after = gpa.read_drawing(drawing)
+    assert after.count == 6 + n
+    kinds = gpa.stroke_kinds(drawing)
+    assert (kinds[6:] == gpa.KIND_AUTOCOMPLETED).all() and (kinds[:6] == 0).all()
+    new = after.take(range(6, 6 + n))
+    for name in ("radius", "opacity", "vertex_color", "delta_time"):
+        np.testing.assert_allclose(new.point[name][1], suggested.point[name][1], err_msg=name)
+    np.testing.assert_allclose(new.positions(), suggested.positions(), atol=1e-6)
+    assert (new.curve["material_index"][1] == 1).all()          # the exemplar's material
+    # exemplar values came through synthesis: the taper and colour of the drawn strokes
+    assert np.allclose(new.point["vertex_color"][1], [0.1, 0.2, 0.3, 1.0], atol=1e-6)
+    assert new.point["radius"][1].max() == pytest.approx(artist_before[1]["radius"].max())
+    # the artist's own strokes are exactly as they were
+    old = after.take(range(6))
+    np.testing.assert_array_equal(old.positions(), artist_before[1]["position"])
+    np.testing.assert_array_equal(old.point["radius"][1], artist_before[1]["radius"])
+
+
+def test_accept_selected_takes_only_the_selection(scene):
+    obj, layer, *_ = scene
+    draw_strokes(obj, layer, hatch_disk())
+    bpy.ops.autostroke.suggest()
+    prev = preview(obj)
+    n = count(prev)
+    mask = np.zeros(n, bool)
+    mask[::3] = True
+    sel = prev.attributes.get(".selection") or prev.attributes.new(".selection", "BOOLEAN",
+                                                                   "CURVE")
+    sel.data.foreach_set("value", mask)
+    assert bpy.ops.autostroke.accept_selected() == {"FINISHED"}
+    assert count(layer.frames[0].drawing) == 6 + mask.sum()
+    assert count(preview(obj)) == 0
+
+
+def test_reject_empties_the_preview_and_touches_nothing_else(scene):
+    obj, layer, *_ = scene
+    draw_strokes(obj, layer, hatch_disk())
+    bpy.ops.autostroke.suggest()
+    before = snapshot(layer.frames[0].drawing)
+    assert count(preview(obj)) > 0
+    assert bpy.ops.autostroke.reject() == {"FINISHED"}
+    assert count(preview(obj)) == 0
+    assert_same(snapshot(layer.frames[0].drawing), before)
+
+
+def test_undo_after_accept_restores_the_exact_drawing(scene):
+    obj, layer, *_ = scene
+    draw_strokes(obj, layer, hatch_disk())
+    bpy.ops.autostroke.suggest()
+    bpy.ops.ed.undo_push(message="before accept")
+    before = snapshot(bpy.data.objects["Drawing"].data.layers["Lines"].frames[0].drawing)
+    bpy.ops.autostroke.accept()
+    bpy.ops.ed.undo_push(message="accepted")
+    bpy.ops.ed.undo()
+    drawing = bpy.data.objects["Drawing"].data.layers["Lines"].frames[0].drawing  # re-fetch
+    assert_same(snapshot(drawing), before)
+
+
+def test_an_erased_stroke_resyncs_the_session(scene):
+    obj, layer, *_ = scene
+    ctl = operators.controller_for(obj)
+    draw_strokes(obj, layer, hatch_disk())
+    ctl.tick(wait=True)
+    assert len(ctl.session(obj).history) == 6
+    gpa.remove_strokes(layer.frames[0].drawing, [2])
+    ctl.tick(wait=True)
+    assert len(ctl.session(obj).history) == 5
+    # strokes accepted are recognised as autocompleted when they come back
+    draw_strokes(obj, layer, [line_stroke((140, 140), np.pi / 4, 10)])
+    ctl.tick(wait=True)
+    assert ctl.session(obj).autocompleted == [False] * 6
+
+
+def test_save_and_reload_with_a_pending_suggestion(scene, tmp_path):
+    obj, layer, *_ = scene
+    draw_strokes(obj, layer, hatch_disk())
+    bpy.ops.autostroke.suggest()
+    n = count(preview(obj))
+    path = str(tmp_path / "pending.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    obj = bpy.data.objects["Drawing"]
+    bpy.context.view_layer.objects.active = obj
+    assert count(preview(obj)) == n                         # nothing lost
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}      # and still acceptable
+    assert count(obj.data.layers["Lines"].frames[0].drawing) == 6 + n
+    assert count(preview(obj)) == 0                         # no orphaned preview
+
+
+def test_disabling_the_addon_leaves_the_file_clean(scene):
+    import autostroke_addon
+
+    obj, layer, *_ = scene
+    draw_strokes(obj, layer, hatch_disk())
+    bpy.ops.autostroke.suggest()
+    artist = snapshot(layer.frames[0].drawing)
+    autostroke_addon.unregister()
+    try:
+        assert PREVIEW_LAYER not in [l.name for l in obj.data.layers]
+        assert not hasattr(bpy.ops.autostroke, "accept") or \
+            "autostroke.accept" not in dir(bpy.types)
+        assert "autostroke_target_layer" not in obj.data
+        assert_same(snapshot(obj.data.layers["Lines"].frames[0].drawing), artist)
+        assert not [h for h in bpy.app.handlers.load_post if "autostroke" in h.__module__]
+    finally:
+        autostroke_addon.register()
+
+
+# ---- bad situations ---------------------------------------------------------------------
+
+def test_no_reference_is_a_report_not_a_traceback(bpy_clean):
+    gp = bpy.data.grease_pencils.new("GP")
+    obj = bpy.data.objects.new("GP", gp)
+    bpy.context.scene.collection.objects.link(obj)
+    gp.layers.new("L").frames.new(1)
+    bpy.context.view_layer.objects.active = obj
+    with pytest.raises(ControllerError, match="Set a reference image"):
+        operators.suggest(bpy.context, obj)
+    # called from a script, Blender raises the operator's error report as RuntimeError
+    with pytest.raises(RuntimeError, match="Set a reference image first"):
+        bpy.ops.autostroke.suggest()
+
+
+def test_a_missing_reference_file_is_a_report(scene):
+    obj, layer, _, _, path = scene
+    draw_strokes(obj, layer, hatch_disk())
+    path.unlink()
+    image = obj.autostroke.reference.active_material.node_tree.nodes["Image Texture"].image
+    image.reload()
+    with pytest.raises(ControllerError, match="missing"):
+        operators.suggest(bpy.context, obj)
+    with pytest.raises(RuntimeError, match="is missing; relink it"):
+        bpy.ops.autostroke.suggest()
+
+
+def test_the_active_object_must_be_grease_pencil(scene):
+    obj, layer, *_ = scene
+    bpy.context.view_layer.objects.active = obj.autostroke.reference
+    with pytest.raises(ControllerError, match="Grease Pencil"):
+        operators.gp_object(bpy.context)
+    with pytest.raises(RuntimeError, match="poll"):     # the button is greyed out
+        bpy.ops.autostroke.suggest()
+
+
+def test_a_locked_or_hidden_layer_is_a_report(scene):
+    obj, layer, *_ = scene
+    draw_strokes(obj, layer, hatch_disk())
+    layer.lock = True
+    with pytest.raises(ControllerError, match="locked or hidden"):
+        operators.suggest(bpy.context, obj)
+    layer.lock = False
+    layer.hide = True
+    with pytest.raises(RuntimeError, match="unlock and show it"):
+        bpy.ops.autostroke.suggest()
+
+
+def test_strokes_off_the_reference_suggest_nothing(scene):
+    obj, layer, *_ = scene
+    draw_strokes(obj, layer, [line_stroke((-200 - 8 * k, -100), 0.3, 10) for k in range(5)])
+    assert bpy.ops.autostroke.suggest() == {"FINISHED"}
+    assert obj.autostroke.suggestion_count == 0
+    assert preview(obj) is None or count(preview(obj)) == 0
+
+
+def test_accept_with_nothing_pending_is_a_report(scene):
+    with pytest.raises(RuntimeError, match="no suggestion to accept"):
+        bpy.ops.autostroke.accept()
+    with pytest.raises(ControllerError, match="no suggestion"):
+        operators.accept(scene[0], 1)
+
+
+# ---- panel properties, views, auto colour -------------------------------------------------
+
+def test_changing_the_spacing_regenerates(scene):
+    obj, layer, *_ = scene
+    draw_strokes(obj, layer, hatch_disk())
+    bpy.ops.autostroke.suggest()
+    n = count(preview(obj))
+    assert obj.autostroke.spacing == pytest.approx(6.0, rel=0.05)
+    obj.autostroke.spacing = 12.0                       # the panel's update callback
+    assert count(preview(obj)) < 0.45 * n
+    assert bpy.ops.autostroke.regenerate() == {"FINISHED"}
+
+
+def test_switch_view_cycles_and_auto_colour_colours(scene):
+    obj, layer, *_ = scene
+    ref = obj.autostroke.reference
+    assert bpy.ops.autostroke.switch_view() == {"FINISHED"}
+    assert obj.autostroke.view == "REFERENCE" and obj.hide_viewport and not ref.hide_viewport
+    bpy.ops.autostroke.switch_view()
+    assert obj.autostroke.view == "DRAWING" and ref.hide_viewport and not obj.hide_viewport
+    bpy.ops.autostroke.switch_view()
+    assert obj.autostroke.view == "CANVAS" and not ref.hide_viewport
+    bpy.ops.autostroke.toggle_auto_colour()
+    draw_strokes(obj, layer, hatch_disk())
+    bpy.ops.autostroke.suggest()
+    colours = gpa.read_drawing(preview(obj)).point["vertex_color"][1]
+    red = np.array([200, 40, 40]) / 255
+    red_linear = np.where(red <= 0.04045, red / 12.92, ((red + 0.055) / 1.055) ** 2.4)
+    assert np.mean(np.all(np.abs(colours[:, :3] - red_linear) < 0.05, axis=1)) > 0.8
+
+
+def test_the_autocomplete_operator_steps_headless(scene):
+    obj, layer, *_ = scene
+    draw_strokes(obj, layer, hatch_disk(1))
+    assert bpy.ops.autostroke.autocomplete() == {"FINISHED"}
+    draw_strokes(obj, layer, hatch_disk(6)[1:])
+    assert bpy.ops.autostroke.autocomplete() == {"FINISHED"}
+    assert count(preview(obj)) > 50
