@@ -10,6 +10,7 @@ computation: only the latest result is written.
 
 from __future__ import annotations
 
+import operator
 import threading
 import time
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -75,8 +76,7 @@ def clear_preview(gp, frame: int | None = None) -> int:
     for fr in list(layer.frames):
         if frame is not None and fr.frame_number != frame:
             continue
-        d = fr.drawing
-        removed += gpa.remove_strokes(d, range(len(d.curve_offsets) - 1))
+        removed += gpa.clear_drawing(fr.drawing)
     return removed
 
 
@@ -192,42 +192,79 @@ class Controller:
                 extra=extra, meta=meta))
         return strokes, depth
 
-    def to_buffer(self, strokes, depth: float, local_to_world, kind: int) -> gpa.StrokeBuffer:
-        """A drawing buffer from core strokes (pixels), placed ``depth`` above the plane."""
+    def to_buffer(self, strokes, depth: float, local_to_world, kind: int, *,
+                  templates=None, sources=None) -> gpa.StrokeBuffer:
+        """A drawing buffer from core strokes (pixels), placed ``depth`` above the plane.
+
+        With ``templates`` (the exemplar strokes) and ``sources`` (which template each
+        stroke copies), per-point attributes a stroke shares with its template are written
+        with one gather per attribute instead of one array per stroke: 5,000 suggestions
+        are then a few milliseconds to write, not tens.
+        """
+        n = len(strokes)
         sizes = np.array([len(s) for s in strokes], np.int64)
         offsets = np.concatenate([[0], np.cumsum(sizes)])
         pix = np.concatenate([s.points for s in strokes]) if strokes else np.zeros((0, 2))
         pos = self._map.local_from_pixels(pix, depth, local_to_world).astype(np.float32)
         buf = gpa.StrokeBuffer(offsets)
         buf.point["position"] = ("FLOAT_VECTOR", pos)
+        if sources is not None and templates is not None and n:
+            sources = np.asarray(sources, np.int64)
+            t_sizes = np.array([len(t) for t in templates], np.int64)
+            t_offsets = np.concatenate([[0], np.cumsum(t_sizes)])
+            point_index = (np.repeat(t_offsets[sources] - offsets[:-1], sizes)
+                           + np.arange(offsets[-1]))
+        else:
+            point_index = None
 
-        def gather(values, default, comps):
-            out = []
-            for s, v in zip(strokes, values):
-                out.append(np.full((len(s), comps) if comps > 1 else len(s), default,
-                                   np.float32) if v is None else np.asarray(v, np.float32))
-            return np.concatenate(out) if out else np.zeros((0,))
+        def column(field: str, default, comps):
+            values = [getattr(s, field) for s in strokes]
+            if all(v is None for v in values):
+                return None
+            if point_index is not None:
+                shared = [getattr(templates[i], field) for i in sources]
+                if all(map(operator.is_, values, shared)):
+                    flat = [getattr(t, field) if getattr(t, field) is not None else
+                            np.full((len(t), comps) if comps > 1 else len(t), default)
+                            for t in templates]
+                    return np.concatenate(flat).astype(np.float32)[point_index]
+            return np.concatenate([
+                np.full((len(s), comps) if comps > 1 else len(s), default, np.float32)
+                if v is None else np.asarray(v, np.float32) for s, v in zip(strokes, values)])
 
-        buf.point["radius"] = ("FLOAT", gather([s.radius for s in strokes], 0.01, 1))
-        buf.point["opacity"] = ("FLOAT", gather([s.opacity for s in strokes], 1.0, 1))
-        if any(s.color is not None for s in strokes):
-            buf.point["vertex_color"] = ("FLOAT_COLOR",
-                                         gather([s.color for s in strokes], 0.0, 4))
-        if any(s.times is not None for s in strokes):
-            buf.point["delta_time"] = ("FLOAT", gather([s.times for s in strokes], 0.0, 1))
-        names = set().union(*(s.extra.keys() for s in strokes)) if strokes else set()
+        for name, field, default, comps, data_type in (
+                ("radius", "radius", 0.01, 1, "FLOAT"),
+                ("opacity", "opacity", 1.0, 1, "FLOAT"),
+                ("vertex_color", "color", 0.0, 4, "FLOAT_COLOR"),
+                ("delta_time", "times", 0.0, 1, "FLOAT")):
+            col = column(field, default, comps)
+            if col is None and name in ("radius", "opacity"):
+                col = np.full(len(pos), default, np.float32)
+            if col is not None:
+                buf.point[name] = (data_type, col)
+        names = set(strokes[0].extra) if strokes else set()
         for name in names:
             domain, data_type = self.attr_types.get(name, ("POINT", None))
             if data_type is None or not all(name in s.extra for s in strokes):
                 continue
-            buf.point[name] = (data_type, np.concatenate([s.extra[name] for s in strokes]))
-        names = set().union(*(s.meta.keys() for s in strokes)) if strokes else set()
+            if point_index is not None:
+                flat = np.concatenate([t.extra[name] for t in templates])
+                buf.point[name] = (data_type, flat[point_index])
+            else:
+                buf.point[name] = (data_type,
+                                   np.concatenate([s.extra[name] for s in strokes]))
+        names = set(strokes[0].meta) if strokes else set()
         for name in names:
             domain, data_type = self.attr_types.get(name, ("CURVE", None))
             if data_type is None or not all(name in s.meta for s in strokes):
                 continue
-            buf.curve[name] = (data_type, np.stack([np.asarray(s.meta[name]) for s in strokes]))
-        buf.curve[gpa.KIND_ATTRIBUTE] = ("INT", np.full(len(strokes), kind, np.int32))
+            if point_index is not None:
+                per_template = np.stack([np.asarray(t.meta[name]) for t in templates])
+                buf.curve[name] = (data_type, per_template[sources])
+            else:
+                buf.curve[name] = (data_type,
+                                   np.stack([np.asarray(s.meta[name]) for s in strokes]))
+        buf.curve[gpa.KIND_ATTRIBUTE] = ("INT", np.full(n, kind, np.int32))
         return buf
 
     # ---- the watch loop ----------------------------------------------------------------
@@ -368,7 +405,11 @@ class Controller:
         preview.rotation = layer.rotation
         preview.scale = layer.scale
         depth = self.depth.get((layer.name, frame), 0.0)
-        buf = self.to_buffer(sug.strokes, depth, l2w, gpa.KIND_SUGGESTION)
+        session = self.sessions.get((layer.name, frame))
+        templates = [session.history[i] for i in sug.exemplar] \
+            if session is not None and sug.sources is not None else None
+        buf = self.to_buffer(sug.strokes, depth, l2w, gpa.KIND_SUGGESTION,
+                             templates=templates, sources=sug.sources)
         gpa.append_strokes(drawing, buf)
         gp[TARGET_KEY] = layer.name
         return buf.count

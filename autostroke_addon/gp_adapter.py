@@ -23,6 +23,7 @@ __all__ = [
     "append_strokes",
     "remove_strokes",
     "move_strokes",
+    "clear_drawing",
     "selected_strokes",
     "stroke_kinds",
     "set_stroke_kinds",
@@ -220,6 +221,14 @@ def remove_strokes(drawing, indices) -> int:
         raise IndexError(f"Stroke index out of range: {idx[-1]} (the drawing has {count}).")
     drawing.remove_strokes(indices=idx)
     return len(idx)
+
+
+def clear_drawing(drawing) -> int:
+    """Remove every stroke (one call, no index list).  Returns how many there were."""
+    count = len(drawing.curve_offsets) - 1
+    if count:
+        drawing.remove_strokes()
+    return count
 
 
 def move_strokes(src, dst, indices, *, kind: int | None = None) -> np.ndarray:

@@ -21,7 +21,7 @@ from .reference import Reference, sample_nearest
 from .region import (check_mask, colour_region, combine_regions, expand_region,
                      label_region, nearest_component, scissors_region)
 from .stroke import Stroke, transform_stroke
-from .synthesis import covered_area, synthesize_detailed
+from .synthesis import synthesize_detailed
 
 __all__ = ["Autocompleter", "Suggestion", "batch_fill", "auto_colour", "srgb_to_linear"]
 
@@ -49,6 +49,9 @@ class Suggestion:
     density_r2 : float
         R^2 of the density fit (the model is used from 0.5 on).
     timings : dict of str to float, seconds
+    sources : (M,) int array or None
+        For each suggested stroke, the position in ``exemplar`` of the stroke it copies
+        (its per-point attributes are that stroke's).
     """
 
     exemplar: list[int]
@@ -61,6 +64,7 @@ class Suggestion:
     label_shared: bool = False
     density_r2: float = 0.0
     timings: dict = field(default_factory=dict)
+    sources: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.strokes)
@@ -356,7 +360,7 @@ class Autocompleter:
                 strokes[i] = transform_stroke(strokes[i], float(turn), cents[i])
         new = Suggestion(list(sug.exemplar), sug.region, strokes, sug.params, field,
                          sug.inferred_region, sug.colour_shared, sug.label_shared,
-                         sug.density_r2)
+                         sug.density_r2, sources=sug.sources)
         self.suggestion = new
         return new
 
@@ -386,11 +390,11 @@ class Autocompleter:
                                   iterations=self.iterations, seed=self.seed,
                                   axial=np.ndim(orientation) > 0)
         strokes = auto_colour(res.strokes, self.reference) if self.auto_colour else res.strokes
-        shown = region & ~covered_area(self.history, region, radius)
+        shown = res.free_region if res.free_region is not None else region
         timings = {f"synthesis_{k}": v for k, v in res.timings.items()}
         timings["synthesis"] = time.perf_counter() - t0
         return Suggestion(list(exemplar_idx), shown, strokes, params, orientation,
-                          inferred_region=region, timings=timings)
+                          inferred_region=region, timings=timings, sources=res.source)
 
     def _infer_region(self, exemplar: Sequence[Stroke], grouping) -> np.ndarray:
         parts = []

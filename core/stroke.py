@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Mapping
 
 import numpy as np
@@ -88,12 +89,12 @@ class Stroke:
     def __len__(self) -> int:
         return len(self.points)
 
-    @property
+    @cached_property
     def centroid(self) -> np.ndarray:
-        """(2,) float array, pixels: the mean of the points."""
+        """(2,) float array, pixels: the mean of the points (computed once)."""
         return self.points.mean(axis=0)
 
-    @property
+    @cached_property
     def direction(self) -> np.ndarray:
         """(2,) float array, pixels: mean of the vectors from the first point to the others."""
         if len(self.points) < 2:

@@ -105,6 +105,8 @@ class SynthesisResult:
     timings : dict of str to float, seconds
         ``placement`` (Poisson sampling plus the initial copy), ``neighbourhoods``,
         ``matching``, ``correction``, ``update``, ``rebuild`` and ``total``.
+    free_region : (H, W) bool array or None
+        The region without the area existing strokes cover (where strokes were placed).
     """
 
     strokes: list[Stroke]
@@ -113,6 +115,7 @@ class SynthesisResult:
     rotation: np.ndarray
     energy: list[dict] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
+    free_region: np.ndarray | None = None
 
 
 def _check_field(value, shape, name: str, *, positive: bool, region: np.ndarray | None):
@@ -186,13 +189,17 @@ def covered_area(strokes: Sequence[Stroke], region: np.ndarray, radius) -> np.nd
     rs, cs = _bbox(region, margin)
     ink = np.zeros((rs.stop - rs.start, cs.stop - cs.start), np.uint8)
     offset = np.array([cs.start, rs.start], dtype=np.float64)
-    for s in strokes:
-        pts = np.round(s.points - offset).astype(np.int32)
-        if len(pts) > 1:
-            cv2.polylines(ink, [pts.reshape(-1, 1, 2)], False, 1, thickness=1)
-        inside = ((pts[:, 0] >= 0) & (pts[:, 0] < ink.shape[1])
-                  & (pts[:, 1] >= 0) & (pts[:, 1] < ink.shape[0]))
-        ink[pts[inside, 1], pts[inside, 0]] = 1
+    # every stroke at once: one rounding, views per stroke, one polylines call
+    sizes = np.array([len(st.points) for st in strokes])
+    pts = np.concatenate([st.points for st in strokes]) - offset
+    pts = np.round(np.clip(pts, -1e6, 1e6)).astype(np.int32)      # far-off strokes stay in int32
+    inside = ((pts[:, 0] >= 0) & (pts[:, 0] < ink.shape[1])
+              & (pts[:, 1] >= 0) & (pts[:, 1] < ink.shape[0]))
+    ink[pts[inside, 1], pts[inside, 0]] = 1
+    lines = [piece.reshape(-1, 1, 2) for piece, k in
+             zip(np.split(pts, np.cumsum(sizes)[:-1]), sizes) if k > 1]
+    if lines:
+        cv2.polylines(ink, lines, False, 1, thickness=1)
     if not ink.any():
         return covered
     dist = cv2.distanceTransform((1 - ink).astype(np.uint8), cv2.DIST_L2, 5)
@@ -338,7 +345,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     if n == 0:
         timings["total"] = time.perf_counter() - t_start
         return SynthesisResult([], np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros(0),
-                               [], timings)
+                               [], timings, fill)
     pos_r = _sample(rfield, pos)
     if np.ndim(rfield) == 0 and n > 200:
         # one spacing everywhere: read a box-filtered Lab map instead of four integral-image
@@ -461,7 +468,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     strokes = rebuild_strokes(exemplar, source, rotation, pos)
     timings["rebuild"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
-    return SynthesisResult(strokes, source, pos, rotation, energy, timings)
+    return SynthesisResult(strokes, source, pos, rotation, energy, timings, fill)
 
 
 _TESSELLATOR: ThreadPoolExecutor | None = None

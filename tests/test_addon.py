@@ -347,3 +347,25 @@ def test_the_autocomplete_operator_steps_headless(scene):
     draw_strokes(obj, layer, hatch_disk(6)[1:])
     assert bpy.ops.autostroke.autocomplete() == {"FINISHED"}
     assert count(preview(obj)) > 50
+
+
+def test_the_watcher_thinks_off_the_main_thread_and_the_newest_stroke_wins(scene):
+    import time
+
+    obj, layer, *_ = scene
+    ctl = operators.controller_for(obj, synchronous=False)
+    draw_strokes(obj, layer, hatch_disk(1))
+    ctl.tick()
+    draw_strokes(obj, layer, hatch_disk(5)[1:])
+    assert ctl.tick() == "thinking"                      # returns at once
+    first = ctl._generation
+    draw_strokes(obj, layer, hatch_disk(6)[5:])          # a newer stroke before the result
+    ctl.tick()
+    assert ctl._generation == first + 1
+    deadline = time.time() + 30
+    while ctl._pending is not None and time.time() < deadline:
+        time.sleep(0.02)
+        ctl.tick()                                       # polls; writes only the newest
+    assert ctl._pending is None and count(preview(obj)) > 50
+    assert len(ctl.session(obj).history) == 6
+    ctl.close()
