@@ -1,0 +1,72 @@
+"""Render a headless autocomplete session with Workbench: ``python bench/render_blender.py``.
+
+A Grease Pencil drawing over the reference plane: the artist stipples the square and
+hatches the disk; the suggestion is rendered pending (tinted preview layer), then
+accepted.  Writes ``bench/renders/blender_pending.png`` and ``blender_accepted.png``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="autostroke-render-"))
+
+import bpy  # noqa: E402
+
+import autostroke_addon  # noqa: E402
+from core import Stroke  # noqa: E402
+from tests.blender_scene import draw_strokes, hatch_disk, make_scene  # noqa: E402
+
+OUT = ROOT / "bench" / "renders"
+
+
+def setup_render(scene, path: Path) -> None:
+    cam_data = bpy.data.cameras.new("Camera")
+    cam_data.type = "ORTHO"
+    cam_data.ortho_scale = 2.1
+    cam = bpy.data.objects.new("Camera", cam_data)
+    cam.location = (0, -5, 0)
+    cam.rotation_euler = (math.pi / 2, 0, 0)
+    scene.collection.objects.link(cam)
+    scene.camera = cam
+    scene.render.engine = "BLENDER_WORKBENCH"
+    scene.display.shading.light = "FLAT"
+    scene.display.shading.color_type = "TEXTURE"
+    scene.view_settings.view_transform = "Standard"
+    scene.world = bpy.data.worlds.new("World")
+    scene.world.color = (0.05, 0.05, 0.05)
+    scene.render.resolution_x = scene.render.resolution_y = 768
+    scene.render.filepath = str(path)
+
+
+def main() -> None:
+    OUT.mkdir(parents=True, exist_ok=True)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    autostroke_addon.register()
+    obj, layer, *_ = make_scene(bpy, Path(tempfile.mkdtemp()))
+    for l in obj.data.layers:
+        l.use_lights = False                      # strokes show their own colours
+    obj.data.materials[1].grease_pencil.color = (0.05, 0.05, 0.1, 1.0)
+    dots = [Stroke([[165.0 + 6 * k, 110.0], [165.5 + 6 * k, 110.5]]) for k in range(6)]
+    draw_strokes(obj, layer, dots)
+    draw_strokes(obj, layer, hatch_disk())
+    bpy.ops.autostroke.suggest()
+    setup_render(bpy.context.scene, OUT / "blender_pending.png")
+    bpy.ops.render.render(write_still=True)
+    bpy.ops.autostroke.accept()
+    bpy.context.scene.render.filepath = str(OUT / "blender_accepted.png")
+    bpy.ops.render.render(write_still=True)
+    print("written bench/renders/blender_pending.png, bench/renders/blender_accepted.png")
+    autostroke_addon.unregister()
+
+
+if __name__ == "__main__":
+    main()
