@@ -333,6 +333,10 @@ class Controller:
         session = self.sessions.get(key)
         if session is None:
             raise ControllerError("Nothing has been drawn here yet; draw a few strokes.")
+        manual = [s for s, auto in zip(session.history, session.autocompleted) if not auto]
+        if manual and not session._on_image(manual[-1]):
+            raise ControllerError("The last stroke is off the reference image; draw over "
+                                  "the image to get suggestions.")
         with self._lock:
             self._generation += 1
             generation = self._generation

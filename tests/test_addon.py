@@ -294,11 +294,11 @@ def test_a_locked_or_hidden_layer_is_a_report(scene):
         bpy.ops.autostroke.suggest()
 
 
-def test_strokes_off_the_reference_suggest_nothing(scene):
+def test_strokes_off_the_reference_are_a_report(scene):
     obj, layer, *_ = scene
     draw_strokes(obj, layer, [line_stroke((-200 - 8 * k, -100), 0.3, 10) for k in range(5)])
-    assert bpy.ops.autostroke.suggest() == {"FINISHED"}
-    assert obj.autostroke.suggestion_count == 0
+    with pytest.raises(RuntimeError, match="off the reference image; draw over"):
+        bpy.ops.autostroke.suggest()
     assert preview(obj) is None or count(preview(obj)) == 0
 
 
@@ -369,3 +369,30 @@ def test_the_watcher_thinks_off_the_main_thread_and_the_newest_stroke_wins(scene
     assert ctl._pending is None and count(preview(obj)) > 50
     assert len(ctl.session(obj).history) == 6
     ctl.close()
+
+
+def test_panel_counts_manual_and_autocompleted_strokes_per_layer(scene):
+    from autostroke_addon.ui import layer_counts
+
+    obj, layer, *_ = scene
+    obj.data.layers.new("Empty layer", set_active=False)
+    draw_strokes(obj, layer, hatch_disk())
+    bpy.ops.autostroke.suggest()
+    n = count(preview(obj))
+    assert ("Lines", 6, 0) in layer_counts(obj)
+    bpy.ops.autostroke.accept()
+    counts = dict((name, (m, a)) for name, m, a in layer_counts(obj))
+    assert counts["Lines"] == (6, n) and counts["Empty layer"] == (0, 0)
+    assert PREVIEW_LAYER not in counts
+
+
+def test_hotkeys_exist_in_draw_and_edit_mode(bpy_clean):
+    from autostroke_addon import keymaps
+
+    kc = bpy.context.window_manager.keyconfigs.addon
+    if kc is None:
+        pytest.skip("this Blender build has no add-on key configuration headless")
+    for mode in keymaps.MODES:
+        km = kc.keymaps.get(mode)
+        ids = {kmi.idname for kmi in km.keymap_items}
+        assert {"autostroke.autocomplete", "autostroke.accept", "autostroke.reject"} <= ids
