@@ -32,7 +32,7 @@ from autostroke_addon import operators  # noqa: E402
 from autostroke_addon.controller import drawing_at, preview_layer  # noqa: E402
 from autostroke_addon.reference_map import layer_to_world  # noqa: E402
 from bench.machine import describe_machine  # noqa: E402
-from tests.blender_scene import draw_strokes  # noqa: E402
+from tests.blender_scene import draw_strokes, new_drawing  # noqa: E402
 from tests.scenes import hatch_row, line_stroke  # noqa: E402
 
 REPEATS = 9
@@ -44,15 +44,7 @@ def scene(size: int, spacing: float, tmp: Path):
     path = tmp / f"ref_{size}.png"
     cv2.imwrite(str(path), img[:, :, ::-1])
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    gp = bpy.data.grease_pencils.new("Drawing")
-    obj = bpy.data.objects.new("Drawing", gp)
-    bpy.context.scene.collection.objects.link(obj)
-    mat = bpy.data.materials.new("Ink")
-    bpy.data.materials.create_gpencil_data(mat)
-    gp.materials.append(mat)
-    layer = gp.layers.new("Lines")
-    layer.frames.new(1)
-    bpy.context.view_layer.objects.active = obj
+    obj, layer = new_drawing(bpy, materials=("Ink",))
     bpy.ops.autostroke.set_reference(filepath=str(path))
     # 5,000 strokes already on the layer, tiny ones in a corner outside the square
     rng = np.random.default_rng(0)

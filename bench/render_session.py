@@ -16,7 +16,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bench.render_synthesis import OUT, draw  # noqa: E402
+from bench.render_synthesis import OUT, contact_sheet, draw  # noqa: E402
 from core import Autocompleter, Reference, Stroke  # noqa: E402
 from tests.scenes import (hatch_row, line_stroke, ramp_scene, regions_scene,  # noqa: E402
                           sphere_scene)
@@ -72,14 +72,8 @@ def main() -> None:
     for name, img in scenes():
         cv2.imwrite(str(OUT / f"session_{name}.png"), img)
         print(f"written bench/renders/session_{name}.png")
-        tiles.append(cv2.resize(img, (540, int(540 * img.shape[0] / img.shape[1]))))
-    height = max(t.shape[0] for t in tiles)
-    tiles = [cv2.copyMakeBorder(t, 0, height - t.shape[0], 0, 0, cv2.BORDER_CONSTANT,
-                                value=(255, 255, 255)) for t in tiles]
-    while len(tiles) % 3:
-        tiles.append(np.full_like(tiles[0], 255))
-    rows = [np.hstack(tiles[i:i + 3]) for i in range(0, len(tiles), 3)]
-    cv2.imwrite(str(OUT / "session_sheet.png"), np.vstack(rows))
+        tiles.append(img)
+    contact_sheet(tiles, OUT / "session_sheet.png")
     print("written bench/renders/session_sheet.png")
 
 

@@ -104,6 +104,18 @@ def scenes():
                          "photo: dashes on dark, long strokes on light", fade=0.35)
 
 
+def contact_sheet(tiles, path: Path, columns: int = 3, width: int = 540) -> None:
+    """Tile images (BGR) into one PNG, ``columns`` across, each ``width`` pixels wide."""
+    tiles = [cv2.resize(t, (width, int(width * t.shape[0] / t.shape[1]))) for t in tiles]
+    height = max(t.shape[0] for t in tiles)
+    tiles = [cv2.copyMakeBorder(t, 0, height - t.shape[0], 0, 0, cv2.BORDER_CONSTANT,
+                                value=(255, 255, 255)) for t in tiles]
+    while len(tiles) % columns:
+        tiles.append(np.full_like(tiles[0], 255))
+    rows = [np.hstack(tiles[i:i + columns]) for i in range(0, len(tiles), columns)]
+    cv2.imwrite(str(path), np.vstack(rows))
+
+
 def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     tiles = []
@@ -111,14 +123,8 @@ def main() -> None:
         path = OUT / f"synthesis_{name}.png"
         cv2.imwrite(str(path), img)
         print(f"written {path.relative_to(ROOT)}")
-        tiles.append(cv2.resize(img, (540, int(540 * img.shape[0] / img.shape[1]))))
-    height = max(t.shape[0] for t in tiles)
-    tiles = [cv2.copyMakeBorder(t, 0, height - t.shape[0], 0, 0, cv2.BORDER_CONSTANT,
-                                value=(255, 255, 255)) for t in tiles]
-    while len(tiles) % 3:
-        tiles.append(np.full_like(tiles[0], 255))
-    rows = [np.hstack(tiles[i:i + 3]) for i in range(0, len(tiles), 3)]
-    cv2.imwrite(str(OUT / "synthesis_sheet.png"), np.vstack(rows))
+        tiles.append(img)
+    contact_sheet(tiles, OUT / "synthesis_sheet.png")
     print(f"written {(OUT / 'synthesis_sheet.png').relative_to(ROOT)}")
 
 

@@ -12,24 +12,28 @@ from autostroke_addon.reference_map import ReferenceMap, layer_to_world
 from tests.scenes import hatch_row, regions_scene
 
 
-def make_scene(bpy, tmp_path: Path):
-    """A GP object with a layer and frame 1, a black material, and a reference plane."""
-    img, disk, square = regions_scene()
-    path = tmp_path / "reference.png"
-    cv2.imwrite(str(path), img[:, :, ::-1])
+def new_drawing(bpy, materials=("Ink", "Ink 2")):
+    """An active Grease Pencil object "Drawing" with layer "Lines" keyed on frame 1."""
     gp = bpy.data.grease_pencils.new("Drawing")
     obj = bpy.data.objects.new("Drawing", gp)
     bpy.context.scene.collection.objects.link(obj)
-    mat = bpy.data.materials.new("Ink")
-    bpy.data.materials.create_gpencil_data(mat)
-    gp.materials.append(mat)
-    mat2 = bpy.data.materials.new("Ink 2")
-    bpy.data.materials.create_gpencil_data(mat2)
-    gp.materials.append(mat2)
+    for name in materials:
+        mat = bpy.data.materials.new(name)
+        bpy.data.materials.create_gpencil_data(mat)
+        gp.materials.append(mat)
     layer = gp.layers.new("Lines")
     layer.frames.new(1)
     bpy.context.scene.frame_set(1)
     bpy.context.view_layer.objects.active = obj
+    return obj, layer
+
+
+def make_scene(bpy, tmp_path: Path):
+    """A GP object with a layer and frame 1, two materials, and a reference plane."""
+    img, disk, square = regions_scene()
+    path = tmp_path / "reference.png"
+    cv2.imwrite(str(path), img[:, :, ::-1])
+    obj, layer = new_drawing(bpy)
     result = bpy.ops.autostroke.set_reference(filepath=str(path))
     assert result == {"FINISHED"}
     return obj, layer, disk, square, path
