@@ -5,6 +5,7 @@ Usage::
 
     python build.py test [--blender 5.0] [-- PYTEST_ARGS...]
     python build.py bench [NAME ...]
+    python build.py build [--platform linux-x64 ...]
 
 ``test`` creates (or reuses) a virtual environment pinned to the Blender version, installs
 the pinned requirements and runs the whole test suite with pytest.  ``bench`` runs the
@@ -19,8 +20,11 @@ from __future__ import annotations
 import argparse
 import hashlib
 import os
+import re
+import shutil
 import subprocess
 import sys
+import tomllib
 import venv
 from pathlib import Path
 
@@ -100,6 +104,117 @@ def command_bench(args: argparse.Namespace) -> None:
         run([str(python), str(script)], what=f"benchmark {name}")
 
 
+# Blender 4.5 and 5.0 bundle CPython 3.11 and numpy; the extension brings the rest.
+WHEEL_REQUIREMENTS = ("scipy==1.15.3", "opencv-contrib-python-headless==4.11.0.86")
+# Blender platform -> pip platform tags accepted for it (newest first)
+PLATFORMS = {
+    "linux-x64": ["manylinux_2_28_x86_64", "manylinux_2_17_x86_64", "manylinux2014_x86_64"],
+    "windows-x64": ["win_amd64"],
+    "macos-arm64": ["macosx_14_0_arm64", "macosx_13_0_arm64", "macosx_12_0_arm64",
+                    "macosx_11_0_arm64"],
+    # Blender 4.5 LTS still ships for Intel Macs; 5.0 no longer does
+    "macos-x64": ["macosx_14_0_x86_64", "macosx_13_0_x86_64", "macosx_12_0_x86_64",
+                  "macosx_10_15_x86_64", "macosx_10_14_x86_64", "macosx_10_13_x86_64",
+                  "macosx_10_9_x86_64"],
+}
+BUILD = ROOT / "build"
+DIST = ROOT / "dist"
+
+
+def extension_tool(python: Path) -> Path:
+    """Blender's own extension builder, shipped inside the bpy package."""
+    out = subprocess.run([str(python), "-c", "import sysconfig; "
+                          "print(sysconfig.get_paths()['purelib'])"],
+                         capture_output=True, text=True, cwd=ROOT)
+    if out.returncode != 0:
+        fail("could not ask the venv for its site-packages:\n" + out.stderr)
+    tools = sorted(Path(out.stdout.strip()).glob("bpy/*/scripts/addons_core/bl_pkg/cli/"
+                                                 "blender_ext.py"))
+    if not tools:
+        fail("Blender's extension builder (bl_pkg/cli/blender_ext.py) is not in the bpy "
+             "package; reinstall the venv (delete .venv) and try again.")
+    return tools[-1]
+
+
+def download_wheels(python: Path, platform: str) -> list[Path]:
+    """The run-time wheels for one Blender platform, downloaded once into build/wheels."""
+    folder = BUILD / "wheels" / platform
+    folder.mkdir(parents=True, exist_ok=True)
+    wheels = []
+    for requirement in WHEEL_REQUIREMENTS:
+        name = requirement.split("==")[0].replace("-", "_")
+        version = requirement.split("==")[1]
+        found = [w for w in folder.glob("*.whl")
+                 if w.name.lower().startswith(f"{name.lower()}-{version}-")]
+        if not found:
+            cmd = [str(python), "-m", "pip", "download", "--disable-pip-version-check", "-q",
+                   "--no-deps", "--only-binary=:all:", "--python-version", "3.11",
+                   "--implementation", "cp", "--abi", "cp311", "--abi", "abi3",
+                   "-d", str(folder), requirement]
+            for tag in PLATFORMS[platform]:
+                cmd += ["--platform", tag]
+            done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+            found = [w for w in folder.glob("*.whl")
+                     if w.name.lower().startswith(f"{name.lower()}-{version}-")]
+            if done.returncode != 0 or not found:
+                fail(f"downloading {requirement} for {platform} failed; check the network "
+                     f"and that PyPI has a cp311 wheel for it:\n{done.stderr.strip()}")
+        wheels.append(found[0])
+    return wheels
+
+
+def stage_package(platforms: list[str], wheels: dict[str, list[Path]]) -> Path:
+    """build/autostroke: the add-on, core bundled inside it, the wheels, the manifest."""
+    stage = BUILD / "autostroke"
+    if stage.exists():
+        shutil.rmtree(stage)
+    ignore = shutil.ignore_patterns("__pycache__", "*.pyc")
+    shutil.copytree(ROOT / "autostroke_addon", stage, ignore=ignore)
+    shutil.copytree(ROOT / "core", stage / "core", ignore=ignore)
+    (stage / "wheels").mkdir()
+    listed = []
+    for platform in platforms:
+        for w in wheels[platform]:
+            shutil.copy2(w, stage / "wheels" / w.name)
+            listed.append(f"./wheels/{w.name}")
+    manifest = (ROOT / "blender_manifest.toml").read_text()
+    # only the platforms and wheels lists are written, in the staged copy
+    manifest = re.sub(r"(?m)^(platforms|wheels)\s*=.*$\n?", "", manifest)
+    lists = "platforms = [%s]\nwheels = [\n%s]\n\n" % (
+        ", ".join(f'"{p}"' for p in platforms),
+        "".join(f'  "{w}",\n' for w in sorted(set(listed))))
+    # top-level keys must come before the first [table]
+    table = re.search(r"(?m)^\[", manifest)
+    cut = table.start() if table else len(manifest)
+    manifest = manifest[:cut] + lists + manifest[cut:]
+    tomllib.loads(manifest)                      # stop now on a broken manifest
+    (stage / "blender_manifest.toml").write_text(manifest)
+    return stage
+
+
+def command_build(args: argparse.Namespace) -> list[Path]:
+    python = ensure_venv(args.blender)
+    tool = extension_tool(python)
+    platforms = args.platform or list(PLATFORMS)
+    unknown = [p for p in platforms if p not in PLATFORMS]
+    if unknown:
+        fail(f"unknown platform(s) {unknown}; choose from {list(PLATFORMS)}")
+    wheels = {p: download_wheels(python, p) for p in platforms}
+    stage = stage_package(platforms, wheels)
+    DIST.mkdir(exist_ok=True)
+    for old in DIST.glob("autostroke-*.zip"):
+        old.unlink()
+    run([str(python), str(tool), "build", "--source-dir", str(stage), "--output-dir",
+         str(DIST), "--split-platforms"], what="Blender's extension build")
+    zips = sorted(DIST.glob("autostroke-*.zip"))
+    if len(zips) != len(platforms):
+        fail(f"expected {len(platforms)} zips in dist/, found {[z.name for z in zips]}")
+    for z in zips:
+        run([str(python), str(tool), "validate", str(z)], what=f"validating {z.name}")
+        print(f"build.py: {z.relative_to(ROOT)} ({z.stat().st_size / 2**20:.1f} MB) validated")
+    return zips
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="build.py", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -112,6 +227,11 @@ def main(argv: list[str] | None = None) -> None:
     bench.add_argument("--blender", default="5.0")
     bench.add_argument("names", nargs="*", help="e.g. synthesis (default: all)")
     bench.set_defaults(func=command_bench)
+    build = sub.add_parser("build", help="build and validate the extension zips")
+    build.add_argument("--blender", default="5.0")
+    build.add_argument("--platform", action="append",
+                       help="only this Blender platform (repeatable); default: all")
+    build.set_defaults(func=command_build)
     args = parser.parse_args(argv)
     if getattr(args, "pytest_args", None) and args.pytest_args[0] == "--":
         args.pytest_args = args.pytest_args[1:]

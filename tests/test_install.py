@@ -1,0 +1,48 @@
+"""The built extension installs with Blender's own tooling and works (Linux zip)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.blender
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def linux_zip():
+    """Build the Linux zip with the README's build command (wheels are cached in build/)."""
+    done = subprocess.run([sys.executable, str(ROOT / "build.py"), "build", "--platform",
+                           "linux-x64"], cwd=ROOT, capture_output=True, text=True)
+    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    zips = sorted((ROOT / "dist").glob("autostroke-*-linux_x64.zip"))
+    assert zips, done.stdout
+    return zips[-1]
+
+
+def test_the_linux_zip_installs_enables_and_runs_a_round(linux_zip, tmp_path):
+    user = tmp_path / "user"
+    work = tmp_path / "work"
+    work.mkdir()
+    done = subprocess.run([sys.executable, str(ROOT / "tests" / "install_round.py"),
+                           str(linux_zip), str(user), str(work)],
+                          capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    lines = [l for l in done.stdout.splitlines() if l.startswith("RESULT ")]
+    assert done.returncode == 0 and lines, done.stdout[-3000:] + done.stderr[-3000:]
+    found = json.loads(lines[-1][len("RESULT "):])
+    assert found["install"] == ["FINISHED"] and found["enabled"]
+    package = Path(found["package_dir"])
+    assert package.parts[-2:] == ("user_default", "autostroke")
+    assert Path(found["core_file"]).parent.parent == package       # core bundled inside
+    assert any(n.startswith("cv2") for n in found["wheels_installed"])
+    assert any(n.startswith("scipy") for n in found["wheels_installed"])
+    assert {"accept", "accept_selected", "autocomplete", "regenerate", "reject",
+            "set_reference", "suggest", "switch_view"} <= set(found["operators"])
+    assert found["set_reference"] == ["FINISHED"] and found["suggest"] == ["FINISHED"]
+    assert found["suggested"] > 20
+    assert found["accept"] == ["FINISHED"]
+    assert found["strokes_after_accept"] == 6 + found["suggested"]
+    assert found["autocompleted"] == found["suggested"]
