@@ -6,6 +6,7 @@ Usage::
     python build.py test [--blender 5.0] [-- PYTEST_ARGS...]
     python build.py bench [NAME ...]
     python build.py build [--platform linux-x64 ...]
+    python build.py demo
 
 ``test`` creates (or reuses) a virtual environment pinned to the Blender version, installs
 the pinned requirements and runs the whole test suite with pytest.  ``bench`` runs the
@@ -215,6 +216,11 @@ def command_build(args: argparse.Namespace) -> list[Path]:
     return zips
 
 
+def command_demo(args: argparse.Namespace) -> None:
+    python = ensure_venv(args.blender)
+    run([str(python), str(ROOT / "demo" / "run_demo.py")], what="the demo")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="build.py", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -232,6 +238,9 @@ def main(argv: list[str] | None = None) -> None:
     build.add_argument("--platform", action="append",
                        help="only this Blender platform (repeatable); default: all")
     build.set_defaults(func=command_build)
+    demo = sub.add_parser("demo", help="a scripted session through the add-on, to demo_output/")
+    demo.add_argument("--blender", default="5.0")
+    demo.set_defaults(func=command_demo)
     args = parser.parse_args(argv)
     if getattr(args, "pytest_args", None) and args.pytest_args[0] == "--":
         args.pytest_args = args.pytest_args[1:]
