@@ -30,7 +30,8 @@ import venv
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent
-REQUIREMENTS = {"5.0": ROOT / "requirements" / "blender-5.0.txt"}
+REQUIREMENTS = {"5.0": ROOT / "requirements" / "blender-5.0.txt",
+                "4.5": ROOT / "requirements" / "blender-4.5.txt"}
 # Blender 5.0 and 4.5 both bundle CPython 3.11; bpy wheels exist for that version only.
 PYTHON_REQUIRED = (3, 11)
 

@@ -13,7 +13,7 @@ from __future__ import annotations
 import operator
 import threading
 import time
-from concurrent.futures import Future, ThreadPoolExecutor
+from concurrent.futures import Future
 
 import numpy as np
 
@@ -113,8 +113,7 @@ class Controller:
         self._reference_key = None
         self._core_reference = None
         self._map: ReferenceMap | None = None
-        self._pool = None if synchronous else ThreadPoolExecutor(
-            max_workers=1, thread_name_prefix="autostroke-infer")
+        self._pool = None if synchronous else core.worker.DaemonWorker("autostroke-infer")
         self._pending: Future | None = None
         self._generation = 0
         self._lock = threading.Lock()
@@ -420,5 +419,5 @@ class Controller:
 
     def close(self) -> None:
         if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool.shutdown()
             self._pool = None

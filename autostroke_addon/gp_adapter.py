@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 __all__ = [
+    "grease_pencil_data",
     "KIND_ATTRIBUTE",
     "KIND_MANUAL",
     "KIND_AUTOCOMPLETED",
@@ -115,6 +116,19 @@ class StrokeBuffer:
              for k in names["point"]},
             {k: (buffers[0].curve[k][0], np.concatenate([b.curve[k][1] for b in buffers]))
              for k in names["curve"]})
+
+
+def grease_pencil_data():
+    """``bpy.data``'s collection of Grease Pencil v3 data-blocks.
+
+    Blender 4.3-4.5 keep them in ``grease_pencils_v3`` (``grease_pencils`` is the legacy
+    type there); 5.0 renamed the collection to ``grease_pencils``.
+    """
+    import bpy
+
+    if hasattr(bpy.data, "grease_pencils_v3"):
+        return bpy.data.grease_pencils_v3
+    return bpy.data.grease_pencils
 
 
 def _get(attribute, n: int) -> np.ndarray:

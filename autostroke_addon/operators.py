@@ -430,7 +430,7 @@ CLASSES = (
 
 def remove_previews() -> None:
     """Leave files clean: every preview layer goes (disabling the add-on, for one)."""
-    for gp in bpy.data.grease_pencils:
+    for gp in gpa.grease_pencil_data():
         layer = gp.layers.get(PREVIEW_LAYER)
         if layer is not None:
             gp.layers.remove(layer)

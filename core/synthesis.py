@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -38,6 +37,7 @@ from .poisson import poisson_disk
 from .reference import Reference, sample_nearest
 from .stroke import Stroke, rebuild_strokes, stroke_summaries
 from .voronoi import VoronoiRaster
+from .worker import DaemonWorker
 
 __all__ = ["synthesize", "synthesize_detailed", "SynthesisResult", "IMAGE_WEIGHT"]
 
@@ -471,17 +471,16 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     return SynthesisResult(strokes, source, pos, rotation, energy, timings, fill)
 
 
-_TESSELLATOR: ThreadPoolExecutor | None = None
+_TESSELLATOR: DaemonWorker | None = None
 _TESSELLATOR_LOCK = threading.Lock()
 
 
-def _tessellator() -> ThreadPoolExecutor:
+def _tessellator() -> DaemonWorker:
     """One worker thread for the correction term, created on first use and shared."""
     global _TESSELLATOR
     with _TESSELLATOR_LOCK:
         if _TESSELLATOR is None:
-            _TESSELLATOR = ThreadPoolExecutor(max_workers=1,
-                                              thread_name_prefix="autostroke-voronoi")
+            _TESSELLATOR = DaemonWorker("autostroke-voronoi")
         return _TESSELLATOR
 
 

@@ -36,7 +36,7 @@ INK = (0.08, 0.06, 0.05, 1.0)
 
 def new_scene(reference: Path):
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    gp = bpy.data.grease_pencils.new("Drawing")
+    gp = gpa.grease_pencil_data().new("Drawing")
     obj = bpy.data.objects.new("Drawing", gp)
     bpy.context.scene.collection.objects.link(obj)
     mat = bpy.data.materials.new("Ink")

@@ -14,7 +14,7 @@ from tests.scenes import hatch_row, regions_scene
 
 def new_drawing(bpy, materials=("Ink", "Ink 2")):
     """An active Grease Pencil object "Drawing" with layer "Lines" keyed on frame 1."""
-    gp = bpy.data.grease_pencils.new("Drawing")
+    gp = gpa.grease_pencil_data().new("Drawing")
     obj = bpy.data.objects.new("Drawing", gp)
     bpy.context.scene.collection.objects.link(obj)
     for name in materials:

@@ -36,3 +36,20 @@ def bpy_clean():
     yield bpy
     autostroke_addon.operators.close_controllers()
     bpy.ops.wm.read_factory_settings(use_empty=True)
+
+
+def pytest_sessionfinish(session, exitstatus):
+    session.config._autostroke_exitstatus = int(exitstatus)
+
+
+def pytest_unconfigure(config):
+    """Under bpy 4.5 the process hangs at exit once an add-on has registered anything and
+    a synthesis has run (bisected: a load_post handler alone is enough; bpy 5.0 exits
+    cleanly).  The results are all reported by now, so leave without Python's
+    finalisation, keeping pytest's exit status."""
+    bpy = sys.modules.get("bpy")
+    if bpy is None or bpy.app.version >= (5, 0, 0):
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(getattr(config, "_autostroke_exitstatus", 0))

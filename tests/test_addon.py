@@ -249,7 +249,7 @@ def test_disabling_the_addon_leaves_the_file_clean(scene):
 # ---- bad situations ---------------------------------------------------------------------
 
 def test_no_reference_is_a_report_not_a_traceback(bpy_clean):
-    gp = bpy.data.grease_pencils.new("GP")
+    gp = gpa.grease_pencil_data().new("GP")
     obj = bpy.data.objects.new("GP", gp)
     bpy.context.scene.collection.objects.link(obj)
     gp.layers.new("L").frames.new(1)
