@@ -355,6 +355,26 @@ class Controller:
             return "suggested" if session.suggestion is not None else "nothing repeats"
         return "thinking"
 
+    def edit(self, change) -> "core.Suggestion":
+        """Apply ``change(session) -> Suggestion`` (an edit of the pending suggestion) and
+        write the result to the preview layer.  Edits run on the calling thread: they are
+        explicit operator calls, not the drawing stream."""
+        import bpy
+
+        obj, _ = self.objects()
+        layer = self.watched_layer(obj)
+        session = self.session(obj)
+        if session is None or session.suggestion is None:
+            raise ControllerError("There is no suggestion to edit; draw a few similar "
+                                  "strokes first.")
+        try:
+            sug = change(session)
+        except ValueError as exc:
+            raise ControllerError(str(exc)) from exc
+        frame = bpy.context.scene.frame_current
+        self.write_suggestion(obj, layer, frame, sug, layer_to_world(obj, layer))
+        return sug
+
     def session(self, obj=None):
         import bpy
 

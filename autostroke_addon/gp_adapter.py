@@ -26,6 +26,7 @@ __all__ = [
     "move_strokes",
     "clear_drawing",
     "selected_strokes",
+    "select_strokes",
     "stroke_kinds",
     "set_stroke_kinds",
     "stroke_signatures",
@@ -273,6 +274,18 @@ def selected_strokes(drawing) -> np.ndarray:
     if count == 0:
         return np.zeros(0, bool)
     return np.logical_or.reduceat(points, offsets[:-1]) & (np.diff(offsets) > 0)
+
+
+def select_strokes(drawing, mask) -> None:
+    """Set the Edit-mode stroke selection to ``mask`` ((S,) bool)."""
+    mask = np.asarray(mask, bool)
+    attr = drawing.attributes.get(".selection")
+    if attr is not None and attr.domain != "CURVE":
+        drawing.attributes.remove(attr)
+        attr = None
+    if attr is None:
+        attr = drawing.attributes.new(".selection", "BOOLEAN", "CURVE")
+    attr.data.foreach_set("value", mask)
 
 
 def stroke_kinds(drawing) -> np.ndarray:

@@ -193,6 +193,62 @@ def regenerate_from_settings(context, obj) -> None:
         s.status = str(exc)
 
 
+def _pixels(points) -> np.ndarray:
+    """A flat [x0, y0, x1, y1, ...] list of reference pixels as an (N, 2) array."""
+    arr = np.asarray(points, dtype=np.float64).ravel()
+    if arr.size % 2:
+        raise ControllerError("Points must come in x, y pairs (reference pixels).")
+    return arr.reshape(-1, 2)
+
+
+def edit_region(obj, points, mode: str = "new") -> int:
+    """New / add / subtract region along a closed intelligent-scissors loop."""
+    pts = _pixels(points)
+    if len(pts) < 3:
+        raise ControllerError(f"A scissors region needs at least three points to close a "
+                              f"loop; got {len(pts)}.")
+    sug = controller_for(obj).edit(lambda s: s.edit_region(pts, mode.lower()))
+    return _after_edit(obj, sug)
+
+
+def expand_region(obj, width: float) -> int:
+    """Grow the suggestion's region by ``width`` reference pixels and fill again."""
+    if width < 0:
+        raise ControllerError(f"The expansion width must be zero or more pixels, got "
+                              f"{width:g}; use a subtract region to shrink.")
+    return _after_edit(obj, controller_for(obj).edit(lambda s: s.expand_region(width)))
+
+
+def bend_orientation(obj, points, radius: float) -> int:
+    """Bend the orientation along a drag (reference pixels); touched suggestions turn."""
+    pts = _pixels(points)
+    if len(pts) < 2:
+        raise ControllerError("An orientation gesture needs at least two points: drag "
+                              "across the canvas.")
+    return _after_edit(obj, controller_for(obj).edit(
+        lambda s: s.bend_orientation(pts, radius)))
+
+
+def _after_edit(obj, sug) -> int:
+    ctl = CONTROLLERS[obj.name]
+    update_status(obj, ctl)
+    return len(sug)
+
+
+def select_strokes(obj, kind: str, frame: int) -> int:
+    """Select the artist's (MANUAL) or the accepted (AUTOCOMPLETED) strokes of the active
+    layer, so Blender's own tools can change them; returns how many are selected."""
+    layer = obj.data.layers.active
+    if layer is None or layer.name == PREVIEW_LAYER:
+        raise ControllerError("Make a drawing layer active (not the preview layer).")
+    drawing = drawing_at(layer, frame)
+    if drawing is None:
+        raise ControllerError("The active layer has no drawing on this frame.")
+    want = gpa.KIND_MANUAL if kind == "MANUAL" else gpa.KIND_AUTOCOMPLETED
+    gpa.select_strokes(drawing, gpa.stroke_kinds(drawing) == want)
+    return int(np.sum(gpa.stroke_kinds(drawing) == want))
+
+
 VIEWS = ("CANVAS", "REFERENCE", "DRAWING")
 
 
@@ -358,6 +414,72 @@ class AUTOSTROKE_OT_toggle_auto_colour(_GPOperator, bpy.types.Operator):
         return {"FINISHED"}
 
 
+class AUTOSTROKE_OT_edit_region(_GPOperator, bpy.types.Operator):
+    """Make, add to or cut from the region along an edge-snapping loop through points"""
+    # from a script: points=[{"name": "", "co": (x, y)}, ...] in reference pixels
+    bl_idname = "autostroke.edit_region"
+    bl_label = "Scissors Region"
+
+    points: bpy.props.CollectionProperty(type=properties.AutostrokePoint,
+                                         description="Anchors, reference pixels")
+    mode: bpy.props.EnumProperty(items=[("NEW", "New", ""), ("ADD", "Add", ""),
+                                        ("SUBTRACT", "Subtract", "")], default="NEW")
+
+    def execute(self, context):
+        n = self.run(context, lambda: edit_region(
+            gp_object(context), [tuple(p.co) for p in self.points], self.mode))
+        if n is None:
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{n} strokes suggested")
+        return {"FINISHED"}
+
+
+class AUTOSTROKE_OT_expand_region(_GPOperator, bpy.types.Operator):
+    """Grow the suggestion's region by a width"""
+    bl_idname = "autostroke.expand_region"
+    bl_label = "Expand Region"
+
+    width: bpy.props.FloatProperty(name="Width", default=10.0, subtype="PIXEL",
+                                   description="Reference pixels")
+
+    def execute(self, context):
+        n = self.run(context, lambda: expand_region(gp_object(context), self.width))
+        return {"CANCELLED"} if n is None else {"FINISHED"}
+
+
+class AUTOSTROKE_OT_bend_orientation(_GPOperator, bpy.types.Operator):
+    """Bend the stroke orientation along a drag; suggestions it touches turn"""
+    # from a script: points=[{"name": "", "co": (x, y)}, ...] in reference pixels
+    bl_idname = "autostroke.bend_orientation"
+    bl_label = "Orientation Gesture"
+
+    points: bpy.props.CollectionProperty(type=properties.AutostrokePoint,
+                                         description="The drag, reference pixels")
+    radius: bpy.props.FloatProperty(name="Radius", default=20.0, min=0.1, subtype="PIXEL")
+
+    def execute(self, context):
+        n = self.run(context, lambda: bend_orientation(
+            gp_object(context), [tuple(p.co) for p in self.points], self.radius))
+        return {"CANCELLED"} if n is None else {"FINISHED"}
+
+
+class AUTOSTROKE_OT_select_strokes(_GPOperator, bpy.types.Operator):
+    """Select the manual or the autocompleted strokes of the active layer"""
+    bl_idname = "autostroke.select_strokes"
+    bl_label = "Select Strokes"
+
+    kind: bpy.props.EnumProperty(items=[("MANUAL", "Manual", ""),
+                                        ("AUTOCOMPLETED", "Autocompleted", "")])
+
+    def execute(self, context):
+        n = self.run(context, lambda: select_strokes(gp_object(context), self.kind,
+                                                     context.scene.frame_current))
+        if n is None:
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{n} {self.kind.lower()} strokes selected")
+        return {"FINISHED"}
+
+
 class AUTOSTROKE_OT_autocomplete(_GPOperator, bpy.types.Operator):
     """Watch the strokes you draw and suggest how to continue them (Esc to stop)"""
     bl_idname = "autostroke.autocomplete"
@@ -424,6 +546,10 @@ CLASSES = (
     AUTOSTROKE_OT_regenerate,
     AUTOSTROKE_OT_switch_view,
     AUTOSTROKE_OT_toggle_auto_colour,
+    AUTOSTROKE_OT_edit_region,
+    AUTOSTROKE_OT_expand_region,
+    AUTOSTROKE_OT_bend_orientation,
+    AUTOSTROKE_OT_select_strokes,
     AUTOSTROKE_OT_autocomplete,
 )
 

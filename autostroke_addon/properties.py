@@ -57,7 +57,13 @@ class AutostrokeSettings(bpy.types.PropertyGroup):
     status: bpy.props.StringProperty(name="Status", default="")
 
 
-CLASSES = (AutostrokeSettings,)
+class AutostrokePoint(bpy.types.PropertyGroup):
+    """One point in reference pixels, for operators that take a polyline or anchors."""
+
+    co: bpy.props.FloatVectorProperty(name="Point", size=2, description="x, y pixels")
+
+
+CLASSES = (AutostrokePoint, AutostrokeSettings)
 
 
 def register() -> None:

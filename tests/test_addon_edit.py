@@ -1,0 +1,111 @@
+"""Editing operators in real Blender: scissors, expand, gesture, selection by kind."""
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.blender
+
+bpy = pytest.importorskip("bpy")
+
+from autostroke_addon import gp_adapter as gpa  # noqa: E402
+from autostroke_addon.controller import PREVIEW_LAYER  # noqa: E402
+from autostroke_addon.reference_map import ReferenceMap, layer_to_world  # noqa: E402
+from tests.blender_scene import draw_strokes, hatch_disk, make_scene  # noqa: E402
+
+
+def pts(points):
+    return [{"name": "", "co": (float(x), float(y))} for x, y in points]
+
+
+def preview_pixels(obj, layer):
+    d = obj.data.layers[PREVIEW_LAYER].frames[0].drawing
+    buf = gpa.read_drawing(d)
+    pix, _ = ReferenceMap.from_object(obj.autostroke.reference).pixels_from_local(
+        buf.positions(), layer_to_world(obj, layer))
+    return buf, [pix[a:b] for a, b in zip(buf.offsets[:-1], buf.offsets[1:])]
+
+
+def inside(mask, strokes):
+    c = np.array([s.mean(axis=0) for s in strokes])
+    return mask[np.floor(c[:, 1]).astype(int), np.floor(c[:, 0]).astype(int)]
+
+
+@pytest.fixture()
+def suggested(bpy_clean, tmp_path):
+    obj, layer, disk, square, _ = make_scene(bpy_clean, tmp_path)
+    draw_strokes(obj, layer, hatch_disk())
+    assert bpy.ops.autostroke.suggest() == {"FINISHED"}
+    return obj, layer, disk, square
+
+
+def test_scissors_points_make_the_region_of_the_shape(suggested):
+    obj, layer, disk, square = suggested
+    corners = [(152, 62), (232, 62), (232, 202), (152, 202)]
+    assert bpy.ops.autostroke.edit_region(points=pts(corners), mode="NEW") == {"FINISHED"}
+    _, strokes = preview_pixels(obj, layer)
+    assert len(strokes) > 50 and inside(square, strokes).mean() > 0.97
+    assert obj.autostroke.region_pixels == pytest.approx(square.sum(), rel=0.1)
+    with pytest.raises(RuntimeError, match="at least three points"):
+        bpy.ops.autostroke.edit_region(points=pts(corners[:2]))
+
+
+def test_expand_grows_the_region_by_the_width(suggested):
+    obj, layer, disk, _ = suggested
+    before, n_before = obj.autostroke.region_pixels, obj.autostroke.suggestion_count
+    assert bpy.ops.autostroke.expand_region(width=6.0) == {"FINISHED"}
+    assert obj.autostroke.region_pixels > before * 1.15
+    assert obj.autostroke.suggestion_count > n_before
+    with pytest.raises(RuntimeError, match="zero or more"):
+        bpy.ops.autostroke.expand_region(width=-2.0)
+
+
+def test_a_gesture_turns_the_suggestions_in_its_radius_and_no_user_stroke(suggested):
+    obj, layer, *_ = suggested
+    artist = gpa.read_drawing(layer.frames[0].drawing).positions().copy()
+    _, before = preview_pixels(obj, layer)
+    drag = [(50, 100), (130, 100)]
+    assert bpy.ops.autostroke.bend_orientation(points=pts(drag), radius=12.0) == {"FINISHED"}
+    _, after = preview_pixels(obj, layer)
+    assert len(after) == len(before)
+    c = np.array([s.mean(axis=0) for s in before])
+    dist = np.where((c[:, 0] >= 50) & (c[:, 0] <= 130), np.abs(c[:, 1] - 100),
+                    np.minimum(np.hypot(c[:, 0] - 50, c[:, 1] - 100),
+                               np.hypot(c[:, 0] - 130, c[:, 1] - 100)))
+    moved = np.array([not np.allclose(a, b, atol=1e-3) for a, b in zip(before, after)])
+    assert moved[dist < 11].all() and not moved[dist > 13].any()
+    np.testing.assert_array_equal(gpa.read_drawing(layer.frames[0].drawing).positions(),
+                                  artist)
+    with pytest.raises(RuntimeError, match="at least two points"):
+        bpy.ops.autostroke.bend_orientation(points=pts(drag[:1]), radius=12.0)
+
+
+def test_select_manual_or_autocompleted_strokes(suggested):
+    obj, layer, *_ = suggested
+    n = obj.autostroke.suggestion_count
+    bpy.ops.autostroke.accept()
+    drawing = layer.frames[0].drawing
+    assert bpy.ops.autostroke.select_strokes(kind="MANUAL") == {"FINISHED"}
+    sel = gpa.selected_strokes(drawing)
+    assert sel[:6].all() and not sel[6:].any()
+    bpy.ops.autostroke.select_strokes(kind="AUTOCOMPLETED")
+    sel = gpa.selected_strokes(drawing)
+    assert not sel[:6].any() and sel[6:].all() and sel.sum() == n
+
+
+@pytest.mark.parametrize("call", [
+    lambda: bpy.ops.autostroke.expand_region(width=6.0),
+    lambda: bpy.ops.autostroke.edit_region(points=pts([(152, 62), (232, 62), (232, 202)]),
+                                           mode="NEW"),
+    lambda: bpy.ops.autostroke.bend_orientation(points=pts([(50, 100), (130, 100)]),
+                                                radius=12.0),
+])
+def test_each_edit_is_undoable(suggested, call):
+    obj, *_ = suggested
+    bpy.ops.ed.undo_push(message="before edit")
+    d = bpy.data.objects["Drawing"].data.layers[PREVIEW_LAYER].frames[0].drawing
+    before = gpa.read_drawing(d).positions().copy()
+    assert call() == {"FINISHED"}
+    bpy.ops.ed.undo_push(message="edited")
+    bpy.ops.ed.undo()
+    d = bpy.data.objects["Drawing"].data.layers[PREVIEW_LAYER].frames[0].drawing
+    np.testing.assert_array_equal(gpa.read_drawing(d).positions(), before)
