@@ -25,6 +25,8 @@ __all__ = ["PREVIEW_LAYER", "Controller", "ControllerError", "preview_layer",
            "clear_preview", "target_of"]
 
 PREVIEW_LAYER = "Autostroke Preview"
+VIEW_PREFIX = "Autostroke View"
+"""Display layers of the manual/autocompleted view start with this."""
 TARGET_KEY = "autostroke_target_layer"
 """Custom property on the Grease Pencil data: the layer a pending suggestion belongs to."""
 
@@ -137,8 +139,9 @@ class Controller:
 
     def watched_layer(self, obj):
         layer = obj.data.layers.active
-        if layer is None or layer.name == PREVIEW_LAYER:
-            raise ControllerError("Make a drawing layer active (not the preview layer).")
+        if layer is None or layer.name == PREVIEW_LAYER or layer.name.startswith(VIEW_PREFIX):
+            raise ControllerError("Make a drawing layer active (not the preview or a view "
+                                  "layer).")
         return layer
 
     def core_reference(self, ref_obj):

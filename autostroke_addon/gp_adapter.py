@@ -140,16 +140,24 @@ def _get(attribute, n: int) -> np.ndarray:
     return buf.reshape(n, comps) if comps > 1 else buf
 
 
+def _offsets(drawing) -> np.ndarray:
+    """(S + 1,) int64 stroke offsets; an empty drawing is [0] (its offsets array reports
+    one entry that ``foreach_get`` will not fill)."""
+    if len(drawing.strokes) == 0:
+        return np.zeros(1, np.int64)
+    offsets = np.empty(len(drawing.curve_offsets), np.int32)
+    drawing.curve_offsets.foreach_get("value", offsets)
+    return offsets.astype(np.int64)
+
+
 def read_drawing(drawing, *, hidden: bool = True) -> StrokeBuffer:
     """Every stroke of ``drawing`` with every attribute, in bulk.
 
     ``hidden`` keeps dot-prefixed attributes (Autostroke's marker) but never
     ``.selection``, which belongs to the edit tools.
     """
-    offsets = np.empty(len(drawing.curve_offsets), np.int32)
-    drawing.curve_offsets.foreach_get("value", offsets)
-    offsets = offsets.astype(np.int64)
-    n_points = int(offsets[-1]) if len(offsets) else 0
+    offsets = _offsets(drawing)
+    n_points = int(offsets[-1])
     n_curves = len(offsets) - 1
     buf = StrokeBuffer(offsets)
     for attr in drawing.attributes:
@@ -268,11 +276,10 @@ def selected_strokes(drawing) -> np.ndarray:
         return np.ones(count, bool)
     if attr.domain == "CURVE":
         return _get(attr, count).astype(bool)
-    offsets = np.empty(count + 1, np.int32)
-    drawing.curve_offsets.foreach_get("value", offsets)
-    points = _get(attr, int(offsets[-1])).astype(bool)
     if count == 0:
         return np.zeros(0, bool)
+    offsets = _offsets(drawing)
+    points = _get(attr, int(offsets[-1])).astype(bool)
     return np.logical_or.reduceat(points, offsets[:-1]) & (np.diff(offsets) > 0)
 
 

@@ -16,7 +16,7 @@ from . import gp_adapter as gpa
 from . import properties
 from .controller import (PREVIEW_LAYER, TARGET_KEY, Controller, ControllerError,
                          clear_preview, drawing_at, preview_layer, target_of)
-from .reference_map import image_of
+from .reference_map import image_of, layer_to_world
 
 CONTROLLERS: dict[str, Controller] = {}
 """One controller per Grease Pencil object name, for this Blender session only."""
@@ -247,6 +247,112 @@ def select_strokes(obj, kind: str, frame: int) -> int:
     want = gpa.KIND_MANUAL if kind == "MANUAL" else gpa.KIND_AUTOCOMPLETED
     gpa.select_strokes(drawing, gpa.stroke_kinds(drawing) == want)
     return int(np.sum(gpa.stroke_kinds(drawing) == want))
+
+
+def batch_fill(obj, frame: int, region_mode: str, points=(), at=None) -> int:
+    """Fill with the strokes selected in Edit mode, no inference (the paper's batch mode).
+
+    ``region_mode``: ``"SCISSORS"`` (a loop through ``points``), ``"LABEL"`` (the label
+    segment under the pixel ``at``) or ``"WHOLE"`` (the whole reference).  The filling
+    properties are the panel's.
+    """
+    from ._core import core
+
+    ctl = controller_for(obj)
+    ctl.tick(wait=True)
+    session = ctl.session(obj)
+    layer = ctl.watched_layer(obj)
+    drawing = drawing_at(layer, frame)
+    if session is None or drawing is None:
+        raise ControllerError("Draw and select the exemplar strokes first.")
+    selected = np.flatnonzero(gpa.selected_strokes(drawing)
+                              & (gpa.stroke_kinds(drawing) == gpa.KIND_MANUAL))
+    if drawing.attributes.get(".selection") is None or len(selected) == 0:
+        raise ControllerError("Select the exemplar strokes in Edit mode first (batch fill "
+                              "repeats the selected strokes).")
+    # the session's history is the drawing's strokes in order, so indices carry over
+    buf = gpa.read_drawing(drawing)
+    sigs = gpa.stroke_signatures(buf).tolist()
+    known = ctl.known[(layer.name, frame)]
+    exemplar = [known.index(sigs[i]) for i in selected]
+    ref = session.reference
+    if region_mode == "WHOLE":
+        region = np.ones(ref.shape, bool)
+    elif region_mode == "LABEL":
+        if at is None:
+            raise ControllerError("Pick the segment: give the pixel to take the label at.")
+        x, y = at
+        h, w = ref.shape
+        if not (0 <= x < w and 0 <= y < h):
+            raise ControllerError("The picked point is off the reference; pick inside it.")
+        region = ref.labels == ref.labels[int(y), int(x)]
+    elif region_mode == "SCISSORS":
+        pts = _pixels(points)
+        if len(pts) < 3:
+            raise ControllerError("A scissors region needs at least three points.")
+        region = core.region.scissors_region(ref, pts)
+    else:
+        raise ControllerError(f"Unknown region mode {region_mode!r}.")
+    s = obj.autostroke
+    params = core.FillParams(s.spacing, s.lightness_coeff, s.gradient_coeff, s.follow_flow)
+    try:
+        sug = session.batch_fill(exemplar, region, params)
+    except ValueError as exc:
+        raise ControllerError(str(exc)) from exc
+    ctl.write_suggestion(obj, layer, frame, sug, layer_to_world(obj, layer))
+    update_status(obj, ctl)
+    return len(sug)
+
+
+KIND_VIEW_LAYERS = {gpa.KIND_MANUAL: ("Autostroke View: Manual", (0.0, 0.0, 0.0)),
+                    gpa.KIND_AUTOCOMPLETED: ("Autostroke View: Autocompleted",
+                                             (0.9, 0.05, 0.05))}
+HIDDEN_KEY = "autostroke_view_hidden"
+
+
+def kind_view(obj, frame: int, enable: bool) -> int:
+    """Show manual strokes black and autocompleted ones red, changing no stroke.
+
+    On: copies of the strokes go to two tinted, locked display layers and the drawing
+    layers are hidden.  Off: the display layers go and the hidden layers come back.
+    Returns the number of strokes shown.
+    """
+    gp = obj.data
+    names = {n for n, _ in KIND_VIEW_LAYERS.values()}
+    for name in names:                                   # always start from clean
+        layer = gp.layers.get(name)
+        if layer is not None:
+            gp.layers.remove(layer)
+    for name in gp.get(HIDDEN_KEY, []):
+        layer = gp.layers.get(name)
+        if layer is not None:
+            layer.hide = False
+    if HIDDEN_KEY in gp:
+        del gp[HIDDEN_KEY]
+    if not enable:
+        return 0
+    active = gp.layers.active
+    sources = [l for l in gp.layers if l.name != PREVIEW_LAYER and l.name not in names
+               and not l.hide]
+    shown = 0
+    for kind, (name, tint) in KIND_VIEW_LAYERS.items():
+        view = gp.layers.new(name, set_active=False)
+        view.tint_color, view.tint_factor, view.use_lights = tint, 1.0, False
+        target = view.frames.new(frame).drawing
+        for layer in sources:
+            d = drawing_at(layer, frame)
+            if d is None:
+                continue
+            idx = np.flatnonzero(gpa.stroke_kinds(d) == kind)
+            if len(idx):
+                shown += gpa.append_strokes(target, gpa.read_drawing(d).take(idx)).size
+        view.lock = True
+    for layer in sources:
+        layer.hide = True
+    gp[HIDDEN_KEY] = [l.name for l in sources]
+    if active is not None:
+        gp.layers.active = active
+    return shown
 
 
 VIEWS = ("CANVAS", "REFERENCE", "DRAWING")
@@ -480,6 +586,43 @@ class AUTOSTROKE_OT_select_strokes(_GPOperator, bpy.types.Operator):
         return {"FINISHED"}
 
 
+class AUTOSTROKE_OT_batch_fill(_GPOperator, bpy.types.Operator):
+    """Fill a region with the strokes selected in Edit mode, using the panel's properties"""
+    # from a script: points=[{"name": "", "co": (x, y)}, ...] for SCISSORS, at=(x, y)
+    # for LABEL, all in reference pixels
+    bl_idname = "autostroke.batch_fill"
+    bl_label = "Batch Fill"
+
+    region: bpy.props.EnumProperty(items=[
+        ("WHOLE", "Whole Reference", ""), ("LABEL", "Label Segment", ""),
+        ("SCISSORS", "Scissors", "")], default="WHOLE")
+    points: bpy.props.CollectionProperty(type=properties.AutostrokePoint)
+    at: bpy.props.FloatVectorProperty(name="Pick", size=2, default=(-1.0, -1.0))
+
+    def execute(self, context):
+        n = self.run(context, lambda: batch_fill(
+            gp_object(context), context.scene.frame_current, self.region,
+            [tuple(p.co) for p in self.points],
+            tuple(self.at) if self.at[0] >= 0 else None))
+        if n is None:
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"{n} strokes suggested")
+        return {"FINISHED"}
+
+
+class AUTOSTROKE_OT_kind_view(_GPOperator, bpy.types.Operator):
+    """Show manual strokes black and autocompleted ones red (no stroke is changed)"""
+    bl_idname = "autostroke.kind_view"
+    bl_label = "Manual / Autocompleted View"
+
+    enable: bpy.props.BoolProperty(default=True)
+
+    def execute(self, context):
+        n = self.run(context, lambda: kind_view(gp_object(context),
+                                                context.scene.frame_current, self.enable))
+        return {"CANCELLED"} if n is None else {"FINISHED"}
+
+
 class AUTOSTROKE_OT_autocomplete(_GPOperator, bpy.types.Operator):
     """Watch the strokes you draw and suggest how to continue them (Esc to stop)"""
     bl_idname = "autostroke.autocomplete"
@@ -550,6 +693,8 @@ CLASSES = (
     AUTOSTROKE_OT_expand_region,
     AUTOSTROKE_OT_bend_orientation,
     AUTOSTROKE_OT_select_strokes,
+    AUTOSTROKE_OT_batch_fill,
+    AUTOSTROKE_OT_kind_view,
     AUTOSTROKE_OT_autocomplete,
 )
 
@@ -562,6 +707,15 @@ def remove_previews() -> None:
             gp.layers.remove(layer)
         if TARGET_KEY in gp:
             del gp[TARGET_KEY]
+        for name, _ in KIND_VIEW_LAYERS.values():
+            view = gp.layers.get(name)
+            if view is not None:
+                gp.layers.remove(view)
+        for name in gp.get(HIDDEN_KEY, []):
+            if gp.layers.get(name) is not None:
+                gp.layers[name].hide = False
+        if HIDDEN_KEY in gp:
+            del gp[HIDDEN_KEY]
 
 
 def close_controllers() -> None:

@@ -6,7 +6,7 @@ import bpy
 import numpy as np
 
 from . import gp_adapter as gpa
-from .controller import PREVIEW_LAYER
+from .controller import PREVIEW_LAYER, VIEW_PREFIX
 
 
 def layer_counts(obj):
@@ -14,7 +14,7 @@ def layer_counts(obj):
     frame = bpy.context.scene.frame_current
     out = []
     for layer in obj.data.layers:
-        if layer.name == PREVIEW_LAYER:
+        if layer.name == PREVIEW_LAYER or layer.name.startswith(VIEW_PREFIX):
             continue
         shown = layer.get_frame_at(frame)
         if shown is None:
@@ -68,6 +68,14 @@ class AUTOSTROKE_PT_panel(bpy.types.Panel):
         row.operator("autostroke.toggle_auto_colour", depress=s.auto_colour,
                      icon="COLOR")
         row.operator("autostroke.switch_view", text=f"View: {s.view.title()}")
+        row = layout.row(align=True)
+        row.operator("autostroke.select_strokes", text="Select Manual").kind = "MANUAL"
+        row.operator("autostroke.select_strokes", text="Select Auto").kind = "AUTOCOMPLETED"
+        row = layout.row(align=True)
+        row.operator("autostroke.kind_view", text="Manual/Auto View").enable = True
+        row.operator("autostroke.kind_view", text="", icon="X").enable = False
+        layout.operator("autostroke.batch_fill")
+        layout.operator("autostroke.expand_region")
         box = layout.box()
         box.label(text="Strokes (manual / autocompleted)")
         for name, manual, auto in layer_counts(obj):

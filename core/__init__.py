@@ -17,7 +17,7 @@ batch_fill, auto_colour, OnnxSegmenter
     Fill without inference; colour strokes from the reference; a user's segmentation model.
 """
 
-from . import worker
+from . import region, worker
 from .analysis import OnnxSegmenter, load_label_image
 from .inference import FillParams
 from .reference import Reference

@@ -109,3 +109,70 @@ def test_each_edit_is_undoable(suggested, call):
     bpy.ops.ed.undo()
     d = bpy.data.objects["Drawing"].data.layers[PREVIEW_LAYER].frames[0].drawing
     np.testing.assert_array_equal(gpa.read_drawing(d).positions(), before)
+
+
+def select(drawing, indices):
+    mask = np.zeros(len(drawing.curve_offsets) - 1, bool)
+    mask[list(indices)] = True
+    gpa.select_strokes(drawing, mask)
+
+
+def test_batch_fill_fills_only_the_chosen_region(bpy_clean, tmp_path):
+    obj, layer, disk, square, _ = make_scene(bpy_clean, tmp_path)
+    draw_strokes(obj, layer, hatch_disk())
+    drawing = layer.frames[0].drawing
+    with pytest.raises(RuntimeError, match="Select the exemplar strokes"):
+        bpy.ops.autostroke.batch_fill(region="WHOLE")
+    select(drawing, [1, 2, 3])
+    obj.autostroke.spacing = 7.0
+    corners = [(152, 62), (232, 62), (232, 202), (152, 202)]
+    assert bpy.ops.autostroke.batch_fill(region="SCISSORS", points=pts(corners)) == {"FINISHED"}
+    _, strokes = preview_pixels(obj, layer)
+    assert len(strokes) > 50 and inside(square, strokes).all()
+    assert bpy.ops.autostroke.batch_fill(region="LABEL", at=(90.0, 100.0)) == {"FINISHED"}
+    _, strokes = preview_pixels(obj, layer)
+    assert inside(disk, strokes).mean() > 0.97
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    with pytest.raises(RuntimeError, match="off the reference"):
+        bpy.ops.autostroke.batch_fill(region="LABEL", at=(900.0, 5.0))
+
+
+def every_attribute(gp):
+    out = {}
+    for l in gp.layers:
+        for f in l.frames:
+            buf = gpa.read_drawing(f.drawing)
+            out[(l.name, f.frame_number)] = (
+                buf.offsets.copy(), {k: v.copy() for k, (_, v) in buf.point.items()},
+                {k: v.copy() for k, (_, v) in buf.curve.items()}, l.hide)
+    return out
+
+
+def test_the_kind_view_changes_no_stroke_and_switches_off(suggested):
+    obj, layer, *_ = suggested
+    n = obj.autostroke.suggestion_count
+    bpy.ops.autostroke.accept()
+    before = every_attribute(obj.data)
+    assert bpy.ops.autostroke.kind_view(enable=True) == {"FINISHED"}
+    manual = obj.data.layers["Autostroke View: Manual"]
+    auto = obj.data.layers["Autostroke View: Autocompleted"]
+    assert len(manual.frames[0].drawing.curve_offsets) - 1 == 6
+    assert len(auto.frames[0].drawing.curve_offsets) - 1 == n
+    assert tuple(auto.tint_color) == pytest.approx((0.9, 0.05, 0.05)) and auto.tint_factor == 1
+    assert layer.hide and obj.data.layers.active.name == "Lines"
+    # the artist's and accepted strokes: every attribute as it was
+    lines = [k for k in before if k[0] == "Lines"][0]
+    now = every_attribute(obj.data)[lines]
+    np.testing.assert_array_equal(now[0], before[lines][0])
+    for i in (1, 2):
+        for k in before[lines][i]:
+            np.testing.assert_array_equal(now[i][k], before[lines][i][k], err_msg=k)
+    assert bpy.ops.autostroke.kind_view(enable=False) == {"FINISHED"}
+    after = every_attribute(obj.data)
+    assert set(after) == set(before)
+    for key in before:
+        np.testing.assert_array_equal(after[key][0], before[key][0])
+        assert after[key][3] == before[key][3]
+        for i in (1, 2):
+            for k in before[key][i]:
+                np.testing.assert_array_equal(after[key][i][k], before[key][i][k])
