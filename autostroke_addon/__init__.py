@@ -13,9 +13,9 @@ from __future__ import annotations
 import bpy
 from bpy.app.handlers import persistent
 
-from . import keymaps, operators, properties, ui
+from . import keymaps, operators, properties, tools, ui
 
-_CLASS_GROUPS = (operators.CLASSES, ui.CLASSES)
+_CLASS_GROUPS = (operators.CLASSES, tools.CLASSES, ui.CLASSES)
 
 
 @persistent

@@ -11,6 +11,10 @@ def _is_reference(_self, obj) -> bool:
     return image_of(obj) is not None
 
 
+REGENERATE_DELAY = 0.15
+"""Seconds a slider must rest before the suggestion regenerates (with a window)."""
+
+
 def _regenerate(self, context):
     # editing a filling property regenerates the pending suggestion; the controller
     # writes inferred values back with _writing set, which must not regenerate again
@@ -18,7 +22,25 @@ def _regenerate(self, context):
         return
     from . import operators
 
-    operators.regenerate_from_settings(context, self.id_data)
+    obj_name = self.id_data.name
+    if bpy.app.background:
+        # no event loop runs timers headless: regenerate now
+        operators.regenerate_from_settings(context, self.id_data)
+        return
+    # throttle: dragging a slider fires many updates; regenerate once it rests
+    _regenerate.pending = obj_name
+    if not bpy.app.timers.is_registered(_regenerate_later):
+        bpy.app.timers.register(_regenerate_later, first_interval=REGENERATE_DELAY)
+
+
+def _regenerate_later():
+    from . import operators
+
+    obj = bpy.data.objects.get(getattr(_regenerate, "pending", "") or "")
+    _regenerate.pending = None
+    if obj is not None:
+        operators.regenerate_from_settings(bpy.context, obj)
+    return None
 
 
 class AutostrokeSettings(bpy.types.PropertyGroup):

@@ -124,6 +124,23 @@ class ReferenceMap:
         w, h = self.size
         return np.column_stack([u * w, (1.0 - v) * h]), ref[:, 2]
 
+    def pixel_from_ray(self, origin, direction) -> np.ndarray | None:
+        """Where a world-space ray (a mouse ray) meets the reference plane, in pixels.
+
+        Returns (2,) pixels, or None when the ray runs parallel to the plane or points
+        away from it.
+        """
+        o = self.ref_from_world @ np.array([*origin, 1.0])
+        d = self.ref_from_world[:3, :3] @ np.asarray(direction, np.float64)
+        if abs(d[2]) < 1e-12:
+            return None
+        t = -o[2] / d[2]
+        if t < 0:
+            return None
+        hit = o[:3] + t * d
+        pix, _ = self.pixels_from_local(hit[None], self.world_from_ref)
+        return pix[0]
+
     def local_from_pixels(self, pixels: np.ndarray, depth, local_to_world: np.ndarray
                           ) -> np.ndarray:
         """Reference pixels (and a depth above the plane) back to layer-local points."""

@@ -74,8 +74,17 @@ class AUTOSTROKE_PT_panel(bpy.types.Panel):
         row = layout.row(align=True)
         row.operator("autostroke.kind_view", text="Manual/Auto View").enable = True
         row.operator("autostroke.kind_view", text="", icon="X").enable = False
-        layout.operator("autostroke.batch_fill")
-        layout.operator("autostroke.expand_region")
+        col = layout.column(align=True)
+        col.label(text="Edit")
+        row = col.row(align=True)
+        row.operator("autostroke.scissors_tool", text="Region").mode = "NEW"
+        row.operator("autostroke.scissors_tool", text="", icon="ADD").mode = "ADD"
+        row.operator("autostroke.scissors_tool", text="", icon="REMOVE").mode = "SUBTRACT"
+        col.operator("autostroke.expand_region")
+        col.operator("autostroke.gesture_tool")
+        row = col.row(align=True)
+        row.operator("autostroke.batch_fill", text="Batch Fill All").region = "WHOLE"
+        row.operator("autostroke.pick_segment_tool", text="Segment")
         box = layout.box()
         box.label(text="Strokes (manual / autocompleted)")
         for name, manual, auto in layer_counts(obj):

@@ -396,3 +396,22 @@ def test_hotkeys_exist_in_draw_and_edit_mode(bpy_clean):
         km = kc.keymaps.get(mode)
         ids = {kmi.idname for kmi in km.keymap_items}
         assert {"autostroke.autocomplete", "autostroke.accept", "autostroke.reject"} <= ids
+
+
+def test_a_mouse_ray_meets_the_reference_at_the_right_pixel(scene):
+    obj, layer, *_ = scene
+    mapping = ReferenceMap.from_object(obj.autostroke.reference)
+    target = np.array([[40.0, 200.0]])
+    world = mapping.local_from_pixels(target, 0.0, np.eye(4))[0]
+    # a camera-like ray from in front of the plane, at a slant
+    origin = world + np.array([0.3, -4.0, 0.5])
+    hit = mapping.pixel_from_ray(origin, world - origin)
+    np.testing.assert_allclose(hit, target[0], atol=1e-6)
+    assert mapping.pixel_from_ray(origin, origin - world) is None        # pointing away
+    assert mapping.pixel_from_ray(origin, (1.0, 0.0, 0.0)) is None       # parallel
+
+
+def test_interactive_tools_are_registered_and_need_a_viewport(scene):
+    for name in ("scissors_tool", "gesture_tool", "pick_segment_tool"):
+        assert hasattr(bpy.ops.autostroke, name)
+        assert not getattr(bpy.ops.autostroke, name).poll()              # no 3D view here

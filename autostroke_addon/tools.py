@@ -1,0 +1,132 @@
+"""Interactive viewport tools: thin modal shells over the operators' plain functions.
+
+Each tool turns mouse events into reference pixels (a ray from the view onto the
+reference plane) and hands them to the same function its headless operator calls, so the
+behaviour is the tested one.  Modal operators need a window; headless, use
+``autostroke.edit_region``, ``autostroke.bend_orientation`` and ``autostroke.batch_fill``.
+"""
+
+from __future__ import annotations
+
+import bpy
+
+from . import operators
+from .controller import ControllerError
+from .reference_map import ReferenceMap
+
+
+def mouse_pixel(context, event, obj):
+    """The reference pixel under the mouse, or None off the reference plane."""
+    from bpy_extras import view3d_utils
+
+    region, rv3d = context.region, context.region_data
+    if region is None or rv3d is None:
+        return None
+    co = (event.mouse_region_x, event.mouse_region_y)
+    origin = view3d_utils.region_2d_to_origin_3d(region, rv3d, co)
+    direction = view3d_utils.region_2d_to_vector_3d(region, rv3d, co)
+    mapping = ReferenceMap.from_object(obj.autostroke.reference)
+    return mapping.pixel_from_ray(tuple(origin), tuple(direction))
+
+
+class _ModalTool:
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        obj = context.active_object
+        return (obj is not None and obj.type == "GREASEPENCIL"
+                and obj.autostroke.reference is not None and context.area is not None
+                and context.area.type == "VIEW_3D")
+
+    def invoke(self, context, event):
+        self.points = []
+        self.obj_name = context.active_object.name
+        context.window_manager.modal_handler_add(self)
+        context.workspace.status_text_set(self.hint)
+        return {"RUNNING_MODAL"}
+
+    def finish(self, context, fn=None):
+        # the one exit path: status text restored whether the tool applied or cancelled
+        context.workspace.status_text_set(None)
+        if fn is None:
+            return {"CANCELLED"}
+        try:
+            fn()
+        except ControllerError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        return {"FINISHED"}
+
+    def add(self, context, event):
+        pix = mouse_pixel(context, event, bpy.data.objects[self.obj_name])
+        if pix is not None:
+            self.points.append((float(pix[0]), float(pix[1])))
+
+
+class AUTOSTROKE_OT_scissors_tool(_ModalTool, bpy.types.Operator):
+    """Click anchors along the region's edge; Enter closes the loop (Esc cancels)"""
+    bl_idname = "autostroke.scissors_tool"
+    bl_label = "Scissors Tool"
+    hint = "Click anchors along an edge · Enter: close the loop · Esc: cancel"
+
+    mode: bpy.props.EnumProperty(items=[("NEW", "New", ""), ("ADD", "Add", ""),
+                                        ("SUBTRACT", "Subtract", "")], default="NEW")
+
+    def modal(self, context, event):
+        if event.type == "LEFTMOUSE" and event.value == "PRESS":
+            self.add(context, event)
+            return {"RUNNING_MODAL"}
+        if event.type in {"RET", "NUMPAD_ENTER", "SPACE"} and event.value == "PRESS":
+            obj = bpy.data.objects[self.obj_name]
+            return self.finish(context, lambda: operators.edit_region(
+                obj, self.points, self.mode))
+        if event.type in {"ESC", "RIGHTMOUSE"}:
+            return self.finish(context)
+        return {"PASS_THROUGH"}
+
+
+class AUTOSTROKE_OT_gesture_tool(_ModalTool, bpy.types.Operator):
+    """Drag across the canvas to bend the stroke orientation (Esc cancels)"""
+    bl_idname = "autostroke.gesture_tool"
+    bl_label = "Orientation Brush"
+    hint = "Drag to bend the orientation · Esc: cancel"
+
+    radius: bpy.props.FloatProperty(name="Radius", default=20.0, min=1.0, subtype="PIXEL")
+
+    def modal(self, context, event):
+        if event.type == "LEFTMOUSE" and event.value == "PRESS":
+            self.dragging = True
+            self.add(context, event)
+        elif event.type == "MOUSEMOVE" and getattr(self, "dragging", False):
+            self.add(context, event)
+        elif event.type == "LEFTMOUSE" and event.value == "RELEASE":
+            obj = bpy.data.objects[self.obj_name]
+            return self.finish(context, lambda: operators.bend_orientation(
+                obj, self.points, self.radius))
+        elif event.type in {"ESC", "RIGHTMOUSE"}:
+            return self.finish(context)
+        return {"RUNNING_MODAL"}
+
+
+class AUTOSTROKE_OT_pick_segment_tool(_ModalTool, bpy.types.Operator):
+    """Click a segment of the reference to batch-fill it with the selected strokes"""
+    bl_idname = "autostroke.pick_segment_tool"
+    bl_label = "Batch Fill Segment"
+    hint = "Click the segment to fill · Esc: cancel"
+
+    def modal(self, context, event):
+        if event.type == "LEFTMOUSE" and event.value == "PRESS":
+            self.add(context, event)
+            if not self.points:
+                return {"RUNNING_MODAL"}
+            obj = bpy.data.objects[self.obj_name]
+            return self.finish(context, lambda: operators.batch_fill(
+                obj, context.scene.frame_current, "LABEL", at=self.points[-1]))
+        if event.type in {"ESC", "RIGHTMOUSE"}:
+            return self.finish(context)
+        return {"PASS_THROUGH"}
+
+
+CLASSES = (AUTOSTROKE_OT_scissors_tool, AUTOSTROKE_OT_gesture_tool,
+           AUTOSTROKE_OT_pick_segment_tool)
