@@ -10,9 +10,20 @@ import bpy
 import numpy as np
 
 _HANDLE = None
+LIVE_WIRE = None
+"""(object name, [[x, y], ...] pixels): the scissors tool's path while it is used."""
 
 
 def _draw():
+    from .controller import ControllerError
+
+    try:
+        _draw_overlay()
+    except ControllerError:
+        return               # nothing sensible to draw (no drawing layer active, ...)
+
+
+def _draw_overlay():
     from . import operators
     from .reference_map import layer_to_world
 
@@ -23,6 +34,13 @@ def _draw():
     ctl = operators.CONTROLLERS.get(obj.name) if obj is not None else None
     if ctl is None or ctl._map is None:
         return
+    shader = gpu.shader.from_builtin("UNIFORM_COLOR")
+    if LIVE_WIRE is not None and LIVE_WIRE[0] == obj.name and len(LIVE_WIRE[1]) > 1:
+        world = ctl._map.local_from_pixels(np.asarray(LIVE_WIRE[1], float) + 0.5, 0.0,
+                                           np.eye(4))
+        gpu.state.line_width_set(2.0)
+        shader.uniform_float("color", (1.0, 0.85, 0.1, 1.0))
+        batch_for_shader(shader, "LINE_STRIP", {"pos": world.tolist()}).draw(shader)
     session = ctl.session(obj)
     sug = session.suggestion if session is not None else None
     if sug is None:
@@ -30,7 +48,6 @@ def _draw():
     layer = ctl.watched_layer(obj)
     l2w = layer_to_world(obj, layer)
     depth = ctl.depth.get((layer.name, bpy.context.scene.frame_current), 0.0)
-    shader = gpu.shader.from_builtin("UNIFORM_COLOR")
     lines = []
     for i in sug.exemplar:
         pts = ctl._map.local_from_pixels(session.history[i].points, depth, l2w)
@@ -69,3 +86,5 @@ def disable() -> None:
     if _HANDLE is not None:
         bpy.types.SpaceView3D.draw_handler_remove(_HANDLE, "WINDOW")
         _HANDLE = None
+LIVE_WIRE = None
+"""(object name, [[x, y], ...] pixels): the scissors tool's path while it is used."""

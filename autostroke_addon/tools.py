@@ -40,6 +40,9 @@ class _ModalTool:
                 and context.area.type == "VIEW_3D")
 
     def invoke(self, context, event):
+        from . import overlay
+
+        overlay.enable()
         self.points = []
         self.obj_name = context.active_object.name
         context.window_manager.modal_handler_add(self)
@@ -73,15 +76,53 @@ class AUTOSTROKE_OT_scissors_tool(_ModalTool, bpy.types.Operator):
     mode: bpy.props.EnumProperty(items=[("NEW", "New", ""), ("ADD", "Add", ""),
                                         ("SUBTRACT", "Subtract", "")], default="NEW")
 
+    def invoke(self, context, event):
+        import cv2
+
+        obj = context.active_object
+        ctl = operators.controller_for(obj)
+        ref = ctl.core_reference(obj.autostroke.reference)
+        # the same live wire as core.region.scissors_path, kept for the mouse to follow
+        self.wire = cv2.segmentation.IntelligentScissorsMB()
+        self.wire.setEdgeFeatureCannyParameters(32, 100)
+        self.wire.setGradientMagnitudeMaxLimit(200)
+        self.wire.applyImage((ref.rgb[:, :, ::-1] * 255).astype("uint8"))
+        self.shape = ref.shape
+        self.committed = []
+        return super().invoke(context, event)
+
+    def _clamp(self, pix):
+        h, w = self.shape
+        return (int(min(max(round(pix[0] - 0.5), 0), w - 1)),
+                int(min(max(round(pix[1] - 0.5), 0), h - 1)))
+
     def modal(self, context, event):
+        from . import overlay
+
+        obj = bpy.data.objects[self.obj_name]
         if event.type == "LEFTMOUSE" and event.value == "PRESS":
+            before = len(self.points)
             self.add(context, event)
+            if len(self.points) > before:
+                anchor = self._clamp(self.points[-1])
+                if before:
+                    piece = self.wire.getContour(anchor).reshape(-1, 2).tolist()
+                    self.committed.extend(piece)
+                self.wire.buildMap(anchor)
+            return {"RUNNING_MODAL"}
+        if event.type == "MOUSEMOVE" and self.points:
+            pix = mouse_pixel(context, event, obj)
+            if pix is not None:
+                tail = self.wire.getContour(self._clamp(pix)).reshape(-1, 2).tolist()
+                overlay.LIVE_WIRE = (self.obj_name, self.committed + tail)
+                context.area.tag_redraw()
             return {"RUNNING_MODAL"}
         if event.type in {"RET", "NUMPAD_ENTER", "SPACE"} and event.value == "PRESS":
-            obj = bpy.data.objects[self.obj_name]
+            overlay.LIVE_WIRE = None
             return self.finish(context, lambda: operators.edit_region(
                 obj, self.points, self.mode))
         if event.type in {"ESC", "RIGHTMOUSE"}:
+            overlay.LIVE_WIRE = None
             return self.finish(context)
         return {"PASS_THROUGH"}
 

@@ -176,3 +176,36 @@ def test_the_kind_view_changes_no_stroke_and_switches_off(suggested):
         for i in (1, 2):
             for k in before[key][i]:
                 np.testing.assert_array_equal(after[key][i][k], before[key][i][k])
+
+
+def layer_state(gp):
+    return {(l.name, f.frame_number): gpa.read_drawing(f.drawing).positions().copy()
+            for l in gp.layers for f in l.frames}, {l.name: l.hide for l in gp.layers}
+
+
+@pytest.mark.parametrize("action", ["batch_fill", "kind_view", "density"])
+def test_batch_fill_view_and_density_are_undoable(bpy_clean, tmp_path, action):
+    obj, layer, *_ = make_scene(bpy_clean, tmp_path)
+    draw_strokes(obj, layer, hatch_disk())
+    bpy.ops.autostroke.suggest()
+    if action == "kind_view":
+        bpy.ops.autostroke.accept()
+    select(layer.frames[0].drawing, [0, 1, 2])
+    bpy.ops.ed.undo_push(message="before")
+    before = layer_state(bpy.data.objects["Drawing"].data)
+    if action == "batch_fill":
+        assert bpy.ops.autostroke.batch_fill(region="WHOLE") == {"FINISHED"}
+    elif action == "kind_view":
+        assert bpy.ops.autostroke.kind_view(enable=True) == {"FINISHED"}
+    else:
+        obj.autostroke.spacing = 10.0
+        assert bpy.ops.autostroke.regenerate() == {"FINISHED"}
+    assert layer_state(bpy.data.objects["Drawing"].data)[0].keys() != before[0].keys() or any(
+        not np.array_equal(a, before[0][k]) for k, a in
+        layer_state(bpy.data.objects["Drawing"].data)[0].items() if k in before[0])
+    bpy.ops.ed.undo_push(message="after")
+    bpy.ops.ed.undo()
+    after = layer_state(bpy.data.objects["Drawing"].data)
+    assert after[0].keys() == before[0].keys() and after[1] == before[1]
+    for k in before[0]:
+        np.testing.assert_array_equal(after[0][k], before[0][k])
