@@ -19,7 +19,7 @@ import numpy as np
 
 from . import gp_adapter as gpa
 from ._core import core
-from .reference_map import ReferenceError_, ReferenceMap, image_of, image_pixels, layer_to_world
+from .reference_map import UnusableReference, ReferenceMap, image_of, image_pixels, layer_to_world
 
 __all__ = ["PREVIEW_LAYER", "Controller", "ControllerError", "preview_layer",
            "clear_preview", "target_of"]
@@ -155,7 +155,7 @@ class Controller:
             try:
                 rgba = image_pixels(image)
                 self._map = ReferenceMap.from_object(ref_obj)
-            except ReferenceError_ as exc:
+            except UnusableReference as exc:
                 raise ControllerError(str(exc)) from exc
             t0 = time.perf_counter()
             self._core_reference = core.Reference.from_array(rgba)

@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["ReferenceError_", "ReferenceMap", "image_of", "image_pixels"]
+__all__ = ["UnusableReference", "ReferenceMap", "image_of", "image_pixels"]
 
 
-class ReferenceError_(ValueError):
+class UnusableReference(ValueError):
     """A reference that cannot be used, with a sentence saying what to do."""
 
 
@@ -45,11 +45,11 @@ def image_pixels(image) -> np.ndarray:
     path = Path(image.filepath_from_user() if image.filepath else "")
     if image.source == "FILE" and image.filepath and not path.is_file() \
             and not image.packed_file:
-        raise ReferenceError_(f"The reference image file {str(path)!r} is missing; "
+        raise UnusableReference(f"The reference image file {str(path)!r} is missing; "
                               "relink it (Image > Replace) or pick another reference.")
     w, h = image.size
     if w == 0 or h == 0:
-        raise ReferenceError_(f"The reference image {image.name!r} has no pixels; "
+        raise UnusableReference(f"The reference image {image.name!r} has no pixels; "
                               "check that its file can be opened.")
     buf = np.empty(w * h * 4, np.float32)
     image.pixels.foreach_get(buf)
@@ -78,11 +78,11 @@ class ReferenceMap:
     def from_object(cls, obj) -> "ReferenceMap":
         image = image_of(obj)
         if image is None:
-            raise ReferenceError_(f"{obj.name!r} is neither an image empty nor an image "
+            raise UnusableReference(f"{obj.name!r} is neither an image empty nor an image "
                                   "plane; set an image as the reference.")
         w, h = image.size
         if w == 0 or h == 0:
-            raise ReferenceError_(f"The reference image {image.name!r} has no pixels; "
+            raise UnusableReference(f"The reference image {image.name!r} has no pixels; "
                                   "check that its file can be opened.")
         world = _matrix(obj.matrix_world)
         if obj.type == "EMPTY":
@@ -95,10 +95,10 @@ class ReferenceMap:
         else:
             co = np.array([v.co[:] for v in obj.data.vertices], dtype=np.float64)
             if len(co) == 0:
-                raise ReferenceError_(f"The image plane {obj.name!r} has no vertices.")
+                raise UnusableReference(f"The image plane {obj.name!r} has no vertices.")
             lo, hi = co[:, :2].min(axis=0), co[:, :2].max(axis=0)
             if np.any(hi - lo <= 0):
-                raise ReferenceError_(f"The image plane {obj.name!r} is flat in X or Y; "
+                raise UnusableReference(f"The image plane {obj.name!r} is flat in X or Y; "
                                       "make it with Import Images as Planes.")
         return cls((int(w), int(h)), np.linalg.inv(world), world, lo, hi)
 
