@@ -40,17 +40,23 @@ def image_of(obj):
     return None
 
 
+def image_size(image) -> tuple[int, int]:
+    """(W, H) of a bpy image, or UnusableReference when it has no pixels."""
+    w, h = image.size
+    if w == 0 or h == 0:
+        raise UnusableReference(f"The reference image {image.name!r} has no pixels; "
+                                "check that its file can be opened.")
+    return int(w), int(h)
+
+
 def image_pixels(image) -> np.ndarray:
     """(H, W, 4) float32 RGBA of a bpy image, row 0 at the top (as in the file)."""
     path = Path(image.filepath_from_user() if image.filepath else "")
     if image.source == "FILE" and image.filepath and not path.is_file() \
             and not image.packed_file:
         raise UnusableReference(f"The reference image file {str(path)!r} is missing; "
-                              "relink it (Image > Replace) or pick another reference.")
-    w, h = image.size
-    if w == 0 or h == 0:
-        raise UnusableReference(f"The reference image {image.name!r} has no pixels; "
-                              "check that its file can be opened.")
+                                "relink it (Image > Replace) or pick another reference.")
+    w, h = image_size(image)
     buf = np.empty(w * h * 4, np.float32)
     image.pixels.foreach_get(buf)
     return buf.reshape(h, w, 4)[::-1].copy()
@@ -79,11 +85,8 @@ class ReferenceMap:
         image = image_of(obj)
         if image is None:
             raise UnusableReference(f"{obj.name!r} is neither an image empty nor an image "
-                                  "plane; set an image as the reference.")
-        w, h = image.size
-        if w == 0 or h == 0:
-            raise UnusableReference(f"The reference image {image.name!r} has no pixels; "
-                                  "check that its file can be opened.")
+                                    "plane; set an image as the reference.")
+        w, h = image_size(image)
         world = _matrix(obj.matrix_world)
         if obj.type == "EMPTY":
             # the image spans empty_display_size on its longer side, shifted by the offset
@@ -99,8 +102,8 @@ class ReferenceMap:
             lo, hi = co[:, :2].min(axis=0), co[:, :2].max(axis=0)
             if np.any(hi - lo <= 0):
                 raise UnusableReference(f"The image plane {obj.name!r} is flat in X or Y; "
-                                      "make it with Import Images as Planes.")
-        return cls((int(w), int(h)), np.linalg.inv(world), world, lo, hi)
+                                        "make it with Import Images as Planes.")
+        return cls((w, h), np.linalg.inv(world), world, lo, hi)
 
     def pixels_from_local(self, points: np.ndarray, local_to_world: np.ndarray
                           ) -> tuple[np.ndarray, np.ndarray]:
