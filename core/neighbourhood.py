@@ -256,16 +256,16 @@ def match_costs(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     within a fraction of a percent of the Hungarian optimum (``tests/test_neighbourhood.py``
     measures it against ``scipy.optimize.linear_sum_assignment``).
     """
-    cost, match, sq, miss = _unconstrained(out_u, out_valid, ex_u, ex_valid)
-    match = match.astype(np.int64)
-    l = ex_u.shape[1]
+    l = ex_valid.shape[1]
+    part, out_norm, miss = _pair_costs(out_u, out_valid, ex_u, ex_valid)
+    cost = _summed(_cheapest(part, out_norm, miss))                          # (N, K)
+    match = _cheapest_slots(part.transpose(0, 3, 1, 2), out_norm[:, None],
+                            out_valid[:, None], miss[:, None])               # (N, K, J)
     clash = _clashes(match, l)
     if clash.any():
         ni, ki = np.nonzero(clash)
-        sub = sq[ni, :, ki, :]                                      # (P, J, L)
-        sub_match, sub_cost = _greedy_assign(sub, out_valid[ni], miss[ni])
-        match[ni, ki] = sub_match
-        cost[ni, ki] = sub_cost
+        sub = part[ni, :, :, ki] + out_norm[ni, :, None]                     # (P, J, L)
+        match[ni, ki], cost[ni, ki] = _greedy_assign(sub, out_valid[ni], miss[ni])
     return cost, match
 
 
@@ -275,9 +275,12 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     """For each output, the exemplar stroke with the lowest matching cost plus ``extra``.
 
     The same answer as taking the argmin of :func:`match_costs` + ``extra`` over exemplar
-    strokes, with less work: a colliding pair's unconstrained cost is a lower bound on its
-    settled cost, so only the pairs whose bound beats the output's best collision-free pair
-    need settling; the rest cannot win.
+    strokes, with far less work.  Every neighbour at its cheapest exemplar neighbour, with
+    collisions ignored, gives a lower bound on each pair's cost that is exact where nothing
+    collides.  Each output takes the pair with the lowest bound; if its neighbours do not
+    collide there, it costs no more than any other pair's bound, hence no more than any
+    other pair's cost, and the choice is final.  Only the few outputs whose choice collides
+    settle it greedily, then examine the other pairs whose bound is no higher than that.
 
     Parameters
     ----------
@@ -291,67 +294,129 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     cost : (N,) float array, its matching cost (without ``extra``)
     match : (N, J) int array, exemplar slot matched to each output neighbour (L: none)
     """
-    cost, match, sq, miss = _unconstrained(out_u, out_valid, ex_u, ex_valid)
-    n, k = cost.shape
-    l = ex_u.shape[1]
-    unsettled = _clashes(match, l)
-    total = cost if extra is None else cost + extra
-    rows = np.arange(n)
-    # every unsettled pair whose lower bound beats the output's best settled pair may win;
-    # settle all of them in one batch, after which the best is necessarily settled
-    best_settled = np.where(unsettled, np.inf, total).min(axis=1)
-    ni, ki = np.nonzero(unsettled & (total < best_settled[:, None]))
-    if len(ni):
-        sub_match, sub_cost = _greedy_assign(sq[ni, :, ki, :], out_valid[ni], miss[ni])
-        match[ni, ki] = sub_match
-        total[ni, ki] += sub_cost - cost[ni, ki]
-        cost[ni, ki] = sub_cost
+    n, j = out_valid.shape
+    k, l = ex_valid.shape
+    part, out_norm, miss = _pair_costs(out_u, out_valid, ex_u, ex_valid)
+    bound = _summed(_cheapest(part, out_norm, miss))                        # (N, K)
+    total = bound if extra is None else bound + extra
     best = total.argmin(axis=1)
-    chosen = match[rows, best].astype(np.int64)
-    return best, cost[rows, best], chosen
+    cost = bound[np.arange(n), best]
+    match = _cheapest_slots(part[np.arange(n), :, :, best], out_norm, out_valid, miss)
+    rows = np.nonzero(_clashes(match[:, None, :], l)[:, 0])[0]
+    if len(rows) == 0:
+        return best, cost, match
+    # settle the colliding choices; the settled cost is rarely far above the bound, so
+    # few other pairs have a bound low enough to beat it
+    ks = best[rows]
+    sub = part[rows, :, :, ks] + out_norm[rows, :, None]                    # (P, J, L)
+    match[rows], cost[rows] = _greedy_assign(sub, out_valid[rows], miss[rows])
+    o_total = total[rows]                                                   # a copy
+    threshold = cost[rows] if extra is None else cost[rows] + extra[rows, ks]
+    o_total[np.arange(len(rows)), ks] = threshold
+    challenge = o_total <= threshold[:, None]
+    challenge[np.arange(len(rows)), ks] = False
+    pi, ki = np.nonzero(challenge)
+    if len(pi) == 0:
+        return best, cost, match
+    # each challenger's own cost: exact where its neighbours do not collide, else settled
+    ci = rows[pi]
+    c_match = _cheapest_slots(part[ci, :, :, ki], out_norm[ci], out_valid[ci], miss[ci])
+    c_cost = bound[ci, ki]
+    clash = _clashes(c_match[:, None, :], l)[:, 0]
+    if clash.any():
+        si = ci[clash]
+        sub = part[si, :, :, ki[clash]] + out_norm[si, :, None]
+        c_match[clash], c_cost[clash] = _greedy_assign(sub, out_valid[si], miss[si])
+    o_total[pi, ki] = c_cost if extra is None else c_cost + extra[ci, ki]
+    # every pair left out has a bound, hence a cost, above the threshold
+    o_best = o_total.argmin(axis=1)
+    moved = np.nonzero(o_best != ks)[0]
+    which = np.full((len(rows), k), -1, np.int64)
+    which[pi, ki] = np.arange(len(pi))
+    chosen = which[moved, o_best[moved]]
+    best[rows[moved]] = o_best[moved]
+    cost[rows[moved]] = c_cost[chosen]
+    match[rows[moved]] = c_match[chosen]
+    return best, cost, match
 
 
-def _unconstrained(out_u, out_valid, ex_u, ex_valid):
-    """Each output neighbour's cheapest exemplar neighbour, ignoring collisions.
+def _summed(nearest: np.ndarray) -> np.ndarray:
+    """(N, K) float64 sum over the J axis of an (N, J, K) array, by J adds (no reduction)."""
+    total = nearest[:, 0].astype(np.float64)
+    for slot in range(1, nearest.shape[1]):
+        total += nearest[:, slot]
+    return total
 
-    Returns cost (N, K), match (N, K, J) int16 (a transposed view), the cost tensor sq
-    (N, J, K, L) float32 and the missing costs (N, J).
+
+def _cheapest(part: np.ndarray, out_norm: np.ndarray, miss: np.ndarray) -> np.ndarray:
+    """(N, J, K) cost of each output neighbour at its cheapest exemplar slot, or unmatched.
+
+    ``part``, ``out_norm`` and ``miss`` as :func:`_pair_costs` returns them.
+    """
+    # pairwise minimum over the few slots: numpy's reduction over a short middle axis is
+    # several times slower
+    nearest = part[:, :, 0].copy()
+    for slot in range(1, part.shape[2]):
+        np.minimum(nearest, part[:, :, slot], out=nearest)
+    nearest += out_norm[:, :, None]
+    np.maximum(nearest, 0.0, out=nearest)       # rounding can dip just below zero
+    np.minimum(nearest, miss[:, :, None], out=nearest)
+    return nearest
+
+
+def _cheapest_slots(part: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarray,
+                    miss: np.ndarray) -> np.ndarray:
+    """Cheapest exemplar slot of each output neighbour, L where it stays unmatched.
+
+    ``part`` is (..., J, L), a selection of :func:`_pair_costs`' bracket; ``out_norm``,
+    ``out_valid`` and ``miss`` broadcast against (..., J).  Returns an int64 array (..., J).
+    """
+    slot = part.argmin(axis=-1)
+    lowest = np.take_along_axis(part, slot[..., None], axis=-1)[..., 0] + out_norm
+    slot[(lowest > miss) | ~out_valid] = part.shape[-1]
+    return slot
+
+
+# OpenBLAS runs a product on one thread only when M * N * K is at most this; above it, it
+# wakes a second thread that competes with the correction term's worker for the second
+# core (the whole synthesis ran 10% slower for it on the 2-core development machine).
+_SINGLE_THREAD_PRODUCT = 65536 * 4
+
+
+def _pair_costs(out_u, out_valid, ex_u, ex_valid):
+    """Squared difference of every output neighbour with every exemplar neighbour, in parts.
+
+    |a - b|^2 = |a|^2 + (|b|^2 - 2 a.b), and the bracket for all pairs is one matrix
+    product of [a, 1] with [-2 b, |b|^2].  |a|^2 is the same for every exemplar slot, so it
+    is added only after the cheapest slot is found.
+
+    Returns
+    -------
+    part : (N, J, L, K) float32 array
+        ``part[n, j, l, k]`` = |ex_u[k, l]|^2 - 2 out_u[n, j] . ex_u[k, l]; 1e30 where the
+        exemplar slot is invalid.  Exemplar strokes last, so that choosing a slot works on
+        contiguous rows of K.
+    out_norm : (N, J) float32 array, |out_u[n, j]|^2
+    miss : (N, J) float32 array, :func:`missing_costs`
     """
     n, j, _ = out_u.shape
     k, l, _ = ex_u.shape
-    miss = missing_costs(out_u, out_valid)                          # (N, J)
-    # |a - b|^2 = |a|^2 + |b|^2 - 2 a.b, one matrix product for all pairs; an invalid
-    # exemplar slot gets an infinite norm so it is never chosen.
-    # float32 halves the memory traffic of the (N, J, K, L) cost tensor, the largest array
-    # of an iteration; offsets are O(1) so single precision loses nothing that matters.
-    out32 = out_u.astype(np.float32)
-    ex32 = ex_u.astype(np.float32)
-    ex_norm = np.where(ex_valid, (ex32 ** 2).sum(axis=2), np.float32(np.inf)).ravel()
-    out_norm = (out32 ** 2).sum(axis=2).reshape(n * j, 1)
-    sq = out32.reshape(n * j, 4) @ ex32.reshape(k * l, 4).T
-    sq *= -2.0
-    sq += out_norm
-    sq += ex_norm
-    sq = sq.reshape(n, j, k, l)
-    if l <= 8:
-        # a running minimum over the few slots beats argmin on a short last axis
-        best_cost = sq[..., 0].copy()
-        best = np.zeros((n, j, k), np.int16)
-        for slot in range(1, l):
-            better = sq[..., slot] < best_cost
-            np.copyto(best_cost, sq[..., slot], where=better)
-            best[better] = slot
-    else:
-        best = sq.argmin(axis=3).astype(np.int16)                  # (N, J, K)
-        best_cost = np.take_along_axis(sq, best[..., None], axis=3)[..., 0]
-    miss32 = miss.astype(np.float32)[:, :, None]
-    unmatched = (best_cost > miss32) | ~out_valid[:, :, None]
-    best[unmatched] = l
-    np.copyto(best_cost, miss32, where=unmatched)
-    match = best.transpose(0, 2, 1)                                 # (N, K, J) view
-    cost = best_cost.sum(axis=1, dtype=np.float64)                  # (N, K)
-
-    return cost, match, sq, miss
+    miss = missing_costs(out_u, out_valid).astype(np.float32)
+    # float32 halves the memory traffic of the largest array of an iteration; offsets are
+    # O(1), so single precision loses nothing that matters.  1e30, not inf, for an invalid
+    # slot: a BLAS kernel need not keep inf intact.
+    ex32 = ex_u.astype(np.float32).transpose(1, 0, 2).reshape(l * k, 4)       # (L*K, 4)
+    right = np.empty((5, l * k), np.float32)
+    right[:4] = -2.0 * ex32.T
+    right[4] = np.where(ex_valid.T.ravel(), (ex32 ** 2).sum(axis=1), np.float32(1e30))
+    left = np.ones((n * j, 5), np.float32)
+    left[:, :4] = out_u.reshape(n * j, 4)
+    out_norm = np.einsum("ij,ij->i", left[:, :4], left[:, :4]).reshape(n, j)
+    part = np.empty((n * j, l * k), np.float32)
+    step = max(_SINGLE_THREAD_PRODUCT // (5 * l * k), 1)
+    for start in range(0, n * j, step):
+        np.matmul(left[start:start + step], right, out=part[start:start + step])
+    return part.reshape(n, j, l, k), out_norm, miss
 
 
 def _clashes(match: np.ndarray, unmatched: int) -> np.ndarray:
@@ -371,7 +436,7 @@ def _greedy_assign(sq: np.ndarray, row_valid: np.ndarray,
 
     Parameters
     ----------
-    sq : (P, J, L) float array, inf where not allowed
+    sq : (P, J, L) float array, at least ``miss`` where not allowed
     row_valid : (P, J) bool array
     miss : (P, J) float array, cost of leaving a row unmatched
 
@@ -382,7 +447,7 @@ def _greedy_assign(sq: np.ndarray, row_valid: np.ndarray,
     p, j, l = sq.shape
     work = np.where(row_valid[:, :, None] & (sq < miss[:, :, None]), sq, np.float32(np.inf))
     match = np.full((p, j), l, np.int64)
-    cost = miss.sum(axis=1)
+    cost = miss.sum(axis=1, dtype=np.float64)
     rows = np.arange(p)
     for _ in range(j):
         flat = work.reshape(p, j * l).argmin(axis=1)

@@ -110,11 +110,11 @@ def test_fast_matching_reaches_the_hungarian_energy_within_one_percent():
 def test_lazy_settling_picks_exactly_what_full_settling_picks():
     rng = np.random.default_rng(9)
     for out_u, ok, ex_u, ex_ok in _suite_neighbourhoods():
-        extra = rng.uniform(0, 0.3, (len(out_u), len(ex_u)))
         cost, match = match_costs(out_u, ok, ex_u, ex_ok)
-        want = (cost + extra).argmin(axis=1)
-        best, best_cost, best_match = best_matches(out_u, ok, ex_u, ex_ok, extra)
         rows = np.arange(len(out_u))
-        np.testing.assert_array_equal(best, want)
-        np.testing.assert_allclose(best_cost, cost[rows, want])
-        np.testing.assert_array_equal(best_match, match[rows, want])
+        for extra in (rng.uniform(0, 0.3, (len(out_u), len(ex_u))), None):
+            want = (cost + (0.0 if extra is None else extra)).argmin(axis=1)
+            best, best_cost, best_match = best_matches(out_u, ok, ex_u, ex_ok, extra)
+            np.testing.assert_array_equal(best, want)
+            np.testing.assert_allclose(best_cost, cost[rows, want])
+            np.testing.assert_array_equal(best_match, match[rows, want])
