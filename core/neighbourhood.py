@@ -104,13 +104,16 @@ def select_quadrants(sites: np.ndarray, centres: np.ndarray, frame_angle: np.nda
     if n == 0 or len(sites) == 0:
         return index, valid
     present = candidates < len(sites)
-    safe = np.where(present, candidates, 0)
-    rel = sites[safe] - centres[:, None, :]
-    d2 = rel[..., 0] ** 2 + rel[..., 1] ** 2
-    ok = present & (d2 < (reach ** 2)[:, None]) & (d2 > 0)
+    # np.take on a padded copy: a row gather several times faster than fancy indexing,
+    # and the empty slot S reads the pad instead of needing a mask first
+    padded = np.concatenate([sites, np.zeros((1, 2))])
+    rel = np.take(padded, candidates, axis=0) - centres[:, None, :]
+    rx, ry = rel[..., 0], rel[..., 1]
+    d2 = rx * rx + ry * ry
+    ok = present & (d2 < (reach * reach)[:, None]) & (d2 > 0)
     c, s = _frame_trig(frame_angle)
-    below = (c * rel[..., 1] - s * rel[..., 0]) < 0          # local y < 0
-    left = (c * rel[..., 0] + s * rel[..., 1]) < 0           # local x < 0
+    below = (c * ry - s * rx) < 0          # local y < 0
+    left = (c * rx + s * ry) < 0           # local x < 0
     # (+,+) -> 0, (-,+) -> 1, (-,-) -> 2, (+,-) -> 3; 4 marks "not a neighbour"
     quadrant = np.where(ok, 2 * below + (left ^ below), 4).astype(np.int8)
     cand = candidates
@@ -119,11 +122,18 @@ def select_quadrants(sites: np.ndarray, centres: np.ndarray, frame_angle: np.nda
         quadrant = np.take_along_axis(quadrant, order, axis=1)
         cand = np.take_along_axis(candidates, order, axis=1)
     if per_quadrant == 1:
-        # one-hot over the quadrants: the first hit along the nearest-first axis is each
-        # quadrant's nearest candidate, for all four quadrants in one pass
-        hot = quadrant[:, :, None] == np.arange(4, dtype=np.int8)      # (N, C, 4)
-        col = hot.argmax(axis=1)                                       # (N, 4)
-        valid = np.take_along_axis(hot, col[:, None, :], axis=1)[:, 0, :]
+        # the first hit along the nearest-first axis is each quadrant's nearest candidate
+        hot = quadrant[:, None, :] == np.arange(4, dtype=np.int8)[:, None]     # (N, 4, C)
+        if hot.shape[2] <= 8:
+            # all four quadrants at once: pack each row of hits into a byte, look up its
+            # lowest set bit
+            bits = np.packbits(hot, axis=2, bitorder="little")[:, :, 0]
+            col = _LOWEST_SET_BIT[bits]                                     # 8: none
+            valid = col < hot.shape[2]
+            col = np.minimum(col, hot.shape[2] - 1)
+        else:
+            col = hot.argmax(axis=2)
+            valid = np.take_along_axis(hot, col[:, :, None], axis=2)[:, :, 0]
         index = np.where(valid, np.take_along_axis(cand, col, axis=1), 0)
         return index, valid
     for q in range(4):
@@ -137,6 +147,10 @@ def select_quadrants(sites: np.ndarray, centres: np.ndarray, frame_angle: np.nda
             index[has, slot] = cand[has, col[has]]
             valid[has, slot] = True
     return index, valid
+
+
+# index of the lowest set bit of every byte value; 8 for 0
+_LOWEST_SET_BIT = np.array([8] + [(v & -v).bit_length() - 1 for v in range(1, 256)], np.int64)
 
 
 def quadrant_neighbours(sites: np.ndarray, centres: np.ndarray, frame_angle: np.ndarray,
@@ -177,8 +191,8 @@ def neighbour_offsets(centres: np.ndarray, directions: np.ndarray, frame_angle: 
     (N, M, 4) float array; rows of invalid slots are zero.
     """
     safe = np.where(valid, index, 0)
-    dp = sites[safe] - centres[:, None, :]
-    dv = site_directions[safe] - directions[:, None, :]
+    dp = np.take(sites, safe, axis=0) - centres[:, None, :]      # np.take: a fast gather
+    dv = np.take(site_directions, safe, axis=0) - directions[:, None, :]
     c, s = _frame_trig(frame_angle)
     c = c / spacing[:, None]
     s = s / spacing[:, None]

@@ -3,9 +3,9 @@ import pytest
 from scipy.spatial import cKDTree
 
 from core import Reference, synthesize_detailed
-from core.neighbourhood import (MISSING_NEIGHBOUR_COST, best_matches, hungarian_cost,
-                                match_costs,
-                                neighbour_offsets, pack_exemplar, quadrant_neighbours)
+from core.neighbourhood import (MISSING_NEIGHBOUR_COST, best_matches, candidate_sites,
+                                hungarian_cost, match_costs, neighbour_offsets, pack_exemplar,
+                                quadrant_neighbours, select_quadrants)
 from core.stroke import stroke_summaries
 from tests.scenes import disk, hatch_row, line_stroke
 
@@ -29,6 +29,30 @@ def test_reach_and_per_quadrant_limit():
     idx, valid = quadrant_neighbours(sites, centre, np.zeros(1), np.array([6.0]), 4)
     assert valid[0, :4].all() and not valid[0, 4:].any()
     assert idx[0, :4].tolist() == [0, 1, 2, 3]          # nearest four, the fifth left out
+
+
+def test_each_quadrant_takes_its_nearest_candidate_within_reach():
+    rng = np.random.default_rng(4)
+    sites = rng.uniform(0, 60, (300, 2))
+    centres = sites[:80]
+    frame = rng.uniform(-np.pi, np.pi, 80)
+    reach = rng.uniform(4, 12, 80)
+    for count in (8, 12):                    # up to 8 candidates packs into a byte; 12 not
+        cand = candidate_sites(sites, centres, count, 12.0, exclude_self=np.arange(80))
+        idx, valid = select_quadrants(sites, centres, frame, reach, cand, 1,
+                                      nearest_first=True)
+        for o in range(80):
+            present = cand[o][cand[o] < len(sites)]
+            rel = sites[present] - centres[o]
+            c, s = np.cos(frame[o]), np.sin(frame[o])
+            lx, ly = c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]
+            quadrant = np.where(ly < 0, np.where(lx < 0, 2, 3), np.where(lx < 0, 1, 0))
+            dist = np.hypot(rel[:, 0], rel[:, 1])
+            for q in range(4):
+                hits = present[(quadrant == q) & (dist < reach[o])]
+                assert valid[o, q] == (len(hits) > 0)
+                if len(hits):
+                    assert idx[o, q] == hits[0]          # candidates come nearest first
 
 
 def test_offsets_are_in_units_of_spacing_in_the_local_frame():
