@@ -8,6 +8,7 @@ from scipy.spatial import cKDTree
 
 __all__ = [
     "MISSING_NEIGHBOUR_COST",
+    "TIE_TOLERANCE",
     "best_matches",
     "candidate_sites",
     "quadrant_neighbours",
@@ -24,6 +25,10 @@ __all__ = [
 # neighbours left over, only for output neighbours; without a cap an exemplar stroke with
 # neighbours on one side only (the end of a hatch row) could never be matched sensibly.
 MISSING_NEIGHBOUR_COST = 1.0
+
+# Matching costs closer than this are a tie for :func:`best_matches`: either may be chosen.
+# Costs are sums of a few squared offsets in units of the spacing, O(1), held in float32.
+TIE_TOLERANCE = 1e-5
 
 
 def candidate_sites(sites: np.ndarray, centres: np.ndarray, count: int, reach: float, *,
@@ -289,12 +294,13 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     """For each output, the exemplar stroke with the lowest matching cost plus ``extra``.
 
     The same answer as taking the argmin of :func:`match_costs` + ``extra`` over exemplar
-    strokes, with far less work.  Every neighbour at its cheapest exemplar neighbour, with
+    strokes, up to pairs within :data:`TIE_TOLERANCE` of each other, with far less work.  Every neighbour at its cheapest exemplar neighbour, with
     collisions ignored, gives a lower bound on each pair's cost that is exact where nothing
     collides.  Each output takes the pair with the lowest bound; if its neighbours do not
     collide there, it costs no more than any other pair's bound, hence no more than any
     other pair's cost, and the choice is final.  Only the few outputs whose choice collides
-    settle it greedily, then examine the other pairs whose bound is no higher than that.
+    settle it greedily, then examine the other pairs whose bound, raised for their own
+    collisions (:func:`_collision_bound`), is clearly lower than that.
 
     Parameters
     ----------
@@ -319,19 +325,26 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     rows = np.nonzero(_clashes(match[:, None, :], l)[:, 0])[0]
     if len(rows) == 0:
         return best, cost, match
-    # settle the colliding choices; the settled cost is rarely far above the bound, so
-    # few other pairs have a bound low enough to beat it
+    # settle the colliding choices, then look at the pairs that could still beat them:
+    # those whose bound, raised for their own collisions, is no higher
     ks = best[rows]
     sub = part[rows, :, :, ks] + out_norm[rows, :, None]                    # (P, J, L)
     match[rows], cost[rows] = _greedy_assign(sub, out_valid[rows], miss[rows])
-    o_total = total[rows]                                                   # a copy
     threshold = cost[rows] if extra is None else cost[rows] + extra[rows, ks]
-    o_total[np.arange(len(rows)), ks] = threshold
-    challenge = o_total <= threshold[:, None]
+    raised = _collision_bound(part[rows], out_norm[rows], out_valid[rows], miss[rows],
+                              bound[rows])                                  # (P, K)
+    if extra is not None:
+        raised += extra[rows]
+    # a pair within TIE_TOLERANCE of the settled choice cannot beat it by more; many do
+    # tie (exemplar strokes of a regular hatch have the same neighbourhood), and settling
+    # them all would cost most of the matching time
+    challenge = raised < threshold[:, None] - TIE_TOLERANCE
     challenge[np.arange(len(rows)), ks] = False
     pi, ki = np.nonzero(challenge)
     if len(pi) == 0:
         return best, cost, match
+    o_total = np.full(challenge.shape, np.inf)
+    o_total[np.arange(len(rows)), ks] = threshold
     # each challenger's own cost: exact where its neighbours do not collide, else settled
     ci = rows[pi]
     c_match = _cheapest_slots(part[ci, :, :, ki], out_norm[ci], out_valid[ci], miss[ci])
@@ -342,7 +355,7 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
         sub = part[si, :, :, ki[clash]] + out_norm[si, :, None]
         c_match[clash], c_cost[clash] = _greedy_assign(sub, out_valid[si], miss[si])
     o_total[pi, ki] = c_cost if extra is None else c_cost + extra[ci, ki]
-    # every pair left out has a bound, hence a cost, above the threshold
+    # every pair left out has a raised bound, hence a cost, above the threshold
     o_best = o_total.argmin(axis=1)
     moved = np.nonzero(o_best != ks)[0]
     which = np.full((len(rows), k), -1, np.int64)
@@ -352,6 +365,46 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     cost[rows[moved]] = c_cost[chosen]
     match[rows[moved]] = c_match[chosen]
     return best, cost, match
+
+
+def _collision_bound(part: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarray,
+                     miss: np.ndarray, bound: np.ndarray) -> np.ndarray:
+    """A lower bound on each pair's matching cost that accounts for its collisions.
+
+    Where several output neighbours have the same cheapest exemplar slot, at most one of
+    them keeps it; each other pays at least its second cheapest option (another slot, or
+    unmatched).  So the bound rises by the gains (second minus first) of every colliding
+    neighbour but the one with the largest gain, slot by slot.  No assignment, greedy or
+    optimal, costs less.
+
+    Parameters
+    ----------
+    part : (P, J, L, K) float32 array; out_norm, miss : (P, J); out_valid : (P, J) bool
+        As :func:`_pair_costs` returns them, for a few outputs.
+    bound : (P, K) float array, the collision-blind bound of the same pairs
+
+    Returns
+    -------
+    (P, K) float array
+    """
+    l = part.shape[2]
+    sq = part + out_norm[:, :, None, None]
+    first = sq[:, :, 0].copy()                                               # (P, J, K)
+    second = np.full_like(first, np.inf)
+    slot = np.zeros(first.shape, np.int8)
+    for col in range(1, l):
+        value = sq[:, :, col]
+        better = value < first
+        np.minimum(second, np.where(better, first, value), out=second)
+        np.copyto(first, value, where=better)
+        slot[better] = col
+    cap = miss[:, :, None]
+    matched = ~(first > cap) & out_valid[:, :, None]
+    gain = np.where(matched, np.minimum(second, cap) - np.maximum(first, 0.0), 0.0)
+    raised = bound + gain.sum(axis=1)
+    for col in range(l):
+        raised -= np.where(matched & (slot == col), gain, 0.0).max(axis=1)
+    return raised
 
 
 def _summed(nearest: np.ndarray) -> np.ndarray:

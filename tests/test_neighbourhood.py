@@ -3,7 +3,8 @@ import pytest
 from scipy.spatial import cKDTree
 
 from core import Reference, synthesize_detailed
-from core.neighbourhood import (MISSING_NEIGHBOUR_COST, best_matches, candidate_sites,
+from core.neighbourhood import (MISSING_NEIGHBOUR_COST, TIE_TOLERANCE, best_matches,
+                                candidate_sites,
                                 hungarian_cost, match_costs, neighbour_offsets, pack_exemplar,
                                 quadrant_neighbours, select_quadrants)
 from core.stroke import stroke_summaries
@@ -131,14 +132,53 @@ def test_fast_matching_reaches_the_hungarian_energy_within_one_percent():
         assert fast.sum() <= 1.01 * exact.sum()
 
 
-def test_lazy_settling_picks_exactly_what_full_settling_picks():
+def test_lazy_settling_picks_what_full_settling_picks():
     rng = np.random.default_rng(9)
     for out_u, ok, ex_u, ex_ok in _suite_neighbourhoods():
         cost, match = match_costs(out_u, ok, ex_u, ex_ok)
         rows = np.arange(len(out_u))
         for extra in (rng.uniform(0, 0.3, (len(out_u), len(ex_u))), None):
-            want = (cost + (0.0 if extra is None else extra)).argmin(axis=1)
+            total = cost + (0.0 if extra is None else extra)
             best, best_cost, best_match = best_matches(out_u, ok, ex_u, ex_ok, extra)
-            np.testing.assert_array_equal(best, want)
-            np.testing.assert_allclose(best_cost, cost[rows, want])
-            np.testing.assert_array_equal(best_match, match[rows, want])
+            # the cheapest pair, or one tied with it
+            assert np.all(total[rows, best] <= total.min(axis=1) + TIE_TOLERANCE)
+            clear = np.sort(total, axis=1)[:, 1] - total.min(axis=1) > TIE_TOLERANCE
+            if extra is not None:                # without it, the hatch's strokes all tie
+                assert clear.mean() > 0.5
+            np.testing.assert_array_equal(best[clear], total.argmin(axis=1)[clear])
+            # and the chosen pair's cost and match are those of the full computation
+            np.testing.assert_allclose(best_cost, cost[rows, best], rtol=1e-6)
+            np.testing.assert_array_equal(best_match, match[rows, best])
+
+
+def test_a_tie_between_identical_exemplar_neighbourhoods_goes_either_way_at_no_cost():
+    # two exemplar strokes with the same neighbourhood: both colliding outputs may take
+    # either, and the cost is the same
+    ex_u = np.zeros((2, 2, 4))
+    ex_u[:, 0, :2], ex_u[:, 1, :2] = [1.0, 0.0], [0.0, 1.0]
+    ex_ok = np.ones((2, 2), bool)
+    out_u = np.zeros((1, 2, 4))
+    out_u[0, 0, :2], out_u[0, 1, :2] = [1.1, 0.1], [0.9, -0.1]      # both nearest slot 0
+    ok = np.ones((1, 2), bool)
+    cost, match = match_costs(out_u, ok, ex_u, ex_ok)
+    best, best_cost, best_match = best_matches(out_u, ok, ex_u, ex_ok)
+    assert cost[0, 0] == pytest.approx(cost[0, 1])
+    assert best_cost[0] == pytest.approx(cost[0, 0])
+    np.testing.assert_array_equal(best_match[0], match[0, best[0]])
+
+
+def test_the_collision_bound_lies_between_the_blind_bound_and_every_assignment():
+    from core.neighbourhood import _cheapest, _collision_bound, _pair_costs, _summed
+    for out_u, ok, ex_u, ex_ok in _suite_neighbourhoods():
+        part, out_norm, miss = _pair_costs(out_u, ok, ex_u, ex_ok)
+        blind = _summed(_cheapest(part, out_norm, miss))
+        raised = _collision_bound(part, out_norm, ok, miss, blind)
+        greedy, _ = match_costs(out_u, ok, ex_u, ex_ok)
+        exact = hungarian_cost(out_u, ok, ex_u, ex_ok)
+        assert np.all(raised >= blind - 1e-6)
+        assert np.all(raised <= exact + 1e-5)            # a bound on the optimum itself
+        assert np.all(raised <= greedy + 1e-5)
+        # and it is tighter where neighbours collide
+        colliding = greedy > blind + 1e-4
+        assert colliding.any()
+        assert np.median((raised - blind)[colliding] / (greedy - blind)[colliding]) > 0.5
