@@ -34,8 +34,9 @@ def _greedy_independent_set(points: np.ndarray, dist: np.ndarray,
     pairs = cKDTree(points).query_pairs(float(dist.max()), output_type="ndarray")
     if len(pairs):
         a, b = pairs[:, 0], pairs[:, 1]
-        gap = np.linalg.norm(points[a] - points[b], axis=1)
-        close = gap < 0.5 * (dist[a] + dist[b])
+        diff = np.take(points, a, axis=0) - np.take(points, b, axis=0)   # np.take: fast
+        gap = np.sqrt(diff[:, 0] ** 2 + diff[:, 1] ** 2)
+        close = gap < 0.5 * (np.take(dist, a) + np.take(dist, b))
         a, b = a[close], b[close]
     else:
         a = b = np.zeros(0, np.int64)
@@ -97,10 +98,11 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
     if len(rows) == 0:
         return np.zeros((0, 2))
     dmap = np.broadcast_to(np.asarray(distance, dtype=np.float64), region.shape)
-    d_pix = dmap[rows, cols]
+    uniform = np.ndim(distance) == 0
+    # one distance everywhere needs no per-pixel copy of it
+    d_pix = np.full(1, float(distance)) if uniform else dmap[rows, cols]
     if not np.all(d_pix > 0):
         raise ValueError("Poisson-disk distance must be positive everywhere in the region.")
-    uniform = np.ndim(distance) == 0
     if uniform:
         expected = len(rows) / float(d_pix[0]) ** 2
     else:
@@ -125,13 +127,18 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
         else:
             pick = np.minimum(np.searchsorted(cdf, rng.random(n_cand)), len(rows) - 1)
         cand = np.column_stack([cols[pick], rows[pick]]) + rng.random((n_cand, 2))
-        cand_d = d_pix[pick]
+        cand_d = np.full(n_cand, d_pix[0]) if uniform else d_pix[pick]
         if len(accepted):
-            # with one distance everywhere the nearest accepted sample decides exactly
+            # with one distance everywhere the nearest accepted sample decides exactly.
+            # Nothing beyond the largest conflict distance can conflict: the bound lets the
+            # tree stop early, and a missing neighbour reads infinitely far (its index
+            # len(accepted) reads the padding)
             k = 1 if uniform else min(4, len(accepted))
-            gap, idx = cKDTree(accepted).query(cand, k=k)
+            reach = 0.5 * (float(cand_d.max()) + float(accepted_d.max()))
+            gap, idx = cKDTree(accepted).query(cand, k=k, distance_upper_bound=reach)
             gap, idx = gap.reshape(n_cand, k), idx.reshape(n_cand, k)
-            ok = np.all(gap >= 0.5 * (cand_d[:, None] + accepted_d[idx]), axis=1)
+            padded_d = np.append(accepted_d, 0.0)
+            ok = np.all(gap >= 0.5 * (cand_d[:, None] + padded_d[idx]), axis=1)
             cand, cand_d = cand[ok], cand_d[ok]
         keep = _greedy_independent_set(cand, cand_d, rng.permutation(len(cand)).astype(float))
         accepted = np.concatenate([accepted, cand[keep]])

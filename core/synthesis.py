@@ -162,10 +162,13 @@ def _rotate(vectors: np.ndarray, angle: np.ndarray) -> np.ndarray:
 
 
 def _bbox(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
-    rows, cols = np.nonzero(mask)
+    """Rows and columns of a non-empty mask's bounding box, grown by ``margin`` pixels."""
+    # two axis reductions: several times faster than np.nonzero on a large mask
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
     h, w = mask.shape
-    return (slice(max(rows.min() - margin, 0), min(rows.max() + margin + 1, h)),
-            slice(max(cols.min() - margin, 0), min(cols.max() + margin + 1, w)))
+    return (slice(max(rows[0] - margin, 0), min(rows[-1] + margin + 1, h)),
+            slice(max(cols[0] - margin, 0), min(cols[-1] + margin + 1, w)))
 
 
 def covered_area(strokes: Sequence[Stroke], region: np.ndarray, radius) -> np.ndarray:
@@ -185,13 +188,23 @@ def covered_area(strokes: Sequence[Stroke], region: np.ndarray, radius) -> np.nd
     if not strokes or not region.any():
         return covered
     rmap = np.broadcast_to(np.asarray(radius, dtype=np.float64), region.shape)
-    margin = int(np.ceil(COVERED_FRACTION * rmap[region].max())) + 2
+    r_max = float(radius) if np.ndim(radius) == 0 else float(rmap[region].max())
+    margin = int(np.ceil(COVERED_FRACTION * r_max)) + 2
     rs, cs = _bbox(region, margin)
+    # no pixel farther than the margin from every stroke point is covered: work only on the
+    # part of the region's box near the strokes (a few strokes cover a sliver of it)
+    all_pts = np.concatenate([st.points for st in strokes])
+    low = np.floor(all_pts.min(axis=0)).astype(np.int64) - margin
+    high = np.ceil(all_pts.max(axis=0)).astype(np.int64) + margin + 1
+    rs = slice(max(rs.start, int(low[1])), min(rs.stop, int(high[1])))
+    cs = slice(max(cs.start, int(low[0])), min(cs.stop, int(high[0])))
+    if rs.stop <= rs.start or cs.stop <= cs.start:
+        return covered                     # every stroke is far from the region
     ink = np.zeros((rs.stop - rs.start, cs.stop - cs.start), np.uint8)
     offset = np.array([cs.start, rs.start], dtype=np.float64)
     # every stroke at once: one rounding, views per stroke, one polylines call
     sizes = np.array([len(st.points) for st in strokes])
-    pts = np.concatenate([st.points for st in strokes]) - offset
+    pts = all_pts - offset
     pts = np.round(np.clip(pts, -1e6, 1e6)).astype(np.int32)      # far-off strokes stay in int32
     inside = ((pts[:, 0] >= 0) & (pts[:, 0] < ink.shape[1])
               & (pts[:, 1] >= 0) & (pts[:, 1] < ink.shape[0]))

@@ -43,11 +43,13 @@ class VoronoiRaster:
             raise ValueError("The region is empty; there is nothing to tessellate.")
         if not step > 0:
             raise ValueError(f"The Voronoi grid step must be positive, got {step}.")
-        rows, cols = np.nonzero(region)
+        # the bounding box by two axis reductions, not np.nonzero: several times faster
+        rows = np.flatnonzero(region.any(axis=1))
+        cols = np.flatnonzero(region.any(axis=0))
         self.step = float(step)
-        self.x0, self.y0 = float(cols.min()), float(rows.min())
-        width = int(np.ceil((cols.max() + 1 - self.x0) / step))
-        height = int(np.ceil((rows.max() + 1 - self.y0) / step))
+        self.x0, self.y0 = float(cols[0]), float(rows[0])
+        width = int(np.ceil((cols[-1] + 1 - self.x0) / step))
+        height = int(np.ceil((rows[-1] + 1 - self.y0) / step))
         self.shape = (height, width)
         # grid pixel centres in image pixels
         gx = self.x0 + (np.arange(width) + 0.5) * step

@@ -212,6 +212,33 @@ def test_an_exemplar_of_one_stroke_still_fills():
     assert len(res.strokes) > 300 and (res.source == 0).all()
 
 
+def test_the_covered_area_is_the_region_near_existing_strokes():
+    from core.synthesis import COVERED_FRACTION, covered_area
+    h, w, spacing = 90, 120, 6.0
+    region = disk((h, w), (60, 45), 40)
+    strokes = [line_stroke((50, 40), 0.7, 20), line_stroke((70, 50), -0.3, 20),
+               line_stroke((118, 10), 1.2, 40),               # partly off the image
+               line_stroke((500, 500), 0.0, 10)]              # far away: covers nothing
+    covered = covered_area(strokes, region, spacing)
+    np.testing.assert_array_equal(covered, covered_area(strokes[:3], region, spacing))
+    strokes = strokes[:3]
+    # distance of every pixel to the nearest segment of any stroke
+    yy, xx = np.mgrid[0:h, 0:w]
+    pix = np.stack([xx.ravel(), yy.ravel()], axis=1).astype(float)
+    nearest = np.full(len(pix), np.inf)
+    for st in strokes:
+        for a, b in zip(st.points[:-1], st.points[1:]):
+            t = np.clip(((pix - a) @ (b - a)) / ((b - a) @ (b - a)), 0, 1)
+            nearest = np.minimum(nearest, np.hypot(*(pix - a - t[:, None] * (b - a)).T))
+    nearest = nearest.reshape(h, w)
+    reach = COVERED_FRACTION * spacing
+    assert not (covered & ~region).any()
+    assert covered.any()
+    assert not (covered & (nearest > reach + 1.0)).any()       # rasterised: within a pixel
+    assert (covered | ~region | (nearest > reach - 1.0)).all()
+    assert not covered_area([line_stroke((500, 500), 0.0, 10)], region, spacing).any()
+
+
 def test_fully_covered_region_gives_no_strokes():
     region = disk((H, W), (128, 128), 6)
     blob = [line_stroke((128, 128 + dy), 0.0, 14) for dy in (-4, 0, 4)]
