@@ -15,6 +15,7 @@ __all__ = [
     "select_quadrants",
     "neighbour_offsets",
     "match_costs",
+    "nearest_in_quadrants",
     "missing_costs",
     "pack_exemplar",
     "hungarian_cost",
@@ -129,16 +130,8 @@ def select_quadrants(sites: np.ndarray, centres: np.ndarray, frame_angle: np.nda
     if per_quadrant == 1:
         # the first hit along the nearest-first axis is each quadrant's nearest candidate
         hot = quadrant[:, None, :] == np.arange(4, dtype=np.int8)[:, None]     # (N, 4, C)
-        if hot.shape[2] <= 8:
-            # all four quadrants at once: pack each row of hits into a byte, look up its
-            # lowest set bit
-            bits = np.packbits(hot, axis=2, bitorder="little")[:, :, 0]
-            col = _LOWEST_SET_BIT[bits]                                     # 8: none
-            valid = col < hot.shape[2]
-            col = np.minimum(col, hot.shape[2] - 1)
-        else:
-            col = hot.argmax(axis=2)
-            valid = np.take_along_axis(hot, col[:, :, None], axis=2)[:, :, 0]
+        col = hot.argmax(axis=2)
+        valid = np.take_along_axis(hot, col[:, :, None], axis=2)[:, :, 0]
         index = np.where(valid, np.take_along_axis(cand, col, axis=1), 0)
         return index, valid
     for q in range(4):
@@ -154,8 +147,78 @@ def select_quadrants(sites: np.ndarray, centres: np.ndarray, frame_angle: np.nda
     return index, valid
 
 
-# index of the lowest set bit of every byte value; 8 for 0
-_LOWEST_SET_BIT = np.array([8] + [(v & -v).bit_length() - 1 for v in range(1, 256)], np.int64)
+def nearest_in_quadrants(sites: np.ndarray, count: int, frame_angle, reach: np.ndarray
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """The nearest site in each quadrant of each of the first ``count`` sites, within reach.
+
+    The output strokes' neighbourhoods (one neighbour per quadrant): every pair of sites
+    closer than the largest reach comes from the k-d tree at once, and each centre keeps
+    the nearest of its pairs per quadrant.  No candidate limit: a quadrant's nearest site is
+    found however many sites in other quadrants are nearer.
+
+    Parameters
+    ----------
+    sites : (S, 2) float array, pixels
+        The centres first (sites ``0 .. count - 1``), then sites that are neighbours only.
+    count : int
+    frame_angle : float or (count,) float array, radians
+        Orientation of each centre's local frame; quadrants are taken in that frame.
+    reach : (count,) float array, pixels
+        Only sites closer than this count (the method uses twice the local spacing).
+
+    Returns
+    -------
+    index : (count, 4) int array
+        Site index per quadrant, counted anticlockwise on screen from the frame's +x axis
+        (as :func:`select_quadrants`); 0 where ``valid`` is False.
+    valid : (count, 4) bool array
+
+    Notes
+    -----
+    A site exactly on the centre has no direction and is not a neighbour.  Of two sites at
+    the same distance in one quadrant the lower index is kept.
+    """
+    sites = np.asarray(sites, dtype=np.float64).reshape(-1, 2)
+    reach = np.asarray(reach, dtype=np.float64).reshape(-1)
+    index = np.zeros((count, 4), np.int64)
+    valid = np.zeros((count, 4), bool)
+    if count == 0 or len(sites) < 2 or not len(reach) or reach.max() <= 0:
+        return index, valid
+    r_max = float(reach.max())
+    # pairs among the centres (both ways round), and from each centre to the other sites;
+    # pairs between two non-centres are never needed and never made
+    tree = cKDTree(sites[:count])
+    pairs = tree.query_pairs(r_max, output_type="ndarray")
+    centre = [pairs[:, 0], pairs[:, 1]]
+    other = [pairs[:, 1], pairs[:, 0]]
+    if len(sites) > count:
+        cross = tree.sparse_distance_matrix(cKDTree(sites[count:]), r_max,
+                                            output_type="ndarray")
+        centre.append(cross["i"].astype(np.int64))
+        other.append(cross["j"].astype(np.int64) + count)
+    centre, other = np.concatenate(centre), np.concatenate(other)
+    rel = np.take(sites, other, axis=0) - np.take(sites, centre, axis=0)
+    rx, ry = rel[:, 0], rel[:, 1]
+    d2 = rx * rx + ry * ry
+    ok = (d2 < np.take(reach, centre) ** 2) & (d2 > 0)
+    if np.ndim(frame_angle) == 0:
+        c, s = float(np.cos(frame_angle)), float(np.sin(frame_angle))
+    else:
+        angle = np.take(np.asarray(frame_angle, dtype=np.float64), centre)
+        c, s = np.cos(angle), np.sin(angle)
+    below = (c * ry - s * rx) < 0          # local y < 0
+    left = (c * rx + s * ry) < 0           # local x < 0
+    # (+,+) -> 0, (-,+) -> 1, (-,-) -> 2, (+,-) -> 3
+    slot = (centre * 4 + 2 * below + (left ^ below))[ok]
+    d2, other = d2[ok], other[ok]
+    nearest = np.full(count * 4, np.inf)
+    np.minimum.at(nearest, slot, d2)
+    win = d2 == nearest[slot]
+    chosen = np.full(count * 4, len(sites), np.int64)
+    np.minimum.at(chosen, slot[win], other[win])
+    valid = (chosen < len(sites)).reshape(count, 4)
+    index = np.where(valid, chosen.reshape(count, 4), 0)
+    return index, valid
 
 
 def quadrant_neighbours(sites: np.ndarray, centres: np.ndarray, frame_angle: np.ndarray,

@@ -31,8 +31,8 @@ from typing import Sequence
 import cv2
 import numpy as np
 
-from .neighbourhood import (best_matches, candidate_sites, neighbour_offsets, pack_exemplar,
-                            quadrant_neighbours, select_quadrants)
+from .neighbourhood import (best_matches, nearest_in_quadrants, neighbour_offsets,
+                            pack_exemplar, quadrant_neighbours)
 from .poisson import poisson_disk
 from .reference import Reference, sample_nearest
 from .stroke import Stroke, rebuild_strokes, stroke_summaries
@@ -74,16 +74,6 @@ NEIGHBOUR_REACH = 2.0
 
 VORONOI_STEPS_PER_SPACING = 6.0
 """Grid pixels per spacing R on the raster that computes the correction term."""
-
-CANDIDATES = 8
-"""Nearest sites examined per output stroke when picking its quadrant neighbours.
-
-The nearest site of each quadrant is almost always among the eight nearest overall: 8 and
-10 gave the same spacing, spread and clutter on the hatch benchmark, 6 a little more
-clutter.  Keeping the lists across iterations (Verlet lists) was measured slower: longer
-lists cost more in every iteration than the queries they save.
-"""
-
 
 @dataclass
 class SynthesisResult:
@@ -148,17 +138,71 @@ def _sample(value, points: np.ndarray) -> np.ndarray:
     return sample_nearest(value, points).astype(np.float64)
 
 
-def _trig(angle, index: np.ndarray):
-    """cos and sin of ``angle`` (a float, or an (N,) array read at ``index``)."""
-    if np.ndim(angle) == 0:
-        return float(np.cos(angle)), float(np.sin(angle))
-    return np.cos(angle[index]), np.sin(angle[index])
-
-
 def _rotate(vectors: np.ndarray, angle: np.ndarray) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return np.column_stack([c * vectors[:, 0] - s * vectors[:, 1],
                             s * vectors[:, 0] + c * vectors[:, 1]])
+
+
+def _predicted_positions(pos, frame, spacing, sites, nb, nb_valid, out_u, source, slots,
+                         ex_u) -> np.ndarray:
+    """Where the matched exemplar neighbourhoods put each output stroke (the M-step).
+
+    Each output neighbour matched to an exemplar neighbour should sit at that neighbour's
+    offset; one left unmatched but closer than R should be pushed out to R along its own
+    direction.  The centre is predicted from each such neighbour, each moving neighbour from
+    the centre, and every stroke goes to the mean of its predictions (or stays put).
+
+    Parameters
+    ----------
+    pos : (N, 2) float array, pixels; frame : float or (N,) radians; spacing : (N,) pixels
+    sites : (S, 2) float array, the outputs then the fixed strokes
+    nb, nb_valid : (N, J) int and bool arrays, site index of each output neighbour
+    out_u : (N, J, 4) float array, neighbour offsets in units of R
+    source : (N,) int array, matched exemplar stroke; slots : (N, J) int array (L: none)
+    ex_u : (K, L, 4) float array, exemplar neighbour offsets
+
+    Returns
+    -------
+    (N, 2) float array, pixels
+    """
+    n = len(pos)
+    k, l, _ = ex_u.shape
+    paired = nb_valid & (slots < l)
+    gap = np.sqrt(out_u[..., 0] ** 2 + out_u[..., 1] ** 2)
+    crowded = nb_valid & ~paired & (gap < 1.0)
+    weight = (paired | crowded).astype(np.float64)
+    # dense (N, J) arrays, one per coordinate: J is 4, and masking is cheaper than
+    # compacting; local offsets in units of R, matched ones from the exemplar
+    flat = source[:, None] * l + np.minimum(slots, l - 1)
+    inv_gap = 1.0 / np.where(crowded, gap, 1.0)
+    lx = np.where(paired, np.take(ex_u[:, :, 0], flat), out_u[..., 0] * inv_gap)
+    ly = np.where(paired, np.take(ex_u[:, :, 1], flat), out_u[..., 1] * inv_gap)
+    c, s = (float(np.cos(frame)), float(np.sin(frame))) if np.ndim(frame) == 0 else \
+        (np.cos(frame)[:, None], np.sin(frame)[:, None])
+    r = spacing[:, None] * weight                      # zero for the unused slots
+    dx = r * (c * lx - s * ly)                         # pixels
+    dy = r * (s * lx + c * ly)
+    site = np.take(sites, nb, axis=0)
+    # the centre as each neighbour places it
+    gx = (site[..., 0] - dx) * weight
+    gy = (site[..., 1] - dy) * weight
+    sum_x, sum_y, count = gx[:, 0].copy(), gy[:, 0].copy(), weight[:, 0].copy()
+    for col in range(1, nb.shape[1]):
+        sum_x += gx[:, col]
+        sum_y += gy[:, col]
+        count += weight[:, col]
+    # and each moving neighbour as the centre places it
+    moving = (weight > 0) & (nb < n)
+    target = nb[moving]
+    count += np.bincount(target, minlength=n)
+    sum_x += np.bincount(target, (pos[:, 0, None] + dx)[moving], minlength=n)
+    sum_y += np.bincount(target, (pos[:, 1, None] + dy)[moving], minlength=n)
+    predicted = pos.copy()
+    has = count > 0
+    predicted[has, 0] = sum_x[has] / count[has]
+    predicted[has, 1] = sum_y[has] / count[has]
+    return predicted
 
 
 def _bbox(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
@@ -404,13 +448,15 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         pos_v = ex_v[source] if global_frame else _rotate(ex_v[source], turn(pos_o, source))
         sites = np.concatenate([pos, fx_p])
         # The correction term depends only on where the strokes are now.  Its OpenCV
-        # labelling and numpy sums release the GIL, so it runs on the second core while
-        # this thread finds the neighbourhoods and matches them.
+        # labelling, most of its cost, releases the GIL, so it runs on the second core
+        # while this thread finds the neighbourhoods and matches them.
         pending = _tessellator().submit(voronoi.centroids, sites) if w > 0 else None
         site_v = np.concatenate([pos_v, fx_v])
         reach = NEIGHBOUR_REACH * pos_r
-        cand = candidate_sites(sites, pos, CANDIDATES, float(reach.max()), exclude_self=out_self)
-        nb, nb_valid = select_quadrants(sites, pos, pos_o, reach, cand, 1, nearest_first=True)
+        # all pairs within reach, fresh every iteration: twice as fast as the eight nearest
+        # per stroke then a pick per quadrant, and keeping neighbour lists across
+        # iterations (Verlet lists) was measured slower still
+        nb, nb_valid = nearest_in_quadrants(sites, n, pos_o, reach)
         out_u = neighbour_offsets(pos, pos_v, pos_o, pos_r, sites, site_v, nb, nb_valid)
         t1 = time.perf_counter()
         timings["neighbourhoods"] += t1 - t0
@@ -423,33 +469,8 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
 
         # neighbour predictions with the newly matched exemplar strokes
         pos_v = ex_v[source] if global_frame else _rotate(ex_v[source], turn(pos_o, source))
-        paired = nb_valid & (slots < unmatched_slot)
-        o_idx, j_idx = np.nonzero(paired)
-        local = ex_u[source[o_idx], slots[o_idx, j_idx], :2]              # (P, 2) units of R
-        c, s = _trig(pos_o, o_idx)
-        delta = pos_r[o_idx, None] * np.column_stack([c * local[:, 0] - s * local[:, 1],
-                                                      s * local[:, 0] + c * local[:, 1]])
-        # an unmatched neighbour closer than R is pushed out to R along its own direction
-        gap = np.hypot(out_u[..., 0], out_u[..., 1])
-        crowd_o, crowd_j = np.nonzero(nb_valid & ~paired & (gap < 1.0))
-        away = out_u[crowd_o, crowd_j, :2] / gap[crowd_o, crowd_j, None]
-        c, s = _trig(pos_o, crowd_o)
-        push = pos_r[crowd_o, None] * np.column_stack([c * away[:, 0] - s * away[:, 1],
-                                                      s * away[:, 0] + c * away[:, 1]])
-        o_idx = np.concatenate([o_idx, crowd_o])
-        other = nb[o_idx, np.concatenate([j_idx, crowd_j])]
-        delta = np.concatenate([delta, push])
-        # the centre is predicted from each neighbour, and each moving neighbour from the
-        # centre
-        moving = other < n
-        target = np.concatenate([o_idx, other[moving]])
-        guess = np.concatenate([sites[other] - delta, pos[o_idx[moving]] + delta[moving]])
-        pred_cnt = np.bincount(target, minlength=n).astype(float)
-        pred_sum = np.column_stack([np.bincount(target, guess[:, 0], minlength=n),
-                                    np.bincount(target, guess[:, 1], minlength=n)])
-        has_pred = pred_cnt > 0
-        predicted = pos.copy()
-        predicted[has_pred] = pred_sum[has_pred] / pred_cnt[has_pred, None]
+        predicted = _predicted_positions(pos, pos_o, pos_r, sites, nb, nb_valid, out_u,
+                                         source, slots, ex_u)
         t3 = time.perf_counter()
         timings["update"] += t3 - t2
 

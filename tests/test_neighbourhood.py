@@ -5,8 +5,9 @@ from scipy.spatial import cKDTree
 from core import Reference, synthesize_detailed
 from core.neighbourhood import (MISSING_NEIGHBOUR_COST, TIE_TOLERANCE, best_matches,
                                 candidate_sites,
-                                hungarian_cost, match_costs, neighbour_offsets, pack_exemplar,
-                                quadrant_neighbours, select_quadrants)
+                                hungarian_cost, match_costs, nearest_in_quadrants,
+                                neighbour_offsets, pack_exemplar, quadrant_neighbours,
+                                select_quadrants)
 from core.stroke import stroke_summaries
 from tests.scenes import disk, hatch_row, line_stroke
 
@@ -38,7 +39,7 @@ def test_each_quadrant_takes_its_nearest_candidate_within_reach():
     centres = sites[:80]
     frame = rng.uniform(-np.pi, np.pi, 80)
     reach = rng.uniform(4, 12, 80)
-    for count in (8, 12):                    # up to 8 candidates packs into a byte; 12 not
+    for count in (8, 12):
         cand = candidate_sites(sites, centres, count, 12.0, exclude_self=np.arange(80))
         idx, valid = select_quadrants(sites, centres, frame, reach, cand, 1,
                                       nearest_first=True)
@@ -54,6 +55,35 @@ def test_each_quadrant_takes_its_nearest_candidate_within_reach():
                 assert valid[o, q] == (len(hits) > 0)
                 if len(hits):
                     assert idx[o, q] == hits[0]          # candidates come nearest first
+
+
+def test_nearest_in_quadrants_matches_a_direct_search_over_every_site():
+    rng = np.random.default_rng(11)
+    sites = rng.uniform(0, 50, (260, 2))
+    sites[5] = sites[4]                      # a coincident pair: not each other's neighbour
+    sites[200] = sites[3] + [2.0, 1.0]       # a fixed site at the same distance as ...
+    sites[7] = sites[3] + [1.0, 2.0]         # ... a centre in the same quadrant: lower wins
+    count = 150                              # the rest are fixed sites, neighbours only
+    reach = rng.uniform(3, 9, count)
+    for frame in (0.0, 0.4, rng.uniform(-np.pi, np.pi, count)):
+        idx, valid = nearest_in_quadrants(sites, count, frame, reach)
+        angles = np.broadcast_to(frame, (count,))
+        for o in range(count):
+            rel = sites - sites[o]
+            c, s = np.cos(angles[o]), np.sin(angles[o])
+            lx, ly = c * rel[:, 0] + s * rel[:, 1], -s * rel[:, 0] + c * rel[:, 1]
+            quadrant = np.where(ly < 0, np.where(lx < 0, 2, 3), np.where(lx < 0, 1, 0))
+            d2 = (rel ** 2).sum(axis=1)
+            for q in range(4):
+                hits = np.flatnonzero((quadrant == q) & (d2 < reach[o] ** 2) & (d2 > 0))
+                assert valid[o, q] == (len(hits) > 0)
+                if len(hits):
+                    best = hits[d2[hits] == d2[hits].min()].min()
+                    assert idx[o, q] == best
+    assert valid[3].any() and not (idx[4] == 5).any() and not (idx[5] == 4).any()
+    # no centres, or a single site: nothing to find
+    assert nearest_in_quadrants(sites, 0, 0.0, np.zeros(0))[1].shape == (0, 4)
+    assert not nearest_in_quadrants(sites[:1], 1, 0.0, np.ones(1))[1].any()
 
 
 def test_offsets_are_in_units_of_spacing_in_the_local_frame():
