@@ -341,12 +341,12 @@ def match_costs(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     l = ex_valid.shape[1]
     part, out_norm, miss = _pair_costs(out_u, out_valid, ex_u, ex_valid)
     cost = _summed(_cheapest(part, out_norm, miss))                          # (N, K)
-    match = _cheapest_slots(part.transpose(0, 3, 1, 2), out_norm[:, None],
+    match = _cheapest_slots(part.transpose(0, 1, 3, 2), out_norm[:, None],
                             out_valid[:, None], miss[:, None])               # (N, K, J)
     clash = _clashes(match, l)
     if clash.any():
         ni, ki = np.nonzero(clash)
-        sub = part[ni, :, :, ki] + out_norm[ni, :, None]                     # (P, J, L)
+        sub = _pair_block(part, ni, ki).transpose(1, 2, 0) + out_norm[ni, :, None]
         match[ni, ki], cost[ni, ki] = _greedy_assign(sub, out_valid[ni], miss[ni])
     return cost, match
 
@@ -384,18 +384,18 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     total = bound if extra is None else bound + extra
     best = total.argmin(axis=1)
     cost = bound[np.arange(n), best]
-    match = _cheapest_slots(part[np.arange(n), :, :, best], out_norm, out_valid, miss)
+    match = _cheapest_slots(_pair_block(part, np.arange(n), best), out_norm, out_valid, miss)
     rows = np.nonzero(_clashes(match[:, None, :], l)[:, 0])[0]
     if len(rows) == 0:
         return best, cost, match
     # settle the colliding choices, then look at the pairs that could still beat them:
     # those whose bound, raised for their own collisions, is no higher
     ks = best[rows]
-    sub = part[rows, :, :, ks] + out_norm[rows, :, None]                    # (P, J, L)
+    sub = _pair_block(part, rows, ks).transpose(1, 2, 0) + out_norm[rows, :, None]
     match[rows], cost[rows] = _greedy_assign(sub, out_valid[rows], miss[rows])
     threshold = cost[rows] if extra is None else cost[rows] + extra[rows, ks]
-    raised = _collision_bound(part[rows], out_norm[rows], out_valid[rows], miss[rows],
-                              bound[rows])                                  # (P, K)
+    raised = _collision_bound(np.take(part, rows, axis=1), out_norm[rows], out_valid[rows],
+                              miss[rows], bound[rows])                      # (P, K)
     if extra is not None:
         raised += extra[rows]
     # a pair within TIE_TOLERANCE of the settled choice cannot beat it by more; many do
@@ -410,12 +410,12 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     o_total[np.arange(len(rows)), ks] = threshold
     # each challenger's own cost: exact where its neighbours do not collide, else settled
     ci = rows[pi]
-    c_match = _cheapest_slots(part[ci, :, :, ki], out_norm[ci], out_valid[ci], miss[ci])
+    c_match = _cheapest_slots(_pair_block(part, ci, ki), out_norm[ci], out_valid[ci], miss[ci])
     c_cost = bound[ci, ki]
     clash = _clashes(c_match[:, None, :], l)[:, 0]
     if clash.any():
         si = ci[clash]
-        sub = part[si, :, :, ki[clash]] + out_norm[si, :, None]
+        sub = _pair_block(part, si, ki[clash]).transpose(1, 2, 0) + out_norm[si, :, None]
         c_match[clash], c_cost[clash] = _greedy_assign(sub, out_valid[si], miss[si])
     o_total[pi, ki] = c_cost if extra is None else c_cost + extra[ci, ki]
     # every pair left out has a raised bound, hence a cost, above the threshold
@@ -442,7 +442,7 @@ def _collision_bound(part: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarr
 
     Parameters
     ----------
-    part : (P, J, L, K) float32 array; out_norm, miss : (P, J); out_valid : (P, J) bool
+    part : (L, P, J, K) float32 array; out_norm, miss : (P, J); out_valid : (P, J) bool
         As :func:`_pair_costs` returns them, for a few outputs.
     bound : (P, K) float array, the collision-blind bound of the same pairs
 
@@ -450,13 +450,13 @@ def _collision_bound(part: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarr
     -------
     (P, K) float array
     """
-    l = part.shape[2]
-    sq = part + out_norm[:, :, None, None]
-    first = sq[:, :, 0].copy()                                               # (P, J, K)
+    l = part.shape[0]
+    sq = part + out_norm[:, :, None]
+    first = sq[0].copy()                                                     # (P, J, K)
     second = np.full_like(first, np.inf)
     slot = np.zeros(first.shape, np.int8)
     for col in range(1, l):
-        value = sq[:, :, col]
+        value = sq[col]
         better = value < first
         np.minimum(second, np.where(better, first, value), out=second)
         np.copyto(first, value, where=better)
@@ -483,27 +483,33 @@ def _cheapest(part: np.ndarray, out_norm: np.ndarray, miss: np.ndarray) -> np.nd
 
     ``part``, ``out_norm`` and ``miss`` as :func:`_pair_costs` returns them.
     """
-    # pairwise minimum over the few slots: numpy's reduction over a short middle axis is
-    # several times slower
-    nearest = part[:, :, 0].copy()
-    for slot in range(1, part.shape[2]):
-        np.minimum(nearest, part[:, :, slot], out=nearest)
+    # pairwise minimum over the few slots, each a contiguous block
+    nearest = part[0].copy()
+    for slot in range(1, part.shape[0]):
+        np.minimum(nearest, part[slot], out=nearest)
     nearest += out_norm[:, :, None]
     np.maximum(nearest, 0.0, out=nearest)       # rounding can dip just below zero
     np.minimum(nearest, miss[:, :, None], out=nearest)
     return nearest
 
 
-def _cheapest_slots(part: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarray,
+def _cheapest_slots(block: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarray,
                     miss: np.ndarray) -> np.ndarray:
     """Cheapest exemplar slot of each output neighbour, L where it stays unmatched.
 
-    ``part`` is (..., J, L), a selection of :func:`_pair_costs`' bracket; ``out_norm``,
-    ``out_valid`` and ``miss`` broadcast against (..., J).  Returns an int64 array (..., J).
+    ``block`` is (L, ..., J), a selection of :func:`_pair_costs`' bracket (see
+    :func:`_pair_block`); ``out_norm``, ``out_valid`` and ``miss`` broadcast against
+    (..., J).  Returns an int64 array (..., J).
     """
-    slot = part.argmin(axis=-1)
-    lowest = np.take_along_axis(part, slot[..., None], axis=-1)[..., 0] + out_norm
-    slot[(lowest > miss) | ~out_valid] = part.shape[-1]
+    # a running minimum over the few slots, each a contiguous block
+    lowest = block[0].copy()
+    slot = np.zeros(lowest.shape, np.int64)
+    for col in range(1, block.shape[0]):
+        better = block[col] < lowest
+        np.copyto(lowest, block[col], where=better)
+        slot[better] = col
+    lowest += out_norm
+    slot[(lowest > miss) | ~out_valid] = block.shape[0]
     return slot
 
 
@@ -516,16 +522,16 @@ _SINGLE_THREAD_PRODUCT = 65536 * 4
 def _pair_costs(out_u, out_valid, ex_u, ex_valid):
     """Squared difference of every output neighbour with every exemplar neighbour, in parts.
 
-    |a - b|^2 = |a|^2 + (|b|^2 - 2 a.b), and the bracket for all pairs is one matrix
-    product of [a, 1] with [-2 b, |b|^2].  |a|^2 is the same for every exemplar slot, so it
-    is added only after the cheapest slot is found.
+    |a - b|^2 = |a|^2 + (|b|^2 - 2 a.b), and the bracket for all pairs is a matrix product
+    of [a, 1] with [-2 b, |b|^2].  |a|^2 is the same for every exemplar slot, so it is added
+    only after the cheapest slot is found.
 
     Returns
     -------
-    part : (N, J, L, K) float32 array
-        ``part[n, j, l, k]`` = |ex_u[k, l]|^2 - 2 out_u[n, j] . ex_u[k, l]; 1e30 where the
-        exemplar slot is invalid.  Exemplar strokes last, so that choosing a slot works on
-        contiguous rows of K.
+    part : (L, N, J, K) float32 array
+        ``part[l, n, j, k]`` = |ex_u[k, l]|^2 - 2 out_u[n, j] . ex_u[k, l]; 1e30 where the
+        exemplar slot is invalid.  Slot first, exemplar stroke last: the cheapest slot is an
+        elementwise minimum of L contiguous blocks.
     out_norm : (N, J) float32 array, |out_u[n, j]|^2
     miss : (N, J) float32 array, :func:`missing_costs`
     """
@@ -535,18 +541,27 @@ def _pair_costs(out_u, out_valid, ex_u, ex_valid):
     # float32 halves the memory traffic of the largest array of an iteration; offsets are
     # O(1), so single precision loses nothing that matters.  1e30, not inf, for an invalid
     # slot: a BLAS kernel need not keep inf intact.
-    ex32 = ex_u.astype(np.float32).transpose(1, 0, 2).reshape(l * k, 4)       # (L*K, 4)
-    right = np.empty((5, l * k), np.float32)
-    right[:4] = -2.0 * ex32.T
-    right[4] = np.where(ex_valid.T.ravel(), (ex32 ** 2).sum(axis=1), np.float32(1e30))
+    ex32 = ex_u.astype(np.float32)
+    right = np.empty((l, 5, k), np.float32)
+    right[:, :4] = -2.0 * ex32.transpose(1, 2, 0)
+    right[:, 4] = np.where(ex_valid.T, (ex32 ** 2).sum(axis=2).T, np.float32(1e30))
     left = np.ones((n * j, 5), np.float32)
     left[:, :4] = out_u.reshape(n * j, 4)
     out_norm = np.einsum("ij,ij->i", left[:, :4], left[:, :4]).reshape(n, j)
-    part = np.empty((n * j, l * k), np.float32)
-    step = max(_SINGLE_THREAD_PRODUCT // (5 * l * k), 1)
-    for start in range(0, n * j, step):
-        np.matmul(left[start:start + step], right, out=part[start:start + step])
-    return part.reshape(n, j, l, k), out_norm, miss
+    part = np.empty((l, n * j, k), np.float32)
+    step = max(_SINGLE_THREAD_PRODUCT // (5 * k), 1)
+    for slot in range(l):
+        for start in range(0, n * j, step):
+            np.matmul(left[start:start + step], right[slot], out=part[slot, start:start + step])
+    return part.reshape(l, n, j, k), out_norm, miss
+
+
+def _pair_block(part: np.ndarray, rows: np.ndarray, ks: np.ndarray) -> np.ndarray:
+    """(L, P, J) bracket of output ``rows[p]`` against exemplar stroke ``ks[p]``."""
+    l, n, j, k = part.shape
+    # one flat gather: several times faster than fancy indexing on two separated axes
+    flat = (rows[:, None] * j + np.arange(j)) * k + ks[:, None]            # (P, J)
+    return np.take(part.reshape(l, n * j * k), flat, axis=1)
 
 
 def _clashes(match: np.ndarray, unmatched: int) -> np.ndarray:
