@@ -187,13 +187,14 @@ def nearest_in_quadrants(sites: np.ndarray, count: int, frame_angle, reach: np.n
     r_max = float(reach.max())
     # pairs among the centres (both ways round), and from each centre to the other sites;
     # pairs between two non-centres are never needed and never made
-    tree = cKDTree(sites[:count])
+    # sliding-midpoint trees build in half the time and answer these queries as fast
+    tree = cKDTree(sites[:count], balanced_tree=False, compact_nodes=False)
     pairs = tree.query_pairs(r_max, output_type="ndarray")
     centre = [pairs[:, 0], pairs[:, 1]]
     other = [pairs[:, 1], pairs[:, 0]]
     if len(sites) > count:
-        cross = tree.sparse_distance_matrix(cKDTree(sites[count:]), r_max,
-                                            output_type="ndarray")
+        fixed = cKDTree(sites[count:], balanced_tree=False, compact_nodes=False)
+        cross = tree.sparse_distance_matrix(fixed, r_max, output_type="ndarray")
         centre.append(cross["i"].astype(np.int64))
         other.append(cross["j"].astype(np.int64) + count)
     centre, other = np.concatenate(centre), np.concatenate(other)
@@ -204,8 +205,8 @@ def nearest_in_quadrants(sites: np.ndarray, count: int, frame_angle, reach: np.n
     if np.ndim(frame_angle) == 0:
         c, s = float(np.cos(frame_angle)), float(np.sin(frame_angle))
     else:
-        angle = np.take(np.asarray(frame_angle, dtype=np.float64), centre)
-        c, s = np.cos(angle), np.sin(angle)
+        angle = np.asarray(frame_angle, dtype=np.float64)
+        c, s = np.take(np.cos(angle), centre), np.take(np.sin(angle), centre)
     below = (c * ry - s * rx) < 0          # local y < 0
     left = (c * rx + s * ry) < 0           # local x < 0
     # (+,+) -> 0, (-,+) -> 1, (-,-) -> 2, (+,-) -> 3

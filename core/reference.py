@@ -127,7 +127,12 @@ def sample_nearest(image: np.ndarray, points: np.ndarray) -> np.ndarray:
     (M, ...) array
     """
     rows, cols = clamp_to_image(points, image.shape[:2])
-    return image[rows, cols]
+    if not image.flags.c_contiguous:        # flattening would copy the whole image
+        return image[rows, cols]
+    h, w = image.shape[:2]
+    # one np.take on the flattened pixels: faster than image[rows, cols]
+    flat = image.reshape((h * w,) + image.shape[2:])
+    return np.take(flat, rows * w + cols, axis=0)
 
 
 class Reference:
