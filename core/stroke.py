@@ -111,10 +111,10 @@ class Stroke:
     def _trusted(cls, points, times, radius, opacity, color, extra, meta) -> "Stroke":
         """Build without checks from arrays already validated by another Stroke."""
         obj = object.__new__(cls)
-        for name, value in (("points", points), ("times", times), ("radius", radius),
-                            ("opacity", opacity), ("color", color), ("extra", extra),
-                            ("meta", meta)):
-            object.__setattr__(obj, name, value)
+        # one dict update: a frozen dataclass keeps its fields in the instance __dict__,
+        # and rebuilding thousands of strokes spends its time here
+        obj.__dict__.update(points=points, times=times, radius=radius, opacity=opacity,
+                            color=color, extra=extra, meta=meta)
         return obj
 
     def replace(self, **changes) -> "Stroke":
