@@ -31,7 +31,8 @@ def _greedy_independent_set(points: np.ndarray, dist: np.ndarray,
     keep = np.zeros(c, bool)
     if c == 0:
         return keep
-    pairs = cKDTree(points).query_pairs(float(dist.max()), output_type="ndarray")
+    pairs = cKDTree(points, balanced_tree=False, compact_nodes=False).query_pairs(
+        float(dist.max()), output_type="ndarray")
     if len(pairs):
         a, b = pairs[:, 0], pairs[:, 1]
         diff = np.take(points, a, axis=0) - np.take(points, b, axis=0)   # np.take: fast
@@ -94,17 +95,18 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
     solver's relaxation makes unnecessary.
     """
     region = np.asarray(region, bool)
-    rows, cols = np.nonzero(region)
-    if len(rows) == 0:
+    # flat pixel indices: one array instead of np.nonzero's two, split only when picked
+    pixels = np.flatnonzero(region)
+    if len(pixels) == 0:
         return np.zeros((0, 2))
     dmap = np.broadcast_to(np.asarray(distance, dtype=np.float64), region.shape)
     uniform = np.ndim(distance) == 0
     # one distance everywhere needs no per-pixel copy of it
-    d_pix = np.full(1, float(distance)) if uniform else dmap[rows, cols]
+    d_pix = np.full(1, float(distance)) if uniform else np.ravel(dmap)[pixels]
     if not np.all(d_pix > 0):
         raise ValueError("Poisson-disk distance must be positive everywhere in the region.")
     if uniform:
-        expected = len(rows) / float(d_pix[0]) ** 2
+        expected = len(pixels) / float(d_pix[0]) ** 2
     else:
         weight = 1.0 / d_pix ** 2
         expected = float(weight.sum())
@@ -123,10 +125,11 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
     for _ in range(rounds):
         n_cand = max(int(np.ceil(oversample * expected)), 8)
         if uniform:
-            pick = rng.integers(0, len(rows), n_cand)
+            pick = rng.integers(0, len(pixels), n_cand)
         else:
-            pick = np.minimum(np.searchsorted(cdf, rng.random(n_cand)), len(rows) - 1)
-        cand = np.column_stack([cols[pick], rows[pick]]) + rng.random((n_cand, 2))
+            pick = np.minimum(np.searchsorted(cdf, rng.random(n_cand)), len(pixels) - 1)
+        rows, cols = np.divmod(pixels[pick], region.shape[1])
+        cand = np.column_stack([cols, rows]) + rng.random((n_cand, 2))
         cand_d = np.full(n_cand, d_pix[0]) if uniform else d_pix[pick]
         if len(accepted):
             # with one distance everywhere the nearest accepted sample decides exactly.
@@ -135,7 +138,9 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
             # len(accepted) reads the padding)
             k = 1 if uniform else min(4, len(accepted))
             reach = 0.5 * (float(cand_d.max()) + float(accepted_d.max()))
-            gap, idx = cKDTree(accepted).query(cand, k=k, distance_upper_bound=reach)
+            # sliding-midpoint trees: half the build time, queries as fast
+            tree = cKDTree(accepted, balanced_tree=False, compact_nodes=False)
+            gap, idx = tree.query(cand, k=k, distance_upper_bound=reach)
             gap, idx = gap.reshape(n_cand, k), idx.reshape(n_cand, k)
             padded_d = np.append(accepted_d, 0.0)
             ok = np.all(gap >= 0.5 * (cand_d[:, None] + padded_d[idx]), axis=1)
