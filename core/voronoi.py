@@ -58,11 +58,14 @@ class VoronoiRaster:
         ir = np.clip(np.floor(gy).astype(np.int64), 0, region.shape[0] - 1)
         inside = region[np.ix_(ir, ic)]
         dens = np.broadcast_to(np.asarray(density, dtype=np.float64), region.shape)[np.ix_(ir, ic)]
-        # per grid pixel weight, zero outside the region, so a cell's sums need no masking
-        self._weight = np.where(inside, dens, 0.0).ravel()
+        # the weighted grid pixels: those inside the region with a positive density; the
+        # sums per cell run over these alone
+        weight = np.where(inside, dens, 0.0).ravel()
+        self._pixels = np.flatnonzero(weight > 0)
         gxx, gyy = np.meshgrid(gx, gy)
-        self._wx = self._weight * gxx.ravel()
-        self._wy = self._weight * gyy.ravel()
+        self._weight = weight[self._pixels]
+        self._wx = self._weight * gxx.ravel()[self._pixels]
+        self._wy = self._weight * gyy.ravel()[self._pixels]
 
     def grid_index(self, points: np.ndarray) -> np.ndarray:
         """Flat grid index of the grid pixel under each point, clamped to the grid."""
@@ -111,8 +114,9 @@ class VoronoiRaster:
         seed_index = t.seed_index
         # DIST_LABEL_PIXEL numbers seed pixels 1.. in row-major order; sum per label, then
         # give each site its seed pixel's sums (sites sharing a pixel share its cell).
-        seed_pixels = np.flatnonzero(t.src == 0)
-        label = t.labels.ravel().astype(np.intp)    # bincount would cast it three times
+        seed_pixels = np.unique(seed_index)         # the zero pixels of t.src, sorted
+        # bincount would cast the int32 labels three times
+        label = np.take(t.labels.ravel(), self._pixels).astype(np.intp)
         size = len(seed_pixels) + 1
         site_label = np.searchsorted(seed_pixels, seed_index) + 1
         mass = np.bincount(label, self._weight, minlength=size)[site_label]
