@@ -25,7 +25,9 @@ from core import synthesize_detailed  # noqa: E402
 from core.neighbourhood import hungarian_cost, match_costs  # noqa: E402
 from tests.scenes import hatch_disk_scene  # noqa: E402
 
-REPEATS = 15
+# Runs per case, each with its own seed.  The VM's timings drift by tens of percent over a
+# few seconds (other tenants); more runs of the quick case keep its median steady.
+REPEATS = {1000: 31, 5000: 15}
 SPACING = 8.0
 
 
@@ -34,7 +36,7 @@ def run_case(n_target: int) -> dict:
     kwargs = dict(radius=SPACING, existing=exemplar, iterations=15, seed=0)
     synthesize_detailed(exemplar, ref, region, **kwargs)          # warm caches (Lab, integral)
     runs = []
-    for seed in range(REPEATS):
+    for seed in range(REPEATS[n_target]):
         gc.collect()
         runs.append(synthesize_detailed(exemplar, ref, region, **dict(kwargs, seed=seed)))
     phases = {k: float(np.median([r.timings[k] for r in runs])) for k in runs[0].timings}
@@ -49,10 +51,12 @@ def run_case(n_target: int) -> dict:
         "strokes": int(np.median([len(r.strokes) for r in runs])),
         "exemplar_strokes": len(exemplar),
         "iterations": 15,
-        "repeats": REPEATS,
+        "repeats": REPEATS[n_target],
         "total_ms_median": 1e3 * float(np.median(totals)),
         "total_ms_min": 1e3 * float(totals.min()),
         "total_ms_max": 1e3 * float(totals.max()),
+        "total_ms_p25": 1e3 * float(np.percentile(totals, 25)),
+        "total_ms_p75": 1e3 * float(np.percentile(totals, 75)),
         "phase_ms_median": {k: 1e3 * v for k, v in phases.items()},
         "total_over_placement": float(np.median(totals) / phases["placement"]),
         "peak_traced_mb": traced_peak / 2 ** 20,
@@ -106,7 +110,9 @@ def main() -> None:
         phases = ", ".join(f"{k} {v:.1f}" for k, v in case["phase_ms_median"].items()
                            if k != "total")
         print(f"{case['strokes']:5d} strokes: total {case['total_ms_median']:.1f} ms median "
-              f"(min {case['total_ms_min']:.1f}, max {case['total_ms_max']:.1f}); {phases}; "
+              f"(min {case['total_ms_min']:.1f}, quartiles {case['total_ms_p25']:.1f}-"
+              f"{case['total_ms_p75']:.1f}, max {case['total_ms_max']:.1f}, "
+              f"{case['repeats']} runs); {phases}; "
               f"total/placement {case['total_over_placement']:.1f}; peak traced "
               f"{case['peak_traced_mb']:.1f} MB, RSS growth {case['peak_rss_growth_mb']:.1f} MB")
     nb = results["naive_baseline"]

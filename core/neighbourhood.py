@@ -118,10 +118,8 @@ def select_quadrants(sites: np.ndarray, centres: np.ndarray, frame_angle: np.nda
     d2 = rx * rx + ry * ry
     ok = present & (d2 < (reach * reach)[:, None]) & (d2 > 0)
     c, s = _frame_trig(frame_angle)
-    below = (c * ry - s * rx) < 0          # local y < 0
-    left = (c * rx + s * ry) < 0           # local x < 0
-    # (+,+) -> 0, (-,+) -> 1, (-,-) -> 2, (+,-) -> 3; 4 marks "not a neighbour"
-    quadrant = np.where(ok, 2 * below + (left ^ below), 4).astype(np.int8)
+    # 4 marks "not a neighbour"
+    quadrant = np.where(ok, _quadrant(rx, ry, c, s), 4).astype(np.int8)
     cand = candidates
     if not nearest_first:
         order = np.argsort(np.where(ok, d2, np.inf), axis=1, kind="stable")
@@ -207,10 +205,7 @@ def nearest_in_quadrants(sites: np.ndarray, count: int, frame_angle, reach: np.n
     else:
         angle = np.asarray(frame_angle, dtype=np.float64)
         c, s = np.take(np.cos(angle), centre), np.take(np.sin(angle), centre)
-    below = (c * ry - s * rx) < 0          # local y < 0
-    left = (c * rx + s * ry) < 0           # local x < 0
-    # (+,+) -> 0, (-,+) -> 1, (-,-) -> 2, (+,-) -> 3
-    slot = (centre * 4 + 2 * below + (left ^ below))[ok]
+    slot = (centre * 4 + _quadrant(rx, ry, c, s))[ok]
     d2, other = d2[ok], other[ok]
     nearest = np.full(count * 4, np.inf)
     np.minimum.at(nearest, slot, d2)
@@ -237,6 +232,17 @@ def quadrant_neighbours(sites: np.ndarray, centres: np.ndarray, frame_angle: np.
                            exclude_self=exclude_self)
     return select_quadrants(sites, centres, frame_angle, reach, cand, per_quadrant,
                             nearest_first=True)
+
+
+def _quadrant(rx, ry, c, s):
+    """Quadrant of offsets (rx, ry) in a frame turned by an angle with cosine c, sine s.
+
+    Anticlockwise on screen from the frame's +x axis: (+,+) -> 0, (-,+) -> 1, (-,-) -> 2,
+    (+,-) -> 3, as integer arrays.
+    """
+    below = (c * ry - s * rx) < 0          # local y < 0
+    left = (c * rx + s * ry) < 0           # local x < 0
+    return 2 * below + (left ^ below)
 
 
 def _frame_trig(frame_angle):
