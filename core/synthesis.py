@@ -468,7 +468,6 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         timings["matching"] += t2 - t1
 
         # neighbour predictions with the newly matched exemplar strokes
-        pos_v = ex_v[source] if global_frame else _rotate(ex_v[source], turn(pos_o, source))
         predicted = _predicted_positions(pos, pos_o, pos_r, sites, nb, nb_valid, out_u,
                                          source, slots, ex_u)
         t3 = time.perf_counter()
