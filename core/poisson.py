@@ -43,18 +43,20 @@ def _greedy_independent_set(points: np.ndarray, dist: np.ndarray,
         a = b = np.zeros(0, np.int64)
     alive = np.ones(c, bool)
     while alive.any():
-        live = alive[a] & alive[b]
-        la, lb = a[live], b[live]
+        # a pair with a settled end never matters again: drop it for good, so each round
+        # works on fewer pairs
+        live = np.take(alive, a) & np.take(alive, b)
+        a, b = a[live], b[live]
         best_neighbour = np.full(c, -np.inf)
-        np.maximum.at(best_neighbour, la, priority[lb])
-        np.maximum.at(best_neighbour, lb, priority[la])
+        np.maximum.at(best_neighbour, a, np.take(priority, b))
+        np.maximum.at(best_neighbour, b, np.take(priority, a))
         winners = alive & (priority > best_neighbour)
         keep |= winners
         alive &= ~winners
         # neighbours of winners can never be kept
         lose = np.zeros(c, bool)
-        lose[lb[winners[la]]] = True
-        lose[la[winners[lb]]] = True
+        lose[b[np.take(winners, a)]] = True
+        lose[a[np.take(winners, b)]] = True
         alive &= ~lose
     return keep
 
