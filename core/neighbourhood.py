@@ -364,9 +364,9 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     """For each output, the exemplar stroke with the lowest matching cost plus ``extra``.
 
     The same answer as taking the argmin of :func:`match_costs` + ``extra`` over exemplar
-    strokes, up to pairs within :data:`TIE_TOLERANCE` of each other, with far less work.  Every neighbour at its cheapest exemplar neighbour, with
-    collisions ignored, gives a lower bound on each pair's cost that is exact where nothing
-    collides.  Each output takes the pair with the lowest bound; if its neighbours do not
+    strokes, up to pairs within :data:`TIE_TOLERANCE` of each other, with far less work.
+    Every neighbour at its cheapest exemplar neighbour, with collisions ignored, gives a
+    lower bound on each pair's cost that is exact where nothing collides.  Each output takes the pair with the lowest bound; if its neighbours do not
     collide there, it costs no more than any other pair's bound, hence no more than any
     other pair's cost, and the choice is final.  Only the few outputs whose choice collides
     settle it greedily, then examine the other pairs whose bound, raised for their own
@@ -396,7 +396,7 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     if len(rows) == 0:
         return best, cost, match
     # settle the colliding choices, then look at the pairs that could still beat them:
-    # those whose bound, raised for their own collisions, is no higher
+    # those whose bound, raised for their own collisions, is clearly lower
     ks = best[rows]
     sub = _pair_block(part, rows, ks).transpose(1, 2, 0) + out_norm[rows, :, None]
     match[rows], cost[rows] = _greedy_assign(sub, out_valid[rows], miss[rows])

@@ -238,8 +238,9 @@ def covered_area(strokes: Sequence[Stroke], region: np.ndarray, radius) -> np.nd
     # no pixel farther than the margin from every stroke point is covered: work only on the
     # part of the region's box near the strokes (a few strokes cover a sliver of it)
     all_pts = np.concatenate([st.points for st in strokes])
-    low = np.floor(all_pts.min(axis=0)).astype(np.int64) - margin
-    high = np.ceil(all_pts.max(axis=0)).astype(np.int64) + margin + 1
+    far = np.clip(all_pts, -1e9, 1e9)                 # far-off strokes stay in int64 too
+    low = np.floor(far.min(axis=0)).astype(np.int64) - margin
+    high = np.ceil(far.max(axis=0)).astype(np.int64) + margin + 1
     rs = slice(max(rs.start, int(low[1])), min(rs.stop, int(high[1])))
     cs = slice(max(cs.start, int(low[0])), min(cs.stop, int(high[0])))
     if rs.stop <= rs.start or cs.stop <= cs.start:
