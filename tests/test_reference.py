@@ -84,3 +84,18 @@ def test_patch_mean_separates_colours_and_clamps_off_image_points():
     assert np.linalg.norm(red - blue) > 10                        # > delta E 100
     # a patch straddling the edge is the mean of the two colours
     np.testing.assert_allclose(edge, (red + blue) / 2, atol=0.5)
+
+
+def test_sample_nearest_reads_the_pixel_under_each_point_clamped_to_the_border():
+    from core.reference import sample_nearest
+    rng = np.random.default_rng(2)
+    image = rng.random((7, 9, 3)).astype(np.float32)
+    points = np.array([[0.2, 0.9], [8.99, 6.5], [4.5, 3.0], [-3.0, 2.2], [12.0, 40.0]])
+    want = image[[0, 6, 3, 2, 6], [0, 8, 4, 0, 8]]
+    np.testing.assert_array_equal(sample_nearest(image, points), want)
+    # a grey map, and a view that is not contiguous (read without flattening a copy)
+    np.testing.assert_array_equal(sample_nearest(image[..., 1], points), want[:, 1])
+    view = image[:, ::2]
+    assert not view.flags.c_contiguous
+    np.testing.assert_array_equal(sample_nearest(view, points[:3]),
+                                  view[[0, 6, 3], [0, 4, 4]])
