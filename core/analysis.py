@@ -88,14 +88,17 @@ def tangent_field(rgb: np.ndarray, sigma_t: float | None = None,
     # derivatives and smoothing on a copy of at most TENSOR_MAX_SIDE pixels: the flow is
     # smooth at the scale of sigma_t, far coarser than that copy's pixels
     scale = min(1.0, TENSOR_MAX_SIDE / max(h, w))
-    img = rgb.astype(np.float32)
+    img = rgb.astype(np.float32, copy=False)      # cv2 below never writes into it
     if scale < 1.0:
         img = cv2.resize(img, (max(1, round(w * scale)), max(1, round(h * scale))),
                          interpolation=cv2.INTER_AREA)
     img = cv2.GaussianBlur(img, (0, 0), max(sigma_d * scale, 0.5))
     gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
     gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
-    tensor = np.dstack([(gx * gx).sum(axis=2), (gx * gy).sum(axis=2), (gy * gy).sum(axis=2)])
+    # channel sums by two adds each: numpy's reduction over a length-3 axis is slower
+    tensor = np.empty(gx.shape[:2] + (3,), np.float32)
+    for out, (a, b) in zip(range(3), ((gx, gx), (gx, gy), (gy, gy))):
+        tensor[..., out] = a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
     tensor = cv2.GaussianBlur(tensor, (0, 0), sigma_t * scale)
     if scale < 1.0:
         tensor = cv2.resize(tensor, (w, h), interpolation=cv2.INTER_LINEAR)
@@ -107,7 +110,7 @@ def tangent_field(rgb: np.ndarray, sigma_t: float | None = None,
     total = e + g
     coherence = np.square(root / np.maximum(total, np.float32(1e-12)))
     coherence[total <= 1e-12] = 0.0
-    return angle.astype(np.float32), coherence.astype(np.float32)
+    return angle.astype(np.float32, copy=False), coherence.astype(np.float32, copy=False)
 
 
 def graph_segmentation(rgb: np.ndarray, *, max_side: int = 384, k: float = 400.0,
