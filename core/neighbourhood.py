@@ -8,6 +8,7 @@ from scipy.spatial import cKDTree
 
 __all__ = [
     "MISSING_NEIGHBOUR_COST",
+    "REACH_GROUP_FACTOR",
     "TIE_TOLERANCE",
     "best_matches",
     "candidate_sites",
@@ -177,25 +178,12 @@ def nearest_in_quadrants(sites: np.ndarray, count: int, frame_angle, reach: np.n
     the same distance in one quadrant the lower index is kept.
     """
     sites = np.asarray(sites, dtype=np.float64).reshape(-1, 2)
-    reach = np.asarray(reach, dtype=np.float64).reshape(-1)
+    reach = np.maximum(np.asarray(reach, dtype=np.float64).reshape(-1), 0.0)  # <= 0: none
     index = np.zeros((count, 4), np.int64)
     valid = np.zeros((count, 4), bool)
     if count == 0 or len(sites) < 2 or not len(reach) or reach.max() <= 0:
         return index, valid
-    r_max = float(reach.max())
-    # pairs among the centres (both ways round), and from each centre to the other sites;
-    # pairs between two non-centres are never needed and never made
-    # sliding-midpoint trees build in half the time and answer these queries as fast
-    tree = cKDTree(sites[:count], balanced_tree=False, compact_nodes=False)
-    pairs = tree.query_pairs(r_max, output_type="ndarray")
-    centre = [pairs[:, 0], pairs[:, 1]]
-    other = [pairs[:, 1], pairs[:, 0]]
-    if len(sites) > count:
-        fixed = cKDTree(sites[count:], balanced_tree=False, compact_nodes=False)
-        cross = tree.sparse_distance_matrix(fixed, r_max, output_type="ndarray")
-        centre.append(cross["i"].astype(np.int64))
-        other.append(cross["j"].astype(np.int64) + count)
-    centre, other = np.concatenate(centre), np.concatenate(other)
+    centre, other = _pairs_within_reach(sites, count, reach)
     rel = np.take(sites, other, axis=0) - np.take(sites, centre, axis=0)
     rx, ry = rel[:, 0], rel[:, 1]
     d2 = rx * rx + ry * ry
@@ -232,6 +220,51 @@ def quadrant_neighbours(sites: np.ndarray, centres: np.ndarray, frame_angle: np.
                            exclude_self=exclude_self)
     return select_quadrants(sites, centres, frame_angle, reach, cand, per_quadrant,
                             nearest_first=True)
+
+
+# Reaches that differ by up to this factor share one k-d tree query at the largest of them.
+# A query costs about (query reach / own reach)^2 pairs per centre, so a radius map that
+# spans a factor of 16 would otherwise cost 256 times the pairs where strokes are densest.
+REACH_GROUP_FACTOR = 1.5
+
+
+def _pairs_within_reach(sites: np.ndarray, count: int, reach: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """(centre, other) index pairs with other closer to centre than a reach it may have.
+
+    Every pair within ``reach[centre]`` is included (others too, which the caller filters
+    by distance); a pair may appear with either end as the centre.  Pairs between two
+    non-centres are never made.
+    """
+    # sliding-midpoint trees build in half the time and answer these queries as fast
+    def tree(points):
+        return cKDTree(points, balanced_tree=False, compact_nodes=False)
+
+    centres = tree(sites[:count])
+    r_min, r_max = float(reach[reach > 0].min()), float(reach.max())
+    if r_max <= REACH_GROUP_FACTOR * r_min:
+        # one query: pairs among the centres (read both ways round), then each centre's
+        # pairs with the other sites
+        pairs = centres.query_pairs(r_max, output_type="ndarray")
+        centre, other = [pairs[:, 0], pairs[:, 1]], [pairs[:, 1], pairs[:, 0]]
+        if len(sites) > count:
+            cross = centres.sparse_distance_matrix(tree(sites[count:]), r_max,
+                                                   output_type="ndarray")
+            centre.append(cross["i"].astype(np.int64))
+            other.append(cross["j"].astype(np.int64) + count)
+        return np.concatenate(centre), np.concatenate(other)
+    # centres grouped by reach, each group against every site at its own largest reach
+    everything = tree(sites)
+    has_reach = np.flatnonzero(reach > 0)
+    group = np.floor(np.log(reach[has_reach] / r_min) / np.log(REACH_GROUP_FACTOR))
+    centre, other = [], []
+    for g in np.unique(group):
+        members = has_reach[group == g]
+        near = tree(sites[members]).sparse_distance_matrix(
+            everything, float(reach[members].max()), output_type="ndarray")
+        centre.append(members[near["i"]])
+        other.append(near["j"].astype(np.int64))
+    return np.concatenate(centre), np.concatenate(other)
 
 
 def _quadrant(rx, ry, c, s):

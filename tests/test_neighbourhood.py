@@ -64,8 +64,13 @@ def test_nearest_in_quadrants_matches_a_direct_search_over_every_site():
     sites[200] = sites[3] + [2.0, 1.0]       # a fixed site at the same distance as ...
     sites[7] = sites[3] + [1.0, 2.0]         # ... a centre in the same quadrant: lower wins
     count = 150                              # the rest are fixed sites, neighbours only
-    reach = rng.uniform(3, 9, count)
-    for frame in (0.0, 0.4, rng.uniform(-np.pi, np.pi, count)):
+    # one reach (a single k-d tree query), reaches over a factor of 3 (grouped queries),
+    # and a few centres with none
+    varied = rng.uniform(3, 9, count)
+    varied[::37] = 0.0
+    cases = [(frame, reach) for reach in (np.full(count, 6.0), varied)
+             for frame in (0.0, 0.4, rng.uniform(-np.pi, np.pi, count))]
+    for frame, reach in cases:
         idx, valid = nearest_in_quadrants(sites, count, frame, reach)
         angles = np.broadcast_to(frame, (count,))
         for o in range(count):
