@@ -8,6 +8,54 @@ from scipy.spatial import cKDTree
 __all__ = ["poisson_disk"]
 
 
+# Distances that differ by up to this factor share one k-d tree query at the largest of them
+# (see _conflicting_pairs).
+DISTANCE_GROUP_FACTOR = 1.5
+
+
+def _conflicting_pairs(points: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Each pair of candidates closer than the mean of their distances, once.
+
+    Parameters
+    ----------
+    points : (C, 2) float array, pixels; dist : (C,) float array, pixels
+
+    Returns
+    -------
+    a, b : (P,) int arrays
+    """
+    def tree(pts):                   # sliding-midpoint: half the build time, as fast
+        return cKDTree(pts, balanced_tree=False, compact_nodes=False)
+
+    d_min, d_max = float(dist.min()), float(dist.max())
+    if d_max <= DISTANCE_GROUP_FACTOR * d_min:
+        pairs = tree(points).query_pairs(d_max, output_type="ndarray")
+        a, b = pairs[:, 0], pairs[:, 1]
+    else:
+        # one query at the largest distance would cost (largest / own)^2 pairs per dense
+        # candidate: 1.3 GB for distances from 1 to 32 px.  A conflicting pair is closer
+        # than the larger of its two distances, so each candidate need only look as far as
+        # its own (its group's largest) and keep the partners with a smaller distance (or
+        # the same distance and a lower index): every pair once
+        everything = tree(points)
+        group = np.floor(np.log(dist / d_min) / np.log(DISTANCE_GROUP_FACTOR))
+        a, b = [], []
+        for g in np.unique(group):
+            members = np.flatnonzero(group == g)
+            near = tree(points[members]).sparse_distance_matrix(
+                everything, float(dist[members].max()), output_type="ndarray")
+            big, small = members[near["i"]], near["j"].astype(np.int64)
+            d_big, d_small = np.take(dist, big), np.take(dist, small)
+            keep = (d_small < d_big) | ((d_small == d_big) & (small < big))
+            a.append(big[keep])
+            b.append(small[keep])
+        a, b = np.concatenate(a), np.concatenate(b)
+    diff = np.take(points, a, axis=0) - np.take(points, b, axis=0)         # np.take: fast
+    gap = np.sqrt(diff[:, 0] ** 2 + diff[:, 1] ** 2)
+    close = gap < 0.5 * (np.take(dist, a) + np.take(dist, b))
+    return a[close], b[close]
+
+
 def _greedy_independent_set(points: np.ndarray, dist: np.ndarray,
                             priority: np.ndarray) -> np.ndarray:
     """Candidates kept by dart throwing in ``priority`` order, computed in parallel.
@@ -31,16 +79,7 @@ def _greedy_independent_set(points: np.ndarray, dist: np.ndarray,
     keep = np.zeros(c, bool)
     if c == 0:
         return keep
-    pairs = cKDTree(points, balanced_tree=False, compact_nodes=False).query_pairs(
-        float(dist.max()), output_type="ndarray")
-    if len(pairs):
-        a, b = pairs[:, 0], pairs[:, 1]
-        diff = np.take(points, a, axis=0) - np.take(points, b, axis=0)   # np.take: fast
-        gap = np.sqrt(diff[:, 0] ** 2 + diff[:, 1] ** 2)
-        close = gap < 0.5 * (np.take(dist, a) + np.take(dist, b))
-        a, b = a[close], b[close]
-    else:
-        a = b = np.zeros(0, np.int64)
+    a, b = _conflicting_pairs(points, dist)
     alive = np.ones(c, bool)
     while alive.any():
         # a pair with a settled end never matters again: drop it for good, so each round

@@ -56,3 +56,19 @@ def test_same_generator_state_same_samples_and_empty_region_gives_none():
 def test_non_positive_distance_is_refused():
     with pytest.raises(ValueError, match="positive"):
         poisson_disk(np.ones((10, 10), bool), 0.0, np.random.default_rng(0))
+
+
+def test_conflicting_pairs_are_found_once_whatever_the_spread_of_distances():
+    from core.poisson import _conflicting_pairs
+    rng = np.random.default_rng(6)
+    points = rng.uniform(0, 60, (400, 2))
+    for dist in (np.full(400, 5.0),                    # one distance: one k-d tree query
+                 rng.uniform(1.0, 16.0, 400),          # a factor of 16: grouped queries
+                 np.repeat([2.0, 9.0], 200)):          # ties within each group
+        a, b = _conflicting_pairs(points, dist)
+        found = {(min(i, j), max(i, j)) for i, j in zip(a.tolist(), b.tolist())}
+        assert len(found) == len(a)                    # no pair twice
+        gap = np.hypot(*(points[:, None, :] - points[None, :, :]).transpose(2, 0, 1))
+        close = gap < 0.5 * (dist[:, None] + dist[None, :])
+        want = {(i, j) for i, j in zip(*np.nonzero(np.triu(close, 1)))}
+        assert found == want
