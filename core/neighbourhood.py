@@ -230,21 +230,20 @@ REACH_GROUP_FACTOR = 1.5
 
 def _pairs_within_reach(sites: np.ndarray, count: int, reach: np.ndarray
                         ) -> tuple[np.ndarray, np.ndarray]:
-    """(centre, other) index pairs with other closer to centre than a reach it may have.
+    """(centre, other) index pairs: every site within ``reach[centre]`` of each centre.
 
-    Every pair within ``reach[centre]`` is included (others too, which the caller filters
-    by distance); a pair may appear with either end as the centre.  Pairs between two
+    Farther pairs may come too (the caller filters by distance).  Pairs between two
     non-centres are never made.
     """
     # sliding-midpoint trees build in half the time and answer these queries as fast
     def tree(points):
         return cKDTree(points, balanced_tree=False, compact_nodes=False)
 
-    centres = tree(sites[:count])
     r_min, r_max = float(reach[reach > 0].min()), float(reach.max())
     if r_max <= REACH_GROUP_FACTOR * r_min:
         # one query: pairs among the centres (read both ways round), then each centre's
         # pairs with the other sites
+        centres = tree(sites[:count])
         pairs = centres.query_pairs(r_max, output_type="ndarray")
         centre, other = [pairs[:, 0], pairs[:, 1]], [pairs[:, 1], pairs[:, 0]]
         if len(sites) > count:
