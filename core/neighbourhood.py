@@ -6,9 +6,10 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
+from .spatial import REACH_GROUP_FACTOR, fast_tree, grouped_pairs
+
 __all__ = [
     "MISSING_NEIGHBOUR_COST",
-    "REACH_GROUP_FACTOR",
     "TIE_TOLERANCE",
     "best_matches",
     "candidate_sites",
@@ -150,9 +151,9 @@ def nearest_in_quadrants(sites: np.ndarray, count: int, frame_angle, reach: np.n
                          ) -> tuple[np.ndarray, np.ndarray]:
     """The nearest site in each quadrant of each of the first ``count`` sites, within reach.
 
-    The output strokes' neighbourhoods (one neighbour per quadrant): every pair of sites
-    closer than the largest reach comes from the k-d tree at once, and each centre keeps
-    the nearest of its pairs per quadrant.  No candidate limit: a quadrant's nearest site is
+    The output strokes' neighbourhoods (one neighbour per quadrant): every pair within
+    reach comes from k-d tree pair queries (one, or one per group of similar reaches), and
+    each centre keeps the nearest of its pairs per quadrant.  No candidate limit: a quadrant's nearest site is
     found however many sites in other quadrants are nearer.
 
     Parameters
@@ -222,12 +223,6 @@ def quadrant_neighbours(sites: np.ndarray, centres: np.ndarray, frame_angle: np.
                             nearest_first=True)
 
 
-# Reaches that differ by up to this factor share one k-d tree query at the largest of them.
-# A query costs about (query reach / own reach)^2 pairs per centre, so a radius map that
-# spans a factor of 16 would otherwise cost 256 times the pairs where strokes are densest.
-REACH_GROUP_FACTOR = 1.5
-
-
 def _pairs_within_reach(sites: np.ndarray, count: int, reach: np.ndarray
                         ) -> tuple[np.ndarray, np.ndarray]:
     """(centre, other) index pairs: every site within ``reach[centre]`` of each centre.
@@ -235,34 +230,21 @@ def _pairs_within_reach(sites: np.ndarray, count: int, reach: np.ndarray
     Farther pairs may come too (the caller filters by distance).  Pairs between two
     non-centres are never made.
     """
-    # sliding-midpoint trees build in half the time and answer these queries as fast
-    def tree(points):
-        return cKDTree(points, balanced_tree=False, compact_nodes=False)
-
     r_min, r_max = float(reach[reach > 0].min()), float(reach.max())
-    if r_max <= REACH_GROUP_FACTOR * r_min:
-        # one query: pairs among the centres (read both ways round), then each centre's
-        # pairs with the other sites
-        centres = tree(sites[:count])
-        pairs = centres.query_pairs(r_max, output_type="ndarray")
-        centre, other = [pairs[:, 0], pairs[:, 1]], [pairs[:, 1], pairs[:, 0]]
-        if len(sites) > count:
-            cross = centres.sparse_distance_matrix(tree(sites[count:]), r_max,
-                                                   output_type="ndarray")
-            centre.append(cross["i"].astype(np.int64))
-            other.append(cross["j"].astype(np.int64) + count)
-        return np.concatenate(centre), np.concatenate(other)
-    # centres grouped by reach, each group against every site at its own largest reach
-    everything = tree(sites)
-    has_reach = np.flatnonzero(reach > 0)
-    group = np.floor(np.log(reach[has_reach] / r_min) / np.log(REACH_GROUP_FACTOR))
-    centre, other = [], []
-    for g in np.unique(group):
-        members = has_reach[group == g]
-        near = tree(sites[members]).sparse_distance_matrix(
-            everything, float(reach[members].max()), output_type="ndarray")
-        centre.append(members[near["i"]])
-        other.append(near["j"].astype(np.int64))
+    if r_max > REACH_GROUP_FACTOR * r_min:
+        # one query at the largest reach would cost (largest / own reach)^2 pairs per dense
+        # centre: query groups of similar reach instead
+        return grouped_pairs(sites[:count], reach, fast_tree(sites))
+    # one query: pairs among the centres (read both ways round), then each centre's pairs
+    # with the other sites
+    centres = fast_tree(sites[:count])
+    pairs = centres.query_pairs(r_max, output_type="ndarray")
+    centre, other = [pairs[:, 0], pairs[:, 1]], [pairs[:, 1], pairs[:, 0]]
+    if len(sites) > count:
+        cross = centres.sparse_distance_matrix(fast_tree(sites[count:]), r_max,
+                                               output_type="ndarray")
+        centre.append(cross["i"].astype(np.int64))
+        other.append(cross["j"].astype(np.int64) + count)
     return np.concatenate(centre), np.concatenate(other)
 
 

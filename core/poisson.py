@@ -3,14 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
+
+from .spatial import REACH_GROUP_FACTOR, fast_tree, grouped_pairs
 
 __all__ = ["poisson_disk"]
-
-
-# Distances that differ by up to this factor share one k-d tree query at the largest of them
-# (see _conflicting_pairs).
-DISTANCE_GROUP_FACTOR = 1.5
 
 
 def _conflicting_pairs(points: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -24,32 +20,20 @@ def _conflicting_pairs(points: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray
     -------
     a, b : (P,) int arrays
     """
-    def tree(pts):                   # sliding-midpoint: half the build time, as fast
-        return cKDTree(pts, balanced_tree=False, compact_nodes=False)
-
     d_min, d_max = float(dist.min()), float(dist.max())
-    if d_max <= DISTANCE_GROUP_FACTOR * d_min:
-        pairs = tree(points).query_pairs(d_max, output_type="ndarray")
+    if d_max <= REACH_GROUP_FACTOR * d_min:
+        pairs = fast_tree(points).query_pairs(d_max, output_type="ndarray")
         a, b = pairs[:, 0], pairs[:, 1]
     else:
         # one query at the largest distance would cost (largest / own)^2 pairs per dense
         # candidate: 1.3 GB for distances from 1 to 32 px.  A conflicting pair is closer
-        # than the larger of its two distances, so each candidate need only look as far as
-        # its own (its group's largest) and keep the partners with a smaller distance (or
-        # the same distance and a lower index): every pair once
-        everything = tree(points)
-        group = np.floor(np.log(dist / d_min) / np.log(DISTANCE_GROUP_FACTOR))
-        a, b = [], []
-        for g in np.unique(group):
-            members = np.flatnonzero(group == g)
-            near = tree(points[members]).sparse_distance_matrix(
-                everything, float(dist[members].max()), output_type="ndarray")
-            big, small = members[near["i"]], near["j"].astype(np.int64)
-            d_big, d_small = np.take(dist, big), np.take(dist, small)
-            keep = (d_small < d_big) | ((d_small == d_big) & (small < big))
-            a.append(big[keep])
-            b.append(small[keep])
-        a, b = np.concatenate(a), np.concatenate(b)
+        # than the larger of its two distances, so each candidate looks as far as its own
+        # and keeps the partners with a smaller distance (or the same distance and a lower
+        # index): every pair once
+        a, b = grouped_pairs(points, dist, fast_tree(points))
+        d_a, d_b = np.take(dist, a), np.take(dist, b)
+        keep = (d_b < d_a) | ((d_b == d_a) & (b < a))
+        a, b = a[keep], b[keep]
     diff = np.take(points, a, axis=0) - np.take(points, b, axis=0)         # np.take: fast
     gap = np.sqrt(diff[:, 0] ** 2 + diff[:, 1] ** 2)
     close = gap < 0.5 * (np.take(dist, a) + np.take(dist, b))
@@ -179,9 +163,7 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
             # len(accepted) reads the padding)
             k = 1 if uniform else min(4, len(accepted))
             reach = 0.5 * (float(cand_d.max()) + float(accepted_d.max()))
-            # sliding-midpoint trees: half the build time, queries as fast
-            tree = cKDTree(accepted, balanced_tree=False, compact_nodes=False)
-            gap, idx = tree.query(cand, k=k, distance_upper_bound=reach)
+            gap, idx = fast_tree(accepted).query(cand, k=k, distance_upper_bound=reach)
             gap, idx = gap.reshape(n_cand, k), idx.reshape(n_cand, k)
             padded_d = np.append(accepted_d, 0.0)
             ok = np.all(gap >= 0.5 * (cand_d[:, None] + padded_d[idx]), axis=1)

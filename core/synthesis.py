@@ -35,6 +35,7 @@ from .neighbourhood import (best_matches, nearest_in_quadrants, neighbour_offset
                             pack_exemplar, quadrant_neighbours)
 from .poisson import poisson_disk
 from .reference import Reference, sample_nearest
+from .spatial import mask_box
 from .stroke import Stroke, rebuild_strokes, stroke_summaries
 from .voronoi import VoronoiRaster
 from .worker import DaemonWorker
@@ -205,16 +206,6 @@ def _predicted_positions(pos, frame, spacing, sites, nb, nb_valid, out_u, source
     return predicted
 
 
-def _bbox(mask: np.ndarray, margin: int) -> tuple[slice, slice]:
-    """Rows and columns of a non-empty mask's bounding box, grown by ``margin`` pixels."""
-    # two axis reductions: several times faster than np.nonzero on a large mask
-    rows = np.flatnonzero(mask.any(axis=1))
-    cols = np.flatnonzero(mask.any(axis=0))
-    h, w = mask.shape
-    return (slice(max(rows[0] - margin, 0), min(rows[-1] + margin + 1, h)),
-            slice(max(cols[0] - margin, 0), min(cols[-1] + margin + 1, w)))
-
-
 def covered_area(strokes: Sequence[Stroke], region: np.ndarray, radius) -> np.ndarray:
     """Pixels of ``region`` within COVERED_FRACTION * R of any existing stroke's polyline.
 
@@ -234,7 +225,7 @@ def covered_area(strokes: Sequence[Stroke], region: np.ndarray, radius) -> np.nd
     rmap = np.broadcast_to(np.asarray(radius, dtype=np.float64), region.shape)
     r_max = float(radius) if np.ndim(radius) == 0 else float(rmap[region].max())
     margin = int(np.ceil(COVERED_FRACTION * r_max)) + 2
-    rs, cs = _bbox(region, margin)
+    rs, cs = mask_box(region, margin)
     # no pixel farther than the margin from every stroke point is covered: work only on the
     # part of the region's box near the strokes (a few strokes cover a sliver of it)
     all_pts = np.concatenate([st.points for st in strokes])
@@ -384,7 +375,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
 
     # ---- fixed strokes near the region ----------------------------------------------------
     r_max = float(np.max(rfield)) if np.ndim(rfield) == 0 else float(rfield[region].max())
-    rs, cs = _bbox(region, int(np.ceil(NEIGHBOUR_REACH * r_max)) + 1)
+    rs, cs = mask_box(region, int(np.ceil(NEIGHBOUR_REACH * r_max)) + 1)
     if existing:
         fx_p, fx_v = stroke_summaries(existing)
         near = ((fx_p[:, 0] >= cs.start) & (fx_p[:, 0] < cs.stop)

@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .spatial import mask_box
+
 __all__ = ["Tessellation", "VoronoiRaster"]
 
 
@@ -43,13 +45,11 @@ class VoronoiRaster:
             raise ValueError("The region is empty; there is nothing to tessellate.")
         if not step > 0:
             raise ValueError(f"The Voronoi grid step must be positive, got {step}.")
-        # the bounding box by two axis reductions, not np.nonzero: several times faster
-        rows = np.flatnonzero(region.any(axis=1))
-        cols = np.flatnonzero(region.any(axis=0))
+        rows, cols = mask_box(region)
         self.step = float(step)
-        self.x0, self.y0 = float(cols[0]), float(rows[0])
-        width = int(np.ceil((cols[-1] + 1 - self.x0) / step))
-        height = int(np.ceil((rows[-1] + 1 - self.y0) / step))
+        self.x0, self.y0 = float(cols.start), float(rows.start)
+        width = int(np.ceil((cols.stop - self.x0) / step))
+        height = int(np.ceil((rows.stop - self.y0) / step))
         self.shape = (height, width)
         # grid pixel centres in image pixels
         gx = self.x0 + (np.arange(width) + 0.5) * step

@@ -1,0 +1,71 @@
+"""Spatial helpers shared by the synthesis steps: k-d trees, pairs within reach, mask boxes."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+__all__ = ["REACH_GROUP_FACTOR", "fast_tree", "grouped_pairs", "mask_box"]
+
+# Reaches that differ by up to this factor share one k-d tree query at the largest of them.
+# A query costs about (query reach / own reach)^2 pairs per point, so a radius map that
+# spans a factor of 16 would otherwise cost 256 times the pairs where points are densest.
+REACH_GROUP_FACTOR = 1.5
+
+
+def fast_tree(points: np.ndarray) -> cKDTree:
+    """A k-d tree over (N, 2) points with sliding-midpoint splits.
+
+    It builds in half the time of scipy's default (balanced, compact) tree and answers the
+    pair and nearest-neighbour queries used here as fast.
+    """
+    return cKDTree(points, balanced_tree=False, compact_nodes=False)
+
+
+def grouped_pairs(points: np.ndarray, reach: np.ndarray, sites: cKDTree
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """Every (point, site) pair closer than the point's reach, with reaches grouped.
+
+    Points whose reaches differ by up to :data:`REACH_GROUP_FACTOR` are queried together at
+    their largest reach, so the pairs returned beyond a point's own reach are at most about
+    ``REACH_GROUP_FACTOR ** 2`` times those within it.
+
+    Parameters
+    ----------
+    points : (N, 2) float array, pixels
+    reach : (N,) float array, pixels; points with no positive reach get no pairs
+    sites : cKDTree over the sites, pixels
+
+    Returns
+    -------
+    point, site : (P,) int arrays
+        Index into ``points`` and into the tree's data; a pair farther than the point's reach
+        may appear (the caller filters by distance), a point's pair with itself too when
+        ``points`` are among the sites.
+    """
+    has_reach = np.flatnonzero(reach > 0)
+    if len(has_reach) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    r_min = float(reach[has_reach].min())
+    group = np.floor(np.log(reach[has_reach] / r_min) / np.log(REACH_GROUP_FACTOR))
+    point, site = [], []
+    for g in np.unique(group):
+        members = has_reach[group == g]
+        near = fast_tree(points[members]).sparse_distance_matrix(
+            sites, float(reach[members].max()), output_type="ndarray")
+        point.append(members[near["i"]])
+        site.append(near["j"].astype(np.int64))
+    return np.concatenate(point), np.concatenate(site)
+
+
+def mask_box(mask: np.ndarray, margin: int = 0) -> tuple[slice, slice]:
+    """Rows and columns of a non-empty mask's bounding box, grown by ``margin`` pixels.
+
+    Two axis reductions: several times faster than ``np.nonzero`` on a large mask.  The box
+    is clipped to the mask's shape.
+    """
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    h, w = mask.shape
+    return (slice(max(int(rows[0]) - margin, 0), min(int(rows[-1]) + margin + 1, h)),
+            slice(max(int(cols[0]) - margin, 0), min(int(cols[-1]) + margin + 1, w)))
