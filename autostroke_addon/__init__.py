@@ -1,10 +1,13 @@
 """Autostroke's Blender add-on: everything that touches bpy lives in this package.
 
 - ``gp_adapter``: every Grease Pencil read and write, in bulk numpy buffers;
-- ``reference_map``: the reference image in the scene and pixel <-> stroke mapping;
-- ``controller``: the watcher's logic (tests drive it directly);
-- ``operators``: thin ``autostroke.*`` operators over plain functions;
-- ``properties``, ``ui``, ``keymaps``, ``overlay``: settings, panel, hotkeys, viewport.
+- ``reference_map``, ``strokes``, ``pending``: pure helpers (pixel mapping, stroke
+  conversion, the saved form of a pending suggestion), importable without bpy;
+- ``live``: the one owner of the live state (controllers, records, the worker);
+- ``actions``: what every operator does, as plain functions;
+- ``operators``, ``tools``: thin operator shells, headless and interactive;
+- ``views``: view toggles; ``properties``, ``preferences``, ``ui``, ``keymaps``,
+  ``overlay``: settings, preferences, panel, hotkeys, viewport drawing.
 The algorithm is ``core`` (no bpy), imported through ``_core``.
 """
 
@@ -13,16 +16,37 @@ from __future__ import annotations
 import bpy
 from bpy.app.handlers import persistent
 
-from . import keymaps, operators, properties, tools, ui
+from . import keymaps, live, operators, preferences, properties, tools, ui
 
-_CLASS_GROUPS = (operators.CLASSES, tools.CLASSES, ui.CLASSES)
+_CLASS_GROUPS = (preferences.CLASSES, operators.CLASSES, tools.CLASSES, ui.CLASSES)
 
 
 @persistent
 def _on_load(_dummy) -> None:
-    # sessions live in memory only; a loaded file keeps its preview strokes, which accept
-    # and reject handle without a session
-    operators.close_controllers()
+    # in-memory state belongs to the file that was open; a loaded file's pending
+    # suggestions are read from the file when first needed
+    live.close_all()
+
+
+@persistent
+def _on_undo(_dummy) -> None:
+    live.mark_all_stale()
+
+
+@persistent
+def _on_depsgraph(_scene, depsgraph) -> None:
+    names = [u.id.name for u in depsgraph.updates
+             if isinstance(u.id, _grease_pencil_type()) and u.is_updated_geometry]
+    if names:
+        live.mark_dirty(names)
+
+
+def _grease_pencil_type():
+    return getattr(bpy.types, "GreasePencilv3", None) or bpy.types.GreasePencil
+
+
+_HANDLERS = (("load_post", _on_load), ("undo_post", _on_undo), ("redo_post", _on_undo),
+             ("depsgraph_update_post", _on_depsgraph))
 
 
 def register() -> None:
@@ -31,17 +55,23 @@ def register() -> None:
         for cls in group:
             bpy.utils.register_class(cls)
     keymaps.register()
-    bpy.app.handlers.load_post.append(_on_load)
+    for name, fn in _HANDLERS:
+        getattr(bpy.app.handlers, name).append(fn)
 
 
 def unregister() -> None:
-    if _on_load in bpy.app.handlers.load_post:
-        bpy.app.handlers.load_post.remove(_on_load)
-    from . import overlay
+    from . import gp_adapter, overlay, views
 
+    for name, fn in _HANDLERS:
+        handlers = getattr(bpy.app.handlers, name)
+        if fn in handlers:
+            handlers.remove(fn)
     overlay.disable()
-    operators.close_controllers()
-    operators.remove_previews()
+    live.close_all()
+    # pending suggestions stay in the file (preview layers and their saved state), so
+    # enabling the add-on again brings them back; only the display-only view goes
+    for gp in gp_adapter.grease_pencil_data():
+        views.restore_kind_views(gp)
     keymaps.unregister()
     for group in reversed(_CLASS_GROUPS):
         for cls in reversed(group):

@@ -1,10 +1,12 @@
 """The one module that reads and writes Grease Pencil v3 drawings, in bulk numpy buffers.
 
-Nothing else in the add-on touches ``drawing.attributes``.  Reads take every attribute
-with ``foreach_get``; writes append strokes with ``add_strokes`` and fill every attribute
-with ``foreach_set``.  Traps handled here (see BLENDER_FACTS.md): new points get radius and
-opacity 0 unless written, ``remove_strokes(indices=[])`` removes everything, attribute
-references die when the drawing grows, and stale drawings after undo.
+Nothing else in the add-on touches ``drawing.attributes``, layers' keyframes or the
+preview layers.  Reads take every attribute with ``foreach_get``; writes append strokes with
+``add_strokes`` and fill every attribute with ``foreach_set``.  Traps handled here: new
+points get radius and opacity 0 unless written, ``remove_strokes(indices=[])`` removes
+everything, a missing ``.selection`` attribute means every stroke is selected, attribute
+references die when the drawing grows, and drawings go stale after undo (so no reference
+to a drawing is kept between calls).
 """
 
 from __future__ import annotations
@@ -30,7 +32,18 @@ __all__ = [
     "stroke_kinds",
     "set_stroke_kinds",
     "stroke_signatures",
+    "stroke_count",
+    "read_offsets",
+    "read_positions",
+    "keyframe_at",
+    "drawing_at",
+    "ensure_keyframe",
+    "stroke_indices",
+    "signatures",
 ]
+
+INDEX_ATTRIBUTE = ".autostroke_index"
+"""Hidden CURVE attribute of preview strokes: the index of the suggested stroke shown."""
 
 KIND_ATTRIBUTE = ".autostroke_kind"
 """Hidden CURVE attribute marking the strokes Autostroke wrote (0 or absent: the artist's)."""
@@ -268,12 +281,17 @@ def move_strokes(src, dst, indices, *, kind: int | None = None) -> np.ndarray:
     return new
 
 
-def selected_strokes(drawing) -> np.ndarray:
-    """(S,) bool: strokes selected in Edit mode (a missing attribute means all selected)."""
+def selected_strokes(drawing, *, missing: bool = True) -> np.ndarray:
+    """(S,) bool: strokes selected in Edit mode.
+
+    Blender treats a missing ``.selection`` attribute as every stroke selected; ``missing``
+    is what such a drawing reports (False for the preview, whose selection the artist
+    makes).
+    """
     count = len(drawing.curve_offsets) - 1
     attr = drawing.attributes.get(".selection")
     if attr is None:
-        return np.ones(count, bool)
+        return np.full(count, bool(missing))
     if attr.domain == "CURVE":
         return _get(attr, count).astype(bool)
     if count == 0:
@@ -316,15 +334,69 @@ def stroke_signatures(buffer: StrokeBuffer) -> np.ndarray:
     Lets the add-on recognise strokes between two looks at a drawing without writing
     anything onto the artist's strokes.
     """
-    if buffer.count == 0:
+    return signatures(buffer.positions(), buffer.offsets)
+
+
+def signatures(positions: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """(S,) int64 fingerprints of strokes from flat (P, 3) positions and (S + 1,) offsets."""
+    offsets = np.asarray(offsets, np.int64)
+    sizes = np.diff(offsets)
+    if len(sizes) == 0:
         return np.zeros(0, np.int64)
-    pos = buffer.positions().astype(np.float64)
+    pos = np.asarray(positions, np.float64).reshape(-1, 3)
     q = np.round(pos * 1e5).astype(np.int64)
     weights = np.array([73856093, 19349663, 83492791], np.int64)
-    mixed = (q * weights).sum(axis=1)
+    mixed = q @ weights
     mixed ^= (mixed >> 17) * 0x9E3779B1
-    order = np.arange(len(pos), dtype=np.int64) - np.repeat(buffer.offsets[:-1], buffer.sizes)
+    order = np.arange(len(pos), dtype=np.int64) - np.repeat(offsets[:-1], sizes)
     mixed = mixed * (order * 2 + 1)
-    sums = np.add.reduceat(mixed, buffer.offsets[:-1]) if len(pos) else np.zeros(0, np.int64)
-    sums = np.where(buffer.sizes > 0, sums, 0)
-    return sums ^ (buffer.sizes.astype(np.int64) << 48)
+    sums = np.add.reduceat(mixed, np.minimum(offsets[:-1], max(len(pos) - 1, 0))) \
+        if len(pos) else np.zeros(len(sizes), np.int64)
+    sums = np.where(sizes > 0, sums, 0)
+    return sums ^ (sizes << 48)
+
+
+def stroke_count(drawing) -> int:
+    """Number of strokes, without reading any attribute."""
+    return len(drawing.curve_offsets) - 1
+
+
+def read_offsets(drawing) -> np.ndarray:
+    """(S + 1,) int64 stroke offsets."""
+    return _offsets(drawing)
+
+
+def read_positions(drawing) -> np.ndarray:
+    """(P, 3) float32 layer-local positions of every point."""
+    attr = drawing.attributes.get("position")
+    if attr is None:
+        return np.zeros((0, 3), np.float32)
+    return _get(attr, len(attr.data)).reshape(-1, 3)
+
+
+def keyframe_at(layer, frame: int):
+    """The keyframe of ``layer`` shown at ``frame`` (at or before it), or None."""
+    return layer.get_frame_at(frame)
+
+
+def drawing_at(layer, frame: int):
+    """The drawing of ``layer`` shown at ``frame``, or None."""
+    shown = layer.get_frame_at(frame)
+    return shown.drawing if shown is not None else None
+
+
+def ensure_keyframe(layer, frame: int):
+    """The drawing of ``layer``'s keyframe exactly at ``frame``, made when missing."""
+    for f in layer.frames:                # frames are few; no lookup by number exists
+        if f.frame_number == frame:
+            return f.drawing
+    return layer.frames.new(frame).drawing
+
+
+def stroke_indices(drawing) -> np.ndarray:
+    """(S,) int: the suggested-stroke index of each preview stroke (-1 where unknown)."""
+    count = stroke_count(drawing)
+    attr = drawing.attributes.get(INDEX_ATTRIBUTE)
+    if attr is None:
+        return np.full(count, -1, np.int32)
+    return _get(attr, count).astype(np.int32)

@@ -1,4 +1,9 @@
-"""Per-object Autostroke settings: the reference, the filling properties, the status."""
+"""Per-object Autostroke settings: the reference and the filling properties.
+
+Only what belongs to the drawing is stored here (and so saved in the .blend).  What the
+watcher is doing, counts and status are runtime state, read from :mod:`.live` and
+:mod:`.actions` when the panel draws, so a reopened file never shows stale values.
+"""
 
 from __future__ import annotations
 
@@ -6,41 +11,41 @@ import bpy
 
 from .reference_map import image_of
 
+REGENERATE_DELAY = 0.15
+"""Seconds a slider must rest before the suggestion regenerates (with a window)."""
+
+_waiting: set[str] = set()
+"""Objects whose filling properties changed and wait for the slider to rest."""
+
 
 def _is_reference(_self, obj) -> bool:
     return image_of(obj) is not None
 
 
-REGENERATE_DELAY = 0.15
-"""Seconds a slider must rest before the suggestion regenerates (with a window)."""
-
-
-def _regenerate(self, context):
-    # editing a filling property regenerates the pending suggestion; the controller
-    # writes inferred values back with _writing set, which must not regenerate again
-    if getattr(_regenerate, "writing", False):
-        return
-    from . import operators
-
-    obj_name = self.id_data.name
+def _fill_changed(self, context):
+    # dragging a slider fires many updates: with a window, regenerate once it rests
+    obj = self.id_data
     if bpy.app.background:
-        # no event loop runs timers headless: regenerate now
-        operators.regenerate_from_settings(context, self.id_data)
+        _regenerate(obj.name)
         return
-    # throttle: dragging a slider fires many updates; regenerate once it rests
-    _regenerate.pending = obj_name
-    if not bpy.app.timers.is_registered(_regenerate_later):
-        bpy.app.timers.register(_regenerate_later, first_interval=REGENERATE_DELAY)
+    _waiting.add(obj.name)
+    if not bpy.app.timers.is_registered(_regenerate_waiting):
+        bpy.app.timers.register(_regenerate_waiting, first_interval=REGENERATE_DELAY)
 
 
-def _regenerate_later():
-    from . import operators
-
-    obj = bpy.data.objects.get(getattr(_regenerate, "pending", "") or "")
-    _regenerate.pending = None
-    if obj is not None:
-        operators.regenerate_from_settings(bpy.context, obj)
+def _regenerate_waiting():
+    for name in list(_waiting):
+        _waiting.discard(name)
+        _regenerate(name)
     return None
+
+
+def _regenerate(obj_name: str) -> None:
+    from . import actions
+
+    obj = bpy.data.objects.get(obj_name)
+    if obj is not None and obj.type == "GREASEPENCIL":
+        actions.fill_values_changed(obj, bpy.context.scene.frame_current)
 
 
 class AutostrokeSettings(bpy.types.PropertyGroup):
@@ -49,40 +54,39 @@ class AutostrokeSettings(bpy.types.PropertyGroup):
         description="Image empty or image plane the drawing follows")
     spacing: bpy.props.FloatProperty(
         name="Spacing", default=8.0, min=0.5, soft_max=60.0, subtype="PIXEL",
-        description="Distance between neighbouring strokes, in reference pixels",
-        update=_regenerate)
+        description="Distance between neighbouring strokes, in reference pixels; "
+                    "changing it regenerates the suggestion",
+        update=_fill_changed)
     lightness_coeff: bpy.props.FloatProperty(
         name="Lightness", default=0.0, soft_min=-1.0, soft_max=1.0,
-        description="Extra spacing per unit of reference lightness (L* 0..100)",
-        update=_regenerate)
+        description="Extra spacing per unit of reference lightness (L* 0..100): positive "
+                    "spaces strokes out where the image is light",
+        update=_fill_changed)
     gradient_coeff: bpy.props.FloatProperty(
         name="Gradient", default=0.0, soft_min=-2.0, soft_max=2.0,
-        description="Extra spacing per unit of lightness gradient (L* per pixel)",
-        update=_regenerate)
+        description="Extra spacing per unit of lightness gradient (L* per pixel): "
+                    "negative packs strokes along edges",
+        update=_fill_changed)
     follow_flow: bpy.props.BoolProperty(
         name="Follow Image Flow", default=False,
         description="Orient strokes along the reference's edges instead of one frame",
-        update=_regenerate)
+        update=_fill_changed)
     auto_colour: bpy.props.BoolProperty(
         name="Auto Colour", default=False,
-        description="Colour suggested strokes from the reference under them")
+        description="Colour suggested strokes from the reference under them",
+        update=_fill_changed)
     view: bpy.props.EnumProperty(
-        name="View", default="CANVAS",
+        name="View", default="CANVAS", description="What the viewport shows",
         items=[("CANVAS", "Canvas", "Drawing over the reference"),
                ("REFERENCE", "Reference", "The reference only"),
                ("DRAWING", "Drawing", "The drawing only")])
-    running: bpy.props.BoolProperty(name="Autocomplete running", default=False)
-    exemplar_size: bpy.props.IntProperty(name="Exemplar strokes", default=0)
-    region_pixels: bpy.props.IntProperty(name="Region pixels", default=0)
-    suggestion_count: bpy.props.IntProperty(name="Suggested strokes", default=0)
-    analysis_ms: bpy.props.FloatProperty(name="Last analysis (ms)", default=0.0)
-    status: bpy.props.StringProperty(name="Status", default="")
 
 
 class AutostrokePoint(bpy.types.PropertyGroup):
     """One point in reference pixels, for operators that take a polyline or anchors."""
 
-    co: bpy.props.FloatVectorProperty(name="Point", size=2, description="x, y pixels")
+    co: bpy.props.FloatVectorProperty(name="Point", size=2,
+                                      description="x, y in reference pixels (y down)")
 
 
 CLASSES = (AutostrokePoint, AutostrokeSettings)

@@ -3,6 +3,15 @@
 A reference is an image empty or an image plane (a mesh whose material shows an image, as
 Blender's "Import Images as Planes" makes).  Stroke positions are layer-local; pixels are
 x right, y down from the image file's top-left corner, as ``core`` expects.
+
+The artist draws on a drawing plane (the layer's local X-Z plane, Blender's "Front" drawing
+plane, at some depth) and sees the reference behind it.  A stroke point's pixel is the one
+on the line of sight through the point: along the view direction when a view is known, and
+along the drawing plane's normal otherwise.  Suggestions go back along the same line onto
+the drawing plane, so they lie where the artist draws for any rotation of the reference
+plane, the Grease Pencil object or its layer.
+
+This module imports no bpy: the mapping is plain numpy, tested without Blender.
 """
 
 from __future__ import annotations
@@ -12,7 +21,11 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["UnusableReference", "ReferenceMap", "image_of", "image_pixels"]
+__all__ = ["UnusableReference", "ReferenceMap", "image_of", "image_pixels", "image_size",
+           "layer_to_world", "map_key"]
+
+PARALLEL_TOLERANCE = 1e-6
+"""|cos| between a line of sight and a plane below which the two count as parallel."""
 
 
 class UnusableReference(ValueError):
@@ -45,8 +58,21 @@ def image_size(image) -> tuple[int, int]:
     w, h = image.size
     if w == 0 or h == 0:
         raise UnusableReference(f"The reference image {image.name!r} has no pixels; "
-                                "check that its file can be opened.")
+                                "check that its file is an image Blender can open.")
     return int(w), int(h)
+
+
+def image_file(image) -> Path | None:
+    """The file a still image was loaded from, when reading that file gives its pixels.
+
+    None for packed, generated, edited (dirty) or missing images, and for sequences and
+    movies: those are read through Blender.
+    """
+    if image.source != "FILE" or not image.filepath or image.packed_file is not None \
+            or image.is_dirty:
+        return None
+    path = Path(image.filepath_from_user())
+    return path if path.is_file() else None
 
 
 def image_pixels(image) -> np.ndarray:
@@ -60,6 +86,53 @@ def image_pixels(image) -> np.ndarray:
     buf = np.empty(w * h * 4, np.float32)
     image.pixels.foreach_get(buf)
     return buf.reshape(h, w, 4)[::-1].copy()
+
+
+def _rectangle(obj, w: int, h: int) -> tuple[np.ndarray, np.ndarray]:
+    """The image's rectangle (lo, hi) in the reference object's local XY plane."""
+    if obj.type == "EMPTY":
+        # the image spans empty_display_size on its longer side, shifted by the offset
+        s = obj.empty_display_size
+        ox, oy = obj.empty_image_offset
+        m = max(w, h)
+        return (np.array([ox * s * w / m, oy * s * h / m]),
+                np.array([(ox + 1) * s * w / m, (oy + 1) * s * h / m]))
+    verts = obj.data.vertices
+    if len(verts) == 0:
+        raise UnusableReference(f"The image plane {obj.name!r} has no vertices.")
+    co = np.empty(len(verts) * 3)
+    verts.foreach_get("co", co)
+    co = co.reshape(-1, 3)
+    lo, hi = co[:, :2].min(axis=0), co[:, :2].max(axis=0)
+    if np.any(hi - lo <= 0):
+        raise UnusableReference(f"The image plane {obj.name!r} is flat in X or Y; "
+                                "make it with Import Images as Planes.")
+    return lo, hi
+
+
+def map_key(obj) -> tuple:
+    """What a :class:`ReferenceMap` depends on, cheap to read every tick."""
+    image = image_of(obj)
+    data = obj.data if obj.type == "MESH" else None
+    return (obj.name, tuple(np.asarray(obj.matrix_world, np.float64).ravel()),
+            None if image is None else (image.name, tuple(image.size)),
+            None if data is None else (data.name, len(data.vertices)),
+            (obj.empty_display_size, tuple(obj.empty_image_offset))
+            if obj.type == "EMPTY" else None)
+
+
+def layer_to_world(obj, layer) -> np.ndarray:
+    """(4, 4) layer-local -> world for a Grease Pencil object's layer."""
+    return _matrix(obj.matrix_world) @ _matrix(layer.matrix_local)
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, np.float64).reshape(3)
+    n = np.linalg.norm(v)
+    if not np.isfinite(n) or n == 0:
+        raise UnusableReference("The view direction is zero; look at the drawing from a "
+                                "3D view.")
+    return v / n
 
 
 @dataclass
@@ -88,44 +161,81 @@ class ReferenceMap:
                                     "plane; set an image as the reference.")
         w, h = image_size(image)
         world = _matrix(obj.matrix_world)
-        if obj.type == "EMPTY":
-            # the image spans empty_display_size on its longer side, shifted by the offset
-            s = obj.empty_display_size
-            ox, oy = obj.empty_image_offset
-            m = max(w, h)
-            lo = np.array([ox * s * w / m, oy * s * h / m])
-            hi = np.array([(ox + 1) * s * w / m, (oy + 1) * s * h / m])
-        else:
-            co = np.array([v.co[:] for v in obj.data.vertices], dtype=np.float64)
-            if len(co) == 0:
-                raise UnusableReference(f"The image plane {obj.name!r} has no vertices.")
-            lo, hi = co[:, :2].min(axis=0), co[:, :2].max(axis=0)
-            if np.any(hi - lo <= 0):
-                raise UnusableReference(f"The image plane {obj.name!r} is flat in X or Y; "
-                                        "make it with Import Images as Planes.")
+        if abs(np.linalg.det(world[:3, :3])) < 1e-12:
+            raise UnusableReference(f"The reference {obj.name!r} has zero scale; give it "
+                                    "a size.")
+        lo, hi = _rectangle(obj, w, h)
         return cls((w, h), np.linalg.inv(world), world, lo, hi)
 
-    def pixels_from_local(self, points: np.ndarray, local_to_world: np.ndarray
-                          ) -> tuple[np.ndarray, np.ndarray]:
-        """Layer-local points to reference pixels.
+    # ---- lines of sight --------------------------------------------------------------
+    @staticmethod
+    def plane_normal(local_to_world: np.ndarray) -> np.ndarray:
+        """(3,) world unit normal of the layer's drawing plane (its local Y axis)."""
+        m = np.asarray(local_to_world, np.float64)[:3, :3]
+        return _unit(np.linalg.inv(m).T @ np.array([0.0, 1.0, 0.0]))
+
+    def _sight(self, world: np.ndarray, local_to_world, sight, eye) -> np.ndarray:
+        """(N, 3) world directions of the lines of sight through ``world`` points."""
+        if eye is not None:
+            d = world - np.asarray(eye, np.float64).reshape(1, 3)
+            return d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-300)
+        d = self.plane_normal(local_to_world) if sight is None else _unit(sight)
+        return np.broadcast_to(d, world.shape)
+
+    def pixels_from_local(self, points: np.ndarray, local_to_world: np.ndarray, *,
+                          sight=None, eye=None) -> tuple[np.ndarray, np.ndarray]:
+        """Layer-local points to the reference pixels seen behind them.
 
         Parameters
         ----------
         points : (N, 3) float array, layer-local
         local_to_world : (4, 4) object matrix_world @ layer matrix_local
+        sight : (3,) world direction of an orthographic view, optional
+            None: along the drawing plane's normal.
+        eye : (3,) world position of a perspective view's eye, optional
 
         Returns
         -------
-        pixels : (N, 2) float array (x right, y down)
-        depth : (N,) float array, the distance in front of the reference plane (its local z)
+        pixels : (N, 2) float array (x right, y down); NaN where the line of sight runs
+            parallel to the reference plane
+        plane_y : (N,) float array, each point's layer-local y (its drawing plane)
         """
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        m = self.ref_from_world @ local_to_world
-        ref = pts @ m[:3, :3].T + m[:3, 3]
-        u = (ref[:, 0] - self.lo[0]) / (self.hi[0] - self.lo[0])
-        v = (ref[:, 1] - self.lo[1]) / (self.hi[1] - self.lo[1])
+        l2w = np.asarray(local_to_world, np.float64)
+        world = pts @ l2w[:3, :3].T + l2w[:3, 3]
+        d = self._sight(world, l2w, sight, eye)
+        o = world @ self.ref_from_world[:3, :3].T + self.ref_from_world[:3, 3]
+        dr = d @ self.ref_from_world[:3, :3].T
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(np.abs(dr[:, 2]) > PARALLEL_TOLERANCE, -o[:, 2] / dr[:, 2], np.nan)
+        hit = o[:, :2] + t[:, None] * dr[:, :2]
+        return self._pixels_from_plane(hit), pts[:, 1].copy()
+
+    def local_from_pixels(self, pixels: np.ndarray, plane_y, local_to_world: np.ndarray, *,
+                          sight=None, eye=None) -> np.ndarray:
+        """Reference pixels to the layer-local points on the drawing plane in front of them.
+
+        ``plane_y`` is the drawing plane's layer-local y (a float or one per pixel);
+        ``sight`` and ``eye`` as in :meth:`pixels_from_local`.  Returns (N, 3) points,
+        NaN where the line of sight runs parallel to the drawing plane.
+        """
+        pix = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
         w, h = self.size
-        return np.column_stack([u * w, (1.0 - v) * h]), ref[:, 2]
+        u, v = pix[:, 0] / w, 1.0 - pix[:, 1] / h
+        ref = np.column_stack([self.lo[0] + u * (self.hi[0] - self.lo[0]),
+                               self.lo[1] + v * (self.hi[1] - self.lo[1]),
+                               np.zeros(len(pix))])
+        world = ref @ self.world_from_ref[:3, :3].T + self.world_from_ref[:3, 3]
+        l2w = np.asarray(local_to_world, np.float64)
+        d = self._sight(world, l2w, sight, eye)
+        w2l = np.linalg.inv(l2w)
+        q = world @ w2l[:3, :3].T + w2l[:3, 3]
+        dl = d @ w2l[:3, :3].T
+        y = np.broadcast_to(np.asarray(plane_y, np.float64), (len(pix),))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(np.abs(dl[:, 1]) > PARALLEL_TOLERANCE * np.linalg.norm(dl, axis=1),
+                         (y - q[:, 1]) / dl[:, 1], np.nan)
+        return q + t[:, None] * dl
 
     def pixel_from_ray(self, origin, direction) -> np.ndarray | None:
         """Where a world-space ray (a mouse ray) meets the reference plane, in pixels.
@@ -140,24 +250,20 @@ class ReferenceMap:
         t = -o[2] / d[2]
         if t < 0:
             return None
-        hit = o[:3] + t * d
-        pix, _ = self.pixels_from_local(hit[None], self.world_from_ref)
-        return pix[0]
+        hit = o[:2] + t * d[:2]
+        return self._pixels_from_plane(hit[None])[0]
 
-    def local_from_pixels(self, pixels: np.ndarray, depth, local_to_world: np.ndarray
-                          ) -> np.ndarray:
-        """Reference pixels (and a depth above the plane) back to layer-local points."""
+    def world_from_pixels(self, pixels: np.ndarray) -> np.ndarray:
+        """(N, 3) world points of reference pixels on the reference plane itself."""
         pix = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
         w, h = self.size
         u, v = pix[:, 0] / w, 1.0 - pix[:, 1] / h
         ref = np.column_stack([self.lo[0] + u * (self.hi[0] - self.lo[0]),
-                               self.lo[1] + v * (self.hi[1] - self.lo[1]),
-                               np.broadcast_to(np.asarray(depth, np.float64), (len(pix),)),
-                               np.ones(len(pix))])
-        m = np.linalg.inv(local_to_world) @ self.world_from_ref
-        return (ref @ m.T)[:, :3]
+                               self.lo[1] + v * (self.hi[1] - self.lo[1]), np.zeros(len(pix))])
+        return ref @ self.world_from_ref[:3, :3].T + self.world_from_ref[:3, 3]
 
-
-def layer_to_world(obj, layer) -> np.ndarray:
-    """(4, 4) layer-local -> world for a Grease Pencil object's layer."""
-    return _matrix(obj.matrix_world) @ _matrix(layer.matrix_local)
+    def _pixels_from_plane(self, xy: np.ndarray) -> np.ndarray:
+        w, h = self.size
+        u = (xy[:, 0] - self.lo[0]) / (self.hi[0] - self.lo[0])
+        v = (xy[:, 1] - self.lo[1]) / (self.hi[1] - self.lo[1])
+        return np.column_stack([u * w, (1.0 - v) * h])

@@ -1,4 +1,4 @@
-"""Interactive viewport tools: thin modal shells over the operators' plain functions.
+"""Interactive viewport tools: thin modal shells over :mod:`.actions`.
 
 Each tool turns mouse events into reference pixels (a ray from the view onto the
 reference plane) and hands them to the same function its headless operator calls, so the
@@ -9,10 +9,12 @@ behaviour is the tested one.  Modal operators need a window; headless, use
 from __future__ import annotations
 
 import bpy
+import numpy as np
 
-from . import operators
-from .controller import ControllerError
-from .reference_map import ReferenceMap
+from . import actions, live
+from .live import ControllerError
+from .operators import REGION_MODES
+from .reference_map import image_of, image_pixels
 
 
 def mouse_pixel(context, event, obj):
@@ -25,7 +27,7 @@ def mouse_pixel(context, event, obj):
     co = (event.mouse_region_x, event.mouse_region_y)
     origin = view3d_utils.region_2d_to_origin_3d(region, rv3d, co)
     direction = view3d_utils.region_2d_to_vector_3d(region, rv3d, co)
-    mapping = ReferenceMap.from_object(obj.autostroke.reference)
+    mapping = live.controller_for(obj).reference_map(actions.reference_of(obj))
     return mapping.pixel_from_ray(tuple(origin), tuple(direction))
 
 
@@ -51,6 +53,9 @@ class _ModalTool:
 
     def finish(self, context, fn=None):
         # the one exit path: status text restored whether the tool applied or cancelled
+        from . import overlay
+
+        overlay.LIVE_WIRE = None
         context.workspace.status_text_set(None)
         if fn is None:
             return {"CANCELLED"}
@@ -73,21 +78,28 @@ class AUTOSTROKE_OT_scissors_tool(_ModalTool, bpy.types.Operator):
     bl_label = "Scissors Tool"
     hint = "Click anchors along an edge · Enter: close the loop · Esc: cancel"
 
-    mode: bpy.props.EnumProperty(items=[("NEW", "New", ""), ("ADD", "Add", ""),
-                                        ("SUBTRACT", "Subtract", "")], default="NEW")
+    mode: bpy.props.EnumProperty(items=REGION_MODES, default="NEW", name="Mode",
+                                 description="What the loop does to the region")
 
     def invoke(self, context, event):
         import cv2
 
         obj = context.active_object
-        ctl = operators.controller_for(obj)
-        ref = ctl.core_reference(obj.autostroke.reference)
+        try:
+            ref_obj = actions.reference_of(obj)
+            ctl = live.controller_for(obj)
+            self.mapping = ctl.reference_map(ref_obj)
+            image = image_pixels(image_of(ref_obj))
+        except ControllerError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
         # the same live wire as core.region.scissors_path, kept for the mouse to follow
+        rgb = (np.clip(image[:, :, :3], 0, 1) * 255).astype(np.uint8)
         self.wire = cv2.segmentation.IntelligentScissorsMB()
         self.wire.setEdgeFeatureCannyParameters(32, 100)
         self.wire.setGradientMagnitudeMaxLimit(200)
-        self.wire.applyImage((ref.rgb[:, :, ::-1] * 255).astype("uint8"))
-        self.shape = ref.shape
+        self.wire.applyImage(rgb[:, :, ::-1].copy())
+        self.shape = rgb.shape[:2]
         self.committed = []
         return super().invoke(context, event)
 
@@ -114,15 +126,14 @@ class AUTOSTROKE_OT_scissors_tool(_ModalTool, bpy.types.Operator):
             pix = mouse_pixel(context, event, obj)
             if pix is not None:
                 tail = self.wire.getContour(self._clamp(pix)).reshape(-1, 2).tolist()
-                overlay.LIVE_WIRE = (self.obj_name, self.committed + tail)
+                path = np.asarray(self.committed + tail, float) + 0.5
+                overlay.LIVE_WIRE = (self.obj_name, self.mapping.world_from_pixels(path))
                 context.area.tag_redraw()
             return {"RUNNING_MODAL"}
         if event.type in {"RET", "NUMPAD_ENTER", "SPACE"} and event.value == "PRESS":
-            overlay.LIVE_WIRE = None
-            return self.finish(context, lambda: operators.edit_region(
-                obj, self.points, self.mode))
+            return self.finish(context, lambda: actions.edit_region(
+                obj, context.scene.frame_current, self.points, self.mode))
         if event.type in {"ESC", "RIGHTMOUSE"}:
-            overlay.LIVE_WIRE = None
             return self.finish(context)
         return {"PASS_THROUGH"}
 
@@ -133,7 +144,9 @@ class AUTOSTROKE_OT_gesture_tool(_ModalTool, bpy.types.Operator):
     bl_label = "Orientation Brush"
     hint = "Drag to bend the orientation · Esc: cancel"
 
-    radius: bpy.props.FloatProperty(name="Radius", default=20.0, min=1.0, subtype="PIXEL")
+    radius: bpy.props.FloatProperty(name="Radius", default=20.0, min=1.0, subtype="PIXEL",
+                                    description="How far from the drag suggestions turn, "
+                                                "in reference pixels")
 
     def modal(self, context, event):
         if event.type == "LEFTMOUSE" and event.value == "PRESS":
@@ -143,8 +156,8 @@ class AUTOSTROKE_OT_gesture_tool(_ModalTool, bpy.types.Operator):
             self.add(context, event)
         elif event.type == "LEFTMOUSE" and event.value == "RELEASE":
             obj = bpy.data.objects[self.obj_name]
-            return self.finish(context, lambda: operators.bend_orientation(
-                obj, self.points, self.radius))
+            return self.finish(context, lambda: actions.bend_orientation(
+                obj, context.scene.frame_current, self.points, self.radius))
         elif event.type in {"ESC", "RIGHTMOUSE"}:
             return self.finish(context)
         return {"RUNNING_MODAL"}
@@ -162,7 +175,7 @@ class AUTOSTROKE_OT_pick_segment_tool(_ModalTool, bpy.types.Operator):
             if not self.points:
                 return {"RUNNING_MODAL"}
             obj = bpy.data.objects[self.obj_name]
-            return self.finish(context, lambda: operators.batch_fill(
+            return self.finish(context, lambda: actions.batch_fill(
                 obj, context.scene.frame_current, "LABEL", at=self.points[-1]))
         if event.type in {"ESC", "RIGHTMOUSE"}:
             return self.finish(context)

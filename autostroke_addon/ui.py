@@ -1,20 +1,20 @@
-"""The sidebar panel (3D viewport, tab "Autostroke") and the add-on preferences."""
+"""The sidebar panel (3D viewport, tab "Autostroke")."""
 
 from __future__ import annotations
 
 import bpy
 import numpy as np
 
+from . import actions
 from . import gp_adapter as gpa
-from .controller import PREVIEW_LAYER, VIEW_PREFIX
+from .live import is_helper_layer
 
 
-def layer_counts(obj):
-    """(layer name, manual strokes, autocompleted strokes) on the current frame."""
-    frame = bpy.context.scene.frame_current
+def layer_counts(obj, frame: int):
+    """(layer name, manual strokes, autocompleted strokes) on ``frame``."""
     out = []
     for layer in obj.data.layers:
-        if layer.name == PREVIEW_LAYER or layer.name.startswith(VIEW_PREFIX):
+        if is_helper_layer(layer.name):
             continue
         shown = layer.get_frame_at(frame)
         if shown is None:
@@ -40,20 +40,25 @@ class AUTOSTROKE_PT_panel(bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         obj = context.active_object
+        frame = context.scene.frame_current
         s = obj.autostroke
+        info = actions.panel_status(obj, frame)
         row = layout.row(align=True)
-        row.operator("autostroke.autocomplete", text="Stop" if s.running else "Autocomplete",
-                     icon="PAUSE" if s.running else "PLAY", depress=s.running)
+        row.operator("autostroke.autocomplete",
+                     text="Stop" if info["running"] else "Autocomplete",
+                     icon="PAUSE" if info["running"] else "PLAY", depress=info["running"])
         row.operator("autostroke.suggest", text="", icon="FILE_REFRESH")
         col = layout.column(align=True)
         col.prop(s, "reference")
         col.operator("autostroke.set_reference", text="Reference from File…",
                      icon="IMAGE_DATA")
         box = layout.box()
-        box.label(text=f"Exemplar {s.exemplar_size}  ·  Region {s.region_pixels} px")
-        box.label(text=f"Suggested {s.suggestion_count}  ·  {s.analysis_ms:.0f} ms")
-        if s.status:
-            box.label(text=s.status, icon="ERROR")
+        box.label(text=f"Exemplar {info['exemplar']}  ·  Region {info['region_pixels']} px")
+        box.label(text=f"Suggested {info['suggested']}  ·  {info['ms']:.0f} ms")
+        if info["status"]:
+            row = box.row()
+            row.label(text=info["status"], icon="INFO")
+            row.operator("autostroke.cancel", text="", icon="CANCEL")
         col = layout.column(align=True)
         col.label(text="Filling")
         col.prop(s, "spacing")
@@ -65,8 +70,7 @@ class AUTOSTROKE_PT_panel(bpy.types.Panel):
         row.operator("autostroke.accept_selected", text="Selected")
         row.operator("autostroke.reject", icon="X")
         row = layout.row(align=True)
-        row.operator("autostroke.toggle_auto_colour", depress=s.auto_colour,
-                     icon="COLOR")
+        row.prop(s, "auto_colour", toggle=True, icon="COLOR")
         row.operator("autostroke.switch_view", text=f"View: {s.view.title()}")
         row = layout.row(align=True)
         row.operator("autostroke.select_strokes", text="Select Manual").kind = "MANUAL"
@@ -87,28 +91,8 @@ class AUTOSTROKE_PT_panel(bpy.types.Panel):
         row.operator("autostroke.pick_segment_tool", text="Segment")
         box = layout.box()
         box.label(text="Strokes (manual / autocompleted)")
-        for name, manual, auto in layer_counts(obj):
+        for name, manual, auto in layer_counts(obj, frame):
             box.label(text=f"{name}: {manual} / {auto}")
 
 
-class AutostrokePreferences(bpy.types.AddonPreferences):
-    bl_idname = __package__
-
-    def draw(self, context):
-        import rna_keymap_ui
-
-        from . import keymaps
-
-        layout = self.layout
-        layout.label(text="Hotkeys (Draw and Edit mode)")
-        kc = context.window_manager.keyconfigs.user
-        for km_name, idname in keymaps.ITEMS:
-            km = kc.keymaps.get(km_name)
-            if km is None:
-                continue
-            for kmi in km.keymap_items:
-                if kmi.idname == idname:
-                    rna_keymap_ui.draw_kmi([], kc, km, kmi, layout, 0)
-
-
-CLASSES = (AUTOSTROKE_PT_panel, AutostrokePreferences)
+CLASSES = (AUTOSTROKE_PT_panel,)

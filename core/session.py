@@ -14,7 +14,7 @@ from typing import Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .grouping import group_exemplar
+from .grouping import MAX_EXEMPLAR, group_exemplar
 from .inference import (FillParams, axial_difference, infer_density, infer_orientation,
                         orientation_field, radius_map)
 from .reference import Reference, sample_nearest
@@ -24,6 +24,10 @@ from .stroke import Stroke, transform_stroke
 from .synthesis import synthesize_detailed
 
 __all__ = ["Autocompleter", "Suggestion", "batch_fill", "auto_colour", "srgb_to_linear"]
+
+ACCEPT_REACH = 3.0
+"""After an accept, a new stroke continues the earlier strokes' repetition only within
+this many of their spacings (nearest-neighbour distance) of one of them."""
 
 
 @dataclass
@@ -153,6 +157,8 @@ class Autocompleter:
         self.history: list[Stroke] = []
         self.autocompleted: list[bool] = []
         self.suggestion: Suggestion | None = None
+        # history length at the last accept: see _candidates
+        self.accepted_upto = 0
 
     # ---- the stroke stream -------------------------------------------------------------
     def add_stroke(self, stroke: Stroke) -> Suggestion | None:
@@ -181,7 +187,7 @@ class Autocompleter:
         replaced (by None when nothing repeats).
         """
         self.suggestion = None
-        manual = [i for i, auto in enumerate(self.autocompleted) if not auto]
+        manual = self._candidates()
         if not manual:
             return None
         stroke = self.history[manual[-1]]
@@ -229,6 +235,7 @@ class Autocompleter:
             self.history.append(sug.strokes[i])
             self.autocompleted.append(True)
         self.suggestion = None
+        self.accepted_upto = len(self.history)
         return list(range(start, len(self.history)))
 
     def reject(self) -> None:
@@ -246,6 +253,7 @@ class Autocompleter:
             return
         keep = [i for i in range(len(self.history)) if i not in gone]
         renumber = {old: new for new, old in enumerate(keep)}
+        self.accepted_upto = sum(1 for i in keep if i < self.accepted_upto)
         self.history = [self.history[i] for i in keep]
         self.autocompleted = [self.autocompleted[i] for i in keep]
         if self.suggestion is not None:
@@ -406,6 +414,28 @@ class Autocompleter:
             return np.zeros(self.reference.shape, bool)
         region = parts[0] if len(parts) == 1 else parts[0] & parts[1]
         return nearest_component(region, exemplar[-1].centroid)
+
+    def _candidates(self) -> list[int]:
+        """History indices of the artist's strokes a repetition may be grouped from.
+
+        An accepted suggestion used up its exemplar: a stroke drawn after an accept joins
+        the strokes from before it only when it continues them, lying within
+        :data:`ACCEPT_REACH` of their spacing; a stroke elsewhere starts afresh.
+        """
+        manual = [i for i, auto in enumerate(self.autocompleted) if not auto]
+        before = [i for i in manual if i < self.accepted_upto][-MAX_EXEMPLAR:]
+        if not before or not manual or manual[-1] < self.accepted_upto:
+            return manual
+        cents = np.array([self.history[i].centroid for i in before])
+        newest = self.history[manual[-1]].centroid
+        if len(cents) > 1:
+            spacing = float(np.median(cKDTree(cents).query(cents, k=2)[0][:, 1]))
+        else:
+            spacing = float(np.ptp(self.history[before[0]].points, axis=0).max())
+        near = float(np.min(np.hypot(*(cents - newest).T)))
+        if near <= ACCEPT_REACH * max(spacing, 1e-9):
+            return manual
+        return [i for i in manual if i >= self.accepted_upto]
 
     def _exemplar_strokes(self, sug: Suggestion) -> list[Stroke]:
         return [self.history[i] for i in sug.exemplar]

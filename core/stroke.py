@@ -8,7 +8,8 @@ from typing import Mapping
 
 import numpy as np
 
-__all__ = ["Stroke", "rebuild_strokes", "stroke_summaries", "transform_stroke"]
+__all__ = ["Stroke", "rebuild_strokes", "stroke_summaries", "strokes_from_flat",
+           "transform_stroke"]
 
 
 def _per_point(name: str, value, n: int, width: int | None) -> np.ndarray | None:
@@ -201,4 +202,66 @@ def rebuild_strokes(exemplar, source: np.ndarray, angle: np.ndarray,
         for m, p in zip(members, pts):
             out[m] = Stroke._trusted(p, ex.times, ex.radius, ex.opacity, ex.color,
                                      dict(ex.extra), dict(ex.meta))
+    return out
+
+
+def strokes_from_flat(points: np.ndarray, offsets: np.ndarray, *, times=None, radius=None,
+                      opacity=None, color=None, extra=None, meta=None) -> list[Stroke]:
+    """Many strokes from flat arrays, checked once for all of them.
+
+    What a drawing read in bulk gives: every point of every stroke in one array, and where
+    each stroke starts.  Building thousands of strokes one :class:`Stroke` call at a time
+    checks every array again; here each check runs once over the flat arrays.
+
+    Parameters
+    ----------
+    points : (P, 2) float array, pixels
+    offsets : (S + 1,) int array
+        Stroke s owns points ``offsets[s]:offsets[s + 1]``; every stroke needs a point.
+    times, radius, opacity : (P,) float arrays, optional
+    color : (P, 4) float array, optional
+    extra : mapping of str to (P, ...) arrays, optional
+    meta : mapping of str to (S, ...) arrays, optional
+        Per-stroke values; stroke s gets ``meta[name][s]``.
+
+    Returns
+    -------
+    list of S Stroke, sharing memory with views of the input arrays.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    offsets = np.asarray(offsets, dtype=np.int64)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise ValueError(f"Stroke points must have shape (P, 2), got {pts.shape}.")
+    if offsets.ndim != 1 or len(offsets) < 1 or offsets[0] != 0 or offsets[-1] != len(pts):
+        raise ValueError("offsets must start at 0 and end at the number of points.")
+    if np.any(np.diff(offsets) < 1):
+        raise ValueError("Every stroke needs at least one point; an offset repeats.")
+    if not np.all(np.isfinite(pts)):
+        raise ValueError("Stroke points contain NaN or infinite coordinates; "
+                         "drop those samples before building the strokes.")
+    n = len(pts)
+    per_point = {name: _per_point(name, value, n, width) for name, value, width in
+                 (("times", times, None), ("radius", radius, None),
+                  ("opacity", opacity, None), ("color", color, 4))}
+    extra = {k: np.asarray(v) for k, v in dict(extra or {}).items()}
+    for key, arr in extra.items():
+        if arr.shape[:1] != (n,):
+            raise ValueError(f"Stroke extra attribute {key!r} must have one value per "
+                             f"point ({n}), got shape {arr.shape}.")
+    meta = {k: np.asarray(v) for k, v in dict(meta or {}).items()}
+    count = len(offsets) - 1
+    for key, arr in meta.items():
+        if arr.shape[:1] != (count,):
+            raise ValueError(f"Per-stroke attribute {key!r} must have one value per "
+                             f"stroke ({count}), got shape {arr.shape}.")
+
+    def part(arr, a, b):
+        return None if arr is None else arr[a:b]
+
+    out = []
+    for s, (a, b) in enumerate(zip(offsets[:-1].tolist(), offsets[1:].tolist())):
+        out.append(Stroke._trusted(
+            pts[a:b], part(per_point["times"], a, b), part(per_point["radius"], a, b),
+            part(per_point["opacity"], a, b), part(per_point["color"], a, b),
+            {k: v[a:b] for k, v in extra.items()}, {k: v[s].copy() for k, v in meta.items()}))
     return out

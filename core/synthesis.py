@@ -38,7 +38,7 @@ from .reference import Reference, sample_nearest
 from .spatial import mask_box
 from .stroke import Stroke, rebuild_strokes, stroke_summaries
 from .voronoi import VoronoiRaster
-from .worker import DaemonWorker
+from .worker import DaemonWorker, check_cancelled
 
 __all__ = ["synthesize", "synthesize_detailed", "SynthesisResult", "IMAGE_WEIGHT"]
 
@@ -432,6 +432,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
 
 
     for it in range(1, iterations + 1):
+        check_cancelled()
         w = (it / iterations) ** 2 if use_correction else 0.0
         t0 = time.perf_counter()
         pos_r = _sample(rfield, pos)

@@ -1,9 +1,13 @@
-"""A single background thread that runs submitted calls in order.
+"""A single background thread that runs submitted calls in order, and cooperative cancel.
 
 Like a one-worker ``ThreadPoolExecutor``, but the thread is a daemon: it never delays the
 interpreter's exit.  The executor joins its threads at exit, and under Blender 4.5 that join
-deadlocks with Blender's own shutdown (measured: a process that had run one synthesis never
-exited); an idle daemon worker has nothing worth waiting for.
+deadlocks with Blender's own shutdown (a process that had run one synthesis never exited);
+an idle daemon worker has nothing worth waiting for.
+
+Long computations call :func:`check_cancelled` between steps (synthesis does, once per EM
+iteration).  A call submitted with a :class:`CancelToken` raises :class:`Cancelled` there
+once the token is set, so whoever waits on it can stop a computation it no longer wants.
 """
 
 from __future__ import annotations
@@ -12,20 +16,57 @@ import queue
 import threading
 from concurrent.futures import Future
 
-__all__ = ["DaemonWorker"]
+__all__ = ["CancelToken", "Cancelled", "DaemonWorker", "check_cancelled"]
+
+
+class Cancelled(Exception):
+    """The computation was cancelled by its caller (not an error in its input)."""
+
+
+class CancelToken:
+    """A flag a caller sets to stop the computation it submitted."""
+
+    def __init__(self):
+        self._event = threading.Event()
+
+    def cancel(self) -> None:
+        self._event.set()
+
+    @property
+    def cancelled(self) -> bool:
+        return self._event.is_set()
+
+
+_current = threading.local()
+
+
+def check_cancelled() -> None:
+    """Raise :class:`Cancelled` when the call running on this thread was cancelled."""
+    token = getattr(_current, "token", None)
+    if token is not None and token.cancelled:
+        raise Cancelled("The computation was cancelled.")
 
 
 class DaemonWorker:
     """Run callables one at a time, in submission order, on one daemon thread."""
 
     def __init__(self, name: str):
+        self._name = name
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
         self._thread.start()
 
     def submit(self, fn, *args, **kwargs) -> Future:
+        return self.submit_cancellable(None, fn, *args, **kwargs)
+
+    def submit_cancellable(self, token: CancelToken | None, fn, *args, **kwargs) -> Future:
+        """Like :meth:`submit`; :func:`check_cancelled` inside ``fn`` watches ``token``.
+
+        A call whose token is set before it starts does not run: its future raises
+        :class:`Cancelled`.
+        """
         fut: Future = Future()
-        self._queue.put((fut, fn, args, kwargs))
+        self._queue.put((fut, token, fn, args, kwargs))
         return fut
 
     def shutdown(self) -> None:
@@ -37,10 +78,15 @@ class DaemonWorker:
             item = self._queue.get()
             if item is None:
                 return
-            fut, fn, args, kwargs = item
+            fut, token, fn, args, kwargs = item
             if not fut.set_running_or_notify_cancel():
                 continue
+            _current.token = token
             try:
+                if token is not None and token.cancelled:
+                    raise Cancelled("The computation was cancelled before it started.")
                 fut.set_result(fn(*args, **kwargs))
             except BaseException as exc:          # handed to whoever waits on the future
                 fut.set_exception(exc)
+            finally:
+                _current.token = None

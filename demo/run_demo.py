@@ -27,7 +27,7 @@ import bpy  # noqa: E402
 
 import autostroke_addon  # noqa: E402
 from autostroke_addon import gp_adapter as gpa  # noqa: E402
-from autostroke_addon import operators  # noqa: E402
+from autostroke_addon import actions  # noqa: E402
 from autostroke_addon.reference_map import ReferenceMap, layer_to_world  # noqa: E402
 
 OUT = ROOT / "demo_output"
@@ -105,13 +105,15 @@ def main() -> None:
     for i, record in enumerate(records):
         draw(obj, layer, record)
         t0 = time.perf_counter()
-        operators.watch_step(ctx, obj, synchronous=True)      # what the watcher does
-        if obj.autostroke.suggestion_count:
+        frame = ctx.scene.frame_current
+        actions.watch_step(obj, frame, wait=True)     # the watcher's step, results written
+        suggested = actions.panel_status(obj, frame)["suggested"]
+        if suggested:
             suggestion_ms.append(1e3 * (time.perf_counter() - t0))
         last_of_region = i + 1 == len(records) or records[i + 1]["region"] != record["region"]
-        if last_of_region and obj.autostroke.suggestion_count:
-            accepted += operators.accept(obj, ctx.scene.frame_current)
-            operators.watch_step(ctx, obj, synchronous=True)  # the history learns them
+        if last_of_region and suggested:
+            accepted += actions.accept(obj, frame)
+            actions.watch_step(obj, frame, wait=True)
     kinds = gpa.stroke_kinds(layer.frames[0].drawing)
     manual = int(np.sum(kinds == gpa.KIND_MANUAL))
     auto = int(np.sum(kinds == gpa.KIND_AUTOCOMPLETED))

@@ -30,6 +30,7 @@ except ImportError:
     addon.register()
 gpa = importlib.import_module(addon.__name__ + ".gp_adapter")
 refmap = importlib.import_module(addon.__name__ + ".reference_map")
+actions = importlib.import_module(addon.__name__ + ".actions")
 
 bpy.ops.wm.read_factory_settings(use_empty=True)
 gp = gpa.grease_pencil_data().new("Drawing")
@@ -57,8 +58,8 @@ strokes.point["radius"] = ("FLOAT", np.full(48, 0.005, "f4"))
 strokes.point["opacity"] = ("FLOAT", np.ones(48, "f4"))
 gpa.append_strokes(layer.frames[0].drawing, strokes)
 
-bpy.ops.autostroke.suggest()
-suggested = obj.autostroke.suggestion_count
+bpy.ops.autostroke.suggest()          # headless, it waits for the suggestion
+suggested = actions.panel_status(obj, bpy.context.scene.frame_current)["suggested"]
 bpy.ops.autostroke.accept()
 bpy.ops.wm.save_as_mainfile(filepath=str(out))
 print(f"autostroke: 6 strokes drawn, {suggested} autocompleted, saved {out}", flush=True)

@@ -29,12 +29,13 @@ def bpy_clean():
     import autostroke_addon
 
     global _REGISTERED
+    autostroke_addon.live.close_all()
     bpy.ops.wm.read_factory_settings(use_empty=True)
     if not _REGISTERED:
         autostroke_addon.register()
         _REGISTERED = True
     yield bpy
-    autostroke_addon.operators.close_controllers()
+    autostroke_addon.live.close_all()
     bpy.ops.wm.read_factory_settings(use_empty=True)
 
 

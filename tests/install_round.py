@@ -61,7 +61,7 @@ buf.point["radius"] = ("FLOAT", np.full(36, 0.005, np.float32))
 buf.point["opacity"] = ("FLOAT", np.ones(36, np.float32))
 adapter.append_strokes(layer.frames[0].drawing, buf)
 found["suggest"] = sorted(bpy.ops.autostroke.suggest())
-found["suggested"] = obj.autostroke.suggestion_count
+found["suggested"] = importlib.import_module(name + ".actions").panel_status(obj, 1)["suggested"]
 found["accept"] = sorted(bpy.ops.autostroke.accept())
 drawing = layer.frames[0].drawing
 found["strokes_after_accept"] = len(drawing.curve_offsets) - 1

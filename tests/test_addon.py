@@ -9,12 +9,14 @@ pytestmark = pytest.mark.blender
 
 bpy = pytest.importorskip("bpy")
 
+from autostroke_addon import actions, live  # noqa: E402
 from autostroke_addon import gp_adapter as gpa  # noqa: E402
-from autostroke_addon import operators  # noqa: E402
-from autostroke_addon.controller import PREVIEW_LAYER, ControllerError  # noqa: E402
+from autostroke_addon.live import ControllerError, preview_layer_name  # noqa: E402
 from autostroke_addon.reference_map import ReferenceMap, layer_to_world  # noqa: E402
-from tests.blender_scene import draw_strokes, hatch_disk, make_scene  # noqa: E402
+from tests.blender_scene import Artist, draw_strokes, hatch_disk, make_scene  # noqa: E402
 from tests.scenes import line_stroke  # noqa: E402
+
+PREVIEW_LAYER = preview_layer_name("Lines")
 
 
 def count(drawing):
@@ -72,12 +74,14 @@ def test_mapping_of_a_rotated_scaled_offset_image_empty(bpy_clean, tmp_path):
                  (o.name not in names or o.name == "Ref"))
     world = np.array(plane.matrix_world)
     corners = np.array([world @ np.array([*v.co, 1.0]) for v in plane.data.vertices])[:, :3]
-    pix, depth = mapping.pixels_from_local(corners, np.eye(4))
+    pix, plane_y = mapping.pixels_from_local(corners, np.eye(4))
     expected = {(0, 0), (200, 0), (0, 100), (200, 100)}
     assert {tuple(np.round(p).astype(int)) for p in pix} == expected
-    np.testing.assert_allclose(depth, 0, atol=1e-5)
-    centre = mapping.local_from_pixels([[100.0, 50.0]], 0.0, np.eye(4))
-    np.testing.assert_allclose(centre[0], corners.mean(axis=0), atol=1e-5)
+    np.testing.assert_allclose(plane_y, corners[:, 1])
+    # the centre pixel, on a drawing plane through the image's centre, is that centre
+    middle = corners.mean(axis=0)
+    centre = mapping.local_from_pixels([[100.0, 50.0]], middle[1], np.eye(4))
+    np.testing.assert_allclose(centre[0], middle, atol=1e-5)
 
 
 def test_mapping_through_object_and_layer_transforms(scene):
@@ -91,40 +95,46 @@ def test_mapping_through_object_and_layer_transforms(scene):
     l2w = layer_to_world(obj, layer)
     pix = np.array([[0.0, 0.0], [256.0, 256.0], [128.0, 64.0]])
     local = mapping.local_from_pixels(pix, 0.02, l2w)
-    back, depth = mapping.pixels_from_local(local, l2w)
+    back, plane_y = mapping.pixels_from_local(local, l2w)
     np.testing.assert_allclose(back, pix, atol=1e-6)
-    np.testing.assert_allclose(depth, 0.02, atol=1e-9)
-    # the pixel (0, 0) is the plane's top-left vertex in world space
+    np.testing.assert_allclose(plane_y, 0.02, atol=1e-9)
+    np.testing.assert_allclose(local[:, 1], 0.02, atol=1e-9)        # on the drawing plane
+    # the pixel (0, 0) is the plane's top-left vertex, seen along the drawing plane's normal
     plane = obj.autostroke.reference
     verts = np.array([np.array(plane.matrix_world) @ np.array([*v.co, 1]) for v in
                       plane.data.vertices])[:, :3]
     top_left = verts[np.argmax(verts[:, 2] - verts[:, 0])]
     world = np.array(l2w) @ np.array([*mapping.local_from_pixels(pix[:1], 0.0, l2w)[0], 1])
-    np.testing.assert_allclose(world[:3], top_left, atol=1e-5)
+    sight = top_left - world[:3]
+    normal = ReferenceMap.plane_normal(l2w)
+    np.testing.assert_allclose(np.cross(sight, normal), 0, atol=1e-6)
 
 
 # ---- suggesting, accepting, rejecting ---------------------------------------------------------
 
 def test_drawing_strokes_fills_the_preview_layer(scene):
     obj, layer, disk, *_ = scene
-    ctl = operators.controller_for(obj)
-    draw_strokes(obj, layer, hatch_disk(1))
-    assert ctl.tick(wait=True) == "watching"                 # the first look: history only
-    draw_strokes(obj, layer, hatch_disk(6)[1:])
-    assert ctl.tick(wait=True) == "suggested"
-    prev = preview(obj)
+    artist = Artist(bpy, obj).start()
+    artist.draw(hatch_disk(1))
+    artist.settle()                                          # the first look: history only
+    assert artist.suggested() == 0
+    artist.draw(hatch_disk(6)[1:])
+    assert artist.settle() .endswith("strokes suggested")
+    prev = artist.preview()
     assert prev is not None and count(prev) > 50
     assert (gpa.stroke_kinds(prev) == gpa.KIND_SUGGESTION).all()
     pl = obj.data.layers[PREVIEW_LAYER]
-    assert pl.lock and pl.opacity < 1 and not pl.use_lights
-    assert obj.data.layers.active.name == "Lines"
+    assert pl.opacity < 1 and not pl.use_lights
+    assert obj.data.layers.active.name == "Lines"            # never drawn on
     # the preview strokes lie on the disk of the reference
     mapping = ReferenceMap.from_object(obj.autostroke.reference)
     pix, _ = mapping.pixels_from_local(gpa.read_drawing(prev).positions(),
                                        layer_to_world(obj, layer))
     assert disk[np.floor(pix[:, 1]).astype(int), np.floor(pix[:, 0]).astype(int)].mean() > 0.97
     # the session excludes the preview: its history is the artist's six strokes
-    assert len(ctl.session(obj).history) == 6
+    ctl = live.existing_controller(obj)
+    assert len(ctl.records[("Lines", 1)].sigs) == 6
+    assert len(ctl.worker_sessions[("Lines", 1)].ac.history) == 6
 
 
 def test_accept_moves_every_attribute_and_marks_the_strokes(scene):
@@ -146,6 +156,7 @@ def test_accept_moves_every_attribute_and_marks_the_strokes(scene):
         np.testing.assert_allclose(new.point[name][1], suggested.point[name][1], err_msg=name)
     np.testing.assert_allclose(new.positions(), suggested.positions(), atol=1e-6)
     assert (new.curve["material_index"][1] == 1).all()          # the exemplar's material
+    assert gpa.INDEX_ATTRIBUTE not in new.curve                 # the preview's own marker
     # exemplar values came through synthesis: the taper and colour of the drawn strokes
     assert np.allclose(new.point["vertex_color"][1], [0.1, 0.2, 0.3, 1.0], atol=1e-6)
     assert new.point["radius"][1].max() == pytest.approx(artist_before[1]["radius"].max())
@@ -163,9 +174,7 @@ def test_accept_selected_takes_only_the_selection(scene):
     n = count(prev)
     mask = np.zeros(n, bool)
     mask[::3] = True
-    sel = prev.attributes.get(".selection") or prev.attributes.new(".selection", "BOOLEAN",
-                                                                   "CURVE")
-    sel.data.foreach_set("value", mask)
+    gpa.select_strokes(prev, mask)
     assert bpy.ops.autostroke.accept_selected() == {"FINISHED"}
     assert count(layer.frames[0].drawing) == 6 + mask.sum()
     assert count(preview(obj)) == 0
@@ -197,17 +206,18 @@ def test_undo_after_accept_restores_the_exact_drawing(scene):
 
 def test_an_erased_stroke_resyncs_the_session(scene):
     obj, layer, *_ = scene
-    ctl = operators.controller_for(obj)
-    draw_strokes(obj, layer, hatch_disk())
-    ctl.tick(wait=True)
-    assert len(ctl.session(obj).history) == 6
+    artist = Artist(bpy, obj).start()
+    artist.draw(hatch_disk())
+    artist.settle()
+    ctl = live.existing_controller(obj)
+    assert len(ctl.worker_sessions[("Lines", 1)].ac.history) == 6
     gpa.remove_strokes(layer.frames[0].drawing, [2])
-    ctl.tick(wait=True)
-    assert len(ctl.session(obj).history) == 5
-    # strokes accepted are recognised as autocompleted when they come back
-    draw_strokes(obj, layer, [line_stroke((140, 140), np.pi / 4, 10)])
-    ctl.tick(wait=True)
-    assert ctl.session(obj).autocompleted == [False] * 6
+    artist.settle()
+    assert len(ctl.worker_sessions[("Lines", 1)].ac.history) == 5
+    # strokes drawn later come after them, marked as the artist's
+    artist.draw([line_stroke((140, 140), np.pi / 4, 10)])
+    artist.settle()
+    assert ctl.worker_sessions[("Lines", 1)].ac.autocompleted == [False] * 6
 
 
 def test_save_and_reload_with_a_pending_suggestion(scene, tmp_path):
@@ -227,25 +237,6 @@ def test_save_and_reload_with_a_pending_suggestion(scene, tmp_path):
     assert count(preview(obj)) == 0                         # no orphaned preview
 
 
-def test_disabling_the_addon_leaves_the_file_clean(scene):
-    import autostroke_addon
-
-    obj, layer, *_ = scene
-    draw_strokes(obj, layer, hatch_disk())
-    bpy.ops.autostroke.suggest()
-    artist = snapshot(layer.frames[0].drawing)
-    autostroke_addon.unregister()
-    try:
-        assert PREVIEW_LAYER not in [l.name for l in obj.data.layers]
-        assert not hasattr(bpy.ops.autostroke, "accept") or \
-            "autostroke.accept" not in dir(bpy.types)
-        assert "autostroke_target_layer" not in obj.data
-        assert_same(snapshot(obj.data.layers["Lines"].frames[0].drawing), artist)
-        assert not [h for h in bpy.app.handlers.load_post if "autostroke" in h.__module__]
-    finally:
-        autostroke_addon.register()
-
-
 # ---- bad situations ---------------------------------------------------------------------
 
 def test_no_reference_is_a_report_not_a_traceback(bpy_clean):
@@ -255,7 +246,7 @@ def test_no_reference_is_a_report_not_a_traceback(bpy_clean):
     gp.layers.new("L").frames.new(1)
     bpy.context.view_layer.objects.active = obj
     with pytest.raises(ControllerError, match="Set a reference image"):
-        operators.suggest(bpy.context, obj)
+        actions.suggest(obj, 1)
     # called from a script, Blender raises the operator's error report as RuntimeError
     with pytest.raises(RuntimeError, match="Set a reference image first"):
         bpy.ops.autostroke.suggest()
@@ -268,7 +259,7 @@ def test_a_missing_reference_file_is_a_report(scene):
     image = obj.autostroke.reference.active_material.node_tree.nodes["Image Texture"].image
     image.reload()
     with pytest.raises(ControllerError, match="missing"):
-        operators.suggest(bpy.context, obj)
+        actions.suggest(obj, 1)
     with pytest.raises(RuntimeError, match="is missing; relink it"):
         bpy.ops.autostroke.suggest()
 
@@ -277,8 +268,8 @@ def test_the_active_object_must_be_grease_pencil(scene):
     obj, layer, *_ = scene
     bpy.context.view_layer.objects.active = obj.autostroke.reference
     with pytest.raises(ControllerError, match="Grease Pencil"):
-        operators.gp_object(bpy.context)
-    with pytest.raises(RuntimeError, match="poll"):     # the button is greyed out
+        actions.gp_object(bpy.context)
+    with pytest.raises(RuntimeError, match="Select a Grease Pencil object"):  # greyed out
         bpy.ops.autostroke.suggest()
 
 
@@ -287,11 +278,11 @@ def test_a_locked_or_hidden_layer_is_a_report(scene):
     draw_strokes(obj, layer, hatch_disk())
     layer.lock = True
     with pytest.raises(ControllerError, match="locked or hidden"):
-        operators.suggest(bpy.context, obj)
+        actions.watch_step(obj, 1)
     layer.lock = False
     layer.hide = True
     with pytest.raises(RuntimeError, match="unlock and show it"):
-        bpy.ops.autostroke.suggest()
+        bpy.ops.autostroke.autocomplete()
 
 
 def test_strokes_off_the_reference_are_a_report(scene):
@@ -303,10 +294,11 @@ def test_strokes_off_the_reference_are_a_report(scene):
 
 
 def test_accept_with_nothing_pending_is_a_report(scene):
-    with pytest.raises(RuntimeError, match="no suggestion to accept"):
-        bpy.ops.autostroke.accept()
-    with pytest.raises(ControllerError, match="no suggestion"):
-        operators.accept(scene[0], 1)
+    with pytest.raises(RuntimeError, match="no suggestion here"):
+        bpy.ops.autostroke.accept()                          # greyed out, with the reason
+    draw_strokes(scene[0], scene[1], hatch_disk(1))
+    with pytest.raises(ControllerError, match="no suggestion to accept"):
+        actions.accept(scene[0], 1)
 
 
 # ---- panel properties, views, auto colour -------------------------------------------------
@@ -319,6 +311,7 @@ def test_changing_the_spacing_regenerates(scene):
     assert obj.autostroke.spacing == pytest.approx(6.0, rel=0.05)
     obj.autostroke.spacing = 12.0                       # the panel's update callback
     assert count(preview(obj)) < 0.45 * n
+    assert obj.autostroke.spacing == pytest.approx(12.0)
     assert bpy.ops.autostroke.regenerate() == {"FINISHED"}
 
 
@@ -338,6 +331,10 @@ def test_switch_view_cycles_and_auto_colour_colours(scene):
     red = np.array([200, 40, 40]) / 255
     red_linear = np.where(red <= 0.04045, red / 12.92, ((red + 0.055) / 1.055) ** 2.4)
     assert np.mean(np.all(np.abs(colours[:, :3] - red_linear) < 0.05, axis=1)) > 0.8
+    # off again: the pending suggestion takes the exemplar's colour back
+    bpy.ops.autostroke.toggle_auto_colour()
+    colours = gpa.read_drawing(preview(obj)).point["vertex_color"][1]
+    assert np.allclose(colours, [0.1, 0.2, 0.3, 1.0], atol=1e-6)
 
 
 def test_the_autocomplete_operator_steps_headless(scene):
@@ -350,25 +347,22 @@ def test_the_autocomplete_operator_steps_headless(scene):
 
 
 def test_the_watcher_thinks_off_the_main_thread_and_the_newest_stroke_wins(scene):
-    import time
-
     obj, layer, *_ = scene
-    ctl = operators.controller_for(obj, synchronous=False)
-    draw_strokes(obj, layer, hatch_disk(1))
-    ctl.tick()
-    draw_strokes(obj, layer, hatch_disk(5)[1:])
-    assert ctl.tick() == "thinking"                      # returns at once
-    first = ctl._generation
-    draw_strokes(obj, layer, hatch_disk(6)[5:])          # a newer stroke before the result
-    ctl.tick()
-    assert ctl._generation == first + 1
-    deadline = time.time() + 30
-    while ctl._pending is not None and time.time() < deadline:
-        time.sleep(0.02)
-        ctl.tick()                                       # polls; writes only the newest
-    assert ctl._pending is None and count(preview(obj)) > 50
-    assert len(ctl.session(obj).history) == 6
-    ctl.close()
+    artist = Artist(bpy, obj).start()
+    artist.draw(hatch_disk(1))
+    artist.settle()
+    artist.draw(hatch_disk(5)[1:])
+    status = artist.tick()                                  # returns at once
+    assert status.startswith("Suggesting")
+    ctl = live.existing_controller(obj)
+    record = ctl.records[("Lines", 1)]
+    first = record.generation
+    artist.draw(hatch_disk(6)[5:])                          # a newer stroke before the result
+    artist.tick()
+    assert record.generation == first + 1
+    artist.settle()                                         # writes only the newest
+    assert count(preview(obj)) > 50
+    assert len(record.pending.suggestion.exemplar) == 6
 
 
 def test_panel_counts_manual_and_autocompleted_strokes_per_layer(scene):
@@ -376,12 +370,13 @@ def test_panel_counts_manual_and_autocompleted_strokes_per_layer(scene):
 
     obj, layer, *_ = scene
     obj.data.layers.new("Empty layer", set_active=False)
+    obj.data.layers.active = layer
     draw_strokes(obj, layer, hatch_disk())
     bpy.ops.autostroke.suggest()
     n = count(preview(obj))
-    assert ("Lines", 6, 0) in layer_counts(obj)
+    assert ("Lines", 6, 0) in layer_counts(obj, 1)
     bpy.ops.autostroke.accept()
-    counts = dict((name, (m, a)) for name, m, a in layer_counts(obj))
+    counts = dict((name, (m, a)) for name, m, a in layer_counts(obj, 1))
     assert counts["Lines"] == (6, n) and counts["Empty layer"] == (0, 0)
     assert PREVIEW_LAYER not in counts
 
@@ -402,7 +397,7 @@ def test_a_mouse_ray_meets_the_reference_at_the_right_pixel(scene):
     obj, layer, *_ = scene
     mapping = ReferenceMap.from_object(obj.autostroke.reference)
     target = np.array([[40.0, 200.0]])
-    world = mapping.local_from_pixels(target, 0.0, np.eye(4))[0]
+    world = mapping.world_from_pixels(target)[0]
     # a camera-like ray from in front of the plane, at a slant
     origin = world + np.array([0.3, -4.0, 0.5])
     hit = mapping.pixel_from_ray(origin, world - origin)

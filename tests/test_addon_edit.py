@@ -8,9 +8,13 @@ pytestmark = pytest.mark.blender
 bpy = pytest.importorskip("bpy")
 
 from autostroke_addon import gp_adapter as gpa  # noqa: E402
-from autostroke_addon.controller import PREVIEW_LAYER  # noqa: E402
+from autostroke_addon import actions  # noqa: E402
+from autostroke_addon.live import preview_layer_name  # noqa: E402
 from autostroke_addon.reference_map import ReferenceMap, layer_to_world  # noqa: E402
 from tests.blender_scene import draw_strokes, hatch_disk, make_scene  # noqa: E402
+
+
+PREVIEW_LAYER = preview_layer_name("Lines")
 
 
 def pts(points):
@@ -44,17 +48,17 @@ def test_scissors_points_make_the_region_of_the_shape(suggested):
     assert bpy.ops.autostroke.edit_region(points=pts(corners), mode="NEW") == {"FINISHED"}
     _, strokes = preview_pixels(obj, layer)
     assert len(strokes) > 50 and inside(square, strokes).mean() > 0.97
-    assert obj.autostroke.region_pixels == pytest.approx(square.sum(), rel=0.1)
+    assert actions.panel_status(obj, 1)['region_pixels'] == pytest.approx(square.sum(), rel=0.1)
     with pytest.raises(RuntimeError, match="at least three points"):
         bpy.ops.autostroke.edit_region(points=pts(corners[:2]))
 
 
 def test_expand_grows_the_region_by_the_width(suggested):
     obj, layer, disk, _ = suggested
-    before, n_before = obj.autostroke.region_pixels, obj.autostroke.suggestion_count
+    before, n_before = actions.panel_status(obj, 1)['region_pixels'], actions.panel_status(obj, 1)['suggested']
     assert bpy.ops.autostroke.expand_region(width=6.0) == {"FINISHED"}
-    assert obj.autostroke.region_pixels > before * 1.15
-    assert obj.autostroke.suggestion_count > n_before
+    assert actions.panel_status(obj, 1)['region_pixels'] > before * 1.15
+    assert actions.panel_status(obj, 1)['suggested'] > n_before
     with pytest.raises(RuntimeError, match="zero or more"):
         bpy.ops.autostroke.expand_region(width=-2.0)
 
@@ -81,7 +85,7 @@ def test_a_gesture_turns_the_suggestions_in_its_radius_and_no_user_stroke(sugges
 
 def test_select_manual_or_autocompleted_strokes(suggested):
     obj, layer, *_ = suggested
-    n = obj.autostroke.suggestion_count
+    n = actions.panel_status(obj, 1)['suggested']
     bpy.ops.autostroke.accept()
     drawing = layer.frames[0].drawing
     assert bpy.ops.autostroke.select_strokes(kind="MANUAL") == {"FINISHED"}
@@ -150,7 +154,7 @@ def every_attribute(gp):
 
 def test_the_kind_view_changes_no_stroke_and_switches_off(suggested):
     obj, layer, *_ = suggested
-    n = obj.autostroke.suggestion_count
+    n = actions.panel_status(obj, 1)['suggested']
     bpy.ops.autostroke.accept()
     before = every_attribute(obj.data)
     assert bpy.ops.autostroke.kind_view(enable=True) == {"FINISHED"}

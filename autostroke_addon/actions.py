@@ -1,0 +1,432 @@
+"""What every operator and tool does, as plain functions of explicit inputs.
+
+Each function takes the Grease Pencil object and the scene frame (and whatever the action
+needs), asks :mod:`.live` for the controller, and raises :class:`ControllerError` with a
+sentence for the artist.  Operators are thin shells over these; tests and pipelines call
+them directly or through the operators.
+
+Waiting.  With ``wait=None`` an action waits for its result when Blender runs without a
+window and no watcher runs (a script), and otherwise returns at once: the watcher's tick,
+or a short timer, writes the result when it is ready.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import bpy
+import numpy as np
+
+from . import gp_adapter as gpa
+from . import pending as saved_state
+from .live import WATCHING, ControllerError, controller_for, existing_controller
+from .reference_map import image_of
+
+__all__ = ["gp_object", "reference_of", "set_reference", "watch_step", "suggest", "accept",
+           "reject", "regenerate", "edit_region", "expand_region", "bend_orientation",
+           "batch_fill", "select_strokes", "panel_status", "has_pending", "show_values",
+           "fill_values_changed", "start_watching", "stop_watching"]
+
+IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp", ".exr", ".hdr", ".tga",
+                  ".webp", ".jp2"}
+REFERENCE_GAP = 0.05
+"""Distance (Blender units, along the drawing plane's normal) from the drawing to a
+reference plane made from a file: just behind the drawing."""
+
+
+def gp_object(context):
+    obj = context.active_object
+    if obj is None or obj.type != "GREASEPENCIL":
+        raise ControllerError("Select a Grease Pencil object (the active object is "
+                              f"{'nothing' if obj is None else obj.type.lower()}).")
+    return obj
+
+
+def reference_of(obj):
+    ref = obj.autostroke.reference
+    if ref is None:
+        raise ControllerError("Set a reference image first (Autostroke panel > Reference).")
+    return ref
+
+
+def _wait(obj, wait):
+    if wait is None:
+        wait = bpy.app.background and obj.name not in WATCHING
+    if not wait and not bpy.app.background and obj.name not in WATCHING:
+        _start_poller()
+    return wait
+
+
+def _start_poller() -> None:
+    """With a window and no watcher, a short timer writes results as they finish."""
+    if not bpy.app.timers.is_registered(_poll_controllers):
+        bpy.app.timers.register(_poll_controllers, first_interval=0.05)
+
+
+def _poll_controllers():
+    from .live import all_controllers
+
+    busy = False
+    for ctl in all_controllers():
+        obj = bpy.data.objects.get(ctl.obj_name)
+        if obj is None:
+            continue
+        ctl.poll(obj)
+        show_values(obj, bpy.context.scene.frame_current)
+        busy = busy or bool(ctl.jobs)
+    return 0.05 if busy else None
+
+
+# ---- reference ----------------------------------------------------------------------------
+
+def _check_image_file(path: Path) -> None:
+    """Refuse a file Blender cannot show as an image, before anything is added."""
+    if path.suffix.lower() not in IMAGE_SUFFIXES:
+        raise ControllerError(f"{path.name!r} is not an image file; choose a PNG, JPEG, "
+                              "TIFF or EXR image.")
+    probe = bpy.data.images.load(str(path), check_existing=False)
+    try:
+        size = tuple(probe.size)
+    finally:
+        bpy.data.images.remove(probe)
+    if size[0] == 0 or size[1] == 0:
+        raise ControllerError(f"Blender could not read {path.name!r} as an image; save it "
+                              "as PNG or JPEG.")
+
+
+def set_reference(obj, *, filepath: str = "", reference=None):
+    """Make ``reference`` (an image empty or plane) or a new image plane from ``filepath``
+    the reference of the Grease Pencil object ``obj``.
+
+    A plane made from a file faces the drawing: it lies in the object's drawing plane (its
+    local X-Z plane), just behind it, turned with the object.
+    """
+    if reference is None:
+        path = Path(bpy.path.abspath(filepath)) if filepath else None
+        if path is None or not path.is_file():
+            raise ControllerError(f"There is no image file at {filepath!r}; choose an "
+                                  "existing image.")
+        _check_image_file(path)
+        before = {o.name for o in bpy.data.objects}
+        result = bpy.ops.image.import_as_mesh_planes(
+            files=[{"name": path.name}], directory=str(path.parent), align_axis="-Y",
+            height=2.0, shader="EMISSION", offset=False)
+        # identify the plane by name and by the image it shows (object identity is not
+        # stable across an operator call)
+        new = [o for o in bpy.data.objects if o.name not in before and image_of(o) is not None
+               and Path(bpy.path.abspath(image_of(o).filepath)).resolve() == path.resolve()]
+        if "FINISHED" not in result or not new:
+            for o in bpy.data.objects:
+                if o.name not in before:
+                    bpy.data.objects.remove(o)
+            raise ControllerError(f"Blender could not import {path.name!r} as an image "
+                                  "plane; save it as PNG or JPEG.")
+        reference = new[0]
+        _place_behind(reference, obj)
+        bpy.context.view_layer.objects.active = obj
+    if image_of(reference) is None:
+        raise ControllerError(f"{reference.name!r} is neither an image empty nor an image "
+                              "plane; pick one that shows an image.")
+    obj.autostroke.reference = reference
+    return reference
+
+
+def _place_behind(plane, obj) -> None:
+    """Turn ``plane`` (made facing -Y) with ``obj`` and put it behind its drawing plane."""
+    from mathutils import Matrix, Vector
+
+    loc, rot, _ = obj.matrix_world.decompose()
+    normal = rot @ Vector((0.0, 1.0, 0.0))
+    plane.matrix_world = (Matrix.Translation(loc + REFERENCE_GAP * normal)
+                          @ rot.to_matrix().to_4x4() @ Matrix.Rotation(np.pi / 2, 4, "X"))
+
+
+# ---- the watcher ---------------------------------------------------------------------------
+
+def start_watching(obj) -> None:
+    """What starting the watcher does, apart from the modal's timer and overlay."""
+    reference_of(obj)
+    controller_for(obj)
+    WATCHING.add(obj.name)
+
+
+def stop_watching(obj_name: str) -> None:
+    WATCHING.discard(obj_name)
+
+
+def watch_step(obj, frame: int, *, wait: bool = False) -> str:
+    """What the modal watcher does on each timer event: one look, results written."""
+    ctl = controller_for(obj)
+    status = ctl.tick(obj, frame, reference_of(obj), wait=wait,
+                      auto_colour=obj.autostroke.auto_colour)
+    show_values(obj, frame)
+    return status
+
+
+def _record(obj, frame: int):
+    ctl = controller_for(obj)
+    ref = reference_of(obj)
+    layer, kf = ctl.where(obj, frame)
+    if kf is None:
+        raise ControllerError(f"The layer {layer.name!r} has no drawing on this frame; "
+                              "draw first.")
+    ctl.last_error = ""
+    record, _, _ = ctl.sync(obj, layer, kf, ref)
+    return ctl, ref, layer, kf, record
+
+
+def suggest(obj, frame: int, *, wait=None) -> int:
+    """Look for a repetition in what is drawn now. Returns the count (when waiting)."""
+    ctl, ref, layer, kf, record = _record(obj, frame)
+    ctl.request_suggestion(obj, layer, record, ref, auto_colour=obj.autostroke.auto_colour)
+    if _wait(obj, wait):
+        ctl.drain(obj)
+        if ctl.last_error:
+            raise ControllerError(ctl.last_error)
+    show_values(obj, frame)
+    return len(record.pending.suggestion) if record.pending is not None else 0
+
+
+def accept(obj, frame: int, *, only_selected: bool = False) -> int:
+    """Move the pending suggestion (or its selected strokes) into its layer, marked as
+    autocompleted; the rest of the preview is discarded.  Returns the count moved."""
+    ctl, ref, layer, kf, record = _record(obj, frame)
+    ctl.poll(obj)
+    return ctl.accept(obj, layer, kf, ref, only_selected=only_selected)
+
+
+def reject(obj, frame: int) -> int:
+    ctl, ref, layer, kf, record = _record(obj, frame)
+    return ctl.reject(obj, layer, kf, ref)
+
+
+def _edit(obj, frame: int, change, what: str, wait, *, need_pending=True) -> int:
+    ctl, ref, layer, kf, record = _record(obj, frame)
+    if need_pending and record.pending is None:
+        ctl.drain(obj) if _wait(obj, wait) else ctl.poll(obj)
+    ctl.edit(obj, layer, record, ref, change, what, wait=False,
+             auto_colour=obj.autostroke.auto_colour, need_pending=need_pending)
+    if not _wait(obj, wait):
+        return -1
+    ctl.drain(obj)
+    if ctl.last_error:
+        raise ControllerError(ctl.last_error)
+    show_values(obj, frame)
+    return len(record.pending.suggestion) if record.pending is not None else 0
+
+
+def regenerate(obj, frame: int, *, wait=None, **changes) -> int:
+    """Fill again with changed properties (``spacing``, ``lightness_coeff``,
+    ``gradient_coeff``, ``follow_flow``); -1 when the result comes later."""
+    return _edit(obj, frame, lambda s: s.ac.regenerate(**changes), "Regenerating", wait)
+
+
+def _pixels(points) -> np.ndarray:
+    """Points as an (N, 2) array of reference pixels."""
+    arr = np.asarray(points, dtype=np.float64).ravel()
+    if arr.size % 2:
+        raise ControllerError("Points must come in x, y pairs (reference pixels).")
+    return arr.reshape(-1, 2)
+
+
+def edit_region(obj, frame: int, points, mode: str = "NEW", *, wait=None) -> int:
+    """New / add / subtract region along a closed intelligent-scissors loop."""
+    pts = _pixels(points)
+    if len(pts) < 3:
+        raise ControllerError(f"A scissors region needs at least three points to close a "
+                              f"loop; got {len(pts)}.")
+    return _edit(obj, frame, lambda s: s.ac.edit_region(pts, mode.lower()), "Cutting the region",
+                 wait)
+
+
+def expand_region(obj, frame: int, width: float, *, wait=None) -> int:
+    """Grow the suggestion's region by ``width`` reference pixels and fill again."""
+    if not width >= 0:
+        raise ControllerError(f"The expansion width must be zero or more pixels, got "
+                              f"{width:g}; use a subtract region to shrink.")
+    return _edit(obj, frame, lambda s: s.ac.expand_region(width), "Expanding the region", wait)
+
+
+def bend_orientation(obj, frame: int, points, radius: float, *, wait=None) -> int:
+    """Bend the orientation along a drag (reference pixels); touched suggestions turn."""
+    pts = _pixels(points)
+    if len(pts) < 2:
+        raise ControllerError("An orientation gesture needs at least two points: drag "
+                              "across the canvas.")
+    return _edit(obj, frame, lambda s: s.ac.bend_orientation(pts, radius),
+                 "Bending the orientation", wait)
+
+
+def batch_fill(obj, frame: int, region_mode: str, points=(), at=None, *, wait=None) -> int:
+    """Fill with the strokes selected in Edit mode, no inference (the paper's batch mode).
+
+    ``region_mode``: ``"SCISSORS"`` (a loop through ``points``), ``"LABEL"`` (the label
+    segment under the pixel ``at``) or ``"WHOLE"`` (the whole reference).  The filling
+    properties are the panel's.
+    """
+    from ._core import core
+
+    ctl, ref, layer, kf, record = _record(obj, frame)
+    drawing = kf.drawing
+    chosen = (gpa.selected_strokes(drawing, missing=False)
+              & (gpa.stroke_kinds(drawing) == gpa.KIND_MANUAL))
+    selected_sigs = record.drawing_sigs[np.flatnonzero(chosen)]
+    if len(selected_sigs) == 0:
+        raise ControllerError("Select the exemplar strokes in Edit mode first (batch fill "
+                              "repeats the selected strokes).")
+    if region_mode not in ("WHOLE", "LABEL", "SCISSORS"):
+        raise ControllerError(f"Unknown region mode {region_mode!r}; use WHOLE, LABEL or "
+                              "SCISSORS.")
+    pts = _pixels(points) if region_mode == "SCISSORS" else None
+    if pts is not None and len(pts) < 3:
+        raise ControllerError("A scissors region needs at least three points.")
+    if region_mode == "LABEL" and at is None:
+        raise ControllerError("Pick the segment: give the pixel to take the label at.")
+    s = obj.autostroke
+    params = core.FillParams(s.spacing, s.lightness_coeff, s.gradient_coeff, s.follow_flow)
+
+    def change(session):
+        where = {sig: i for i, sig in enumerate(session.sigs)}
+        exemplar = [where[int(g)] for g in selected_sigs if int(g) in where]
+        reference = session.ac.reference
+        if region_mode == "WHOLE":
+            region = np.ones(reference.shape, bool)
+        elif region_mode == "LABEL":
+            x, y = at
+            h, w = reference.shape
+            if not (0 <= x < w and 0 <= y < h):
+                raise ValueError("The picked point is off the reference; pick inside it.")
+            region = reference.labels == reference.labels[int(y), int(x)]
+        else:
+            region = core.region.scissors_region(reference, pts)
+        return session.ac.batch_fill(exemplar, region, params)
+
+    return _edit(obj, frame, change, "Batch filling", wait, need_pending=False)
+
+
+def select_strokes(obj, kind: str, frame: int) -> int:
+    """Select the artist's (MANUAL) or the accepted (AUTOCOMPLETED) strokes of the active
+    layer, so Blender's own tools can change them; returns how many are selected."""
+    layer, kf = controller_for(obj).where(obj, frame)
+    if kf is None:
+        raise ControllerError("The active layer has no drawing on this frame.")
+    want = gpa.KIND_MANUAL if kind == "MANUAL" else gpa.KIND_AUTOCOMPLETED
+    kinds = gpa.stroke_kinds(kf.drawing)
+    gpa.select_strokes(kf.drawing, kinds == want)
+    return int(np.sum(kinds == want))
+
+
+# ---- the panel's values ------------------------------------------------------------------------
+
+FILL_NAMES = ("spacing", "lightness_coeff", "gradient_coeff", "follow_flow")
+
+
+def _active_record(obj, frame: int):
+    ctl = existing_controller(obj)
+    if ctl is None:
+        return None, None
+    layer = obj.data.layers.active
+    if layer is None:
+        return ctl, None
+    kf = gpa.keyframe_at(layer, frame)
+    return ctl, (ctl.records.get((layer.name, kf.frame_number)) if kf is not None else None)
+
+
+def _clamped(settings, name: str, value):
+    prop = settings.bl_rna.properties[name]
+    if prop.type == "BOOLEAN":
+        return bool(value)
+    return float(min(max(value, prop.hard_min), prop.hard_max))
+
+
+def show_values(obj, frame: int) -> None:
+    """Write the active record's inferred filling properties into the panel.
+
+    The one place that writes them: it records what it wrote, so the update callback can
+    tell the artist's change from its own and never regenerates for it.
+    """
+    _, record = _active_record(obj, frame)
+    if record is None or record.pending is None:
+        return
+    params = record.pending.suggestion.params
+    settings = obj.autostroke
+    values = tuple(_clamped(settings, n, getattr(params, n)) for n in FILL_NAMES)
+    record.shown = values + (bool(settings.auto_colour),)
+    for name, value in zip(FILL_NAMES, values):
+        if not _same(getattr(settings, name), value):
+            setattr(settings, name, value)
+
+
+def _same(a, b) -> bool:
+    if isinstance(b, bool):
+        return bool(a) == b
+    return abs(float(a) - float(b)) <= 1e-4 * max(1.0, abs(float(b)))
+
+
+def fill_values_changed(obj, frame: int) -> None:
+    """Property update: regenerate the active pending suggestion with the panel's values.
+
+    Runs as an automatic step: problems become the panel's status, never a traceback.
+    """
+    ctl, record = _active_record(obj, frame)
+    if record is None or record.pending is None:
+        return
+    settings = obj.autostroke
+    values = tuple(_clamped(settings, n, getattr(settings, n)) for n in FILL_NAMES) \
+        + (bool(settings.auto_colour),)
+    if record.shown is not None and all(map(_same, values, record.shown)):
+        return                                   # show_values wrote these
+    record.shown = values
+    changes = dict(zip(FILL_NAMES, values[:4]))
+    try:
+        regenerate(obj, frame, **changes)
+    except ControllerError as exc:
+        ctl.last_error = str(exc)
+
+
+def has_pending(obj, frame: int) -> bool:
+    """A suggestion waits in the active layer's preview at this frame (cheap: for poll)."""
+    layer = obj.data.layers.active
+    if layer is None:
+        return False
+    from .live import preview_layer_name
+
+    preview = obj.data.layers.get(preview_layer_name(layer.name))
+    if preview is None:
+        return False
+    shown = preview.get_frame_at(frame)
+    kf = layer.get_frame_at(frame)
+    return shown is not None and kf is not None and shown.frame_number == kf.frame_number \
+        and gpa.stroke_count(shown.drawing) > 0
+
+
+def panel_status(obj, frame: int) -> dict:
+    """What the panel shows, always from the state in memory or in the file (never a
+    number stored in the file that could be stale)."""
+    out = {"exemplar": 0, "region_pixels": 0, "suggested": 0, "ms": 0.0, "status": "",
+           "running": obj.name in WATCHING}
+    layer = obj.data.layers.active
+    ctl, record = _active_record(obj, frame)
+    if ctl is not None:
+        out["status"] = ctl.describe(record)
+    if layer is None:
+        return out
+    kf = gpa.keyframe_at(layer, frame)
+    if kf is None:
+        return out
+    if has_pending(obj, frame):
+        from .live import preview_layer_name
+
+        preview = obj.data.layers.get(preview_layer_name(layer.name))
+        out["suggested"] = gpa.stroke_count(preview.get_frame_at(frame).drawing)
+    if record is not None and record.pending is not None:
+        sug = record.pending.suggestion
+        out["exemplar"] = len(sug.exemplar)
+        out["region_pixels"] = int(np.count_nonzero(sug.region))
+        out["ms"] = 1e3 * sug.timings.get("total", sug.timings.get("synthesis", 0.0))
+    elif out["suggested"]:
+        saved = saved_state.read_saved(obj.data, layer.name, kf.frame_number)
+        if saved is not None:
+            out["exemplar"] = len(saved.exemplar)
+            out["region_pixels"] = saved.region_pixels
+    return out

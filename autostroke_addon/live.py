@@ -1,0 +1,945 @@
+"""The live state of the add-on: the one place that owns it.
+
+Per Grease Pencil object one :class:`Controller`; per (layer, keyframe) of that object one
+:class:`Record`, holding what the watcher knows of that drawing (the strokes' signatures in
+history order, a snapshot for cheap change checks, the drawing plane) and the pending
+suggestion shown in that layer's preview.  The modal watcher, every operator, the panel, the
+overlay and the property updates ask :func:`controller_for`; nothing creates or replaces
+another's state.
+
+Threads.  Grease Pencil data is read and written on the main thread only, in bulk buffers.
+Everything slow runs on the controller's one worker thread, in submission order: loading
+and analysing the reference, turning strokes into ``core`` strokes, the session's history
+changes, inference and synthesis, and building the preview's buffers.  The worker owns each
+record's ``core.Autocompleter`` (a :class:`WorkerSession`); the main thread never touches
+it.  Every request and result carries its record's key and a generation: a result lands
+only in the record it was computed for, and only if nothing newer was asked of that record
+since.  Synchronous or not is how a call waits (``wait=True``), not a kind of controller.
+
+Cancelling.  Suggestion, edit and reference jobs carry a :class:`core.worker.CancelToken`;
+the synthesis checks it once per EM iteration and the reference analysis between its
+steps.  A newer request for a record cancels the older one; Esc in the watcher cancels
+whatever is computing.
+"""
+
+from __future__ import annotations
+
+import time
+import traceback
+import uuid
+from collections import OrderedDict
+from concurrent.futures import Future
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from . import gp_adapter as gpa
+from . import pending as saved_state
+from ._core import core
+from .reference_map import (ReferenceMap, UnusableReference, image_file, image_of,
+                            image_pixels, layer_to_world, map_key)
+from .strokes import attribute_types, core_strokes, stroke_buffer
+
+__all__ = ["ControllerError", "Controller", "Record", "Pending", "PREVIEW_PREFIX",
+           "VIEW_PREFIX", "controller_for", "existing_controller", "close_all",
+           "mark_dirty", "mark_all_stale", "all_controllers", "preview_layer_name", "is_helper_layer",
+           "WATCHING", "RECENT_SUGGESTIONS"]
+
+PREVIEW_PREFIX = "Autostroke Preview: "
+"""Each drawing layer's suggestions live in a layer named this plus the layer's name."""
+VIEW_PREFIX = "Autostroke View"
+"""Display layers of the manual/autocompleted view start with this."""
+RECENT_SUGGESTIONS = 8
+"""Suggestions a record remembers, so undo can bring back an earlier one without work."""
+
+WATCHING: set[str] = set()
+"""Names of the objects a running watcher follows (runtime only: never saved in a file)."""
+
+_CONTROLLERS: dict[str, "Controller"] = {}
+
+
+class ControllerError(ValueError):
+    """Something the artist must fix, said in a sentence (shown as an operator report)."""
+
+
+def preview_layer_name(layer_name: str) -> str:
+    return PREVIEW_PREFIX + layer_name
+
+
+def is_helper_layer(name: str) -> bool:
+    """True for the layers Autostroke makes (previews, views): never drawn on or watched."""
+    return name.startswith(PREVIEW_PREFIX) or name.startswith(VIEW_PREFIX)
+
+
+def controller_for(obj) -> "Controller":
+    """The controller of the Grease Pencil object ``obj``, made on first use."""
+    if obj is None or obj.type != "GREASEPENCIL":
+        raise ControllerError("Select a Grease Pencil object to autocomplete on.")
+    ctl = _CONTROLLERS.get(obj.name)
+    if ctl is None:
+        ctl = _CONTROLLERS[obj.name] = Controller(obj.name)
+    return ctl
+
+
+def existing_controller(obj) -> "Controller | None":
+    return _CONTROLLERS.get(obj.name) if obj is not None else None
+
+
+def all_controllers() -> list:
+    return list(_CONTROLLERS.values())
+
+
+def close_all() -> None:
+    """Forget every controller (a new file, or the add-on disabled)."""
+    for ctl in _CONTROLLERS.values():
+        ctl.close()
+    _CONTROLLERS.clear()
+    WATCHING.clear()
+
+
+def mark_dirty(data_names) -> None:
+    """The Grease Pencil data named changed (a depsgraph update): look again next tick."""
+    names = set(data_names)
+    for ctl in _CONTROLLERS.values():
+        if ctl.data_name in names:
+            ctl.dirty = True
+
+
+def mark_all_stale() -> None:
+    """After undo or redo: every record re-reads its drawing and its saved suggestion."""
+    for ctl in _CONTROLLERS.values():
+        ctl.dirty = True
+        for record in ctl.records.values():
+            record.stale = True
+
+
+# ---- main-thread state ---------------------------------------------------------------------
+
+@dataclass
+class Pending:
+    """A suggestion shown in a record's preview.
+
+    Attributes
+    ----------
+    id : str
+    suggestion : core.Suggestion (read only: shared with the worker)
+    exemplar_sigs : (E,) int64, the exemplar strokes' signatures
+    written_sigs : (M,) int64, signatures of the preview strokes as written
+    exemplar_world, outline_world : (K, 3) float arrays, line segments for the overlay
+    """
+
+    id: str
+    suggestion: object
+    exemplar_sigs: np.ndarray
+    written_sigs: np.ndarray
+    exemplar_world: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    outline_world: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+
+
+class Record:
+    """What the controller knows of one layer's drawing at one keyframe (main thread).
+
+    ``sigs``/``auto`` follow the session's history order (the order strokes were first
+    seen); ``drawing_sigs``, ``offsets`` and ``positions`` are a snapshot of the drawing in
+    its own order, for cheap change checks.
+    """
+
+    def __init__(self, layer: str, frame: int):
+        self.layer = layer
+        self.frame = frame
+        self.sigs = np.zeros(0, np.int64)
+        self.auto = np.zeros(0, bool)
+        self.drawing_sigs = np.zeros(0, np.int64)
+        self.offsets = np.zeros(1, np.int64)
+        self.positions = np.zeros((0, 3), np.float32)
+        self.pointer = 0
+        self.plane_y = 0.0
+        self.generation = 0
+        self.pending: Pending | None = None
+        self.recent: OrderedDict[str, Pending] = OrderedDict()
+        self.shown: tuple | None = None
+        self.stale = False
+        self.message = ""
+        self.withdrawn = False
+        self.attr_types: dict = {}
+
+    @property
+    def key(self) -> tuple[str, int]:
+        return (self.layer, self.frame)
+
+    @property
+    def count(self) -> int:
+        return len(self.drawing_sigs)
+
+    def remember(self, pending: Pending) -> None:
+        self.recent[pending.id] = pending
+        self.recent.move_to_end(pending.id)
+        while len(self.recent) > RECENT_SUGGESTIONS:
+            self.recent.popitem(last=False)
+
+
+@dataclass
+class Job:
+    key: tuple | None
+    generation: int
+    what: str
+    started: float
+    future: Future
+    token: object | None
+    apply: object | None            # main-thread callback(obj, result)
+
+
+# ---- worker-thread state -------------------------------------------------------------------
+
+class WorkerSession:
+    """One record's core session and what it needs, touched on the worker thread only."""
+
+    def __init__(self, reference):
+        self.ac = core.Autocompleter(reference)
+        self.sigs: list[int] = []
+        self.suggestions: OrderedDict[str, tuple] = OrderedDict()
+
+    def add(self, strokes, sigs, auto) -> None:
+        for stroke, a in zip(strokes, auto):
+            self.ac.add_existing(stroke, autocompleted=bool(a))
+        self.sigs.extend(int(s) for s in sigs)
+
+    def remove(self, indices) -> None:
+        self.ac.suggestion = None          # shared suggestions are never renumbered in place
+        self.ac.remove_strokes(indices)
+        gone = set(int(i) for i in indices)
+        self.sigs = [s for i, s in enumerate(self.sigs) if i not in gone]
+
+    def register(self, sug, sigs: np.ndarray) -> str:
+        sid = uuid.uuid4().hex
+        self.suggestions[sid] = (sug, np.asarray(sigs, np.int64))
+        while len(self.suggestions) > RECENT_SUGGESTIONS:
+            self.suggestions.popitem(last=False)
+        return sid
+
+    def exemplar_sigs(self, sug) -> np.ndarray:
+        return np.array([self.sigs[i] for i in sug.exemplar], np.int64)
+
+    def base(self, sid: str):
+        """The suggestion ``sid`` with its exemplar renumbered to today's history."""
+        if sid not in self.suggestions:
+            raise ControllerError("The suggestion to edit is gone; draw again or suggest.")
+        sug, sigs = self.suggestions[sid]
+        where = {s: i for i, s in enumerate(self.sigs)}
+        missing = [s for s in sigs.tolist() if s not in where]
+        if missing:
+            raise ControllerError("Some exemplar strokes of this suggestion were erased; "
+                                  "draw a few similar strokes again.")
+        return replace(sug, exemplar=[where[s] for s in sigs.tolist()])
+
+
+@dataclass
+class Placement:
+    """Where core strokes go in the drawing: a snapshot of the mapping, on any thread."""
+
+    ref_map: ReferenceMap
+    l2w: np.ndarray
+    plane_y: float
+    sight: object = None
+
+    def pixels(self, positions: np.ndarray) -> np.ndarray:
+        return self.ref_map.pixels_from_local(positions, self.l2w, sight=self.sight)[0]
+
+    def local(self, pixels: np.ndarray) -> np.ndarray:
+        return self.ref_map.local_from_pixels(pixels, self.plane_y, self.l2w, sight=self.sight)
+
+    def world(self, pixels: np.ndarray) -> np.ndarray:
+        local = self.local(pixels)
+        return local @ self.l2w[:3, :3].T + self.l2w[:3, 3]
+
+
+@dataclass
+class SuggestionResult:
+    """What a suggestion or edit job hands back to the main thread."""
+
+    sid: str | None
+    suggestion: object
+    exemplar_sigs: np.ndarray
+    buffer: object
+    saved: object
+    exemplar_world: np.ndarray
+    outline_world: np.ndarray
+    note: str = ""
+
+
+# ---- the controller -------------------------------------------------------------------------
+
+class Controller:
+    """The watcher's logic for one Grease Pencil object (tests drive it directly).
+
+    Every method takes the object (and where it matters the layer and frame) from its
+    caller: the controller never reads ``bpy.context``.
+    """
+
+    def __init__(self, obj_name: str):
+        self.obj_name = obj_name
+        self.data_name = ""
+        self.records: dict[tuple[str, int], Record] = {}
+        self.worker_sessions: dict[tuple[str, int], WorkerSession] = {}   # worker only
+        self._worker = core.worker.DaemonWorker("autostroke-worker")
+        self.jobs: list[Job] = []
+        self.dirty = True
+        self.sight = None
+        self._ref_key = None
+        self._ref_future: Future | None = None
+        self._ref_size = None
+        self._map_key = None
+        self._map: ReferenceMap | None = None
+        self.last_error = ""
+        self.status = ""
+        self.reference_colour: tuple | None = None
+
+    # ---- reference ----------------------------------------------------------------------
+    def reference_map(self, ref_obj) -> ReferenceMap:
+        """The pixel mapping of the reference object, rebuilt only when it moved."""
+        key = map_key(ref_obj)
+        if key != self._map_key:
+            try:
+                self._map = ReferenceMap.from_object(ref_obj)
+            except UnusableReference as exc:
+                raise ControllerError(str(exc)) from exc
+            if self._map_key is not None and key[0] == self._map_key[0]:
+                self.reset_records()            # the reference moved: pixels changed
+            self._map_key = key
+        return self._map
+
+    def _ensure_reference(self, ref_obj) -> None:
+        """Load and analyse the reference's image on the worker when it is new."""
+        image = image_of(ref_obj)
+        if image is None:
+            raise ControllerError(f"{ref_obj.name!r} shows no image; set an image empty or "
+                                  "image plane as the reference.")
+        key = (image.name, image.filepath, image.source, tuple(image.size))
+        if key == self._ref_key:
+            fut = self._ref_future
+            if fut is not None and fut.done() and not fut.cancelled():
+                exc = fut.exception()
+                if isinstance(exc, ValueError):
+                    raise ControllerError(str(exc))
+            return
+        path = image_file(image)
+        try:
+            pixels = None if path is not None else image_pixels(image)
+        except UnusableReference as exc:
+            raise ControllerError(str(exc)) from exc
+        self.reset_records()
+        token = core.worker.CancelToken()
+        w, h = image.size
+
+        def load():
+            ref = core.Reference.from_file(path) if pixels is None \
+                else core.Reference.from_array(pixels)
+            for feature in ("lab", "lightness", "gradient", "labels", "_tangent"):
+                core.worker.check_cancelled()
+                getattr(ref, feature)
+            self.reference_colour = tuple(float(c) for c in ref.rgb.mean(axis=(0, 1)))
+            return ref
+
+        self._ref_key = key
+        self._ref_size = (int(w), int(h))
+        self._ref_future = self._submit(None, 0, f"Analysing the reference ({w} x {h})",
+                                        load, token=token, apply=self._reference_loaded)
+
+    def _reference_loaded(self, obj, ref) -> None:
+        self.status = ""
+
+    def _reference(self):
+        """The core.Reference, on the worker (loading was queued before every user)."""
+        fut = self._ref_future
+        if fut is None:
+            raise ControllerError("Set a reference image first (Autostroke panel > "
+                                  "Reference).")
+        try:
+            return fut.result()
+        except core.worker.Cancelled:
+            raise ControllerError("The reference analysis was cancelled; draw again to "
+                                  "restart it.") from None
+
+    def reference_ready(self) -> bool:
+        fut = self._ref_future
+        return fut is not None and fut.done() and fut.exception() is None
+
+    # ---- records ---------------------------------------------------------------------------
+    def reset_records(self) -> None:
+        """Forget every record (their strokes are read again from the drawings)."""
+        for job in self.jobs:
+            if job.token is not None and job.key is not None:
+                job.token.cancel()
+        self.records.clear()
+        keys = list(self.worker_sessions)
+        self._submit(None, 0, "", lambda: [self.worker_sessions.pop(k, None) for k in keys])
+
+    def where(self, obj, frame: int, layer=None):
+        """(layer, keyframe) the artist is drawing on at ``frame``: the active layer."""
+        layer = layer if layer is not None else obj.data.layers.active
+        if layer is None or is_helper_layer(layer.name):
+            raise ControllerError("Make a drawing layer active (not a preview or view "
+                                  "layer).")
+        kf = gpa.keyframe_at(layer, frame)
+        return layer, kf
+
+    def placement(self, obj, layer, record: Record, ref_obj) -> Placement:
+        return Placement(self.reference_map(ref_obj), layer_to_world(obj, layer),
+                         record.plane_y, self.sight)
+
+    def sync(self, obj, layer, kf, ref_obj) -> tuple[Record, list[int], np.ndarray]:
+        """Bring the record of ``layer`` at keyframe ``kf`` in step with its drawing.
+
+        Returns the record, the drawing indices of strokes that appeared, and their kinds.
+        Reads only a stroke count when nothing changed since the last look.
+        """
+        self.data_name = obj.data.name
+        self._ensure_reference(ref_obj)
+        key = (layer.name, kf.frame_number)
+        record = self.records.get(key)
+        drawing = kf.drawing
+        fresh_record = record is None
+        if fresh_record:
+            record = self.records[key] = Record(layer.name, kf.frame_number)
+            record.stale = True
+        count = gpa.stroke_count(drawing)
+        pointer = drawing.as_pointer()
+        if not (self.dirty or record.stale) and count == record.count \
+                and pointer == record.pointer:
+            return record, [], np.zeros(0, np.int32)
+        offsets = gpa.read_offsets(drawing)
+        positions = gpa.read_positions(drawing)
+        old = record.count
+        if (not record.stale and count >= old
+                and np.array_equal(offsets[:old + 1], record.offsets)
+                and np.array_equal(positions[:len(record.positions)], record.positions)):
+            base = int(offsets[old])
+            tail = gpa.signatures(positions[base:], offsets[old:] - base)
+            drawing_sigs = np.concatenate([record.drawing_sigs, tail])
+            fresh = list(range(old, count))
+            gone = np.zeros(0, np.int64)
+        else:
+            drawing_sigs = gpa.signatures(positions, offsets)
+            gone = np.flatnonzero(~np.isin(record.sigs, drawing_sigs))
+            fresh = np.flatnonzero(~np.isin(drawing_sigs, record.sigs)).tolist()
+        record.offsets, record.positions = offsets, positions
+        record.drawing_sigs, record.pointer = drawing_sigs, pointer
+        kinds = gpa.stroke_kinds(drawing)[fresh] if fresh else np.zeros(0, np.int32)
+        placement = self.placement(obj, layer, record, ref_obj)
+        if len(gone):
+            self._forget(record, gone)
+        if fresh:
+            buf = gpa.read_drawing(drawing).take(fresh)
+            record.attr_types.update(attribute_types(buf))
+            manual = kinds == gpa.KIND_MANUAL
+            if manual.any():
+                # suggestions sit on the plane the artist draws on (layer-local y)
+                pos = buf.positions()
+                sizes = buf.sizes
+                record.plane_y = float(np.median(pos[np.repeat(manual, sizes), 1]))
+                placement.plane_y = record.plane_y
+            self._remember_strokes(record, buf, drawing_sigs[fresh],
+                                   kinds != gpa.KIND_MANUAL, placement)
+        if record.stale:
+            record.stale = False
+            self._restore_saved(obj, layer, record, placement)
+        self.dirty = False
+        return record, fresh, kinds
+
+    def _remember_strokes(self, record: Record, buf, sigs, auto, placement) -> None:
+        record.sigs = np.concatenate([record.sigs, np.asarray(sigs, np.int64)])
+        record.auto = np.concatenate([record.auto, np.asarray(auto, bool)])
+        key = record.key
+
+        def add():
+            session = self.worker_sessions.get(key)
+            if session is None:
+                session = self.worker_sessions[key] = WorkerSession(self._reference())
+            strokes = core_strokes(buf, placement.pixels(buf.positions()))
+            session.add(strokes, sigs, auto)
+            # strokes before the newest accepted ones never chain with later strokes
+            if np.any(auto):
+                session.ac.accepted_upto = len(session.ac.history) - len(auto) + \
+                    int(np.flatnonzero(auto)[-1]) + 1
+            return None
+
+        self._submit(key, None, "", add)
+
+    def _forget(self, record: Record, gone: np.ndarray) -> None:
+        gone_sigs = record.sigs[gone]
+        keep = np.ones(len(record.sigs), bool)
+        keep[gone] = False
+        record.sigs, record.auto = record.sigs[keep], record.auto[keep]
+        key = record.key
+        indices = gone.tolist()
+        self._submit(key, None, "", lambda: self.worker_sessions[key].remove(indices)
+                     if key in self.worker_sessions else None)
+        if record.pending is not None and np.isin(record.pending.exemplar_sigs,
+                                                  gone_sigs).any():
+            record.withdrawn = True
+
+    # ---- the watch loop -------------------------------------------------------------------
+    def tick(self, obj, frame: int, ref_obj, *, wait: bool = False, auto_colour=False) -> str:
+        """One look at the drawing the artist is on; returns a short status.
+
+        New strokes of the artist's ask for a suggestion (on the worker); finished results
+        are written.  With ``wait``, everything queued finishes first.  Never raises for
+        the artist's data: problems become the returned sentence (ControllerError is
+        raised only for a missing object or reference, which the caller reports).
+        """
+        self.poll(obj)
+        layer, kf = self.where(obj, frame)
+        if layer.lock or layer.hide:
+            raise ControllerError(f"The layer {layer.name!r} is locked or hidden; unlock "
+                                  "and show it to draw on it.")
+        if kf is None:
+            return "No drawing on this frame yet: draw to start one."
+        record, fresh, kinds = self.sync(obj, layer, kf, ref_obj)
+        self.sync_preview_keyframes(obj, layer)
+        withdrawn = record.withdrawn
+        if withdrawn:
+            record.withdrawn = False
+            self._clear_preview(obj, record)
+        new_manual = [i for i, k in zip(fresh, kinds) if k == gpa.KIND_MANUAL]
+        first_look = len(record.sigs) == len(fresh) and not withdrawn
+        if (new_manual and not first_look) or withdrawn:
+            self.request_suggestion(obj, layer, record, ref_obj, auto_colour=auto_colour)
+        if wait:
+            self.drain(obj)
+        return self.describe(record)
+
+    def describe(self, record: Record | None) -> str:
+        busy = self.busy_line()
+        if busy:
+            return busy
+        if self.last_error:
+            return self.last_error
+        if record is None:
+            return ""
+        if record.pending is not None:
+            return f"{len(record.pending.suggestion)} strokes suggested"
+        return record.message
+
+    def request_suggestion(self, obj, layer, record: Record, ref_obj, *,
+                           auto_colour=False) -> None:
+        """Ask the worker for a suggestion from the record's history (newest wins)."""
+        placement = self.placement(obj, layer, record, ref_obj)
+        key = record.key
+
+        def job():
+            session = self._session(key)
+            session.ac.auto_colour = bool(auto_colour)
+            session.ac.suggestion = None
+            manual = [i for i, a in enumerate(session.ac.autocompleted) if not a]
+            if manual and not session.ac._on_image(session.ac.history[manual[-1]]):
+                raise ControllerError("The last stroke is off the reference image; draw "
+                                      "over the image to get suggestions.")
+            sug = session.ac.suggest()
+            if sug is None or not sug.strokes:
+                return self._empty_result("No repetition found yet: draw two or more "
+                                          "similar strokes.")
+            return self._result(session, sug, placement, record)
+
+        self._submit_for(record, "Suggesting", job)
+
+    def edit(self, obj, layer, record: Record, ref_obj, change, what: str, *,
+             wait: bool = False, auto_colour=None, need_pending: bool = True) -> None:
+        """Apply ``change(ac) -> Suggestion`` to the record's pending suggestion (worker)."""
+        if need_pending and record.pending is None:
+            raise ControllerError("There is no suggestion to edit; draw a few similar "
+                                  "strokes first.")
+        sid = record.pending.id if record.pending is not None else None
+        placement = self.placement(obj, layer, record, ref_obj)
+        key = record.key
+
+        def job():
+            session = self._session(key)
+            if auto_colour is not None:
+                session.ac.auto_colour = bool(auto_colour)
+            session.ac.suggestion = session.base(sid) if sid is not None else None
+            try:
+                sug = change(session)
+            except core.worker.Cancelled:
+                raise
+            except ValueError as exc:
+                raise ControllerError(str(exc)) from exc
+            if sug is None or not sug.strokes:
+                return self._empty_result("That leaves nothing to suggest.")
+            return self._result(session, sug, placement, record)
+
+        self._submit_for(record, what, job)
+        if wait:
+            self.drain(obj)
+
+    def _session(self, key) -> WorkerSession:
+        session = self.worker_sessions.get(key)
+        if session is None:                    # a drawing with no stroke yet
+            session = self.worker_sessions[key] = WorkerSession(self._reference())
+        return session
+
+    def _empty_result(self, note: str) -> SuggestionResult:
+        return SuggestionResult(None, None, np.zeros(0, np.int64), None, None,
+                                np.zeros((0, 3)), np.zeros((0, 3)), note)
+
+    def _result(self, session: WorkerSession, sug, placement: Placement,
+                record: Record) -> SuggestionResult:
+        """Everything the main thread needs to show ``sug``, computed on the worker."""
+        sigs = session.exemplar_sigs(sug)
+        sid = session.register(sug, sigs)
+        pix = np.concatenate([s.points for s in sug.strokes])
+        templates = [session.ac.history[i] for i in sug.exemplar] \
+            if sug.sources is not None else None
+        buf = stroke_buffer(sug.strokes, placement.local(pix), gpa.KIND_SUGGESTION,
+                            record.attr_types, templates=templates, sources=sug.sources)
+        buf.curve[gpa.INDEX_ATTRIBUTE] = ("INT", np.arange(buf.count, dtype=np.int32))
+        orientation = sug.orientation if np.ndim(sug.orientation) == 0 else None
+        saved = saved_state.SavedSuggestion(
+            record.layer, record.frame, sid, sigs.tolist(),
+            (sug.params.spacing, sug.params.lightness_coeff, sug.params.gradient_coeff,
+             sug.params.follow_flow),
+            None if orientation is None else float(orientation),
+            saved_state.encode_mask(sug.region),
+            saved_state.encode_mask(sug.inferred_region if sug.inferred_region is not None
+                                    else sug.region), tuple(sug.region.shape),
+            int(np.count_nonzero(sug.region)))
+        return SuggestionResult(sid, sug, sigs, buf, saved,
+                                _segments([placement.world(session.ac.history[i].points)
+                                           for i in sug.exemplar]),
+                                _segments([placement.world(c) for c in _contours(
+                                    sug.inferred_region if sug.inferred_region is not None
+                                    else sug.region)], closed=True))
+
+    def _submit_for(self, record: Record, what: str, job) -> None:
+        record.generation += 1
+        for old in self.jobs:
+            if old.key == record.key and old.token is not None:
+                old.token.cancel()             # the newest request wins
+        self._submit(record.key, record.generation, what, job,
+                     token=core.worker.CancelToken(), apply=self._apply_suggestion)
+
+    def _submit(self, key, generation, what, fn, *, token=None, apply=None) -> Future:
+        fut = self._worker.submit_cancellable(token, fn)
+        self.jobs.append(Job(key, generation, what, time.perf_counter(), fut, token, apply))
+        return fut
+
+    # ---- results ---------------------------------------------------------------------------
+    def poll(self, obj) -> None:
+        """Write the results that finished (main thread); drop the superseded ones."""
+        done = [j for j in self.jobs if j.future.done()]
+        if not done:
+            return
+        self.jobs = [j for j in self.jobs if not j.future.done()]
+        for job in done:
+            self._finish(obj, job)
+
+    def _finish(self, obj, job: Job) -> None:
+        try:
+            result = job.future.result()
+        except core.worker.Cancelled:
+            if job.apply is not None and (job.key is None or self._current(job)):
+                self.status = "Cancelled."
+            return
+        except Exception as exc:
+            if not isinstance(exc, ValueError):   # a bug: say so, print the details
+                traceback.print_exception(exc)
+                message = (f"Autostroke could not finish ({type(exc).__name__}: {exc}); "
+                           "the details are in the system console.")
+            else:                                 # ControllerError and core's sentences
+                message = str(exc)
+            if job.apply is None and job.key is not None:
+                # this drawing's history is no longer known: read it again next tick
+                self.records.pop(job.key, None)
+                key = job.key
+                self._submit(None, 0, "", lambda: self.worker_sessions.pop(key, None))
+                self.last_error = message
+            elif job.key is None or self._current(job):
+                self.last_error = message
+                record = self.records.get(job.key) if job.key else None
+                if record is not None:
+                    record.message = message
+            return
+        if job.apply is None:
+            return
+        if job.key is not None and not self._current(job):
+            return                                # superseded by a newer request
+        self.last_error = ""
+        job.apply(obj, result) if job.key is None else job.apply(obj, job.key, result)
+
+    def _current(self, job: Job) -> bool:
+        record = self.records.get(job.key)
+        return record is not None and record.generation == job.generation
+
+    def drain(self, obj, timeout: float = 600.0) -> None:
+        """Wait for everything queued, then write the results (scripts and tests)."""
+        deadline = time.perf_counter() + timeout
+        for job in list(self.jobs):
+            left = deadline - time.perf_counter()
+            try:
+                job.future.exception(timeout=max(left, 0.0))
+            except TimeoutError:
+                raise ControllerError("Autostroke is still computing; wait or press Esc "
+                                      "to cancel.") from None
+        self.poll(obj)
+
+    def busy(self) -> bool:
+        return any(j.what and not j.future.done() for j in self.jobs)
+
+    def busy_line(self) -> str:
+        """What is being computed and for how long, for the status bar ('' when idle)."""
+        for job in self.jobs:
+            if job.what and not job.future.done():
+                return f"{job.what}… {time.perf_counter() - job.started:.1f} s"
+        return ""
+
+    def cancel(self) -> bool:
+        """Cancel what is computing (the watcher keeps running). True if anything was."""
+        any_busy = False
+        for job in self.jobs:
+            if job.token is not None and not job.future.done():
+                job.token.cancel()
+                any_busy = True
+        if any_busy and self._ref_future is not None and not self._ref_future.done():
+            self._ref_key = None                  # a cancelled analysis restarts next time
+        return any_busy
+
+    def _apply_suggestion(self, obj, key, result: SuggestionResult) -> None:
+        record = self.records.get(key)
+        layer = obj.data.layers.get(key[0])
+        if record is None or layer is None:
+            return
+        if result.suggestion is None:
+            self._clear_preview(obj, record)
+            record.message = result.note
+            return
+        if not np.isin(result.exemplar_sigs, record.sigs).all():
+            return                                # an exemplar stroke was erased meanwhile
+        pending = Pending(result.sid, result.suggestion, result.exemplar_sigs,
+                          gpa.signatures(result.buffer.positions(), result.buffer.offsets),
+                          result.exemplar_world, result.outline_world)
+        self._write_preview(obj, layer, record, result.buffer)
+        saved_state.write_saved(obj.data, result.saved)
+        record.pending = pending
+        record.remember(pending)
+        record.message = ""
+
+    # ---- the preview -------------------------------------------------------------------------
+    def preview_layer(self, obj, layer, create: bool = True):
+        """The preview layer of ``layer``: un-drawable (never active), selectable,
+        semi-transparent, tinted, unlit, on top."""
+        gp = obj.data
+        name = preview_layer_name(layer.name)
+        preview = gp.layers.get(name)
+        if preview is None and create:
+            from . import preferences
+
+            active = gp.layers.active
+            preview = gp.layers.new(name, set_active=False)
+            preview.opacity = 0.5
+            preview.tint_color = preferences.preview_colour(self)
+            preview.tint_factor = 0.85
+            preview.use_lights = False
+            if active is not None:
+                gp.layers.active = active
+        return preview
+
+    def sync_preview_keyframes(self, obj, layer) -> None:
+        """Give the preview an (empty) keyframe wherever the layer has one, so a
+        suggestion never shows over another keyframe's drawing."""
+        preview = obj.data.layers.get(preview_layer_name(layer.name))
+        if preview is None:
+            return
+        have = {f.frame_number for f in preview.frames}
+        for f in layer.frames:
+            if f.frame_number not in have:
+                preview.frames.new(f.frame_number)
+
+    def _write_preview(self, obj, layer, record: Record, buf) -> None:
+        preview = self.preview_layer(obj, layer)
+        # the preview shares the layer's transform so layer-local positions carry over
+        preview.translation = layer.translation
+        preview.rotation = layer.rotation
+        preview.scale = layer.scale
+        drawing = gpa.ensure_keyframe(preview, record.frame)
+        self.sync_preview_keyframes(obj, layer)
+        gpa.clear_drawing(drawing)
+        gpa.append_strokes(drawing, buf)
+        gpa.select_strokes(drawing, np.zeros(buf.count, bool))
+
+    def _clear_preview(self, obj, record: Record) -> int:
+        record.pending = None
+        saved_state.remove_saved(obj.data, record.layer, record.frame)
+        preview = obj.data.layers.get(preview_layer_name(record.layer))
+        if preview is None:
+            return 0
+        for f in preview.frames:
+            if f.frame_number == record.frame:
+                return gpa.clear_drawing(f.drawing)
+        return 0
+
+    def preview_drawing(self, obj, record: Record):
+        preview = obj.data.layers.get(preview_layer_name(record.layer))
+        if preview is None:
+            return None
+        for f in preview.frames:
+            if f.frame_number == record.frame:
+                return f.drawing
+        return None
+
+    def _restore_saved(self, obj, layer, record: Record, placement: Placement) -> None:
+        """After reload, undo or enable: take the pending suggestion from the file."""
+        saved = saved_state.read_saved(obj.data, record.layer, record.frame)
+        drawing = self.preview_drawing(obj, record)
+        if saved is None or drawing is None or gpa.stroke_count(drawing) == 0:
+            record.pending = None
+            return
+        if record.pending is not None and record.pending.id == saved.id:
+            return
+        if saved.id in record.recent:
+            record.pending = record.recent[saved.id]
+            return
+        buf = gpa.read_drawing(drawing)
+        key = record.key
+        sigs = np.asarray(saved.exemplar, np.int64)
+        record.attr_types.update(attribute_types(buf))
+
+        def job():
+            session = self._session(key)
+            ref = session.ac.reference
+            if tuple(saved.shape) != tuple(ref.shape):
+                return self._empty_result("The saved suggestion belongs to another image.")
+            where = {s: i for i, s in enumerate(session.sigs)}
+            if not all(int(s) in where for s in sigs):
+                return self._empty_result("The saved suggestion's exemplar strokes are "
+                                          "gone.")
+            strokes = core_strokes(buf, placement.pixels(buf.positions()))
+            params = core.FillParams(saved.params[0], saved.params[1], saved.params[2],
+                                     saved.params[3])
+            exemplar = [where[int(s)] for s in sigs]
+            orientation = saved.orientation
+            if orientation is None:
+                orientation = core.inference.orientation_field(
+                    [session.ac.history[i] for i in exemplar], ref, params.follow_flow)
+            sug = core.Suggestion(exemplar, saved_state.decode_mask(saved.region, ref.shape),
+                                  strokes, params, orientation,
+                                  inferred_region=saved_state.decode_mask(
+                                      saved.inferred_region, ref.shape))
+            session.suggestions[saved.id] = (sug, sigs)
+            return SuggestionResult(saved.id, sug, sigs, None, None,
+                                    _segments([placement.world(session.ac.history[i].points)
+                                               for i in exemplar]),
+                                    _segments([placement.world(c) for c in
+                                               _contours(sug.inferred_region)], closed=True))
+
+        record.generation += 1
+        self._submit(key, record.generation, "Reading the saved suggestion", job,
+                     token=core.worker.CancelToken(), apply=self._apply_restored)
+
+    def _apply_restored(self, obj, key, result: SuggestionResult) -> None:
+        record = self.records.get(key)
+        if record is None:
+            return
+        if result.suggestion is None:
+            record.message = result.note
+            return
+        drawing = self.preview_drawing(obj, record)
+        written = gpa.stroke_signatures(gpa.read_drawing(drawing)) if drawing is not None \
+            else np.zeros(0, np.int64)
+        pending = Pending(result.sid, result.suggestion, result.exemplar_sigs, written,
+                          result.exemplar_world, result.outline_world)
+        record.pending = pending
+        record.remember(pending)
+
+    # ---- accept and reject -------------------------------------------------------------------
+    def accept(self, obj, layer, kf, ref_obj, *, only_selected: bool = False) -> int:
+        """Move the preview's strokes (or its Edit-mode selection) into the artist's
+        drawing at this keyframe, marked autocompleted; the rest of the preview goes.
+        Returns the number moved."""
+        record, _, _ = self.sync(obj, layer, kf, ref_obj)
+        preview = self.preview_drawing(obj, record)
+        count = gpa.stroke_count(preview) if preview is not None else 0
+        if count == 0:
+            raise ControllerError("There is no suggestion to accept; draw a few similar "
+                                  "strokes first.")
+        if layer.lock:
+            raise ControllerError(f"The layer {layer.name!r} is locked; unlock it to accept.")
+        chosen = np.flatnonzero(gpa.selected_strokes(preview, missing=False)) \
+            if only_selected else np.arange(count)
+        if only_selected and len(chosen) == 0:
+            raise ControllerError("No suggested stroke is selected; select some with lasso or "
+                                  "box select in Edit mode, or accept all.")
+        buf = gpa.read_drawing(preview).take(chosen)
+        buf.curve[gpa.KIND_ATTRIBUTE] = ("INT", np.full(buf.count, gpa.KIND_AUTOCOMPLETED,
+                                                        np.int32))
+        buf.curve.pop(gpa.INDEX_ATTRIBUTE, None)
+        drawing = kf.drawing
+        gpa.append_strokes(drawing, buf)
+        moved_sigs = gpa.signatures(buf.positions(), buf.offsets)
+        # the snapshot follows the write, so the next tick reads nothing
+        base = int(record.offsets[-1])
+        record.offsets = np.concatenate([record.offsets, buf.offsets[1:] + base])
+        record.positions = np.concatenate([record.positions,
+                                           buf.positions().astype(np.float32)])
+        record.drawing_sigs = np.concatenate([record.drawing_sigs, moved_sigs])
+        record.pointer = drawing.as_pointer()
+        record.sigs = np.concatenate([record.sigs, moved_sigs])
+        record.auto = np.concatenate([record.auto, np.ones(len(moved_sigs), bool)])
+        pending = record.pending
+        indices = gpa.stroke_indices(preview)[chosen]
+        exact = (pending is not None and len(pending.written_sigs) == count
+                 and np.array_equal(pending.written_sigs[chosen], moved_sigs)
+                 and np.all(indices >= 0))
+        placement = self.placement(obj, layer, record, ref_obj)
+        key = record.key
+        sid = pending.id if pending is not None else None
+
+        def remember():
+            session = self._session(key)
+            if exact:
+                session.ac.suggestion = session.base(sid)
+                session.ac.accept(indices.tolist())
+                session.sigs.extend(int(s) for s in moved_sigs)
+            else:                                  # strokes the artist edited: read them
+                strokes = core_strokes(buf, placement.pixels(buf.positions()))
+                session.add(strokes, moved_sigs, np.ones(len(strokes), bool))
+                session.ac.accepted_upto = len(session.ac.history)
+
+        self._submit(key, None, "", remember)
+        self._cancel_record(record)
+        self._clear_preview(obj, record)
+        return buf.count
+
+    def reject(self, obj, layer, kf, ref_obj) -> int:
+        record, _, _ = self.sync(obj, layer, kf, ref_obj)
+        self._cancel_record(record)
+        return self._clear_preview(obj, record)
+
+    def _cancel_record(self, record: Record) -> None:
+        record.generation += 1
+        for job in self.jobs:
+            if job.key == record.key and job.token is not None:
+                job.token.cancel()
+
+    def close(self) -> None:
+        self.cancel()
+        self._worker.shutdown()
+
+
+def _segments(polylines, closed: bool = False) -> np.ndarray:
+    """(K, 3) endpoints of line segments along world-space polylines (for LINES drawing)."""
+    parts = []
+    for pts in polylines:
+        pts = np.asarray(pts, np.float64)
+        if closed and len(pts) > 1:
+            pts = np.vstack([pts, pts[:1]])
+        if len(pts) < 2 or not np.all(np.isfinite(pts)):
+            continue
+        parts.append(np.repeat(pts, 2, axis=0)[1:-1])
+    return np.concatenate(parts) if parts else np.zeros((0, 3))
+
+
+def _contours(mask: np.ndarray) -> list:
+    import cv2
+
+    contours, _ = cv2.findContours(np.asarray(mask, np.uint8), cv2.RETR_EXTERNAL,
+                                   cv2.CHAIN_APPROX_SIMPLE)
+    return [c.reshape(-1, 2) + 0.5 for c in contours]

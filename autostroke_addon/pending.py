@@ -1,0 +1,134 @@
+"""A pending suggestion as it is saved in the .blend file, so it survives save, reload,
+undo and disabling the add-on.
+
+The preview layer holds the suggested strokes themselves; what else an edit needs (the
+exemplar, the region, the filling properties) is kept as one small record per layer and
+keyframe in a custom property of the Grease Pencil data.  Masks are stored as base64 PNG
+text.  Encoding and decoding are plain numpy and OpenCV (no bpy), so they run on the worker
+thread; only reading and writing the property touches Blender.
+"""
+
+from __future__ import annotations
+
+import base64
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+__all__ = ["PROPERTY", "SavedSuggestion", "decode_mask", "encode_mask", "read_saved",
+           "write_saved", "remove_saved"]
+
+PROPERTY = "autostroke_pending"
+"""Custom property of the Grease Pencil data: a list of saved suggestions."""
+
+
+def encode_mask(mask: np.ndarray) -> str:
+    """(H, W) bool mask -> base64 PNG text."""
+    ok, data = cv2.imencode(".png", np.asarray(mask, np.uint8))
+    if not ok:
+        raise ValueError("The region could not be encoded for saving.")
+    return base64.b64encode(data.tobytes()).decode("ascii")
+
+
+def decode_mask(text: str, shape: tuple[int, int]) -> np.ndarray:
+    """base64 PNG text -> (H, W) bool mask of ``shape`` (an empty mask if it does not fit)."""
+    data = np.frombuffer(base64.b64decode(text.encode("ascii")), np.uint8)
+    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if len(data) else None
+    if img is None or img.shape[:2] != tuple(shape):
+        return np.zeros(shape, bool)
+    return img.astype(bool)
+
+
+@dataclass
+class SavedSuggestion:
+    """What an edit of a pending suggestion needs besides the preview strokes.
+
+    Attributes
+    ----------
+    layer : str, the drawing layer the suggestion belongs to
+    frame : int, the keyframe of that layer's drawing
+    id : str, identifies the suggestion across undo steps
+    exemplar : list of int, the exemplar strokes' signatures
+    params : (spacing, lightness_coeff, gradient_coeff, follow_flow)
+    orientation : float or None, the global frame in radians (None: a field, rebuilt
+        from the flow setting)
+    region, inferred_region : str, base64 PNG masks
+    shape : (H, W) of the reference the masks belong to
+    region_pixels : int, the region's area (for the panel)
+    """
+
+    layer: str
+    frame: int
+    id: str
+    exemplar: list
+    params: tuple
+    orientation: float | None
+    region: str
+    inferred_region: str
+    shape: tuple
+    region_pixels: int = 0
+
+    def to_property(self) -> dict:
+        return {"layer": self.layer, "frame": int(self.frame), "id": self.id,
+                "exemplar": [format(int(s) & 0xFFFFFFFFFFFFFFFF, "016x")
+                             for s in self.exemplar],
+                "params": [float(self.params[0]), float(self.params[1]),
+                           float(self.params[2]), float(bool(self.params[3]))],
+                "orientation": "" if self.orientation is None else repr(float(self.orientation)),
+                "region": self.region, "inferred_region": self.inferred_region,
+                "shape": [int(self.shape[0]), int(self.shape[1])],
+                "region_pixels": int(self.region_pixels)}
+
+    @classmethod
+    def from_property(cls, prop) -> "SavedSuggestion":
+        def sig(text):
+            v = int(text, 16)
+            return v - (1 << 64) if v >= 1 << 63 else v
+
+        p = list(prop["params"])
+        orientation = str(prop.get("orientation", ""))
+        return cls(str(prop["layer"]), int(prop["frame"]), str(prop["id"]),
+                   [sig(str(t)) for t in prop["exemplar"]],
+                   (float(p[0]), float(p[1]), float(p[2]), bool(p[3])),
+                   float(orientation) if orientation else None, str(prop["region"]),
+                   str(prop["inferred_region"]), tuple(int(v) for v in prop["shape"]),
+                   int(prop.get("region_pixels", 0)))
+
+
+def _entries(gp) -> list:
+    value = gp.get(PROPERTY)
+    if value is None:
+        return []
+    return [e.to_dict() if hasattr(e, "to_dict") else dict(e) for e in value]
+
+
+def read_saved(gp, layer: str, frame: int) -> SavedSuggestion | None:
+    """The saved suggestion of ``layer`` at keyframe ``frame``, or None."""
+    for entry in _entries(gp):
+        if entry.get("layer") == layer and int(entry.get("frame", -10**9)) == frame:
+            try:
+                return SavedSuggestion.from_property(entry)
+            except (KeyError, ValueError, TypeError):
+                return None            # an unreadable record is as good as none
+    return None
+
+
+def write_saved(gp, saved: SavedSuggestion) -> None:
+    """Store ``saved``, replacing the record of its layer and frame."""
+    entries = [e for e in _entries(gp)
+               if not (e.get("layer") == saved.layer and int(e.get("frame", 0)) == saved.frame)]
+    entries.append(saved.to_property())
+    gp[PROPERTY] = entries
+
+
+def remove_saved(gp, layer: str, frame: int) -> None:
+    """Forget the saved suggestion of ``layer`` at ``frame`` (nothing if there is none)."""
+    entries = _entries(gp)
+    kept = [e for e in entries
+            if not (e.get("layer") == layer and int(e.get("frame", 0)) == frame)]
+    if len(kept) != len(entries):
+        if kept:
+            gp[PROPERTY] = kept
+        else:
+            del gp[PROPERTY]

@@ -1,0 +1,83 @@
+"""View toggles: canvas / reference / drawing, and the manual / autocompleted view.
+
+Neither changes a stroke: the first hides objects, the second shows copies of the strokes
+on tinted display layers and hides the drawing layers while it is on.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import gp_adapter as gpa
+from .live import ControllerError, is_helper_layer
+
+__all__ = ["KIND_VIEW_LAYERS", "VIEWS", "kind_view", "switch_view", "restore_kind_views"]
+
+KIND_VIEW_LAYERS = {gpa.KIND_MANUAL: ("Autostroke View: Manual", (0.0, 0.0, 0.0)),
+                    gpa.KIND_AUTOCOMPLETED: ("Autostroke View: Autocompleted",
+                                             (0.9, 0.05, 0.05))}
+HIDDEN_KEY = "autostroke_view_hidden"
+"""Custom property of the Grease Pencil data: the layers the kind view hid."""
+VIEWS = ("CANVAS", "REFERENCE", "DRAWING")
+
+
+def restore_kind_views(gp) -> None:
+    """Remove the display layers and show the layers they hid (turning the view off)."""
+    for name, _ in KIND_VIEW_LAYERS.values():
+        layer = gp.layers.get(name)
+        if layer is not None:
+            gp.layers.remove(layer)
+    for name in gp.get(HIDDEN_KEY, []):
+        layer = gp.layers.get(name)
+        if layer is not None:
+            layer.hide = False
+    if HIDDEN_KEY in gp:
+        del gp[HIDDEN_KEY]
+
+
+def kind_view(obj, frame: int, enable: bool) -> int:
+    """Show manual strokes black and autocompleted ones red, changing no stroke.
+
+    On: copies of the strokes go to two tinted, locked display layers and the drawing
+    layers are hidden.  Off: the display layers go and the hidden layers come back.
+    Returns the number of strokes shown.
+    """
+    gp = obj.data
+    restore_kind_views(gp)                      # always start from clean
+    if not enable:
+        return 0
+    active = gp.layers.active
+    sources = [layer for layer in gp.layers if not is_helper_layer(layer.name)
+               and not layer.hide]
+    shown = 0
+    for kind, (name, tint) in KIND_VIEW_LAYERS.items():
+        view = gp.layers.new(name, set_active=False)
+        view.tint_color, view.tint_factor, view.use_lights = tint, 1.0, False
+        target = view.frames.new(frame).drawing
+        for layer in sources:
+            d = gpa.drawing_at(layer, frame)
+            if d is None:
+                continue
+            idx = np.flatnonzero(gpa.stroke_kinds(d) == kind)
+            if len(idx):
+                shown += gpa.append_strokes(target, gpa.read_drawing(d).take(idx)).size
+        view.lock = True
+    for layer in sources:
+        layer.hide = True
+    gp[HIDDEN_KEY] = [layer.name for layer in sources]
+    if active is not None:
+        gp.layers.active = active
+    return shown
+
+
+def switch_view(obj, view: str | None = None) -> str:
+    """Canvas (both), reference only, drawing only; without ``view``, the next one."""
+    settings = obj.autostroke
+    ref = settings.reference
+    if ref is None:
+        raise ControllerError("Set a reference image first.")
+    view = view or VIEWS[(VIEWS.index(settings.view) + 1) % len(VIEWS)]
+    obj.hide_viewport = view == "REFERENCE"
+    ref.hide_viewport = view == "DRAWING"
+    settings.view = view
+    return view
