@@ -192,22 +192,62 @@ class Job:
 # ---- worker-thread state -------------------------------------------------------------------
 
 class WorkerSession:
-    """One record's core session and what it needs, touched on the worker thread only."""
+    """One record's core session and what it needs, touched on the worker thread only.
 
-    def __init__(self, reference):
-        self.ac = core.Autocompleter(reference)
+    The history is kept from the first stroke on; the ``core.Autocompleter`` is made when
+    first needed, once the reference is analysed, so recording strokes never waits for
+    (or fails with) the reference.
+    """
+
+    def __init__(self, reference_source):
+        self._reference_source = reference_source
+        self._ac = None
+        self._strokes: list = []
+        self._auto: list[bool] = []
+        self._accepted_upto = 0
         self.sigs: list[int] = []
         self.suggestions: OrderedDict[str, tuple] = OrderedDict()
 
+    @property
+    def ac(self):
+        if self._ac is None:
+            ac = core.Autocompleter(self._reference_source())
+            for stroke, auto in zip(self._strokes, self._auto):
+                ac.add_existing(stroke, autocompleted=auto)
+            ac.accepted_upto = self._accepted_upto
+            self._ac, self._strokes, self._auto = ac, [], []
+        return self._ac
+
     def add(self, strokes, sigs, auto) -> None:
-        for stroke, a in zip(strokes, auto):
-            self.ac.add_existing(stroke, autocompleted=bool(a))
+        auto = [bool(a) for a in auto]
+        if self._ac is None:
+            self._strokes.extend(strokes)
+            self._auto.extend(auto)
+        else:
+            for stroke, a in zip(strokes, auto):
+                self._ac.add_existing(stroke, autocompleted=a)
         self.sigs.extend(int(s) for s in sigs)
+        if any(auto):
+            # strokes before the newest accepted ones never chain with later strokes
+            self.set_accepted_upto(len(self.sigs) - len(auto) + max(
+                i for i, a in enumerate(auto) if a) + 1)
+
+    def set_accepted_upto(self, index: int) -> None:
+        if self._ac is None:
+            self._accepted_upto = index
+        else:
+            self._ac.accepted_upto = index
 
     def remove(self, indices) -> None:
-        self.ac.suggestion = None          # shared suggestions are never renumbered in place
-        self.ac.remove_strokes(indices)
         gone = set(int(i) for i in indices)
+        if self._ac is None:
+            keep = [i for i in range(len(self.sigs)) if i not in gone]
+            self._accepted_upto = sum(1 for i in keep if i < self._accepted_upto)
+            self._strokes = [self._strokes[i] for i in keep]
+            self._auto = [self._auto[i] for i in keep]
+        else:
+            self._ac.suggestion = None     # shared suggestions are never renumbered in place
+            self._ac.remove_strokes(sorted(gone))
         self.sigs = [s for i, s in enumerate(self.sigs) if i not in gone]
 
     def register(self, sug, sigs: np.ndarray) -> str:
@@ -308,8 +348,9 @@ class Controller:
             self._map_key = key
         return self._map
 
-    def _ensure_reference(self, ref_obj) -> None:
-        """Load and analyse the reference's image on the worker when it is new."""
+    def _ensure_reference(self, ref_obj, restart: bool = False) -> None:
+        """Load and analyse the reference's image on the worker when it is new (or, with
+        ``restart``, when its analysis was cancelled)."""
         image = image_of(ref_obj)
         if image is None:
             raise ControllerError(f"{ref_obj.name!r} shows no image; set an image empty or "
@@ -317,17 +358,20 @@ class Controller:
         key = (image.name, image.filepath, image.source, tuple(image.size))
         if key == self._ref_key:
             fut = self._ref_future
-            if fut is not None and fut.done() and not fut.cancelled():
-                exc = fut.exception()
-                if isinstance(exc, ValueError):
-                    raise ControllerError(str(exc))
-            return
+            exc = fut.exception() if fut is not None and fut.done() else None
+            if isinstance(exc, core.worker.Cancelled) and restart:
+                pass                              # cancelled: a new stroke starts it again
+            elif isinstance(exc, ValueError):
+                raise ControllerError(str(exc))
+            else:
+                return
         path = image_file(image)
         try:
             pixels = None if path is not None else image_pixels(image)
         except UnusableReference as exc:
             raise ControllerError(str(exc)) from exc
-        self.reset_records()
+        if key != self._ref_key:
+            self.reset_records()
         token = core.worker.CancelToken()
         w, h = image.size
 
@@ -452,16 +496,8 @@ class Controller:
         key = record.key
 
         def add():
-            session = self.worker_sessions.get(key)
-            if session is None:
-                session = self.worker_sessions[key] = WorkerSession(self._reference())
-            strokes = core_strokes(buf, placement.pixels(buf.positions()))
-            session.add(strokes, sigs, auto)
-            # strokes before the newest accepted ones never chain with later strokes
-            if np.any(auto):
-                session.ac.accepted_upto = len(session.ac.history) - len(auto) + \
-                    int(np.flatnonzero(auto)[-1]) + 1
-            return None
+            session = self._session(key)
+            session.add(core_strokes(buf, placement.pixels(buf.positions())), sigs, auto)
 
         self._submit(key, None, "", add)
 
@@ -523,6 +559,7 @@ class Controller:
     def request_suggestion(self, obj, layer, record: Record, ref_obj, *,
                            auto_colour=False) -> None:
         """Ask the worker for a suggestion from the record's history (newest wins)."""
+        self._ensure_reference(ref_obj, restart=True)
         placement = self.placement(obj, layer, record, ref_obj)
         key = record.key
 
@@ -573,8 +610,8 @@ class Controller:
 
     def _session(self, key) -> WorkerSession:
         session = self.worker_sessions.get(key)
-        if session is None:                    # a drawing with no stroke yet
-            session = self.worker_sessions[key] = WorkerSession(self._reference())
+        if session is None:
+            session = self.worker_sessions[key] = WorkerSession(self._reference)
         return session
 
     def _empty_result(self, note: str) -> SuggestionResult:
@@ -698,8 +735,6 @@ class Controller:
             if job.token is not None and not job.future.done():
                 job.token.cancel()
                 any_busy = True
-        if any_busy and self._ref_future is not None and not self._ref_future.done():
-            self._ref_key = None                  # a cancelled analysis restarts next time
         return any_busy
 
     def _apply_suggestion(self, obj, key, result: SuggestionResult) -> None:
@@ -862,7 +897,9 @@ class Controller:
                                   "strokes first.")
         if layer.lock:
             raise ControllerError(f"The layer {layer.name!r} is locked; unlock it to accept.")
-        chosen = np.flatnonzero(gpa.selected_strokes(preview, missing=False)) \
+        # the preview is written with nothing selected; Blender drops the attribute when
+        # the artist selects everything, which then means all
+        chosen = np.flatnonzero(gpa.selected_strokes(preview)) \
             if only_selected else np.arange(count)
         if only_selected and len(chosen) == 0:
             raise ControllerError("No suggested stroke is selected; select some with lasso or "
@@ -901,7 +938,6 @@ class Controller:
             else:                                  # strokes the artist edited: read them
                 strokes = core_strokes(buf, placement.pixels(buf.positions()))
                 session.add(strokes, moved_sigs, np.ones(len(strokes), bool))
-                session.ac.accepted_upto = len(session.ac.history)
 
         self._submit(key, None, "", remember)
         self._cancel_record(record)

@@ -1,0 +1,481 @@
+"""The live workflow as the artist works it, through the watcher's own path.
+
+Each test starts the watcher, draws, lets ticks and the worker run (``Artist.settle``),
+then edits, selects in Edit mode, changes frame or layer, erases, undoes, saves and
+reloads, disables and enables, the way a session goes.  One test per problem found when
+the add-on was tried as a new user would (the numbers of the live-workflow issue).
+"""
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.blender
+
+bpy = pytest.importorskip("bpy")
+
+from autostroke_addon import actions, live  # noqa: E402
+from autostroke_addon import gp_adapter as gpa  # noqa: E402
+from autostroke_addon.live import ControllerError, preview_layer_name  # noqa: E402
+from tests.blender_scene import Artist, hatch_disk, make_scene  # noqa: E402
+from tests.scenes import hatch_row, line_stroke  # noqa: E402
+
+
+@pytest.fixture()
+def scene(bpy_clean, tmp_path):
+    return make_scene(bpy_clean, tmp_path)
+
+
+@pytest.fixture()
+def artist(scene):
+    obj = scene[0]
+    return Artist(bpy, obj).start()
+
+
+def hatch(artist, strokes) -> str:
+    """Draw strokes one after another, the watcher looking after each."""
+    for stroke in strokes:
+        artist.draw([stroke])
+        artist.tick()
+    return artist.settle()
+
+
+def suggested_on(artist, strokes=None, at_least: int = 50) -> int:
+    hatch(artist, strokes or hatch_disk())
+    n = artist.suggested()
+    assert n > at_least
+    return n
+
+
+def square_hatch(n=6):
+    return hatch_row((165, 75), 0.0, n, 6.0, 10)
+
+
+def drawing_of(artist, layer="Lines", frame=1):
+    return gpa.drawing_at(artist.obj.data.layers[layer], frame)
+
+
+# ---- 1. edits while the watcher runs --------------------------------------------------------
+
+def test_1_sliders_and_edits_act_on_the_watchers_own_suggestion(artist):
+    n = suggested_on(artist)
+    ctl = live.existing_controller(artist.obj)
+    artist.obj.autostroke.spacing = 16.0           # the slider: regenerates on the worker
+    assert artist.tick().startswith("Regenerating")
+    artist.settle()
+    assert artist.suggested() < 0.3 * n
+    for _ in range(5):                             # later ticks leave the slider alone
+        artist.tick()
+    assert artist.obj.autostroke.spacing == pytest.approx(16.0)
+    assert live.existing_controller(artist.obj) is ctl      # nothing replaced it
+    before = artist.status()["region_pixels"]
+    assert bpy.ops.autostroke.expand_region(width=8.0) == {"FINISHED"}
+    artist.settle()
+    assert artist.status()["region_pixels"] > before
+    assert artist.obj.autostroke.spacing == pytest.approx(16.0)
+
+
+# ---- 2. accept selected honours an Edit-mode selection ------------------------------------------
+
+def test_2_accept_selected_takes_the_edit_mode_selection(artist):
+    n = suggested_on(artist)
+    bpy.ops.object.mode_set(mode="EDIT")
+    bpy.ops.grease_pencil.select_all(action="DESELECT")
+    with pytest.raises(RuntimeError, match="No suggested stroke is selected"):
+        bpy.ops.autostroke.accept_selected()
+    assert artist.suggested() == n                 # nothing lost by the refusal
+    bpy.ops.grease_pencil.select_all(action="SELECT")   # reaches the preview layer too
+    assert gpa.selected_strokes(artist.preview()).all()
+    keep = np.zeros(n, bool)
+    keep[::4] = True
+    gpa.select_strokes(artist.preview(), keep)
+    assert bpy.ops.autostroke.accept_selected() == {"FINISHED"}
+    bpy.ops.object.mode_set(mode="OBJECT")
+    kinds = gpa.stroke_kinds(drawing_of(artist))
+    assert (kinds == gpa.KIND_AUTOCOMPLETED).sum() == keep.sum()
+    assert artist.suggested() == 0
+
+
+# ---- 3. frames never mix ------------------------------------------------------------------------
+
+def test_3_accept_on_a_later_frame_goes_into_the_drawing_shown_there(artist):
+    n = suggested_on(artist)
+    bpy.context.scene.frame_set(10)                # no keyframe: frame 1's drawing shows
+    assert artist.suggested() == n and actions.has_pending(artist.obj, 10)
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    layer = artist.obj.data.layers["Lines"]
+    assert [f.frame_number for f in layer.frames] == [1]       # no keyframe made at 10
+    assert gpa.stroke_count(gpa.drawing_at(layer, 10)) == 6 + n    # nothing hidden
+
+
+def test_3_an_empty_keyframe_shows_no_other_frames_suggestion(artist):
+    n = suggested_on(artist)
+    layer = artist.obj.data.layers["Lines"]
+    layer.frames.new(5)
+    bpy.context.scene.frame_set(5)
+    artist.settle()
+    assert artist.suggested() == 0 and not actions.has_pending(artist.obj, 5)
+    with pytest.raises(ControllerError, match="no suggestion to accept"):
+        actions.accept(artist.obj, 5)
+    assert gpa.stroke_count(gpa.drawing_at(layer, 5)) == 0
+    # drawing there starts that keyframe's own record
+    m = suggested_on(artist, square_hatch(), at_least=20)
+    bpy.context.scene.frame_set(1)
+    artist.settle()
+    assert artist.suggested() == n                 # frame 1's suggestion is still its own
+    bpy.context.scene.frame_set(5)
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    assert gpa.stroke_count(gpa.drawing_at(layer, 5)) == 6 + m
+    assert gpa.stroke_count(gpa.drawing_at(layer, 1)) == 6
+
+
+# ---- 4. layers never mix ------------------------------------------------------------------------
+
+def test_4_each_layer_keeps_its_own_suggestion(artist):
+    obj = artist.obj
+    n_a = suggested_on(artist)
+    b = obj.data.layers.new("B")
+    b.frames.new(1)
+    obj.data.layers.active = b
+    hatch(artist, square_hatch())
+    n_b = artist.suggested("B")
+    assert n_b > 20 and artist.suggested("Lines") == n_a
+    obj.data.layers.active = obj.data.layers["Lines"]
+    artist.settle()
+    assert artist.status()["suggested"] == n_a
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    assert gpa.stroke_count(drawing_of(artist, "Lines")) == 6 + n_a
+    assert gpa.stroke_count(drawing_of(artist, "B")) == 6          # B untouched
+    assert artist.suggested("B") == n_b                             # and still pending
+    obj.data.layers.active = obj.data.layers["B"]
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    assert gpa.stroke_count(drawing_of(artist, "B")) == 6 + n_b
+
+
+# ---- 5. no traceback from an automatic step ------------------------------------------------------
+
+def test_5_a_stroke_off_the_row_never_reaches_the_artist_as_a_traceback(artist):
+    suggested_on(artist)
+    artist.draw([line_stroke((150, 40), 1.2, 14)])
+    status = artist.settle()
+    assert isinstance(status, str)
+    try:
+        result = bpy.ops.autostroke.suggest()
+    except RuntimeError as exc:                    # an error report: one sentence of ours
+        assert "Traceback" not in str(exc) and "Python script error" not in str(exc)
+    else:
+        assert result == {"FINISHED"}
+
+
+def test_5_an_internal_error_is_a_sentence_and_the_watcher_goes_on(artist, capsys):
+    suggested_on(artist)
+    ctl = live.existing_controller(artist.obj)
+    record = ctl.records[("Lines", 1)]
+    ctl.edit(artist.obj, artist.layer(), record, artist.obj.autostroke.reference,
+             lambda session: 1 / 0, "Breaking")
+    status = artist.settle()
+    assert "ZeroDivisionError" in status and "system console" in status
+    assert "ZeroDivisionError" in capsys.readouterr().err      # the details are printed
+    artist.draw(hatch_row((80, 85), np.pi / 4, 8, 6.0, 10)[6:7])
+    assert artist.settle().endswith("strokes suggested")
+
+
+# ---- 6. erasing exemplar strokes ---------------------------------------------------------------
+
+def test_6_erasing_the_exemplar_withdraws_the_suggestion_at_once(artist):
+    suggested_on(artist)
+    gpa.remove_strokes(drawing_of(artist), [0, 1, 2, 3, 4])
+    bpy.context.view_layer.update()
+    artist.tick()                                   # no waiting: withdrawn on this tick
+    assert artist.suggested() == 0 and artist.status()["suggested"] == 0
+    artist.settle()
+    assert artist.suggested() == 0                  # one stroke left: nothing repeats
+    with pytest.raises(ControllerError, match="no suggestion to accept"):
+        actions.accept(artist.obj, 1)
+    assert gpa.stroke_count(drawing_of(artist)) == 1
+
+
+def test_6_erasing_some_exemplar_strokes_suggests_from_the_rest(artist):
+    suggested_on(artist)
+    gpa.remove_strokes(drawing_of(artist), [0, 1])
+    bpy.context.view_layer.update()
+    artist.settle()
+    assert artist.suggested() > 50
+    ctl = live.existing_controller(artist.obj)
+    assert len(ctl.records[("Lines", 1)].pending.suggestion.exemplar) == 4
+
+
+# ---- 7. a file that is not an image ------------------------------------------------------------
+
+def test_7_a_file_that_is_not_an_image_is_refused_and_adds_nothing(bpy_clean, tmp_path):
+    from tests.blender_scene import new_drawing
+
+    obj, _ = new_drawing(bpy)
+    fake = tmp_path / "notes.png"
+    fake.write_text("not an image")
+    text = tmp_path / "notes.txt"
+    text.write_text("not an image")
+    before = ({o.name for o in bpy.data.objects}, {i.name for i in bpy.data.images})
+    with pytest.raises(RuntimeError, match="could not read 'notes.png' as an image"):
+        bpy.ops.autostroke.set_reference(filepath=str(fake))
+    with pytest.raises(RuntimeError, match="'notes.txt' is not an image file"):
+        bpy.ops.autostroke.set_reference(filepath=str(text))
+    after = ({o.name for o in bpy.data.objects}, {i.name for i in bpy.data.images})
+    assert after == before and obj.autostroke.reference is None
+
+
+# ---- 8. a rotated reference plane ---------------------------------------------------------------
+
+def _independent_pixel(plane, world_points, sight):
+    """Reference pixels seen along ``sight``, from Blender's own data (no ReferenceMap)."""
+    from mathutils import Vector, geometry
+
+    mw = plane.matrix_world
+    normal = (mw.to_3x3().inverted().transposed() @ Vector((0, 0, 1))).normalized()
+    co = np.array([v.co[:] for v in plane.data.vertices])
+    lo, hi = co[:, :2].min(0), co[:, :2].max(0)
+    w, h = plane.active_material.node_tree.nodes["Image Texture"].image.size
+    out = []
+    for p in world_points:
+        p = Vector(p)
+        hit = geometry.intersect_line_plane(p, p + Vector(sight), mw.translation, normal)
+        local = mw.inverted() @ hit
+        u, v = (local.x - lo[0]) / (hi[0] - lo[0]), (local.y - lo[1]) / (hi[1] - lo[1])
+        out.append((u * w, (1 - v) * h))
+    return np.array(out)
+
+
+def test_8_suggestions_lie_on_the_drawing_plane_over_the_pixels_seen(scene):
+    import mathutils
+
+    obj, layer, disk, *_ = scene
+    plane = obj.autostroke.reference
+    plane.matrix_world = (mathutils.Matrix.Rotation(np.radians(30), 4, "Z")
+                          @ plane.matrix_world)
+    obj.rotation_euler = (0.0, 0.0, np.radians(10))     # the GP object turned too
+    layer.translation = (0.1, 0.0, -0.05)
+    bpy.context.view_layer.update()
+    artist = Artist(bpy, obj).start()
+    suggested_on(artist)
+    l2w = np.array(obj.matrix_world) @ np.array(layer.matrix_local)
+    normal = l2w[:3, :3] @ np.array([0.0, 1.0, 0.0])   # the drawing plane's normal
+    pos = gpa.read_drawing(artist.preview()).positions()
+    np.testing.assert_allclose(pos[:, 1], 0.0, atol=1e-5)   # on the drawing plane
+    world = pos @ l2w[:3, :3].T + l2w[:3, 3]
+    pix = _independent_pixel(plane, world, normal)
+    inside = disk[np.clip(pix[:, 1].astype(int), 0, 255), np.clip(pix[:, 0].astype(int), 0, 255)]
+    assert inside.mean() > 0.97
+    # the artist's strokes read back at the pixels they were drawn over
+    ctl = live.existing_controller(obj)
+    history = ctl.worker_sessions[("Lines", 1)].ac.history
+    drawn = np.concatenate([s.points for s in hatch_disk()])
+    np.testing.assert_allclose(np.concatenate([s.points for s in history]), drawn, atol=1e-3)
+
+
+def test_8_a_reference_from_file_faces_a_rotated_drawing(bpy_clean, tmp_path):
+    import cv2
+
+    from tests.blender_scene import new_drawing
+
+    obj, _ = new_drawing(bpy)
+    obj.rotation_euler = (0.2, 0.0, 0.6)
+    bpy.context.view_layer.update()
+    path = tmp_path / "ref.png"
+    cv2.imwrite(str(path), np.full((64, 96, 3), 128, np.uint8))
+    assert bpy.ops.autostroke.set_reference(filepath=str(path)) == {"FINISHED"}
+    plane = obj.autostroke.reference
+    gp_normal = np.array(obj.matrix_world.to_3x3()) @ np.array([0.0, 1.0, 0.0])
+    plane_normal = np.array(plane.matrix_world.to_3x3()) @ np.array([0.0, 0.0, 1.0])
+    np.testing.assert_allclose(np.abs(np.dot(gp_normal, plane_normal)), 1.0, atol=1e-6)
+    offset = np.array(plane.matrix_world.translation) - np.array(obj.matrix_world.translation)
+    assert np.dot(offset, gp_normal) == pytest.approx(actions.REFERENCE_GAP)
+
+
+# ---- 9. long work off the main thread, and cancellable --------------------------------------------
+
+def test_9_the_first_analysis_runs_on_the_worker_and_esc_cancels_it(bpy_clean, tmp_path):
+    import cv2
+
+    from tests.blender_scene import new_drawing
+
+    big = np.full((3000, 4000, 3), 200, np.uint8)
+    cv2.circle(big, (2000, 1500), 900, (40, 60, 200), -1)
+    path = tmp_path / "big.png"
+    cv2.imwrite(str(path), big)
+    obj, layer = new_drawing(bpy)
+    bpy.ops.autostroke.set_reference(filepath=str(path))
+    artist = Artist(bpy, obj).start()
+    artist.draw([line_stroke((2000, 1500), 0.8, 60)])
+    status = artist.tick()
+    assert status.startswith("Analysing the reference (4000 x 3000)")
+    ctl = live.existing_controller(obj)
+    assert ctl.cancel()                           # what Esc does while something computes
+    artist.settle()
+    assert obj.name in live.WATCHING              # the watcher keeps going
+    artist.draw([line_stroke((2040, 1540), 0.8, 60)])
+    assert artist.tick().startswith("Analysing the reference")   # and starts over
+
+
+# ---- 10. saved state tells the truth --------------------------------------------------------------
+
+def test_10_the_watch_flag_does_not_survive_a_reload(artist, tmp_path):
+    suggested_on(artist)
+    assert artist.status()["running"]
+    path = str(tmp_path / "watching.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    obj = bpy.data.objects["Drawing"]
+    assert not actions.panel_status(obj, 1)["running"]
+    assert "running" not in obj.autostroke.bl_rna.properties.keys()
+
+
+# ---- 11. a reopened file's suggestion can be edited ------------------------------------------------
+
+def test_11_after_reopening_the_suggestion_is_editable(artist, tmp_path):
+    n = suggested_on(artist)
+    path = str(tmp_path / "pending.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    obj = bpy.data.objects["Drawing"]
+    bpy.context.view_layer.objects.active = obj
+    artist = Artist(bpy, obj).start()
+    artist.settle()
+    status = artist.status()
+    assert status["suggested"] == n and status["exemplar"] == 6
+    region = status["region_pixels"]
+    assert bpy.ops.autostroke.expand_region(width=8.0) == {"FINISHED"}
+    artist.settle()
+    assert artist.status()["region_pixels"] > region
+    obj.autostroke.spacing = 14.0                  # the slider works too
+    artist.settle()
+    assert 0 < artist.suggested() < 0.5 * n
+    assert bpy.ops.autostroke.regenerate() == {"FINISHED"}
+
+
+# ---- 12. disable and enable --------------------------------------------------------------------
+
+def test_12_disabling_keeps_the_pending_suggestion_and_the_panel_true(artist):
+    import autostroke_addon
+
+    n = suggested_on(artist)
+    autostroke_addon.unregister()
+    try:
+        assert preview_layer_name("Lines") in [l.name for l in artist.obj.data.layers]
+    finally:
+        autostroke_addon.register()
+    obj = artist.obj
+    status = actions.panel_status(obj, 1)
+    assert status["suggested"] == n and status["exemplar"] == 6 and not status["running"]
+    assert bpy.ops.autostroke.expand_region(width=4.0) == {"FINISHED"}
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    assert gpa.stroke_count(drawing_of(Artist(bpy, obj))) > 6 + n
+
+
+# ---- 13. no stray suggestion after an accept ---------------------------------------------------------
+
+def test_13_a_first_stroke_in_a_new_region_does_not_join_the_old_exemplar(artist):
+    suggested_on(artist)
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    artist.settle()
+    artist.draw(square_hatch(1))                   # far away, on the square
+    artist.settle()
+    assert artist.suggested() == 0
+    artist.draw(square_hatch(2)[1:])               # a second one there: a repetition
+    artist.settle()
+    assert artist.suggested() > 20
+    record = live.existing_controller(artist.obj).records[("Lines", 1)]
+    assert len(record.pending.suggestion.exemplar) == 2
+
+
+# ---- 14. the interface says what things do ----------------------------------------------------------
+
+def test_14_every_operator_property_and_enum_item_is_described(bpy_clean):
+    missing = []
+    for name in dir(bpy.ops.autostroke):
+        rna = getattr(bpy.ops.autostroke, name).get_rna_type()
+        if not rna.description:
+            missing.append(name)
+        for prop in rna.properties:
+            if prop.identifier == "rna_type" or prop.is_hidden:
+                continue
+            if not prop.description:
+                missing.append(f"{name}.{prop.identifier}")
+            if prop.type == "ENUM":
+                missing += [f"{name}.{prop.identifier}.{item.identifier}"
+                            for item in prop.enum_items if not item.description]
+    settings = bpy.types.Object.bl_rna.properties["autostroke"].fixed_type
+    missing += [p.identifier for p in settings.properties
+                if p.identifier not in ("rna_type", "name") and not p.description]
+    assert missing == []
+
+
+def test_14_actions_grey_out_without_a_suggestion(scene):
+    for name in ("accept", "accept_selected", "reject", "regenerate", "expand_region",
+                 "edit_region", "bend_orientation"):
+        assert not getattr(bpy.ops.autostroke, name).poll(), name
+    assert bpy.ops.autostroke.suggest.poll()
+
+
+def test_14_the_preview_colour_contrasts_with_the_reference(bpy_clean, tmp_path):
+    import cv2
+
+    from tests.blender_scene import new_drawing
+
+    warm = np.full((128, 128, 3), (30, 120, 240), np.uint8)      # orange (BGR)
+    cv2.circle(warm, (64, 64), 40, (20, 90, 200), -1)
+    path = tmp_path / "warm.png"
+    cv2.imwrite(str(path), warm)
+    obj, layer = new_drawing(bpy)
+    bpy.ops.autostroke.set_reference(filepath=str(path))
+    artist = Artist(bpy, obj).start()
+    hatch(artist, hatch_row((50, 50), np.pi / 4, 6, 5.0, 8))
+    tint = np.array(obj.data.layers[preview_layer_name("Lines")].tint_color)
+    mean = warm[:, :, ::-1].reshape(-1, 3).mean(axis=0) / 255
+    assert np.linalg.norm(tint - mean) > 0.8
+
+
+# ---- undo and redo, the way the artist presses them ------------------------------------------------
+
+def test_undo_and_redo_of_an_accept_keep_the_record_true(artist):
+    n = suggested_on(artist)
+    bpy.ops.ed.undo_push(message="suggested")
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    bpy.ops.ed.undo_push(message="accepted")
+    artist.settle()
+    bpy.ops.ed.undo()
+    artist.settle()
+    assert gpa.stroke_count(drawing_of(artist)) == 6 and artist.suggested() == n
+    assert artist.status()["exemplar"] == 6
+    assert bpy.ops.autostroke.expand_region(width=6.0) == {"FINISHED"}   # editable again
+    artist.settle()
+    assert artist.suggested() > n
+    bpy.ops.ed.undo_push(message="expanded")
+    bpy.ops.ed.undo()
+    bpy.ops.ed.redo()
+    artist.settle()
+    assert artist.suggested() > n
+    assert gpa.stroke_count(drawing_of(artist)) == 6                  # never hidden
+
+
+def test_a_session_of_strokes_accepts_and_erases_never_changes_the_artists_strokes(artist):
+    obj = artist.obj
+    suggested_on(artist)
+    own = gpa.read_drawing(drawing_of(artist)).positions().copy()
+    bpy.ops.autostroke.accept()
+    artist.settle()
+    suggested_on(artist, square_hatch(), at_least=20)
+    bpy.ops.autostroke.reject()
+    drawing = drawing_of(artist)
+    kinds = gpa.stroke_kinds(drawing)
+    auto = np.flatnonzero(kinds == gpa.KIND_AUTOCOMPLETED)
+    gpa.remove_strokes(drawing, auto[:10])          # the artist erases a few accepted ones
+    bpy.context.view_layer.update()
+    artist.settle()
+    buf = gpa.read_drawing(drawing_of(artist))
+    manual = np.flatnonzero(gpa.stroke_kinds(drawing_of(artist)) == gpa.KIND_MANUAL)
+    np.testing.assert_array_equal(buf.take(manual[:6]).positions(), own)
+    assert len(manual) == 12
+    ctl = live.existing_controller(obj)
+    record = ctl.records[("Lines", 1)]
+    assert len(record.sigs) == buf.count
+    assert len(ctl.worker_sessions[("Lines", 1)].ac.history) == buf.count
