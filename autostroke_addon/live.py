@@ -49,8 +49,11 @@ PREVIEW_PREFIX = "Autostroke Preview: "
 """Each drawing layer's suggestions live in a layer named this plus the layer's name."""
 VIEW_PREFIX = "Autostroke View"
 """Display layers of the manual/autocompleted view start with this."""
-RECENT_SUGGESTIONS = 8
+RECENT_SUGGESTIONS = 4
 """Suggestions a record remembers, so undo can bring back an earlier one without work."""
+WORKER_SUGGESTIONS = 2 * RECENT_SUGGESTIONS
+"""The worker remembers more, so the last reference to an old suggestion (thousands of
+strokes to free) is dropped on the worker, never on the main thread."""
 
 WATCHING: set[str] = set()
 """Names of the objects a running watcher follows (runtime only: never saved in a file)."""
@@ -253,7 +256,7 @@ class WorkerSession:
     def register(self, sug, sigs: np.ndarray) -> str:
         sid = uuid.uuid4().hex
         self.suggestions[sid] = (sug, np.asarray(sigs, np.int64))
-        while len(self.suggestions) > RECENT_SUGGESTIONS:
+        while len(self.suggestions) > WORKER_SUGGESTIONS:
             self.suggestions.popitem(last=False)
         return sid
 

@@ -1,11 +1,20 @@
-"""Benchmark of the add-on in headless Blender: from a new stroke to suggestions on screen.
+"""Benchmark of the add-on in headless Blender, driven the way the watcher runs it.
 
-Run with ``python build.py bench blender``.  For about 1,000 and 5,000 suggested strokes,
-times the three steps of the watcher separately: *read* (the drawing into core strokes, on
-the main thread), *core* (inference and synthesis, on the worker thread) and *write* (the
-suggestion into the preview layer, on the main thread).  Target: read + write under 16 ms
-for 5,000 strokes, so drawing never stutters.  The layer already holds 5,000 accepted
-strokes, as it does late in a session.  Writes ``bench/results/blender.json``.
+Run with ``python build.py bench blender``.  Every case starts the watcher, draws strokes
+one at a time and runs watcher ticks (the modal's TIMER step, every 0.1 s as in Blender)
+while the worker computes.  What is timed is the main thread: each tick, and each operator
+the artist triggers.  Target: no tick over 16 ms, so drawing never stutters.
+
+Cases:
+- *first stroke, 6000 x 4000*: the watcher's first look at a large reference (its analysis
+  runs on the worker), through the stroke that triggers a suggestion;
+- *suggest ~1,000 / ~5,000*: a layer that already holds 5,000 strokes; the stroke that
+  triggers the suggestion, up to the suggestion written in the preview;
+- *regenerate ~5,000*: the spacing slider moved, up to the new suggestion written;
+- *accept ~5,000*: the Accept operator and the ticks after it.
+
+The image of the large reference is loaded before timing, as it is once it shows in the
+viewport.  Writes ``bench/results/blender.json``.
 """
 
 from __future__ import annotations
@@ -27,87 +36,179 @@ os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="autostr
 import bpy  # noqa: E402
 
 import autostroke_addon  # noqa: E402
-from autostroke_addon import gp_adapter as gpa  # noqa: E402
-from autostroke_addon import operators  # noqa: E402
-from autostroke_addon.controller import drawing_at, preview_layer  # noqa: E402
-from autostroke_addon.reference_map import layer_to_world  # noqa: E402
-from bench.machine import describe_machine  # noqa: E402
-from tests.blender_scene import draw_strokes, new_drawing  # noqa: E402
+from autostroke_addon import actions, live  # noqa: E402
+from bench.machine import describe_machine, peak_rss_mb  # noqa: E402
+from tests.blender_scene import Artist, new_drawing  # noqa: E402
 from tests.scenes import hatch_row, line_stroke  # noqa: E402
 
-REPEATS = 9
+TICK = 0.1
+"""Seconds between watcher ticks (the modal's timer)."""
+REPEATS = 5
 
 
-def scene(size: int, spacing: float, tmp: Path):
-    img = np.full((size, size, 3), 220, np.uint8)
-    img[20:size - 20, 20:size - 20] = (70, 110, 170)
-    path = tmp / f"ref_{size}.png"
+class TimedArtist(Artist):
+    """An artist whose every tick is timed on the main thread."""
+
+    def __init__(self, obj):
+        super().__init__(bpy, obj)
+        self.ticks: list[float] = []
+
+    def timed_tick(self) -> str:
+        t0 = time.perf_counter()
+        status = self.tick()
+        self.ticks.append(time.perf_counter() - t0)
+        return status
+
+    def wait_for_worker(self, timeout: float = 120.0) -> float:
+        """Ticks every TICK seconds until the worker is idle; returns the wall time."""
+        start = time.perf_counter()
+        ctl = live.existing_controller(self.obj)
+        while time.perf_counter() - start < timeout:
+            self.timed_tick()
+            if not ctl.jobs:
+                return time.perf_counter() - start
+            time.sleep(TICK)
+        raise RuntimeError("the worker did not finish")
+
+    def stroke(self, stroke) -> None:
+        self.draw([stroke])
+        self.timed_tick()
+
+
+def reference_scene(tmp: Path, width: int, height: int, box, name: str):
+    img = np.full((height, width, 3), 220, np.uint8)
+    x0, y0, x1, y1 = box
+    img[y0:y1, x0:x1] = (70, 110, 170)
+    path = tmp / f"{name}.png"
     cv2.imwrite(str(path), img[:, :, ::-1])
     bpy.ops.wm.read_factory_settings(use_empty=True)
     obj, layer = new_drawing(bpy, materials=("Ink",))
     bpy.ops.autostroke.set_reference(filepath=str(path))
+    image = live.image_of(obj.autostroke.reference)
+    assert image.size[0] == width                  # loaded, as when shown in the viewport
+    return obj, layer
+
+
+def summary(ticks) -> dict:
+    t = 1e3 * np.asarray(ticks)
+    return {"ticks": len(t), "tick_max_ms": float(t.max()),
+            "tick_p95_ms": float(np.percentile(t, 95)),
+            "tick_median_ms": float(np.median(t))}
+
+
+def case_big_reference(tmp: Path) -> dict:
+    obj, layer = reference_scene(tmp, 6000, 4000, (2000, 1000, 4000, 3000), "big")
+    artist = TimedArtist(obj).start()
+    spacing = 40.0
+    row = hatch_row((2300, 1300), np.pi / 4, 6, spacing, 1.6 * spacing)
+    t0 = time.perf_counter()
+    for stroke in row:
+        artist.stroke(stroke)
+        time.sleep(TICK)
+    wall = artist.wait_for_worker() + (time.perf_counter() - t0)
+    record = live.existing_controller(obj).records[("Lines", 1)]
+    out = {"case": "first stroke, 6000 x 4000 reference", "wall_s": wall,
+           "suggested_strokes": len(record.pending.suggestion) if record.pending else 0}
+    out.update(summary(artist.ticks))
+    return out
+
+
+def layer_scene(tmp: Path, target: int):
+    size = 720
+    spacing = float(np.sqrt((size - 40) ** 2 / (1.32 * target)))
+    obj, layer = reference_scene(tmp, size, size, (20, 20, size - 20, size - 20), "square")
     # 5,000 strokes already on the layer, tiny ones in a corner outside the square
     rng = np.random.default_rng(0)
     old = [line_stroke(rng.uniform(2, 15, 2), rng.uniform(0, 3), 1.5, 4) for _ in range(5000)]
-    draw_strokes(obj, layer, old)
-    return obj, layer, hatch_row((size * 0.3, size * 0.25), np.pi / 4, 6, spacing,
-                                 1.6 * spacing)
+    artist = TimedArtist(obj).start()
+    artist.draw(old)
+    artist.wait_for_worker()
+    return obj, artist, hatch_row((size * 0.3, size * 0.25), np.pi / 4, 6, spacing,
+                                  1.6 * spacing)
 
 
-def run_case(target: int, tmp: Path) -> dict:
-    size = 720
-    spacing = float(np.sqrt((size - 40) ** 2 / (1.32 * target)))
-    obj, layer, hatch = scene(size, spacing, tmp)
-    ctl = operators.controller_for(obj)
-    ctl.tick(wait=True)                                   # the existing strokes: history
-    draw_strokes(obj, layer, hatch[:-1])
-    ctl.tick(wait=True)
-    reads, cores, writes, counts = [], [], [], []
-    for r in range(REPEATS + 1):
-        draw_strokes(obj, layer, hatch[-1:])
-        drawing = layer.frames[0].drawing
-        l2w = layer_to_world(obj, layer)
+def case_suggest(tmp: Path, target: int) -> tuple[dict, object, TimedArtist]:
+    obj, artist, hatch = layer_scene(tmp, target)
+    for stroke in hatch[:-1]:
+        artist.stroke(stroke)
+    artist.wait_for_worker()
+    walls, counts, cores = [], [], []
+    artist.ticks = []
+    for r in range(REPEATS):
         t0 = time.perf_counter()
-        buf = gpa.read_drawing(drawing)
-        sigs = gpa.stroke_signatures(buf)
-        strokes, _ = ctl.to_core(buf.take([len(sigs) - 1]), l2w)
-        t1 = time.perf_counter()
-        session = ctl.session(obj)
-        session.add_existing(strokes[0])
-        sug = session.suggest()
-        t2 = time.perf_counter()
-        ctl.write_suggestion(obj, layer, 1, sug, l2w)
-        t3 = time.perf_counter()
-        # take the stroke away again so every repeat triggers the same suggestion
-        gpa.remove_strokes(drawing, [len(sigs) - 1])
-        session.remove_strokes([len(session.history) - 1])
-        if r == 0:
-            continue
-        reads.append(t1 - t0)
-        cores.append(t2 - t1)
-        writes.append(t3 - t2)
-        counts.append(len(sug))
-    preview = drawing_at(preview_layer(obj.data), 1)
-    assert len(preview.curve_offsets) - 1 == counts[-1]
-    med = lambda v: 1e3 * float(np.median(v))  # noqa: E731
-    return {"suggested_strokes": int(np.median(counts)), "layer_strokes": 5006,
-            "read_ms": med(reads), "core_ms": med(cores), "write_ms": med(writes),
-            "main_thread_ms": med(np.add(reads, writes)), "repeats": REPEATS}
+        artist.stroke(hatch[-1])
+        artist.wait_for_worker()
+        walls.append(time.perf_counter() - t0)
+        record = live.existing_controller(obj).records[("Lines", 1)]
+        counts.append(len(record.pending.suggestion))
+        cores.append(record.pending.suggestion.timings.get("total", 0.0))
+        if r + 1 < REPEATS:          # take the stroke away so the next repeat is the same
+            drawing = artist.layer().frames[0].drawing
+            live.gpa.remove_strokes(drawing, [live.gpa.stroke_count(drawing) - 1])
+            bpy.context.view_layer.update()
+            artist.wait_for_worker()
+    out = {"case": f"suggest ~{target:,} on a layer of 5,000", "suggested_strokes":
+           int(np.median(counts)), "wall_ms": 1e3 * float(np.median(walls)),
+           "core_ms": 1e3 * float(np.median(cores)), "repeats": REPEATS}
+    out.update(summary(artist.ticks))
+    return out, obj, artist
+
+
+def case_regenerate(obj, artist: TimedArtist) -> dict:
+    artist.ticks = []
+    spacing = obj.autostroke.spacing
+    walls = []
+    for r in range(REPEATS):
+        t0 = time.perf_counter()
+        obj.autostroke.spacing = spacing * (1.02 if r % 2 else 0.98)   # the slider
+        artist.timed_tick()
+        artist.wait_for_worker()
+        walls.append(time.perf_counter() - t0)
+    record = live.existing_controller(obj).records[("Lines", 1)]
+    out = {"case": "regenerate ~5,000 (spacing slider)",
+           "suggested_strokes": len(record.pending.suggestion),
+           "wall_ms": 1e3 * float(np.median(walls)), "repeats": REPEATS}
+    out.update(summary(artist.ticks))
+    return out
+
+
+def case_accept(obj, artist: TimedArtist) -> dict:
+    n = artist.suggested()
+    artist.ticks = []
+    t0 = time.perf_counter()
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    accept_ms = 1e3 * (time.perf_counter() - t0)
+    for _ in range(5):
+        artist.timed_tick()
+        time.sleep(TICK)
+    artist.wait_for_worker()
+    out = {"case": "accept ~5,000", "accepted_strokes": n, "accept_operator_ms": accept_ms}
+    out.update(summary(artist.ticks))
+    return out
 
 
 def main() -> None:
     autostroke_addon.register()
     tmp = Path(tempfile.mkdtemp())
+    cases = [case_big_reference(tmp)]
+    c1000, _, _ = case_suggest(tmp, 1000)
+    c5000, obj, artist = case_suggest(tmp, 5000)
+    cases += [c1000, c5000, case_regenerate(obj, artist), case_accept(obj, artist)]
     results = {"machine": describe_machine(), "bpy": bpy.app.version_string,
-               "cases": [run_case(n, tmp) for n in (1000, 5000)]}
-    for c in results["cases"]:
-        print(f"{c['suggested_strokes']:5d} suggestions (layer of {c['layer_strokes']}): "
-              f"read {c['read_ms']:.1f} ms, core {c['core_ms']:.1f} ms, write "
-              f"{c['write_ms']:.1f} ms; main thread {c['main_thread_ms']:.1f} ms")
+               "tick_interval_s": TICK, "cases": cases, "peak_rss_mb": peak_rss_mb()}
+    for c in cases:
+        extra = ", ".join(f"{k} {v:.0f}" if isinstance(v, float) else f"{k} {v}"
+                          for k, v in c.items() if k not in ("case",) and not k.startswith("tick"))
+        print(f"{c['case']}: tick max {c['tick_max_ms']:.1f} ms, p95 {c['tick_p95_ms']:.1f} ms "
+              f"over {c['ticks']} ticks; {extra}")
+    print(f"peak memory {results['peak_rss_mb']:.0f} MiB")
     out = ROOT / "bench" / "results" / "blender.json"
     out.write_text(json.dumps(results, indent=2) + "\n")
     print(f"written {out.relative_to(ROOT)}")
+    live.close_all()
     autostroke_addon.unregister()
+    if bpy.app.version < (5, 0, 0):
+        os._exit(0)                  # bpy 4.5 can hang in Python's finalisation
 
 
 if __name__ == "__main__":
