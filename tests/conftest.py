@@ -21,6 +21,11 @@ os.environ.setdefault("BLENDER_USER_EXTENSIONS", os.path.join(_USER, "extensions
 _REGISTERED = False
 
 
+def pytest_addoption(parser):
+    parser.addoption("--fuzz", action="store_true", default=False,
+                     help="run the long randomised tests (minutes) as well")
+
+
 @pytest.fixture()
 def bpy_clean():
     """bpy with the add-on registered and an empty factory file, reset after the test."""
