@@ -34,6 +34,7 @@ __all__ = [
     "stroke_signatures",
     "stroke_count",
     "read_offsets",
+    "read_tail",
     "read_positions",
     "keyframe_at",
     "drawing_at",
@@ -354,6 +355,47 @@ def signatures(positions: np.ndarray, offsets: np.ndarray) -> np.ndarray:
         if len(pos) else np.zeros(len(sizes), np.int64)
     sums = np.where(sizes > 0, sums, 0)
     return sums ^ (sizes << 48)
+
+
+TAIL_POINTS = 4096
+"""Up to this many points, :func:`read_tail` reads element by element instead of reading
+every point of the drawing (a new stroke on a layer of 100,000 costs ~1 ms, not ~60)."""
+
+
+def read_tail(drawing, first: int, offsets: np.ndarray) -> StrokeBuffer:
+    """Strokes ``first:`` of ``drawing`` (the ones drawn last), every attribute.
+
+    ``offsets`` are the drawing's stroke offsets (as :func:`read_offsets` gives).
+    """
+    offsets = np.asarray(offsets, np.int64)
+    count = len(offsets) - 1
+    start = int(offsets[first])
+    n_points = int(offsets[-1]) - start
+    if n_points > TAIL_POINTS:
+        return read_drawing(drawing).take(np.arange(first, count))
+    buf = StrokeBuffer(offsets[first:] - start)
+    for attr in drawing.attributes:
+        name = attr.name
+        if name == ".selection" or attr.data_type not in _TYPES:
+            continue
+        prop, dtype, comps = _TYPES[attr.data_type]
+        if attr.domain == "POINT":
+            lo, hi = start, int(offsets[-1])
+        elif attr.domain == "CURVE":
+            lo, hi = first, count
+        else:
+            continue
+        items = attr.data[lo:hi]
+        values = [getattr(item, prop) for item in items]
+        arr = np.array([v[:] for v in values] if comps > 1 else values, dtype).reshape(
+            (hi - lo, comps) if comps > 1 else (hi - lo,))
+        if attr.domain == "POINT":
+            buf.point[name] = (attr.data_type, arr)
+        else:
+            buf.curve[name] = (attr.data_type, arr)
+    if "position" not in buf.point:
+        buf.point["position"] = ("FLOAT_VECTOR", np.zeros((n_points, 3), np.float32))
+    return buf
 
 
 def stroke_count(drawing) -> int:

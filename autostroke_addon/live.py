@@ -471,12 +471,16 @@ class Controller:
             fresh = np.flatnonzero(~np.isin(drawing_sigs, record.sigs)).tolist()
         record.offsets, record.positions = offsets, positions
         record.drawing_sigs, record.pointer = drawing_sigs, pointer
-        kinds = gpa.stroke_kinds(drawing)[fresh] if fresh else np.zeros(0, np.int32)
         placement = self.placement(obj, layer, record, ref_obj)
         if len(gone):
             self._forget(record, gone)
+        kinds = np.zeros(0, np.int32)
         if fresh:
-            buf = gpa.read_drawing(drawing).take(fresh)
+            appended = fresh == list(range(fresh[0], count))
+            buf = gpa.read_tail(drawing, fresh[0], offsets) if appended \
+                else gpa.read_drawing(drawing).take(fresh)
+            kinds = buf.curve[gpa.KIND_ATTRIBUTE][1].astype(np.int32) \
+                if gpa.KIND_ATTRIBUTE in buf.curve else np.zeros(buf.count, np.int32)
             record.attr_types.update(attribute_types(buf))
             manual = kinds == gpa.KIND_MANUAL
             if manual.any():
