@@ -24,20 +24,23 @@ whatever is computing.
 
 from __future__ import annotations
 
+import threading
 import time
 import traceback
 import uuid
 from collections import OrderedDict
 from concurrent.futures import Future
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 
 import numpy as np
 
 from . import gp_adapter as gpa
 from . import pending as saved_state
 from ._core import core
-from .reference_map import (ReferenceMap, UnusableReference, image_file, image_of,
-                            image_pixels, layer_to_world, map_key)
+from .reference_map import (ReferenceMap, UnusableReference, frame_path, image_file,
+                            image_of, image_pixels, image_size, image_user_of,
+                            layer_to_world, map_key, sequence_frame)
 from .strokes import attribute_types, core_strokes, stroke_buffer
 
 __all__ = ["ControllerError", "Controller", "Record", "Pending", "PREVIEW_PREFIX",
@@ -54,6 +57,12 @@ RECENT_SUGGESTIONS = 4
 WORKER_SUGGESTIONS = 2 * RECENT_SUGGESTIONS
 """The worker remembers more, so the last reference to an old suggestion (thousands of
 strokes to free) is dropped on the worker, never on the main thread."""
+
+REFERENCE_BUDGET = 1536 * 2 ** 20
+"""Bytes of analysed reference frames (of an image sequence or movie) a controller keeps."""
+REFERENCE_BYTES_PER_PIXEL = 52
+"""What an analysed reference holds per pixel: RGB, Lab, lightness, gradient, labels,
+tangent and coherence (float32 and int32 maps)."""
 
 WATCHING: set[str] = set()
 """Names of the objects a running watcher follows (runtime only: never saved in a file)."""
@@ -164,6 +173,7 @@ class Record:
         self.stale = False
         self.message = ""
         self.withdrawn = False
+        self.ref_key = None
         self.attr_types: dict = {}
 
     @property
@@ -179,6 +189,12 @@ class Record:
         self.recent.move_to_end(pending.id)
         while len(self.recent) > RECENT_SUGGESTIONS:
             self.recent.popitem(last=False)
+
+
+@dataclass
+class RefSlot:
+    future: Future
+    nbytes: int
 
 
 @dataclass
@@ -202,8 +218,9 @@ class WorkerSession:
     (or fails with) the reference.
     """
 
-    def __init__(self, reference_source):
+    def __init__(self, reference_source, ref_key):
         self._reference_source = reference_source
+        self.ref_key = ref_key
         self._ac = None
         self._strokes: list = []
         self._auto: list[bool] = []
@@ -213,8 +230,10 @@ class WorkerSession:
 
     @property
     def ac(self):
+        if self._ac is not None and self._ac.reference is None:
+            self._ac.reference = self._reference_source(self.ref_key)
         if self._ac is None:
-            ac = core.Autocompleter(self._reference_source())
+            ac = core.Autocompleter(self._reference_source(self.ref_key))
             for stroke, auto in zip(self._strokes, self._auto):
                 ac.add_existing(stroke, autocompleted=auto)
             ac.accepted_upto = self._accepted_upto
@@ -234,6 +253,11 @@ class WorkerSession:
             # strokes before the newest accepted ones never chain with later strokes
             self.set_accepted_upto(len(self.sigs) - len(auto) + max(
                 i for i, a in enumerate(auto) if a) + 1)
+
+    def release(self, ref_key) -> None:
+        """Let go of the analysed reference ``ref_key`` (fetched again when needed)."""
+        if self._ac is not None and self.ref_key == ref_key:
+            self._ac.reference = None
 
     def set_accepted_upto(self, index: int) -> None:
         if self._ac is None:
@@ -328,9 +352,9 @@ class Controller:
         self.jobs: list[Job] = []
         self.dirty = True
         self.sight = None
-        self._ref_key = None
-        self._ref_future: Future | None = None
-        self._ref_size = None
+        self._image_key = None
+        self._refs: OrderedDict[tuple, RefSlot] = OrderedDict()
+        self._refs_lock = threading.Lock()
         self._map_key = None
         self._map: ReferenceMap | None = None
         self.last_error = ""
@@ -351,65 +375,106 @@ class Controller:
             self._map_key = key
         return self._map
 
-    def _ensure_reference(self, ref_obj, restart: bool = False) -> None:
-        """Load and analyse the reference's image on the worker when it is new (or, with
-        ``restart``, when its analysis was cancelled)."""
+    def _ensure_reference(self, ref_obj, frame: int, restart: bool = False) -> tuple:
+        """The key of the reference image shown at ``frame``, loaded and analysed on the
+        worker when it is new (or, with ``restart``, when its analysis was cancelled).
+
+        A still image has one key; an image sequence or a movie one per frame of it.
+        Analysed frames are kept while they fit :data:`REFERENCE_BUDGET`.
+        """
         image = image_of(ref_obj)
         if image is None:
             raise ControllerError(f"{ref_obj.name!r} shows no image; set an image empty or "
                                   "image plane as the reference.")
-        key = (image.name, image.filepath, image.source, tuple(image.size))
-        if key == self._ref_key:
-            fut = self._ref_future
-            exc = fut.exception() if fut is not None and fut.done() else None
-            if isinstance(exc, core.worker.Cancelled) and restart:
-                pass                              # cancelled: a new stroke starts it again
-            elif isinstance(exc, ValueError):
-                raise ControllerError(str(exc))
-            else:
-                return
-        path = image_file(image)
         try:
-            pixels = None if path is not None else image_pixels(image)
+            size = image_size(image)
         except UnusableReference as exc:
             raise ControllerError(str(exc)) from exc
-        if key != self._ref_key:
+        image_key = (image.name, image.filepath, image.source, size)
+        if image_key != self._image_key:
             self.reset_records()
+            self._refs.clear()
+            self._image_key = image_key
+        source, what, key = self._frame_source(ref_obj, image, frame)
+        slot = self._refs.get(key)
+        if slot is not None:
+            self._refs.move_to_end(key)
+            fut = slot.future
+            exc = fut.exception() if fut.done() else None
+            if not (isinstance(exc, core.worker.Cancelled) and restart):
+                if isinstance(exc, ValueError):
+                    raise ControllerError(str(exc))
+                return key
         token = core.worker.CancelToken()
-        w, h = image.size
 
         def load():
-            ref = core.Reference.from_file(path) if pixels is None \
-                else core.Reference.from_array(pixels)
+            ref = source()
             for feature in ("lab", "lightness", "gradient", "labels", "_tangent"):
                 core.worker.check_cancelled()
                 getattr(ref, feature)
             self.reference_colour = tuple(float(c) for c in ref.rgb.mean(axis=(0, 1)))
             return ref
 
-        self._ref_key = key
-        self._ref_size = (int(w), int(h))
-        self._ref_future = self._submit(None, 0, f"Analysing the reference ({w} x {h})",
-                                        load, token=token, apply=self._reference_loaded)
+        w, h = size
+        fut = self._submit(None, 0, what, load, token=token, apply=self._reference_loaded)
+        with self._refs_lock:
+            self._refs[key] = RefSlot(fut, int(w) * int(h) * REFERENCE_BYTES_PER_PIXEL)
+            self._evict(keep=key)
+        return key
+
+    def _frame_source(self, ref_obj, image, frame: int):
+        """(loader, status text, key) for the image the reference shows at ``frame``."""
+        w, h = image_size(image)
+        if image.source in ("SEQUENCE", "MOVIE"):
+            user = image_user_of(ref_obj)
+            number = sequence_frame(frame, user.frame_start, user.frame_offset,
+                                    user.frame_duration or image.frame_duration,
+                                    user.use_cyclic)
+            base = Path(bpy_abspath(image))
+            what = f"Analysing reference frame {number} ({w} x {h})"
+            if image.source == "SEQUENCE":
+                path = frame_path(base, number)
+                if not path.is_file():
+                    raise ControllerError(f"The reference sequence has no file {path.name!r} "
+                                          f"for frame {frame}; check its frame settings.")
+                return (lambda: core.Reference.from_file(path)), what, (str(path),)
+            return (lambda: _movie_frame(base, number)), what, (str(base), number)
+        path = image_file(image)
+        what = f"Analysing the reference ({w} x {h})"
+        if path is not None:
+            return (lambda: core.Reference.from_file(path)), what, (str(path),)
+        try:
+            pixels = image_pixels(image)
+        except UnusableReference as exc:
+            raise ControllerError(str(exc)) from exc
+        return (lambda: core.Reference.from_array(pixels)), what, (image.name,)
+
+    def _evict(self, keep) -> None:
+        """Drop the least recently used analysed frames beyond the budget (never ``keep``);
+        the sessions holding one let it go and fetch it again when they need it."""
+        total = sum(slot.nbytes for slot in self._refs.values())
+        for key in list(self._refs):
+            if total <= REFERENCE_BUDGET or key == keep:
+                continue
+            total -= self._refs.pop(key).nbytes
+            self._submit(None, 0, "", lambda k=key: [
+                session.release(k) for session in list(self.worker_sessions.values())])
 
     def _reference_loaded(self, obj, ref) -> None:
         self.status = ""
 
-    def _reference(self):
-        """The core.Reference, on the worker (loading was queued before every user)."""
-        fut = self._ref_future
-        if fut is None:
-            raise ControllerError("Set a reference image first (Autostroke panel > "
-                                  "Reference).")
+    def _reference(self, key):
+        """The core.Reference of ``key`` (on the worker; loading was queued before)."""
+        with self._refs_lock:
+            slot = self._refs.get(key)
+        if slot is None:
+            raise ControllerError("That reference frame was let go to save memory; draw "
+                                  "again to analyse it.")
         try:
-            return fut.result()
+            return slot.future.result()
         except core.worker.Cancelled:
             raise ControllerError("The reference analysis was cancelled; draw again to "
                                   "restart it.") from None
-
-    def reference_ready(self) -> bool:
-        fut = self._ref_future
-        return fut is not None and fut.done() and fut.exception() is None
 
     # ---- records ---------------------------------------------------------------------------
     def reset_records(self) -> None:
@@ -441,13 +506,16 @@ class Controller:
         Reads only a stroke count when nothing changed since the last look.
         """
         self.data_name = obj.data.name
-        self._ensure_reference(ref_obj)
+        ref_key = self._ensure_reference(ref_obj, kf.frame_number)
         key = (layer.name, kf.frame_number)
         record = self.records.get(key)
+        if record is not None and record.ref_key != ref_key:
+            self._drop_record(key)                # the image shown there changed
+            record = None
         drawing = kf.drawing
-        fresh_record = record is None
-        if fresh_record:
+        if record is None:
             record = self.records[key] = Record(layer.name, kf.frame_number)
+            record.ref_key = ref_key
             record.stale = True
         count = gpa.stroke_count(drawing)
         pointer = drawing.as_pointer()
@@ -500,10 +568,10 @@ class Controller:
     def _remember_strokes(self, record: Record, buf, sigs, auto, placement) -> None:
         record.sigs = np.concatenate([record.sigs, np.asarray(sigs, np.int64)])
         record.auto = np.concatenate([record.auto, np.asarray(auto, bool)])
-        key = record.key
+        key, ref_key = record.key, record.ref_key
 
         def add():
-            session = self._session(key)
+            session = self._session(key, ref_key)
             session.add(core_strokes(buf, placement.pixels(buf.positions())), sigs, auto)
 
         self._submit(key, None, "", add)
@@ -513,7 +581,7 @@ class Controller:
         keep = np.ones(len(record.sigs), bool)
         keep[gone] = False
         record.sigs, record.auto = record.sigs[keep], record.auto[keep]
-        key = record.key
+        key, ref_key = record.key, record.ref_key
         indices = gone.tolist()
         self._submit(key, None, "", lambda: self.worker_sessions[key].remove(indices)
                      if key in self.worker_sessions else None)
@@ -566,12 +634,12 @@ class Controller:
     def request_suggestion(self, obj, layer, record: Record, ref_obj, *,
                            auto_colour=False) -> None:
         """Ask the worker for a suggestion from the record's history (newest wins)."""
-        self._ensure_reference(ref_obj, restart=True)
+        self._ensure_reference(ref_obj, record.frame, restart=True)
         placement = self.placement(obj, layer, record, ref_obj)
-        key = record.key
+        key, ref_key = record.key, record.ref_key
 
         def job():
-            session = self._session(key)
+            session = self._session(key, ref_key)
             session.ac.auto_colour = bool(auto_colour)
             session.ac.suggestion = None
             manual = [i for i, a in enumerate(session.ac.autocompleted) if not a]
@@ -594,10 +662,10 @@ class Controller:
                                   "strokes first.")
         sid = record.pending.id if record.pending is not None else None
         placement = self.placement(obj, layer, record, ref_obj)
-        key = record.key
+        key, ref_key = record.key, record.ref_key
 
         def job():
-            session = self._session(key)
+            session = self._session(key, ref_key)
             if auto_colour is not None:
                 session.ac.auto_colour = bool(auto_colour)
             session.ac.suggestion = session.base(sid) if sid is not None else None
@@ -615,11 +683,16 @@ class Controller:
         if wait:
             self.drain(obj)
 
-    def _session(self, key) -> WorkerSession:
+    def _session(self, key, ref_key) -> WorkerSession:
         session = self.worker_sessions.get(key)
         if session is None:
-            session = self.worker_sessions[key] = WorkerSession(self._reference)
+            session = self.worker_sessions[key] = WorkerSession(self._reference, ref_key)
         return session
+
+    def _drop_record(self, key) -> None:
+        """Forget one record; its drawing is read again on the next look."""
+        self.records.pop(key, None)
+        self._submit(None, 0, "", lambda: self.worker_sessions.pop(key, None))
 
     def _empty_result(self, note: str) -> SuggestionResult:
         return SuggestionResult(None, None, np.zeros(0, np.int64), None, None,
@@ -692,9 +765,7 @@ class Controller:
                 message = str(exc)
             if job.apply is None and job.key is not None:
                 # this drawing's history is no longer known: read it again next tick
-                self.records.pop(job.key, None)
-                key = job.key
-                self._submit(None, 0, "", lambda: self.worker_sessions.pop(key, None))
+                self._drop_record(job.key)
                 self.last_error = message
             elif job.key is None or self._current(job):
                 self.last_error = message
@@ -840,12 +911,12 @@ class Controller:
             record.pending = record.recent[saved.id]
             return
         buf = gpa.read_drawing(drawing)
-        key = record.key
+        key, ref_key = record.key, record.ref_key
         sigs = np.asarray(saved.exemplar, np.int64)
         record.attr_types.update(attribute_types(buf))
 
         def job():
-            session = self._session(key)
+            session = self._session(key, ref_key)
             ref = session.ac.reference
             if tuple(saved.shape) != tuple(ref.shape):
                 return self._empty_result("The saved suggestion belongs to another image.")
@@ -933,11 +1004,11 @@ class Controller:
                  and np.array_equal(pending.written_sigs[chosen], moved_sigs)
                  and np.all(indices >= 0))
         placement = self.placement(obj, layer, record, ref_obj)
-        key = record.key
+        key, ref_key = record.key, record.ref_key
         sid = pending.id if pending is not None else None
 
         def remember():
-            session = self._session(key)
+            session = self._session(key, ref_key)
             if exact:
                 session.ac.suggestion = session.base(sid)
                 session.ac.accept(indices.tolist())
@@ -986,3 +1057,29 @@ def _contours(mask: np.ndarray) -> list:
     contours, _ = cv2.findContours(np.asarray(mask, np.uint8), cv2.RETR_EXTERNAL,
                                    cv2.CHAIN_APPROX_SIMPLE)
     return [c.reshape(-1, 2) + 0.5 for c in contours]
+
+
+def bpy_abspath(image) -> str:
+    """The absolute path of an image's file (for a sequence, the file it was loaded from)."""
+    import bpy
+
+    return bpy.path.abspath(image.filepath, library=image.library)
+
+
+def _movie_frame(path: Path, number: int):
+    """The reference of frame ``number`` (1 = the first) of a movie, read with OpenCV."""
+    import cv2
+
+    capture = cv2.VideoCapture(str(path))
+    try:
+        if not capture.isOpened():
+            raise ControllerError(f"OpenCV could not open the movie {path.name!r}; convert it "
+                                  "to an image sequence.")
+        capture.set(cv2.CAP_PROP_POS_FRAMES, max(int(number) - 1, 0))
+        ok, bgr = capture.read()
+    finally:
+        capture.release()
+    if not ok:
+        raise ControllerError(f"The movie {path.name!r} has no frame {number}; check the "
+                              "reference's frame settings.")
+    return core.Reference.from_array(bgr[:, :, ::-1])

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["UnusableReference", "ReferenceMap", "image_of", "image_pixels", "image_size",
-           "layer_to_world", "map_key"]
+           "image_user_of", "layer_to_world", "map_key", "sequence_frame", "frame_path"]
 
 PARALLEL_TOLERANCE = 1e-6
 """|cos| between a line of sight and a plane below which the two count as parallel."""
@@ -53,9 +53,94 @@ def image_of(obj):
     return None
 
 
+def image_user_of(obj):
+    """The image user (sequence or movie frame settings) of an image empty or plane."""
+    if obj is None:
+        return None
+    if obj.type == "EMPTY":
+        return obj.image_user
+    if obj.type == "MESH":
+        for slot in obj.material_slots:
+            mat = slot.material
+            if mat is None or mat.node_tree is None:
+                continue
+            for node in mat.node_tree.nodes:
+                if node.type == "TEX_IMAGE" and node.image is not None:
+                    return node.image_user
+    return None
+
+
+def sequence_frame(scene_frame: int, start: int, offset: int, duration: int,
+                   cyclic: bool) -> int:
+    """The frame of an image sequence or movie shown at ``scene_frame``, as Blender counts.
+
+    ``start``, ``offset``, ``duration`` and ``cyclic`` are the image user's
+    ``frame_start``, ``frame_offset``, ``frame_duration`` and ``use_cyclic``.  Frames before
+    the start hold the first, after the end the last (or wrap around when cyclic); the
+    offset is added last.  Returns the sequence's frame number (1 for the first file or
+    movie frame when the offset is 0).
+    """
+    duration = max(int(duration), 1)
+    frame = int(scene_frame) - int(start) + 1
+    if cyclic:
+        frame %= duration
+        if frame <= 0:
+            frame += duration
+    frame = min(max(frame, 1), duration)
+    return frame + int(offset)
+
+
+def frame_path(path, frame: int) -> Path:
+    """The file of ``frame`` in an image sequence whose files are numbered like ``path``
+    (the last run of digits in the file name, zero-padded to its width)."""
+    import re
+
+    path = Path(path)
+    match = list(re.finditer(r"\d+", path.stem))
+    if not match:
+        raise UnusableReference(f"The image sequence file {path.name!r} has no frame number "
+                                "in its name; name the files like frame_0001.png.")
+    m = match[-1]
+    digits = str(int(frame)).zfill(len(m.group()))
+    return path.with_name(path.stem[:m.start()] + digits + path.stem[m.end():] + path.suffix)
+
+
+_FILE_SIZES: dict = {}
+
+
+def _file_size(image) -> tuple[int, int]:
+    """(W, H) of a sequence's or movie's frames, read from its file (Blender loads them
+    only for a viewport or a render, so a headless Blender reports 0 x 0)."""
+    import bpy
+    import cv2
+
+    path = Path(bpy.path.abspath(image.filepath, library=image.library))
+    key = (str(path), path.stat().st_mtime if path.is_file() else None)
+    if key not in _FILE_SIZES:
+        size = (0, 0)
+        if path.is_file() and image.source == "MOVIE":
+            capture = cv2.VideoCapture(str(path))
+            size = (int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)),
+                    int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+            capture.release()
+        elif path.is_file():
+            data = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+            if data is not None:
+                size = (data.shape[1], data.shape[0])
+        _FILE_SIZES[key] = size
+    return _FILE_SIZES[key]
+
+
 def image_size(image) -> tuple[int, int]:
     """(W, H) of a bpy image, or UnusableReference when it has no pixels."""
     w, h = image.size
+    if (w == 0 or h == 0) and image.source in ("SEQUENCE", "MOVIE"):
+        w, h = _file_size(image)
+    if (w == 0 or h == 0) and image.source == "FILE" and image.filepath \
+            and image.packed_file is None and not Path(image.filepath_from_user()).is_file():
+        raise UnusableReference(f"The reference image file {image.filepath_from_user()!r} is "
+                                "missing; relink it (Image > Replace) or pick another "
+                                "reference.")
     if w == 0 or h == 0:
         raise UnusableReference(f"The reference image {image.name!r} has no pixels; "
                                 "check that its file is an image Blender can open.")
@@ -115,7 +200,7 @@ def map_key(obj) -> tuple:
     image = image_of(obj)
     data = obj.data if obj.type == "MESH" else None
     return (obj.name, tuple(np.asarray(obj.matrix_world, np.float64).ravel()),
-            None if image is None else (image.name, tuple(image.size)),
+            None if image is None else (image.name, image.source, tuple(image.size)),
             None if data is None else (data.name, len(data.vertices)),
             (obj.empty_display_size, tuple(obj.empty_image_offset))
             if obj.type == "EMPTY" else None)

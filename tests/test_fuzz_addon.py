@@ -80,6 +80,8 @@ class Walk:
         bpy.ops.ed.undo_push(message=name)
         self.undo_states.append(self.model.copy())
         self.redo_states.clear()
+        # Blender keeps this many steps (and the initial state); older ones are gone
+        del self.undo_states[:-bpy.context.preferences.edit.undo_steps]
 
     def operator(self, name: str, **kwargs) -> None:
         """An operator the artist presses: it may refuse with a sentence, never more."""
@@ -205,8 +207,8 @@ class Walk:
         bpy.ops.wm.open_mainfile(filepath=path)
         bpy.context.view_layer.objects.active = bpy.data.objects["Drawing"]
         self.artist = Artist(bpy, bpy.data.objects["Drawing"]).start()
-        self.undo_states = [self.model.copy()]
-        self.redo_states.clear()
+        self.undo_states = []
+        self.push("loaded")            # a loaded file starts a new undo history
 
     def disable_and_enable(self) -> None:
         import autostroke_addon

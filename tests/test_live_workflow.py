@@ -479,3 +479,44 @@ def test_a_session_of_strokes_accepts_and_erases_never_changes_the_artists_strok
     record = ctl.records[("Lines", 1)]
     assert len(record.sigs) == buf.count
     assert len(ctl.worker_sessions[("Lines", 1)].ac.history) == buf.count
+
+
+# ---- a reference that moves: image sequences ---------------------------------------------------
+
+def test_an_image_sequence_reference_follows_the_frame(bpy_clean, tmp_path):
+    import cv2
+
+    from autostroke_addon.reference_map import ReferenceMap, layer_to_world
+    from tests.blender_scene import new_drawing
+    from tests.scenes import disk
+
+    shape = (192, 256)
+    centres = {f: (70 + 12 * (f - 1), 96) for f in range(1, 11)}
+    for f, c in centres.items():
+        img = np.full(shape + (3,), 215, np.uint8)
+        cv2.circle(img, c, 45, (40, 40, 200), -1)
+        cv2.imwrite(str(tmp_path / f"plate_{f:04d}.png"), img)
+    obj, layer = new_drawing(bpy)
+    assert bpy.ops.autostroke.set_reference(
+        filepath=str(tmp_path / "plate_0001.png")) == {"FINISHED"}
+    image = live.image_of(obj.autostroke.reference)
+    image.source = "SEQUENCE"
+    live.image_user_of(obj.autostroke.reference).frame_duration = 10
+    artist = Artist(bpy, obj).start()
+    mapping = ReferenceMap.from_object(obj.autostroke.reference)
+
+    def inside(frame, centre):
+        pos = gpa.read_drawing(artist.preview()).positions()
+        pix, _ = mapping.pixels_from_local(pos, layer_to_world(obj, layer))
+        return disk(shape, centre, 45)[pix[:, 1].astype(int).clip(0, 191),
+                                       pix[:, 0].astype(int).clip(0, 255)].mean()
+
+    hatch(artist, hatch_row((centres[1][0] - 10, 90), np.pi / 4, 6, 5.0, 8))
+    assert artist.suggested() > 30 and inside(1, centres[1]) > 0.97
+    layer.frames.new(9)
+    bpy.context.scene.frame_set(9)
+    hatch(artist, hatch_row((centres[9][0] - 10, 90), np.pi / 4, 6, 5.0, 8))
+    assert artist.suggested() > 30
+    assert inside(9, centres[9]) > 0.97 and inside(9, centres[1]) < 0.6
+    status = artist.status()
+    assert status["exemplar"] == 6
