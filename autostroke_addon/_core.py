@@ -1,11 +1,28 @@
-"""Where the add-on finds ``core``: bundled inside the built extension, or the checkout's.
+"""Where the add-on finds ``core``, and the names of it the add-on uses.
 
 The extension build copies ``core/`` into this package, so the installed add-on imports it
 relatively (it lives at ``bl_ext.<repo>.autostroke``).  In a development checkout the
-top-level ``core`` package is used instead.
+top-level ``core`` package is used instead.  Every name the add-on takes from ``core`` is
+listed here, so a reader's trail leads to the module that defines it.
 """
 
 try:
-    from . import core  # noqa: F401  (the built extension)
+    from . import core  # the built extension
 except ImportError:
-    import core  # noqa: F401  (a development checkout, with the repository on sys.path)
+    import core  # a development checkout, with the repository on sys.path
+
+Autocompleter = core.session.Autocompleter
+Suggestion = core.session.Suggestion
+FillParams = core.inference.FillParams
+orientation_field = core.inference.orientation_field
+Reference = core.reference.Reference
+scissors_region = core.region.scissors_region
+strokes_from_flat = core.stroke.strokes_from_flat
+CancelToken = core.worker.CancelToken
+Cancelled = core.worker.Cancelled
+DaemonWorker = core.worker.DaemonWorker
+check_cancelled = core.worker.check_cancelled
+
+__all__ = ["Autocompleter", "CancelToken", "Cancelled", "DaemonWorker", "FillParams",
+           "Reference", "Suggestion", "check_cancelled", "orientation_field",
+           "scissors_region", "strokes_from_flat"]

@@ -264,7 +264,7 @@ def batch_fill(obj, frame: int, region_mode: str, points=(), at=None, *, wait=No
     segment under the pixel ``at``) or ``"WHOLE"`` (the whole reference).  The filling
     properties are the panel's.
     """
-    from ._core import core
+    from ._core import FillParams, scissors_region
 
     ctl, ref, layer, kf, record = _record(obj, frame)
     drawing = kf.drawing
@@ -283,7 +283,7 @@ def batch_fill(obj, frame: int, region_mode: str, points=(), at=None, *, wait=No
     if region_mode == "LABEL" and at is None:
         raise ControllerError("Pick the segment: give the pixel to take the label at.")
     s = obj.autostroke
-    params = core.FillParams(s.spacing, s.lightness_coeff, s.gradient_coeff, s.follow_flow)
+    params = FillParams(s.spacing, s.lightness_coeff, s.gradient_coeff, s.follow_flow)
 
     def change(session):
         where = {sig: i for i, sig in enumerate(session.sigs)}
@@ -298,7 +298,7 @@ def batch_fill(obj, frame: int, region_mode: str, points=(), at=None, *, wait=No
                 raise ValueError("The picked point is off the reference; pick inside it.")
             region = reference.labels == reference.labels[int(y), int(x)]
         else:
-            region = core.region.scissors_region(reference, pts)
+            region = scissors_region(reference, pts)
         return session.ac.batch_fill(exemplar, region, params)
 
     return _edit(obj, frame, change, "Batch filling", wait, need_pending=False)

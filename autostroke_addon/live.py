@@ -11,12 +11,12 @@ Threads.  Grease Pencil data is read and written on the main thread only, in bul
 Everything slow runs on the controller's one worker thread, in submission order: loading
 and analysing the reference, turning strokes into ``core`` strokes, the session's history
 changes, inference and synthesis, and building the preview's buffers.  The worker owns each
-record's ``core.Autocompleter`` (a :class:`WorkerSession`); the main thread never touches
+record's ``Autocompleter`` (a :class:`WorkerSession`); the main thread never touches
 it.  Every request and result carries its record's key and a generation: a result lands
 only in the record it was computed for, and only if nothing newer was asked of that record
 since.  Synchronous or not is how a call waits (``wait=True``), not a kind of controller.
 
-Cancelling.  Suggestion, edit and reference jobs carry a :class:`core.worker.CancelToken`;
+Cancelling.  Suggestion, edit and reference jobs carry a :class:`CancelToken`;
 the synthesis checks it once per EM iteration and the reference analysis between its
 steps.  A newer request for a record cancels the older one; Esc in the watcher cancels
 whatever is computing.
@@ -37,7 +37,8 @@ import numpy as np
 
 from . import gp_adapter as gpa
 from . import pending as saved_state
-from ._core import core
+from ._core import (Autocompleter, CancelToken, Cancelled, DaemonWorker, FillParams,
+                    Reference, Suggestion, check_cancelled, orientation_field)
 from .reference_map import (ReferenceMap, UnusableReference, frame_path, image_file,
                             image_of, image_pixels, image_size, image_user_of,
                             layer_to_world, map_key, sequence_frame)
@@ -134,7 +135,7 @@ class Pending:
     Attributes
     ----------
     id : str
-    suggestion : core.Suggestion (read only: shared with the worker)
+    suggestion : Suggestion (read only: shared with the worker)
     exemplar_sigs : (E,) int64, the exemplar strokes' signatures
     written_sigs : (M,) int64, signatures of the preview strokes as written
     exemplar_world, outline_world : (K, 3) float arrays, line segments for the overlay
@@ -213,7 +214,7 @@ class Job:
 class WorkerSession:
     """One record's core session and what it needs, touched on the worker thread only.
 
-    The history is kept from the first stroke on; the ``core.Autocompleter`` is made when
+    The history is kept from the first stroke on; the ``Autocompleter`` is made when
     first needed, once the reference is analysed, so recording strokes never waits for
     (or fails with) the reference.
     """
@@ -233,7 +234,7 @@ class WorkerSession:
         if self._ac is not None and self._ac.reference is None:
             self._ac.reference = self._reference_source(self.ref_key)
         if self._ac is None:
-            ac = core.Autocompleter(self._reference_source(self.ref_key))
+            ac = Autocompleter(self._reference_source(self.ref_key))
             for stroke, auto in zip(self._strokes, self._auto):
                 ac.add_existing(stroke, autocompleted=auto)
             ac.accepted_upto = self._accepted_upto
@@ -348,7 +349,7 @@ class Controller:
         self.data_name = ""
         self.records: dict[tuple[str, int], Record] = {}
         self.worker_sessions: dict[tuple[str, int], WorkerSession] = {}   # worker only
-        self._worker = core.worker.DaemonWorker("autostroke-worker")
+        self._worker = DaemonWorker("autostroke-worker")
         self.jobs: list[Job] = []
         self.dirty = True
         self.sight = None
@@ -401,16 +402,16 @@ class Controller:
             self._refs.move_to_end(key)
             fut = slot.future
             exc = fut.exception() if fut.done() else None
-            if not (isinstance(exc, core.worker.Cancelled) and restart):
+            if not (isinstance(exc, Cancelled) and restart):
                 if isinstance(exc, ValueError):
                     raise ControllerError(str(exc))
                 return key
-        token = core.worker.CancelToken()
+        token = CancelToken()
 
         def load():
             ref = source()
             for feature in ("lab", "lightness", "gradient", "labels", "_tangent"):
-                core.worker.check_cancelled()
+                check_cancelled()
                 getattr(ref, feature)
             self.reference_colour = tuple(float(c) for c in ref.rgb.mean(axis=(0, 1)))
             return ref
@@ -437,17 +438,17 @@ class Controller:
                 if not path.is_file():
                     raise ControllerError(f"The reference sequence has no file {path.name!r} "
                                           f"for frame {frame}; check its frame settings.")
-                return (lambda: core.Reference.from_file(path)), what, (str(path),)
+                return (lambda: Reference.from_file(path)), what, (str(path),)
             return (lambda: _movie_frame(base, number)), what, (str(base), number)
         path = image_file(image)
         what = f"Analysing the reference ({w} x {h})"
         if path is not None:
-            return (lambda: core.Reference.from_file(path)), what, (str(path),)
+            return (lambda: Reference.from_file(path)), what, (str(path),)
         try:
             pixels = image_pixels(image)
         except UnusableReference as exc:
             raise ControllerError(str(exc)) from exc
-        return (lambda: core.Reference.from_array(pixels)), what, (image.name,)
+        return (lambda: Reference.from_array(pixels)), what, (image.name,)
 
     def _evict(self, keep) -> None:
         """Drop the least recently used analysed frames beyond the budget (never ``keep``);
@@ -464,7 +465,7 @@ class Controller:
         self.status = ""
 
     def _reference(self, key):
-        """The core.Reference of ``key`` (on the worker; loading was queued before)."""
+        """The Reference of ``key`` (on the worker; loading was queued before)."""
         with self._refs_lock:
             slot = self._refs.get(key)
         if slot is None:
@@ -472,7 +473,7 @@ class Controller:
                                   "again to analyse it.")
         try:
             return slot.future.result()
-        except core.worker.Cancelled:
+        except Cancelled:
             raise ControllerError("The reference analysis was cancelled; draw again to "
                                   "restart it.") from None
 
@@ -671,7 +672,7 @@ class Controller:
             session.ac.suggestion = session.base(sid) if sid is not None else None
             try:
                 sug = change(session)
-            except core.worker.Cancelled:
+            except Cancelled:
                 raise
             except ValueError as exc:
                 raise ControllerError(str(exc)) from exc
@@ -732,7 +733,7 @@ class Controller:
             if old.key == record.key and old.token is not None:
                 old.token.cancel()             # the newest request wins
         self._submit(record.key, record.generation, what, job,
-                     token=core.worker.CancelToken(), apply=self._apply_suggestion)
+                     token=CancelToken(), apply=self._apply_suggestion)
 
     def _submit(self, key, generation, what, fn, *, token=None, apply=None) -> Future:
         fut = self._worker.submit_cancellable(token, fn)
@@ -752,7 +753,7 @@ class Controller:
     def _finish(self, obj, job: Job) -> None:
         try:
             result = job.future.result()
-        except core.worker.Cancelled:
+        except Cancelled:
             if job.apply is not None and (job.key is None or self._current(job)):
                 self.status = "Cancelled."
             return
@@ -925,14 +926,14 @@ class Controller:
                 return self._empty_result("The saved suggestion's exemplar strokes are "
                                           "gone.")
             strokes = core_strokes(buf, placement.pixels(buf.positions()))
-            params = core.FillParams(saved.params[0], saved.params[1], saved.params[2],
+            params = FillParams(saved.params[0], saved.params[1], saved.params[2],
                                      saved.params[3])
             exemplar = [where[int(s)] for s in sigs]
             orientation = saved.orientation
             if orientation is None:
-                orientation = core.inference.orientation_field(
+                orientation = orientation_field(
                     [session.ac.history[i] for i in exemplar], ref, params.follow_flow)
-            sug = core.Suggestion(exemplar, saved_state.decode_mask(saved.region, ref.shape),
+            sug = Suggestion(exemplar, saved_state.decode_mask(saved.region, ref.shape),
                                   strokes, params, orientation,
                                   inferred_region=saved_state.decode_mask(
                                       saved.inferred_region, ref.shape))
@@ -945,7 +946,7 @@ class Controller:
 
         record.generation += 1
         self._submit(key, record.generation, "Reading the saved suggestion", job,
-                     token=core.worker.CancelToken(), apply=self._apply_restored)
+                     token=CancelToken(), apply=self._apply_restored)
 
     def _apply_restored(self, obj, key, result: SuggestionResult) -> None:
         record = self.records.get(key)
@@ -982,7 +983,9 @@ class Controller:
         if only_selected and len(chosen) == 0:
             raise ControllerError("No suggested stroke is selected; select some with lasso or "
                                   "box select in Edit mode, or accept all.")
-        buf = gpa.read_drawing(preview).take(chosen)
+        buf = gpa.read_drawing(preview)
+        if len(chosen) < count:
+            buf = buf.take(chosen)
         buf.curve[gpa.KIND_ATTRIBUTE] = ("INT", np.full(buf.count, gpa.KIND_AUTOCOMPLETED,
                                                         np.int32))
         buf.curve.pop(gpa.INDEX_ATTRIBUTE, None)
@@ -1082,4 +1085,4 @@ def _movie_frame(path: Path, number: int):
     if not ok:
         raise ControllerError(f"The movie {path.name!r} has no frame {number}; check the "
                               "reference's frame settings.")
-    return core.Reference.from_array(bgr[:, :, ::-1])
+    return Reference.from_array(bgr[:, :, ::-1])

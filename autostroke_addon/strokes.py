@@ -11,7 +11,7 @@ import operator
 
 import numpy as np
 
-from ._core import core
+from ._core import strokes_from_flat
 from .gp_adapter import KIND_ATTRIBUTE, StrokeBuffer
 
 __all__ = ["AttributeTypes", "POINT_FIELDS", "core_strokes", "stroke_buffer"]
@@ -75,7 +75,7 @@ def core_strokes(buf: StrokeBuffer, pixels: np.ndarray) -> list:
     colour = point("vertex_color")
     extra = {n: v for n, (_, v) in buf.point.items() if n not in POINT_FIELDS}
     meta = {n: v for n, (_, v) in buf.curve.items() if n != KIND_ATTRIBUTE}
-    return core.stroke.strokes_from_flat(
+    return strokes_from_flat(
         pixels, offsets, times=point("delta_time"), radius=point("radius"),
         opacity=point("opacity"), color=None if colour is None else colour.astype(np.float64),
         extra=extra, meta=meta)
