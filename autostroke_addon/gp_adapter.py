@@ -344,10 +344,14 @@ def signatures(positions: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     sizes = np.diff(offsets)
     if len(sizes) == 0:
         return np.zeros(0, np.int64)
-    pos = np.asarray(positions, np.float64).reshape(-1, 3)
-    q = np.round(pos * 1e5).astype(np.int64)
+    pos = np.array(positions, np.float64).reshape(-1, 3)     # a copy, scaled in place
+    pos *= 1e5
+    np.rint(pos, out=pos)
+    q = pos.astype(np.int64)
     weights = np.array([73856093, 19349663, 83492791], np.int64)
-    mixed = q @ weights
+    mixed = q[:, 0] * weights[0]
+    mixed += q[:, 1] * weights[1]
+    mixed += q[:, 2] * weights[2]
     mixed ^= (mixed >> 17) * 0x9E3779B1
     order = np.arange(len(pos), dtype=np.int64) - np.repeat(offsets[:-1], sizes)
     mixed = mixed * (order * 2 + 1)

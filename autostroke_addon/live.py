@@ -532,22 +532,26 @@ class Controller:
             base = int(offsets[old])
             tail = gpa.signatures(positions[base:], offsets[old:] - base)
             drawing_sigs = np.concatenate([record.drawing_sigs, tail])
-            fresh = list(range(old, count))
+            fresh = np.arange(old, count)
             gone = np.zeros(0, np.int64)
         else:
             drawing_sigs = gpa.signatures(positions, offsets)
             gone = np.flatnonzero(~np.isin(record.sigs, drawing_sigs))
-            fresh = np.flatnonzero(~np.isin(drawing_sigs, record.sigs)).tolist()
+            fresh = np.flatnonzero(~np.isin(drawing_sigs, record.sigs))
         record.offsets, record.positions = offsets, positions
         record.drawing_sigs, record.pointer = drawing_sigs, pointer
         placement = self.placement(obj, layer, record, ref_obj)
         if len(gone):
             self._forget(record, gone)
         kinds = np.zeros(0, np.int32)
-        if fresh:
-            appended = fresh == list(range(fresh[0], count))
-            buf = gpa.read_tail(drawing, fresh[0], offsets) if appended \
-                else gpa.read_drawing(drawing).take(fresh)
+        if len(fresh):
+            first = int(fresh[0])
+            if len(fresh) == count:                       # a first look: every stroke
+                buf = gpa.read_drawing(drawing)
+            elif len(fresh) == count - first:             # drawn at the end, as usual
+                buf = gpa.read_tail(drawing, first, offsets)
+            else:
+                buf = gpa.read_drawing(drawing).take(fresh)
             kinds = buf.curve[gpa.KIND_ATTRIBUTE][1].astype(np.int32) \
                 if gpa.KIND_ATTRIBUTE in buf.curve else np.zeros(buf.count, np.int32)
             record.attr_types.update(attribute_types(buf))
@@ -599,6 +603,13 @@ class Controller:
         the artist's data: problems become the returned sentence (ControllerError is
         raised only for a missing object or reference, which the caller reports).
         """
+        with self._worker.held():            # the worker starts once the tick is done
+            record = self._tick(obj, frame, ref_obj, auto_colour=auto_colour)
+        if wait:
+            self.drain(obj)
+        return self.describe(record) if isinstance(record, Record) else record
+
+    def _tick(self, obj, frame: int, ref_obj, *, auto_colour):
         self.poll(obj)
         layer, kf = self.where(obj, frame)
         if layer.lock or layer.hide:
@@ -612,13 +623,11 @@ class Controller:
         if withdrawn:
             record.withdrawn = False
             self._clear_preview(obj, record)
-        new_manual = [i for i, k in zip(fresh, kinds) if k == gpa.KIND_MANUAL]
+        new_manual = bool(np.any(kinds == gpa.KIND_MANUAL))
         first_look = len(record.sigs) == len(fresh) and not withdrawn
         if (new_manual and not first_look) or withdrawn:
             self.request_suggestion(obj, layer, record, ref_obj, auto_colour=auto_colour)
-        if wait:
-            self.drain(obj)
-        return self.describe(record)
+        return record
 
     def describe(self, record: Record | None) -> str:
         busy = self.busy_line()

@@ -15,6 +15,7 @@ from __future__ import annotations
 import queue
 import threading
 from concurrent.futures import Future
+from contextlib import contextmanager
 
 __all__ = ["CancelToken", "Cancelled", "DaemonWorker", "check_cancelled"]
 
@@ -52,6 +53,7 @@ class DaemonWorker:
 
     def __init__(self, name: str):
         self._name = name
+        self._held: list | None = None
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
         self._thread.start()
@@ -66,8 +68,31 @@ class DaemonWorker:
         :class:`Cancelled`.
         """
         fut: Future = Future()
-        self._queue.put((fut, token, fn, args, kwargs))
+        item = (fut, token, fn, args, kwargs)
+        if self._held is not None:
+            self._held.append(item)
+        else:
+            self._queue.put(item)
         return fut
+
+    @contextmanager
+    def held(self):
+        """Calls submitted inside this block start only when it ends.
+
+        For a caller with a deadline (a UI thread's timer tick): a call started at once
+        would compete for the interpreter lock with the rest of the caller's work.  Use it
+        from the one thread that submits.
+        """
+        if self._held is not None:              # already held by an outer block
+            yield
+            return
+        self._held = []
+        try:
+            yield
+        finally:
+            items, self._held = self._held, None
+            for item in items:
+                self._queue.put(item)
 
     def shutdown(self) -> None:
         """Stop after the calls already submitted (does not wait for them)."""
