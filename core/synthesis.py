@@ -40,7 +40,8 @@ from .stroke import Stroke, rebuild_strokes, stroke_summaries
 from .voronoi import VoronoiRaster
 from .worker import DaemonWorker
 
-__all__ = ["synthesize", "synthesize_detailed", "SynthesisResult", "IMAGE_WEIGHT"]
+__all__ = ["synthesize", "synthesize_detailed", "SynthesisResult", "IMAGE_WEIGHT",
+           "StartingStrokes", "ExemplarContext"]
 
 IMAGE_WEIGHT = 0.1
 """mu, the weight of the image term against the neighbourhood term (the paper's value)."""
@@ -107,6 +108,71 @@ class SynthesisResult:
     energy: list[dict] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
     free_region: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class StartingStrokes:
+    """Strokes a synthesis starts from instead of sampling them (a fill carried from the
+    previous frame of a shot, :mod:`core.animation`).
+
+    They count as darts already thrown: new strokes are sampled only where none is within
+    the Poisson distance (or not at all, with ``seed_new=False``).  They take part in every EM iteration like the others, but each
+    update is pulled back towards the starting centroid, and they keep the exemplar stroke
+    they copy when rebuilt, so a carried stroke keeps its shape.
+
+    Attributes
+    ----------
+    centroids : (N, 2) float array, pixels
+    sources : (N,) int array, index into the exemplar of the stroke each copies
+    anchor : float
+        Weight of the starting centroid against the EM's own update: each update becomes
+        ``(update + anchor * start) / (1 + anchor)``.  0 lets them move freely.
+    seed_new : bool
+        Sample new strokes where the region has room (False: the outputs are exactly the
+        starting strokes, moved).
+    """
+
+    centroids: np.ndarray
+    sources: np.ndarray
+    anchor: float = 1.0
+    seed_new: bool = True
+
+
+@dataclass(frozen=True)
+class ExemplarContext:
+    """The frame the exemplar was drawn on, when synthesis runs on another frame.
+
+    The exemplar's image features, orientation frames and spacing are read here instead of
+    on the reference being filled.
+
+    Attributes
+    ----------
+    reference : Reference
+    orientation : None, float or (H, W) float array, radians (as ``orientation``)
+    radius : float or (H, W) float array, pixels (as ``radius``)
+    """
+
+    reference: Reference
+    orientation: object
+    radius: object
+
+
+def _check_start(start: StartingStrokes, n_exemplar: int) -> tuple[np.ndarray, np.ndarray,
+                                                                     float]:
+    cents = np.asarray(start.centroids, dtype=np.float64).reshape(-1, 2)
+    src = np.asarray(start.sources)
+    if src.shape != (len(cents),) or (len(src) and not np.issubdtype(src.dtype, np.integer)):
+        raise ValueError(f"Starting strokes need one integer source per centroid; got "
+                         f"{len(cents)} centroids and sources of shape {src.shape}.")
+    if not np.all(np.isfinite(cents)):
+        raise ValueError("Starting stroke centroids contain NaN or infinite values.")
+    if len(src) and (src.min() < 0 or src.max() >= n_exemplar):
+        raise ValueError(f"Starting stroke sources must index the exemplar (0 to "
+                         f"{n_exemplar - 1}); got {src.min()} to {src.max()}.")
+    anchor = float(start.anchor)
+    if not np.isfinite(anchor) or anchor < 0:
+        raise ValueError(f"The anchor weight must be zero or more, got {start.anchor}.")
+    return cents, src.astype(np.int64), anchor
 
 
 def _check_field(value, shape, name: str, *, positive: bool, region: np.ndarray | None):
@@ -331,8 +397,18 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
                         *, orientation=None, radius, existing: Sequence[Stroke] = (),
                         iterations: int = 15, seed: int = 0,
                         image_weight: float = IMAGE_WEIGHT, use_correction: bool = True,
-                        use_image: bool = True, axial: bool = False) -> SynthesisResult:
-    """:func:`synthesize`, returning the matches, energies and timings too."""
+                        use_image: bool = True, axial: bool = False,
+                        start: StartingStrokes | None = None,
+                        exemplar_context: ExemplarContext | None = None,
+                        before_iteration=None) -> SynthesisResult:
+    """:func:`synthesize`, returning the matches, energies and timings too.
+
+    ``start`` (:class:`StartingStrokes`) seeds the fill with carried strokes; they are the
+    first outputs, in their order.  ``exemplar_context`` (:class:`ExemplarContext`) reads
+    the exemplar's features on the frame it was drawn on.  ``before_iteration(i)``, when
+    given, is called before EM iteration i (1-based); an exception it raises stops the
+    synthesis there (a cooperative cancel).
+    """
     t_start = time.perf_counter()
     # ---- input checks -------------------------------------------------------------------
     if not isinstance(reference, Reference):
@@ -361,12 +437,26 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     timings = dict.fromkeys(("placement", "neighbourhoods", "matching", "correction",
                              "update", "rebuild"), 0.0)
 
+    if start is not None:
+        st_p, st_src, anchor = _check_start(start, len(exemplar))
+    if exemplar_context is None:
+        ex_ref, ex_rfield, ex_ofield = reference, rfield, ofield
+    else:
+        ex_ref = exemplar_context.reference
+        if not isinstance(ex_ref, Reference):
+            raise ValueError("exemplar_context.reference must be a core.Reference.")
+        ex_rfield = _check_field(exemplar_context.radius, ex_ref.shape, "exemplar radius",
+                                 positive=True, region=None)
+        ex_ofield = 0.0 if exemplar_context.orientation is None else _check_field(
+            exemplar_context.orientation, ex_ref.shape, "exemplar orientation",
+            positive=False, region=None)
+
     # ---- exemplar summary and neighbourhoods ---------------------------------------------
     ex_p, ex_v = stroke_summaries(exemplar)
-    ex_r = _sample(rfield, ex_p)
-    ex_o = _sample(ofield, ex_p)
+    ex_r = _sample(ex_rfield, ex_p)
+    ex_o = _sample(ex_ofield, ex_p)
     ex_angle = np.arctan2(ex_v[:, 1], ex_v[:, 0])
-    ex_feat = reference.patch_mean_lab(ex_p, ex_r)
+    ex_feat = ex_ref.patch_mean_lab(ex_p, ex_r)
     ex_idx, ex_valid = quadrant_neighbours(ex_p, ex_p, ex_o, NEIGHBOUR_REACH * ex_r, 4,
                                            exclude_self=np.arange(len(ex_p)))
     ex_u = neighbour_offsets(ex_p, ex_v, ex_o, ex_r, ex_p, ex_v, ex_idx, ex_valid)
@@ -388,8 +478,15 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     # ---- initialisation ---------------------------------------------------------------------
     t0 = time.perf_counter()
     fill = region & ~covered_area(nearby, region, rfield)
-    pos = poisson_disk(fill, POISSON_FACTOR * (rfield if np.ndim(rfield) else float(rfield)),
-                       rng, fixed=fx_p)
+    n_start = 0 if start is None else len(st_p)
+    darts = fx_p if start is None else np.concatenate([fx_p, st_p])
+    if start is None or start.seed_new:
+        pos = poisson_disk(fill, POISSON_FACTOR * (rfield if np.ndim(rfield) else
+                                                   float(rfield)), rng, fixed=darts)
+    else:
+        pos = np.zeros((0, 2))
+    if n_start:
+        pos = np.concatenate([st_p, pos])
     n = len(pos)
     if n == 0:
         timings["total"] = time.perf_counter() - t_start
@@ -413,6 +510,8 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     # random choice among the near-best exemplar strokes, vectorised
     score = np.where(near_best, rng.random(feat_dist.shape), -1.0)
     source = score.argmax(axis=1)
+    if n_start:
+        source[:n_start] = st_src
     timings["placement"] += time.perf_counter() - t0
 
     r_min = float(rfield) if np.ndim(rfield) == 0 else float(rfield[region].min())
@@ -432,6 +531,8 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
 
 
     for it in range(1, iterations + 1):
+        if before_iteration is not None:
+            before_iteration(it)
         w = (it / iterations) ** 2 if use_correction else 0.0
         t0 = time.perf_counter()
         pos_r = _sample(rfield, pos)
@@ -473,6 +574,8 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         else:
             new = predicted
             corr = float("nan")
+        if n_start:
+            new[:n_start] = (new[:n_start] + anchor * st_p) / (1.0 + anchor)
         t4 = time.perf_counter()
         timings["correction"] += t4 - t3
 
@@ -489,6 +592,8 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
 
     # ---- rebuild ----------------------------------------------------------------------------
     t0 = time.perf_counter()
+    if n_start:
+        source[:n_start] = st_src                     # a carried stroke keeps its shape
     rotation = turn(_sample(ofield, pos), source)
     strokes = rebuild_strokes(exemplar, source, rotation, pos)
     timings["rebuild"] = time.perf_counter() - t0
