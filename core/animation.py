@@ -47,6 +47,7 @@ synthesis with that frame's seed over the carried region; the frames in between 
 from __future__ import annotations
 
 import re
+import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterable, Iterator, Sequence
 
@@ -87,8 +88,10 @@ REFINE_SEEDS = 32
 REFINE_MARGIN_SPACINGS = 4.0
 """Background round the region that the region model sees, in bands."""
 
-ANCHOR_STRIDE = 8
-"""Frames between anchors of the tracking chain (see :class:`Tracker`)."""
+ANCHOR_STRIDE = 4
+"""Frames between anchors of the tracking chain (see :class:`Tracker`).  Eight drifted
+less on slow motion but lost the cut-out moving 4.4 px a frame at 512 px (35 px between
+anchors: IoU 0.79 on frame 48, 0.98 with four)."""
 
 BAND_SPACINGS = 0.5
 """Half-width of the band around the carried outline where the region model decides, in
@@ -99,6 +102,9 @@ INTERIOR_SPACINGS = 2.0
 
 REGION_FLOW_SPACINGS = 2.0
 """Gaussian sigma (in spacings) over which the region's interior motion is extended."""
+
+SMOOTH_STEP = 4
+"""Grid step (pixels) of the smooth maps: the region's motion and the local rotation."""
 
 ROTATION_SMOOTHING = 2.0
 """Gaussian sigma (in spacings) of the local rotation map; the flow's Jacobian is noisy."""
@@ -225,6 +231,8 @@ class FrameResult:
     redrawn : bool
         True where this frame started a new drawing (the source frame, a boil frame).
     timings : dict of str to float, seconds
+        ``read``, ``track`` (flow and track upkeep), ``region``, ``synthesis``, ``total``
+        (wall clock) and ``cpu`` (process time, all threads).
     """
 
     frame: int
@@ -348,6 +356,20 @@ def _advect(points: np.ndarray, backward: np.ndarray, steps: int = 4) -> np.ndar
     return q
 
 
+def _smooth(image: np.ndarray, sigma: float) -> np.ndarray:
+    """Gaussian blur with a sigma of many pixels, computed on a grid ``SMOOTH_STEP`` times
+    coarser and brought back bilinearly (what is smoothed here is smooth anyway; at full
+    resolution the blurs took 50 ms a frame at 512 x 512)."""
+    h, w = image.shape[:2]
+    step = SMOOTH_STEP if sigma >= 2 * SMOOTH_STEP else 1
+    if step == 1:
+        return cv2.GaussianBlur(image, (0, 0), sigma)
+    small = cv2.resize(image, (max(1, -(-w // step)), max(1, -(-h // step))),
+                       interpolation=cv2.INTER_AREA)
+    small = cv2.GaussianBlur(small, (0, 0), sigma / step)
+    return cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR)
+
+
 def _region_flow(flow: np.ndarray, interior: np.ndarray, sigma: float) -> np.ndarray:
     """The flow with the region's own motion carried out to its outline and beyond.
 
@@ -361,41 +383,54 @@ def _region_flow(flow: np.ndarray, interior: np.ndarray, sigma: float) -> np.nda
     carries a zoom or a turn out to the outline exactly; a plain mean of the interior's
     flow lagged behind a zoom (IoU 0.91 after a 1.3 x zoom).
     """
-    if interior.sum() < 3:
+    rows, cols = np.nonzero(interior)
+    if len(rows) < 3:
         return flow
     h, w = interior.shape
-    rows, cols = np.nonzero(interior)
     every = max(1, len(rows) // 20000)              # the fit needs no more pixels
-    rows, cols = rows[::every], cols[::every]
-    design = np.column_stack([cols + 0.5, rows + 0.5, np.ones(len(rows))])
-    motion, *_ = np.linalg.lstsq(design, flow[rows, cols].astype(np.float64), rcond=None)
-    grid = _identity_coords((h, w))
-    fitted = (grid[:, :, 0, None] * motion[0].astype(np.float32)
-              + grid[:, :, 1, None] * motion[1].astype(np.float32)
-              + motion[2].astype(np.float32))
-    weight = interior.astype(np.float32)
-    den = cv2.GaussianBlur(weight, (0, 0), sigma)
-    num = cv2.GaussianBlur((flow - fitted) * weight[:, :, None], (0, 0), sigma)
+    design = np.column_stack([cols[::every] + 0.5, rows[::every] + 0.5,
+                              np.ones(len(rows[::every]))])
+    motion, *_ = np.linalg.lstsq(design, flow[rows[::every], cols[::every]].astype(
+        np.float64), rcond=None)
+    # beyond about four sigmas of the interior its weight is nil: work in that box only
+    reach = int(np.ceil(4 * sigma))
+    r0, r1 = max(rows.min() - reach, 0), min(rows.max() + reach + 1, h)
+    c0, c1 = max(cols.min() - reach, 0), min(cols.max() + reach + 1, w)
+    box = flow[r0:r1, c0:c1]
+    xs = (np.arange(c0, c1, dtype=np.float32) + 0.5)[None, :, None]
+    ys = (np.arange(r0, r1, dtype=np.float32) + 0.5)[:, None, None]
+    fitted = xs * motion[0].astype(np.float32) + ys * motion[1].astype(np.float32) \
+        + motion[2].astype(np.float32)
+    weight = interior[r0:r1, c0:c1].astype(np.float32)
+    den = _smooth(weight, sigma)
+    num = _smooth((box - fitted) * weight[:, :, None], sigma)
     extended = fitted + num / np.maximum(den, 1e-6)[:, :, None]
     # the interior's motion near it, the raw flow where the interior has no say
     trust = np.clip(den / 0.05, 0.0, 1.0)[:, :, None]
-    out = trust * extended + (1.0 - trust) * flow
-    return np.where(interior[:, :, None], flow, out).astype(np.float32)
+    out = flow.copy()
+    out[r0:r1, c0:c1] = np.where(weight[:, :, None] > 0, box, box + trust * (extended - box))
+    return out
 
 
 def _local_rotation(coords: np.ndarray, sigma: float) -> np.ndarray:
-    """(H, W) float32 rotation (radians) of the motion from the coordinate map's frame
-    to this frame: minus the rotation part of the map's Jacobian, smoothed."""
-    dxdx = np.gradient(coords[:, :, 0], axis=1)
-    dxdy = np.gradient(coords[:, :, 0], axis=0)
-    dydx = np.gradient(coords[:, :, 1], axis=1)
-    dydy = np.gradient(coords[:, :, 1], axis=0)
-    s = dydx - dxdy
-    c = dxdx + dydy
-    if sigma > 0:
-        s = cv2.GaussianBlur(s.astype(np.float32), (0, 0), sigma)
-        c = cv2.GaussianBlur(c.astype(np.float32), (0, 0), sigma)
-    return (-np.arctan2(s, c)).astype(np.float32)
+    """(H, W) float32 rotation (radians) of the motion from the source frame to this
+    frame: minus the rotation part of the coordinate map's Jacobian, smoothed.  It is
+    computed on a coarser grid: only the ratio of the Jacobian's terms counts."""
+    h, w = coords.shape[:2]
+    step = SMOOTH_STEP
+    small = cv2.resize(coords, (max(2, -(-w // step)), max(2, -(-h // step))),
+                       interpolation=cv2.INTER_AREA)
+    dxdx = np.gradient(small[:, :, 0], axis=1)
+    dxdy = np.gradient(small[:, :, 0], axis=0)
+    dydx = np.gradient(small[:, :, 1], axis=1)
+    dydy = np.gradient(small[:, :, 1], axis=0)
+    s = (dydx - dxdy).astype(np.float32)
+    c = (dxdx + dydy).astype(np.float32)
+    if sigma / step > 0.5:
+        s = cv2.GaussianBlur(s, (0, 0), sigma / step)
+        c = cv2.GaussianBlur(c, (0, 0), sigma / step)
+    turn = (-np.arctan2(s, c)).astype(np.float32)
+    return cv2.resize(turn, (w, h), interpolation=cv2.INTER_LINEAR)
 
 
 def _resample(mask_or_map: np.ndarray, coords: np.ndarray, nearest: bool = False,
@@ -486,11 +521,9 @@ def _largest_holes(room: np.ndarray, cents: np.ndarray, radius, count: int) -> n
         rows = np.floor(cents[inside, 1]).astype(np.int64)
         cols = np.floor(cents[inside, 0]).astype(np.int64)
         marks[rows, cols] = 0
-    to_track = cv2.distanceTransform(marks, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    to_edge = cv2.distanceTransform(room.astype(np.uint8), cv2.DIST_L2,
-                                    cv2.DIST_MASK_PRECISE) + 0.5 * r_map
+    to_track = cv2.distanceTransform(marks, cv2.DIST_L2, 5)
+    to_edge = cv2.distanceTransform(room.astype(np.uint8), cv2.DIST_L2, 5) + 0.5 * r_map
     gap = np.where(room, np.minimum(to_track, to_edge) / r_map, -1.0)
-    yy, xx = np.mgrid[:h, :w]
     born = []
     for _ in range(count):
         k = int(np.argmax(gap))
@@ -501,7 +534,8 @@ def _largest_holes(room: np.ndarray, cents: np.ndarray, radius, count: int) -> n
         reach = int(np.ceil(gap.flat[k] * r_map[row, col])) + 1
         r0, r1 = max(row - reach, 0), min(row + reach + 1, h)
         c0, c1 = max(col - reach, 0), min(col + reach + 1, w)
-        near = np.hypot(xx[r0:r1, c0:c1] - col, yy[r0:r1, c0:c1] - row) / r_map[r0:r1, c0:c1]
+        near = np.hypot(np.arange(c0, c1)[None, :] - col,
+                        np.arange(r0, r1)[:, None] - row) / r_map[r0:r1, c0:c1]
         gap[r0:r1, c0:c1] = np.where(room[r0:r1, c0:c1],
                                      np.minimum(gap[r0:r1, c0:c1], near), -1.0)
     return np.array(born, dtype=np.float64).reshape(-1, 2)
@@ -550,7 +584,8 @@ class Tracker:
     state anywhere is a function of the source alone, reached in ``distance / stride``
     flows, and a chain of flows between anchors drifts less than a chain of one-frame
     flows (DIS's per-flow bias hardly grows with the displacement: on the moving cut-out
-    0.01-0.03 px per one-frame flow against 0.07 px per eight-frame flow).
+    0.01-0.03 px per one-frame flow against 0.03 px per four-frame flow and 0.07 px per
+    eight-frame flow).  DIS finds displacements of up to about 20 px reliably.
 
     Parameters
     ----------
@@ -784,7 +819,9 @@ def fill_frame(tracker: Tracker, state: TrackState, ref: Reference,
                before_iteration=None) -> FrameResult:
     """The strokes of ``state.frame``: anchored EM from the tracks in the refined region."""
     settings = tracker.settings
+    t0 = time.perf_counter()
     region = refine_region(tracker, state, ref)
+    t_region = time.perf_counter() - t0
     inside = _inside(region, state.centroids)
     if not region.any() or not inside.any():
         return FrameResult(state.frame, [], np.zeros(0, np.int64), np.zeros(0, np.int64),
@@ -802,7 +839,8 @@ def fill_frame(tracker: Tracker, state: TrackState, ref: Reference,
                               before_iteration=before_iteration)
     return FrameResult(state.frame, res.strokes, state.ids[inside].copy(),
                        res.source.astype(np.int64), region, tracker.style.params,
-                       timings={"synthesis": res.timings.get("total", 0.0)})
+                       timings={"region": t_region,
+                                "synthesis": res.timings.get("total", 0.0)})
 
 
 def _chains(source: int, frames: Iterable[int]) -> list[list[int]]:
@@ -866,8 +904,11 @@ def iter_carry(style: Style, reader, frames: Iterable[int], *, boil="hold",
             if not is_anchor and frame not in wanted:
                 continue                          # nothing depends on this frame
             check()
-            state = tracker.derive(anchor, frame, persist=is_anchor)
+            t0, cpu0 = time.perf_counter(), time.process_time()
             ref = refs(frame)
+            t_read = time.perf_counter() - t0
+            state = tracker.derive(anchor, frame, persist=is_anchor)
+            t_track = time.perf_counter() - t0 - t_read
             result = None
             if tracker.is_redraw(frame):
                 state, result = tracker.redraw(state, ref, check)
@@ -877,6 +918,9 @@ def iter_carry(style: Style, reader, frames: Iterable[int], *, boil="hold",
                 continue
             if result is None:
                 result = fill_frame(tracker, state, ref, check)
+            result.timings.update(read=t_read, track=t_track)
+            result.timings["total"] = time.perf_counter() - t0
+            result.timings["cpu"] = time.process_time() - cpu0
             done += 1
             if progress is not None:
                 progress(frame, done, total)
