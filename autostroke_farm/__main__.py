@@ -1,0 +1,66 @@
+"""``python -m autostroke_farm chunk ...`` (one chunk) or ``run ...`` (a whole shot)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .chunks import parse_frames, run_chunk
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m autostroke_farm",
+                                     description="Texture a shot with Autostroke in chunks.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    def common(p):
+        p.add_argument("--style", required=True, help="style file (core.shotfiles.save_style)")
+        p.add_argument("--sequence", required=True,
+                       help="reference sequence: frame_####.png pattern, folder or movie")
+        p.add_argument("--out", required=True, help="folder for the per-frame result files")
+        p.add_argument("--boil", default="hold",
+                       help="hold (default), 'every frame', 'every N' or 'on twos'")
+        p.add_argument("--movie-first", type=int, default=1,
+                       help="frame number of a movie's first frame (default 1)")
+
+    chunk = sub.add_parser("chunk", help="compute and write one chunk of frames")
+    common(chunk)
+    chunk.add_argument("--first", type=int, required=True)
+    chunk.add_argument("--last", type=int, required=True,
+                       help="last frame of the chunk, or of the shot with --count")
+    chunk.add_argument("--count", type=int, help="chunk size: the chunk ends at "
+                       "min(first + count - 1, last)")
+    run = sub.add_parser("run", help="submit every chunk of a shot to Dask and wait")
+    common(run)
+    run.add_argument("--frames", required=True, help="FIRST-LAST, e.g. 1-96")
+    run.add_argument("--chunk-size", type=int, default=24)
+    run.add_argument("--scheduler", help="tcp://HOST:8786; default: a local cluster")
+    run.add_argument("--workers", type=int, default=2, help="local cluster processes")
+    run.add_argument("--retries", type=int, default=3)
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "chunk":
+            last = args.last if args.count is None else min(args.first + args.count - 1,
+                                                            args.last)
+            files = run_chunk(args.style, args.sequence, args.first, last, args.out,
+                              boil=args.boil, movie_first=args.movie_first)
+            print(f"autostroke_farm: frames {args.first}-{last}: {len(files)} files in "
+                  f"{args.out}")
+        else:
+            from .dask_job import run_job
+
+            first, last = parse_frames(args.frames)
+            done = run_job(args.style, args.sequence, first, last, args.out,
+                           chunk_size=args.chunk_size, scheduler=args.scheduler,
+                           workers=args.workers, retries=args.retries, boil=args.boil,
+                           movie_first=args.movie_first)
+            print(f"autostroke_farm: {len(done['files'])} frames in {len(done['chunks'])} "
+                  f"chunks, {done['seconds']:.1f} s")
+    except (ValueError, RuntimeError) as exc:
+        print(f"autostroke_farm: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

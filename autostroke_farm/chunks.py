@@ -1,0 +1,49 @@
+"""Chunks of a shot and the work of one chunk (no Dask here)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from core.sequence import open_sequence
+from core.shotfiles import load_style, write_chunk
+
+
+def parse_frames(text: str) -> tuple[int, int]:
+    """``"1-96"`` -> (1, 96); ``"12"`` -> (12, 12)."""
+    parts = str(text).replace(":", "-").split("-")
+    try:
+        if len(parts) == 1:
+            first = last = int(parts[0])
+        elif len(parts) == 2:
+            first, last = int(parts[0]), int(parts[1])
+        else:
+            raise ValueError
+    except ValueError:
+        raise ValueError(f"Frames must be FIRST-LAST (e.g. 1-96), got {text!r}.") from None
+    if last < first:
+        raise ValueError(f"The last frame ({last}) comes before the first ({first}).")
+    return first, last
+
+
+def plan_chunks(first: int, last: int, size: int) -> list[tuple[int, int]]:
+    """Frames ``first``..``last`` cut into chunks of ``size`` (the last may be shorter)."""
+    if int(size) < 1:
+        raise ValueError(f"The chunk size must be at least one frame, got {size}.")
+    return [(a, min(a + int(size) - 1, int(last))) for a in range(int(first), int(last) + 1,
+                                                                 int(size))]
+
+
+def run_chunk(style_file, sequence: str, first: int, last: int, out, *, boil: str = "hold",
+              movie_first: int = 1, opencv_threads: int | None = None) -> list[str]:
+    """Load the style and the sequence, compute frames ``first``..``last``, write them.
+
+    Returns the frame files' paths (as strings, so a Dask result pickles small).
+    """
+    if opencv_threads is not None:
+        import cv2
+
+        cv2.setNumThreads(int(opencv_threads))
+    style = load_style(style_file)
+    reader = open_sequence(sequence, first=movie_first)
+    paths = write_chunk(style, reader, first, last, Path(out), boil=boil)
+    return [str(p) for p in paths]

@@ -1,0 +1,268 @@
+"""Files of a shot computed elsewhere: the style that drives it, one result per frame.
+
+Formats (both are zip archives of ``.npy`` arrays, what :func:`numpy.load` reads, so
+Blender's bundled numpy is all an importer needs):
+
+Frame result, ``frame_<NNNNNN>.npz`` (the frame number with six digits, a minus sign
+before negative ones), written by :func:`write_frame`:
+
+=================  ============  ===========================================================
+array              shape, type   meaning
+=================  ============  ===========================================================
+``format``         () str        ``"autostroke-frame/1"``
+``frame``          () int64      the frame number
+``offsets``        (M+1,) int64  stroke k's points are ``points[offsets[k]:offsets[k+1]]``
+``points``         (P, 2) f8     every stroke's points, reference pixels (x right, y down)
+``ids``            (M,) int64    track id: the same id on two frames is one stroke carried
+``sources``        (M,) int64    index of the exemplar stroke each copies
+``times``          (P,) f8       per-point attributes, present when every stroke has them
+``radius``         (P,) f8
+``opacity``        (P,) f8
+``color``          (P, 4) f8     linear RGBA
+``extra.<name>``   (P, ...)      any other per-point attribute the strokes carry
+``meta``           () str        JSON list of each stroke's per-stroke attributes
+``params``         () str        JSON of the frame's FillParams
+``region``         (H, W/8) u8   the frame's region, ``numpy.packbits`` along rows
+``region_shape``   (2,) int64    H, W
+``redrawn``        () bool       the frame started a new drawing
+=================  ============  ===========================================================
+
+Files are written to a temporary name in the same folder and renamed into place
+(``os.replace``, atomic on one file system), so a reader never sees half a file, and a
+retried chunk that writes a frame again replaces it with the same bytes: the archive's
+entries carry a fixed date, so equal results make equal files.
+
+Style, written by :func:`save_style`: the same kind of archive with the exemplar and the
+fill as strokes (``exemplar.*`` and ``strokes.*`` arrays as above), ``sources``,
+``region``, ``params``, ``orientation`` (a scalar, a map, or absent for None), ``frame``
+and ``seed``.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import uuid
+import zipfile
+from pathlib import Path
+from typing import Iterable
+
+import numpy as np
+
+from .animation import FrameResult, Style, iter_carry
+from .inference import FillParams
+from .stroke import Stroke
+
+__all__ = ["FRAME_FORMAT", "frame_path", "write_frame", "read_frame", "save_style",
+           "load_style", "write_chunk", "frames_in", "TEMP_MARK"]
+
+FRAME_FORMAT = "autostroke-frame/1"
+STYLE_FORMAT = "autostroke-style/1"
+TEMP_MARK = ".partial-"
+"""Part of the name of a file being written (``.frame_000012.npz.partial-<id>``)."""
+
+_FIXED_DATE = (1980, 1, 1, 0, 0, 0)
+_ATTRIBUTES = ("times", "radius", "opacity", "color")
+
+
+def frame_path(folder, frame: int) -> Path:
+    """The result file of ``frame`` in ``folder``."""
+    frame = int(frame)
+    sign = "-" if frame < 0 else ""
+    return Path(folder) / f"frame_{sign}{abs(frame):06d}.npz"
+
+
+def frames_in(folder) -> list[int]:
+    """Frame numbers that have a (complete) result file in ``folder``, ascending."""
+    out = []
+    for p in Path(folder).glob("frame_*.npz"):
+        try:
+            out.append(int(p.stem[len("frame_"):]))
+        except ValueError:
+            continue
+    return sorted(out)
+
+
+def _pack_strokes(prefix: str, strokes: list[Stroke]) -> dict:
+    sizes = np.array([len(s.points) for s in strokes], np.int64)
+    arrays = {f"{prefix}offsets": np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
+              f"{prefix}points": (np.concatenate([s.points for s in strokes])
+                                  if strokes else np.zeros((0, 2)))}
+    for name in _ATTRIBUTES:
+        values = [getattr(s, name) for s in strokes]
+        if strokes and all(v is not None for v in values):
+            arrays[f"{prefix}{name}"] = np.concatenate(values)
+    if strokes:
+        names = set(strokes[0].extra)
+        if all(set(s.extra) == names for s in strokes):
+            for name in sorted(names):
+                arrays[f"{prefix}extra.{name}"] = np.concatenate(
+                    [np.asarray(s.extra[name]) for s in strokes])
+    arrays[f"{prefix}meta"] = np.array(json.dumps([dict(s.meta) for s in strokes],
+                                                  sort_keys=True, default=_json_scalar))
+    return arrays
+
+
+def _json_scalar(value):
+    if isinstance(value, np.generic):
+        return value.item()
+    raise ValueError(f"Per-stroke attribute {value!r} cannot be stored; keep meta values "
+                     "to numbers, strings and booleans.")
+
+
+def _unpack_strokes(prefix: str, data) -> list[Stroke]:
+    offsets = data[f"{prefix}offsets"]
+    points = data[f"{prefix}points"]
+    attrs = {name: data[f"{prefix}{name}"] for name in _ATTRIBUTES if f"{prefix}{name}" in data}
+    extra = {key[len(prefix) + 6:]: data[key] for key in data
+             if key.startswith(f"{prefix}extra.")}
+    meta = json.loads(str(data[f"{prefix}meta"]))
+    out = []
+    for k in range(len(offsets) - 1):
+        a, b = int(offsets[k]), int(offsets[k + 1])
+        out.append(Stroke(points[a:b], **{n: v[a:b] for n, v in attrs.items()},
+                          extra={n: v[a:b] for n, v in extra.items()}, meta=meta[k]))
+    return out
+
+
+def _pack_region(region: np.ndarray) -> dict:
+    region = np.asarray(region, bool)
+    return {"region": np.packbits(region, axis=1),
+            "region_shape": np.array(region.shape, np.int64)}
+
+
+def _unpack_region(data) -> np.ndarray:
+    h, w = (int(v) for v in data["region_shape"])
+    return np.unpackbits(data["region"], axis=1, count=w).astype(bool)[:h]
+
+
+def _params_json(params: FillParams) -> str:
+    return json.dumps({"spacing": params.spacing, "lightness_coeff": params.lightness_coeff,
+                       "gradient_coeff": params.gradient_coeff,
+                       "follow_flow": params.follow_flow}, sort_keys=True)
+
+
+def _archive_bytes(arrays: dict) -> bytes:
+    """A zip of .npy entries with fixed dates: equal arrays give equal bytes."""
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name in sorted(arrays):
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=_FIXED_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            entry = io.BytesIO()
+            np.lib.format.write_array(entry, np.asanyarray(arrays[name]), allow_pickle=False)
+            zf.writestr(info, entry.getvalue())
+    return buffer.getvalue()
+
+
+def _write_atomically(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temp = path.with_name(f".{path.name}{TEMP_MARK}{os.getpid()}-{uuid.uuid4().hex[:8]}")
+    try:
+        with open(temp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(temp, path)
+    finally:
+        if temp.exists():
+            temp.unlink()
+
+
+def write_frame(folder, result: FrameResult) -> Path:
+    """Write one frame's result atomically; returns its path (see the module notes)."""
+    arrays = _pack_strokes("", list(result.strokes))
+    arrays.update(_pack_region(result.region))
+    arrays.update({"format": np.array(FRAME_FORMAT), "frame": np.int64(result.frame),
+                   "ids": np.asarray(result.ids, np.int64),
+                   "sources": np.asarray(result.sources, np.int64),
+                   "params": np.array(_params_json(result.params)),
+                   "redrawn": np.bool_(result.redrawn)})
+    if len(arrays["ids"]) != len(result.strokes):
+        raise ValueError("A frame result needs one id per stroke.")
+    path = frame_path(folder, result.frame)
+    _write_atomically(path, _archive_bytes(arrays))
+    return path
+
+
+def read_frame(path) -> FrameResult:
+    """A :class:`FrameResult` read back from :func:`write_frame`'s file."""
+    with np.load(Path(path), allow_pickle=False) as data:
+        data = dict(data)
+    if str(data.get("format")) != FRAME_FORMAT:
+        raise ValueError(f"{path} is not an Autostroke frame result ({FRAME_FORMAT}).")
+    return FrameResult(int(data["frame"]), _unpack_strokes("", data), data["ids"],
+                       data["sources"], _unpack_region(data),
+                       FillParams(**json.loads(str(data["params"]))),
+                       redrawn=bool(data["redrawn"]))
+
+
+def save_style(style: Style, path) -> Path:
+    """Write a :class:`Style` for workers to load (atomically)."""
+    arrays = _pack_strokes("exemplar.", style.exemplar)
+    arrays.update(_pack_strokes("strokes.", style.strokes))
+    arrays.update(_pack_region(style.region))
+    arrays.update({"format": np.array(STYLE_FORMAT), "frame": np.int64(style.frame),
+                   "seed": np.int64(style.seed), "sources": style.sources.astype(np.int64),
+                   "params": np.array(_params_json(style.params))})
+    if style.orientation is not None:
+        arrays["orientation"] = np.asarray(style.orientation, np.float64)
+    path = Path(path)
+    _write_atomically(path, _archive_bytes(arrays))
+    return path
+
+
+def load_style(path) -> Style:
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"Style file {str(path)!r} does not exist; write it with "
+                         "core.shotfiles.save_style.")
+    with np.load(path, allow_pickle=False) as data:
+        data = dict(data)
+    if str(data.get("format")) != STYLE_FORMAT:
+        raise ValueError(f"{path} is not an Autostroke style ({STYLE_FORMAT}).")
+    orientation = data.get("orientation")
+    if orientation is not None and orientation.ndim == 0:
+        orientation = float(orientation)
+    return Style(int(data["frame"]), _unpack_strokes("exemplar.", data),
+                 FillParams(**json.loads(str(data["params"]))), _unpack_region(data),
+                 _unpack_strokes("strokes.", data), data["sources"], orientation,
+                 int(data["seed"]))
+
+
+def write_chunk(style: Style, reader, first: int, last: int, folder, *, boil="hold",
+                settings=None, cancel=None, progress=None) -> list[Path]:
+    """Compute frames ``first``..``last`` from the source alone and write each file.
+
+    Idempotent: a frame whose file is already there is not written again, and when the
+    whole chunk is there nothing is computed.  The carry is deterministic, so a chunk run
+    twice (a retry after a lost worker) writes the very same bytes either way.
+
+    Returns the chunk's frame files, in frame order.
+    """
+    first, last = int(first), int(last)
+    if last < first:
+        raise ValueError(f"A chunk's last frame ({last}) comes before its first ({first}).")
+    frames = range(first, last + 1)
+    paths = [frame_path(folder, f) for f in frames]
+    missing = [f for f, p in zip(frames, paths) if not p.exists()]
+    if missing:
+        for result in iter_carry(style, reader, frames, boil=boil, settings=settings,
+                                 cancel=cancel, progress=progress):
+            if result.frame in missing:
+                write_frame(folder, result)
+    return paths
+
+
+def remove_partial_files(folder) -> list[Path]:
+    """Delete temporary files left by writers that died (call when none is running)."""
+    gone = []
+    for p in Path(folder).glob(f".frame_*{TEMP_MARK}*"):
+        p.unlink()
+        gone.append(p)
+    return gone
+
+
+def frame_files(folder, frames: Iterable[int]) -> list[Path]:
+    return [frame_path(folder, f) for f in frames]
