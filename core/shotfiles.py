@@ -112,17 +112,36 @@ def _json_scalar(value):
 
 
 def _unpack_strokes(prefix: str, data) -> list[Stroke]:
-    offsets = data[f"{prefix}offsets"]
-    points = data[f"{prefix}points"]
-    attrs = {name: data[f"{prefix}{name}"] for name in _ATTRIBUTES if f"{prefix}{name}" in data}
+    offsets = np.asarray(data[f"{prefix}offsets"], np.int64)
+    points = np.asarray(data[f"{prefix}points"], np.float64)
+    attrs = {name: np.asarray(data[f"{prefix}{name}"], np.float64) for name in _ATTRIBUTES
+             if f"{prefix}{name}" in data}
     extra = {key[len(prefix) + 6:]: data[key] for key in data
              if key.startswith(f"{prefix}extra.")}
     meta = json.loads(str(data[f"{prefix}meta"]))
+    # the whole file is checked once, then strokes are views into it: building each
+    # Stroke with its own checks took 50 ms for a frame of 1,000 strokes
+    n_points = len(points)
+    if (points.ndim != 2 or points.shape[1:] != (2,) or len(offsets) != len(meta) + 1
+            or offsets[0] != 0 or offsets[-1] != n_points or np.any(np.diff(offsets) < 1)):
+        raise ValueError("The stroke arrays of this file do not fit together; the file is "
+                         "damaged or not an Autostroke file.")
+    for name, values in list(attrs.items()) + list(extra.items()):
+        if len(values) != n_points:
+            raise ValueError(f"Per-point attribute {name!r} has {len(values)} values for "
+                             f"{n_points} points; the file is damaged.")
+    for name, values in [("points", points)] + list(attrs.items()):
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"The file's {name} contain NaN or infinite values.")
+    if "color" in attrs and attrs["color"].shape[1:] != (4,):
+        raise ValueError("Per-point colours must be RGBA (4 values a point).")
     out = []
     for k in range(len(offsets) - 1):
         a, b = int(offsets[k]), int(offsets[k + 1])
-        out.append(Stroke(points[a:b], **{n: v[a:b] for n, v in attrs.items()},
-                          extra={n: v[a:b] for n, v in extra.items()}, meta=meta[k]))
+        get = {n: v[a:b] for n, v in attrs.items()}
+        out.append(Stroke._trusted(points[a:b], get.get("times"), get.get("radius"),
+                                   get.get("opacity"), get.get("color"),
+                                   {n: v[a:b] for n, v in extra.items()}, dict(meta[k])))
     return out
 
 
