@@ -11,22 +11,24 @@ The work is split in two so that any frame's result is a cheap, deterministic fu
 the source frame and the sequence (this is what lets a farm compute chunks of a shot in
 any order and still get the very same strokes, see :func:`carry_chunk`):
 
-*Tracking* (:class:`Tracker`), frame to frame from the source: dense optical flow from
-the reference (OpenCV's DIS, computed backwards, frame t to frame t-1) moves
+*Tracking* (:class:`Tracker`), from the source over *anchor* frames (every fourth, and
+every re-drawn one): dense optical flow from the reference (OpenCV's DIS, computed from a
+frame back to the anchor before it) moves
 
-- a coordinate map from every pixel of frame t to where it was on the source frame (or
-  on the last re-drawn frame), so the region is the source region resampled, with no
-  frame-by-frame rounding of a mask;
+- a coordinate map from every pixel of the frame to where it was on the source frame, so
+  the region is the source region resampled, with no frame-by-frame rounding of a mask.
+  Near the outline the flow is replaced by the region's own motion (:func:`_region_flow`);
 - the *tracks*: one material point per stroke.  Tracks start as the source frame's
   strokes (the exemplar and the fill, after the source's own relaxation), move with the
   flow, are dropped when they leave the region or crowd another track, and new tracks
-  are born by Poisson-disk darts where the region has room (new area, or a zoom that
-  spreads the old tracks).
+  are born in the largest holes so the count keeps the source's density (new area, or a
+  zoom that spreads the old tracks).  What changes on an in-between frame is that
+  frame's only; what changes on an anchor is carried on.
 
-*Filling* (:func:`fill_frame`), per frame and independent of the other frames' fills:
-the carried region is refined on that frame's image by the region model
-(:func:`core.region.colour_region`, trusted only in a band one spacing wide around the
-carried boundary, so it snaps the outline to the image's edges but cannot grow a
+*Filling* (:func:`fill_frame`), per frame, never fed back into the tracking: the carried
+region is refined on that frame's image by the region model
+(:func:`core.region.colour_region`, trusted only in a band half a spacing wide around the
+carried outline, so it snaps the outline to the image's edges but cannot grow a
 same-colour neighbour or carve the inside), then a few EM iterations start from the
 tracks inside it, each pulled towards its track (``anchor``), and restore the spacing.
 The exemplar is summarised on the source frame (``ExemplarContext``), so its colours
@@ -95,7 +97,8 @@ anchors: IoU 0.79 on frame 48, 0.98 with four)."""
 
 BAND_SPACINGS = 0.5
 """Half-width of the band around the carried outline where the region model decides, in
-spacings."""
+spacings.  One spacing let GrabCut's outline (on its 160 px working copy) cost the exact
+regions of the test shots up to 0.07 IoU; half a spacing keeps them at 0.98."""
 
 INTERIOR_SPACINGS = 2.0
 """Depth (in spacings) below the outline from which the region's own motion is taken."""
@@ -224,7 +227,8 @@ class FrameResult:
         source frame (it is already drawn there); on other frames its places are filled.
     ids : (M,) int64 array
         Per stroke, the id of the track it follows: the same id on two frames is the same
-        stroke carried.
+        stroke carried.  -1 for a stroke born on an in-between frame (it becomes a track,
+        with an id, on the next anchor frame).
     sources : (M,) int64 array, index into the style's exemplar of the stroke copied
     region : (H, W) bool array, the region filled on this frame
     params : FillParams
@@ -975,9 +979,10 @@ def carry_chunk(style: Style, reader, first: int, last: int, *, boil="hold",
                 settings: CarrySettings | None = None, **kwargs) -> list[FrameResult]:
     """Frames ``first`` to ``last`` (inclusive), computed from the source frame alone.
 
-    The tracking chain is replayed from the source up to the chunk (flow and track
-    upkeep only, no filling), so a chunk gives exactly the strokes a one-process carry of
-    the whole range gives for those frames, in whichever process and order it runs.
+    The tracking chain is replayed from the source over the anchors before the chunk
+    (one flow per anchor and the track upkeep, no filling), so a chunk gives exactly the
+    strokes a one-process carry of the whole range gives for those frames, in whichever
+    process and order it runs.
     """
     if int(last) < int(first):
         raise ValueError(f"A chunk's last frame ({last}) comes before its first ({first}).")
