@@ -47,17 +47,21 @@ def main() -> None:
         pattern = str(work / "frames" / "frame_####.png")
         load = list(os.getloadavg())
 
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         write_chunk(load_style(work / "style.npz"), open_sequence(pattern), 1, FRAMES,
                     work / "one")
         one = time.perf_counter() - t0
+        cpu_one = time.process_time() - cpu0
 
         t0 = time.perf_counter()
         with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                           dashboard_address=None) as cluster, Client(cluster) as client:
             started = time.perf_counter() - t0
+            before = client.run(time.process_time)
             done = run_job(work / "style.npz", pattern, 1, FRAMES, work / "dask",
                            chunk_size=CHUNK, client=client)
+            after = client.run(time.process_time)
+            cpu_cluster = sum(after[w] - before[w] for w in after)
         farm = done["seconds"]
 
         identical = all(filecmp.cmp(frame_path(work / "one", f), frame_path(work / "dask", f),
@@ -79,6 +83,8 @@ def main() -> None:
         "cluster_start_s": started,
         "cluster_s": farm, "cluster_ms_per_frame": 1e3 * farm / FRAMES,
         "speed_up": one / farm, "speed_up_with_start": one / (farm + started),
+        "cpu_one_process_s": cpu_one, "cpu_cluster_workers_s": cpu_cluster,
+        "cpu_ratio_cluster_to_one": cpu_cluster / cpu_one,
         "files_identical": identical,
         "read_96_files_s": read, "read_ms_per_frame": 1e3 * read / FRAMES,
     }
@@ -86,7 +92,8 @@ def main() -> None:
           f"2 workers, {results['chunks']} chunks: {results['cluster_ms_per_frame']:.0f} "
           f"ms/frame (cluster start {started:.1f} s); speed-up {results['speed_up']:.2f} "
           f"({results['speed_up_with_start']:.2f} with the start); files identical: "
-          f"{identical}; reading the 96 files back: {read:.2f} s "
+          f"{identical}; CPU seconds {cpu_one:.1f} one process, {cpu_cluster:.1f} the two "
+          f"workers; reading the 96 files back: {read:.2f} s "
           f"({results['strokes_per_frame_median']} strokes a frame)")
     out = ROOT / "bench" / "results" / "farm.json"
     out.write_text(json.dumps(results, indent=2) + "\n")
