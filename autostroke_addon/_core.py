@@ -11,6 +11,10 @@ try:
 except ImportError:
     import core  # a development checkout, with the repository on sys.path
 
+from importlib import import_module  # noqa: E402
+
+animation = import_module(core.__name__ + ".animation")
+shotfiles = import_module(core.__name__ + ".shotfiles")
 Autocompleter = core.session.Autocompleter
 Suggestion = core.session.Suggestion
 FillParams = core.inference.FillParams
@@ -23,6 +27,6 @@ Cancelled = core.worker.Cancelled
 DaemonWorker = core.worker.DaemonWorker
 check_cancelled = core.worker.check_cancelled
 
-__all__ = ["Autocompleter", "CancelToken", "Cancelled", "DaemonWorker", "FillParams",
+__all__ = ["animation", "shotfiles", "Autocompleter", "CancelToken", "Cancelled", "DaemonWorker", "FillParams",
            "Reference", "Suggestion", "check_cancelled", "orientation_field",
            "scissors_region", "strokes_from_flat"]

@@ -430,3 +430,67 @@ def panel_status(obj, frame: int) -> dict:
             out["exemplar"] = len(saved.exemplar)
             out["region_pixels"] = saved.region_pixels
     return out
+
+
+# ---- animation: carry to frames, import a shot ---------------------------------------------
+
+def carry_frames(obj, frame: int, *, frame_start=None, frame_end=None,
+                 keyframes: bool = False) -> list[int]:
+    """The target frames: a range, or the active layer's other keyframes."""
+    layer = obj.data.layers.active
+    if keyframes:
+        return sorted(f.frame_number for f in layer.frames if f.frame_number != frame)
+    if frame_start is None or frame_end is None or frame_end < frame_start:
+        raise ControllerError("Give a frame range (start <= end) to carry to.")
+    return list(range(int(frame_start), int(frame_end) + 1))
+
+
+def start_carry(obj, frame: int, frames, boil: str = "HOLD"):
+    """Start carrying the active layer's fill at ``frame`` to ``frames`` on the worker."""
+    from . import carry
+
+    ctl, ref, layer, kf, record = _record(obj, frame)
+    if boil not in carry.BOILS:
+        raise ControllerError(f"Unknown boil {boil!r}; use one of {sorted(carry.BOILS)}.")
+    ctl.poll(obj)
+    return carry.start_carry(ctl, obj, layer, kf, ref, frames, carry.BOILS[boil])
+
+
+def carry_to_frames(obj, frame: int, frames, boil: str = "HOLD", *, progress=None) -> list:
+    """Carry and wait (scripts, headless): every frame written when this returns."""
+    run = start_carry(obj, frame, frames, boil)
+    try:
+        while not run.done():
+            if run.results.empty():
+                try:
+                    run.future.exception(timeout=0.05)
+                except TimeoutError:
+                    pass
+            run.write_ready(obj)
+            if progress is not None:
+                progress(len(run.written), run.total)
+    except KeyboardInterrupt:
+        run.cancel()
+        run.future.exception()
+        run.write_ready(obj)
+        raise
+    run.write_ready(obj)
+    message = run.error()
+    if message:
+        raise ControllerError(message)
+    return sorted(run.written)
+
+
+def import_shot(obj, frame: int, folder) -> list[int]:
+    """Write a shot's frame files (computed by ``python -m autostroke_farm``) as the
+    active layer's keyframes, marked autocompleted."""
+    from . import carry
+
+    ctl = controller_for(obj)
+    ref = reference_of(obj)
+    layer, kf = ctl.where(obj, frame)
+    plane_y = 0.0
+    if kf is not None:
+        record, _, _ = ctl.sync(obj, layer, kf, ref)
+        plane_y = record.plane_y
+    return carry.import_shot(ctl, obj, layer, ref, folder, plane_y)

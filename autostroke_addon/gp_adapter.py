@@ -40,6 +40,7 @@ __all__ = [
     "drawing_at",
     "ensure_keyframe",
     "stroke_indices",
+    "curve_values",
     "signatures",
 ]
 
@@ -437,6 +438,15 @@ def ensure_keyframe(layer, frame: int):
         if f.frame_number == frame:
             return f.drawing
     return layer.frames.new(frame).drawing
+
+
+def curve_values(drawing, name: str, default) -> np.ndarray:
+    """(S,) values of the CURVE attribute ``name`` (``default`` where it is missing)."""
+    count = stroke_count(drawing)
+    attr = drawing.attributes.get(name)
+    if attr is None or attr.domain != "CURVE" or attr.data_type not in _TYPES:
+        return np.full(count, default)
+    return _get(attr, count)
 
 
 def stroke_indices(drawing) -> np.ndarray:

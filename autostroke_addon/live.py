@@ -39,6 +39,7 @@ from . import gp_adapter as gpa
 from . import pending as saved_state
 from ._core import (Autocompleter, CancelToken, Cancelled, DaemonWorker, FillParams,
                     Reference, Suggestion, check_cancelled, orientation_field)
+from ._core import animation as _animation
 from .reference_map import (ReferenceMap, UnusableReference, frame_path, image_file,
                             image_of, image_pixels, image_size, image_user_of,
                             layer_to_world, map_key, sequence_frame)
@@ -228,6 +229,7 @@ class WorkerSession:
         self._accepted_upto = 0
         self.sigs: list[int] = []
         self.suggestions: OrderedDict[str, tuple] = OrderedDict()
+        self.last_style = None        # the style of the suggestion accepted last, to carry
 
     @property
     def ac(self):
@@ -1022,7 +1024,10 @@ class Controller:
         def remember():
             session = self._session(key, ref_key)
             if exact:
-                session.ac.suggestion = session.base(sid)
+                base = session.base(sid)
+                session.last_style = _animation.Style.from_suggestion(base, session.ac.history, key[1],
+                                                           seed=session.ac.seed)
+                session.ac.suggestion = base
                 session.ac.accept(indices.tolist())
                 session.sigs.extend(int(s) for s in moved_sigs)
             else:                                  # strokes the artist edited: read them

@@ -317,6 +317,108 @@ class AUTOSTROKE_OT_kind_view(_GPOperator, bpy.types.Operator):
         return {"CANCELLED"} if n is None else {"FINISHED"}
 
 
+class AUTOSTROKE_OT_carry_to_frames(_GPOperator, bpy.types.Operator):
+    """Fill a frame range (or the layer's keyframes) in the style of this frame's fill,
+    following the reference sequence's motion"""
+    bl_idname = "autostroke.carry_to_frames"
+    bl_label = "Carry to Frames"
+
+    frame_start: bpy.props.IntProperty(name="Start", default=1,
+                                       description="First frame to fill")
+    frame_end: bpy.props.IntProperty(name="End", default=48,
+                                     description="Last frame to fill")
+    use_keyframes: bpy.props.BoolProperty(
+        name="Layer's Keyframes", default=False,
+        description="Fill the active layer's other keyframes instead of a range")
+    boil: bpy.props.EnumProperty(
+        name="Boil", description="How strokes change from frame to frame", default="HOLD",
+        items=[("HOLD", "Hold", "Strokes follow the subject: the same strokes, moved"),
+               ("TWOS", "On Twos", "A new drawing every second frame, held in between"),
+               ("THREES", "On Threes", "A new drawing every third frame"),
+               ("EVERY", "Every Frame", "A new drawing on every frame")])
+
+    _timer = None
+    _run = None
+
+    def _frames(self, context):
+        return actions.carry_frames(context.active_object, _frame(context),
+                                    frame_start=self.frame_start, frame_end=self.frame_end,
+                                    keyframes=self.use_keyframes)
+
+    def execute(self, context):
+        obj = context.active_object
+        frames = self.run(lambda: actions.carry_to_frames(
+            obj, _frame(context), self._frames(context), self.boil))
+        if frames is None:
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Carried to {len(frames)} frames")
+        return {"FINISHED"}
+
+    def invoke(self, context, event):
+        obj = context.active_object
+        run = self.run(lambda: actions.start_carry(obj, _frame(context), self._frames(context),
+                                                   self.boil))
+        if run is None:
+            return {"CANCELLED"}
+        self._run = run
+        wm = context.window_manager
+        wm.progress_begin(0, run.total)
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.modal_handler_add(self)
+        return {"RUNNING_MODAL"}
+
+    def modal(self, context, event):
+        run = self._run
+        obj = bpy.data.objects.get(run.obj_name)
+        if event.type == "ESC" and event.value == "PRESS":
+            run.cancel()                  # the frame being computed is dropped, no more
+        if event.type == "TIMER" and obj is not None:
+            run.write_ready(obj)
+            context.window_manager.progress_update(len(run.written))
+            if context.workspace is not None:
+                context.workspace.status_text_set(
+                    f"Autostroke: carried {len(run.written)} of {run.total} frames · Esc "
+                    "cancels (the frames done stay)")
+        if not run.done():
+            return {"RUNNING_MODAL"}
+        if obj is not None:
+            run.write_ready(obj)
+        context.window_manager.event_timer_remove(self._timer)
+        context.window_manager.progress_end()
+        if context.workspace is not None:
+            context.workspace.status_text_set(None)
+        message = run.error()
+        if message:
+            self.report({"ERROR"}, message)
+        else:
+            self.report({"INFO"}, f"Carried to {len(run.written)} of {run.total} frames")
+        # one undo step for the whole range, cancelled or not
+        return {"FINISHED"} if run.written else {"CANCELLED"}
+
+
+class AUTOSTROKE_OT_import_shot(_GPOperator, bpy.types.Operator):
+    """Make the active layer's keyframes from a shot's frame files computed on a farm"""
+    bl_idname = "autostroke.import_shot"
+    bl_label = "Import Shot"
+
+    directory: bpy.props.StringProperty(subtype="DIR_PATH", default="",
+                                        description="Folder of frame_NNNNNN.npz files")
+
+    def invoke(self, context, event):
+        if self.directory:
+            return self.execute(context)
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        frames = self.run(lambda: actions.import_shot(context.active_object, _frame(context),
+                                                      bpy.path.abspath(self.directory)))
+        if frames is None:
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Imported {len(frames)} frames")
+        return {"FINISHED"}
+
+
 class AUTOSTROKE_OT_cancel(_GPOperator, bpy.types.Operator):
     """Cancel what Autostroke is computing (the watcher keeps running)"""
     bl_idname = "autostroke.cancel"
@@ -438,6 +540,8 @@ CLASSES = (
     AUTOSTROKE_OT_select_strokes,
     AUTOSTROKE_OT_batch_fill,
     AUTOSTROKE_OT_kind_view,
+    AUTOSTROKE_OT_carry_to_frames,
+    AUTOSTROKE_OT_import_shot,
     AUTOSTROKE_OT_cancel,
     AUTOSTROKE_OT_autocomplete,
 )

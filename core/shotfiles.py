@@ -157,9 +157,10 @@ def _unpack_region(data) -> np.ndarray:
 
 
 def _params_json(params: FillParams) -> str:
-    return json.dumps({"spacing": params.spacing, "lightness_coeff": params.lightness_coeff,
-                       "gradient_coeff": params.gradient_coeff,
-                       "follow_flow": params.follow_flow}, sort_keys=True)
+    return json.dumps({"spacing": float(params.spacing),
+                       "lightness_coeff": float(params.lightness_coeff),
+                       "gradient_coeff": float(params.gradient_coeff),
+                       "follow_flow": bool(params.follow_flow)}, sort_keys=True)
 
 
 def _archive_bytes(arrays: dict) -> bytes:

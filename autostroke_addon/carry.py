@@ -1,0 +1,241 @@
+"""Carry one keyframe's fill to a frame range, and import shots computed on a farm.
+
+The style is the source keyframe's pending suggestion (or the one accepted last there):
+its exemplar, filling properties, region and fill.  ``animation.iter_carry`` fills
+each target frame on the controller's worker; each finished frame comes back as a drawing
+buffer and the main thread writes it as a keyframe of the layer:
+
+- a frame where the layer already has a keyframe keeps everything on it except what an
+  earlier carry wrote there, which the new result replaces;
+- a frame without one gets a new keyframe holding the artist's own strokes shown there
+  (those of the keyframe before it), less the exemplar strokes, whose places the carried
+  fill takes, so nothing the artist drew disappears from that frame on.
+
+Carried strokes are marked autocompleted, with a hidden ``.autostroke_track`` (the id of
+the stroke they follow from frame to frame).  Cancelling stops after the frame being
+computed: every frame written so far is complete.
+"""
+
+from __future__ import annotations
+
+import queue
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import gp_adapter as gpa
+from ._core import CancelToken, Cancelled, animation, shotfiles
+from .live import ControllerError, Placement
+from .reference_map import frame_path, image_file, image_of, image_user_of, sequence_frame
+from .strokes import stroke_buffer
+
+__all__ = ["TRACK_ATTRIBUTE", "CARRIED_ATTRIBUTE", "BOILS", "mark", "CarryRun", "start_carry", "import_shot",
+           "write_frame_strokes"]
+
+TRACK_ATTRIBUTE = ".autostroke_track"
+"""Hidden CURVE attribute of carried strokes: the id of the track each follows (-1 for a
+stroke born between two anchor frames)."""
+CARRIED_ATTRIBUTE = ".autostroke_carried"
+"""Hidden CURVE attribute: True for strokes a carry (or a shot import) wrote."""
+BOILS = {"HOLD": "hold", "TWOS": "every 2", "THREES": "every 3", "EVERY": "every frame"}
+
+
+def _reader(ref_obj):
+    """frame -> (H, W, 3) RGB of the reference at that scene frame (for the worker)."""
+    import cv2
+
+    image = image_of(ref_obj)
+    if image is None:
+        raise ControllerError(f"{ref_obj.name!r} shows no image; set an image reference.")
+    from .live import bpy_abspath
+
+    if image.source in ("SEQUENCE", "MOVIE"):
+        user = image_user_of(ref_obj)
+        numbers = (user.frame_start, user.frame_offset,
+                   user.frame_duration or image.frame_duration, user.use_cyclic)
+        base = Path(bpy_abspath(image))
+        movie = image.source == "MOVIE"
+
+        def read(frame):
+            number = sequence_frame(frame, *numbers)
+            if movie:
+                capture = cv2.VideoCapture(str(base))
+                capture.set(cv2.CAP_PROP_POS_FRAMES, number - 1)
+                ok, bgr = capture.read()
+                capture.release()
+                if not ok:
+                    raise ValueError(f"The movie {base.name!r} has no frame {number}.")
+            else:
+                bgr = cv2.imread(str(frame_path(base, number)), cv2.IMREAD_COLOR)
+                if bgr is None:
+                    raise ValueError(f"The reference sequence has no readable file for "
+                                     f"frame {frame}; check its frame settings.")
+            return bgr[:, :, ::-1]
+        return read
+    path = image_file(image)
+    if path is None:
+        raise ControllerError("Carrying needs a reference read from a file (an image, an "
+                              "image sequence or a movie); save the image first.")
+    still = cv2.imread(str(path), cv2.IMREAD_COLOR)[:, :, ::-1].copy()
+    return lambda frame: still
+
+
+@dataclass
+class CarryRun:
+    """A carry in progress: what the worker finished, waiting to be written."""
+
+    obj_name: str
+    layer_name: str
+    source_frame: int
+    frames: list
+    token: object
+    results: queue.SimpleQueue = field(default_factory=queue.SimpleQueue)
+    exemplar_sigs: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    written: list = field(default_factory=list)
+    future: object = None
+    started: float = field(default_factory=time.perf_counter)
+
+    @property
+    def total(self) -> int:
+        return len(self.frames)
+
+    def cancel(self) -> None:
+        self.token.cancel()
+
+    def done(self) -> bool:
+        return self.future is not None and self.future.done() and self.results.empty()
+
+    def write_ready(self, obj) -> int:
+        """Write the frames the worker finished (main thread); returns how many."""
+        layer = obj.data.layers.get(self.layer_name)
+        count = 0
+        while True:
+            try:
+                frame, buf = self.results.get_nowait()
+            except queue.Empty:
+                return count
+            if layer is None:
+                continue
+            write_frame_strokes(layer, frame, buf, self.exemplar_sigs)
+            self.written.append(frame)
+            count += 1
+
+    def error(self) -> str | None:
+        """The sentence to report if the worker stopped on a problem (None: fine)."""
+        if self.future is None or not self.future.done():
+            return None
+        exc = self.future.exception()
+        if exc is None or isinstance(exc, (Cancelled, animation.CarryCancelled)):
+            return None
+        if isinstance(exc, ValueError):
+            return str(exc)
+        return f"The carry stopped ({type(exc).__name__}: {exc})."
+
+
+def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> CarryRun:
+    """Start carrying the fill of ``layer`` at keyframe ``kf`` to ``frames`` (worker)."""
+    record, _, _ = ctl.sync(obj, layer, kf, ref_obj)
+    frames = sorted({int(f) for f in frames} - {kf.frame_number})
+    if not frames:
+        raise ControllerError("Give frames other than the source frame to carry to.")
+    placement = ctl.placement(obj, layer, record, ref_obj)
+    reader = _reader(ref_obj)
+    pending = record.pending
+    sid = pending.id if pending is not None else None
+    key, ref_key = record.key, record.ref_key
+    token = CancelToken()
+    run = CarryRun(obj.name, layer.name, kf.frame_number, frames, token)
+    if pending is not None:
+        run.exemplar_sigs = pending.exemplar_sigs.copy()
+    types = record.attr_types
+    boil = animation.parse_boil(boil)
+
+    def job():
+        session = ctl._session(key, ref_key)
+        if sid is not None:
+            sug = session.base(sid)
+            style = animation.Style.from_suggestion(sug, session.ac.history,
+                                                         kf.frame_number,
+                                                         seed=session.ac.seed)
+        elif session.last_style is not None:
+            style = session.last_style
+        else:
+            raise ControllerError("There is no fill on this frame to carry: get a "
+                                  "suggestion (pending or accepted) first.")
+        for result in animation.iter_carry(
+                style, reader, frames, settings=animation.CarrySettings(boil=boil),
+                cancel=lambda: token.cancelled):
+            if result.frame == kf.frame_number or not result.strokes:
+                continue
+            pix = np.concatenate([s.points for s in result.strokes])
+            buf = stroke_buffer(result.strokes, placement.local(pix),
+                                gpa.KIND_AUTOCOMPLETED, types, templates=style.exemplar,
+                                sources=result.sources)
+            mark(buf, result.ids)
+            run.results.put((result.frame, buf))
+        return len(frames)
+
+    run.future = ctl._submit(None, 0, f"Carrying to {len(frames)} frames", job, token=token)
+    return run
+
+
+def write_frame_strokes(layer, frame: int, buf, exemplar_sigs=()) -> None:
+    """Write ``buf`` (carried strokes) as ``layer``'s drawing at ``frame``."""
+    drawing = None
+    for f in layer.frames:
+        if f.frame_number == frame:
+            drawing = f.drawing
+    if drawing is not None:
+        carried = _carried(drawing)
+        gpa.remove_strokes(drawing, np.flatnonzero(carried))
+    else:
+        held = gpa.drawing_at(layer, frame)
+        drawing = layer.frames.new(frame).drawing
+        if held is not None and gpa.stroke_count(held):
+            # the artist's own strokes stay visible from here on; the exemplar's places
+            # are the carried fill's
+            own = gpa.read_drawing(held)
+            keep = (gpa.stroke_kinds(held) == gpa.KIND_MANUAL) & ~np.isin(
+                gpa.signatures(own.positions(), own.offsets), np.asarray(exemplar_sigs))
+            if keep.any():
+                gpa.append_strokes(drawing, own.take(np.flatnonzero(keep)))
+    gpa.append_strokes(drawing, buf)
+
+
+def mark(buf, ids) -> None:
+    """Mark the strokes of ``buf`` as carried, following the tracks ``ids``."""
+    buf.curve[TRACK_ATTRIBUTE] = ("INT", np.asarray(ids).astype(np.int32))
+    buf.curve[CARRIED_ATTRIBUTE] = ("BOOLEAN", np.ones(buf.count, bool))
+
+
+def _carried(drawing) -> np.ndarray:
+    return gpa.curve_values(drawing, CARRIED_ATTRIBUTE, False).astype(bool)
+
+
+def import_shot(ctl, obj, layer, ref_obj, folder, plane_y: float = 0.0) -> list[int]:
+    """Write every frame file in ``folder`` (``core.shotfiles``) as ``layer``'s keyframes.
+
+    Returns the frames written.  Everything runs here, synchronously: it is one explicit
+    step the artist (or a script) asks for.
+    """
+    folder = Path(folder)
+    frames = shotfiles.frames_in(folder) if folder.is_dir() else []
+    if not frames:
+        raise ControllerError(f"There are no frame files in {str(folder)!r}; run the shot's "
+                              "chunks first (python -m autostroke_farm).")
+    from .reference_map import layer_to_world
+
+    placement = Placement(ctl.reference_map(ref_obj), layer_to_world(obj, layer), plane_y,
+                          ctl.sight)
+    for frame in frames:
+        result = shotfiles.read_frame(shotfiles.frame_path(folder, frame))
+        if not result.strokes:
+            continue
+        pix = np.concatenate([s.points for s in result.strokes])
+        buf = stroke_buffer(result.strokes, placement.local(pix), gpa.KIND_AUTOCOMPLETED,
+                            {})
+        mark(buf, result.ids)
+        write_frame_strokes(layer, frame, buf)
+    return frames

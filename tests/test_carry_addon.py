@@ -1,0 +1,152 @@
+"""Carrying a keyframe's fill along a reference sequence, and importing a farm's shot, in
+real Blender: keyframes written, the artist's strokes kept, one undo step, cancel."""
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.blender
+
+bpy = pytest.importorskip("bpy")
+
+from autostroke_addon import actions, carry, live  # noqa: E402
+from autostroke_addon import gp_adapter as gpa  # noqa: E402
+from autostroke_addon.reference_map import ReferenceMap, layer_to_world  # noqa: E402
+from tests.blender_scene import Artist, new_drawing  # noqa: E402
+from tests.scenes import hatch_row, line_stroke  # noqa: E402
+
+SIZE = 256
+FRAMES = 10
+
+
+@pytest.fixture()
+def shot(bpy_clean, tmp_path):
+    """The moving cut-out shot as a PNG sequence reference, and a pending batch fill of
+    the cut-out (exemplar: a hatch on it, region: a scissors loop around it)."""
+    import cv2
+
+    from tests.sequences import moving_sequence
+
+    seq = moving_sequence("object", n_frames=48, size=SIZE)     # the shot's pace
+    seq.write_pngs(tmp_path, "plate_{:04d}.png")
+    obj, layer = new_drawing(bpy)
+    assert bpy.ops.autostroke.set_reference(
+        filepath=str(tmp_path / "plate_0001.png")) == {"FINISHED"}
+    live.image_of(obj.autostroke.reference).source = "SEQUENCE"
+    live.image_user_of(obj.autostroke.reference).frame_duration = 48
+    artist = Artist(bpy, obj).start()
+    mask = seq.mask(1)
+    ys, xs = np.nonzero(mask)
+    c = (xs.mean(), ys.mean())
+    for stroke in hatch_row((c[0] - 12, c[1] - 8), 0.7, 6, 6.0, 10):
+        artist.draw([stroke])
+        artist.tick()
+    artist.settle()
+    gpa.select_strokes(layer.frames[0].drawing, np.ones(6, bool))
+    contour = max(cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL,
+                                   cv2.CHAIN_APPROX_NONE)[0], key=len).reshape(-1, 2)
+    loop = [{"name": "", "co": (float(x), float(y))} for x, y in contour[::12]]
+    obj.autostroke.spacing = 6.0
+    assert bpy.ops.autostroke.batch_fill(region="SCISSORS", points=loop) == {"FINISHED"}
+    artist.settle()                                # the watcher runs: results come later
+    record = live.existing_controller(obj).records[("Lines", 1)]
+    assert record.pending.suggestion.params.spacing == pytest.approx(6.0)
+    assert artist.suggested() > 100
+    return artist, tmp_path, seq
+
+
+def inside_share(obj, layer, frame, seq):
+    d = gpa.drawing_at(layer, frame)
+    kinds = gpa.stroke_kinds(d)
+    buf = gpa.read_drawing(d).take(np.flatnonzero(kinds == gpa.KIND_AUTOCOMPLETED))
+    pos = buf.positions()
+    pix, _ = ReferenceMap.from_object(obj.autostroke.reference).pixels_from_local(
+        pos, layer_to_world(obj, layer))
+    cents = np.array([pix[a:b].mean(axis=0) for a, b in zip(buf.offsets[:-1], buf.offsets[1:])])
+    import cv2
+
+    mask = cv2.dilate(seq.mask(frame).astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
+    return mask[cents[:, 1].astype(int).clip(0, SIZE - 1),
+                cents[:, 0].astype(int).clip(0, SIZE - 1)].mean()
+
+
+def test_carry_writes_keyframes_that_follow_the_subject(shot):
+    artist, _, seq = shot
+    obj, layer = artist.obj, artist.layer()
+    own = gpa.read_drawing(layer.frames[0].drawing).positions().copy()
+    layer.frames.new(5)                                 # the artist keyed frame 5 already
+    artist.draw([line_stroke((240, 20), 0.3, 10)], drawing=gpa.drawing_at(layer, 5))
+    bpy.context.scene.frame_set(1)
+    assert bpy.ops.autostroke.carry_to_frames(frame_start=1, frame_end=FRAMES) == {"FINISHED"}
+    numbers = sorted(f.frame_number for f in layer.frames)
+    assert numbers == list(range(1, FRAMES + 1))
+    for f in range(2, FRAMES + 1):
+        assert inside_share(obj, layer, f, seq) > 0.9, f
+    # the source keyframe is untouched; frame 5 keeps the artist's stroke
+    np.testing.assert_array_equal(gpa.read_drawing(layer.frames[0].drawing).positions(), own)
+    d5 = gpa.drawing_at(layer, 5)
+    assert (gpa.stroke_kinds(d5) == gpa.KIND_MANUAL).sum() == 1
+    # strokes persist: most of frame 3's tracks are frame 4's too
+    ids = {f: set(gpa.curve_values(gpa.drawing_at(layer, f), carry.TRACK_ATTRIBUTE, -1)
+                  .tolist()) - {-1} for f in (3, 4)}
+    assert len(ids[3] & ids[4]) > 0.8 * len(ids[3])
+    # carrying again replaces the carried strokes, never adds a second copy
+    n4 = gpa.stroke_count(gpa.drawing_at(layer, 4))
+    assert bpy.ops.autostroke.carry_to_frames(frame_start=4, frame_end=4) == {"FINISHED"}
+    assert gpa.stroke_count(gpa.drawing_at(layer, 4)) == pytest.approx(n4, rel=0.1)
+
+
+def test_one_undo_step_takes_the_whole_range_back(shot):
+    artist, _, seq = shot
+    layer = artist.layer()
+    bpy.ops.ed.undo_push(message="before carry")
+    assert bpy.ops.autostroke.carry_to_frames(frame_start=2, frame_end=6) == {"FINISHED"}
+    bpy.ops.ed.undo_push(message="carried")
+    assert len(artist.layer().frames) == 6
+    bpy.ops.ed.undo()
+    layer = artist.obj.data.layers["Lines"]
+    assert [f.frame_number for f in layer.frames] == [1]
+    assert gpa.stroke_count(layer.frames[0].drawing) == 6
+    assert gpa.stroke_count(layer.frames[0].drawing) == 6
+
+
+def test_cancel_keeps_the_frames_finished_so_far(shot):
+    artist, _, seq = shot
+    obj = artist.obj
+    run = actions.start_carry(obj, 1, range(2, FRAMES + 1))
+    while not run.written and not run.done():
+        run.future.exception(timeout=0.05) if False else None
+        run.write_ready(obj)
+    run.cancel()
+    run.future.exception(timeout=120)
+    run.write_ready(obj)
+    written = set(run.written)
+    assert 1 <= len(written) < FRAMES - 1
+    layer = obj.data.layers["Lines"]
+    keyed = {f.frame_number for f in layer.frames} - {1}
+    assert keyed == written                       # nothing half written, nothing extra
+    for f in written:
+        assert (gpa.stroke_kinds(gpa.drawing_at(layer, f)) == gpa.KIND_AUTOCOMPLETED).sum() > 20
+
+
+def test_a_farms_frame_files_import_as_keyframes(shot):
+    from core import shotfiles
+    from core.animation import Style, iter_carry
+    from core.sequence import ImageSequence
+
+    artist, tmp, seq = shot
+    obj = artist.obj
+    ctl = live.existing_controller(obj)
+    session = ctl.worker_sessions[("Lines", 1)]
+    record = ctl.records[("Lines", 1)]
+    style = Style.from_suggestion(session.base(record.pending.id), session.ac.history, 1)
+    out = tmp / "shot"
+    for result in iter_carry(style, ImageSequence(tmp / "plate_0001.png"), range(1, 7)):
+        shotfiles.write_frame(out, result)
+    bpy.ops.autostroke.reject()
+    assert bpy.ops.autostroke.import_shot(directory=str(out)) == {"FINISHED"}
+    layer = obj.data.layers["Lines"]
+    assert sorted(f.frame_number for f in layer.frames) == list(range(1, 7))
+    for f in range(2, 7):
+        assert inside_share(obj, layer, f, seq) > 0.9
+    with pytest.raises(RuntimeError, match="no frame files"):
+        bpy.ops.autostroke.import_shot(directory=str(tmp))
