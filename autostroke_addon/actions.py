@@ -452,7 +452,7 @@ def start_carry(obj, frame: int, frames, boil: str = "HOLD"):
     ctl, ref, layer, kf, record = _record(obj, frame)
     if boil not in carry.BOILS:
         raise ControllerError(f"Unknown boil {boil!r}; use one of {sorted(carry.BOILS)}.")
-    ctl.poll(obj)
+    ctl.drain(obj)                       # a suggestion being read back from the file lands
     return carry.start_carry(ctl, obj, layer, kf, ref, frames, carry.BOILS[boil])
 
 
@@ -494,3 +494,12 @@ def import_shot(obj, frame: int, folder) -> list[int]:
         record, _, _ = ctl.sync(obj, layer, kf, ref)
         plane_y = record.plane_y
     return carry.import_shot(ctl, obj, layer, ref, folder, plane_y)
+
+
+def export_style(obj, frame: int, path) -> Path:
+    """Save the active layer's fill at ``frame`` as a style file a farm carries."""
+    from . import carry
+
+    ctl, ref, layer, kf, record = _record(obj, frame)
+    ctl.drain(obj)
+    return carry.export_style(ctl, obj, layer, kf, ref, path)

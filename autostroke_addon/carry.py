@@ -31,7 +31,7 @@ from .live import ControllerError, Placement
 from .reference_map import frame_path, image_file, image_of, image_user_of, sequence_frame
 from .strokes import stroke_buffer
 
-__all__ = ["TRACK_ATTRIBUTE", "CARRIED_ATTRIBUTE", "BOILS", "mark", "CarryRun", "start_carry", "import_shot",
+__all__ = ["TRACK_ATTRIBUTE", "CARRIED_ATTRIBUTE", "BOILS", "mark", "export_style", "CarryRun", "start_carry", "import_shot",
            "write_frame_strokes"]
 
 TRACK_ATTRIBUTE = ".autostroke_track"
@@ -143,27 +143,16 @@ def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> Car
     placement = ctl.placement(obj, layer, record, ref_obj)
     reader = _reader(ref_obj)
     pending = record.pending
-    sid = pending.id if pending is not None else None
-    key, ref_key = record.key, record.ref_key
     token = CancelToken()
     run = CarryRun(obj.name, layer.name, kf.frame_number, frames, token)
     if pending is not None:
         run.exemplar_sigs = pending.exemplar_sigs.copy()
     types = record.attr_types
     boil = animation.parse_boil(boil)
+    make_style = _style_job(ctl, record, kf.frame_number)
 
     def job():
-        session = ctl._session(key, ref_key)
-        if sid is not None:
-            sug = session.base(sid)
-            style = animation.Style.from_suggestion(sug, session.ac.history,
-                                                         kf.frame_number,
-                                                         seed=session.ac.seed)
-        elif session.last_style is not None:
-            style = session.last_style
-        else:
-            raise ControllerError("There is no fill on this frame to carry: get a "
-                                  "suggestion (pending or accepted) first.")
+        style = make_style()
         for result in animation.iter_carry(
                 style, reader, frames, settings=animation.CarrySettings(boil=boil),
                 cancel=lambda: token.cancelled):
@@ -179,6 +168,39 @@ def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> Car
 
     run.future = ctl._submit(None, 0, f"Carrying to {len(frames)} frames", job, token=token)
     return run
+
+
+def _style_job(ctl, record, frame: int):
+    """A worker call returning the record's style (its pending or last accepted fill)."""
+    pending = record.pending
+    sid = pending.id if pending is not None else None
+    key, ref_key = record.key, record.ref_key
+
+    def style():
+        session = ctl._session(key, ref_key)
+        if sid is not None:
+            return animation.Style.from_suggestion(session.base(sid), session.ac.history,
+                                                   frame, seed=session.ac.seed)
+        if session.last_style is not None:
+            return session.last_style
+        raise ControllerError("There is no fill on this frame to carry: get a suggestion "
+                              "(pending or accepted) first.")
+    return style
+
+
+def export_style(ctl, obj, layer, kf, ref_obj, path) -> Path:
+    """Save the style of ``layer`` at keyframe ``kf`` for a farm (core.shotfiles)."""
+    record, _, _ = ctl.sync(obj, layer, kf, ref_obj)
+    make = _style_job(ctl, record, kf.frame_number)
+    fut = ctl._submit(None, 0, "Saving the style",
+                      lambda: shotfiles.save_style(make(), path))
+    ctl.drain(obj)
+    exc = fut.exception()
+    if exc is not None:
+        if isinstance(exc, ValueError):
+            raise ControllerError(str(exc))
+        raise exc
+    return Path(path)
 
 
 def write_frame_strokes(layer, frame: int, buf, exemplar_sigs=()) -> None:

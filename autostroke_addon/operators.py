@@ -419,6 +419,28 @@ class AUTOSTROKE_OT_import_shot(_GPOperator, bpy.types.Operator):
         return {"FINISHED"}
 
 
+class AUTOSTROKE_OT_export_style(_GPOperator, bpy.types.Operator):
+    """Save this frame's fill as a style file, for texturing the shot on a farm"""
+    bl_idname = "autostroke.export_style"
+    bl_label = "Export Style"
+    bl_options = {"REGISTER"}
+
+    filepath: bpy.props.StringProperty(subtype="FILE_PATH", default="//style.npz",
+                                       description="Where to write the style (.npz)")
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        path = self.run(lambda: actions.export_style(
+            context.active_object, _frame(context), bpy.path.abspath(self.filepath)))
+        if path is None:
+            return {"CANCELLED"}
+        self.report({"INFO"}, f"Style written to {path}")
+        return {"FINISHED"}
+
+
 class AUTOSTROKE_OT_cancel(_GPOperator, bpy.types.Operator):
     """Cancel what Autostroke is computing (the watcher keeps running)"""
     bl_idname = "autostroke.cancel"
@@ -542,6 +564,7 @@ CLASSES = (
     AUTOSTROKE_OT_kind_view,
     AUTOSTROKE_OT_carry_to_frames,
     AUTOSTROKE_OT_import_shot,
+    AUTOSTROKE_OT_export_style,
     AUTOSTROKE_OT_cancel,
     AUTOSTROKE_OT_autocomplete,
 )

@@ -89,6 +89,12 @@ class AUTOSTROKE_PT_panel(bpy.types.Panel):
         row = col.row(align=True)
         row.operator("autostroke.batch_fill", text="Batch Fill All").region = "WHOLE"
         row.operator("autostroke.pick_segment_tool", text="Segment")
+        col = layout.column(align=True)
+        col.label(text="Animation")
+        col.operator("autostroke.carry_to_frames", icon="ANIM")
+        row = col.row(align=True)
+        row.operator("autostroke.export_style", icon="EXPORT")
+        row.operator("autostroke.import_shot", icon="IMPORT")
         box = layout.box()
         box.label(text="Strokes (manual / autocompleted)")
         for name, manual, auto in layer_counts(obj, frame):

@@ -150,3 +150,39 @@ def test_a_farms_frame_files_import_as_keyframes(shot):
         assert inside_share(obj, layer, f, seq) > 0.9
     with pytest.raises(RuntimeError, match="no frame files"):
         bpy.ops.autostroke.import_shot(directory=str(tmp))
+
+
+def test_the_style_a_farm_needs_is_exported_from_blender(shot):
+    from core.shotfiles import load_style
+
+    artist, tmp, seq = shot
+    path = tmp / "style.npz"
+    assert bpy.ops.autostroke.export_style(filepath=str(path)) == {"FINISHED"}
+    style = load_style(path)
+    record = live.existing_controller(artist.obj).records[("Lines", 1)]
+    assert style.frame == 1 and len(style.exemplar) == 6
+    assert len(style.strokes) == len(record.pending.suggestion)
+    assert style.params.spacing == pytest.approx(6.0)
+
+
+def test_the_headless_carry_script_textures_a_saved_shot(shot):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    artist, tmp, seq = shot
+    blend = tmp / "shot.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(blend))
+    root = Path(__file__).resolve().parents[1]
+    done = subprocess.run([sys.executable, str(root / "examples" / "carry_shot.py"),
+                           str(blend), "--start", "1", "--end", "6", "--out",
+                           str(tmp / "carried.blend")], capture_output=True, text=True,
+                          timeout=600, cwd=tmp,
+                          env={"BLENDER_USER_RESOURCES": str(tmp / "user"),
+                               "PATH": "/usr/bin:/bin"})
+    lines = [l for l in done.stdout.splitlines() if l.startswith("autostroke: ")]
+    assert done.returncode == 0 and lines, done.stdout[-2000:] + done.stderr[-2000:]
+    assert lines[-1].startswith("autostroke: 5 frames written")
+    bpy.ops.wm.open_mainfile(filepath=str(tmp / "carried.blend"))
+    layer = bpy.data.objects["Drawing"].data.layers["Lines"]
+    assert sorted(f.frame_number for f in layer.frames) == list(range(1, 7))

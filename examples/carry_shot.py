@@ -1,0 +1,61 @@
+"""Texture a shot headless: carry one keyframe's fill to a frame range, then save.
+
+    blender -b shot.blend --python examples/carry_shot.py -- --start 1 --end 48 [--boil TWOS]
+    python examples/carry_shot.py shot.blend --start 1 --end 48      # bpy from PyPI
+
+The file's active Grease Pencil object must have a reference (a still, an image sequence
+or a movie) and, on the active layer's keyframe at ``--source`` (default: the scene's
+current frame), a pending or accepted suggestion: its style is carried.  The frames become
+keyframes of that layer, marked autocompleted; the file is saved in place (or to --out).
+With ``--import-shot DIR`` the frames come instead from a farm's result files
+(``python -m autostroke_farm``).
+"""
+
+import argparse
+import importlib
+import os
+import sys
+from pathlib import Path
+
+import bpy
+
+ROOT = Path(__file__).resolve().parents[1]
+argv = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
+parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+if "--" not in sys.argv:
+    parser.add_argument("blend", help="the .blend file (with bpy from PyPI)")
+parser.add_argument("--start", type=int)
+parser.add_argument("--end", type=int)
+parser.add_argument("--source", type=int, help="the keyframe to carry (default: current)")
+parser.add_argument("--boil", default="HOLD", choices=["HOLD", "TWOS", "THREES", "EVERY"])
+parser.add_argument("--import-shot", dest="shot", help="a folder of farm frame files")
+parser.add_argument("--out", help="save here instead of in place")
+args = parser.parse_args(argv)
+
+try:
+    addon = importlib.import_module("bl_ext.user_default.autostroke")
+except ImportError:
+    sys.path.insert(0, str(ROOT))
+    addon = importlib.import_module("autostroke_addon")
+    addon.register()
+actions = importlib.import_module(addon.__name__ + ".actions")
+
+if "--" not in sys.argv:
+    bpy.ops.wm.open_mainfile(filepath=str(Path(args.blend).resolve()))
+obj = bpy.context.view_layer.objects.active
+scene = bpy.context.scene
+source = args.source if args.source is not None else scene.frame_current
+scene.frame_set(source)
+if args.shot:
+    frames = actions.import_shot(obj, source, args.shot)
+else:
+    frames = actions.carry_to_frames(
+        obj, source, range(args.start if args.start is not None else scene.frame_start,
+                           (args.end if args.end is not None else scene.frame_end) + 1),
+        args.boil, progress=lambda done, total: print(f"autostroke: {done}/{total}",
+                                                      flush=True))
+out = args.out or bpy.data.filepath
+bpy.ops.wm.save_as_mainfile(filepath=out)
+print(f"autostroke: {len(frames)} frames written, saved {out}", flush=True)
+if bpy.app.version < (5, 0, 0):
+    os._exit(0)           # bpy 4.5 can hang in Python's finalisation (see tests/conftest.py)
