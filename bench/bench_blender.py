@@ -187,6 +187,37 @@ def case_accept(obj, artist: TimedArtist) -> dict:
     return out
 
 
+def case_import_shot(tmp: Path, frames: int = 96, strokes: int = 1000) -> dict:
+    """Import a farm's shot: ``frames`` frame files of ~``strokes`` strokes each."""
+    from core import FillParams
+    from core.animation import FrameResult
+    from core.shotfiles import write_frame
+
+    obj, layer = reference_scene(tmp, 512, 512, (20, 20, 492, 492), "shot")
+    rng = np.random.default_rng(1)
+    base = rng.uniform(30, 480, (strokes, 2))
+    region = np.ones((512, 512), bool)
+    folder = tmp / "shot_files"
+    for f in range(1, frames + 1):
+        cents = base + [0.8 * f, 0.3 * f]
+        result = FrameResult(f, [line_stroke(c, 0.6, 8, 6) for c in cents],
+                             np.arange(strokes), np.zeros(strokes, np.int64), region,
+                             FillParams(8.0))
+        write_frame(folder, result)
+    timings = []
+    for r in range(3):
+        bpy.ops.wm.read_factory_settings(use_empty=True)
+        obj, layer = reference_scene(tmp, 512, 512, (20, 20, 492, 492), "shot")
+        t0 = time.perf_counter()
+        assert bpy.ops.autostroke.import_shot(directory=str(folder)) == {"FINISHED"}
+        timings.append(time.perf_counter() - t0)
+    assert len(layer.frames) == frames
+    return {"case": f"import a shot: {frames} frames of ~{strokes:,} strokes",
+            "frames": frames, "import_s": float(np.median(timings)),
+            "per_frame_ms": 1e3 * float(np.median(timings)) / frames, "repeats": 3,
+            "ticks": 0, "tick_max_ms": 0.0, "tick_p95_ms": 0.0}
+
+
 def main() -> None:
     autostroke_addon.register()
     tmp = Path(tempfile.mkdtemp())
@@ -194,9 +225,13 @@ def main() -> None:
     c1000, _, _ = case_suggest(tmp, 1000)
     c5000, obj, artist = case_suggest(tmp, 5000)
     cases += [c1000, c5000, case_regenerate(obj, artist), case_accept(obj, artist)]
+    cases.append(case_import_shot(tmp))
     results = {"machine": describe_machine(), "bpy": bpy.app.version_string,
                "tick_interval_s": TICK, "cases": cases, "peak_rss_mb": peak_rss_mb()}
     for c in cases:
+        if "import_s" in c:
+            print(f"{c['case']}: {c['import_s']:.2f} s ({c['per_frame_ms']:.1f} ms a frame)")
+            continue
         extra = ", ".join(f"{k} {v:.0f}" if isinstance(v, float) else f"{k} {v}"
                           for k, v in c.items() if k not in ("case",) and not k.startswith("tick"))
         print(f"{c['case']}: tick max {c['tick_max_ms']:.1f} ms, p95 {c['tick_p95_ms']:.1f} ms "
