@@ -12,6 +12,7 @@ once the token is set, so whoever waits on it can stop a computation it no longe
 
 from __future__ import annotations
 
+import os
 import queue
 import threading
 from concurrent.futures import Future
@@ -54,8 +55,13 @@ class DaemonWorker:
     def __init__(self, name: str):
         self._name = name
         self._held: list | None = None
+        self._start()
+
+    def _start(self) -> None:
+        self._pid = os.getpid()
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
-        self._thread = threading.Thread(target=self._loop, name=name, daemon=True)
+        self._thread = threading.Thread(target=self._loop, args=(self._queue,),
+                                        name=self._name, daemon=True)
         self._thread.start()
 
     def submit(self, fn, *args, **kwargs) -> Future:
@@ -67,6 +73,11 @@ class DaemonWorker:
         A call whose token is set before it starts does not run: its future raises
         :class:`Cancelled`.
         """
+        if os.getpid() != self._pid:
+            # a forked child inherits this object but not its thread (and maybe a queue
+            # whose lock the thread held): start afresh there
+            self._held = None
+            self._start()
         fut: Future = Future()
         item = (fut, token, fn, args, kwargs)
         if self._held is not None:
@@ -98,9 +109,10 @@ class DaemonWorker:
         """Stop after the calls already submitted (does not wait for them)."""
         self._queue.put(None)
 
-    def _loop(self) -> None:
+    @staticmethod
+    def _loop(jobs: queue.SimpleQueue) -> None:
         while True:
-            item = self._queue.get()
+            item = jobs.get()
             if item is None:
                 return
             fut, token, fn, args, kwargs = item

@@ -9,6 +9,8 @@ import pytest
 
 pytestmark = pytest.mark.blender
 
+pytest.importorskip("bpy")          # without Blender as a module these cannot run
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
