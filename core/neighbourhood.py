@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
 from .spatial import REACH_GROUP_FACTOR, fast_tree, grouped_pairs
@@ -640,6 +639,8 @@ def hungarian_cost(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     -------
     (N, K) float array
     """
+    from scipy.optimize import linear_sum_assignment  # a test and benchmark reference only
+
     n, k = len(out_u), len(ex_u)
     cost = np.zeros((n, k))
     miss = missing_costs(out_u, out_valid)
