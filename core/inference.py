@@ -6,6 +6,7 @@ from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
+from scipy import special
 from scipy.spatial import cKDTree
 
 from .reference import Reference, sample_nearest
@@ -20,6 +21,10 @@ __all__ = [
     "axial_spread",
     "infer_orientation",
     "infer_density",
+    "choose_density",
+    "DensityChoice",
+    "FIT_SIGNIFICANCE",
+    "RANGE_MARGIN",
     "radius_map",
     "orientation_field",
 ]
@@ -37,6 +42,13 @@ R2_THRESHOLD = 0.5
 
 MIN_FIT_STROKES = 6
 """Fewer exemplar strokes than this cannot support a three-coefficient fit."""
+
+FIT_SIGNIFICANCE = 0.01
+"""The density fit must beat a constant spacing at this level (F-test)."""
+
+RANGE_MARGIN = 0.25
+"""The model's spacing over the region may exceed the exemplar's observed spacings by this
+fraction on either side."""
 
 
 @dataclass(frozen=True)
@@ -149,39 +161,133 @@ def nearest_spacings(exemplar: Sequence[Stroke]) -> np.ndarray:
     return d[:, 1]
 
 
-def infer_density(exemplar: Sequence[Stroke], reference: Reference) -> tuple[float, float,
-                                                                            float, float]:
-    """Fit spacing = spacing0 + a L + b G over the exemplar (least squares).
+@dataclass(frozen=True)
+class DensityChoice:
+    """Which spacing model inference chose, and why.
+
+    Attributes
+    ----------
+    spacing, lightness_coeff, gradient_coeff : float
+        What goes into :class:`FillParams` (pixels; pixels per L*; pixels per L*/pixel).
+    model : str
+        ``"lightness-gradient"`` when the fitted model is used, ``"uniform"`` otherwise.
+    reason : str
+        One sentence: why that model.
+    r2 : float
+        The fit's coefficient of determination (0 when nothing was fitted).
+    p_value : float
+        The F-test's probability of a fit at least this good by chance (1 when not fitted).
+    predicted_range : (float, float) or None
+        The 5th and 95th percentile of the model's spacing over the region, pixels.
+    observed_range : (float, float)
+        The smallest and largest nearest-neighbour spacing in the exemplar, pixels.
+    """
+
+    spacing: float
+    lightness_coeff: float
+    gradient_coeff: float
+    model: str
+    reason: str
+    r2: float = 0.0
+    p_value: float = 1.0
+    predicted_range: tuple[float, float] | None = None
+    observed_range: tuple[float, float] = (0.0, 0.0)
+
+    @property
+    def uses_model(self) -> bool:
+        return self.model == "lightness-gradient"
+
+
+def choose_density(exemplar: Sequence[Stroke], reference: Reference,
+                   region: np.ndarray | None = None) -> DensityChoice:
+    """Fit spacing = spacing0 + a L + b G over the exemplar, and use it only if it means
+    something.
+
+    The model is used when all of these hold, else the typical spacing (the median
+    nearest-neighbour distance: one stroke drawn a little apart doubled a small
+    exemplar's mean) with zero coefficients:
+
+    - at least :data:`MIN_FIT_STROKES` strokes and spacings that are not all the same;
+    - R^2 of at least :data:`R2_THRESHOLD` *and* an F-test of the fit against the
+      constant spacing significant at :data:`FIT_SIGNIFICANCE` for that number of
+      strokes.  Twelve strokes of one spacing over a lightness ramp reached R^2 0.55 on
+      their jitter alone (p about 0.03); this is what stops that;
+    - over ``region`` (default: the whole reference) the model's spacing, from its 5th to
+      its 95th percentile, stays within the exemplar's observed spacings widened by
+      :data:`RANGE_MARGIN` on either side.  A fit over strokes drawn in a narrow band of
+      lightness otherwise extrapolated across the region, to a few strokes where about a
+      hundred belonged, or to no positive spacing at all.
+
+    Parameters
+    ----------
+    exemplar : sequence of Stroke, at least two
+    reference : Reference
+    region : (H, W) bool array, optional
 
     Returns
     -------
-    spacing, lightness_coeff, gradient_coeff : floats
-        The model when its R^2 reaches :data:`R2_THRESHOLD`, else the typical spacing and
-        zero coefficients.  The typical spacing is the median nearest-neighbour distance,
-        not the mean: one stroke drawn a little apart (the first in a new spot) doubled a
-        small exemplar's mean and halved the density of everything filled after it.
-    r2 : float
-        The fit's coefficient of determination (0 when there was nothing to fit).
+    DensityChoice
     """
     if len(exemplar) < 2:
         raise ValueError("Density needs at least two exemplar strokes.")
     r = nearest_spacings(exemplar)
     typical = float(np.median(r))
+    observed = (float(r.min()), float(r.max()))
+
+    def uniform(reason, r2=0.0, p=1.0, predicted=None):
+        return DensityChoice(typical, 0.0, 0.0, "uniform", reason, r2=r2, p_value=p,
+                             predicted_range=predicted, observed_range=observed)
+
+    n = len(exemplar)
+    if n < MIN_FIT_STROKES:
+        return uniform(f"{n} strokes are too few to fit a spacing model (at least "
+                       f"{MIN_FIT_STROKES}).")
     mean = float(r.mean())
-    if len(exemplar) < MIN_FIT_STROKES:
-        return typical, 0.0, 0.0, 0.0
+    ss_tot = float(((r - mean) ** 2).sum())
+    if ss_tot <= 1e-12 * max(mean, 1.0) ** 2:
+        return uniform("Every stroke has the same spacing.")
     cents, _ = stroke_summaries(exemplar)
     light = sample_nearest(reference.lightness, cents).astype(np.float64)
     grad = sample_nearest(reference.gradient, cents).astype(np.float64)
     design = np.column_stack([light, grad, np.ones_like(light)])
     coef, *_ = np.linalg.lstsq(design, r, rcond=None)
-    ss_tot = float(((r - mean) ** 2).sum())
-    if ss_tot <= 1e-12 * max(mean, 1.0) ** 2:
-        return typical, 0.0, 0.0, 0.0                 # every spacing the same: uniform
-    r2 = 1.0 - float(((r - design @ coef) ** 2).sum()) / ss_tot
-    if r2 >= R2_THRESHOLD:
-        return float(coef[2]), float(coef[0]), float(coef[1]), r2
-    return typical, 0.0, 0.0, max(r2, 0.0)
+    ss_res = float(((r - design @ coef) ** 2).sum())
+    r2 = max(0.0, 1.0 - ss_res / ss_tot)
+    predictors = int(np.linalg.matrix_rank(design)) - 1
+    dof = n - predictors - 1
+    if predictors < 1 or dof < 1:
+        return uniform("Lightness and gradient do not vary under the strokes.", r2)
+    f_stat = (r2 / predictors) / max((1.0 - r2) / dof, 1e-12)
+    p_value = float(special.fdtrc(predictors, dof, f_stat))
+    if r2 < R2_THRESHOLD:
+        return uniform(f"The lightness/gradient fit explains too little (R^2 {r2:.2f} < "
+                       f"{R2_THRESHOLD}).", r2, p_value)
+    if p_value > FIT_SIGNIFICANCE:
+        return uniform(f"The fit is not significant for {n} strokes (R^2 {r2:.2f}, "
+                       f"p {p_value:.3f} > {FIT_SIGNIFICANCE}).", r2, p_value)
+    area = np.ones(reference.shape, bool) if region is None else np.asarray(region, bool)
+    if not area.any():
+        area = np.ones(reference.shape, bool)
+    field = (coef[2] + coef[0] * reference.lightness[area]
+             + coef[1] * reference.gradient[area])
+    predicted = (float(np.percentile(field, 5)), float(np.percentile(field, 95)))
+    lo, hi = observed[0] / (1 + RANGE_MARGIN), observed[1] * (1 + RANGE_MARGIN)
+    if predicted[0] < lo or predicted[1] > hi:
+        return uniform(f"The model would extrapolate: it predicts {predicted[0]:.1f}-"
+                       f"{predicted[1]:.1f} px over the region, the strokes show "
+                       f"{observed[0]:.1f}-{observed[1]:.1f} px.", r2, p_value, predicted)
+    return DensityChoice(float(coef[2]), float(coef[0]), float(coef[1]),
+                         "lightness-gradient",
+                         f"Spacing follows lightness/gradient (R^2 {r2:.2f}, p "
+                         f"{p_value:.2g}) within the strokes' range.", r2=r2,
+                         p_value=p_value, predicted_range=predicted, observed_range=observed)
+
+
+def infer_density(exemplar: Sequence[Stroke], reference: Reference,
+                  region: np.ndarray | None = None) -> tuple[float, float, float, float]:
+    """:func:`choose_density` as (spacing, lightness_coeff, gradient_coeff, r2)."""
+    c = choose_density(exemplar, reference, region)
+    return c.spacing, c.lightness_coeff, c.gradient_coeff, c.r2
 
 
 def radius_map(params: FillParams, reference: Reference, *, floor: float | None = None,

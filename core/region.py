@@ -9,11 +9,14 @@ import numpy as np
 
 from .reference import Reference
 from .stroke import Stroke
+from .texture import (TEXTURE_CHANNELS, TextureFeatures, texture_features,
+                      texture_features_of)
 
 __all__ = [
-    "GRABCUT_SIDE",
     "colour_distance",
     "colour_region",
+    "exemplar_spacing",
+    "split_by_texture",
     "label_region",
     "nearest_component",
     "scissors_path",
@@ -23,26 +26,7 @@ __all__ = [
     "check_mask",
 ]
 
-GRABCUT_SIDE = 160
-"""GrabCut runs on a copy of the reference at most this many pixels on its long side.
-
-Measured here: 12 ms at 128 px, 25-55 ms at 192 px, 95-200 ms at 384 px.  At 160 px a
-region boundary is placed to within a few reference pixels on a 512 px image, which the
-synthesis (whose spacing is several pixels) does not notice, and the whole suggestion stays
-within its latency budget.
-"""
-
 GRABCUT_ITERATIONS = 3
-
-
-def _working_copy(reference: Reference, side: int) -> tuple[np.ndarray, float]:
-    h, w = reference.shape
-    scale = min(1.0, side / max(h, w))
-    img = (reference.rgb[:, :, ::-1] * 255).astype(np.uint8)
-    if scale < 1.0:
-        img = cv2.resize(img, (max(2, round(w * scale)), max(2, round(h * scale))),
-                         interpolation=cv2.INTER_AREA)
-    return img, scale
 
 
 def _resize_mask(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -82,24 +66,42 @@ def colour_distance(lab: np.ndarray, colours: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(d2.min(axis=1), 0)).reshape(lab.shape[:-1])
 
 
-def colour_region(reference: Reference, exemplar: Sequence[Stroke]) -> np.ndarray:
-    """The area that looks like what the exemplar strokes were drawn on (GrabCut).
+SPLIT_SEPARATION = 3.0
+"""Two texture clusters inside the colour region count as two materials when their means
+lie at least this many pooled standard deviations apart (Mahalanobis distance, after
+linear discriminant analysis)."""
 
-    Seeding: the pixels under the strokes are sure foreground; pixels within
-    :data:`NEAR_COLOUR` of an exemplar stroke's colour (the mean Lab of a patch at its
-    centre, the size of the stroke spacing) probable foreground; pixels beyond
-    :data:`FAR_COLOUR` sure background; the rest probable background.  GrabCut then fits
-    its colour models to that and cuts along image edges.  Seeding from the strokes' pixels
-    alone was tried first: on photographs the background model, trained on the whole
-    picture, also explains the exemplar's colours, and the region collapsed onto the
-    strokes.
+SPREAD_FLOOR = 0.25
+"""Smallest within-cluster standard deviation, in feature units, that the separation
+assumes."""
 
-    Returns
-    -------
-    (H, W) bool array.
+SPLIT_MIN_UNITS = 1.0
+"""...and when their means differ by at least one feature unit in some channel (a clearly
+visible difference, whatever the deviations)."""
+
+SPLIT_MIN_SHARE = 0.08
+"""...and when the smaller cluster holds at least this share of the colour region."""
+
+
+def exemplar_spacing(exemplar: Sequence[Stroke]) -> float:
+    """The median distance from each exemplar centroid to its nearest other, pixels.
+
+    A lone stroke (or strokes on one spot) gets its own length, so a scale is always
+    defined.
     """
-    img, scale = _working_copy(reference, GRABCUT_SIDE)
-    h, w = img.shape[:2]
+    cents = np.array([s.centroid for s in exemplar], dtype=np.float64).reshape(-1, 2)
+    length = max((float(np.hypot(*np.ptp(s.points, axis=0))) for s in exemplar),
+                 default=1.0)
+    if len(cents) < 2:
+        return max(length, 1.0)
+    d = np.linalg.norm(cents[:, None] - cents[None], axis=2)
+    np.fill_diagonal(d, np.inf)
+    spacing = float(np.median(d.min(axis=1)))
+    return spacing if spacing >= 1.0 else max(length, 1.0)
+
+
+def _seed_pixels(exemplar: Sequence[Stroke], scale: float, shape) -> np.ndarray:
+    h, w = shape
     seeds = np.zeros((h, w), np.uint8)
     for s in exemplar:
         pts = np.round(s.points * scale - 0.5).astype(np.int32)
@@ -107,41 +109,188 @@ def colour_region(reference: Reference, exemplar: Sequence[Stroke]) -> np.ndarra
             cv2.polylines(seeds, [pts.reshape(-1, 1, 2)], False, 1, thickness=1)
         inside = (pts[:, 0] >= 0) & (pts[:, 0] < w) & (pts[:, 1] >= 0) & (pts[:, 1] < h)
         seeds[pts[inside, 1], pts[inside, 0]] = 1
-    if not seeds.any():
+    return seeds
+
+
+def colour_region(reference: Reference, exemplar: Sequence[Stroke]) -> np.ndarray:
+    """The area of the material the exemplar strokes were drawn on (GrabCut and texture).
+
+    Everything happens on the working copy of :func:`core.texture.texture_features`,
+    whose resolution follows the strokes' spacing (about four working pixels per
+    spacing), so a reference and its upscale with strokes scaled alike give the same
+    region.
+
+    Seeding: the pixels under the strokes are sure foreground; pixels whose colour at the
+    strokes' scale (the mean Lab over about a spacing) lies within :data:`NEAR_COLOUR` of
+    the exemplar's probable foreground; beyond :data:`FAR_COLOUR` sure background; the
+    rest probable background.  GrabCut then fits its colour models to that and cuts along
+    image edges.  Comparing colours at the strokes' scale, not pixel by pixel, is what
+    keeps a textured material (dark gaps between bright stones) whole; seeding from the
+    strokes' pixels alone was tried first, and on photographs the region collapsed onto
+    the strokes.
+
+    Then texture: when the colour region holds two clusters of texture statistics far
+    apart (:data:`SPLIT_SEPARATION`), the region keeps the side of the discriminant that
+    holds the strokes.  That is the boundary between two materials of one colour.
+
+    Returns
+    -------
+    (H, W) bool array.
+    """
+    exemplar = list(exemplar)
+    if not exemplar:
+        raise ValueError("Region inference needs at least one exemplar stroke.")
+    spacing = exemplar_spacing(exemplar)
+    tex = texture_features(reference, spacing)
+    fg = _region_on(tex, exemplar, (0, 0))
+    if fg is None:
         return np.zeros(reference.shape, bool)
-    cents = np.array([s.centroid for s in exemplar])
-    spacing = _typical_spacing(cents)
-    colours = reference.patch_mean_lab(cents, spacing) * 10.0
-    lab = cv2.cvtColor(img[:, :, ::-1].astype(np.float32) / 255, cv2.COLOR_RGB2Lab)
-    dist = colour_distance(lab, colours)
+    region = _resize_mask(fg, reference.shape)
+    # a region small on a big reference: find it again on a crop around it, at the
+    # strokes' own resolution (the whole picture was reduced to fit the pixel budget)
+    box = _crop_box(region, spacing, reference.shape)
+    if box is None:
+        return region
+    y0, y1, x0, x1 = box
+    crop = texture_features_of(reference.rgb[y0:y1, x0:x1], spacing)
+    if crop.scale < 1.25 * tex.scale:
+        return region
+    fine = _region_on(crop, exemplar, (x0, y0))
+    if fine is None:
+        return region
+    out = np.zeros(reference.shape, bool)
+    out[y0:y1, x0:x1] = _resize_mask(fine, (y1 - y0, x1 - x0))
+    return out
+
+
+def _crop_box(region: np.ndarray, spacing: float, shape) -> tuple[int, int, int, int] | None:
+    """The region's bounding box grown by a margin, when it is much smaller than the
+    reference; else None."""
+    rows = np.flatnonzero(region.any(axis=1))
+    cols = np.flatnonzero(region.any(axis=0))
+    if not len(rows):
+        return None
+    h, w = shape
+    margin = int(np.ceil(2 * spacing + 0.15 * max(rows[-1] - rows[0], cols[-1] - cols[0])))
+    y0, y1 = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, h)
+    x0, x1 = max(cols[0] - margin, 0), min(cols[-1] + margin + 1, w)
+    if (y1 - y0) * (x1 - x0) > 0.5 * h * w:
+        return None
+    return y0, y1, x0, x1
+
+
+def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin) -> np.ndarray | None:
+    """GrabCut and the texture split on one working copy; ``origin`` (x, y) is where the
+    copy's top-left corner lies on the reference.  None when no stroke falls on it."""
+    h, w = tex.shape
+    shifted = [s.replace(points=s.points - np.asarray(origin, float)) for s in exemplar]
+    seeds = _seed_pixels(shifted, tex.scale, (h, w))
+    if not seeds.any():
+        return None
+    colour_at_scale = tex.features[..., :3] * 10.0          # L*, a*, b* over a spacing
+    rows, cols = np.nonzero(seeds)
+    colours = colour_at_scale[rows, cols]
+    if len(colours) > 256:
+        colours = colours[np.linspace(0, len(colours) - 1, 256).astype(int)]
+    # the colour at the strokes' scale keeps a textured material whole; the pixel's own
+    # colour keeps a sharp edge sharp (the scale's blur would put a band of the shape's
+    # own colour into the background's model)
+    dist = np.minimum(colour_distance(colour_at_scale, colours),
+                      colour_distance(tex.lab, colours))
     mask = np.full((h, w), cv2.GC_PR_BGD, np.uint8)
     mask[dist < NEAR_COLOUR] = cv2.GC_PR_FGD
     mask[dist > FAR_COLOUR] = cv2.GC_BGD
     mask[seeds > 0] = cv2.GC_FGD
     if not np.isin(mask, (cv2.GC_BGD, cv2.GC_PR_BGD)).any():
-        return np.ones(reference.shape, bool)       # nothing on the image looks different
-    bgd = np.zeros((1, 65), np.float64)
-    fgd = np.zeros((1, 65), np.float64)
-    # GrabCut initialises its colour models with k-means on OpenCV's (per-thread) random
-    # generator; seeding it makes the same strokes give the same region every time
+        fg = np.ones((h, w), bool)              # nothing on the image looks different
+    else:
+        bgd = np.zeros((1, 65), np.float64)
+        fgd = np.zeros((1, 65), np.float64)
+        # GrabCut initialises its colour models with k-means on OpenCV's (per-thread)
+        # random generator; seeding it makes the same strokes give the same region
+        cv2.setRNGSeed(0)
+        try:
+            cv2.grabCut(tex.bgr, mask, None, bgd, fgd, GRABCUT_ITERATIONS,
+                        cv2.GC_INIT_WITH_MASK)
+            fg = (mask == cv2.GC_FGD) | (mask == cv2.GC_PR_FGD)
+        except cv2.error:
+            # GrabCut cannot fit its colour models on tiny or nearly single-colour
+            # images; then the region is the pixels of the exemplar's colours
+            fg = (dist < NEAR_COLOUR) | (seeds > 0)
+    fg = _tidy(fg, seeds, tex.spacing * tex.scale)
+    return split_by_texture(tex, fg, seeds)
+
+
+def _tidy(fg: np.ndarray, seeds: np.ndarray, spacing_px: float) -> np.ndarray:
+    """Close gaps narrower than half a spacing and fill holes smaller than a spacing
+    squared: GrabCut leaves pinholes at a texture's darkest grains."""
+    r = max(1, int(round(spacing_px / 4)))
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    closed = cv2.morphologyEx(fg.astype(np.uint8), cv2.MORPH_CLOSE, kernel) > 0
+    holes = ~closed
+    n, lab, stats, _ = cv2.connectedComponentsWithStats(holes.astype(np.uint8), connectivity=4)
+    small = np.flatnonzero(stats[:, cv2.CC_STAT_AREA] < spacing_px ** 2)
+    small = small[small > 0]
+    if len(small):
+        closed |= np.isin(lab, small)
+    return closed | (seeds > 0)
+
+
+def split_by_texture(tex: TextureFeatures, region: np.ndarray,
+                     seeds: np.ndarray) -> np.ndarray:
+    """Keep the material of the seeds when ``region`` holds two textures.
+
+    Parameters
+    ----------
+    tex : TextureFeatures
+    region, seeds : (h, w) bool / uint8 arrays on ``tex``'s working copy
+
+    Returns
+    -------
+    (h, w) bool array, ``region`` or the part of it on the seeds' side.
+
+    Notes
+    -----
+    The texture channels inside the region are clustered in two (k-means); the clusters'
+    linear discriminant projects every pixel onto one axis.  When the clusters lie at
+    least :data:`SPLIT_SEPARATION` pooled standard deviations apart and the smaller holds
+    :data:`SPLIT_MIN_SHARE` of the region, the region keeps the pixels on the seeds' side
+    of the midpoint between the two means.  The statistics are blurred over about a
+    spacing, and the midpoint of a blurred step is where the step was, so the cut lands on
+    the boundary.
+    """
+    region = np.asarray(region, bool)
+    feats = tex.features_within(region)[..., TEXTURE_CHANNELS]
+    samples = feats[region]
+    if len(samples) < 64:
+        return region
+    if len(samples) > 12000:
+        samples = samples[np.linspace(0, len(samples) - 1, 12000).astype(int)]
+    samples = np.ascontiguousarray(samples, np.float32)
     cv2.setRNGSeed(0)
-    try:
-        cv2.grabCut(img, mask, None, bgd, fgd, GRABCUT_ITERATIONS, cv2.GC_INIT_WITH_MASK)
-    except cv2.error:
-        # GrabCut cannot fit its colour models on tiny or nearly single-colour images;
-        # then the region is the pixels of the exemplar's colours
-        return _resize_mask(dist < NEAR_COLOUR, reference.shape) | _resize_mask(
-            seeds > 0, reference.shape)
-    fg = (mask == cv2.GC_FGD) | (mask == cv2.GC_PR_FGD)
-    return _resize_mask(fg, reference.shape)
-
-
-def _typical_spacing(cents: np.ndarray) -> float:
-    if len(cents) < 2:
-        return 5.0
-    d = np.linalg.norm(cents[:, None] - cents[None], axis=2)
-    np.fill_diagonal(d, np.inf)
-    return float(np.clip(np.median(d.min(axis=1)), 3.0, 25.0))
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
+    _, labels, centres = cv2.kmeans(samples, 2, None, criteria, 2, cv2.KMEANS_PP_CENTERS)
+    labels = labels.ravel()
+    share = min(labels.mean(), 1 - labels.mean())
+    if share < SPLIT_MIN_SHARE:
+        return region
+    a, b = samples[labels == 0].astype(np.float64), samples[labels == 1].astype(np.float64)
+    pooled = (np.cov(a, rowvar=False) * (len(a) - 1) + np.cov(b, rowvar=False) * (len(b) - 1)
+              ) / (len(samples) - 2)
+    # a floor of a quarter unit per channel: inside a flat colour the statistics hardly
+    # vary, and a sliver of edge pixels would otherwise sit "many deviations" away
+    pooled += SPREAD_FLOOR ** 2 * np.eye(pooled.shape[0])
+    diff = b.mean(axis=0) - a.mean(axis=0)
+    axis = np.linalg.solve(pooled, diff)
+    separation = float(np.sqrt(max(diff @ axis, 0.0)))
+    if separation < SPLIT_SEPARATION or np.abs(diff).max() < SPLIT_MIN_UNITS:
+        return region
+    mid = float((a.mean(axis=0) + b.mean(axis=0)) @ axis / 2)
+    score = feats.reshape(-1, feats.shape[-1]) @ axis.astype(np.float32)
+    score = score.reshape(region.shape) - mid
+    seed_side = float(np.median(score[seeds > 0])) if (seeds > 0).any() else 0.0
+    keep = region & ((score > 0) if seed_side > 0 else (score <= 0))
+    return keep | (region & (seeds > 0))
 
 
 def label_region(reference: Reference, label: int) -> np.ndarray:

@@ -15,8 +15,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .grouping import group_exemplar
-from .inference import (FillParams, axial_difference, infer_density, infer_orientation,
-                        orientation_field, radius_map)
+from .inference import (DensityChoice, FillParams, axial_difference, choose_density,
+                        infer_orientation, orientation_field, radius_map)
 from .reference import Reference, sample_nearest
 from .region import (check_mask, colour_region, combine_regions, expand_region,
                      label_region, nearest_component, scissors_region)
@@ -52,6 +52,8 @@ class Suggestion:
     sources : (M,) int array or None
         For each suggested stroke, the position in ``exemplar`` of the stroke it copies
         (its per-point attributes are that stroke's).
+    density : DensityChoice or None
+        Which spacing model inference used and why (None for batch fills).
     """
 
     exemplar: list[int]
@@ -65,6 +67,7 @@ class Suggestion:
     density_r2: float = 0.0
     timings: dict = field(default_factory=dict)
     sources: np.ndarray | None = None
+    density: DensityChoice | None = None
 
     def __len__(self) -> int:
         return len(self.strokes)
@@ -203,14 +206,16 @@ class Autocompleter:
         if not region.any():
             return None
         t2 = time.perf_counter()
-        spacing, lc, gc, r2 = infer_density(exemplar, self.reference)
-        params = FillParams(spacing, lc, gc, infer_orientation(exemplar, self.reference))
+        density = choose_density(exemplar, self.reference, region)
+        params = FillParams(density.spacing, density.lightness_coeff, density.gradient_coeff,
+                            infer_orientation(exemplar, self.reference))
         orientation = orientation_field(exemplar, self.reference, params.follow_flow)
         t_infer = time.perf_counter() - t2
         suggestion = self._fill(grouping.indices, region, params, orientation)
         suggestion.colour_shared = grouping.colour_shared
         suggestion.label_shared = grouping.label_shared
-        suggestion.density_r2 = r2
+        suggestion.density_r2 = density.r2
+        suggestion.density = density
         suggestion.timings.update(grouping=t_group, region=t_region, inference=t_infer,
                                   total=time.perf_counter() - t0)
         self.suggestion = suggestion
@@ -279,7 +284,7 @@ class Autocompleter:
             self.seed = int(seed)
         new = self._fill(sug.exemplar, region, params, orientation)
         new.colour_shared, new.label_shared = sug.colour_shared, sug.label_shared
-        new.density_r2 = sug.density_r2
+        new.density_r2, new.density = sug.density_r2, sug.density
         self.suggestion = new
         return new
 

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from core import FillParams, Reference
-from core.inference import (axial_difference, axial_mean, axial_spread, infer_density,
-                            infer_orientation, radius_map)
+from core import Autocompleter, FillParams, Reference
+from core.inference import (axial_difference, axial_mean, axial_spread, choose_density,
+                            infer_density, infer_orientation, nearest_spacings, radius_map)
 from tests.scenes import line_stroke, ramp_scene, rings_scene
 
 RINGS = Reference.from_array(rings_scene())
@@ -56,14 +56,70 @@ def spaced_row(gap_of, y=128.0, x0=10.0, count=14):
 
 def test_density_that_follows_lightness_is_modelled():
     ref = Reference.from_array(ramp_scene())
-    # spacing grows with lightness: 4 px in black, 4 + 0.12 * 100 = 16 px in white
+    # spacing grows with lightness: 4 px in black, 4 + 0.12 * 100 = 16 px in white; 26
+    # strokes cross the ramp, so the model's spacing over the ramp stays in their range
     gap = lambda x: 4.0 + 0.12 * ref.lightness[128, int(min(x, 255))]
-    ex = spaced_row(gap)
-    spacing, lc, gc, r2 = infer_density(ex, ref)
-    assert r2 >= 0.5
-    assert lc == pytest.approx(0.12, rel=0.35)
-    field = radius_map(FillParams(spacing, lc, gc), ref)
+    ex = spaced_row(gap, count=26)
+    assert ex[-1].centroid[0] > 200
+    choice = choose_density(ex, ref)
+    assert choice.uses_model, choice.reason
+    assert choice.r2 >= 0.5 and choice.p_value < 1e-6
+    assert choice.lightness_coeff == pytest.approx(0.12, rel=0.35)
+    assert choice.observed_range[0] / 1.25 <= choice.predicted_range[0]
+    field = radius_map(FillParams(choice.spacing, choice.lightness_coeff,
+                                  choice.gradient_coeff), ref)
     assert field[:, 200].mean() > 2 * field[:, 30].mean()
+    assert infer_density(ex, ref)[:3] == (choice.spacing, choice.lightness_coeff,
+                                          choice.gradient_coeff)
+
+
+def test_a_fit_over_a_narrow_band_is_not_extrapolated_over_the_region():
+    ref = Reference.from_array(ramp_scene())
+    gap = lambda x: 4.0 + 0.12 * ref.lightness[128, int(min(x, 255))]
+    ex = spaced_row(gap)                 # 14 strokes, all in the dark third of the ramp
+    assert ex[-1].centroid[0] < 110
+    dark = np.zeros(ref.shape, bool)
+    dark[:, :110] = True
+    assert choose_density(ex, ref, dark).uses_model
+    whole = choose_density(ex, ref)      # the whole ramp: up to 16 px, the strokes show 8
+    assert whole.model == "uniform" and "extrapolate" in whole.reason
+    assert whole.r2 > 0.9 and whole.p_value < 1e-6
+    assert whole.predicted_range[1] > 1.25 * whole.observed_range[1]
+    assert whole.spacing == pytest.approx(np.median(nearest_spacings(ex)))
+
+
+def test_a_uniform_hatch_of_twelve_over_a_ramp_keeps_its_spacing():
+    ref = Reference.from_array(ramp_scene())
+    rng = np.random.default_rng(0)
+    # twelve strokes of one spacing (7 px, hand jitter +-0.6 px) across the ramp: any fit
+    # to lightness is noise, however well it happens to score
+    fits = []
+    for trial in range(40):
+        xs = 20 + 7.0 * np.arange(12) + rng.normal(0, 0.6, 12)
+        ys = 128 + rng.normal(0, 0.6, 12)
+        ex = [line_stroke((x, y), np.pi / 2, 6) for x, y in zip(xs, ys)]
+        choice = choose_density(ex, ref)
+        fits.append(choice)
+        assert choice.model == "uniform", choice.reason
+        assert choice.spacing == pytest.approx(7.0, rel=0.15)
+    # some of those noise fits scored R^2 >= 0.5 and were refused by the F-test
+    refused = [c for c in fits if c.r2 >= 0.5]
+    assert len(refused) >= 3
+    assert all("not significant" in c.reason or "extrapolate" in c.reason for c in refused)
+
+
+def test_the_density_fallback_is_reported_on_the_suggestion():
+    ref = Reference.from_array(ramp_scene())
+    ac = Autocompleter(ref)
+    sug = None
+    for x in np.arange(40, 125, 7.0):
+        sug = ac.add_stroke(line_stroke((x, 128.0), np.pi / 2, 6))
+    assert sug is not None and sug.density is not None
+    assert sug.density.model == "uniform" and sug.params.uniform
+    assert sug.density.reason
+    assert sug.density_r2 == sug.density.r2
+    again = ac.regenerate(spacing=9.0)
+    assert again.density is sug.density
 
 
 def test_random_density_is_not_modelled():

@@ -1,0 +1,278 @@
+"""Local texture statistics of a reference at the strokes' scale.
+
+Two materials of one hue (a brick wall beside reddish gravel) share their mean colour but
+not their texture: how much the lightness varies, how strong its edges are and whether
+they run one way.  :func:`texture_features` measures that over a window of about one
+stroke spacing, on a working copy whose resolution follows the spacing, and caches the
+result per reference and spacing (a few entries, least recently used first out).
+"""
+
+from __future__ import annotations
+
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+__all__ = [
+    "TextureFeatures",
+    "texture_features",
+    "texture_features_of",
+    "work_scale",
+    "spacing_bucket",
+    "FEATURE_NAMES",
+    "TEXTURE_CHANNELS",
+    "WORK_PX_PER_SPACING",
+    "MAX_WORK_PIXELS",
+]
+
+WORK_PX_PER_SPACING = 4.0
+"""The working copy has this many pixels per stroke spacing (when the pixel budget allows):
+the region is then resolved at the strokes' own scale on any size of reference."""
+
+MAX_WORK_PIXELS = 224 * 224
+"""Pixel budget of the working copy (GrabCut's cost grows with it: 12 ms at 128 px, 25-55 ms
+at 192 px, 95-200 ms at 384 px on a 2-core VM)."""
+
+MIN_WORK_SIDE = 128
+"""The working copy is never reduced below this long side (unless the reference is smaller)."""
+
+DETAIL_FACTOR = 3.0
+"""Texture statistics are gathered on a copy this many times finer than the working copy
+(at most the reference itself), then averaged down, so grain finer than a working pixel
+still counts in the spread and the edge energy."""
+
+WINDOW_SPACINGS = 1.25
+"""Gaussian window of the statistics, in stroke spacings: wide enough to hold a few
+grains or a brick and its mortar, narrow enough not to straddle a boundary by much."""
+
+FILTER_REACH = 1.5
+"""How far, in spacings, the per-pixel filters reach (three deviations of the widest)."""
+
+FLAT_ENERGY = 0.5
+"""Squared detail gradient, (L* per pixel)^2, below which an area counts as flat: its
+coherence and orientation fade to zero instead of following rounding noise."""
+
+FEATURE_NAMES = ("L mean", "a mean", "b mean", "contrast", "fine detail", "mid detail",
+                 "coarse detail", "local coherence", "orientation cos", "orientation sin")
+"""The features, in order.  The first three are the colour at the strokes' scale; the rest
+describe texture and do not change under a lighting ramp: contrast (the spread of L*
+finer than half a spacing) and
+the mean magnitude of Laplacian-of-Gaussian responses at a tenth, a fifth and two fifths
+of a spacing are divided by the local L* (plus 10), local coherence is the structure
+tensor's anisotropy over a fifth of a spacing, and the orientation pair is the smoothed
+tensor's (cos 2t, sin 2t) weighted by its coherence (both of the same fine detail)."""
+
+TEXTURE_CHANNELS = slice(3, 10)
+"""The channels of :data:`FEATURE_NAMES` that describe texture, not colour."""
+
+# the unit of each feature: one unit is a clearly visible difference (L* 10; a tenth of the
+# local lightness in contrast; ...); measured within one photographed material, most vary
+# by 0.3-1 unit over a 320 px reference
+_UNITS = np.array([10.0, 10.0, 10.0, 0.04, 0.012, 0.012, 0.012, 0.08, 0.5, 0.5],
+                  np.float32)
+
+_CACHE_ENTRIES = 4
+_LOCK = threading.Lock()
+
+
+@dataclass(frozen=True)
+class TextureFeatures:
+    """Colour and texture of a reference at one stroke scale, on a working copy.
+
+    Attributes
+    ----------
+    scale : float
+        Working pixels per reference pixel (<= 1).
+    spacing : float, reference pixels
+        The stroke spacing the statistics were gathered for.
+    bgr : (h, w, 3) uint8 array
+        The working copy in OpenCV's channel order (what GrabCut takes).
+    lab : (h, w, 3) float32 array
+        CIELAB of the working copy, L* in [0, 100].
+    features : (h, w, 10) float32 array
+        :data:`FEATURE_NAMES`, each divided by its unit (so one unit is a clear difference).
+    window : float, working pixels
+        The Gaussian window of the statistics.
+    raw : (h, w, 11) float32 array
+        The per-pixel maps the statistics average (L*, the squared detail of L* finer
+        than half a spacing, a*, b*, three Laplacian magnitudes, local coherence, three
+        structure-tensor products of that detail).
+    """
+
+    scale: float
+    spacing: float
+    bgr: np.ndarray
+    lab: np.ndarray
+    features: np.ndarray
+    window: float
+    raw: np.ndarray
+
+    def features_within(self, mask: np.ndarray) -> np.ndarray:
+        """(h, w, 10) features whose windows count only the pixels of ``mask`` (h, w).
+
+        Normalised convolution: near the edge of a region the window would otherwise
+        straddle the edge, and every region's rim would look like a texture of its own.
+        The filters themselves reach about one and a half spacings, so the pixels that
+        near the edge give no statistics either (unless the region is too thin to spare
+        them); they, and the pixels outside, take those of the nearest part of the region.
+        """
+        mask = np.asarray(mask, bool)
+        inner = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 3)
+        reach = FILTER_REACH * self.spacing * self.scale
+        core_px = inner > reach
+        if core_px.sum() < 0.25 * mask.sum():
+            core_px = inner > 0.5 * reach
+            if core_px.sum() < 0.25 * mask.sum():
+                core_px = mask
+        weight = np.ascontiguousarray(core_px, np.float32)
+        num = _blur(self.raw * weight[..., None], self.window)
+        den = cv2.GaussianBlur(weight, (0, 0), self.window, borderType=cv2.BORDER_REFLECT)
+        return _features(num / np.maximum(den, np.float32(1e-6))[..., None])
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.bgr.shape[:2]
+
+    def to_work(self, points: np.ndarray) -> np.ndarray:
+        """(M, 2) reference pixels (x, y) -> (M, 2) working pixels (x, y)."""
+        return np.asarray(points, np.float64) * self.scale
+
+    def sample(self, points: np.ndarray) -> np.ndarray:
+        """(M, 10) features under reference points (x, y); off the copy they clamp."""
+        w_pts = self.to_work(points)
+        h, w = self.shape
+        cols = np.clip(np.floor(w_pts[:, 0]).astype(np.int64), 0, w - 1)
+        rows = np.clip(np.floor(w_pts[:, 1]).astype(np.int64), 0, h - 1)
+        return self.features[rows, cols]
+
+
+def spacing_bucket(spacing: float) -> float:
+    """The spacing rounded to a quarter octave, so near spacings share cached features."""
+    spacing = float(spacing)
+    if not np.isfinite(spacing) or spacing <= 0:
+        raise ValueError(f"The stroke spacing must be a positive number of pixels, got "
+                         f"{spacing}.")
+    return float(2.0 ** (np.round(4.0 * np.log2(spacing)) / 4.0))
+
+
+def work_scale(shape: tuple[int, int], spacing: float) -> float:
+    """Working pixels per reference pixel for strokes ``spacing`` apart on ``shape``.
+
+    :data:`WORK_PX_PER_SPACING` per spacing, within the pixel budget
+    :data:`MAX_WORK_PIXELS`, never below :data:`MIN_WORK_SIDE` on the long side, never
+    above 1.  A reference and its upscale with strokes scaled alike get the same copy.
+    """
+    h, w = shape
+    f = min(1.0, WORK_PX_PER_SPACING / spacing, np.sqrt(MAX_WORK_PIXELS / (h * w)))
+    return float(max(f, min(1.0, MIN_WORK_SIDE / max(h, w))))
+
+
+def _resized(img: np.ndarray, scale: float, shape: tuple[int, int]) -> np.ndarray:
+    h, w = shape
+    if scale >= 1.0:
+        return img
+    size = (max(2, round(w * scale)), max(2, round(h * scale)))
+    return cv2.resize(img, size, interpolation=cv2.INTER_AREA)
+
+
+def _fit(img: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    if img.shape[:2] == shape:
+        return np.ascontiguousarray(img)
+    return cv2.resize(np.ascontiguousarray(img), (shape[1], shape[0]),
+                      interpolation=cv2.INTER_AREA)
+
+
+def _compute(rgb: np.ndarray, spacing: float) -> TextureFeatures:
+    shape = rgb.shape[:2]
+    scale = work_scale(shape, spacing)
+    detail_scale = min(1.0, DETAIL_FACTOR * scale)
+    # resize the float image first, then convert: converting a big image to 8 bits and
+    # only then shrinking it costs six times as much
+    work_rgb = _resized(rgb, scale, shape)
+    h, w = work_rgb.shape[:2]
+    bgr = (np.clip(work_rgb[:, :, ::-1], 0, 1) * 255 + 0.5).astype(np.uint8)
+    lab = cv2.cvtColor(np.ascontiguousarray(work_rgb, np.float32), cv2.COLOR_RGB2Lab)
+
+    detail = _resized(rgb, detail_scale, shape)
+    dlab = cv2.cvtColor(np.ascontiguousarray(detail, np.float32), cv2.COLOR_RGB2Lab)
+    light = dlab[:, :, 0]
+    per_spacing = spacing * detail_scale             # detail pixels per spacing
+    # texture is what varies within half a spacing; shading varies slower, and a lit
+    # ball must not look like a texture changing from its middle to its rim
+    detail_l = light - cv2.GaussianBlur(light, (0, 0), max(0.7, 0.5 * per_spacing))
+    maps = [light, detail_l * detail_l, dlab[:, :, 1], dlab[:, :, 2]]
+    for frac in (0.1, 0.2, 0.4):
+        sig = max(0.5, frac * per_spacing)
+        blurred = cv2.GaussianBlur(light, (0, 0), sig)
+        # scale-normalised (sigma^2) Laplacian, so the three bands are comparable
+        maps.append(np.abs(cv2.Laplacian(blurred, cv2.CV_32F)) * np.float32(sig * sig))
+    smooth = cv2.GaussianBlur(detail_l, (0, 0), max(0.5, 0.1 * per_spacing))
+    gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
+    gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
+    jxx, jxy, jyy = gx * gx, gx * gy, gy * gy
+    local = [cv2.GaussianBlur(j, (0, 0), max(0.7, 0.2 * per_spacing)) for j in (jxx, jxy, jyy)]
+    local_coh = (np.sqrt((local[0] - local[2]) ** 2 + 4 * local[1] ** 2)
+                 / (local[0] + local[2] + np.float32(FLAT_ENERGY)))
+    maps += [local_coh, jxx, jxy, jyy]
+    stack = np.dstack(maps)
+    # OpenCV resizes at most four channels at a time
+    raw = np.dstack([_fit(stack[:, :, k:k + 4], (h, w)) for k in range(0, stack.shape[2], 4)])
+    sigma = max(0.8, WINDOW_SPACINGS * spacing * scale)
+    feats = _features(_blur(raw, sigma))
+    return TextureFeatures(scale=scale, spacing=spacing, bgr=bgr, lab=lab, features=feats,
+                           window=sigma, raw=raw)
+
+
+def _blur(img: np.ndarray, sigma: float) -> np.ndarray:
+    return np.dstack([cv2.GaussianBlur(np.ascontiguousarray(img[:, :, k:k + 4]), (0, 0),
+                                       sigma, borderType=cv2.BORDER_REFLECT)
+                      for k in range(0, img.shape[2], 4)])
+
+
+def _features(stack: np.ndarray) -> np.ndarray:
+    """(h, w, 10) features from the window means of the raw maps (h, w, 11)."""
+    (mean_l, detail_power, mean_a, mean_b, fine, mid, coarse, coh, sxx, sxy,
+     syy) = np.moveaxis(stack, 2, 0)
+    norm = mean_l + np.float32(10.0)
+    spread = np.sqrt(np.maximum(detail_power, 0.0))
+    trace = sxx + syy + np.float32(FLAT_ENERGY)
+    feats = np.dstack([mean_l, mean_a, mean_b, spread / norm, fine / norm, mid / norm,
+                       coarse / norm, coh, (sxx - syy) / trace, 2 * sxy / trace]) / _UNITS
+    return np.ascontiguousarray(feats, np.float32)
+
+
+def texture_features_of(rgb: np.ndarray, spacing: float) -> TextureFeatures:
+    """:class:`TextureFeatures` of an image array (H, W, 3 float RGB in [0, 1]), not
+    cached: for crops of a reference."""
+    return _compute(np.asarray(rgb, np.float32), spacing_bucket(spacing))
+
+
+def texture_features(reference, spacing: float) -> TextureFeatures:
+    """The reference's :class:`TextureFeatures` for strokes about ``spacing`` pixels apart.
+
+    Parameters
+    ----------
+    reference : core.Reference
+    spacing : float, pixels
+        Rounded to :func:`spacing_bucket`; each reference keeps the last few buckets.
+
+    Returns
+    -------
+    TextureFeatures
+    """
+    bucket = spacing_bucket(spacing)
+    with _LOCK:
+        cache = reference.__dict__.setdefault("_texture_cache", OrderedDict())
+        hit = cache.get(bucket)
+        if hit is not None:
+            cache.move_to_end(bucket)
+            return hit
+    feats = _compute(reference.rgb, bucket)
+    with _LOCK:
+        cache[bucket] = feats
+        while len(cache) > _CACHE_ENTRIES:
+            cache.popitem(last=False)
+    return feats
