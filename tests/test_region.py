@@ -90,3 +90,101 @@ def test_label_region_is_the_label():
     labels[:, 5:] = 3
     ref = Reference.from_array(img, labels=labels)
     assert label_region(ref, 3).sum() == 50
+
+
+# ---- texture: two materials of one colour, and the region's scale -------------------
+
+def brick_in_gravel():
+    from tests.texture_scenes import collage_cases
+    return next(c for c in collage_cases() if c.name == "blob brick in gravel")
+
+
+def middle_out_hatch(shape, ref, count):
+    from tests.texture_scenes import hatch_strokes
+    return hatch_strokes(shape, ref.lightness)[:count]
+
+
+def test_two_touching_textures_of_one_colour_separate(monkeypatch):
+    case = brick_in_gravel()
+    ref = Reference.from_array((case.image * 255).astype(np.uint8))
+    brick, gravel = case.shapes
+    # both textures were recoloured to one mean colour
+    lab = ref.lab * 10
+    assert np.abs(lab[brick.mask].mean(0) - lab[gravel.mask].mean(0)).max() < 2.0
+    for shape in (brick, gravel):
+        region = colour_region(ref, middle_out_hatch(shape, ref, 8))
+        inter = (region & shape.mask).sum()
+        assert inter / region.sum() > 0.95, shape.name               # precision
+        assert inter / (region | shape.mask).sum() > 0.9, shape.name  # IoU
+    # colour alone runs into the neighbour: the texture split is what separates them
+    import core.region as region_module
+    monkeypatch.setattr(region_module, "split_by_texture", lambda tex, fg, seeds: fg)
+    colour_only = colour_region(ref, middle_out_hatch(brick, ref, 8))
+    assert (colour_only & brick.mask).sum() / colour_only.sum() < 0.5
+
+
+def test_one_colour_is_not_split_by_its_own_texture():
+    from tests.texture_scenes import one_material_cases
+    case = next(c for c in one_material_cases() if c.name.startswith("gravel (red)"))
+    ref = Reference.from_array((case.image * 255).astype(np.uint8))
+    shape = case.shapes[0]
+    region = colour_region(ref, middle_out_hatch(shape, ref, 8))
+    assert (region & shape.mask).sum() / (region | shape.mask).sum() > 0.95
+
+
+def upscaled(ref_img, factor):
+    h, w = ref_img.shape[:2]
+    return cv2.resize(ref_img, (w * factor, h * factor), interpolation=cv2.INTER_CUBIC)
+
+
+def scaled_strokes(strokes, factor):
+    return [s.replace(points=s.points * factor) for s in strokes]
+
+
+def test_the_same_square_region_on_a_reference_and_its_4x_upscale():
+    img = np.full((512, 512, 3), 210, np.uint8)
+    img[64:448, 64:448] = (70, 110, 170)
+    ex = hatch_row((200, 200), np.pi / 4, 6, 10.0, 16.0)
+    small = colour_region(Reference.from_array(img), ex)
+    big = colour_region(Reference.from_array(upscaled(img, 4)), scaled_strokes(ex, 4))
+    truth = np.zeros((512, 512), bool)
+    truth[64:448, 64:448] = True
+    assert (small & truth).sum() / (small | truth).sum() > 0.98
+    back = cv2.resize(big.astype(np.uint8), (512, 512), interpolation=cv2.INTER_AREA) > 0
+    assert (small & back).sum() / (small | back).sum() >= 0.95
+    assert big.sum() / small.sum() == pytest.approx(16, rel=0.05)
+
+
+def test_the_same_textured_region_on_a_reference_and_its_4x_upscale():
+    case = brick_in_gravel()
+    img = (case.image * 255).astype(np.uint8)
+    ref = Reference.from_array(img)
+    ex = middle_out_hatch(case.shapes[0], ref, 8)
+    small = colour_region(ref, ex)
+    big = colour_region(Reference.from_array(upscaled(img, 4)), scaled_strokes(ex, 4))
+    back = cv2.resize(big.astype(np.uint8), img.shape[1::-1], interpolation=cv2.INTER_AREA) > 0
+    assert (small & back).sum() / (small | back).sum() >= 0.95
+
+
+def test_a_small_region_on_a_big_reference_is_found_at_the_strokes_scale():
+    size = 3000
+    img = np.full((size, size, 3), 235, np.uint8)
+    blob = disk((size, size), (1500, 1500), 90)
+    img[blob] = (30, 90, 160)
+    region = colour_region(Reference.from_array(img), hatch_row((1470, 1440), np.pi / 4,
+                                                                5, 8.0, 12))
+    assert (region & blob).sum() / (region | blob).sum() > 0.95
+
+
+def test_texture_features_are_cached_per_spacing_and_bounded():
+    from core.texture import _CACHE_ENTRIES, spacing_bucket, texture_features
+    ref = Reference.from_array(np.random.default_rng(5).integers(0, 255, (96, 96, 3),
+                                                                 dtype=np.uint8))
+    a = texture_features(ref, 7.0)
+    assert texture_features(ref, 7.2) is a                  # one quarter-octave bucket
+    for s in (3.0, 5.0, 9.0, 14.0, 20.0):
+        texture_features(ref, s)
+    assert len(ref.__dict__["_texture_cache"]) == _CACHE_ENTRIES
+    assert spacing_bucket(7.0) not in ref.__dict__["_texture_cache"]
+    with pytest.raises(ValueError, match="positive"):
+        texture_features(ref, 0.0)
