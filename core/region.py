@@ -10,7 +10,7 @@ import numpy as np
 from .reference import Reference
 from .stroke import Stroke
 from .texture import (TEXTURE_CHANNELS, TextureFeatures, texture_features,
-                      texture_features_of)
+                      texture_features_of, work_scale)
 
 __all__ = [
     "colour_distance",
@@ -78,6 +78,10 @@ assumes."""
 SPLIT_MIN_UNITS = 1.0
 """...and when their means differ by at least one feature unit in some channel (a clearly
 visible difference, whatever the deviations)."""
+
+SEED_AGREEMENT = 0.8
+"""...and when at least this share of the strokes' pixels lie on one side (strokes drawn
+over both textures say the artist means them as one material)."""
 
 SPLIT_MIN_SHARE = 0.08
 """...and when the smaller cluster holds at least this share of the colour region."""
@@ -152,9 +156,9 @@ def colour_region(reference: Reference, exemplar: Sequence[Stroke]) -> np.ndarra
     if box is None:
         return region
     y0, y1, x0, x1 = box
+    if work_scale((y1 - y0, x1 - x0), tex.spacing) < 1.25 * tex.scale:
+        return region                    # the crop would not be resolved any finer
     crop = texture_features_of(reference.rgb[y0:y1, x0:x1], spacing)
-    if crop.scale < 1.25 * tex.scale:
-        return region
     fine = _region_on(crop, exemplar, (x0, y0))
     if fine is None:
         return region
@@ -218,7 +222,8 @@ def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin) -> np.n
             # images; then the region is the pixels of the exemplar's colours
             fg = (dist < NEAR_COLOUR) | (seeds > 0)
     fg = _tidy(fg, seeds, tex.spacing * tex.scale)
-    return split_by_texture(tex, fg, seeds)
+    newest = shifted[-max(2, len(shifted) // 3):]
+    return split_by_texture(tex, fg, seeds, _seed_pixels(newest, tex.scale, (h, w)))
 
 
 def _tidy(fg: np.ndarray, seeds: np.ndarray, spacing_px: float) -> np.ndarray:
@@ -236,14 +241,18 @@ def _tidy(fg: np.ndarray, seeds: np.ndarray, spacing_px: float) -> np.ndarray:
     return closed | (seeds > 0)
 
 
-def split_by_texture(tex: TextureFeatures, region: np.ndarray,
-                     seeds: np.ndarray) -> np.ndarray:
+def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray,
+                     recent: np.ndarray | None = None) -> np.ndarray:
     """Keep the material of the seeds when ``region`` holds two textures.
 
     Parameters
     ----------
     tex : TextureFeatures
     region, seeds : (h, w) bool / uint8 arrays on ``tex``'s working copy
+    recent : (h, w) uint8 array, optional
+        The pixels of the newest strokes, which decide the side (default: all seeds).
+        An exemplar can reach back over a few strokes of the previous material when
+        both share their colour; the newest strokes say which one the artist is on.
 
     Returns
     -------
@@ -254,7 +263,8 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray,
     The texture channels inside the region are clustered in two (k-means); the clusters'
     linear discriminant projects every pixel onto one axis.  When the clusters lie at
     least :data:`SPLIT_SEPARATION` pooled standard deviations apart and the smaller holds
-    :data:`SPLIT_MIN_SHARE` of the region, the region keeps the pixels on the seeds' side
+    :data:`SPLIT_MIN_SHARE` of the region, and :data:`SEED_AGREEMENT` of the newest
+    strokes' pixels lie on one side, the region keeps the pixels on the seeds' side
     of the midpoint between the two means.  The statistics are blurred over about a
     spacing, and the midpoint of a blurred step is where the step was, so the cut lands on
     the boundary.
@@ -288,8 +298,13 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray,
     mid = float((a.mean(axis=0) + b.mean(axis=0)) @ axis / 2)
     score = feats.reshape(-1, feats.shape[-1]) @ axis.astype(np.float32)
     score = score.reshape(region.shape) - mid
-    seed_side = float(np.median(score[seeds > 0])) if (seeds > 0).any() else 0.0
-    keep = region & ((score > 0) if seed_side > 0 else (score <= 0))
+    deciding = seeds if recent is None or not (recent > 0).any() else recent
+    if not (deciding > 0).any():
+        return region
+    above = float((score[deciding > 0] > 0).mean())
+    if SEED_AGREEMENT > above > 1 - SEED_AGREEMENT:
+        return region            # the strokes cover both textures: to the artist, one
+    keep = region & ((score > 0) if above >= 0.5 else (score <= 0))
     return keep | (region & (seeds > 0))
 
 
