@@ -15,9 +15,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-HARDEST = ("blob grass in gravel", "split gravel | grass", "sliver brick across gravel",
-           "sliver gravel across grass", "blob brick in moon", "cat face (ellipse) on grass",
-           "coffee cup (ellipse) on gravel", "shaded moon, even hatch")
+HARDEST = ("blob brick in gravel", "blob grass in gravel", "split gravel | grass",
+           "sliver brick across gravel", "grass (green) on moon (ochre)",
+           "cat face (blob) on coffee", "coffee cup (ellipse) on gravel",
+           "shaded moon, hatch follows lightness")
 
 
 def main(argv=None) -> None:
@@ -32,6 +33,8 @@ def main(argv=None) -> None:
     import cv2
     import numpy as np
 
+    import core                      # first, so --core's package is the one imported
+    print(f"core from {Path(core.__file__).parent}")
     import bench.bench_regions as br
     from core import Autocompleter, Reference
     from tests.texture_scenes import all_cases, hatch_strokes

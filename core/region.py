@@ -66,6 +66,13 @@ def colour_distance(lab: np.ndarray, colours: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(d2.min(axis=1), 0)).reshape(lab.shape[:-1])
 
 
+MAX_SEED_COLOURS = 256
+"""The exemplar's colours are sampled along its strokes, at most this many (the distance
+map costs one pass per colour)."""
+
+SPLIT_SAMPLES = 12000
+"""Pixels of the colour region the texture clustering looks at (evenly spread)."""
+
 SPLIT_SEPARATION = 3.0
 """Two texture clusters inside the colour region count as two materials when their means
 lie at least this many pooled standard deviations apart (Mahalanobis distance, after
@@ -194,8 +201,8 @@ def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin) -> np.n
     colour_at_scale = tex.features[..., :3] * 10.0          # L*, a*, b* over a spacing
     rows, cols = np.nonzero(seeds)
     colours = colour_at_scale[rows, cols]
-    if len(colours) > 256:
-        colours = colours[np.linspace(0, len(colours) - 1, 256).astype(int)]
+    if len(colours) > MAX_SEED_COLOURS:
+        colours = colours[np.linspace(0, len(colours) - 1, MAX_SEED_COLOURS).astype(int)]
     # the colour at the strokes' scale keeps a textured material whole; the pixel's own
     # colour keeps a sharp edge sharp (the scale's blur would put a band of the shape's
     # own colour into the background's model)
@@ -274,8 +281,8 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     samples = feats[region]
     if len(samples) < 64:
         return region
-    if len(samples) > 12000:
-        samples = samples[np.linspace(0, len(samples) - 1, 12000).astype(int)]
+    if len(samples) > SPLIT_SAMPLES:
+        samples = samples[np.linspace(0, len(samples) - 1, SPLIT_SAMPLES).astype(int)]
     samples = np.ascontiguousarray(samples, np.float32)
     cv2.setRNGSeed(0)
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
