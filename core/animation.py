@@ -58,6 +58,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .inference import FillParams, orientation_field, radius_map
+from .texture import WORK_PX_PER_SPACING
 from .reference import Reference, sample_nearest
 from .region import colour_region
 from .sequence import ReferenceCache, reference_from_pixels
@@ -815,7 +816,10 @@ def refine_region(tracker: Tracker, state: TrackState, ref: Reference) -> np.nda
     seeds = rebuild_strokes(tracker.exemplar, np.zeros(len(points), np.int64),
                             np.zeros(len(points)), points - [c0, r0])
     model = np.zeros(carried.shape, bool)
-    model[r0:r1, c0:c1] = colour_region(crop, seeds)
+    # the region model works at WORK_PX_PER_SPACING pixels per spacing: asked at that
+    # spacing, it works on the crop's own pixels, and snaps the outline to a pixel
+    model[r0:r1, c0:c1] = colour_region(crop, seeds, spacing=WORK_PX_PER_SPACING,
+                                        split=False)
     return inner | (model & outer)
 
 

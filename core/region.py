@@ -123,7 +123,8 @@ def _seed_pixels(exemplar: Sequence[Stroke], scale: float, shape) -> np.ndarray:
     return seeds
 
 
-def colour_region(reference: Reference, exemplar: Sequence[Stroke]) -> np.ndarray:
+def colour_region(reference: Reference, exemplar: Sequence[Stroke], *,
+                  spacing: float | None = None, split: bool = True) -> np.ndarray:
     """The area of the material the exemplar strokes were drawn on (GrabCut and texture).
 
     Everything happens on the working copy of :func:`core.texture.texture_features`,
@@ -144,6 +145,14 @@ def colour_region(reference: Reference, exemplar: Sequence[Stroke]) -> np.ndarra
     apart (:data:`SPLIT_SEPARATION`), the region keeps the side of the discriminant that
     holds the strokes.  That is the boundary between two materials of one colour.
 
+    Parameters
+    ----------
+    reference : Reference
+    exemplar : sequence of Stroke, the seeds (reference pixels)
+    spacing : float, pixels, optional
+        The strokes' spacing, when the seeds are not strokes at that spacing (a lattice of
+        seeds, as the carry along a shot places); default: the seeds' own.
+
     Returns
     -------
     (H, W) bool array.
@@ -151,9 +160,12 @@ def colour_region(reference: Reference, exemplar: Sequence[Stroke]) -> np.ndarra
     exemplar = list(exemplar)
     if not exemplar:
         raise ValueError("Region inference needs at least one exemplar stroke.")
-    spacing = exemplar_spacing(exemplar)
+    if spacing is None:
+        spacing = exemplar_spacing(exemplar)
+    elif not (np.isfinite(spacing) and spacing > 0):
+        raise ValueError(f"The spacing must be a positive number of pixels, got {spacing}.")
     tex = texture_features(reference, spacing)
-    fg = _region_on(tex, exemplar, (0, 0))
+    fg = _region_on(tex, exemplar, (0, 0), split)
     if fg is None:
         return np.zeros(reference.shape, bool)
     region = _resize_mask(fg, reference.shape)
@@ -166,7 +178,7 @@ def colour_region(reference: Reference, exemplar: Sequence[Stroke]) -> np.ndarra
     if work_scale((y1 - y0, x1 - x0), tex.spacing) < 1.25 * tex.scale:
         return region                    # the crop would not be resolved any finer
     crop = texture_features_of(reference.rgb[y0:y1, x0:x1], spacing)
-    fine = _region_on(crop, exemplar, (x0, y0))
+    fine = _region_on(crop, exemplar, (x0, y0), split)
     if fine is None:
         return region
     out = np.zeros(reference.shape, bool)
@@ -190,7 +202,8 @@ def _crop_box(region: np.ndarray, spacing: float, shape) -> tuple[int, int, int,
     return y0, y1, x0, x1
 
 
-def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin) -> np.ndarray | None:
+def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin,
+               split: bool = True) -> np.ndarray | None:
     """GrabCut and the texture split on one working copy; ``origin`` (x, y) is where the
     copy's top-left corner lies on the reference.  None when no stroke falls on it."""
     h, w = tex.shape
@@ -207,7 +220,8 @@ def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin) -> np.n
     # colour keeps a sharp edge sharp (the scale's blur would put a band of the shape's
     # own colour into the background's model)
     dist = np.minimum(colour_distance(colour_at_scale, colours),
-                      colour_distance(tex.lab, colours))
+                      colour_distance(tex.lab, colours)) if split else \
+        colour_distance(tex.lab, colours)
     mask = np.full((h, w), cv2.GC_PR_BGD, np.uint8)
     mask[dist < NEAR_COLOUR] = cv2.GC_PR_FGD
     mask[dist > FAR_COLOUR] = cv2.GC_BGD
@@ -229,6 +243,8 @@ def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin) -> np.n
             # images; then the region is the pixels of the exemplar's colours
             fg = (dist < NEAR_COLOUR) | (seeds > 0)
     fg = _tidy(fg, seeds, tex.spacing * tex.scale)
+    if not split:
+        return fg
     newest = shifted[-max(2, len(shifted) // 3):]
     return split_by_texture(tex, fg, seeds, _seed_pixels(newest, tex.scale, (h, w)))
 
