@@ -8,6 +8,7 @@ from typing import Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .limits import MIN_SPACING, check_real, max_spacing
 from .reference import Reference, sample_nearest
 from .stroke import Stroke, stroke_summaries
 
@@ -64,11 +65,15 @@ class FillParams:
 
     def __post_init__(self):
         for name in ("spacing", "lightness_coeff", "gradient_coeff"):
-            v = getattr(self, name)
-            if not np.isfinite(v):
-                raise ValueError(f"{name} must be a finite number, got {v}.")
-        if not self.spacing > 0 and self.lightness_coeff == 0 and self.gradient_coeff == 0:
+            object.__setattr__(self, name, check_real(getattr(self, name), name))
+        if not isinstance(self.follow_flow, (bool, np.bool_)):
+            raise ValueError(f"follow_flow must be True or False, got {self.follow_flow!r}.")
+        object.__setattr__(self, "follow_flow", bool(self.follow_flow))
+        if self.uniform and not self.spacing > 0:
             raise ValueError(f"The spacing must be positive (pixels), got {self.spacing}.")
+        if self.uniform and self.spacing < MIN_SPACING:
+            raise ValueError(f"The spacing must be at least {MIN_SPACING:g} px "
+                             f"(core.limits.MIN_SPACING), got {self.spacing:g}.")
 
     def with_changes(self, **changes) -> "FillParams":
         unknown = set(changes) - {"spacing", "lightness_coeff", "gradient_coeff",
@@ -189,19 +194,29 @@ def radius_map(params: FillParams, reference: Reference, *, floor: float | None 
     """The spacing field R for synthesis: a float when uniform, else an (H, W) map.
 
     The model is clamped to [floor, ceiling] (default: a quarter and four times the
-    spacing at the image's mean lightness), so extrapolating a fit over an image never
-    yields zero or absurd spacings.
+    spacing at the image's median, but never below :data:`core.limits.MIN_SPACING` nor
+    above :func:`core.limits.max_spacing`), so extrapolating a fit over an image never
+    yields zero or absurd spacings.  A uniform spacing above the largest is refused.
     """
+    largest = max_spacing(reference.shape)
     if params.uniform:
         if not params.spacing > 0:
             raise ValueError(f"The spacing must be positive (pixels), got {params.spacing}.")
+        if params.spacing > largest:
+            raise ValueError(f"The spacing must be at most {largest:g} px on this "
+                             f"{reference.shape[1]} x {reference.shape[0]} reference "
+                             f"(core.limits.MAX_SPACING_PER_SIDE), got {params.spacing:g}.")
         return float(params.spacing)
-    field = (params.spacing + params.lightness_coeff * reference.lightness
-             + params.gradient_coeff * reference.gradient).astype(np.float64)
+    with np.errstate(over="ignore", invalid="ignore"):
+        field = (params.spacing + params.lightness_coeff * reference.lightness
+                 + params.gradient_coeff * reference.gradient).astype(np.float64)
     typical = float(np.median(field))
-    if not typical > 0:
+    if not np.isfinite(typical) or not typical > 0:
         raise ValueError("These density settings give no positive spacing; raise the "
                          "spacing or change the coefficients.")
-    lo = max(1.0, 0.25 * typical) if floor is None else floor
+    # np.clip with lo > hi returns hi: the floor must win, so the ceiling is raised to it
+    lo = max(MIN_SPACING, 0.25 * typical) if floor is None else floor
     hi = 4.0 * typical if ceiling is None else ceiling
-    return np.clip(field, lo, hi)
+    lo = min(lo, largest)
+    hi = min(max(hi, lo), largest)
+    return np.clip(np.nan_to_num(field, nan=hi, posinf=hi, neginf=lo), lo, hi)

@@ -4,9 +4,34 @@ from __future__ import annotations
 
 import numpy as np
 
+from .limits import MAX_STROKES
 from .spatial import REACH_GROUP_FACTOR, fast_tree, grouped_pairs
 
-__all__ = ["poisson_disk"]
+__all__ = ["PACKING", "expected_samples", "poisson_disk"]
+
+PACKING = 0.58
+"""Samples per pixel that :func:`poisson_disk` leaves, times the distance squared (see its
+Notes): the basis of every cost estimate made before sampling."""
+
+
+def expected_samples(region: np.ndarray, distance) -> float:
+    """About how many samples :func:`poisson_disk` places in ``region`` at ``distance``.
+
+    Parameters
+    ----------
+    region : (H, W) bool array
+    distance : float or (H, W) float array, pixels, positive in the region
+
+    Returns
+    -------
+    float, possibly inf when a distance is so small its square underflows.
+    """
+    region = np.asarray(region, bool)
+    with np.errstate(divide="ignore", over="ignore"):
+        if np.ndim(distance) == 0:
+            return float(PACKING * np.count_nonzero(region) / np.float64(distance) ** 2)
+        d = np.asarray(distance, dtype=np.float64)[region]
+        return PACKING * float((1.0 / d ** 2).sum())
 
 
 def _conflicting_pairs(points: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -130,11 +155,19 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
     d_pix = np.full(1, float(distance)) if uniform else np.ravel(dmap)[pixels]
     if not np.all(d_pix > 0):
         raise ValueError("Poisson-disk distance must be positive everywhere in the region.")
-    if uniform:
-        expected = len(pixels) / float(d_pix[0]) ** 2
-    else:
-        weight = 1.0 / d_pix ** 2
-        expected = float(weight.sum())
+    # the cost is known before it is paid: candidates are a few times the samples
+    with np.errstate(divide="ignore", over="ignore"):
+        if uniform:
+            expected = float(len(pixels) / d_pix[0] ** 2)          # numpy: inf, not raise
+        else:
+            weight = 1.0 / d_pix ** 2
+            expected = float(weight.sum())
+    if not PACKING * expected <= MAX_STROKES:
+        raise ValueError(f"Poisson-disk sampling at this distance would place about "
+                         f"{PACKING * expected:,.0f} samples, more than the limit of "
+                         f"{MAX_STROKES:,} (core.limits.MAX_STROKES); use a larger distance "
+                         "or a smaller region.")
+    if not uniform:
         cdf = np.cumsum(weight)
         cdf /= cdf[-1]
 

@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 
 from . import analysis
+from .limits import MAX_REFERENCE_PIXELS, MAX_REFERENCE_SIDE
 
 __all__ = ["Reference", "sample_nearest", "clamp_to_image"]
 
@@ -58,11 +59,23 @@ def _cached(key: bytes, build) -> "Reference":
 LAB_UNIT = 10.0
 
 
-def _to_float_rgb(image: np.ndarray, order: str) -> np.ndarray:
+def _check_size(shape) -> None:
+    """Refuse a reference past :data:`core.limits.MAX_REFERENCE_PIXELS` or ``_SIDE``."""
+    h, w = int(shape[0]), int(shape[1])
+    if h < 1 or w < 1:
+        raise ValueError(f"A reference image needs at least one pixel; got shape {tuple(shape)}.")
+    if h * w > MAX_REFERENCE_PIXELS or max(h, w) > MAX_REFERENCE_SIDE:
+        raise ValueError(f"The reference is {w} x {h} pixels, more than the limit of "
+                         f"{MAX_REFERENCE_PIXELS:,} pixels and {MAX_REFERENCE_SIDE} px a side "
+                         "(core.limits); scale it down first.")
+
+
+def _to_float_rgb(image: np.ndarray, order: str, out_of_range: str = "error") -> np.ndarray:
     """Normalise an image array to (H, W, 3) float32 sRGB in [0, 1].
 
     Grey becomes three equal channels; an alpha channel is composited over white, which is
-    how a transparent reference reads on paper.
+    how a transparent reference reads on paper.  Float pixels outside [0, 1] are refused,
+    or clipped when ``out_of_range`` is ``"clip"``.
     """
     arr = np.asarray(image)
     if arr.ndim == 3 and arr.shape[2] == 1:
@@ -70,8 +83,7 @@ def _to_float_rgb(image: np.ndarray, order: str) -> np.ndarray:
     if arr.ndim not in (2, 3) or (arr.ndim == 3 and arr.shape[2] not in (3, 4)):
         raise ValueError("A reference image must be (H, W) grey, (H, W, 3) colour or "
                          f"(H, W, 4) colour with alpha; got shape {arr.shape}.")
-    if arr.shape[0] < 1 or arr.shape[1] < 1:
-        raise ValueError(f"A reference image needs at least one pixel; got shape {arr.shape}.")
+    _check_size(arr.shape)
     if arr.dtype == np.uint8:
         data = arr.astype(np.float32) / 255.0
     elif arr.dtype == np.uint16:
@@ -82,6 +94,11 @@ def _to_float_rgb(image: np.ndarray, order: str) -> np.ndarray:
         data = arr.astype(np.float32)
         if not np.all(np.isfinite(data)):
             raise ValueError("The reference image contains NaN or infinite values.")
+        lo, hi = float(data.min()), float(data.max())
+        if (lo < 0.0 or hi > 1.0) and out_of_range == "error":
+            raise ValueError(f"Float reference pixels must lie in [0, 1], these span "
+                             f"[{lo:g}, {hi:g}]; scale or tone-map the image, or pass "
+                             "out_of_range='clip' to clip it.")
         data = np.clip(data, 0.0, 1.0)
     else:
         raise ValueError(f"Reference pixels must be uint8, uint16 or float in [0, 1]; "
@@ -109,8 +126,10 @@ def clamp_to_image(points: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarr
     rows, cols : (M,) int arrays
     """
     h, w = shape
-    cols = np.clip(np.floor(points[:, 0]).astype(np.int64), 0, w - 1)
-    rows = np.clip(np.floor(points[:, 1]).astype(np.int64), 0, h - 1)
+    # clip before the cast: a float past 9.2e18 would wrap around in int64.  Clipped values
+    # are non-negative, so truncation is the floor
+    cols = np.clip(points[:, 0], 0, w - 1).astype(np.int64)
+    rows = np.clip(points[:, 1], 0, h - 1).astype(np.int64)
     return rows, cols
 
 
@@ -166,21 +185,33 @@ class Reference:
                                  f"got {labels.shape}.")
             if not np.issubdtype(labels.dtype, np.integer):
                 raise ValueError(f"labels must be integers, got {labels.dtype}.")
+            info = np.iinfo(np.int32)
+            if labels.size and (labels.min() < info.min or labels.max() > info.max):
+                raise ValueError("labels must fit in 32 bits (at most 2,147,483,647 "
+                                 "distinct values); renumber them from 0.")
             labels = labels.astype(np.int32)
             self.__dict__["labels"] = labels
 
     @classmethod
-    def from_array(cls, rgb: np.ndarray, labels: np.ndarray | None = None) -> "Reference":
+    def from_array(cls, rgb: np.ndarray, labels: np.ndarray | None = None, *,
+                   out_of_range: str = "error") -> "Reference":
         """A reference from an image array in RGB order.
 
         Parameters
         ----------
         rgb : (H, W), (H, W, 1), (H, W, 3) or (H, W, 4) array
-            uint8, uint16, or float in [0, 1]; grey, RGB or RGBA.
+            uint8, uint16, or float in [0, 1]; grey, RGB or RGBA.  At most
+            :data:`core.limits.MAX_REFERENCE_PIXELS` pixels and ``MAX_REFERENCE_SIDE`` a side.
         labels : (H, W) int array, optional
+        out_of_range : ``"error"`` or ``"clip"``
+            What to do with float pixels outside [0, 1] (an HDR image): refuse them, or
+            clip them into the range.
         """
+        if out_of_range not in ("error", "clip"):
+            raise ValueError(f"out_of_range must be 'error' or 'clip', got {out_of_range!r}.")
         rgb = np.asarray(rgb)
-        return _cached(_digest(rgb, labels), lambda: cls(_to_float_rgb(rgb, "rgb"), labels))
+        return _cached(_digest(rgb, labels) + out_of_range.encode(),
+                       lambda: cls(_to_float_rgb(rgb, "rgb", out_of_range), labels))
 
     @classmethod
     def from_file(cls, path, labels=None) -> "Reference":

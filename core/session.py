@@ -16,12 +16,15 @@ from scipy.spatial import cKDTree
 
 from .grouping import group_exemplar
 from .inference import (FillParams, axial_difference, infer_density, infer_orientation,
-                        orientation_field, radius_map)
+                        nearest_spacings, orientation_field, radius_map)
+from .limits import (MAX_GESTURE_SAMPLES, MAX_ITERATIONS, MAX_STROKES, MIN_SPACING,
+                     check_integer, check_reach, check_real, max_spacing)
+from .poisson import PACKING
 from .reference import Reference, sample_nearest
 from .region import (check_mask, colour_region, combine_regions, expand_region,
                      label_region, nearest_component, scissors_region)
 from .stroke import Stroke, transform_stroke
-from .synthesis import synthesize_detailed
+from .synthesis import POISSON_FACTOR, estimated_strokes, synthesize_detailed
 
 __all__ = ["Autocompleter", "Suggestion", "batch_fill", "auto_colour", "srgb_to_linear"]
 
@@ -52,6 +55,11 @@ class Suggestion:
     sources : (M,) int array or None
         For each suggested stroke, the position in ``exemplar`` of the stroke it copies
         (its per-point attributes are that stroke's).
+    notes : list of str
+        Sentences saying where an automatic suggestion departed from what inference
+        found, to stay within :mod:`core.limits` (a spacing raised to the smallest
+        allowed, a density model that gave no usable spacing, a fill that would have been
+        too large).  Empty when inference was used as it came.
     """
 
     exemplar: list[int]
@@ -65,6 +73,7 @@ class Suggestion:
     density_r2: float = 0.0
     timings: dict = field(default_factory=dict)
     sources: np.ndarray | None = None
+    notes: list = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.strokes)
@@ -107,7 +116,9 @@ def batch_fill(exemplar: Sequence[Stroke], reference: Reference, region: np.ndar
     if not exemplar:
         raise ValueError("Batch fill needs at least one exemplar stroke: select the strokes "
                          "to repeat first.")
-    region = check_mask(region, reference.shape)
+    if not isinstance(params, FillParams):
+        raise ValueError(f"params must be a core.FillParams, not {type(params).__name__}.")
+    region = _region_mask(region, reference.shape)
     if not region.any():
         raise ValueError("The batch-fill region is empty: draw or pick a region first.")
     if orientation is None:
@@ -147,8 +158,8 @@ class Autocompleter:
         if not isinstance(reference, Reference):
             raise ValueError("An Autocompleter needs a core.Reference.")
         self.reference = reference
-        self.iterations = int(iterations)
-        self.seed = int(seed)
+        self.iterations = check_integer(iterations, "iterations", low=0, high=MAX_ITERATIONS)
+        self.seed = check_integer(seed, "seed", low=0)
         self.auto_colour = bool(auto_colour)
         self.history: list[Stroke] = []
         self.autocompleted: list[bool] = []
@@ -161,15 +172,28 @@ class Autocompleter:
         Returns the new suggestion, or None when the recent strokes do not repeat (fewer
         than two similar strokes, a stroke whose centre is off the reference, or a region
         that comes out empty).  Any earlier suggestion is replaced either way.
+
+        Atomic: if anything raises (a refused stroke, or an interruption), the history and
+        the pending suggestion are exactly as before, so a caller may simply retry.
+        Inferred properties never make it raise: they are clamped into :mod:`core.limits`
+        (see :attr:`Suggestion.notes`).
         """
-        self.add_existing(stroke)
-        return self.suggest()
+        size, before = len(self.history), self.suggestion
+        try:
+            self.add_existing(stroke)
+            return self.suggest()
+        except BaseException:
+            # roll back and re-raise: nothing is swallowed
+            del self.history[size:], self.autocompleted[size:]
+            self.suggestion = before
+            raise
 
     def add_existing(self, stroke: Stroke, autocompleted: bool = False) -> int:
         """Record a stroke without looking for a repetition (strokes already on the layer
         when the session starts, or suggestions accepted elsewhere).  Returns its index."""
         if not isinstance(stroke, Stroke):
             raise ValueError(f"add_stroke takes a core.Stroke, not {type(stroke).__name__}.")
+        check_reach(stroke.points, self.reference.shape, "The stroke")
         self.history.append(stroke)
         self.autocompleted.append(bool(autocompleted))
         return len(self.history) - 1
@@ -178,9 +202,13 @@ class Autocompleter:
         """Look for a repetition ending at the newest of the artist's strokes, now.
 
         What :meth:`add_stroke` does after recording the stroke; the pending suggestion is
-        replaced (by None when nothing repeats).
+        replaced (by None when nothing repeats), and left as it was if anything raises.
         """
-        self.suggestion = None
+        suggestion = self._suggest()
+        self.suggestion = suggestion
+        return suggestion
+
+    def _suggest(self) -> Suggestion | None:
         manual = [i for i, auto in enumerate(self.autocompleted) if not auto]
         if not manual:
             return None
@@ -204,16 +232,17 @@ class Autocompleter:
             return None
         t2 = time.perf_counter()
         spacing, lc, gc, r2 = infer_density(exemplar, self.reference)
-        params = FillParams(spacing, lc, gc, infer_orientation(exemplar, self.reference))
+        params, notes = self._automatic_params(exemplar, region, spacing, lc, gc,
+                                               infer_orientation(exemplar, self.reference))
         orientation = orientation_field(exemplar, self.reference, params.follow_flow)
         t_infer = time.perf_counter() - t2
-        suggestion = self._fill(grouping.indices, region, params, orientation)
+        suggestion = self._fill(grouping.indices, region, params, orientation, self.seed)
         suggestion.colour_shared = grouping.colour_shared
         suggestion.label_shared = grouping.label_shared
         suggestion.density_r2 = r2
+        suggestion.notes = notes
         suggestion.timings.update(grouping=t_group, region=t_region, inference=t_infer,
                                   total=time.perf_counter() - t0)
-        self.suggestion = suggestion
         return suggestion
 
     def accept(self, indices: Sequence[int] | None = None) -> list[int]:
@@ -266,37 +295,46 @@ class Autocompleter:
         sug = self._need_suggestion("regenerate")
         params = sug.params.with_changes(**changes)
         if region is not None:
-            region = check_mask(region, self.reference.shape)
+            region = _region_mask(region, self.reference.shape)
             if not region.any():
                 raise ValueError("The new region is empty; draw a region with some area.")
         else:
             region = sug.inferred_region
+        new_seed = self.seed if seed is None else check_integer(seed, "seed", low=0)
         orientation = sug.orientation
-        if "follow_flow" in changes and changes["follow_flow"] != sug.params.follow_flow:
+        if params.follow_flow != sug.params.follow_flow:
             orientation = orientation_field(self._exemplar_strokes(sug), self.reference,
                                             params.follow_flow)
-        if seed is not None:
-            self.seed = int(seed)
-        new = self._fill(sug.exemplar, region, params, orientation)
+        new = self._fill(sug.exemplar, region, params, orientation, new_seed)
         new.colour_shared, new.label_shared = sug.colour_shared, sug.label_shared
         new.density_r2 = sug.density_r2
+        # only once the fill succeeded: a refused request changes nothing
+        self.seed = new_seed
         self.suggestion = new
         return new
 
     def edit_region(self, points, mode: str = "new") -> Suggestion:
         """New / add / subtract region from a closed intelligent-scissors path."""
         sug = self._need_suggestion("edit the region of")
-        cut = scissors_region(self.reference, points)
+        if mode not in ("new", "add", "subtract"):
+            raise ValueError(f"Region mode must be 'new', 'add' or 'subtract', got {mode!r}.")
+        anchors = _points(points, "The scissors anchors")
+        check_reach(anchors, self.reference.shape, "The scissors path")
+        cut = scissors_region(self.reference, anchors)
         return self.regenerate(region=combine_regions(sug.inferred_region, cut, mode))
 
     def expand_region(self, width: float) -> Suggestion:
         """Grow the region by ``width`` pixels and fill again."""
         sug = self._need_suggestion("expand the region of")
+        width = check_real(width, "The expansion width", low=0.0)
         return self.regenerate(region=expand_region(sug.inferred_region, width))
 
     def set_region(self, mask: np.ndarray) -> Suggestion:
         """Replace the region with the artist's mask and fill again."""
         self._need_suggestion("set the region of")
+        if mask is None:
+            raise ValueError("set_region needs an (H, W) mask; to keep the region, call "
+                             "regenerate() instead.")
         return self.regenerate(region=mask)
 
     def bend_orientation(self, polyline, radius: float) -> Suggestion:
@@ -309,35 +347,39 @@ class Autocompleter:
         regenerations keep the bent frame.
         """
         sug = self._need_suggestion("bend the orientation of")
-        line = np.asarray(polyline, dtype=np.float64)
-        if line.ndim != 2 or line.shape[1] != 2 or len(line) < 2:
+        line = _points(polyline, "The orientation gesture")
+        if len(line) < 2:
             raise ValueError("An orientation gesture needs at least two points (a drag), "
                              f"got shape {line.shape}.")
-        if not np.all(np.isfinite(line)):
-            raise ValueError("The gesture contains NaN or infinite coordinates.")
-        radius = float(radius)
-        if not radius > 0:
-            raise ValueError(f"The brush radius must be positive (pixels), got {radius}.")
+        check_reach(line, self.reference.shape, "The orientation gesture")
+        radius = check_real(radius, "The brush radius (pixels)", low=0.0, low_open=True)
         seg = np.diff(line, axis=0)
         keep = np.hypot(seg[:, 0], seg[:, 1]) > 1e-9
         if not keep.any():
             raise ValueError("The gesture does not move: drag across the canvas.")
         old = sug.orientation
         h, w = self.reference.shape
+        # only the part of the drag within the brush radius of the canvas can turn anything:
+        # clip every segment to that box first, so the samples are bounded by the canvas
+        # and not by the drag's length
+        starts, ends = _clip_segments(line[:-1][keep], line[1:][keep],
+                                      (-radius, -radius), (w + radius, h + radius))
+        if len(starts) == 0:
+            raise ValueError("The gesture is off the reference; drag over the image.")
         field = np.full((h, w), float(old)) if np.ndim(old) == 0 else np.array(old, float)
         # sample the drag densely; each sample carries the direction of its segment
+        lengths = np.hypot(*(ends - starts).T)
+        step = max(radius / 8, 0.5, float(lengths.sum()) / MAX_GESTURE_SAMPLES)
         samples, dirs = [], []
-        for (a, b), ok in zip(zip(line[:-1], line[1:]), keep):
-            if not ok:
-                continue
-            n = max(2, int(np.ceil(np.hypot(*(b - a)) / max(radius / 8, 0.5))) + 1)
+        for a, b, length in zip(starts, ends, lengths):
+            n = max(2, int(np.ceil(length / step)) + 1)
             t = np.linspace(0, 1, n)[:, None]
             samples.append(a + t * (b - a))
             dirs.append(np.full(n, np.arctan2(b[1] - a[1], b[0] - a[0])))
         samples, dirs = np.concatenate(samples), np.concatenate(dirs)
-        x0, y0 = np.floor(samples.min(axis=0) - radius).astype(int)
-        x1, y1 = np.ceil(samples.max(axis=0) + radius).astype(int)
-        x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1 + 1, w), min(y1 + 1, h)
+        # clipped as floats before the cast: a huge radius must not wrap around in int
+        x0, y0 = np.clip(np.floor(samples.min(axis=0) - radius), 0, [w, h]).astype(int)
+        x1, y1 = np.clip(np.ceil(samples.max(axis=0) + radius) + 1, 0, [w, h]).astype(int)
         if x0 >= x1 or y0 >= y1:
             raise ValueError("The gesture is off the reference; drag over the image.")
         yy, xx = np.mgrid[y0:y1, x0:x1]
@@ -360,7 +402,7 @@ class Autocompleter:
                 strokes[i] = transform_stroke(strokes[i], float(turn), cents[i])
         new = Suggestion(list(sug.exemplar), sug.region, strokes, sug.params, field,
                          sug.inferred_region, sug.colour_shared, sug.label_shared,
-                         sug.density_r2, sources=sug.sources)
+                         sug.density_r2, sources=sug.sources, notes=list(sug.notes))
         self.suggestion = new
         return new
 
@@ -371,23 +413,25 @@ class Autocompleter:
         if not chosen:
             raise ValueError("Batch fill needs at least one exemplar stroke: select the "
                              "strokes to repeat first.")
-        region = check_mask(region, self.reference.shape)
+        if not isinstance(params, FillParams):
+            raise ValueError(f"params must be a core.FillParams, not {type(params).__name__}.")
+        region = _region_mask(region, self.reference.shape)
         if not region.any():
             raise ValueError("The batch-fill region is empty: draw or pick a region first.")
         orientation = orientation_field([self.history[i] for i in chosen], self.reference,
                                         params.follow_flow)
-        self.suggestion = self._fill(sorted(chosen), region, params, orientation)
+        self.suggestion = self._fill(sorted(chosen), region, params, orientation, self.seed)
         return self.suggestion
 
     # ---- internals -----------------------------------------------------------------------
     def _fill(self, exemplar_idx: Sequence[int], region: np.ndarray, params: FillParams,
-              orientation) -> Suggestion:
+              orientation, seed: int) -> Suggestion:
         t0 = time.perf_counter()
         exemplar = [self.history[i] for i in exemplar_idx]
         radius = radius_map(params, self.reference)
         res = synthesize_detailed(exemplar, self.reference, region, orientation=orientation,
                                   radius=radius, existing=self.history,
-                                  iterations=self.iterations, seed=self.seed,
+                                  iterations=self.iterations, seed=seed,
                                   axial=np.ndim(orientation) > 0)
         strokes = auto_colour(res.strokes, self.reference) if self.auto_colour else res.strokes
         shown = res.free_region if res.free_region is not None else region
@@ -395,6 +439,65 @@ class Autocompleter:
         timings["synthesis"] = time.perf_counter() - t0
         return Suggestion(list(exemplar_idx), shown, strokes, params, orientation,
                           inferred_region=region, timings=timings, sources=res.source)
+
+    def _automatic_params(self, exemplar: Sequence[Stroke], region: np.ndarray,
+                          spacing: float, lightness_coeff: float, gradient_coeff: float,
+                          follow_flow: bool) -> tuple[FillParams, list[str]]:
+        """Inferred properties made safe to fill with, and sentences saying what changed.
+
+        An automatic step must never raise because of what inference found, so:
+
+        - a density model that gives no usable spacing on this image (its median is not
+          positive, it overflows) gives way to the exemplar's typical spacing, the median
+          nearest-neighbour distance;
+        - a uniform spacing is kept within [MIN_SPACING, max_spacing] (the same stroke drawn
+          twice has a spacing near zero);
+        - a fill estimated at more than MAX_STROKES strokes over the whole region (its
+          covered part included, so the estimate is an upper bound) is spaced out until it
+          is not: the model's coefficients are scaled, or, if that is not enough, one
+          uniform spacing is used.
+        """
+        shape = self.reference.shape
+        largest = max_spacing(shape)
+        notes: list[str] = []
+        radius = None
+        if lightness_coeff != 0 or gradient_coeff != 0:
+            try:
+                params = FillParams(spacing, lightness_coeff, gradient_coeff, follow_flow)
+                radius = radius_map(params, self.reference)
+            except ValueError as exc:
+                notes.append(f"The density model fitted to the exemplar gives no usable "
+                             f"spacing here ({exc}); its typical spacing is used instead.")
+                spacing = float(np.median(nearest_spacings(exemplar)))
+        if radius is None:
+            typical = spacing if np.isfinite(spacing) else MIN_SPACING
+            spacing = min(max(typical, MIN_SPACING), largest)
+            if spacing != typical:
+                notes.append(f"The inferred spacing of {typical:.3g} px is outside "
+                             f"[{MIN_SPACING:g}, {largest:g}] px (core.limits); "
+                             f"{spacing:g} px is used.")
+            params = FillParams(spacing, 0.0, 0.0, follow_flow)
+            radius = spacing
+        count = estimated_strokes(region, radius)
+        if count > MAX_STROKES and not params.uniform:
+            scale = float(np.sqrt(count / MAX_STROKES)) * 1.01
+            scaled = FillParams(params.spacing * scale, params.lightness_coeff * scale,
+                                params.gradient_coeff * scale, follow_flow)
+            scaled_radius = radius_map(scaled, self.reference)
+            if estimated_strokes(region, scaled_radius) <= MAX_STROKES:
+                notes.append(f"The inferred density would make about {count:,.0f} strokes, "
+                             f"more than the limit of {MAX_STROKES:,} (core.limits."
+                             f"MAX_STROKES); the spacing model is scaled by {scale:.3g}.")
+                return scaled, notes
+        if count > MAX_STROKES:
+            area = float(np.count_nonzero(region))
+            needed = float(np.sqrt(PACKING * area / MAX_STROKES) / POISSON_FACTOR) * 1.01
+            uniform = min(max(needed, params.spacing if params.uniform else needed), largest)
+            notes.append(f"The inferred density would make about {count:,.0f} strokes, "
+                         f"more than the limit of {MAX_STROKES:,} (core.limits.MAX_STROKES); "
+                         f"a spacing of {uniform:.3g} px is used.")
+            params = FillParams(uniform, 0.0, 0.0, follow_flow)
+        return params, notes
 
     def _infer_region(self, exemplar: Sequence[Stroke], grouping) -> np.ndarray:
         parts = []
@@ -423,9 +526,77 @@ class Autocompleter:
 
     @staticmethod
     def _check_indices(indices, size: int, what: str) -> list[int]:
+        if isinstance(indices, (str, bytes)) or not hasattr(indices, "__iter__"):
+            raise ValueError(f"Give the {what} indices as a list of integers, got "
+                             f"{indices!r}.")
         out = []
         for i in indices:
-            if int(i) != i or not 0 <= int(i) < size:
-                raise ValueError(f"{i} is not a valid {what} index (there are {size}).")
-            out.append(int(i))
+            try:
+                index = check_integer(i, f"A {what} index", low=0, high=size - 1)
+            except ValueError as exc:
+                raise ValueError(f"{i!r} is not a valid {what} index (there are {size}): "
+                                 f"{exc}") from exc
+            out.append(index)
         return sorted(set(out))
+
+
+def _region_mask(mask, shape) -> np.ndarray:
+    """A boolean (H, W) region mask, or a ValueError: NaN does not mean "inside"."""
+    if mask is None:
+        raise ValueError("A region mask is required: an (H, W) boolean array.")
+    arr = np.asarray(mask)
+    if arr.dtype.kind in "fc" and not np.all(np.isfinite(arr)):
+        raise ValueError("The region mask contains NaN or infinite values; pass a boolean "
+                         "mask.")
+    return check_mask(arr, shape)
+
+
+def _points(value, what: str) -> np.ndarray:
+    """(N, 2) finite float points, or a ValueError with a sentence."""
+    if np.iscomplexobj(value):
+        raise ValueError(f"{what} must be real (x, y) pixels, got complex values.")
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{what} must be (x, y) pixel pairs: {exc}.") from exc
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise ValueError(f"{what} must be an (N, 2) array of (x, y) pixels, got shape "
+                         f"{arr.shape}.")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{what} contains NaN or infinite coordinates.")
+    return arr
+
+
+def _clip_segments(starts: np.ndarray, ends: np.ndarray, lo, hi
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The parts of segments inside the box [lo, hi] (Liang-Barsky), dropping the rest.
+
+    Parameters
+    ----------
+    starts, ends : (S, 2) float arrays, pixels
+    lo, hi : (2,) box corners, pixels
+
+    Returns
+    -------
+    starts, ends : (S', 2) float arrays, the clipped segments that meet the box
+    """
+    d = ends - starts
+    t0 = np.zeros(len(d))
+    t1 = np.ones(len(d))
+    ok = np.ones(len(d), bool)
+    for axis in (0, 1):
+        p = d[:, axis]
+        for bound, sign in ((lo[axis], -1.0), (hi[axis], 1.0)):
+            # inside where sign * (start + t p) <= sign * bound
+            num = sign * (bound - starts[:, axis])
+            den = sign * p
+            parallel = den == 0
+            ok &= ~(parallel & (num < 0))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t = num / den
+            entering = den < 0
+            leaving = den > 0
+            t0 = np.where(entering, np.maximum(t0, t), t0)
+            t1 = np.where(leaving, np.minimum(t1, t), t1)
+    ok &= t0 <= t1
+    return starts[ok] + t0[ok, None] * d[ok], starts[ok] + t1[ok, None] * d[ok]

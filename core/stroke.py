@@ -8,13 +8,25 @@ from typing import Mapping
 
 import numpy as np
 
+from .limits import MAX_COORDINATE
+
 __all__ = ["Stroke", "rebuild_strokes", "stroke_summaries", "transform_stroke"]
+
+
+def _real_array(value, what: str) -> np.ndarray:
+    """``value`` as a float64 array; complex or non-numeric input is refused, not cast."""
+    if np.iscomplexobj(value):
+        raise ValueError(f"{what} must be real numbers, got complex values.")
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{what} must be numbers: {exc}.") from exc
 
 
 def _per_point(name: str, value, n: int, width: int | None) -> np.ndarray | None:
     if value is None:
         return None
-    arr = np.asarray(value, dtype=np.float64)
+    arr = _real_array(value, f"Stroke {name}")
     shape = (n,) if width is None else (n, width)
     if arr.shape != shape:
         raise ValueError(f"Stroke {name} must have shape {shape} (one per point), got {arr.shape}.")
@@ -31,7 +43,8 @@ class Stroke:
     ----------
     points : (N, 2) float array, reference pixels
         Sample positions, x to the right and y down, origin at the image's top-left corner.
-        N >= 1. Points may lie outside the image (see ``core.synthesis``).
+        N >= 1, real and finite, at most :data:`core.limits.MAX_COORDINATE` in absolute
+        value. Points may lie outside the image (see ``core.synthesis``).
     times : (N,) float array, seconds, optional
         Time of each sample since the stroke started.
     radius : (N,) float array, optional
@@ -62,14 +75,19 @@ class Stroke:
     meta: Mapping[str, object] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        pts = np.asarray(self.points, dtype=np.float64)
+        pts = _real_array(self.points, "Stroke points")
         if pts.ndim != 2 or pts.shape[1] != 2:
             raise ValueError(f"Stroke points must have shape (N, 2), got {pts.shape}.")
         if len(pts) == 0:
             raise ValueError("A stroke needs at least one point; this one has none.")
-        if not np.all(np.isfinite(pts)):
-            raise ValueError("Stroke points contain NaN or infinite coordinates; "
-                             "drop those samples before building the stroke.")
+        # one pass in the common case: NaN fails the comparison too
+        if not np.all(np.abs(pts) <= MAX_COORDINATE):
+            if not np.all(np.isfinite(pts)):
+                raise ValueError("Stroke points contain NaN or infinite coordinates; "
+                                 "drop those samples before building the stroke.")
+            raise ValueError(f"Stroke points reach {np.abs(pts).max():.3g} px, beyond "
+                             f"{MAX_COORDINATE:g} px (core.limits.MAX_COORDINATE); check how "
+                             "they are mapped to reference pixels.")
         n = len(pts)
         object.__setattr__(self, "points", pts)
         object.__setattr__(self, "times", _per_point("times", self.times, n, None))

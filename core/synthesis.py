@@ -33,14 +33,18 @@ import numpy as np
 
 from .neighbourhood import (best_matches, nearest_in_quadrants, neighbour_offsets,
                             pack_exemplar, quadrant_neighbours)
-from .poisson import poisson_disk
+from .limits import (MAX_EXEMPLAR_STROKES, MAX_ITERATIONS, MAX_STROKES,
+                     MAX_VORONOI_GRID_PIXELS, MIN_SPACING, check_integer, check_reach,
+                     check_real, max_spacing)
+from .poisson import PACKING, expected_samples, poisson_disk
 from .reference import Reference, sample_nearest
 from .spatial import mask_box
 from .stroke import Stroke, rebuild_strokes, stroke_summaries
 from .voronoi import VoronoiRaster
 from .worker import DaemonWorker
 
-__all__ = ["synthesize", "synthesize_detailed", "SynthesisResult", "IMAGE_WEIGHT"]
+__all__ = ["synthesize", "synthesize_detailed", "SynthesisResult", "IMAGE_WEIGHT",
+           "estimated_strokes"]
 
 IMAGE_WEIGHT = 0.1
 """mu, the weight of the image term against the neighbourhood term (the paper's value)."""
@@ -110,16 +114,27 @@ class SynthesisResult:
 
 
 def _check_field(value, shape, name: str, *, positive: bool, region: np.ndarray | None):
-    """A scalar or an (H, W) float map, validated; returns a float or an array."""
+    """A scalar or an (H, W) float map, validated; returns a float or an array.
+
+    A positive field is a spacing: it must also lie in [MIN_SPACING, max_spacing(shape)].
+    """
     if value is None:
         raise ValueError(f"{name} is required.")
-    arr = np.asarray(value, dtype=np.float64)
+    raw = np.asarray(value)
+    if raw.dtype == bool or raw.dtype.kind not in "iuf":
+        raise ValueError(f"{name} must be a real number or a float map, got "
+                         f"{type(value).__name__} of {raw.dtype}.")
+    arr = raw.astype(np.float64)
     if arr.ndim == 0:
         v = float(arr)
         if not np.isfinite(v):
             raise ValueError(f"{name} must be finite, got {v}.")
         if positive and not v > 0:
             raise ValueError(f"{name} must be positive (pixels), got {v}.")
+        if positive and not MIN_SPACING <= v <= max_spacing(shape):
+            raise ValueError(f"{name} must lie between {MIN_SPACING:g} and "
+                             f"{max_spacing(shape):g} px on this reference "
+                             f"(core.limits), got {v:g}.")
         return v
     if arr.shape != tuple(shape):
         raise ValueError(f"{name} map must have the reference image's shape {tuple(shape)}, "
@@ -130,7 +145,51 @@ def _check_field(value, shape, name: str, *, positive: bool, region: np.ndarray 
     if positive and not np.all(arr[where] > 0):
         raise ValueError(f"{name} map must be positive everywhere in the region "
                          f"(smallest value {arr[where].min():g}).")
+    if positive and where.any() and not (MIN_SPACING <= arr[where].min()
+                                         and arr[where].max() <= max_spacing(shape)):
+        raise ValueError(f"{name} map must lie between {MIN_SPACING:g} and "
+                         f"{max_spacing(shape):g} px in the region (core.limits), got "
+                         f"{arr[where].min():g} to {arr[where].max():g}.")
     return arr
+
+
+def estimated_strokes(region: np.ndarray, radius) -> float:
+    """About how many strokes a synthesis of ``region`` at spacing ``radius`` makes.
+
+    Poisson-disk sampling at :data:`POISSON_FACTOR` R places them (``core.poisson``); the
+    relaxation moves strokes but neither adds nor removes any.  Measured: 50,109 strokes for
+    an estimate of 51,400 on a 256 x 256 region at R = 1 px.
+
+    Parameters
+    ----------
+    region : (H, W) bool array, where strokes go (covered area already removed)
+    radius : float or (H, W) float array, pixels
+    """
+    return expected_samples(region, POISSON_FACTOR * (radius if np.ndim(radius)
+                                                      else float(radius)))
+
+
+def _refuse_costly(fill: np.ndarray, rfield) -> None:
+    """A ValueError with the number when the fill would make more than MAX_STROKES."""
+    count = estimated_strokes(fill, rfield)
+    if count <= MAX_STROKES:
+        return
+    area = float(np.count_nonzero(fill))
+    # the uniform spacing that makes MAX_STROKES on this area
+    needed = np.sqrt(PACKING * area / MAX_STROKES) / POISSON_FACTOR
+    raise ValueError(f"This fill would make about {count:,.0f} strokes, more than the limit "
+                     f"of {MAX_STROKES:,} (core.limits.MAX_STROKES); raise the spacing to "
+                     f"about {needed:.2f} px or more, or fill a smaller region.")
+
+
+def _extents(strokes: Sequence[Stroke]) -> tuple[np.ndarray, np.ndarray]:
+    """(K, 2) lowest and highest point of each stroke, pixels, in one vectorised pass."""
+    if not strokes:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    points = np.concatenate([s.points for s in strokes])
+    starts = np.cumsum([0] + [len(s.points) for s in strokes[:-1]])
+    return (np.minimum.reduceat(points, starts, axis=0),
+            np.maximum.reduceat(points, starts, axis=0))
 
 
 def _sample(value, points: np.ndarray) -> np.ndarray:
@@ -305,15 +364,24 @@ def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndar
     Returns
     -------
     list of Stroke
-        Output strokes; their centroids lie in the region.  Points of a stroke may reach
-        outside the region or the image: strokes are rebuilt whole, never clipped.
+        Output strokes; their centroids lie in the region, outside the area existing
+        strokes cover, from the initialisation through every iteration (an update that
+        would move a stroke there leaves it where it was).  Covered is decided per pixel
+        (:func:`covered_area`), so a centroid keeps at least COVERED_FRACTION R minus about
+        2 px (the rasterising of strokes and centroids) from every existing polyline.
+        Points of a stroke may reach outside the region or the image: strokes are rebuilt
+        whole, never clipped.  At most :data:`core.limits.MAX_STROKES` (estimated first).
 
     Raises
     ------
     ValueError
         With a sentence saying what is wrong, for: no exemplar, a stroke with no points or
         with NaN/infinite coordinates, a region of the wrong shape or with no pixels, a
-        radius that is not positive, a bad orientation map.
+        radius that is not positive, a bad orientation map; and, before any work, for
+        whatever passes :mod:`core.limits`: a spacing under ``MIN_SPACING`` or over
+        ``max_spacing``, a fill estimated at more than ``MAX_STROKES`` strokes, more than
+        ``MAX_EXEMPLAR_STROKES`` exemplar strokes or ``MAX_ITERATIONS`` iterations, stroke
+        points beyond ``REACH_PER_SIDE`` reference sides, a negative seed or image weight.
 
     Notes
     -----
@@ -341,29 +409,45 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     exemplar = _validate_strokes(exemplar, "exemplar")
     if not exemplar:
         raise ValueError("The exemplar is empty: give at least one stroke to imitate.")
+    if len(exemplar) > MAX_EXEMPLAR_STROKES:
+        raise ValueError(f"The exemplar has {len(exemplar)} strokes, more than the limit of "
+                         f"{MAX_EXEMPLAR_STROKES} (core.limits.MAX_EXEMPLAR_STROKES); pick "
+                         "fewer strokes to repeat.")
     existing = _validate_strokes(existing, "existing")
     shape = reference.shape
+    ex_lo, ex_hi = _extents(exemplar)
+    check_reach(np.concatenate([ex_lo, ex_hi]), shape, "An exemplar stroke")
+    fx_lo, fx_hi = _extents(existing)
+    check_reach(np.concatenate([fx_lo, fx_hi]), shape, "An existing stroke")
     region = np.asarray(region)
     if region.shape != shape:
         raise ValueError(f"The region must have the reference image's shape {shape}, "
                          f"got {region.shape}.")
+    if region.dtype != bool:
+        if region.dtype.kind not in "iuf":
+            raise ValueError(f"The region must be a boolean mask, got {region.dtype}.")
+        if not np.all(np.isfinite(region)):
+            raise ValueError("The region mask contains NaN or infinite values; pass a "
+                             "boolean mask.")
     region = region.astype(bool)
     if not region.any():
         raise ValueError("The region has no pixels: choose a region to fill.")
     rfield = _check_field(radius, shape, "radius", positive=True, region=region)
     ofield = 0.0 if orientation is None else _check_field(orientation, shape, "orientation",
                                                           positive=False, region=None)
-    if int(iterations) != iterations or iterations < 0:
-        raise ValueError(f"iterations must be a non-negative integer, got {iterations}.")
-    iterations = int(iterations)
-    rng = np.random.default_rng(seed)
-    mu = float(image_weight) if use_image else 0.0
+    iterations = check_integer(iterations, "iterations", low=0, high=MAX_ITERATIONS)
+    rng = np.random.default_rng(check_integer(seed, "seed", low=0))
+    mu = check_real(image_weight, "image_weight", low=0.0) if use_image else 0.0
     timings = dict.fromkeys(("placement", "neighbourhoods", "matching", "correction",
                              "update", "rebuild"), 0.0)
 
     # ---- exemplar summary and neighbourhoods ---------------------------------------------
     ex_p, ex_v = stroke_summaries(exemplar)
     ex_r = _sample(rfield, ex_p)
+    if not np.all((ex_r >= MIN_SPACING) & (ex_r <= max_spacing(shape))):
+        raise ValueError("The radius map must lie between "
+                         f"{MIN_SPACING:g} and {max_spacing(shape):g} px under the exemplar "
+                         "strokes' centres too (core.limits).")
     ex_o = _sample(ofield, ex_p)
     ex_angle = np.arctan2(ex_v[:, 1], ex_v[:, 0])
     ex_feat = reference.patch_mean_lab(ex_p, ex_r)
@@ -376,18 +460,23 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     # ---- fixed strokes near the region ----------------------------------------------------
     r_max = float(np.max(rfield)) if np.ndim(rfield) == 0 else float(rfield[region].max())
     rs, cs = mask_box(region, int(np.ceil(NEIGHBOUR_REACH * r_max)) + 1)
+    rs_region, cs_region = mask_box(region)
     if existing:
         fx_p, fx_v = stroke_summaries(existing)
         near = ((fx_p[:, 0] >= cs.start) & (fx_p[:, 0] < cs.stop)
                 & (fx_p[:, 1] >= rs.start) & (fx_p[:, 1] < rs.stop))
-        nearby = [s for s, keep in zip(existing, near) if keep]
         fx_p, fx_v = fx_p[near], fx_v[near]
+        # a long stroke whose centre lies outside the box still covers what it crosses
+        touching = ((fx_hi[:, 0] >= cs.start) & (fx_lo[:, 0] < cs.stop)
+                    & (fx_hi[:, 1] >= rs.start) & (fx_lo[:, 1] < rs.stop))
+        covering = [s for s, keep in zip(existing, touching) if keep]
     else:
-        nearby, fx_p, fx_v = [], np.zeros((0, 2)), np.zeros((0, 2))
+        covering, fx_p, fx_v = [], np.zeros((0, 2)), np.zeros((0, 2))
 
     # ---- initialisation ---------------------------------------------------------------------
     t0 = time.perf_counter()
-    fill = region & ~covered_area(nearby, region, rfield)
+    fill = region & ~covered_area(covering, region, rfield)
+    _refuse_costly(fill, rfield)
     pos = poisson_disk(fill, POISSON_FACTOR * (rfield if np.ndim(rfield) else float(rfield)),
                        rng, fixed=fx_p)
     n = len(pos)
@@ -418,8 +507,11 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     r_min = float(rfield) if np.ndim(rfield) == 0 else float(rfield[region].min())
     # Voronoi grid: R/6 relaxes the fill as well as R/8 (median spacing 0.98 vs 0.99 of R,
     # spread 0.095 vs 0.093 on the hatch benchmark) in 60% of the time; R/4 visibly does not
-    # (0.95, 0.110).  The grid is also capped at about 1.5 million pixels.
-    step = max(r_min / VORONOI_STEPS_PER_SPACING, np.sqrt(region.sum() / 1.5e6), 0.5)
+    # (0.95, 0.110).  The grid is also capped at about 1.5 million pixels of the region,
+    # and its bounding box (what the raster holds) at MAX_VORONOI_GRID_PIXELS.
+    box_pixels = (rs_region.stop - rs_region.start) * (cs_region.stop - cs_region.start)
+    step = max(r_min / VORONOI_STEPS_PER_SPACING, np.sqrt(region.sum() / 1.5e6), 0.5,
+               np.sqrt(box_pixels / MAX_VORONOI_GRID_PIXELS))
     voronoi = VoronoiRaster(region, 1.0 / rfield if np.ndim(rfield) else 1.0, step)
     out_self = np.arange(n)
     energy = []
@@ -476,10 +568,11 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         t4 = time.perf_counter()
         timings["correction"] += t4 - t3
 
-        # a stroke the update would push out of the region stays where it was
+        # a stroke the update would push out of the region, or into the area existing
+        # strokes cover, stays where it was
         rows = np.clip(np.floor(new[:, 1]).astype(np.int64), 0, shape[0] - 1)
         cols = np.clip(np.floor(new[:, 0]).astype(np.int64), 0, shape[1] - 1)
-        inside = region[rows, cols] & (new[:, 0] >= 0) & (new[:, 1] >= 0) \
+        inside = fill[rows, cols] & (new[:, 0] >= 0) & (new[:, 1] >= 0) \
             & (new[:, 0] < shape[1]) & (new[:, 1] < shape[0])
         pos = np.where(inside[:, None], new, pos)
         energy.append({"w": w, "neighbourhood": float(chosen_cost.sum()),
