@@ -592,7 +592,7 @@ def _clip_segments(starts: np.ndarray, ends: np.ndarray, lo, hi
             den = sign * p
             parallel = den == 0
             ok &= ~(parallel & (num < 0))
-            with np.errstate(divide="ignore", invalid="ignore"):
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 t = num / den
             entering = den < 0
             leaving = den > 0

@@ -284,19 +284,24 @@ def covered_area(strokes: Sequence[Stroke], region: np.ndarray, radius) -> np.nd
     rmap = np.broadcast_to(np.asarray(radius, dtype=np.float64), region.shape)
     r_max = float(radius) if np.ndim(radius) == 0 else float(rmap[region].max())
     margin = int(np.ceil(COVERED_FRACTION * r_max)) + 2
-    rs, cs = mask_box(region, margin)
+    rs, cs = mask_box(region)
     # no pixel farther than the margin from every stroke point is covered: work only on the
-    # part of the region's box near the strokes (a few strokes cover a sliver of it)
+    # part of the region's box near the strokes (a few strokes cover a sliver of it).  The
+    # ink may reach past the image's border: a stroke just off the image still covers the
+    # pixels within R of it
     all_pts = np.concatenate([st.points for st in strokes])
     far = np.clip(all_pts, -1e9, 1e9)                 # far-off strokes stay in int64 too
     low = np.floor(far.min(axis=0)).astype(np.int64) - margin
     high = np.ceil(far.max(axis=0)).astype(np.int64) + margin + 1
-    rs = slice(max(rs.start, int(low[1])), min(rs.stop, int(high[1])))
-    cs = slice(max(cs.start, int(low[0])), min(cs.stop, int(high[0])))
+    y0, y1 = max(rs.start - margin, int(low[1])), min(rs.stop + margin, int(high[1]))
+    x0, x1 = max(cs.start - margin, int(low[0])), min(cs.stop + margin, int(high[0]))
+    # the region's pixels the ink can reach, in the image
+    rs = slice(max(rs.start, y0), min(rs.stop, y1))
+    cs = slice(max(cs.start, x0), min(cs.stop, x1))
     if rs.stop <= rs.start or cs.stop <= cs.start:
         return covered                     # every stroke is far from the region
-    ink = np.zeros((rs.stop - rs.start, cs.stop - cs.start), np.uint8)
-    offset = np.array([cs.start, rs.start], dtype=np.float64)
+    ink = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    offset = np.array([x0, y0], dtype=np.float64)
     # every stroke at once: one rounding, views per stroke, one polylines call
     sizes = np.array([len(st.points) for st in strokes])
     pts = all_pts - offset
@@ -311,6 +316,7 @@ def covered_area(strokes: Sequence[Stroke], region: np.ndarray, radius) -> np.nd
     if not ink.any():
         return covered
     dist = cv2.distanceTransform((1 - ink).astype(np.uint8), cv2.DIST_L2, 5)
+    dist = dist[rs.start - y0:rs.stop - y0, cs.start - x0:cs.stop - x0]
     covered[rs, cs] = (dist < COVERED_FRACTION * rmap[rs, cs]) & region[rs, cs]
     return covered
 

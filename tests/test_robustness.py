@@ -274,3 +274,21 @@ def test_label_values_past_32_bits_are_refused():
     labels = np.zeros((8, 8), np.int64)
     labels[0, 0] = 2 ** 40
     refused(lambda: Reference.from_array(np.zeros((8, 8), np.uint8), labels), "32 bits")
+
+
+def test_a_stroke_just_off_the_image_covers_the_pixels_near_it():
+    """Found by the fuzzer: a hatch line at y = 42.87 on a 43 px tall image was rounded to
+    row 43, off the ink canvas, and suggestions were placed on top of it."""
+    ref = Reference.from_array(np.full((43, 64, 3), 200, np.uint8))
+    region = np.ones(ref.shape, bool)
+    edge = Stroke(np.column_stack([np.linspace(26, 38, 30), np.full(30, 42.87)]))
+    res = synthesize_detailed([DASH], ref, region, radius=5.5, existing=[edge])
+    assert not res.free_region[39:, 27:38].any()
+    assert all(abs(s.centroid[1] - 42.87) >= 5.5 - 2.5 or not 24 < s.centroid[0] < 40
+               for s in res.strokes)
+
+
+def test_a_gesture_with_an_enormous_radius_bends_without_overflow_warnings():
+    ac = two_dash_session(SMALL_GREY)
+    bent = ac.bend_orientation([[0.0, 0.0], [96.0, 1.2e-126]], 1e300)
+    assert np.all(np.isfinite(bent.orientation))
