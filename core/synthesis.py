@@ -472,9 +472,13 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         near = ((fx_p[:, 0] >= cs.start) & (fx_p[:, 0] < cs.stop)
                 & (fx_p[:, 1] >= rs.start) & (fx_p[:, 1] < rs.stop))
         fx_p, fx_v = fx_p[near], fx_v[near]
-        # a long stroke whose centre lies outside the box still covers what it crosses
-        touching = ((fx_hi[:, 0] >= cs.start) & (fx_lo[:, 0] < cs.stop)
-                    & (fx_hi[:, 1] >= rs.start) & (fx_lo[:, 1] < rs.stop))
+        # a long stroke whose centre lies outside the box still covers what it crosses, and
+        # so does one just off the image (the box is not clipped to the image here)
+        reach = int(np.ceil(NEIGHBOUR_REACH * r_max)) + 1
+        touching = ((fx_hi[:, 0] >= cs_region.start - reach)
+                    & (fx_lo[:, 0] < cs_region.stop + reach)
+                    & (fx_hi[:, 1] >= rs_region.start - reach)
+                    & (fx_lo[:, 1] < rs_region.stop + reach))
         covering = [s for s, keep in zip(existing, touching) if keep]
     else:
         covering, fx_p, fx_v = [], np.zeros((0, 2)), np.zeros((0, 2))

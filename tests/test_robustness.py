@@ -292,3 +292,13 @@ def test_a_gesture_with_an_enormous_radius_bends_without_overflow_warnings():
     ac = two_dash_session(SMALL_GREY)
     bent = ac.bend_orientation([[0.0, 0.0], [96.0, 1.2e-126]], 1e300)
     assert np.all(np.isfinite(bent.orientation))
+
+
+def test_a_stroke_on_the_images_corner_covers_the_pixels_near_it():
+    """Found by the fuzzer: a dash at (64, 43), the corner of a 64 x 43 image, lay outside
+    the image-clipped box the covering strokes were picked from."""
+    ref = Reference.from_array(np.full((43, 64, 3), 200, np.uint8))
+    ac = Autocompleter(ref)
+    ac.add_stroke(Stroke([[63.5, 43.0], [64.5, 43.0]]))
+    sug = ac.batch_fill([0], np.ones(ref.shape, bool), FillParams(10.0))
+    assert len(sug) and covered_depth(ac.history, sug, ref).min() >= 0
