@@ -21,6 +21,19 @@ os.environ.setdefault("BLENDER_USER_EXTENSIONS", os.path.join(_USER, "extensions
 _REGISTERED = False
 
 
+def pytest_addoption(parser):
+    group = parser.getgroup("autostroke fuzzing")
+    group.addoption("--fuzz", action="store_true", default=False,
+                    help="run the property-based fuzz tests with a large budget, over "
+                         "--fuzz-seeds, instead of CI's small fixed one")
+    group.addoption("--fuzz-seeds", default="0,1,2,3",
+                    help="comma-separated hypothesis seeds for --fuzz (default 0,1,2,3)")
+    group.addoption("--fuzz-examples", type=int, default=None,
+                    help="state-machine runs per seed for --fuzz (default 60)")
+    group.addoption("--fuzz-report", default=None,
+                    help="write the --fuzz run's figures as JSON to this path")
+
+
 @pytest.fixture()
 def bpy_clean():
     """bpy with the add-on registered and an empty factory file, reset after the test."""

@@ -26,15 +26,19 @@ def is_sentence(message: str) -> bool:
 
 def polyline_samples(strokes, step: float = 0.2) -> np.ndarray:
     """(P, 2) points along every stroke's polyline, ``step`` pixels apart at most."""
-    out = []
-    for s in strokes:
-        p = s.points
-        out.append(p)
-        seg = np.diff(p, axis=0)
-        for a, d in zip(p[:-1], seg):
-            n = int(np.ceil(np.hypot(*d) / step)) + 1
-            out.append(a + np.linspace(0.0, 1.0, n)[:, None] * d)
-    return np.concatenate(out) if out else np.zeros((0, 2))
+    if not strokes:
+        return np.zeros((0, 2))
+    points = [s.points for s in strokes]
+    starts = np.concatenate([p[:-1] for p in points])
+    seg = np.concatenate([np.diff(p, axis=0) for p in points])
+    # every segment at once: n samples each, t = 0, 1/n, ..., (n-1)/n; the end points come
+    # from the vertices themselves
+    n = np.ceil(np.hypot(seg[:, 0], seg[:, 1]) / step).astype(np.int64) + 1
+    owner = np.repeat(np.arange(len(seg)), n)
+    first = np.cumsum(n) - n
+    t = (np.arange(int(n.sum())) - first[owner]) / n[owner]
+    along = starts[owner] + t[:, None] * seg[owner]
+    return np.concatenate([np.concatenate(points), along])
 
 
 def covered_depth(history, suggestion, reference) -> np.ndarray:
