@@ -69,6 +69,12 @@ already has its stroke.  Half of R (tried first) left the gaps between rows of a
 hatch open, and new strokes were seeded in between.
 """
 
+COVERED_BORDER = 256
+"""How far past the image's border, in pixels, strokes are drawn when finding the covered
+area.  A stroke just off the image covers pixels inside it; one farther off than this
+counts only where a spacing over 256 px would reach, and the canvas stays within the image
+plus 256 px a side instead of growing with the spacing."""
+
 INITIAL_COPY_TOLERANCE = 0.25
 """Exemplar strokes within this squared feature distance (delta E of 5) of the best one are
 equally good initial copies; one is drawn at random so a uniform area does not start as
@@ -293,8 +299,12 @@ def covered_area(strokes: Sequence[Stroke], region: np.ndarray, radius) -> np.nd
     far = np.clip(all_pts, -1e9, 1e9)                 # far-off strokes stay in int64 too
     low = np.floor(far.min(axis=0)).astype(np.int64) - margin
     high = np.ceil(far.max(axis=0)).astype(np.int64) + margin + 1
-    y0, y1 = max(rs.start - margin, int(low[1])), min(rs.stop + margin, int(high[1]))
-    x0, x1 = max(cs.start - margin, int(low[0])), min(cs.stop + margin, int(high[0]))
+    border = min(margin, COVERED_BORDER)
+    h, w = region.shape
+    y0 = max(rs.start - margin, int(low[1]), -border)
+    y1 = min(rs.stop + margin, int(high[1]), h + border)
+    x0 = max(cs.start - margin, int(low[0]), -border)
+    x1 = min(cs.stop + margin, int(high[0]), w + border)
     # the region's pixels the ink can reach, in the image
     rs = slice(max(rs.start, y0), min(rs.stop, y1))
     cs = slice(max(cs.start, x0), min(cs.stop, x1))
