@@ -17,6 +17,8 @@ animation = import_module(core.__name__ + ".animation")
 shotfiles = import_module(core.__name__ + ".shotfiles")
 Autocompleter = core.session.Autocompleter
 Suggestion = core.session.Suggestion
+Stroke = core.stroke.Stroke
+MIN_SPACING = core.limits.MIN_SPACING
 FillParams = core.inference.FillParams
 orientation_field = core.inference.orientation_field
 Reference = core.reference.Reference
@@ -27,6 +29,7 @@ Cancelled = core.worker.Cancelled
 DaemonWorker = core.worker.DaemonWorker
 check_cancelled = core.worker.check_cancelled
 
-__all__ = ["animation", "shotfiles", "Autocompleter", "CancelToken", "Cancelled", "DaemonWorker", "FillParams",
-           "Reference", "Suggestion", "check_cancelled", "orientation_field",
-           "scissors_region", "strokes_from_flat"]
+__all__ = ["animation", "shotfiles", "Autocompleter", "CancelToken", "Cancelled",
+           "DaemonWorker", "FillParams", "MIN_SPACING", "Reference", "Stroke",
+           "Suggestion", "check_cancelled", "orientation_field", "scissors_region",
+           "strokes_from_flat"]

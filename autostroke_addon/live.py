@@ -38,7 +38,7 @@ import numpy as np
 from . import gp_adapter as gpa
 from . import pending as saved_state
 from ._core import (Autocompleter, CancelToken, Cancelled, DaemonWorker, FillParams,
-                    Reference, Suggestion, check_cancelled, orientation_field)
+                    Reference, Stroke, Suggestion, check_cancelled, orientation_field)
 from ._core import animation as _animation
 from .reference_map import (ReferenceMap, UnusableReference, frame_path, image_file,
                             image_of, image_pixels, image_size, image_user_of,
@@ -238,7 +238,7 @@ class WorkerSession:
         if self._ac is None:
             ac = Autocompleter(self._reference_source(self.ref_key))
             for stroke, auto in zip(self._strokes, self._auto):
-                ac.add_existing(stroke, autocompleted=auto)
+                _add_existing(ac, stroke, auto)
             ac.accepted_upto = self._accepted_upto
             self._ac, self._strokes, self._auto = ac, [], []
         return self._ac
@@ -250,7 +250,7 @@ class WorkerSession:
             self._auto.extend(auto)
         else:
             for stroke, a in zip(strokes, auto):
-                self._ac.add_existing(stroke, autocompleted=a)
+                _add_existing(self._ac, stroke, a)
         self.sigs.extend(int(s) for s in sigs)
         if any(auto):
             # strokes before the newest accepted ones never chain with later strokes
@@ -301,6 +301,18 @@ class WorkerSession:
             raise ControllerError("Some exemplar strokes of this suggestion were erased; "
                                   "draw a few similar strokes again.")
         return replace(sug, exemplar=[where[s] for s in sigs.tolist()])
+
+
+OFF_IMAGE = Stroke(np.array([[-1.0, -1.0]]))
+"""Stands in the history for a stroke core refuses (drawn absurdly far off the
+reference): the history stays aligned with the drawing, and it never repeats anything."""
+
+
+def _add_existing(ac, stroke, autocompleted: bool) -> None:
+    try:
+        ac.add_existing(stroke, autocompleted=autocompleted)
+    except ValueError:
+        ac.add_existing(OFF_IMAGE, autocompleted=autocompleted)
 
 
 @dataclass
@@ -450,7 +462,8 @@ class Controller:
             pixels = image_pixels(image)
         except UnusableReference as exc:
             raise ControllerError(str(exc)) from exc
-        return (lambda: Reference.from_array(pixels)), what, (image.name,)
+        # Blender's float images may hold HDR values above 1: clip them to the display range
+        return (lambda: Reference.from_array(pixels, out_of_range="clip")), what, (image.name,)
 
     def _evict(self, keep) -> None:
         """Drop the least recently used analysed frames beyond the budget (never ``keep``);

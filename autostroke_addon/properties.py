@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import bpy
 
+from ._core import MIN_SPACING
 from .reference_map import image_of
 
 REGENERATE_DELAY = 0.15
@@ -53,7 +54,7 @@ class AutostrokeSettings(bpy.types.PropertyGroup):
         name="Reference", type=bpy.types.Object, poll=_is_reference,
         description="Image empty or image plane the drawing follows")
     spacing: bpy.props.FloatProperty(
-        name="Spacing", default=8.0, min=0.5, soft_max=60.0, subtype="PIXEL",
+        name="Spacing", default=8.0, min=MIN_SPACING, soft_max=60.0, subtype="PIXEL",
         description="Distance between neighbouring strokes, in reference pixels; "
                     "changing it regenerates the suggestion",
         update=_fill_changed)

@@ -22,8 +22,16 @@ _REGISTERED = False
 
 
 def pytest_addoption(parser):
-    parser.addoption("--fuzz", action="store_true", default=False,
-                     help="run the long randomised tests (minutes) as well")
+    group = parser.getgroup("autostroke fuzzing")
+    group.addoption("--fuzz", action="store_true", default=False,
+                    help="run the property-based fuzz tests with a large budget, over "
+                         "--fuzz-seeds, instead of CI's small fixed one")
+    group.addoption("--fuzz-seeds", default="0,1,2,3",
+                    help="comma-separated hypothesis seeds for --fuzz (default 0,1,2,3)")
+    group.addoption("--fuzz-examples", type=int, default=None,
+                    help="state-machine runs per seed for --fuzz (default 60)")
+    group.addoption("--fuzz-report", default=None,
+                    help="write the --fuzz run's figures as JSON to this path")
 
 
 @pytest.fixture()
