@@ -27,23 +27,24 @@ from __future__ import annotations
 import threading
 import time
 import traceback
-import uuid
 from collections import OrderedDict
 from concurrent.futures import Future
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from . import gp_adapter as gpa
 from . import pending as saved_state
-from ._core import (Autocompleter, CancelToken, Cancelled, DaemonWorker, FillParams,
-                    Reference, Stroke, Suggestion, check_cancelled, orientation_field)
+from ._core import (CancelToken, Cancelled, DaemonWorker, FillParams, Reference, Suggestion,
+                    check_cancelled, orientation_field)
 from ._core import animation as _animation
 from .reference_map import (ReferenceMap, UnusableReference, frame_path, image_file,
                             image_of, image_pixels, image_size, image_user_of,
                             layer_to_world, map_key, sequence_frame)
 from .strokes import attribute_types, core_strokes, stroke_buffer
+from .worker_session import (Placement, SuggestionResult, WorkerSession, contours,
+                             segments)
 
 __all__ = ["ControllerError", "Controller", "Record", "Pending", "PREVIEW_PREFIX",
            "VIEW_PREFIX", "controller_for", "existing_controller", "close_all",
@@ -56,9 +57,6 @@ VIEW_PREFIX = "Autostroke View"
 """Display layers of the manual/autocompleted view start with this."""
 RECENT_SUGGESTIONS = 4
 """Suggestions a record remembers, so undo can bring back an earlier one without work."""
-WORKER_SUGGESTIONS = 2 * RECENT_SUGGESTIONS
-"""The worker remembers more, so the last reference to an old suggestion (thousands of
-strokes to free) is dropped on the worker, never on the main thread."""
 
 REFERENCE_BUDGET = 1536 * 2 ** 20
 """Bytes of analysed reference frames (of an image sequence or movie) a controller keeps."""
@@ -208,145 +206,6 @@ class Job:
     future: Future
     token: object | None
     apply: object | None            # main-thread callback(obj, result)
-
-
-# ---- worker-thread state -------------------------------------------------------------------
-
-class WorkerSession:
-    """One record's core session and what it needs, touched on the worker thread only.
-
-    The history is kept from the first stroke on; the ``Autocompleter`` is made when
-    first needed, once the reference is analysed, so recording strokes never waits for
-    (or fails with) the reference.
-    """
-
-    def __init__(self, reference_source, ref_key):
-        self._reference_source = reference_source
-        self.ref_key = ref_key
-        self._ac = None
-        self._strokes: list = []
-        self._auto: list[bool] = []
-        self._accepted_upto = 0
-        self.sigs: list[int] = []
-        self.suggestions: OrderedDict[str, tuple] = OrderedDict()
-        self.last_style = None        # the style of the suggestion accepted last, to carry
-
-    @property
-    def ac(self):
-        if self._ac is not None and self._ac.reference is None:
-            self._ac.reference = self._reference_source(self.ref_key)
-        if self._ac is None:
-            ac = Autocompleter(self._reference_source(self.ref_key))
-            for stroke, auto in zip(self._strokes, self._auto):
-                _add_existing(ac, stroke, auto)
-            ac.accepted_upto = self._accepted_upto
-            self._ac, self._strokes, self._auto = ac, [], []
-        return self._ac
-
-    def add(self, strokes, sigs, auto) -> None:
-        auto = [bool(a) for a in auto]
-        if self._ac is None:
-            self._strokes.extend(strokes)
-            self._auto.extend(auto)
-        else:
-            for stroke, a in zip(strokes, auto):
-                _add_existing(self._ac, stroke, a)
-        self.sigs.extend(int(s) for s in sigs)
-        if any(auto):
-            # strokes before the newest accepted ones never chain with later strokes
-            self.set_accepted_upto(len(self.sigs) - len(auto) + max(
-                i for i, a in enumerate(auto) if a) + 1)
-
-    def release(self, ref_key) -> None:
-        """Let go of the analysed reference ``ref_key`` (fetched again when needed)."""
-        if self._ac is not None and self.ref_key == ref_key:
-            self._ac.reference = None
-
-    def set_accepted_upto(self, index: int) -> None:
-        if self._ac is None:
-            self._accepted_upto = index
-        else:
-            self._ac.accepted_upto = index
-
-    def remove(self, indices) -> None:
-        gone = set(int(i) for i in indices)
-        if self._ac is None:
-            keep = [i for i in range(len(self.sigs)) if i not in gone]
-            self._accepted_upto = sum(1 for i in keep if i < self._accepted_upto)
-            self._strokes = [self._strokes[i] for i in keep]
-            self._auto = [self._auto[i] for i in keep]
-        else:
-            self._ac.suggestion = None     # shared suggestions are never renumbered in place
-            self._ac.remove_strokes(sorted(gone))
-        self.sigs = [s for i, s in enumerate(self.sigs) if i not in gone]
-
-    def register(self, sug, sigs: np.ndarray) -> str:
-        sid = uuid.uuid4().hex
-        self.suggestions[sid] = (sug, np.asarray(sigs, np.int64))
-        while len(self.suggestions) > WORKER_SUGGESTIONS:
-            self.suggestions.popitem(last=False)
-        return sid
-
-    def exemplar_sigs(self, sug) -> np.ndarray:
-        return np.array([self.sigs[i] for i in sug.exemplar], np.int64)
-
-    def base(self, sid: str):
-        """The suggestion ``sid`` with its exemplar renumbered to today's history."""
-        if sid not in self.suggestions:
-            raise ControllerError("The suggestion to edit is gone; draw again or suggest.")
-        sug, sigs = self.suggestions[sid]
-        where = {s: i for i, s in enumerate(self.sigs)}
-        missing = [s for s in sigs.tolist() if s not in where]
-        if missing:
-            raise ControllerError("Some exemplar strokes of this suggestion were erased; "
-                                  "draw a few similar strokes again.")
-        return replace(sug, exemplar=[where[s] for s in sigs.tolist()])
-
-
-OFF_IMAGE = Stroke(np.array([[-1.0, -1.0]]))
-"""Stands in the history for a stroke core refuses (drawn absurdly far off the
-reference): the history stays aligned with the drawing, and it never repeats anything."""
-
-
-def _add_existing(ac, stroke, autocompleted: bool) -> None:
-    try:
-        ac.add_existing(stroke, autocompleted=autocompleted)
-    except ValueError:
-        ac.add_existing(OFF_IMAGE, autocompleted=autocompleted)
-
-
-@dataclass
-class Placement:
-    """Where core strokes go in the drawing: a snapshot of the mapping, on any thread."""
-
-    ref_map: ReferenceMap
-    l2w: np.ndarray
-    plane_y: float
-    sight: object = None
-
-    def pixels(self, positions: np.ndarray) -> np.ndarray:
-        return self.ref_map.pixels_from_local(positions, self.l2w, sight=self.sight)[0]
-
-    def local(self, pixels: np.ndarray) -> np.ndarray:
-        return self.ref_map.local_from_pixels(pixels, self.plane_y, self.l2w, sight=self.sight)
-
-    def world(self, pixels: np.ndarray) -> np.ndarray:
-        local = self.local(pixels)
-        return local @ self.l2w[:3, :3].T + self.l2w[:3, 3]
-
-
-@dataclass
-class SuggestionResult:
-    """What a suggestion or edit job hands back to the main thread."""
-
-    sid: str | None
-    suggestion: object
-    exemplar_sigs: np.ndarray
-    buffer: object
-    saved: object
-    exemplar_world: np.ndarray
-    outline_world: np.ndarray
-    note: str = ""
 
 
 # ---- the controller -------------------------------------------------------------------------
@@ -601,7 +460,7 @@ class Controller:
         keep = np.ones(len(record.sigs), bool)
         keep[gone] = False
         record.sigs, record.auto = record.sigs[keep], record.auto[keep]
-        key, ref_key = record.key, record.ref_key
+        key = record.key
         indices = gone.tolist()
         self._submit(key, None, "", lambda: self.worker_sessions[key].remove(indices)
                      if key in self.worker_sessions else None)
@@ -745,9 +604,9 @@ class Controller:
                                     else sug.region), tuple(sug.region.shape),
             int(np.count_nonzero(sug.region)))
         return SuggestionResult(sid, sug, sigs, buf, saved,
-                                _segments([placement.world(session.ac.history[i].points)
+                                segments([placement.world(session.ac.history[i].points)
                                            for i in sug.exemplar]),
-                                _segments([placement.world(c) for c in _contours(
+                                segments([placement.world(c) for c in contours(
                                     sug.inferred_region if sug.inferred_region is not None
                                     else sug.region)], closed=True))
 
@@ -963,10 +822,10 @@ class Controller:
                                       saved.inferred_region, ref.shape))
             session.suggestions[saved.id] = (sug, sigs)
             return SuggestionResult(saved.id, sug, sigs, None, None,
-                                    _segments([placement.world(session.ac.history[i].points)
+                                    segments([placement.world(session.ac.history[i].points)
                                                for i in exemplar]),
-                                    _segments([placement.world(c) for c in
-                                               _contours(sug.inferred_region)], closed=True))
+                                    segments([placement.world(c) for c in
+                                               contours(sug.inferred_region)], closed=True))
 
         record.generation += 1
         self._submit(key, record.generation, "Reading the saved suggestion", job,
@@ -1066,27 +925,6 @@ class Controller:
     def close(self) -> None:
         self.cancel()
         self._worker.shutdown()
-
-
-def _segments(polylines, closed: bool = False) -> np.ndarray:
-    """(K, 3) endpoints of line segments along world-space polylines (for LINES drawing)."""
-    parts = []
-    for pts in polylines:
-        pts = np.asarray(pts, np.float64)
-        if closed and len(pts) > 1:
-            pts = np.vstack([pts, pts[:1]])
-        if len(pts) < 2 or not np.all(np.isfinite(pts)):
-            continue
-        parts.append(np.repeat(pts, 2, axis=0)[1:-1])
-    return np.concatenate(parts) if parts else np.zeros((0, 3))
-
-
-def _contours(mask: np.ndarray) -> list:
-    import cv2
-
-    contours, _ = cv2.findContours(np.asarray(mask, np.uint8), cv2.RETR_EXTERNAL,
-                                   cv2.CHAIN_APPROX_SIMPLE)
-    return [c.reshape(-1, 2) + 0.5 for c in contours]
 
 
 def bpy_abspath(image) -> str:

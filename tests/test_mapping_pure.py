@@ -100,7 +100,8 @@ def test_the_pure_helpers_import_without_blender():
 
     code = ("import sys; sys.modules['bpy'] = None; sys.modules['mathutils'] = None\n"
             "import autostroke_addon.reference_map, autostroke_addon.strokes, "
-            "autostroke_addon.pending, autostroke_addon.gp_adapter\n"
+            "autostroke_addon.pending, autostroke_addon.gp_adapter, "
+            "autostroke_addon.worker_session\n"
             "assert 'bpy' not in [m for m, v in sys.modules.items() if v is not None]\n")
     root = Path(__file__).resolve().parents[1]
     out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True,
