@@ -19,6 +19,8 @@ Autocompleter = core.session.Autocompleter
 Suggestion = core.session.Suggestion
 Stroke = core.stroke.Stroke
 MIN_SPACING = core.limits.MIN_SPACING
+MAX_REFERENCE_PIXELS = core.limits.MAX_REFERENCE_PIXELS
+MAX_REFERENCE_SIDE = core.limits.MAX_REFERENCE_SIDE
 FillParams = core.inference.FillParams
 orientation_field = core.inference.orientation_field
 Reference = core.reference.Reference
@@ -30,6 +32,7 @@ DaemonWorker = core.worker.DaemonWorker
 check_cancelled = core.worker.check_cancelled
 
 __all__ = ["animation", "shotfiles", "Autocompleter", "CancelToken", "Cancelled",
-           "DaemonWorker", "FillParams", "MIN_SPACING", "Reference", "Stroke",
+           "DaemonWorker", "FillParams", "MAX_REFERENCE_PIXELS",
+           "MAX_REFERENCE_SIDE", "MIN_SPACING", "Reference", "Stroke",
            "Suggestion", "check_cancelled", "orientation_field", "scissors_region",
            "strokes_from_flat"]

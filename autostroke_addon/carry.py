@@ -28,7 +28,8 @@ import numpy as np
 from . import gp_adapter as gpa
 from ._core import CancelToken, Cancelled, animation, shotfiles
 from .live import ControllerError, Placement
-from .reference_map import frame_path, image_file, image_of, image_user_of, sequence_frame
+from .reference_map import (fitted, frame_path, image_file, image_of, image_user_of,
+                            read_fitted, sequence_frame)
 from .strokes import stroke_buffer
 
 __all__ = ["TRACK_ATTRIBUTE", "CARRIED_ATTRIBUTE", "BOILS", "mark", "export_style", "CarryRun", "start_carry", "import_shot",
@@ -72,13 +73,13 @@ def _reader(ref_obj):
                 if bgr is None:
                     raise ValueError(f"The reference sequence has no readable file for "
                                      f"frame {frame}; check its frame settings.")
-            return bgr[:, :, ::-1]
+            return fitted(np.ascontiguousarray(bgr[:, :, ::-1]))
         return read
     path = image_file(image)
     if path is None:
         raise ControllerError("Carrying needs a reference read from a file (an image, an "
                               "image sequence or a movie); save the image first.")
-    still = cv2.imread(str(path), cv2.IMREAD_COLOR)[:, :, ::-1].copy()
+    still = read_fitted(path)[:, :, :3].copy()
     return lambda frame: still
 
 

@@ -39,7 +39,8 @@ from . import pending as saved_state
 from ._core import (CancelToken, Cancelled, DaemonWorker, FillParams, Reference, Suggestion,
                     check_cancelled, orientation_field)
 from ._core import animation as _animation
-from .reference_map import (ReferenceMap, UnusableReference, frame_path, image_file,
+from .reference_map import (ReferenceMap, UnusableReference, fitted, frame_path, image_file,
+                            read_fitted,
                             image_of, image_pixels, image_size, image_user_of,
                             layer_to_world, map_key, sequence_frame)
 from .strokes import attribute_types, core_strokes, stroke_buffer
@@ -311,18 +312,19 @@ class Controller:
                 if not path.is_file():
                     raise ControllerError(f"The reference sequence has no file {path.name!r} "
                                           f"for frame {frame}; check its frame settings.")
-                return (lambda: Reference.from_file(path)), what, (str(path),)
+                return (lambda: Reference.from_array(read_fitted(path))), what, (str(path),)
             return (lambda: _movie_frame(base, number)), what, (str(base), number)
         path = image_file(image)
         what = f"Analysing the reference ({w} x {h})"
         if path is not None:
-            return (lambda: Reference.from_file(path)), what, (str(path),)
+            return (lambda: Reference.from_array(read_fitted(path))), what, (str(path),)
         try:
             pixels = image_pixels(image)
         except UnusableReference as exc:
             raise ControllerError(str(exc)) from exc
         # Blender's float images may hold HDR values above 1: clip them to the display range
-        return (lambda: Reference.from_array(pixels, out_of_range="clip")), what, (image.name,)
+        return (lambda: Reference.from_array(fitted(pixels), out_of_range="clip")), what, \
+            (image.name,)
 
     def _evict(self, keep) -> None:
         """Drop the least recently used analysed frames beyond the budget (never ``keep``);
@@ -950,4 +952,4 @@ def _movie_frame(path: Path, number: int):
     if not ok:
         raise ControllerError(f"The movie {path.name!r} has no frame {number}; check the "
                               "reference's frame settings.")
-    return Reference.from_array(bgr[:, :, ::-1])
+    return Reference.from_array(fitted(np.ascontiguousarray(bgr[:, :, ::-1])))

@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["UnusableReference", "ReferenceMap", "image_of", "image_pixels", "image_size",
+__all__ = ["UnusableReference", "ReferenceMap", "analysis_size", "fitted", "read_fitted",
+           "image_of", "image_pixels", "image_size",
            "image_user_of", "layer_to_world", "map_key", "sequence_frame", "frame_path"]
 
 PARALLEL_TOLERANCE = 1e-6
@@ -206,6 +207,51 @@ def map_key(obj) -> tuple:
             if obj.type == "EMPTY" else None)
 
 
+def analysis_size(width: int, height: int) -> tuple[int, int]:
+    """(W, H) of the pixel grid a reference is analysed on: its own, or, past
+    ``core.limits``' largest reference, scaled down to fit it (same aspect).
+
+    Every pixel coordinate of the add-on is on this grid, so a 24-megapixel photograph is
+    used at 16.8 megapixels instead of being refused.
+    """
+    from ._core import MAX_REFERENCE_PIXELS, MAX_REFERENCE_SIDE
+
+    w, h = int(width), int(height)
+    scale = min(1.0, (MAX_REFERENCE_PIXELS / max(w * h, 1)) ** 0.5,
+                MAX_REFERENCE_SIDE / max(w, h, 1))
+    if scale >= 1.0:
+        return w, h
+    return max(1, int(w * scale)), max(1, int(h * scale))
+
+
+def fitted(rgb: np.ndarray) -> np.ndarray:
+    """``rgb`` resized to :func:`analysis_size` (unchanged when it fits)."""
+    import cv2
+
+    h, w = rgb.shape[:2]
+    size = analysis_size(w, h)
+    if size == (w, h):
+        return rgb
+    return cv2.resize(rgb, size, interpolation=cv2.INTER_AREA)
+
+
+def read_fitted(path) -> np.ndarray:
+    """An image file as (H, W, 3 or 4) RGB(A), on the analysis grid."""
+    import cv2
+
+    data = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if data is None:
+        raise UnusableReference(f"OpenCV could not read {str(path)!r} as an image; save "
+                                "it as PNG or JPEG.")
+    if data.ndim == 2:
+        data = np.repeat(data[:, :, None], 3, axis=2)
+    elif data.shape[2] == 4:
+        data = data[:, :, [2, 1, 0, 3]]
+    else:
+        data = data[:, :, 2::-1]
+    return fitted(np.ascontiguousarray(data))
+
+
 def layer_to_world(obj, layer) -> np.ndarray:
     """(4, 4) layer-local -> world for a Grease Pencil object's layer."""
     return _matrix(obj.matrix_world) @ _matrix(layer.matrix_local)
@@ -246,10 +292,11 @@ class ReferenceMap:
                                     "plane; set an image as the reference.")
         w, h = image_size(image)
         world = _matrix(obj.matrix_world)
+        lo, hi = _rectangle(obj, w, h)
+        w, h = analysis_size(w, h)
         if abs(np.linalg.det(world[:3, :3])) < 1e-12:
             raise UnusableReference(f"The reference {obj.name!r} has zero scale; give it "
                                     "a size.")
-        lo, hi = _rectangle(obj, w, h)
         return cls((w, h), np.linalg.inv(world), world, lo, hi)
 
     # ---- lines of sight --------------------------------------------------------------

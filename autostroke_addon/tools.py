@@ -14,7 +14,7 @@ import numpy as np
 from . import actions, live
 from .live import ControllerError
 from .operators import REGION_MODES
-from .reference_map import image_of, image_pixels
+from .reference_map import fitted, image_of, image_pixels
 
 
 def mouse_pixel(context, event, obj):
@@ -94,7 +94,7 @@ class AUTOSTROKE_OT_scissors_tool(_ModalTool, bpy.types.Operator):
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         # the same live wire as core.region.scissors_path, kept for the mouse to follow
-        rgb = (np.clip(image[:, :, :3], 0, 1) * 255).astype(np.uint8)
+        rgb = fitted((np.clip(image[:, :, :3], 0, 1) * 255).astype(np.uint8))
         self.wire = cv2.segmentation.IntelligentScissorsMB()
         self.wire.setEdgeFeatureCannyParameters(32, 100)
         self.wire.setGradientMagnitudeMaxLimit(200)

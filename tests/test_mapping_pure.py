@@ -107,3 +107,14 @@ def test_the_pure_helpers_import_without_blender():
     out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True,
                          text=True, timeout=120)
     assert out.returncode == 0, out.stderr
+
+
+def test_references_past_the_limit_are_analysed_on_a_smaller_grid():
+    from autostroke_addon.reference_map import analysis_size, fitted
+    from core.limits import MAX_REFERENCE_PIXELS
+
+    assert analysis_size(2048, 1536) == (2048, 1536)
+    w, h = analysis_size(6000, 4000)
+    assert w * h <= MAX_REFERENCE_PIXELS and abs(w / h - 1.5) < 1e-3
+    small = fitted(np.zeros((4000, 6000, 3), np.uint8))
+    assert small.shape == (h, w, 3)
