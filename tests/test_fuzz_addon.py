@@ -2,7 +2,7 @@
 reloading, disabling... checking after every step that the artist's strokes are exactly
 what they should be and that each preview shows its record's pending suggestion.
 
-A few seeds of a short walk run in CI; ``python build.py test -- --fuzz`` runs a long one.
+Two seeds of 200 steps run in CI; ``python build.py test -- --fuzz`` runs a long one.
 The model of the artist's strokes is kept here, independently of the add-on: per layer
 and keyframe, the positions of every stroke the artist drew and did not erase.
 """
@@ -27,7 +27,7 @@ from tests.scenes import line_stroke  # noqa: E402
 
 LAYERS = ("Lines", "B")
 FRAMES = (1, 5, 9)
-SHORT_STEPS, SHORT_SEEDS = 60, (0, 1)
+SHORT_STEPS, SHORT_SEEDS = 200, (0, 1)
 LONG_STEPS = int(os.environ.get("AUTOSTROKE_FUZZ_STEPS", "2000"))
 
 
