@@ -37,21 +37,26 @@ def _matrix(m) -> np.ndarray:
     return np.array([list(row) for row in m], dtype=np.float64)
 
 
+def _image_node(obj):
+    """The first image texture node with an image in an image plane's materials."""
+    for slot in obj.material_slots:
+        mat = slot.material
+        if mat is None or mat.node_tree is None:
+            continue
+        for node in mat.node_tree.nodes:
+            if node.type == "TEX_IMAGE" and node.image is not None:
+                return node
+    return None
+
+
 def image_of(obj):
     """The bpy image an image empty or an image plane shows, or None."""
     if obj is None:
         return None
     if obj.type == "EMPTY" and obj.empty_display_type == "IMAGE":
         return obj.data
-    if obj.type == "MESH":
-        for slot in obj.material_slots:
-            mat = slot.material
-            if mat is None or mat.node_tree is None:
-                continue
-            for node in mat.node_tree.nodes:
-                if node.type == "TEX_IMAGE" and node.image is not None:
-                    return node.image
-    return None
+    node = _image_node(obj) if obj.type == "MESH" else None
+    return node.image if node is not None else None
 
 
 def image_user_of(obj):
@@ -60,15 +65,8 @@ def image_user_of(obj):
         return None
     if obj.type == "EMPTY":
         return obj.image_user
-    if obj.type == "MESH":
-        for slot in obj.material_slots:
-            mat = slot.material
-            if mat is None or mat.node_tree is None:
-                continue
-            for node in mat.node_tree.nodes:
-                if node.type == "TEX_IMAGE" and node.image is not None:
-                    return node.image_user
-    return None
+    node = _image_node(obj) if obj.type == "MESH" else None
+    return node.image_user if node is not None else None
 
 
 def sequence_frame(scene_frame: int, start: int, offset: int, duration: int,
