@@ -1,0 +1,270 @@
+"""Benchmark of core at scale: big references, big fills, long histories, cold start.
+
+Run with ``python build.py bench scale``.  Prints the figures and writes them with the
+machine description to ``bench/results/scale.json``.  Each case runs in its own Python
+process (``--case NAME``), so peak memory and cold start are the case's own, and one case's
+caches do not help the next.  Goals (issue 12, not asserted): first analysis 8192 x 4096
+<= 2 s; peak memory with three regenerates <= 600 MB; a 384 px square found alike on 512 and
+4096 px (IoU >= 0.95); 100,000 strokes <= 4 s with spacing within 2% of 1,000 strokes;
+stroke to suggestion with 50,000 history strokes <= +5 ms; import to first suggestion
+<= 250 ms.
+
+Two rows ask for more than :mod:`core.limits` allows (8192 x 4096 is over
+``MAX_REFERENCE_PIXELS``; 100,000 strokes over ``MAX_STROKES``): those cases raise the
+limit inside their own process, say so in their figures, and the case at the limit is
+measured next to them.
+"""
+
+from __future__ import annotations
+
+import gc
+import json
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+PHOTO = ROOT / "tests" / "data" / "chelsea.png"
+
+
+def _photo(width: int, height: int):
+    import cv2
+    photo = cv2.imread(str(PHOTO))[:, :, ::-1]
+    return cv2.resize(photo, (width, height), interpolation=cv2.INTER_CUBIC)
+
+
+def _lift_reference_limit() -> None:
+    import core.reference
+    core.reference.MAX_REFERENCE_PIXELS = 8192 * 8192
+
+
+def case_analysis(width: int, height: int) -> dict:
+    """First analysis in a worker thread (how the add-on runs it), then three fills at
+    different uniform spacings (each reads its own box-filtered Lab map): peak RSS."""
+    import numpy as np
+    from bench.machine import peak_rss_mb
+    from core import Reference, synthesize
+    from tests.scenes import disk, hatch_row
+
+    lifted = width * height > 4096 * 4096
+    if lifted:
+        _lift_reference_limit()
+    image = _photo(width, height)
+    rss_image = peak_rss_mb()
+    box = {}
+
+    def work():
+        t0 = time.perf_counter()
+        box["ref"] = Reference.from_array(image).analyse()
+        box["seconds"] = time.perf_counter() - t0
+
+    worker = threading.Thread(target=work)
+    worker.start()
+    worker.join()
+    ref = box["ref"]
+    rss_analysis = peak_rss_mb()
+    region = disk(ref.shape, (width / 2, height / 2), 300)
+    fills = []
+    for spacing in (8.0, 10.0, 12.0):
+        ex = hatch_row((width / 2 - 60, height / 2 - 60), np.pi / 4, 6, spacing, 1.6 * spacing)
+        t0 = time.perf_counter()
+        strokes = synthesize(ex, ref, region, radius=spacing, existing=ex, iterations=15)
+        fills.append({"spacing": spacing, "strokes": len(strokes),
+                      "seconds": time.perf_counter() - t0})
+    box_cache = ref.__dict__.get("_box_cache", {})
+    return {"size": f"{width}x{height}", "limit_lifted_in_this_process": lifted,
+            "first_analysis_s": box["seconds"], "peak_rss_after_analysis_mb": rss_analysis,
+            "rss_of_decoded_image_mb": rss_image, "peak_rss_after_3_fills_mb": peak_rss_mb(),
+            "fills": fills, "box_maps_cached": len(box_cache)}
+
+
+def case_region(size: int) -> dict:
+    """The suggestion for a 6-stroke hatch in a 384 px square (scaled with the image)."""
+    import cv2
+    import numpy as np
+    from core import Autocompleter, Reference
+    from tests.scenes import hatch_row
+
+    factor = size / 512
+    img = np.full((512, 512, 3), 210, np.uint8)
+    img[64:448, 64:448] = (70, 110, 170)
+    if factor != 1:
+        img = cv2.resize(img, (size, size), interpolation=cv2.INTER_CUBIC)
+    ref = Reference.from_array(img).analyse()
+    ac = Autocompleter(ref)
+    t0 = time.perf_counter()
+    sug = None
+    for s in hatch_row((200, 200), np.pi / 4, 6, 10.0, 16.0):
+        sug = ac.add_stroke(s.replace(points=s.points * factor))
+    seconds = time.perf_counter() - t0
+    region = np.zeros(ref.shape, bool) if sug is None else sug.inferred_region
+    small = cv2.resize(region.astype(np.uint8), (512, 512), interpolation=cv2.INTER_AREA) > 0
+    np.save(Path("/tmp") / f"autostroke_scale_region_{size}.npy", small)
+    return {"size": size, "strokes": 0 if sug is None else len(sug.strokes),
+            "region_pixels_at_512": int(small.sum()), "seconds_6_strokes": seconds,
+            "spacing": None if sug is None else float(sug.params.spacing)}
+
+
+def case_synthesis(n_target: int, repeats: int) -> dict:
+    """A hatch copied into a disk sized for ``n_target`` strokes, spacing 8 px."""
+    import numpy as np
+    import core.poisson
+    import core.synthesis
+    from core import synthesize_detailed
+    from tests.scenes import hatch_disk_scene, nearest_spacing
+
+    lifted = n_target > core.synthesis.MAX_STROKES
+    if lifted:
+        core.synthesis.MAX_STROKES = core.poisson.MAX_STROKES = 2 * n_target
+    spacing = 8.0
+    ref, region, exemplar = hatch_disk_scene(n_target, spacing)
+    kwargs = dict(radius=spacing, existing=exemplar, iterations=15)
+    runs = []
+    for seed in range(repeats):
+        gc.collect()
+        res = synthesize_detailed(exemplar, ref, region, seed=seed, **kwargs)
+        nn = nearest_spacing(res.centroids) / spacing
+        runs.append({"seconds": res.timings["total"], "rebuild_s": res.timings["rebuild"],
+                     "correction_s": res.timings["correction"], "strokes": len(res.strokes),
+                     "nn_over_r_median": float(np.median(nn)),
+                     "nn_cv": float(np.std(nn) / np.mean(nn))})
+    out = {k: float(np.median([r[k] for r in runs])) for k in runs[0]}
+    out.update(target=n_target, repeats=repeats, limit_lifted_in_this_process=lifted)
+    return out
+
+
+def case_history(history: int, repeats: int) -> dict:
+    """Stroke to suggestion (``suggest`` after the newest stroke) with ``history`` older,
+    accepted strokes elsewhere on the layer, and with none: the two sessions alternate in
+    one process, so the VM's drift hits both alike."""
+    import numpy as np
+    from core import Autocompleter, Reference
+    from tests.scenes import hatch_row, line_stroke
+
+    img = np.full((1200, 1200, 3), 210, np.uint8)
+    img[44:556, 44:556] = (70, 110, 170)
+    ref = Reference.from_array(img).analyse()
+    sessions = {}
+    for size in (0, history):
+        ac = Autocompleter(ref)
+        rng = np.random.default_rng(1)
+        # the old strokes: short dashes over the lower half, away from the square
+        xy = np.column_stack([rng.uniform(20, 1180, size), rng.uniform(640, 1180, size)])
+        for (x, y), a in zip(xy, rng.uniform(0, np.pi, size)):
+            ac.add_existing(line_stroke((x, y), a, 6.0, 6), autocompleted=True)
+        for s in hatch_row((120, 90), np.pi / 4, 6, 14.0, 22.4):
+            ac.add_existing(s)
+        ac.suggest()                                       # warm the caches
+        sessions[size] = ac
+    times = {size: [] for size in sessions}
+    counts = {size: 0 for size in sessions}
+    for _ in range(repeats):
+        for size, ac in sessions.items():
+            t0 = time.perf_counter()
+            counts[size] = len(ac.suggest().strokes)
+            times[size].append(time.perf_counter() - t0)
+    med = {size: 1e3 * float(np.median(t)) for size, t in times.items()}
+    return {"history": history, "repeats": repeats, "suggest_ms_median_empty": med[0],
+            "suggest_ms_median_history": med[history],
+            "extra_ms": med[history] - med[0],
+            "extra_ms_paired_median": 1e3 * float(np.median(
+                np.array(times[history]) - np.array(times[0]))),
+            "strokes_empty": counts[0], "strokes_history": counts[history]}
+
+
+def case_cold_start() -> dict:
+    """Fresh process: import core, load a 512 x 512 photo, three strokes, a suggestion."""
+    t0 = time.perf_counter()
+    import numpy as np
+    from core import Autocompleter, Reference
+    t_import = time.perf_counter() - t0
+    from tests.scenes import hatch_row
+    img = np.full((600, 600, 3), 210, np.uint8)
+    img[44:556, 44:556] = (70, 110, 170)
+    ac = Autocompleter(Reference.from_array(img))
+    sug = None
+    for s in hatch_row((120, 90), np.pi / 4, 3, 14.0, 22.4):
+        sug = ac.add_stroke(s)
+    return {"import_core_s": t_import, "import_to_first_suggestion_s": time.perf_counter() - t0,
+            "strokes": 0 if sug is None else len(sug.strokes)}
+
+
+CASES = {
+    "analysis_4096x4096": lambda: case_analysis(4096, 4096),
+    "analysis_8192x4096": lambda: case_analysis(8192, 4096),
+    "region_512": lambda: case_region(512),
+    "region_4096": lambda: case_region(4096),
+    "synthesis_1000": lambda: case_synthesis(1000, 9),
+    "synthesis_100000": lambda: case_synthesis(100_000, 1),
+    "history_50000": lambda: case_history(50_000, 31),
+    "cold_start": case_cold_start,
+}
+# runs (fresh processes) per case; the median of each figure is kept
+PROCESSES = {"analysis_4096x4096": 3, "analysis_8192x4096": 2, "cold_start": 5}
+
+
+def run_case(name: str) -> dict:
+    done = subprocess.run([sys.executable, __file__, "--case", name], capture_output=True,
+                          text=True, check=False)
+    if done.returncode != 0:
+        raise RuntimeError(f"case {name} failed:\n{done.stderr}")
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def median_of(runs: list[dict]) -> dict:
+    import numpy as np
+    out = dict(runs[0])
+    for key, value in runs[0].items():
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            out[key] = float(np.median([r[key] for r in runs]))
+    out["processes"] = len(runs)
+    return out
+
+
+def main() -> None:
+    import numpy as np
+    from bench.machine import describe_machine
+
+    results = {}
+    for name in CASES:
+        results[name] = median_of([run_case(name) for _ in range(PROCESSES.get(name, 1))])
+        print(name, json.dumps(results[name]), flush=True)
+    small = np.load("/tmp/autostroke_scale_region_512.npy")
+    big = np.load("/tmp/autostroke_scale_region_4096.npy")
+    iou = float((small & big).sum() / max((small | big).sum(), 1))
+    s1, s100 = results["synthesis_1000"], results["synthesis_100000"]
+    rows = {
+        "first_analysis_8192x4096_s": results["analysis_8192x4096"]["first_analysis_s"],
+        "first_analysis_4096x4096_s": results["analysis_4096x4096"]["first_analysis_s"],
+        "peak_rss_8192x4096_3_regenerates_mb":
+            results["analysis_8192x4096"]["peak_rss_after_3_fills_mb"],
+        "peak_rss_4096x4096_3_regenerates_mb":
+            results["analysis_4096x4096"]["peak_rss_after_3_fills_mb"],
+        "region_384_square_strokes_512": results["region_512"]["strokes"],
+        "region_384_square_strokes_4096": results["region_4096"]["strokes"],
+        "region_384_square_iou_512_vs_4096": iou,
+        "synthesis_100000_s": s100["seconds"],
+        "synthesis_100000_nn_over_r_relative_to_1000": s100["nn_over_r_median"]
+        / s1["nn_over_r_median"],
+        "suggest_history_50000_extra_ms": results["history_50000"]["extra_ms_paired_median"],
+        "import_to_first_suggestion_s": results["cold_start"]["import_to_first_suggestion_s"],
+    }
+    for key, value in rows.items():
+        print(f"{key:>48}: {value:.4g}")
+    out = {"rows": rows, "cases": results, "machine": describe_machine(),
+           "note": "2-core VM shared with other agents; timings are noisy. 8192x4096 and "
+                   "100,000 strokes lift core.limits in their own process."}
+    path = ROOT / "bench" / "results" / "scale.json"
+    path.write_text(json.dumps(out, indent=2) + "\n")
+    print(f"wrote {path.relative_to(ROOT)}")
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 3 and sys.argv[1] == "--case":
+        print(json.dumps(CASES[sys.argv[2]]()))
+    else:
+        main()
