@@ -21,9 +21,21 @@ DIRECT_PATCHES = 64
 
 # References built from the same pixels (and labels) share one object, so its features are
 # computed once per image content, however many times the add-on or a pipeline loads it.
+# The cache is bounded by the bytes its references hold (features are computed after a
+# reference enters it, so the size is read again at every insertion), and by a count.
 _CACHE: "OrderedDict[bytes, Reference]" = OrderedDict()
 _CACHE_SIZE = 6
+CACHE_BYTES = 1536 * 2 ** 20
+"""Most bytes of pixels and features the module's reference cache keeps (1.5 GiB: one
+analysed 4096 x 4096 reference, or several smaller ones).  The newest reference is kept
+whatever its size."""
 _CACHE_LOCK = threading.Lock()
+_BOX_LOCK = threading.Lock()
+
+BOX_CACHE_BYTES = 256 * 2 ** 20
+"""Most bytes of box-filtered Lab maps (:meth:`Reference.box_mean_lab`, 12 bytes a pixel
+each) one reference keeps; the least recently used go first, the newest always stays.
+256 MiB holds five maps of a 2048 x 2048 reference, one of a 4096 x 4096."""
 
 
 def _digest(*arrays) -> bytes:
@@ -44,13 +56,38 @@ def _cached(key: bytes, build) -> "Reference":
         hit = _CACHE.get(key)
         if hit is not None:
             _CACHE.move_to_end(key)
+            # the references grew since they came in (features are lazy): trim again
+            _trim_cache()
             return hit
     ref = build()
     with _CACHE_LOCK:
         _CACHE[key] = ref
-        while len(_CACHE) > _CACHE_SIZE:
-            _CACHE.popitem(last=False)
+        _trim_cache()
     return ref
+
+
+def _trim_cache() -> None:
+    """Drop the least recently used references past the count or the byte budget."""
+    total = sum(ref.nbytes for ref in _CACHE.values())
+    while len(_CACHE) > 1 and (len(_CACHE) > _CACHE_SIZE or total > CACHE_BYTES):
+        _, gone = _CACHE.popitem(last=False)
+        total -= gone.nbytes
+
+
+def cached_bytes() -> int:
+    """Bytes held by the references in the module's cache (see :data:`CACHE_BYTES`)."""
+    with _CACHE_LOCK:
+        return sum(ref.nbytes for ref in _CACHE.values())
+
+
+def _array_bytes(value) -> int:
+    if isinstance(value, np.ndarray):
+        return value.nbytes
+    if isinstance(value, (tuple, list)):
+        return sum(_array_bytes(v) for v in value)
+    if isinstance(value, dict):
+        return sum(_array_bytes(v) for v in value.values())
+    return 0
 
 # Lab distances are divided by this so one feature unit is a clearly visible colour
 # difference (CIE76 delta E of 10).  With the paper's image weight of 0.1 the image term then
@@ -294,14 +331,35 @@ class Reference:
     def box_mean_lab(self, size: int) -> np.ndarray:
         """(H, W, 3) float32 map of the mean Lab over a ``size`` x ``size`` box at each pixel.
 
-        Cached per size; reading it at a pixel gives what :meth:`patch_mean_lab` gives for a
-        point at that pixel's centre, except that boxes are clipped (not shifted) at the border.
+        Cached per size, least recently used first out past :data:`BOX_CACHE_BYTES`;
+        reading it at a pixel gives what :meth:`patch_mean_lab` gives for a point at that
+        pixel's centre, except that boxes are clipped (not shifted) at the border.
         """
         size = max(int(size), 1)
-        cache = self.__dict__.setdefault("_box_cache", {})
-        if size not in cache:
-            cache[size] = cv2.blur(self.lab, (size, size), borderType=cv2.BORDER_REFLECT)
-        return cache[size]
+        cache = self.__dict__.setdefault("_box_cache", OrderedDict())
+        with _BOX_LOCK:
+            hit = cache.get(size)
+            if hit is not None:
+                cache.move_to_end(size)
+                return hit
+        box = cv2.blur(self.lab, (size, size), borderType=cv2.BORDER_REFLECT)
+        with _BOX_LOCK:
+            cache[size] = box
+            total = sum(m.nbytes for m in cache.values())
+            while len(cache) > 1 and total > BOX_CACHE_BYTES:
+                _, gone = cache.popitem(last=False)
+                total -= gone.nbytes
+        return box
+
+    @property
+    def box_cache_bytes(self) -> int:
+        """Bytes of the box-filtered Lab maps this reference holds now."""
+        return _array_bytes(self.__dict__.get("_box_cache", {}))
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes of the pixels and of every feature computed so far (caches included)."""
+        return sum(_array_bytes(v) for v in list(self.__dict__.values()))
 
     def _box_bounds(self, points: np.ndarray, size):
         h, w = self.shape

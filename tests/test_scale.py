@@ -1,0 +1,68 @@
+"""Core at scale: bounded caches, long histories (issue 12).  Timings live in
+bench/bench_scale.py; these tests check the behaviour the figures rely on."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import core.reference as reference_module
+from core import Autocompleter, Reference
+from tests.scenes import hatch_row
+
+
+def square_reference(size: int = 600, shade: int = 0) -> Reference:
+    img = np.full((size, size, 3), 210, np.uint8)
+    img[44:size - 44, 44:size - 44] = (70, 110, 170)
+    img[0, 0] = (shade, 0, 0)                           # a content the caches have not seen
+    return Reference.from_array(img)
+
+
+def test_box_maps_stay_under_their_budget_after_many_regenerates(monkeypatch):
+    ref = square_reference(shade=11)
+    one_map = ref.lab.nbytes
+    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", 3 * one_map)
+    ac = Autocompleter(ref, iterations=2)
+    for s in hatch_row((120, 90), np.pi / 4, 4, 14.0, 22.4):
+        ac.add_stroke(s)
+    assert ac.suggestion is not None
+    for spacing in np.linspace(14.0, 30.0, 9):
+        ac.regenerate(spacing=float(spacing))
+        assert ref.box_cache_bytes <= 3 * one_map
+    cache = ref.__dict__["_box_cache"]
+    assert len(cache) == 3
+    # the newest sizes are kept, and a kept map is the same one the fill read
+    assert list(cache) == [26, 28, 30]
+    assert ref.box_mean_lab(30) is cache[30]
+
+
+def test_an_evicted_box_map_is_computed_again_the_same(monkeypatch):
+    ref = square_reference(shade=12)
+    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", ref.lab.nbytes)
+    first = ref.box_mean_lab(9).copy()
+    ref.box_mean_lab(5)
+    assert list(ref.__dict__["_box_cache"]) == [5]       # one map fits: 9 went out
+    np.testing.assert_array_equal(ref.box_mean_lab(9), first)
+
+
+def test_the_reference_cache_is_bounded_by_bytes(monkeypatch):
+    monkeypatch.setattr(reference_module, "_CACHE", reference_module.OrderedDict())
+    first = square_reference(300, shade=1).analyse()
+    budget = int(2.5 * first.nbytes)
+    monkeypatch.setattr(reference_module, "CACHE_BYTES", budget)
+    refs = [first] + [square_reference(300, shade=k).analyse() for k in range(2, 6)]
+    # features are computed after a reference enters the cache: the next look-up trims
+    assert square_reference(300, shade=5) is refs[-1]
+    assert reference_module.cached_bytes() <= budget
+    # the two newest stay shared, the oldest were dropped and are built afresh
+    assert square_reference(300, shade=5) is refs[-1]
+    assert square_reference(300, shade=4) is refs[-2]
+    assert square_reference(300, shade=1) is not first
+
+
+def test_the_newest_reference_stays_cached_whatever_its_size(monkeypatch):
+    monkeypatch.setattr(reference_module, "_CACHE", reference_module.OrderedDict())
+    monkeypatch.setattr(reference_module, "CACHE_BYTES", 1)
+    ref = square_reference(200, shade=7)
+    assert square_reference(200, shade=7) is ref
+
