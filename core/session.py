@@ -23,8 +23,10 @@ from .poisson import PACKING
 from .reference import Reference, sample_nearest
 from .region import (check_mask, colour_region, combine_regions, expand_region,
                      label_region, nearest_component, scissors_region)
-from .stroke import Stroke, transform_stroke
-from .synthesis import POISSON_FACTOR, estimated_strokes, synthesize_detailed
+from .spatial import mask_box
+from .stroke import Stroke, stroke_extents, transform_stroke
+from .synthesis import (NEIGHBOUR_REACH, POISSON_FACTOR, estimated_strokes,
+                        synthesize_detailed)
 
 __all__ = ["Autocompleter", "Suggestion", "batch_fill", "auto_colour", "srgb_to_linear"]
 
@@ -173,6 +175,7 @@ class Autocompleter:
         self.suggestion: Suggestion | None = None
         # history length at the last accept: see _candidates
         self.accepted_upto = 0
+        self._extents = _HistoryExtents()
 
     # ---- the stroke stream -------------------------------------------------------------
     def add_stroke(self, stroke: Stroke) -> Suggestion | None:
@@ -443,7 +446,7 @@ class Autocompleter:
         exemplar = [self.history[i] for i in exemplar_idx]
         radius = radius_map(params, self.reference)
         res = synthesize_detailed(exemplar, self.reference, region, orientation=orientation,
-                                  radius=radius, existing=self.history,
+                                  radius=radius, existing=self._existing_near(region, radius),
                                   iterations=self.iterations, seed=seed,
                                   axial=np.ndim(orientation) > 0)
         strokes = auto_colour(res.strokes, self.reference) if self.auto_colour else res.strokes
@@ -545,6 +548,27 @@ class Autocompleter:
             return manual
         return [i for i in manual if i >= self.accepted_upto]
 
+    def _existing_near(self, region: np.ndarray, radius) -> list[Stroke]:
+        """The history strokes a fill of ``region`` can see, oldest first.
+
+        Synthesis uses an existing stroke only if its centre lies within its neighbour reach
+        of the region's box, or its bounding box comes that close (it may cover part of the
+        region).  Both are inside the test here, so passing only these strokes gives the
+        same fill; a layer of 50,000 strokes is then not summarised at every suggestion.
+        """
+        if not region.any():
+            return self.history
+        r_max = float(radius) if np.ndim(radius) == 0 else float(np.max(radius[region]))
+        if not np.isfinite(r_max):
+            return self.history                 # synthesis refuses it with its own sentence
+        low, high = self._extents.of(self.history)
+        reach = np.ceil(NEIGHBOUR_REACH * r_max) + 2
+        rows, cols = mask_box(region)
+        keep = ((high[:, 0] >= cols.start - reach) & (low[:, 0] < cols.stop + reach)
+                & (high[:, 1] >= rows.start - reach) & (low[:, 1] < rows.stop + reach))
+        history = self.history
+        return [history[i] for i in np.flatnonzero(keep)]
+
     def _exemplar_strokes(self, sug: Suggestion) -> list[Stroke]:
         return [self.history[i] for i in sug.exemplar]
 
@@ -573,6 +597,34 @@ class Autocompleter:
                                  f"{exc}") from exc
             out.append(index)
         return sorted(set(out))
+
+
+class _HistoryExtents:
+    """Bounding boxes of a history's strokes, extended as strokes are appended.
+
+    The history is a plain list the session (and its callers) may edit anywhere: the boxes
+    are kept for the strokes seen last time and reused while that list is still the
+    history's beginning (an identity comparison, done in C), else computed afresh.
+    """
+
+    def __init__(self):
+        self.strokes: list[Stroke] = []
+        self.low = np.zeros((0, 2))
+        self.high = np.zeros((0, 2))
+
+    def of(self, history: Sequence[Stroke]) -> tuple[np.ndarray, np.ndarray]:
+        """(K, 2) low and high corners of the K history strokes, pixels (x, y)."""
+        known = len(self.strokes)
+        if known > len(history) or history[:known] != self.strokes:
+            known, self.strokes = 0, []
+            self.low, self.high = np.zeros((0, 2)), np.zeros((0, 2))
+        if known < len(history):
+            new = list(history[known:])
+            low, high = stroke_extents(new)
+            self.strokes = self.strokes + new
+            self.low = np.concatenate([self.low, low])
+            self.high = np.concatenate([self.high, high])
+        return self.low, self.high
 
 
 def _region_mask(mask, shape) -> np.ndarray:

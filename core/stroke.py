@@ -10,8 +10,8 @@ import numpy as np
 
 from .limits import MAX_COORDINATE
 
-__all__ = ["Stroke", "rebuild_strokes", "stroke_summaries", "strokes_from_flat",
-           "transform_stroke"]
+__all__ = ["Stroke", "rebuild_strokes", "stroke_extents", "stroke_summaries",
+           "strokes_from_flat", "transform_stroke"]
 
 
 def _real_array(value, what: str) -> np.ndarray:
@@ -163,6 +163,25 @@ def stroke_summaries(strokes) -> tuple[np.ndarray, np.ndarray]:
         centroids[i] = s.centroid
         directions[i] = s.direction
     return centroids, directions
+
+
+def stroke_extents(strokes) -> tuple[np.ndarray, np.ndarray]:
+    """Lowest and highest point of many strokes at once (their bounding boxes).
+
+    Parameters
+    ----------
+    strokes : sequence of Stroke
+
+    Returns
+    -------
+    low, high : (K, 2) float arrays, pixels (x, y)
+    """
+    if not len(strokes):
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    points = np.concatenate([s.points for s in strokes])
+    starts = np.cumsum([0] + [len(s.points) for s in strokes[:-1]])
+    return (np.minimum.reduceat(points, starts, axis=0),
+            np.maximum.reduceat(points, starts, axis=0))
 
 
 def transform_stroke(stroke: Stroke, angle: float, centroid) -> Stroke:

@@ -8,7 +8,7 @@ import pytest
 
 import core.reference as reference_module
 from core import Autocompleter, Reference
-from tests.scenes import hatch_row
+from tests.scenes import hatch_row, line_stroke
 
 
 def square_reference(size: int = 600, shade: int = 0) -> Reference:
@@ -66,3 +66,48 @@ def test_the_newest_reference_stays_cached_whatever_its_size(monkeypatch):
     ref = square_reference(200, shade=7)
     assert square_reference(200, shade=7) is ref
 
+
+def history_session(far: int, near: int, shade: int) -> Autocompleter:
+    """A session on a 600 px square with ``far`` accepted dashes below the square and
+    ``near`` dashes across its corner (and the border), then a 4-stroke hatch inside."""
+    ref = square_reference(900, shade=shade)
+    ac = Autocompleter(ref, iterations=4)
+    rng = np.random.default_rng(3)
+    for x, y, a in zip(rng.uniform(10, 890, far), rng.uniform(880, 895, far),
+                       rng.uniform(0, np.pi, far)):
+        ac.add_existing(line_stroke((x, y), a, 6.0, 4), autocompleted=True)
+    # long strokes whose centres lie outside the square but which cross into it
+    for k in range(near):
+        ac.add_existing(line_stroke((30 + 12 * k, 300), np.pi / 2, 90.0, 6),
+                        autocompleted=True)
+    ac.accepted_upto = 0
+    for s in hatch_row((120, 90), np.pi / 4, 4, 14.0, 22.4):
+        ac.add_existing(s)
+    return ac
+
+
+def test_a_long_history_gives_the_fill_the_whole_history_gives(monkeypatch):
+    ac = history_session(far=300, near=6, shade=21)
+    sug = ac.suggest()
+    seen = ac._existing_near(sug.inferred_region, sug.params.spacing)
+    assert 6 + 4 <= len(seen) < len(ac.history) / 2     # most far dashes were left out
+    monkeypatch.setattr(Autocompleter, "_existing_near", lambda self, region, radius:
+                        self.history)
+    whole = ac.suggest()
+    assert len(sug.strokes) == len(whole.strokes) > 100
+    for a, b in zip(sug.strokes, whole.strokes):
+        np.testing.assert_array_equal(a.points, b.points)
+
+
+def test_history_boxes_follow_appends_removals_and_edits():
+    ac = history_session(far=50, near=0, shade=22)
+    low, high = ac._extents.of(ac.history)
+    assert len(low) == len(ac.history)
+    ac.add_existing(line_stroke((400, 400), 0.0, 20.0, 5))
+    ac.remove_strokes([0, 1])
+    ac.history[3] = line_stroke((100, 100), 0.0, 30.0, 5)
+    low, high = ac._extents.of(ac.history)
+    expect_low = np.array([s.points.min(axis=0) for s in ac.history])
+    expect_high = np.array([s.points.max(axis=0) for s in ac.history])
+    np.testing.assert_array_equal(low, expect_low)
+    np.testing.assert_array_equal(high, expect_high)
