@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Mapping
@@ -228,17 +229,25 @@ def rebuild_strokes(exemplar, source: np.ndarray, angle: np.ndarray,
     if not (np.all(np.isfinite(angle)) and np.all(np.isfinite(centroid))):
         raise ValueError("rebuild_strokes needs finite angles and centroids.")
     out: list[Stroke | None] = [None] * len(source)
-    for i in np.unique(source):
-        ex = exemplar[i]
-        members = np.flatnonzero(source == i)
-        local = ex.points - ex.centroid                                   # (P, 2)
-        c, s = np.cos(angle[members]), np.sin(angle[members])            # (M_i,)
-        x = c[:, None] * local[None, :, 0] - s[:, None] * local[None, :, 1]
-        y = s[:, None] * local[None, :, 0] + c[:, None] * local[None, :, 1]
-        pts = np.stack([x, y], axis=2) + centroid[members, None, :]       # (M_i, P, 2)
-        for m, p in zip(members, pts):
-            out[m] = Stroke._trusted(p, ex.times, ex.radius, ex.opacity, ex.color,
-                                     dict(ex.extra), dict(ex.meta))
+    # Every new stroke survives, so the collector's passes over the young generations find
+    # nothing to free and grow with the strokes made so far: paused for the loop
+    collecting = gc.isenabled()
+    gc.disable()
+    try:
+        for i in np.unique(source):
+            ex = exemplar[i]
+            members = np.flatnonzero(source == i)
+            local = ex.points - ex.centroid                               # (P, 2)
+            c, s = np.cos(angle[members]), np.sin(angle[members])        # (M_i,)
+            x = c[:, None] * local[None, :, 0] - s[:, None] * local[None, :, 1]
+            y = s[:, None] * local[None, :, 0] + c[:, None] * local[None, :, 1]
+            pts = np.stack([x, y], axis=2) + centroid[members, None, :]   # (M_i, P, 2)
+            for m, p in zip(members, pts):
+                out[m] = Stroke._trusted(p, ex.times, ex.radius, ex.opacity, ex.color,
+                                         dict(ex.extra), dict(ex.meta))
+    finally:
+        if collecting:
+            gc.enable()
     return out
 
 

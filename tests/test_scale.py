@@ -111,3 +111,19 @@ def test_history_boxes_follow_appends_removals_and_edits():
     expect_high = np.array([s.points.max(axis=0) for s in ac.history])
     np.testing.assert_array_equal(low, expect_low)
     np.testing.assert_array_equal(high, expect_high)
+
+
+@pytest.mark.parametrize("collecting", [True, False])
+def test_rebuild_leaves_the_garbage_collector_as_it_found_it(collecting):
+    import gc
+    from core.stroke import rebuild_strokes
+    ex = hatch_row((100, 100), 0.7, 3, 8.0, 14.0)
+    was = gc.isenabled()
+    try:
+        gc.enable() if collecting else gc.disable()
+        out = rebuild_strokes(ex, np.array([0, 2, 1, 2]), np.zeros(4), np.full((4, 2), 50.0))
+        assert gc.isenabled() == collecting
+    finally:
+        gc.enable() if was else gc.disable()
+    assert [len(s) for s in out] == [len(ex[0]), len(ex[2]), len(ex[1]), len(ex[2])]
+    np.testing.assert_allclose(out[1].centroid, [50.0, 50.0])
