@@ -86,6 +86,11 @@ NEIGHBOUR_REACH = 2.0
 VORONOI_STEPS_PER_SPACING = 6.0
 """Grid pixels per spacing R on the raster that computes the correction term."""
 
+VORONOI_REGION_CELLS = 3e6
+"""Most grid pixels of the region on that raster; past it the step grows.  At 3 million a
+fill within core.limits.MAX_STROKES keeps R / 6; 100,000 strokes get R / 4.8."""
+
+
 @dataclass
 class SynthesisResult:
     """What :func:`synthesize_detailed` returns.
@@ -625,10 +630,11 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     r_min = float(rfield) if np.ndim(rfield) == 0 else float(rfield[region].min())
     # Voronoi grid: R/6 relaxes the fill as well as R/8 (median spacing 0.98 vs 0.99 of R,
     # spread 0.095 vs 0.093 on the hatch benchmark) in 60% of the time; R/4 visibly does not
-    # (0.95, 0.110).  The grid is also capped at about 1.5 million pixels of the region,
+    # (0.95, 0.110).  The grid is also capped at VORONOI_REGION_CELLS pixels of the region,
     # and its bounding box (what the raster holds) at MAX_VORONOI_GRID_PIXELS.
     box_pixels = (rs_region.stop - rs_region.start) * (cs_region.stop - cs_region.start)
-    step = max(r_min / VORONOI_STEPS_PER_SPACING, np.sqrt(region.sum() / 1.5e6), 0.5,
+    step = max(r_min / VORONOI_STEPS_PER_SPACING,
+               np.sqrt(region.sum() / VORONOI_REGION_CELLS), 0.5,
                np.sqrt(box_pixels / MAX_VORONOI_GRID_PIXELS))
     voronoi = VoronoiRaster(region, 1.0 / rfield if np.ndim(rfield) else 1.0, step)
     out_self = np.arange(n)

@@ -127,3 +127,22 @@ def test_rebuild_leaves_the_garbage_collector_as_it_found_it(collecting):
         gc.enable() if was else gc.disable()
     assert [len(s) for s in out] == [len(ex[0]), len(ex[2]), len(ex[1]), len(ex[2])]
     np.testing.assert_allclose(out[1].centroid, [50.0, 50.0])
+
+
+def test_a_fill_at_the_stroke_limit_keeps_the_fine_voronoi_grid(monkeypatch):
+    import core.synthesis as synthesis_module
+    from core import synthesize_detailed
+    from tests.scenes import hatch_disk_scene
+    steps = []
+    real = synthesis_module.VoronoiRaster
+
+    def recording(region, density, step):
+        steps.append(step)
+        return real(region, density, step)
+
+    monkeypatch.setattr(synthesis_module, "VoronoiRaster", recording)
+    spacing = 4.0
+    ref, region, exemplar = hatch_disk_scene(45_000, spacing)
+    res = synthesize_detailed(exemplar, ref, region, radius=spacing, iterations=0)
+    assert len(res.strokes) > 40_000
+    assert steps == [pytest.approx(spacing / synthesis_module.VORONOI_STEPS_PER_SPACING)]
