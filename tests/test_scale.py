@@ -1,0 +1,148 @@
+"""Core at scale: bounded caches, long histories (issue 12).  Timings live in
+bench/bench_scale.py; these tests check the behaviour the figures rely on."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import core.reference as reference_module
+from core import Autocompleter, Reference
+from tests.scenes import hatch_row, line_stroke
+
+
+def square_reference(size: int = 600, shade: int = 0) -> Reference:
+    img = np.full((size, size, 3), 210, np.uint8)
+    img[44:size - 44, 44:size - 44] = (70, 110, 170)
+    img[0, 0] = (shade, 0, 0)                           # a content the caches have not seen
+    return Reference.from_array(img)
+
+
+def test_box_maps_stay_under_their_budget_after_many_regenerates(monkeypatch):
+    ref = square_reference(shade=11)
+    one_map = ref.lab.nbytes
+    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", 3 * one_map)
+    ac = Autocompleter(ref, iterations=2)
+    for s in hatch_row((120, 90), np.pi / 4, 4, 14.0, 22.4):
+        ac.add_stroke(s)
+    assert ac.suggestion is not None
+    for spacing in np.linspace(14.0, 30.0, 9):
+        ac.regenerate(spacing=float(spacing))
+        assert ref.box_cache_bytes <= 3 * one_map
+    cache = ref.__dict__["_box_cache"]
+    assert len(cache) == 3
+    # the newest sizes are kept, and a kept map is the same one the fill read
+    assert list(cache) == [26, 28, 30]
+    assert ref.box_mean_lab(30) is cache[30]
+
+
+def test_an_evicted_box_map_is_computed_again_the_same(monkeypatch):
+    ref = square_reference(shade=12)
+    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", ref.lab.nbytes)
+    first = ref.box_mean_lab(9).copy()
+    ref.box_mean_lab(5)
+    assert list(ref.__dict__["_box_cache"]) == [5]       # one map fits: 9 went out
+    np.testing.assert_array_equal(ref.box_mean_lab(9), first)
+
+
+def test_the_reference_cache_is_bounded_by_bytes(monkeypatch):
+    monkeypatch.setattr(reference_module, "_CACHE", reference_module.OrderedDict())
+    first = square_reference(300, shade=1).analyse()
+    budget = int(2.5 * first.nbytes)
+    monkeypatch.setattr(reference_module, "CACHE_BYTES", budget)
+    refs = [first] + [square_reference(300, shade=k).analyse() for k in range(2, 6)]
+    # features are computed after a reference enters the cache: the next look-up trims
+    assert square_reference(300, shade=5) is refs[-1]
+    assert reference_module.cached_bytes() <= budget
+    # the two newest stay shared, the oldest were dropped and are built afresh
+    assert square_reference(300, shade=5) is refs[-1]
+    assert square_reference(300, shade=4) is refs[-2]
+    assert square_reference(300, shade=1) is not first
+
+
+def test_the_newest_reference_stays_cached_whatever_its_size(monkeypatch):
+    monkeypatch.setattr(reference_module, "_CACHE", reference_module.OrderedDict())
+    monkeypatch.setattr(reference_module, "CACHE_BYTES", 1)
+    ref = square_reference(200, shade=7)
+    assert square_reference(200, shade=7) is ref
+
+
+def history_session(far: int, near: int, shade: int) -> Autocompleter:
+    """A session on a 600 px square with ``far`` accepted dashes below the square and
+    ``near`` dashes across its corner (and the border), then a 4-stroke hatch inside."""
+    ref = square_reference(900, shade=shade)
+    ac = Autocompleter(ref, iterations=4)
+    rng = np.random.default_rng(3)
+    for x, y, a in zip(rng.uniform(10, 890, far), rng.uniform(880, 895, far),
+                       rng.uniform(0, np.pi, far)):
+        ac.add_existing(line_stroke((x, y), a, 6.0, 4), autocompleted=True)
+    # long strokes whose centres lie outside the square but which cross into it
+    for k in range(near):
+        ac.add_existing(line_stroke((30 + 12 * k, 300), np.pi / 2, 90.0, 6),
+                        autocompleted=True)
+    ac.accepted_upto = 0
+    for s in hatch_row((120, 90), np.pi / 4, 4, 14.0, 22.4):
+        ac.add_existing(s)
+    return ac
+
+
+def test_a_long_history_gives_the_fill_the_whole_history_gives(monkeypatch):
+    ac = history_session(far=300, near=6, shade=21)
+    sug = ac.suggest()
+    seen = ac._existing_near(sug.inferred_region, sug.params.spacing)
+    assert 6 + 4 <= len(seen) < len(ac.history) / 2     # most far dashes were left out
+    monkeypatch.setattr(Autocompleter, "_existing_near", lambda self, region, radius:
+                        self.history)
+    whole = ac.suggest()
+    assert len(sug.strokes) == len(whole.strokes) > 100
+    for a, b in zip(sug.strokes, whole.strokes):
+        np.testing.assert_array_equal(a.points, b.points)
+
+
+def test_history_boxes_follow_appends_removals_and_edits():
+    ac = history_session(far=50, near=0, shade=22)
+    low, high = ac._extents.of(ac.history)
+    assert len(low) == len(ac.history)
+    ac.add_existing(line_stroke((400, 400), 0.0, 20.0, 5))
+    ac.remove_strokes([0, 1])
+    ac.history[3] = line_stroke((100, 100), 0.0, 30.0, 5)
+    low, high = ac._extents.of(ac.history)
+    expect_low = np.array([s.points.min(axis=0) for s in ac.history])
+    expect_high = np.array([s.points.max(axis=0) for s in ac.history])
+    np.testing.assert_array_equal(low, expect_low)
+    np.testing.assert_array_equal(high, expect_high)
+
+
+@pytest.mark.parametrize("collecting", [True, False])
+def test_rebuild_leaves_the_garbage_collector_as_it_found_it(collecting):
+    import gc
+    from core.stroke import rebuild_strokes
+    ex = hatch_row((100, 100), 0.7, 3, 8.0, 14.0)
+    was = gc.isenabled()
+    try:
+        gc.enable() if collecting else gc.disable()
+        out = rebuild_strokes(ex, np.array([0, 2, 1, 2]), np.zeros(4), np.full((4, 2), 50.0))
+        assert gc.isenabled() == collecting
+    finally:
+        gc.enable() if was else gc.disable()
+    assert [len(s) for s in out] == [len(ex[0]), len(ex[2]), len(ex[1]), len(ex[2])]
+    np.testing.assert_allclose(out[1].centroid, [50.0, 50.0])
+
+
+def test_a_fill_at_the_stroke_limit_keeps_the_fine_voronoi_grid(monkeypatch):
+    import core.synthesis as synthesis_module
+    from core import synthesize_detailed
+    from tests.scenes import hatch_disk_scene
+    steps = []
+    real = synthesis_module.VoronoiRaster
+
+    def recording(region, density, step):
+        steps.append(step)
+        return real(region, density, step)
+
+    monkeypatch.setattr(synthesis_module, "VoronoiRaster", recording)
+    spacing = 4.0
+    ref, region, exemplar = hatch_disk_scene(45_000, spacing)
+    res = synthesize_detailed(exemplar, ref, region, radius=spacing, iterations=0)
+    assert len(res.strokes) > 40_000
+    assert steps == [pytest.approx(spacing / synthesis_module.VORONOI_STEPS_PER_SPACING)]
