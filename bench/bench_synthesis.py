@@ -22,7 +22,7 @@ sys.path.insert(0, str(ROOT))
 
 from bench.machine import describe_machine, peak_rss_mb  # noqa: E402
 from core import synthesize_detailed  # noqa: E402
-from core.neighbourhood import hungarian_cost, match_costs  # noqa: E402
+from core.matching import hungarian_cost, match_costs  # noqa: E402
 from tests.scenes import hatch_disk_scene  # noqa: E402
 
 # Runs per case, each with its own seed.  The VM's timings drift by tens of percent over a
@@ -72,7 +72,8 @@ def naive_matching_estimate(n_target: int = 1000) -> dict:
     """
     ref, region, exemplar = hatch_disk_scene(n_target, SPACING)
     res = synthesize_detailed(exemplar, ref, region, radius=SPACING, existing=exemplar)
-    from core.neighbourhood import neighbour_offsets, pack_exemplar, quadrant_neighbours
+    from core.matching import pack_exemplar
+    from core.neighbourhood import neighbour_offsets, quadrant_neighbours
     from core.stroke import stroke_summaries
     ep, ev = stroke_summaries(exemplar)
     k = len(ep)

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["REACH_GROUP_FACTOR", "fast_tree", "grouped_pairs", "mask_box"]
+__all__ = ["REACH_GROUP_FACTOR", "fast_tree", "grouped_pairs", "mask_box",
+           "pairs_within_reach"]
 
 # Reaches that differ by up to this factor share one k-d tree query at the largest of them.
 # A query costs about (query reach / own reach)^2 pairs per point, so a radius map that
@@ -69,3 +70,28 @@ def mask_box(mask: np.ndarray, margin: int = 0) -> tuple[slice, slice]:
     h, w = mask.shape
     return (slice(max(int(rows[0]) - margin, 0), min(int(rows[-1]) + margin + 1, h)),
             slice(max(int(cols[0]) - margin, 0), min(int(cols[-1]) + margin + 1, w)))
+
+
+def pairs_within_reach(sites: np.ndarray, count: int, reach: np.ndarray
+                        ) -> tuple[np.ndarray, np.ndarray]:
+    """(centre, other) index pairs: every site within ``reach[centre]`` of each centre.
+
+    Farther pairs may come too (the caller filters by distance).  Pairs between two
+    non-centres are never made.
+    """
+    r_min, r_max = float(reach[reach > 0].min()), float(reach.max())
+    if r_max > REACH_GROUP_FACTOR * r_min:
+        # one query at the largest reach would cost (largest / own reach)^2 pairs per dense
+        # centre: query groups of similar reach instead
+        return grouped_pairs(sites[:count], reach, fast_tree(sites))
+    # one query: pairs among the centres (read both ways round), then each centre's pairs
+    # with the other sites
+    centres = fast_tree(sites[:count])
+    pairs = centres.query_pairs(r_max, output_type="ndarray")
+    centre, other = [pairs[:, 0], pairs[:, 1]], [pairs[:, 1], pairs[:, 0]]
+    if len(sites) > count:
+        cross = centres.sparse_distance_matrix(fast_tree(sites[count:]), r_max,
+                                               output_type="ndarray")
+        centre.append(cross["i"].astype(np.int64))
+        other.append(cross["j"].astype(np.int64) + count)
+    return np.concatenate(centre), np.concatenate(other)

@@ -31,8 +31,8 @@ from typing import Sequence
 import cv2
 import numpy as np
 
-from .neighbourhood import (best_matches, nearest_in_quadrants, neighbour_offsets,
-                            pack_exemplar, quadrant_neighbours)
+from .matching import best_matches, pack_exemplar
+from .neighbourhood import nearest_in_quadrants, neighbour_offsets, quadrant_neighbours
 from .limits import (MAX_EXEMPLAR_STROKES, MAX_ITERATIONS, MAX_STROKES,
                      MAX_VORONOI_GRID_PIXELS, MIN_SPACING, check_integer, check_reach,
                      check_real, max_spacing)
@@ -559,13 +559,11 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
                          f"{MIN_SPACING:g} and {max_spacing(ex_ref.shape):g} px under the "
                          "exemplar strokes' centres too (core.limits).")
     ex_o = _sample(ex_ofield, ex_p)
-    ex_angle = np.arctan2(ex_v[:, 1], ex_v[:, 0])
     ex_feat = ex_ref.patch_mean_lab(ex_p, ex_r)
     ex_idx, ex_valid = quadrant_neighbours(ex_p, ex_p, ex_o, NEIGHBOUR_REACH * ex_r, 4,
                                            exclude_self=np.arange(len(ex_p)))
     ex_u = neighbour_offsets(ex_p, ex_v, ex_o, ex_r, ex_p, ex_v, ex_idx, ex_valid)
     ex_u, ex_valid, _ = pack_exemplar(ex_u, ex_valid)
-    unmatched_slot = ex_u.shape[1]
 
     # ---- fixed strokes near the region ----------------------------------------------------
     r_max = float(np.max(rfield)) if np.ndim(rfield) == 0 else float(rfield[region].max())

@@ -3,11 +3,10 @@ import pytest
 from scipy.spatial import cKDTree
 
 from core import Reference, synthesize_detailed
-from core.neighbourhood import (MISSING_NEIGHBOUR_COST, TIE_TOLERANCE, best_matches,
-                                candidate_sites,
-                                hungarian_cost, match_costs, nearest_in_quadrants,
-                                neighbour_offsets, pack_exemplar, quadrant_neighbours,
-                                select_quadrants)
+from core.matching import (MISSING_NEIGHBOUR_COST, TIE_TOLERANCE, best_matches,
+                           hungarian_cost, match_costs, pack_exemplar)
+from core.neighbourhood import (candidate_sites, nearest_in_quadrants, neighbour_offsets,
+                                quadrant_neighbours, select_quadrants)
 from core.stroke import stroke_summaries
 from tests.scenes import disk, hatch_row, line_stroke
 
@@ -203,7 +202,7 @@ def test_a_tie_between_identical_exemplar_neighbourhoods_goes_either_way_at_no_c
 
 
 def test_the_collision_bound_lies_between_the_blind_bound_and_every_assignment():
-    from core.neighbourhood import _cheapest, _collision_bound, _pair_costs, _summed
+    from core.matching import _cheapest, _collision_bound, _pair_costs, _summed
     for out_u, ok, ex_u, ex_ok in _suite_neighbourhoods():
         part, out_norm, miss = _pair_costs(out_u, ok, ex_u, ex_ok)
         blind = _summed(_cheapest(part, out_norm, miss))

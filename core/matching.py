@@ -1,0 +1,396 @@
+"""Matching an output stroke's neighbourhood against the exemplar's.
+
+Each output neighbour is paired with one exemplar neighbour (or left unmatched at a
+fixed cost); the neighbourhood's cost is the sum.  :func:`best_matches` finds, for every
+output stroke, the exemplar stroke whose neighbourhood it matches best, and
+:func:`hungarian_cost` is the exact reference it is tested against.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = [
+    "MISSING_NEIGHBOUR_COST",
+    "TIE_TOLERANCE",
+    "best_matches",
+    "match_costs",
+    "missing_costs",
+    "pack_exemplar",
+    "hungarian_cost",
+]
+
+# Cost of an output neighbour that has no counterpart in the exemplar neighbourhood: the
+# squared mismatch of one spacing.  The paper's one-way matching never pays for exemplar
+# neighbours left over, only for output neighbours; without a cap an exemplar stroke with
+# neighbours on one side only (the end of a hatch row) could never be matched sensibly.
+MISSING_NEIGHBOUR_COST = 1.0
+
+# Matching costs closer than this are a tie for :func:`best_matches`: either may be chosen.
+# Costs are sums of a few squared offsets in units of the spacing, O(1), held in float32.
+TIE_TOLERANCE = 1e-5
+
+
+def missing_costs(out_u: np.ndarray, out_valid: np.ndarray) -> np.ndarray:
+    """Cost of leaving each output neighbour unmatched.
+
+    :data:`MISSING_NEIGHBOUR_COST` for a neighbour at least one spacing away, rising to
+    twice that for a neighbour on top of its centre.  R is by definition the exemplar's
+    nearest-neighbour spacing, so a stroke closer than R that nothing in the exemplar
+    explains is clutter and must not be free.
+
+    Returns
+    -------
+    (N, J) float array; zero for invalid slots.
+    """
+    gap = np.sqrt(out_u[..., 0] ** 2 + out_u[..., 1] ** 2)
+    cost = MISSING_NEIGHBOUR_COST * (1.0 + np.maximum(0.0, 1.0 - gap) ** 2)
+    return np.where(out_valid, cost, 0.0)
+
+
+def pack_exemplar(ex_u: np.ndarray, ex_valid: np.ndarray) -> tuple[np.ndarray, np.ndarray,
+                                                                    np.ndarray]:
+    """Move each exemplar stroke's valid neighbour slots to the front and drop empty columns.
+
+    Returns
+    -------
+    packed_u : (K, L', 4) float array
+    packed_valid : (K, L') bool array
+    slot : (K, L') int array, the original slot of each packed column
+    """
+    order = np.argsort(~ex_valid, axis=1, kind="stable")
+    width = max(int(ex_valid.sum(axis=1).max()), 1)
+    order = order[:, :width]
+    packed_valid = np.take_along_axis(ex_valid, order, axis=1)
+    packed_u = np.take_along_axis(ex_u, order[..., None], axis=1)
+    return packed_u, packed_valid, order
+
+
+def match_costs(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
+                ex_valid: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Matching cost of every output neighbourhood against every exemplar neighbourhood.
+
+    Each valid output neighbour is matched to a distinct exemplar neighbour, or left
+    unmatched at its :func:`missing_costs`, minimising the summed squared offset
+    difference.
+
+    Parameters
+    ----------
+    out_u : (N, J, 4) float array; out_valid : (N, J) bool array
+    ex_u : (K, L, 4) float array; ex_valid : (K, L) bool array
+        Exemplar neighbourhoods, best packed with :func:`pack_exemplar`.
+
+    Returns
+    -------
+    cost : (N, K) float array
+        Summed cost of the matching.
+    match : (N, K, J) int array
+        Exemplar slot matched to each output neighbour; L means unmatched (or invalid).
+
+    Notes
+    -----
+    Each output neighbour first takes its cheapest exemplar neighbour.  Where no two take the
+    same one this is the optimal assignment (every row at its minimum).  Where they collide
+    a greedy pass settles it: the cheapest remaining pair is fixed first, J times.  With at
+    most one output neighbour per quadrant collisions are few and the greedy answer is
+    within a fraction of a percent of the Hungarian optimum (``tests/test_neighbourhood.py``
+    measures it against ``scipy.optimize.linear_sum_assignment``).
+    """
+    l = ex_valid.shape[1]
+    part, out_norm, miss = _pair_costs(out_u, out_valid, ex_u, ex_valid)
+    cost = _summed(_cheapest(part, out_norm, miss))                          # (N, K)
+    match = _cheapest_slots(part.transpose(0, 1, 3, 2), out_norm[:, None],
+                            out_valid[:, None], miss[:, None])               # (N, K, J)
+    clash = _clashes(match, l)
+    if clash.any():
+        ni, ki = np.nonzero(clash)
+        sub = _pair_block(part, ni, ki).transpose(1, 2, 0) + out_norm[ni, :, None]
+        match[ni, ki], cost[ni, ki] = _greedy_assign(sub, out_valid[ni], miss[ni])
+    return cost, match
+
+
+def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
+                 ex_valid: np.ndarray, extra: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For each output, the exemplar stroke with the lowest matching cost plus ``extra``.
+
+    The same answer as taking the argmin of :func:`match_costs` + ``extra`` over exemplar
+    strokes, up to pairs within :data:`TIE_TOLERANCE` of each other, with far less work.
+    Every neighbour at its cheapest exemplar neighbour, with collisions ignored, gives a
+    lower bound on each pair's cost that is exact where nothing collides.  Each output takes the pair with the lowest bound; if its neighbours do not
+    collide there, it costs no more than any other pair's bound, hence no more than any
+    other pair's cost, and the choice is final.  Only the few outputs whose choice collides
+    settle it greedily, then examine the other pairs whose bound, raised for their own
+    collisions (:func:`_collision_bound`), is clearly lower than that.
+
+    Parameters
+    ----------
+    out_u, out_valid, ex_u, ex_valid : as for :func:`match_costs`
+    extra : (N, K) float array, optional
+        Added to the matching cost before choosing (the image term).
+
+    Returns
+    -------
+    best : (N,) int array, index of the chosen exemplar stroke
+    cost : (N,) float array, its matching cost (without ``extra``)
+    match : (N, J) int array, exemplar slot matched to each output neighbour (L: none)
+    """
+    n, j = out_valid.shape
+    k, l = ex_valid.shape
+    part, out_norm, miss = _pair_costs(out_u, out_valid, ex_u, ex_valid)
+    bound = _summed(_cheapest(part, out_norm, miss))                        # (N, K)
+    total = bound if extra is None else bound + extra
+    best = total.argmin(axis=1)
+    cost = bound[np.arange(n), best]
+    match = _cheapest_slots(_pair_block(part, np.arange(n), best), out_norm, out_valid, miss)
+    rows = np.nonzero(_clashes(match[:, None, :], l)[:, 0])[0]
+    if len(rows) == 0:
+        return best, cost, match
+    # settle the colliding choices, then look at the pairs that could still beat them:
+    # those whose bound, raised for their own collisions, is clearly lower
+    ks = best[rows]
+    sub = _pair_block(part, rows, ks).transpose(1, 2, 0) + out_norm[rows, :, None]
+    match[rows], cost[rows] = _greedy_assign(sub, out_valid[rows], miss[rows])
+    threshold = cost[rows] if extra is None else cost[rows] + extra[rows, ks]
+    raised = _collision_bound(np.take(part, rows, axis=1), out_norm[rows], out_valid[rows],
+                              miss[rows], bound[rows])                      # (P, K)
+    if extra is not None:
+        raised += extra[rows]
+    # a pair within TIE_TOLERANCE of the settled choice cannot beat it by more; many do
+    # tie (exemplar strokes of a regular hatch have the same neighbourhood), and settling
+    # them all would cost most of the matching time
+    challenge = raised < threshold[:, None] - TIE_TOLERANCE
+    challenge[np.arange(len(rows)), ks] = False
+    pi, ki = np.nonzero(challenge)
+    if len(pi) == 0:
+        return best, cost, match
+    o_total = np.full(challenge.shape, np.inf)
+    o_total[np.arange(len(rows)), ks] = threshold
+    # each challenger's own cost: exact where its neighbours do not collide, else settled
+    ci = rows[pi]
+    c_match = _cheapest_slots(_pair_block(part, ci, ki), out_norm[ci], out_valid[ci], miss[ci])
+    c_cost = bound[ci, ki]
+    clash = _clashes(c_match[:, None, :], l)[:, 0]
+    if clash.any():
+        si = ci[clash]
+        sub = _pair_block(part, si, ki[clash]).transpose(1, 2, 0) + out_norm[si, :, None]
+        c_match[clash], c_cost[clash] = _greedy_assign(sub, out_valid[si], miss[si])
+    o_total[pi, ki] = c_cost if extra is None else c_cost + extra[ci, ki]
+    # every pair left out has a raised bound, hence a cost, above the threshold
+    o_best = o_total.argmin(axis=1)
+    moved = np.nonzero(o_best != ks)[0]
+    which = np.full((len(rows), k), -1, np.int64)
+    which[pi, ki] = np.arange(len(pi))
+    chosen = which[moved, o_best[moved]]
+    best[rows[moved]] = o_best[moved]
+    cost[rows[moved]] = c_cost[chosen]
+    match[rows[moved]] = c_match[chosen]
+    return best, cost, match
+
+
+def _collision_bound(part: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarray,
+                     miss: np.ndarray, bound: np.ndarray) -> np.ndarray:
+    """A lower bound on each pair's matching cost that accounts for its collisions.
+
+    Where several output neighbours have the same cheapest exemplar slot, at most one of
+    them keeps it; each other pays at least its second cheapest option (another slot, or
+    unmatched).  So the bound rises by the gains (second minus first) of every colliding
+    neighbour but the one with the largest gain, slot by slot.  No assignment, greedy or
+    optimal, costs less.
+
+    Parameters
+    ----------
+    part : (L, P, J, K) float32 array; out_norm, miss : (P, J); out_valid : (P, J) bool
+        As :func:`_pair_costs` returns them, for a few outputs.
+    bound : (P, K) float array, the collision-blind bound of the same pairs
+
+    Returns
+    -------
+    (P, K) float array
+    """
+    l = part.shape[0]
+    sq = part + out_norm[:, :, None]
+    first = sq[0].copy()                                                     # (P, J, K)
+    second = np.full_like(first, np.inf)
+    slot = np.zeros(first.shape, np.int8)
+    for col in range(1, l):
+        value = sq[col]
+        better = value < first
+        np.minimum(second, np.where(better, first, value), out=second)
+        np.copyto(first, value, where=better)
+        slot[better] = col
+    cap = miss[:, :, None]
+    matched = ~(first > cap) & out_valid[:, :, None]
+    gain = np.where(matched, np.minimum(second, cap) - np.maximum(first, 0.0), 0.0)
+    raised = bound + gain.sum(axis=1)
+    for col in range(l):
+        raised -= np.where(matched & (slot == col), gain, 0.0).max(axis=1)
+    return raised
+
+
+def _summed(nearest: np.ndarray) -> np.ndarray:
+    """(N, K) float64 sum over the J axis of an (N, J, K) array, by J adds (no reduction)."""
+    total = nearest[:, 0].astype(np.float64)
+    for slot in range(1, nearest.shape[1]):
+        total += nearest[:, slot]
+    return total
+
+
+def _cheapest(part: np.ndarray, out_norm: np.ndarray, miss: np.ndarray) -> np.ndarray:
+    """(N, J, K) cost of each output neighbour at its cheapest exemplar slot, or unmatched.
+
+    ``part``, ``out_norm`` and ``miss`` as :func:`_pair_costs` returns them.
+    """
+    # pairwise minimum over the few slots, each a contiguous block
+    nearest = part[0].copy()
+    for slot in range(1, part.shape[0]):
+        np.minimum(nearest, part[slot], out=nearest)
+    nearest += out_norm[:, :, None]
+    np.maximum(nearest, 0.0, out=nearest)       # rounding can dip just below zero
+    np.minimum(nearest, miss[:, :, None], out=nearest)
+    return nearest
+
+
+def _cheapest_slots(block: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarray,
+                    miss: np.ndarray) -> np.ndarray:
+    """Cheapest exemplar slot of each output neighbour, L where it stays unmatched.
+
+    ``block`` is (L, ..., J), a selection of :func:`_pair_costs`' bracket (see
+    :func:`_pair_block`); ``out_norm``, ``out_valid`` and ``miss`` broadcast against
+    (..., J).  Returns an int64 array (..., J).
+    """
+    # a running minimum over the few slots, each a contiguous block
+    lowest = block[0].copy()
+    slot = np.zeros(lowest.shape, np.int64)
+    for col in range(1, block.shape[0]):
+        better = block[col] < lowest
+        np.copyto(lowest, block[col], where=better)
+        slot[better] = col
+    lowest += out_norm
+    slot[(lowest > miss) | ~out_valid] = block.shape[0]
+    return slot
+
+
+# OpenBLAS runs a product on one thread only when M * N * K is at most this; above it, it
+# wakes a second thread that competes with the correction term's worker for the second
+# core (the whole synthesis ran 10% slower for it on the 2-core development machine).
+_SINGLE_THREAD_PRODUCT = 65536 * 4
+
+
+def _pair_costs(out_u, out_valid, ex_u, ex_valid):
+    """Squared difference of every output neighbour with every exemplar neighbour, in parts.
+
+    |a - b|^2 = |a|^2 + (|b|^2 - 2 a.b), and the bracket for all pairs is a matrix product
+    of [a, 1] with [-2 b, |b|^2].  |a|^2 is the same for every exemplar slot, so it is added
+    only after the cheapest slot is found.
+
+    Returns
+    -------
+    part : (L, N, J, K) float32 array
+        ``part[l, n, j, k]`` = |ex_u[k, l]|^2 - 2 out_u[n, j] . ex_u[k, l]; 1e30 where the
+        exemplar slot is invalid.  Slot first, exemplar stroke last: the cheapest slot is an
+        elementwise minimum of L contiguous blocks.
+    out_norm : (N, J) float32 array, |out_u[n, j]|^2
+    miss : (N, J) float32 array, :func:`missing_costs`
+    """
+    n, j, _ = out_u.shape
+    k, l, _ = ex_u.shape
+    miss = missing_costs(out_u, out_valid).astype(np.float32)
+    # float32 halves the memory traffic of the largest array of an iteration; offsets are
+    # O(1), so single precision loses nothing that matters.  1e30, not inf, for an invalid
+    # slot: a BLAS kernel need not keep inf intact.
+    ex32 = ex_u.astype(np.float32)
+    right = np.empty((l, 5, k), np.float32)
+    right[:, :4] = -2.0 * ex32.transpose(1, 2, 0)
+    right[:, 4] = np.where(ex_valid.T, (ex32 ** 2).sum(axis=2).T, np.float32(1e30))
+    left = np.ones((n * j, 5), np.float32)
+    left[:, :4] = out_u.reshape(n * j, 4)
+    out_norm = np.einsum("ij,ij->i", left[:, :4], left[:, :4]).reshape(n, j)
+    part = np.empty((l, n * j, k), np.float32)
+    step = max(_SINGLE_THREAD_PRODUCT // (5 * k), 1)
+    for slot in range(l):
+        for start in range(0, n * j, step):
+            np.matmul(left[start:start + step], right[slot], out=part[slot, start:start + step])
+    return part.reshape(l, n, j, k), out_norm, miss
+
+
+def _pair_block(part: np.ndarray, rows: np.ndarray, ks: np.ndarray) -> np.ndarray:
+    """(L, P, J) bracket of output ``rows[p]`` against exemplar stroke ``ks[p]``."""
+    l, n, j, k = part.shape
+    # one flat gather: several times faster than fancy indexing on two separated axes
+    flat = (rows[:, None] * j + np.arange(j)) * k + ks[:, None]            # (P, J)
+    return np.take(part.reshape(l, n * j * k), flat, axis=1)
+
+
+def _clashes(match: np.ndarray, unmatched: int) -> np.ndarray:
+    """(N, K) bool: True where two output neighbours took the same exemplar slot."""
+    j = match.shape[2]
+    clash = np.zeros(match.shape[:2], bool)
+    for a in range(j):
+        ma = match[:, :, a]
+        for b in range(a + 1, j):
+            clash |= (ma == match[:, :, b]) & (ma < unmatched)
+    return clash
+
+
+def _greedy_assign(sq: np.ndarray, row_valid: np.ndarray,
+                   miss: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Greedy assignment for small problems: fix the cheapest free pair, repeat.
+
+    Parameters
+    ----------
+    sq : (P, J, L) float array, at least ``miss`` where not allowed
+    row_valid : (P, J) bool array
+    miss : (P, J) float array, cost of leaving a row unmatched
+
+    Returns
+    -------
+    match : (P, J) int array, L for unmatched; cost : (P,) float array
+    """
+    p, j, l = sq.shape
+    work = np.where(row_valid[:, :, None] & (sq < miss[:, :, None]), sq, np.float32(np.inf))
+    match = np.full((p, j), l, np.int64)
+    cost = miss.sum(axis=1, dtype=np.float64)
+    rows = np.arange(p)
+    for _ in range(j):
+        flat = work.reshape(p, j * l).argmin(axis=1)
+        r, c = np.divmod(flat, l)
+        value = work[rows, r, c]
+        ok = np.isfinite(value)
+        if not ok.any():
+            break
+        match[rows[ok], r[ok]] = c[ok]
+        cost[ok] += value[ok].astype(np.float64) - miss[rows[ok], r[ok]]
+        work[rows[ok], r[ok], :] = np.inf
+        work[rows[ok], :, c[ok]] = np.inf
+    return match, cost
+
+
+def hungarian_cost(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
+                   ex_valid: np.ndarray) -> np.ndarray:
+    """Exact matching cost with ``scipy.optimize.linear_sum_assignment``, one pair at a time.
+
+    The same problem as :func:`match_costs` (each output neighbour may stay unmatched at its
+    :func:`missing_costs`), solved exactly; slow, for tests and benchmarks.
+
+    Returns
+    -------
+    (N, K) float array
+    """
+    from scipy.optimize import linear_sum_assignment  # a test and benchmark reference only
+
+    n, k = len(out_u), len(ex_u)
+    cost = np.zeros((n, k))
+    miss = missing_costs(out_u, out_valid)
+    for o in range(n):
+        rows = out_u[o][out_valid[o]]
+        if len(rows) == 0:
+            continue
+        for i in range(k):
+            cols = ex_u[i][ex_valid[i]]
+            sq = ((rows[:, None, :] - cols[None, :, :]) ** 2).sum(axis=2)
+            pad = np.tile(miss[o][out_valid[o]][:, None], (1, len(rows)))
+            full = np.concatenate([sq, pad], axis=1)
+            r, c = linear_sum_assignment(full)
+            cost[o, i] = full[r, c].sum()
+    return cost
