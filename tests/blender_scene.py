@@ -75,6 +75,17 @@ def hatch_disk(n: int = 6):
     return hatch_row((80, 85), np.pi / 4, n, 6.0, 10)
 
 
+def reopen(bpy, path, name: str = "Drawing"):
+    """Save the file to ``path``, start from an empty one, open it again: the object
+    ``name``, active, as an artist finds it after reopening."""
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    obj = bpy.data.objects[name]
+    bpy.context.view_layer.objects.active = obj
+    return obj
+
+
 class Artist:
     """Drives the add-on the way an artist does, through the watcher's own path.
 

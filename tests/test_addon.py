@@ -13,7 +13,8 @@ from autostroke_addon import actions, live  # noqa: E402
 from autostroke_addon import gp_adapter as gpa  # noqa: E402
 from autostroke_addon.live import ControllerError, preview_layer_name  # noqa: E402
 from autostroke_addon.reference_map import ReferenceMap, layer_to_world  # noqa: E402
-from tests.blender_scene import Artist, draw_strokes, hatch_disk, make_scene  # noqa: E402
+from tests.blender_scene import (Artist, draw_strokes, hatch_disk, make_scene,  # noqa: E402
+                                 reopen)
 from tests.scenes import line_stroke  # noqa: E402
 
 PREVIEW_LAYER = preview_layer_name("Lines")
@@ -225,12 +226,7 @@ def test_save_and_reload_with_a_pending_suggestion(scene, tmp_path):
     draw_strokes(obj, layer, hatch_disk())
     bpy.ops.autostroke.suggest()
     n = count(preview(obj))
-    path = str(tmp_path / "pending.blend")
-    bpy.ops.wm.save_as_mainfile(filepath=path)
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    bpy.ops.wm.open_mainfile(filepath=path)
-    obj = bpy.data.objects["Drawing"]
-    bpy.context.view_layer.objects.active = obj
+    obj = reopen(bpy, tmp_path / "pending.blend")
     assert count(preview(obj)) == n                         # nothing lost
     assert bpy.ops.autostroke.accept() == {"FINISHED"}      # and still acceptable
     assert count(obj.data.layers["Lines"].frames[0].drawing) == 6 + n

@@ -1,6 +1,8 @@
 """Carrying a keyframe's fill along a reference sequence, and importing a farm's shot, in
 real Blender: keyframes written, the artist's strokes kept, one undo step, cancel."""
 
+import time
+
 import numpy as np
 import pytest
 
@@ -113,8 +115,8 @@ def test_cancel_keeps_the_frames_finished_so_far(shot):
     artist, _, seq = shot
     obj = artist.obj
     run = actions.start_carry(obj, 1, range(2, FRAMES + 1))
-    while not run.written and not run.done():
-        run.future.exception(timeout=0.05) if False else None
+    while not run.written and not run.done():      # the first frame arrives
+        time.sleep(0.01)
         run.write_ready(obj)
     run.cancel()
     run.future.exception(timeout=120)

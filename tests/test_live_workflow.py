@@ -16,7 +16,7 @@ bpy = pytest.importorskip("bpy")
 from autostroke_addon import actions, live  # noqa: E402
 from autostroke_addon import gp_adapter as gpa  # noqa: E402
 from autostroke_addon.live import ControllerError, preview_layer_name  # noqa: E402
-from tests.blender_scene import Artist, hatch_disk, make_scene  # noqa: E402
+from tests.blender_scene import Artist, hatch_disk, make_scene, reopen  # noqa: E402
 from tests.scenes import hatch_row, line_stroke  # noqa: E402
 
 
@@ -332,12 +332,7 @@ def test_10_the_watch_flag_does_not_survive_a_reload(artist, tmp_path):
 
 def test_11_after_reopening_the_suggestion_is_editable(artist, tmp_path):
     n = suggested_on(artist)
-    path = str(tmp_path / "pending.blend")
-    bpy.ops.wm.save_as_mainfile(filepath=path)
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    bpy.ops.wm.open_mainfile(filepath=path)
-    obj = bpy.data.objects["Drawing"]
-    bpy.context.view_layer.objects.active = obj
+    obj = reopen(bpy, tmp_path / "pending.blend")
     artist = Artist(bpy, obj).start()
     artist.settle()
     status = artist.status()
