@@ -13,15 +13,15 @@ synthesize, synthesize_detailed, SynthesisResult
     Fill a region with strokes in the style of an exemplar.
 Autocompleter, Suggestion, FillParams
     The autocomplete session: add strokes, get suggestions, accept, reject, edit.
-batch_fill, auto_colour, OnnxSegmenter
-    Fill without inference; colour strokes from the reference; a user's segmentation model.
+auto_colour, OnnxSegmenter
+    Colour strokes from the reference; a user's segmentation model.
 """
 
 from . import region, worker
 from .analysis import OnnxSegmenter, load_label_image
 from .inference import FillParams
 from .reference import Reference
-from .session import Autocompleter, Suggestion, auto_colour, batch_fill
+from .session import Autocompleter, Suggestion, auto_colour
 from .stroke import Stroke, stroke_summaries, transform_stroke
 from .synthesis import SynthesisResult, synthesize, synthesize_detailed
 
@@ -34,7 +34,6 @@ __all__ = [
     "Suggestion",
     "SynthesisResult",
     "auto_colour",
-    "batch_fill",
     "load_label_image",
     "stroke_summaries",
     "synthesize",

@@ -9,7 +9,7 @@ import numpy as np
 from scipy import special
 from scipy.spatial import cKDTree
 
-from .limits import MIN_SPACING, check_real, max_spacing
+from .limits import MAX_GESTURE_SAMPLES, MIN_SPACING, check_real, max_spacing
 from .reference import Reference, sample_nearest
 from .stroke import Stroke, stroke_summaries
 
@@ -18,6 +18,7 @@ __all__ = [
     "FLOW_SPREAD_DEGREES",
     "R2_THRESHOLD",
     "axial_difference",
+    "bend_field",
     "axial_mean",
     "axial_spread",
     "infer_orientation",
@@ -326,3 +327,123 @@ def radius_map(params: FillParams, reference: Reference, *, floor: float | None 
     lo = min(lo, largest)
     hi = min(max(hi, lo), largest)
     return np.clip(np.nan_to_num(field, nan=hi, posinf=hi, neginf=lo), lo, hi)
+
+
+def bend_field(orientation, polyline: np.ndarray, radius: float, shape: tuple[int, int]
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Turn an orientation frame towards the direction of a drag, fading with distance.
+
+    Every pixel within ``radius`` of the drag turns towards the direction of the drag's
+    nearest segment by ``1 - distance / radius`` of the (axial) angle between them: fully
+    on the line, not at all at the radius.  The paper's gesture brush turns the flow field
+    and the strokes it touches but gives no falloff; a linear one is what a soft brush
+    does.
+
+    Parameters
+    ----------
+    orientation : float or (H, W) float array
+        The frame before the drag, radians (a scalar is a constant frame).
+    polyline : (N, 2) float array
+        The drag, pixels (x right, y down), N >= 2.
+    radius : float
+        The brush radius, pixels, > 0.
+    shape : (H, W)
+        The reference's size, pixels.
+
+    Returns
+    -------
+    field : (H, W) float64 array
+        The bent frame, radians.
+    samples : (M, 2) float64 array
+        The drag sampled densely (at most ``MAX_GESTURE_SAMPLES`` points) over the part
+        within ``radius`` of the canvas, pixels: what "near the drag" is measured against.
+
+    Raises
+    ------
+    ValueError
+        If the drag does not move or lies wholly off the canvas.
+
+    References
+    ----------
+    The paper, "User Interface" > "Interactive Editing" (orientation editing).
+
+    Examples
+    --------
+    >>> field, samples = bend_field(0.0, np.array([[0.0, 5.0], [10.0, 15.0]]), 3.0, (20, 20))
+    >>> round(float(np.degrees(field[10, 5])))  # on the line: nearly the drag's 45 degrees
+    45
+    >>> float(field[0, 19])  # far from it: unchanged
+    0.0
+    """
+    line = np.asarray(polyline, dtype=np.float64)
+    seg = np.diff(line, axis=0)
+    keep = np.hypot(seg[:, 0], seg[:, 1]) > 1e-9
+    if not keep.any():
+        raise ValueError("The gesture does not move: drag across the canvas.")
+    h, w = shape
+    # only the part of the drag within the brush radius of the canvas can turn anything:
+    # clip every segment to that box first, so the samples are bounded by the canvas
+    # and not by the drag's length
+    starts, ends = _clip_segments(line[:-1][keep], line[1:][keep],
+                                  (-radius, -radius), (w + radius, h + radius))
+    if len(starts) == 0:
+        raise ValueError("The gesture is off the reference; drag over the image.")
+    field = (np.full((h, w), float(orientation)) if np.ndim(orientation) == 0
+             else np.array(orientation, np.float64))
+    # sample the drag densely; each sample carries the direction of its segment
+    lengths = np.hypot(*(ends - starts).T)
+    step = max(radius / 8, 0.5, float(lengths.sum()) / MAX_GESTURE_SAMPLES)
+    counts = np.maximum(2, np.ceil(lengths / step).astype(np.int64) + 1)
+    owner = np.repeat(np.arange(len(starts)), counts)
+    first = np.cumsum(counts) - counts
+    t = ((np.arange(len(owner)) - first[owner]) / (counts[owner] - 1))[:, None]
+    samples = starts[owner] + t * (ends - starts)[owner]
+    dirs = np.arctan2(ends[:, 1] - starts[:, 1], ends[:, 0] - starts[:, 0])[owner]
+    # clipped as floats before the cast: a huge radius must not wrap around in int
+    x0, y0 = np.clip(np.floor(samples.min(axis=0) - radius), 0, [w, h]).astype(int)
+    x1, y1 = np.clip(np.ceil(samples.max(axis=0) + radius) + 1, 0, [w, h]).astype(int)
+    if x0 >= x1 or y0 >= y1:
+        raise ValueError("The gesture is off the reference; drag over the image.")
+    yy, xx = np.mgrid[y0:y1, x0:x1]
+    pix = np.column_stack([xx.ravel() + 0.5, yy.ravel() + 0.5])
+    dist, idx = cKDTree(samples).query(pix, k=1)
+    weight = np.clip(1.0 - dist / radius, 0.0, 1.0).reshape(yy.shape)
+    target = dirs[idx].reshape(yy.shape)
+    patch = field[y0:y1, x0:x1]
+    field[y0:y1, x0:x1] = patch + weight * axial_difference(target, patch)
+    return field, samples
+
+
+def _clip_segments(starts: np.ndarray, ends: np.ndarray, lo, hi
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """The parts of segments inside the box [lo, hi] (Liang-Barsky), dropping the rest.
+
+    Parameters
+    ----------
+    starts, ends : (S, 2) float arrays, pixels
+    lo, hi : (2,) box corners, pixels
+
+    Returns
+    -------
+    starts, ends : (S', 2) float arrays, the clipped segments that meet the box
+    """
+    d = ends - starts
+    t0 = np.zeros(len(d))
+    t1 = np.ones(len(d))
+    ok = np.ones(len(d), bool)
+    for axis in (0, 1):
+        p = d[:, axis]
+        for bound, sign in ((lo[axis], -1.0), (hi[axis], 1.0)):
+            # inside where sign * (start + t p) <= sign * bound
+            num = sign * (bound - starts[:, axis])
+            den = sign * p
+            parallel = den == 0
+            ok &= ~(parallel & (num < 0))
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                t = num / den
+            entering = den < 0
+            leaving = den > 0
+            t0 = np.where(entering, np.maximum(t0, t), t0)
+            t1 = np.where(leaving, np.minimum(t1, t), t1)
+    ok &= t0 <= t1
+    return starts[ok] + t0[ok, None] * d[ok], starts[ok] + t1[ok, None] * d[ok]

@@ -15,9 +15,10 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .grouping import MAX_EXEMPLAR, group_exemplar
-from .inference import (DensityChoice, FillParams, axial_difference, choose_density,
-                        infer_orientation, nearest_spacings, orientation_field, radius_map)
-from .limits import (MAX_GESTURE_SAMPLES, MAX_ITERATIONS, MAX_STROKES, MIN_SPACING,
+from .inference import (DensityChoice, FillParams, axial_difference, bend_field,
+                        choose_density, infer_orientation, nearest_spacings,
+                        orientation_field, radius_map)
+from .limits import (MAX_ITERATIONS, MAX_STROKES, MIN_SPACING,
                      check_integer, check_reach, check_real, max_spacing)
 from .poisson import PACKING
 from .reference import Reference, sample_nearest
@@ -28,7 +29,7 @@ from .stroke import Stroke, stroke_extents, transform_stroke
 from .synthesis import (NEIGHBOUR_REACH, POISSON_FACTOR, estimated_strokes,
                         synthesize_detailed)
 
-__all__ = ["Autocompleter", "Suggestion", "batch_fill", "auto_colour", "srgb_to_linear"]
+__all__ = ["Autocompleter", "Suggestion", "auto_colour", "srgb_to_linear"]
 
 ACCEPT_REACH = 3.0
 """After an accept, a new stroke continues the earlier strokes' repetition only within
@@ -106,37 +107,6 @@ def auto_colour(strokes: Sequence[Stroke], reference: Reference) -> list[Stroke]
         alpha = s.color[:, 3:4] if s.color is not None else np.ones((len(s), 1))
         out.append(s.replace(color=np.hstack([rgb, alpha])))
     return out
-
-
-def batch_fill(exemplar: Sequence[Stroke], reference: Reference, region: np.ndarray,
-               params: FillParams, *, existing: Sequence[Stroke] = (), iterations: int = 15,
-               seed: int = 0, orientation=None) -> tuple[list[Stroke], object]:
-    """Fill ``region`` with ``exemplar`` under ``params``, with no inference at all.
-
-    The paper's comparison mode: the artist picks the exemplar strokes, the region and the
-    properties.  ``orientation`` overrides the frame ``params.follow_flow`` implies.
-
-    Returns
-    -------
-    strokes : list of Stroke
-    orientation : float or (H, W) array, the frame used
-    """
-    exemplar = list(exemplar)
-    if not exemplar:
-        raise ValueError("Batch fill needs at least one exemplar stroke: select the strokes "
-                         "to repeat first.")
-    if not isinstance(params, FillParams):
-        raise ValueError(f"params must be a core.FillParams, not {type(params).__name__}.")
-    region = _region_mask(region, reference.shape)
-    if not region.any():
-        raise ValueError("The batch-fill region is empty: draw or pick a region first.")
-    if orientation is None:
-        orientation = orientation_field(exemplar, reference, params.follow_flow)
-    res = synthesize_detailed(exemplar, reference, region, orientation=orientation,
-                              radius=radius_map(params, reference), existing=existing,
-                              iterations=iterations, seed=seed,
-                              axial=np.ndim(orientation) > 0)
-    return res.strokes, orientation
 
 
 class Autocompleter:
@@ -369,42 +339,8 @@ class Autocompleter:
                              f"got shape {line.shape}.")
         check_reach(line, self.reference.shape, "The orientation gesture")
         radius = check_real(radius, "The brush radius (pixels)", low=0.0, low_open=True)
-        seg = np.diff(line, axis=0)
-        keep = np.hypot(seg[:, 0], seg[:, 1]) > 1e-9
-        if not keep.any():
-            raise ValueError("The gesture does not move: drag across the canvas.")
         old = sug.orientation
-        h, w = self.reference.shape
-        # only the part of the drag within the brush radius of the canvas can turn anything:
-        # clip every segment to that box first, so the samples are bounded by the canvas
-        # and not by the drag's length
-        starts, ends = _clip_segments(line[:-1][keep], line[1:][keep],
-                                      (-radius, -radius), (w + radius, h + radius))
-        if len(starts) == 0:
-            raise ValueError("The gesture is off the reference; drag over the image.")
-        field = np.full((h, w), float(old)) if np.ndim(old) == 0 else np.array(old, float)
-        # sample the drag densely; each sample carries the direction of its segment
-        lengths = np.hypot(*(ends - starts).T)
-        step = max(radius / 8, 0.5, float(lengths.sum()) / MAX_GESTURE_SAMPLES)
-        samples, dirs = [], []
-        for a, b, length in zip(starts, ends, lengths):
-            n = max(2, int(np.ceil(length / step)) + 1)
-            t = np.linspace(0, 1, n)[:, None]
-            samples.append(a + t * (b - a))
-            dirs.append(np.full(n, np.arctan2(b[1] - a[1], b[0] - a[0])))
-        samples, dirs = np.concatenate(samples), np.concatenate(dirs)
-        # clipped as floats before the cast: a huge radius must not wrap around in int
-        x0, y0 = np.clip(np.floor(samples.min(axis=0) - radius), 0, [w, h]).astype(int)
-        x1, y1 = np.clip(np.ceil(samples.max(axis=0) + radius) + 1, 0, [w, h]).astype(int)
-        if x0 >= x1 or y0 >= y1:
-            raise ValueError("The gesture is off the reference; drag over the image.")
-        yy, xx = np.mgrid[y0:y1, x0:x1]
-        pix = np.column_stack([xx.ravel() + 0.5, yy.ravel() + 0.5])
-        dist, idx = cKDTree(samples).query(pix, k=1)
-        weight = np.clip(1.0 - dist / radius, 0.0, 1.0).reshape(yy.shape)
-        target = dirs[idx].reshape(yy.shape)
-        patch = field[y0:y1, x0:x1]
-        field[y0:y1, x0:x1] = patch + weight * axial_difference(target, patch)
+        field, samples = bend_field(old, line, radius, self.reference.shape)
         # turn the touched suggestions by the frame's change at their centre
         strokes = list(sug.strokes)
         if strokes:
@@ -653,37 +589,3 @@ def _points(value, what: str) -> np.ndarray:
         raise ValueError(f"{what} contains NaN or infinite coordinates.")
     return arr
 
-
-def _clip_segments(starts: np.ndarray, ends: np.ndarray, lo, hi
-                   ) -> tuple[np.ndarray, np.ndarray]:
-    """The parts of segments inside the box [lo, hi] (Liang-Barsky), dropping the rest.
-
-    Parameters
-    ----------
-    starts, ends : (S, 2) float arrays, pixels
-    lo, hi : (2,) box corners, pixels
-
-    Returns
-    -------
-    starts, ends : (S', 2) float arrays, the clipped segments that meet the box
-    """
-    d = ends - starts
-    t0 = np.zeros(len(d))
-    t1 = np.ones(len(d))
-    ok = np.ones(len(d), bool)
-    for axis in (0, 1):
-        p = d[:, axis]
-        for bound, sign in ((lo[axis], -1.0), (hi[axis], 1.0)):
-            # inside where sign * (start + t p) <= sign * bound
-            num = sign * (bound - starts[:, axis])
-            den = sign * p
-            parallel = den == 0
-            ok &= ~(parallel & (num < 0))
-            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-                t = num / den
-            entering = den < 0
-            leaving = den > 0
-            t0 = np.where(entering, np.maximum(t0, t), t0)
-            t1 = np.where(leaving, np.minimum(t1, t), t1)
-    ok &= t0 <= t1
-    return starts[ok] + t0[ok, None] * d[ok], starts[ok] + t1[ok, None] * d[ok]
