@@ -23,7 +23,7 @@ sys.path.insert(0, str(ROOT))
 
 from bench.machine import describe_machine  # noqa: E402
 from core.animation import carry_to_frames  # noqa: E402
-from tests.sequences import MOTIONS, hatch_style, measure_carry, moving_sequence  # noqa: E402
+from fixtures.sequences import MOTIONS, hatch_style, measure_carry, moving_sequence  # noqa: E402
 
 SIZE = 512
 SPACING = 5.75          # about 1,000 strokes on the 512 px cut-out

@@ -19,7 +19,6 @@ viewport.  Writes ``bench/results/blender.json``.
 
 from __future__ import annotations
 
-import json
 import os
 import sys
 import tempfile
@@ -36,10 +35,10 @@ os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="autostr
 import bpy  # noqa: E402
 
 import autostroke_addon  # noqa: E402
-from autostroke_addon import actions, live  # noqa: E402
-from bench.machine import describe_machine, peak_rss_mb  # noqa: E402
-from tests.blender_scene import Artist, new_drawing  # noqa: E402
-from tests.scenes import hatch_row, line_stroke  # noqa: E402
+from autostroke_addon import live  # noqa: E402
+from bench.machine import peak_rss_mb, write_results  # noqa: E402
+from fixtures.blender_scene import Artist, new_drawing  # noqa: E402
+from fixtures.scenes import hatch_row, line_stroke  # noqa: E402
 
 TICK = 0.1
 """Seconds between watcher ticks (the modal's timer)."""
@@ -226,7 +225,7 @@ def main() -> None:
     c5000, obj, artist = case_suggest(tmp, 5000)
     cases += [c1000, c5000, case_regenerate(obj, artist), case_accept(obj, artist)]
     cases.append(case_import_shot(tmp))
-    results = {"machine": describe_machine(), "bpy": bpy.app.version_string,
+    results = {"bpy": bpy.app.version_string,
                "tick_interval_s": TICK, "cases": cases, "peak_rss_mb": peak_rss_mb()}
     for c in cases:
         if "import_s" in c:
@@ -237,9 +236,7 @@ def main() -> None:
         print(f"{c['case']}: tick max {c['tick_max_ms']:.1f} ms, p95 {c['tick_p95_ms']:.1f} ms "
               f"over {c['ticks']} ticks; {extra}")
     print(f"peak memory {results['peak_rss_mb']:.0f} MiB")
-    out = ROOT / "bench" / "results" / "blender.json"
-    out.write_text(json.dumps(results, indent=2) + "\n")
-    print(f"written {out.relative_to(ROOT)}")
+    write_results("blender", results)
     live.close_all()
     autostroke_addon.unregister()
     if bpy.app.version < (5, 0, 0):

@@ -12,7 +12,6 @@ files back (the core side of the import step; writing them into Blender is the a
 from __future__ import annotations
 
 import filecmp
-import json
 import os
 import shutil
 import sys
@@ -23,10 +22,10 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bench.machine import describe_machine  # noqa: E402
+from bench.machine import write_results  # noqa: E402
 from core.sequence import open_sequence  # noqa: E402
 from core.shotfiles import frame_path, load_style, read_frame, save_style, write_chunk  # noqa: E402,E501
-from tests.sequences import hatch_style, moving_sequence  # noqa: E402
+from fixtures.sequences import hatch_style, moving_sequence  # noqa: E402
 
 FRAMES = 96
 SIZE = 512
@@ -74,7 +73,6 @@ def main() -> None:
         shutil.rmtree(work, ignore_errors=True)
 
     results = {
-        "machine": describe_machine(),
         "note": "2-core VM shared with other tenants; one run each way",
         "load_average_at_start": load, "load_average_at_end": list(os.getloadavg()),
         "frames": FRAMES, "size": SIZE, "chunks": len(done["chunks"]), "chunk_frames": CHUNK,
@@ -95,8 +93,7 @@ def main() -> None:
           f"{identical}; CPU seconds {cpu_one:.1f} one process, {cpu_cluster:.1f} the two "
           f"workers; reading the 96 files back: {read:.2f} s "
           f"({results['strokes_per_frame_median']} strokes a frame)")
-    out = ROOT / "bench" / "results" / "farm.json"
-    out.write_text(json.dumps(results, indent=2) + "\n")
+    write_results("farm", results)
 
 
 if __name__ == "__main__":

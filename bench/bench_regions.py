@@ -41,7 +41,7 @@ sys.path.insert(0, str(ROOT))
 
 from bench.machine import describe_machine  # noqa: E402
 from core import Autocompleter, Reference  # noqa: E402
-from tests.texture_scenes import all_cases, artist_spacing_at, hatch_strokes  # noqa: E402
+from fixtures.texture_scenes import all_cases, artist_spacing_at, hatch_strokes  # noqa: E402
 
 MAX_MANUAL = 40
 INSIDE_SHARE = 0.98

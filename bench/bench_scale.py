@@ -48,7 +48,7 @@ def case_analysis(width: int, height: int) -> dict:
     import numpy as np
     from bench.machine import peak_rss_mb
     from core import Reference, synthesize
-    from tests.scenes import disk, hatch_row
+    from fixtures.scenes import disk, hatch_row
 
     lifted = width * height > 4096 * 4096
     if lifted:
@@ -87,7 +87,7 @@ def case_region(size: int) -> dict:
     import cv2
     import numpy as np
     from core import Autocompleter, Reference
-    from tests.scenes import hatch_row
+    from fixtures.scenes import hatch_row
 
     factor = size / 512
     img = np.full((512, 512, 3), 210, np.uint8)
@@ -115,7 +115,7 @@ def case_synthesis(n_target: int, repeats: int) -> dict:
     import core.poisson
     import core.synthesis
     from core import synthesize_detailed
-    from tests.scenes import hatch_disk_scene, nearest_spacing
+    from fixtures.scenes import hatch_disk_scene, nearest_spacing
 
     lifted = n_target > core.synthesis.MAX_STROKES
     if lifted:
@@ -143,7 +143,7 @@ def case_history(history: int, repeats: int) -> dict:
     one process, so the VM's drift hits both alike."""
     import numpy as np
     from core import Autocompleter, Reference
-    from tests.scenes import hatch_row, line_stroke
+    from fixtures.scenes import hatch_row, line_stroke
 
     img = np.full((1200, 1200, 3), 210, np.uint8)
     img[44:556, 44:556] = (70, 110, 170)
@@ -182,7 +182,7 @@ def case_cold_start() -> dict:
     import numpy as np
     from core import Autocompleter, Reference
     t_import = time.perf_counter() - t0
-    from tests.scenes import hatch_row
+    from fixtures.scenes import hatch_row
     img = np.full((600, 600, 3), 210, np.uint8)
     img[44:556, 44:556] = (70, 110, 170)
     ac = Autocompleter(Reference.from_array(img))

@@ -9,7 +9,6 @@ method on a 2048 x 2048 photograph.  Writes ``bench/results/segmentation.json``.
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from pathlib import Path
@@ -20,7 +19,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bench.machine import describe_machine  # noqa: E402
+from bench.machine import write_results  # noqa: E402
 from core.analysis import graph_segmentation  # noqa: E402
 
 
@@ -106,7 +105,7 @@ def covering(labels: np.ndarray, masks) -> float:
 def main() -> None:
     photo = cv2.imread(str(ROOT / "tests" / "data" / "chelsea.png"))[:, :, ::-1]
     big = cv2.resize(photo, (2048, 2048), interpolation=cv2.INTER_CUBIC).astype(np.float32) / 255
-    results = {"machine": describe_machine(), "methods": {}}
+    results = {"methods": {}}
     for name, fn in METHODS.items():
         cov, clutter = [], []
         for seed in range(6):
@@ -124,9 +123,7 @@ def main() -> None:
                                     "seconds_2048": seconds}
         print(f"{name:26s} covering IoU {np.mean(cov):.3f}  small segments "
               f"{np.mean(clutter):.2f}  2048x2048 {seconds * 1e3:.0f} ms")
-    out = ROOT / "bench" / "results" / "segmentation.json"
-    out.write_text(json.dumps(results, indent=2) + "\n")
-    print(f"written {out.relative_to(ROOT)}")
+    write_results("segmentation", results)
 
 
 if __name__ == "__main__":

@@ -9,7 +9,6 @@ the stroke that triggers a suggestion of about 1,000 strokes on a 512 x 512 regi
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from pathlib import Path
@@ -20,9 +19,9 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bench.machine import describe_machine  # noqa: E402
+from bench.machine import write_results  # noqa: E402
 from core import Autocompleter, Reference, Stroke  # noqa: E402
-from tests.scenes import hatch_row, line_stroke  # noqa: E402
+from fixtures.scenes import hatch_row  # noqa: E402
 
 REPEATS = 15
 
@@ -100,7 +99,7 @@ def triggering_stroke() -> dict:
 
 
 def main() -> None:
-    results = {"machine": describe_machine()}
+    results = {}
     results.update(first_analysis())
     results.update(quiet_strokes())
     results.update(triggering_stroke())
@@ -112,9 +111,7 @@ def main() -> None:
     print(f"triggering stroke, {results['trigger_strokes']} strokes on 512 x 512: "
           f"{results['trigger_ms_median']:.1f} ms median (min {results['trigger_ms_min']:.1f});"
           f" {stages}")
-    out = ROOT / "bench" / "results" / "session.json"
-    out.write_text(json.dumps(results, indent=2) + "\n")
-    print(f"written {out.relative_to(ROOT)}")
+    write_results("session", results)
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ sys.path.insert(0, str(ROOT))
 from bench.machine import describe_machine, peak_rss_mb  # noqa: E402
 from core import synthesize_detailed  # noqa: E402
 from core.matching import hungarian_cost, match_costs  # noqa: E402
-from tests.scenes import hatch_disk_scene  # noqa: E402
+from fixtures.scenes import hatch_disk_scene  # noqa: E402
 
 # Runs per case, each with its own seed.  The VM's timings drift by tens of percent over a
 # few seconds (other tenants); more runs of the quick case keep its median steady.

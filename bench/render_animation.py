@@ -19,7 +19,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from core.animation import carry_to_frames  # noqa: E402
-from tests.sequences import hatch_style, moving_sequence  # noqa: E402
+from fixtures.sequences import hatch_style, moving_sequence  # noqa: E402
 
 SIZE = 384
 SCALE = 2

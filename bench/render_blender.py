@@ -13,8 +13,6 @@ import sys
 import tempfile
 from pathlib import Path
 
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="autostroke-render-"))
@@ -23,7 +21,7 @@ import bpy  # noqa: E402
 
 import autostroke_addon  # noqa: E402
 from core import Stroke  # noqa: E402
-from tests.blender_scene import draw_strokes, hatch_disk, make_scene  # noqa: E402
+from fixtures.blender_scene import draw_strokes, hatch_disk, make_scene  # noqa: E402
 
 OUT = ROOT / "bench" / "renders"
 

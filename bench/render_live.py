@@ -30,7 +30,7 @@ import mathutils  # noqa: E402
 import autostroke_addon  # noqa: E402
 from autostroke_addon import live  # noqa: E402
 from core import Stroke  # noqa: E402
-from tests.blender_scene import Artist, new_drawing  # noqa: E402
+from fixtures.blender_scene import Artist, new_drawing  # noqa: E402
 
 OUT = ROOT / "bench" / "renders"
 

@@ -37,7 +37,7 @@ def main(argv=None) -> None:
     print(f"core from {Path(core.__file__).parent}")
     import bench.bench_regions as br
     from core import Autocompleter, Reference
-    from tests.texture_scenes import all_cases, hatch_strokes
+    from fixtures.texture_scenes import all_cases, hatch_strokes
 
     tiles = []
     for case in all_cases():

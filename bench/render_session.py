@@ -18,7 +18,7 @@ sys.path.insert(0, str(ROOT))
 
 from bench.render_synthesis import OUT, contact_sheet, draw  # noqa: E402
 from core import Autocompleter, Reference, Stroke  # noqa: E402
-from tests.scenes import (hatch_row, line_stroke, ramp_scene, regions_scene,  # noqa: E402
+from fixtures.scenes import (hatch_row, line_stroke, ramp_scene, regions_scene,  # noqa: E402
                           sphere_scene)
 
 

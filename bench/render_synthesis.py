@@ -17,7 +17,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from core import Reference, synthesize_detailed  # noqa: E402
-from tests.scenes import disk, hatch_row, line_stroke  # noqa: E402
+from fixtures.scenes import disk, hatch_row, line_stroke  # noqa: E402
 
 OUT = ROOT / "bench" / "renders"
 SCALE = 3

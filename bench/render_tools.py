@@ -25,7 +25,7 @@ import autostroke_addon  # noqa: E402
 from autostroke_addon import gp_adapter as gpa  # noqa: E402
 from bench.render_blender import setup_render  # noqa: E402
 from bench.render_synthesis import contact_sheet  # noqa: E402
-from tests.blender_scene import draw_strokes, hatch_disk, make_scene  # noqa: E402
+from fixtures.blender_scene import draw_strokes, hatch_disk, make_scene  # noqa: E402
 
 OUT = ROOT / "bench" / "renders"
 

@@ -11,7 +11,7 @@ from autostroke_addon import gp_adapter as gpa  # noqa: E402
 from autostroke_addon import actions  # noqa: E402
 from autostroke_addon.live import preview_layer_name  # noqa: E402
 from autostroke_addon.reference_map import ReferenceMap, layer_to_world  # noqa: E402
-from tests.blender_scene import draw_strokes, hatch_disk, make_scene  # noqa: E402
+from fixtures.blender_scene import draw_strokes, hatch_disk, make_scene  # noqa: E402
 
 
 PREVIEW_LAYER = preview_layer_name("Lines")

@@ -9,7 +9,7 @@ import pytest
 from core import OnnxSegmenter, Reference
 from core.analysis import graph_segmentation, load_label_image, tangent_field
 from core.inference import axial_difference
-from tests.scenes import regions_scene, rings_scene
+from fixtures.scenes import regions_scene, rings_scene
 
 DATA = Path(__file__).parent / "data"
 

@@ -11,7 +11,7 @@ from core import FillParams
 from core.animation import (CarryCancelled, CarrySettings, Style, carry_chunk,
                             carry_to_frames, iter_carry, parse_boil)
 from core.sequence import ReferenceCache
-from tests.sequences import MOTIONS, hatch_style, measure_carry, moving_sequence
+from fixtures.sequences import MOTIONS, hatch_style, measure_carry, moving_sequence
 
 SHOTS = {}
 

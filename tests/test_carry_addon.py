@@ -13,8 +13,8 @@ bpy = pytest.importorskip("bpy")
 from autostroke_addon import actions, carry, live  # noqa: E402
 from autostroke_addon import gp_adapter as gpa  # noqa: E402
 from autostroke_addon.reference_map import ReferenceMap, layer_to_world  # noqa: E402
-from tests.blender_scene import Artist, new_drawing  # noqa: E402
-from tests.scenes import hatch_row, line_stroke  # noqa: E402
+from fixtures.blender_scene import Artist, new_drawing  # noqa: E402
+from fixtures.scenes import hatch_row, line_stroke  # noqa: E402
 
 SIZE = 256
 FRAMES = 10
@@ -26,7 +26,7 @@ def shot(bpy_clean, tmp_path):
     the cut-out (exemplar: a hatch on it, region: a scissors loop around it)."""
     import cv2
 
-    from tests.sequences import moving_sequence
+    from fixtures.sequences import moving_sequence
 
     seq = moving_sequence("object", n_frames=48, size=SIZE)     # the shot's pace
     seq.write_pngs(tmp_path, "plate_{:04d}.png")

@@ -18,7 +18,7 @@ import pytest
 from core.sequence import open_sequence
 from core.shotfiles import (TEMP_MARK, frame_path, frames_in, load_style, read_frame,
                             save_style, write_chunk, write_frame)
-from tests.sequences import hatch_style, moving_sequence
+from fixtures.sequences import hatch_style, moving_sequence
 
 ROOT = Path(__file__).resolve().parents[1]
 FRAMES = 24

@@ -22,8 +22,8 @@ bpy = pytest.importorskip("bpy")
 from autostroke_addon import actions, live  # noqa: E402
 from autostroke_addon import gp_adapter as gpa  # noqa: E402
 from autostroke_addon.live import ControllerError, preview_layer_name  # noqa: E402
-from tests.blender_scene import Artist, make_scene  # noqa: E402
-from tests.scenes import line_stroke  # noqa: E402
+from fixtures.blender_scene import Artist, make_scene  # noqa: E402
+from fixtures.scenes import line_stroke  # noqa: E402
 
 LAYERS = ("Lines", "B")
 FRAMES = (1, 5, 9)

@@ -6,7 +6,7 @@ import pytest
 from core import Reference, Stroke
 from core.grouping import (MAX_EXEMPLAR, SHAPE_THRESHOLD, frechet_distances, group_exemplar,
                            normalised_shape)
-from tests.scenes import hatch_row, line_stroke, regions_scene
+from fixtures.scenes import hatch_row, line_stroke, regions_scene
 
 
 def shape_distance(a: Stroke, b: Stroke) -> float:

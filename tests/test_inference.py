@@ -6,7 +6,7 @@ import pytest
 from core import Autocompleter, FillParams, Reference
 from core.inference import (axial_difference, axial_mean, axial_spread, choose_density,
                             infer_density, infer_orientation, nearest_spacings, radius_map)
-from tests.scenes import line_stroke, ramp_scene, rings_scene
+from fixtures.scenes import line_stroke, ramp_scene, rings_scene
 
 RINGS = Reference.from_array(rings_scene())
 

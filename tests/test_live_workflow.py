@@ -16,8 +16,8 @@ bpy = pytest.importorskip("bpy")
 from autostroke_addon import actions, live  # noqa: E402
 from autostroke_addon import gp_adapter as gpa  # noqa: E402
 from autostroke_addon.live import ControllerError, preview_layer_name  # noqa: E402
-from tests.blender_scene import Artist, hatch_disk, make_scene, reopen  # noqa: E402
-from tests.scenes import hatch_row, line_stroke  # noqa: E402
+from fixtures.blender_scene import Artist, hatch_disk, make_scene, reopen  # noqa: E402
+from fixtures.scenes import hatch_row, line_stroke  # noqa: E402
 
 
 @pytest.fixture()
@@ -207,7 +207,7 @@ def test_6_erasing_some_exemplar_strokes_suggests_from_the_rest(artist):
 # ---- 7. a file that is not an image ------------------------------------------------------------
 
 def test_7_a_file_that_is_not_an_image_is_refused_and_adds_nothing(bpy_clean, tmp_path):
-    from tests.blender_scene import new_drawing
+    from fixtures.blender_scene import new_drawing
 
     obj, _ = new_drawing(bpy)
     fake = tmp_path / "notes.png"
@@ -274,7 +274,7 @@ def test_8_suggestions_lie_on_the_drawing_plane_over_the_pixels_seen(scene):
 def test_8_a_reference_from_file_faces_a_rotated_drawing(bpy_clean, tmp_path):
     import cv2
 
-    from tests.blender_scene import new_drawing
+    from fixtures.blender_scene import new_drawing
 
     obj, _ = new_drawing(bpy)
     obj.rotation_euler = (0.2, 0.0, 0.6)
@@ -295,7 +295,7 @@ def test_8_a_reference_from_file_faces_a_rotated_drawing(bpy_clean, tmp_path):
 def test_9_the_first_analysis_runs_on_the_worker_and_esc_cancels_it(bpy_clean, tmp_path):
     import cv2
 
-    from tests.blender_scene import new_drawing
+    from fixtures.blender_scene import new_drawing
 
     big = np.full((3000, 4000, 3), 200, np.uint8)
     cv2.circle(big, (2000, 1500), 900, (40, 60, 200), -1)
@@ -414,7 +414,7 @@ def test_14_actions_grey_out_without_a_suggestion(scene):
 def test_14_the_preview_colour_contrasts_with_the_reference(bpy_clean, tmp_path):
     import cv2
 
-    from tests.blender_scene import new_drawing
+    from fixtures.blender_scene import new_drawing
 
     warm = np.full((128, 128, 3), (30, 120, 240), np.uint8)      # orange (BGR)
     cv2.circle(warm, (64, 64), 40, (20, 90, 200), -1)
@@ -482,8 +482,8 @@ def test_an_image_sequence_reference_follows_the_frame(bpy_clean, tmp_path):
     import cv2
 
     from autostroke_addon.reference_map import ReferenceMap, layer_to_world
-    from tests.blender_scene import new_drawing
-    from tests.scenes import disk
+    from fixtures.blender_scene import new_drawing
+    from fixtures.scenes import disk
 
     shape = (192, 256)
     centres = {f: (70 + 12 * (f - 1), 96) for f in range(1, 11)}

@@ -8,7 +8,7 @@ from core.matching import (MISSING_NEIGHBOUR_COST, TIE_TOLERANCE, best_matches,
 from core.neighbourhood import (candidate_sites, nearest_in_quadrants, neighbour_offsets,
                                 quadrant_neighbours, select_quadrants)
 from core.stroke import stroke_summaries
-from tests.scenes import disk, hatch_row, line_stroke
+from fixtures.scenes import disk, hatch_row, line_stroke
 
 
 def test_quadrants_are_taken_in_the_rotated_local_frame():

@@ -3,7 +3,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from core.poisson import poisson_disk
-from tests.scenes import disk
+from fixtures.scenes import disk
 
 
 def min_pair_ratio(points, dist_at):

@@ -7,7 +7,7 @@ import pytest
 from core import Reference
 from core.region import (check_mask, colour_region, combine_regions, expand_region,
                          label_region, nearest_component, scissors_path, scissors_region)
-from tests.scenes import disk, hatch_row, regions_scene
+from fixtures.scenes import disk, hatch_row, regions_scene
 
 
 @pytest.fixture(scope="module")
@@ -95,12 +95,12 @@ def test_label_region_is_the_label():
 # ---- texture: two materials of one colour, and the region's scale -------------------
 
 def brick_in_gravel():
-    from tests.texture_scenes import collage_cases
+    from fixtures.texture_scenes import collage_cases
     return next(c for c in collage_cases() if c.name == "blob brick in gravel")
 
 
 def middle_out_hatch(shape, ref, count):
-    from tests.texture_scenes import hatch_strokes
+    from fixtures.texture_scenes import hatch_strokes
     return hatch_strokes(shape, ref.lightness)[:count]
 
 
@@ -124,7 +124,7 @@ def test_two_touching_textures_of_one_colour_separate(monkeypatch):
 
 
 def test_one_colour_is_not_split_by_its_own_texture():
-    from tests.texture_scenes import one_material_cases
+    from fixtures.texture_scenes import one_material_cases
     case = next(c for c in one_material_cases() if c.name.startswith("gravel (red)"))
     ref = Reference.from_array((case.image * 255).astype(np.uint8))
     shape = case.shapes[0]

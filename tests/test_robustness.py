@@ -14,7 +14,7 @@ from core.poisson import poisson_disk
 from core.reference import clamp_to_image
 from core.synthesis import estimated_strokes, synthesize_detailed
 from tests.robust_checks import centroids_in, covered_depth, is_sentence
-from tests.scenes import hatch_row
+from fixtures.scenes import hatch_row
 
 GREY = Reference.from_array(np.full((256, 256, 3), 200, np.uint8))
 SMALL_GREY = Reference.from_array(np.full((96, 96, 3), 200, np.uint8))

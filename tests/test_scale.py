@@ -8,7 +8,7 @@ import pytest
 
 import core.reference as reference_module
 from core import Autocompleter, Reference
-from tests.scenes import hatch_row, line_stroke
+from fixtures.scenes import hatch_row, line_stroke
 
 
 def square_reference(size: int = 600, shade: int = 0) -> Reference:
@@ -132,7 +132,7 @@ def test_rebuild_leaves_the_garbage_collector_as_it_found_it(collecting):
 def test_a_fill_at_the_stroke_limit_keeps_the_fine_voronoi_grid(monkeypatch):
     import core.synthesis as synthesis_module
     from core import synthesize_detailed
-    from tests.scenes import hatch_disk_scene
+    from fixtures.scenes import hatch_disk_scene
     steps = []
     real = synthesis_module.VoronoiRaster
 

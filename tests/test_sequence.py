@@ -6,7 +6,7 @@ import pytest
 
 from core.sequence import (ImageSequence, MovieSequence, ReferenceCache, open_sequence,
                            reference_bytes, reference_from_pixels)
-from tests.sequences import moving_sequence
+from fixtures.sequences import moving_sequence
 
 
 @pytest.fixture(scope="module")

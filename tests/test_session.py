@@ -10,7 +10,7 @@ from core.inference import axial_difference
 from core.reference import sample_nearest
 from core.region import FAR_COLOUR, colour_distance, scissors_region
 from core.session import srgb_to_linear
-from tests.scenes import (disk, hatch_row, line_stroke, ramp_scene, regions_scene,
+from fixtures.scenes import (disk, hatch_row, line_stroke, ramp_scene, regions_scene,
                           sphere_scene)
 
 DATA = Path(__file__).parent / "data"

@@ -3,7 +3,7 @@ import pytest
 
 from core import Stroke, transform_stroke
 from core.stroke import rebuild_strokes, stroke_summaries
-from tests.scenes import line_stroke
+from fixtures.scenes import line_stroke
 
 
 def test_centroid_is_mean_and_direction_is_mean_vector_from_first_point():

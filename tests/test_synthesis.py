@@ -8,7 +8,7 @@ import pytest
 from core import Reference, Stroke, synthesize, synthesize_detailed
 from core.reference import sample_nearest
 from core.stroke import stroke_summaries
-from tests.scenes import (angle_error, coverage, disk, hatch_row, line_stroke,
+from fixtures.scenes import (angle_error, coverage, disk, hatch_row, line_stroke,
                           nearest_spacing)
 
 DATA = Path(__file__).parent / "data"

@@ -6,7 +6,7 @@ import pytest
 
 from core import Reference, synthesize_detailed
 from core.synthesis import ExemplarContext, StartingStrokes
-from tests.scenes import disk, hatch_row, line_stroke, nearest_spacing
+from fixtures.scenes import disk, hatch_row, line_stroke, nearest_spacing
 
 H = W = 256
 SPACING = 8.0

@@ -57,7 +57,7 @@ def test_a_fork_after_a_synthesis_does_not_hang():
         sys.path.insert(0, %r)
         import numpy as np
         from core import Reference, synthesize
-        from tests.scenes import hatch_row
+        from fixtures.scenes import hatch_row
         ref = Reference.from_array(np.full((96, 96, 3), 200, np.uint8))
         region = np.zeros((96, 96), bool); region[10:80, 10:80] = True
         hatch = hatch_row((30, 30), 0.7, 5, 6.0, 8)
