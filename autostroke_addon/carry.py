@@ -27,7 +27,8 @@ import numpy as np
 
 from . import gp_adapter as gpa
 from ._core import CancelToken, Cancelled, animation, shotfiles
-from .live import ControllerError, Placement
+from .live import ControllerError
+from .worker_session import Placement
 from .reference_map import (fitted, frame_path, image_file, image_of, image_user_of,
                             read_fitted, sequence_frame)
 from .strokes import stroke_buffer

@@ -1,7 +1,9 @@
 """The one module that reads and writes Grease Pencil v3 drawings, in bulk numpy buffers.
 
-Nothing else in the add-on touches ``drawing.attributes``, layers' keyframes or the
-preview layers.  Reads take every attribute with ``foreach_get``; writes append strokes with
+Nothing else in the add-on reads or writes a drawing's strokes (``drawing.attributes``,
+``add_strokes``, ``remove_strokes``); the live state (``live.py``), the carry (``carry.py``)
+and the views (``views.py``) create layers and keyframes, and come here for their strokes.
+Reads take every attribute with ``foreach_get``; writes append strokes with
 ``add_strokes`` and fill every attribute with ``foreach_set``.  Traps handled here: new
 points get radius and opacity 0 unless written, ``remove_strokes(indices=[])`` removes
 everything, a missing ``.selection`` attribute means every stroke is selected, attribute

@@ -50,7 +50,7 @@ from .worker_session import (Placement, SuggestionResult, WorkerSession, contour
 __all__ = ["ControllerError", "Controller", "Record", "Pending", "PREVIEW_PREFIX",
            "VIEW_PREFIX", "controller_for", "existing_controller", "close_all",
            "mark_dirty", "mark_all_stale", "all_controllers", "preview_layer_name", "is_helper_layer",
-           "WATCHING", "RECENT_SUGGESTIONS"]
+           "bpy_abspath", "WATCHING", "RECENT_SUGGESTIONS"]
 
 PREVIEW_PREFIX = "Autostroke Preview: "
 """Each drawing layer's suggestions live in a layer named this plus the layer's name."""

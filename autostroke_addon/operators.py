@@ -86,7 +86,7 @@ class AUTOSTROKE_OT_set_reference(_GPOperator, bpy.types.Operator):
         return {"RUNNING_MODAL"}
 
     def execute(self, context):
-        def go():
+        def set_reference():
             obj = actions.gp_object(context)
             ref = None
             if self.object_name:
@@ -94,7 +94,7 @@ class AUTOSTROKE_OT_set_reference(_GPOperator, bpy.types.Operator):
                 if ref is None:
                     raise ControllerError(f"There is no object named {self.object_name!r}.")
             return actions.set_reference(obj, filepath=self.filepath, reference=ref)
-        ref = self.run(go)
+        ref = self.run(set_reference)
         if ref is None:
             return {"CANCELLED"}
         self.report({"INFO"}, f"Reference: {ref.name}")
@@ -163,14 +163,14 @@ class AUTOSTROKE_OT_regenerate(_PendingOperator, bpy.types.Operator):
     bl_label = "Regenerate"
 
     def execute(self, context):
-        def go():
+        def regenerate_with_panel_values():
             obj = context.active_object
             s = obj.autostroke
             return actions.regenerate(obj, _frame(context), spacing=s.spacing,
                                       lightness_coeff=s.lightness_coeff,
                                       gradient_coeff=s.gradient_coeff,
                                       follow_flow=s.follow_flow)
-        n = self.run(go)
+        n = self.run(regenerate_with_panel_values)
         if n is None:
             return {"CANCELLED"}
         if n >= 0:
@@ -472,10 +472,10 @@ class AUTOSTROKE_OT_autocomplete(_GPOperator, bpy.types.Operator):
 
     def execute(self, context):
         # without a window (headless) one watch step, results written, is all a call can do
-        def go():
+        def one_watch_step():
             obj = actions.gp_object(context)
             return actions.watch_step(obj, _frame(context), wait=True) or True
-        return {"CANCELLED"} if self.run(go) is None else {"FINISHED"}
+        return {"CANCELLED"} if self.run(one_watch_step) is None else {"FINISHED"}
 
     def invoke(self, context, event):
         obj = context.active_object

@@ -35,7 +35,9 @@ os.environ.setdefault("BLENDER_USER_RESOURCES", tempfile.mkdtemp(prefix="autostr
 import bpy  # noqa: E402
 
 import autostroke_addon  # noqa: E402
+from autostroke_addon import gp_adapter as gpa  # noqa: E402
 from autostroke_addon import live  # noqa: E402
+from autostroke_addon.reference_map import image_of  # noqa: E402
 from bench.machine import peak_rss_mb, write_results  # noqa: E402
 from fixtures.blender_scene import Artist, new_drawing  # noqa: E402
 from fixtures.scenes import hatch_row, line_stroke  # noqa: E402
@@ -83,7 +85,7 @@ def reference_scene(tmp: Path, width: int, height: int, box, name: str):
     bpy.ops.wm.read_factory_settings(use_empty=True)
     obj, layer = new_drawing(bpy, materials=("Ink",))
     bpy.ops.autostroke.set_reference(filepath=str(path))
-    image = live.image_of(obj.autostroke.reference)
+    image = image_of(obj.autostroke.reference)
     assert image.size[0] == width                  # loaded, as when shown in the viewport
     return obj, layer
 
@@ -143,7 +145,7 @@ def case_suggest(tmp: Path, target: int) -> tuple[dict, object, TimedArtist]:
         cores.append(record.pending.suggestion.timings.get("total", 0.0))
         if r + 1 < REPEATS:          # take the stroke away so the next repeat is the same
             drawing = artist.layer().frames[0].drawing
-            live.gpa.remove_strokes(drawing, [live.gpa.stroke_count(drawing) - 1])
+            gpa.remove_strokes(drawing, [gpa.stroke_count(drawing) - 1])
             bpy.context.view_layer.update()
             artist.wait_for_worker()
     out = {"case": f"suggest ~{target:,} on a layer of 5,000", "suggested_strokes":

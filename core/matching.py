@@ -96,12 +96,12 @@ def match_costs(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     within a fraction of a percent of the Hungarian optimum (``tests/test_neighbourhood.py``
     measures it against ``scipy.optimize.linear_sum_assignment``).
     """
-    l = ex_valid.shape[1]
+    n_slots = ex_valid.shape[1]
     part, out_norm, miss = _pair_costs(out_u, out_valid, ex_u, ex_valid)
     cost = _summed(_cheapest(part, out_norm, miss))                          # (N, K)
     match = _cheapest_slots(part.transpose(0, 1, 3, 2), out_norm[:, None],
                             out_valid[:, None], miss[:, None])               # (N, K, J)
-    clash = _clashes(match, l)
+    clash = _clashes(match, n_slots)
     if clash.any():
         ni, ki = np.nonzero(clash)
         sub = _pair_block(part, ni, ki).transpose(1, 2, 0) + out_norm[ni, :, None]
@@ -114,14 +114,8 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each output, the exemplar stroke with the lowest matching cost plus ``extra``.
 
-    The same answer as taking the argmin of :func:`match_costs` + ``extra`` over exemplar
-    strokes, up to pairs within :data:`TIE_TOLERANCE` of each other, with far less work.
-    Every neighbour at its cheapest exemplar neighbour, with collisions ignored, gives a
-    lower bound on each pair's cost that is exact where nothing collides.  Each output takes the pair with the lowest bound; if its neighbours do not
-    collide there, it costs no more than any other pair's bound, hence no more than any
-    other pair's cost, and the choice is final.  Only the few outputs whose choice collides
-    settle it greedily, then examine the other pairs whose bound, raised for their own
-    collisions (:func:`_collision_bound`), is clearly lower than that.
+    The same answer as the argmin of :func:`match_costs` + ``extra`` over exemplar strokes,
+    up to pairs within :data:`TIE_TOLERANCE` of each other, with far less work.
 
     Parameters
     ----------
@@ -134,16 +128,30 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     best : (N,) int array, index of the chosen exemplar stroke
     cost : (N,) float array, its matching cost (without ``extra``)
     match : (N, J) int array, exemplar slot matched to each output neighbour (L: none)
+
+    Notes
+    -----
+    Every output neighbour at its cheapest exemplar neighbour, collisions ignored, gives a
+    lower bound on each pair's cost that is exact where nothing collides.  Each output
+    takes the pair with the lowest bound; if its neighbours do not collide there, it costs
+    no more than any other pair's bound, hence no more than any other pair's cost, and the
+    choice is final.  Only the few outputs whose choice collides settle it greedily, then
+    examine the other pairs whose bound, raised for their own collisions
+    (:func:`_collision_bound`), is clearly lower than that.
+
+    References
+    ----------
+    The paper, "Stroke Synthesis" (the neighbourhood similarity and its matching step).
     """
     n, j = out_valid.shape
-    k, l = ex_valid.shape
+    k, n_slots = ex_valid.shape
     part, out_norm, miss = _pair_costs(out_u, out_valid, ex_u, ex_valid)
     bound = _summed(_cheapest(part, out_norm, miss))                        # (N, K)
     total = bound if extra is None else bound + extra
     best = total.argmin(axis=1)
     cost = bound[np.arange(n), best]
     match = _cheapest_slots(_pair_block(part, np.arange(n), best), out_norm, out_valid, miss)
-    rows = np.nonzero(_clashes(match[:, None, :], l)[:, 0])[0]
+    rows = np.nonzero(_clashes(match[:, None, :], n_slots)[:, 0])[0]
     if len(rows) == 0:
         return best, cost, match
     # settle the colliding choices, then look at the pairs that could still beat them:
@@ -170,7 +178,7 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     ci = rows[pi]
     c_match = _cheapest_slots(_pair_block(part, ci, ki), out_norm[ci], out_valid[ci], miss[ci])
     c_cost = bound[ci, ki]
-    clash = _clashes(c_match[:, None, :], l)[:, 0]
+    clash = _clashes(c_match[:, None, :], n_slots)[:, 0]
     if clash.any():
         si = ci[clash]
         sub = _pair_block(part, si, ki[clash]).transpose(1, 2, 0) + out_norm[si, :, None]
@@ -208,12 +216,12 @@ def _collision_bound(part: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarr
     -------
     (P, K) float array
     """
-    l = part.shape[0]
+    n_slots = part.shape[0]
     sq = part + out_norm[:, :, None]
     first = sq[0].copy()                                                     # (P, J, K)
     second = np.full_like(first, np.inf)
     slot = np.zeros(first.shape, np.int8)
-    for col in range(1, l):
+    for col in range(1, n_slots):
         value = sq[col]
         better = value < first
         np.minimum(second, np.where(better, first, value), out=second)
@@ -223,7 +231,7 @@ def _collision_bound(part: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarr
     matched = ~(first > cap) & out_valid[:, :, None]
     gain = np.where(matched, np.minimum(second, cap) - np.maximum(first, 0.0), 0.0)
     raised = bound + gain.sum(axis=1)
-    for col in range(l):
+    for col in range(n_slots):
         raised -= np.where(matched & (slot == col), gain, 0.0).max(axis=1)
     return raised
 
@@ -272,8 +280,8 @@ def _cheapest_slots(block: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarr
 
 
 # OpenBLAS runs a product on one thread only when M * N * K is at most this; above it, it
-# wakes a second thread that competes with the correction term's worker for the second
-# core (the whole synthesis ran 10% slower for it on the 2-core development machine).
+# wakes a second thread that would compete with the correction term's worker for the
+# second core, so the products are split into blocks below it.
 _SINGLE_THREAD_PRODUCT = 65536 * 4
 
 
@@ -294,32 +302,32 @@ def _pair_costs(out_u, out_valid, ex_u, ex_valid):
     miss : (N, J) float32 array, :func:`missing_costs`
     """
     n, j, _ = out_u.shape
-    k, l, _ = ex_u.shape
+    k, n_slots, _ = ex_u.shape
     miss = missing_costs(out_u, out_valid).astype(np.float32)
     # float32 halves the memory traffic of the largest array of an iteration; offsets are
     # O(1), so single precision loses nothing that matters.  1e30, not inf, for an invalid
     # slot: a BLAS kernel need not keep inf intact.
     ex32 = ex_u.astype(np.float32)
-    right = np.empty((l, 5, k), np.float32)
+    right = np.empty((n_slots, 5, k), np.float32)
     right[:, :4] = -2.0 * ex32.transpose(1, 2, 0)
     right[:, 4] = np.where(ex_valid.T, (ex32 ** 2).sum(axis=2).T, np.float32(1e30))
     left = np.ones((n * j, 5), np.float32)
     left[:, :4] = out_u.reshape(n * j, 4)
     out_norm = np.einsum("ij,ij->i", left[:, :4], left[:, :4]).reshape(n, j)
-    part = np.empty((l, n * j, k), np.float32)
+    part = np.empty((n_slots, n * j, k), np.float32)
     step = max(_SINGLE_THREAD_PRODUCT // (5 * k), 1)
-    for slot in range(l):
+    for slot in range(n_slots):
         for start in range(0, n * j, step):
             np.matmul(left[start:start + step], right[slot], out=part[slot, start:start + step])
-    return part.reshape(l, n, j, k), out_norm, miss
+    return part.reshape(n_slots, n, j, k), out_norm, miss
 
 
 def _pair_block(part: np.ndarray, rows: np.ndarray, ks: np.ndarray) -> np.ndarray:
     """(L, P, J) bracket of output ``rows[p]`` against exemplar stroke ``ks[p]``."""
-    l, n, j, k = part.shape
+    n_slots, n, j, k = part.shape
     # one flat gather: several times faster than fancy indexing on two separated axes
     flat = (rows[:, None] * j + np.arange(j)) * k + ks[:, None]            # (P, J)
-    return np.take(part.reshape(l, n * j * k), flat, axis=1)
+    return np.take(part.reshape(n_slots, n * j * k), flat, axis=1)
 
 
 def _clashes(match: np.ndarray, unmatched: int) -> np.ndarray:
@@ -347,14 +355,14 @@ def _greedy_assign(sq: np.ndarray, row_valid: np.ndarray,
     -------
     match : (P, J) int array, L for unmatched; cost : (P,) float array
     """
-    p, j, l = sq.shape
+    p, j, n_slots = sq.shape
     work = np.where(row_valid[:, :, None] & (sq < miss[:, :, None]), sq, np.float32(np.inf))
-    match = np.full((p, j), l, np.int64)
+    match = np.full((p, j), n_slots, np.int64)
     cost = miss.sum(axis=1, dtype=np.float64)
     rows = np.arange(p)
     for _ in range(j):
-        flat = work.reshape(p, j * l).argmin(axis=1)
-        r, c = np.divmod(flat, l)
+        flat = work.reshape(p, j * n_slots).argmin(axis=1)
+        r, c = np.divmod(flat, n_slots)
         value = work[rows, r, c]
         ok = np.isfinite(value)
         if not ok.any():

@@ -12,7 +12,8 @@ bpy = pytest.importorskip("bpy")
 
 from autostroke_addon import actions, carry, live  # noqa: E402
 from autostroke_addon import gp_adapter as gpa  # noqa: E402
-from autostroke_addon.reference_map import ReferenceMap, layer_to_world  # noqa: E402
+from autostroke_addon.reference_map import (ReferenceMap, image_of, image_user_of,  # noqa: E402
+                                            layer_to_world)
 from fixtures.blender_scene import Artist, new_drawing  # noqa: E402
 from fixtures.scenes import hatch_row, line_stroke  # noqa: E402
 
@@ -33,8 +34,8 @@ def shot(bpy_clean, tmp_path):
     obj, layer = new_drawing(bpy)
     assert bpy.ops.autostroke.set_reference(
         filepath=str(tmp_path / "plate_0001.png")) == {"FINISHED"}
-    live.image_of(obj.autostroke.reference).source = "SEQUENCE"
-    live.image_user_of(obj.autostroke.reference).frame_duration = 48
+    image_of(obj.autostroke.reference).source = "SEQUENCE"
+    image_user_of(obj.autostroke.reference).frame_duration = 48
     artist = Artist(bpy, obj).start()
     mask = seq.mask(1)
     ys, xs = np.nonzero(mask)

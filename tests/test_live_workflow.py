@@ -16,6 +16,7 @@ bpy = pytest.importorskip("bpy")
 from autostroke_addon import actions, live  # noqa: E402
 from autostroke_addon import gp_adapter as gpa  # noqa: E402
 from autostroke_addon.live import ControllerError, preview_layer_name  # noqa: E402
+from autostroke_addon.reference_map import image_of, image_user_of  # noqa: E402
 from fixtures.blender_scene import Artist, hatch_disk, make_scene, reopen  # noqa: E402
 from fixtures.scenes import hatch_row, line_stroke  # noqa: E402
 
@@ -494,9 +495,9 @@ def test_an_image_sequence_reference_follows_the_frame(bpy_clean, tmp_path):
     obj, layer = new_drawing(bpy)
     assert bpy.ops.autostroke.set_reference(
         filepath=str(tmp_path / "plate_0001.png")) == {"FINISHED"}
-    image = live.image_of(obj.autostroke.reference)
+    image = image_of(obj.autostroke.reference)
     image.source = "SEQUENCE"
-    live.image_user_of(obj.autostroke.reference).frame_duration = 10
+    image_user_of(obj.autostroke.reference).frame_duration = 10
     artist = Artist(bpy, obj).start()
     mapping = ReferenceMap.from_object(obj.autostroke.reference)
 
