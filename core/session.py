@@ -112,15 +112,22 @@ def auto_colour(strokes: Sequence[Stroke], reference: Reference) -> list[Stroke]
 class Autocompleter:
     """An autocomplete session over one reference (one layer and frame of a drawing).
 
+    After each of the artist's strokes, :meth:`add_stroke` looks for a repetition among
+    the recent strokes, infers the region, spacing and orientation they imply and fills
+    the region in their style; the artist then accepts (all or some), rejects, keeps
+    drawing, or edits the guess (:meth:`regenerate`, :meth:`edit_region`,
+    :meth:`expand_region`, :meth:`set_region`, :meth:`bend_orientation`).
+
     Parameters
     ----------
     reference : Reference
-    iterations : int
-        EM iterations of each synthesis.
-    seed : int
-        Base seed; every suggestion is deterministic for the same history.
-    auto_colour : bool
-        Colour suggested strokes from the reference under them.
+        The image under the drawing; stroke points are in its pixels (x right, y down).
+    iterations : int, default 15
+        EM iterations of each synthesis, 0 to :data:`core.limits.MAX_ITERATIONS`.
+    seed : int, default 0
+        Base seed, >= 0; every suggestion is deterministic for the same history.
+    auto_colour : bool, default False
+        Colour suggested strokes from the reference under them (linear RGB per point).
 
     Attributes
     ----------
@@ -130,6 +137,34 @@ class Autocompleter:
         Per history stroke, True for accepted suggestions.
     suggestion : Suggestion or None
         The pending suggestion.
+
+    See Also
+    --------
+    core.synthesize : the fill alone, with every property given.
+
+    References
+    ----------
+    The paper: "User Interface" > "Autocomplete" and "Interactive Editing" (the session and
+    its edits); "Our Approach" > "Inference" (exemplar, region, density and orientation
+    from the recent strokes); "Stroke Synthesis" (the fill).
+
+    Examples
+    --------
+    Four short strokes, one spacing apart, over a flat grey image: the fourth finds the
+    repetition and the rest of the image is offered in the same style.
+
+    >>> import numpy as np
+    >>> from core import Autocompleter, Reference, Stroke
+    >>> ac = Autocompleter(Reference(np.full((96, 96, 3), 0.8, np.float32)))
+    >>> for x in (20.0, 26.0, 32.0, 38.0):
+    ...     sug = ac.add_stroke(Stroke([[x, 20.0], [x + 4, 30.0]]))
+    >>> sug.params.spacing, sug.density.model
+    (6.0, 'uniform')
+    >>> len(sug.strokes) > 100
+    True
+    >>> accepted = ac.accept()          # or accept([indices]) / reject()
+    >>> ac.suggestion is None, sum(ac.autocompleted) == len(accepted)
+    (True, True)
     """
 
     def __init__(self, reference: Reference, *, iterations: int = 15, seed: int = 0,
@@ -151,9 +186,22 @@ class Autocompleter:
     def add_stroke(self, stroke: Stroke) -> Suggestion | None:
         """Record a finished stroke of the artist's and look for a repetition.
 
-        Returns the new suggestion, or None when the recent strokes do not repeat (fewer
-        than two similar strokes, a stroke whose centre is off the reference, or a region
-        that comes out empty).  Any earlier suggestion is replaced either way.
+        Parameters
+        ----------
+        stroke : Stroke
+            The finished stroke, points in reference pixels; it must touch the reference.
+
+        Returns
+        -------
+        Suggestion or None
+            The new suggestion, or None when the recent strokes do not repeat (fewer than
+            two similar strokes, a stroke whose centre is off the reference, or a region
+            that comes out empty).  Any earlier suggestion is replaced either way.
+
+        Raises
+        ------
+        ValueError
+            If ``stroke`` is not a :class:`Stroke` or lies wholly off the reference.
 
         Atomic: if anything raises (a refused stroke, or an interruption), the history and
         the pending suggestion are exactly as before, so a caller may simply retry.
@@ -232,7 +280,15 @@ class Autocompleter:
     def accept(self, indices: Sequence[int] | None = None) -> list[int]:
         """Move all (or the given) suggested strokes into the history as autocompleted.
 
-        Returns the history indices of the accepted strokes.  The suggestion is cleared.
+        Parameters
+        ----------
+        indices : sequence of int, optional
+            Positions in the suggestion's ``strokes`` (a lasso'd part); all when omitted.
+
+        Returns
+        -------
+        list of int
+            The history indices of the accepted strokes.  The suggestion is cleared.
         """
         sug = self._need_suggestion("accept")
         chosen = range(len(sug.strokes)) if indices is None else self._check_indices(
