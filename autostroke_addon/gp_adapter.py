@@ -205,45 +205,48 @@ def _attribute(drawing, name: str, data_type: str, domain: str):
 def append_strokes(drawing, buffer: StrokeBuffer) -> np.ndarray:
     """Add ``buffer``'s strokes at the end of ``drawing``, every attribute written.
 
-    Attributes the drawing has and the buffer lacks get Blender's defaults (not the zeros
-    ``add_strokes`` leaves).  Returns the indices of the new strokes.
+    Attributes the buffer has are written for the new strokes.  Of those the drawing has
+    and the buffer lacks, ``radius`` and ``opacity`` get Blender's drawing defaults (not
+    the zeros ``add_strokes`` leaves); every other one keeps what ``add_strokes`` gives
+    new strokes (a poly ``curve_type``, not the zero that means Catmull-Rom).  Returns the
+    indices of the new strokes.
     """
     n_old_pts = len(drawing.attributes["position"].data) if "position" in drawing.attributes \
         else 0
     n_old_curves = len(drawing.curve_offsets) - 1
     if buffer.count == 0:
         return np.zeros(0, np.int64)
-    # read what exists first: attribute references die when the drawing grows
-    existing = {}
-    for attr in drawing.attributes:
-        if attr.name == ".selection" or attr.data_type not in _TYPES:
-            continue
-        if attr.domain in ("POINT", "CURVE"):
-            n = n_old_pts if attr.domain == "POINT" else n_old_curves
-            existing[(attr.name, attr.domain)] = (attr.data_type, _get(attr, n))
-    drawing.add_strokes([int(s) for s in buffer.sizes])
+    wanted = {"POINT": set(buffer.point), "CURVE": set(buffer.curve)}
     n_pts, n_curves = n_old_pts + int(buffer.offsets[-1]), n_old_curves + buffer.count
-    for domain, values, old_n, new_n in (("POINT", buffer.point, n_old_pts, n_pts),
-                                         ("CURVE", buffer.curve, n_old_curves, n_curves)):
-        names = {name for (name, dom) in existing if dom == domain} | set(values)
-        for name in names:
-            if name in values:
-                data_type, new = values[name]
-            else:
-                data_type = existing[(name, domain)][0]
-                default = _DEFAULTS.get(name, 0)
-                comps = _TYPES[data_type][2]
-                new = np.broadcast_to(np.asarray(default, _TYPES[data_type][1]),
-                                      (new_n - old_n,) + ((comps,) if comps > 1 else ()))
+    sizes = {"POINT": (n_old_pts, n_pts), "CURVE": (n_old_curves, n_curves)}
+    # read what will be rewritten first (attribute references die when the drawing grows),
+    # straight into the grown arrays: one copy of the old values, not two
+    grown = {}
+    for attr in drawing.attributes:
+        if attr.name == ".selection" or attr.data_type not in _TYPES \
+                or attr.domain not in wanted:
+            continue
+        if attr.name in wanted[attr.domain] or attr.name in _DEFAULTS:
+            prop, dtype, comps = _TYPES[attr.data_type]
+            old_n, new_n = sizes[attr.domain]
+            full = np.empty(new_n * comps, dtype)
+            if old_n:
+                attr.data.foreach_get(prop, full[:old_n * comps])
+            grown[(attr.name, attr.domain)] = (attr.data_type, full)
+    drawing.add_strokes(buffer.sizes.tolist())
+    for domain, values in (("POINT", buffer.point), ("CURVE", buffer.curve)):
+        old_n, new_n = sizes[domain]
+        for name in {name for (name, dom) in grown if dom == domain} | set(values):
+            data_type, value = values[name] if name in values else \
+                (grown[(name, domain)][0], _DEFAULTS[name])
             prop, dtype, comps = _TYPES[data_type]
-            full = np.empty((new_n, comps) if comps > 1 else (new_n,), dtype)
-            if (name, domain) in existing:
-                full[:old_n] = existing[(name, domain)][1]
-            else:
-                default = _DEFAULTS.get(name, 0)
-                full[:old_n] = default
-            full[old_n:] = new
-            _attribute(drawing, name, data_type, domain).data.foreach_set(prop, full.ravel())
+            if (name, domain) in grown:
+                full = grown[(name, domain)][1]
+            else:                        # new to the drawing: the old strokes get defaults
+                full = np.empty(new_n * comps, dtype)
+                full.reshape(new_n, comps)[:old_n] = _DEFAULTS.get(name, 0)
+            full.reshape(new_n, comps)[old_n:] = np.reshape(value, (-1, comps))
+            _attribute(drawing, name, data_type, domain).data.foreach_set(prop, full)
     drawing.tag_positions_changed()
     return np.arange(n_old_curves, n_curves)
 

@@ -188,6 +188,44 @@ def case_accept(obj, artist: TimedArtist) -> dict:
     return out
 
 
+def case_big_layer(tmp: Path, old: int = 100_000, target: int = 50_000) -> list[dict]:
+    """A layer of ``old`` strokes: idle ticks, then ~``target`` suggested and accepted."""
+    size = 1600
+    obj, layer = reference_scene(tmp, size, size, (20, 20, size - 20, size - 20), "big_layer")
+    rng = np.random.default_rng(0)
+    strokes = [line_stroke(rng.uniform(2, 15, 2), rng.uniform(0, 3), 1.5, 4)
+               for _ in range(old)]
+    artist = TimedArtist(obj).start()
+    artist.draw(strokes)
+    artist.wait_for_worker()
+    artist.ticks = []
+    for _ in range(50):
+        artist.timed_tick()
+    idle = {"case": f"idle tick, layer of {old:,}", "strokes_on_layer": old}
+    idle.update(summary(artist.ticks))
+    spacing = float(np.sqrt((size - 40) ** 2 / (1.32 * target)))
+    for stroke in hatch_row((size * 0.3, size * 0.25), np.pi / 4, 6, spacing, 1.6 * spacing):
+        artist.stroke(stroke)
+    artist.wait_for_worker(timeout=600)
+    n = artist.suggested()
+    bpy.context.view_layer.update()                # the redraw after the preview was written
+    artist.ticks = []
+    t0 = time.perf_counter()
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}     # Blender's update included
+    accept_ms = 1e3 * (time.perf_counter() - t0)
+    artist.timed_tick()
+    next_tick_ms = 1e3 * artist.ticks[-1]
+    for _ in range(5):
+        artist.timed_tick()
+        time.sleep(TICK)
+    artist.wait_for_worker()
+    accepted = {"case": f"accept ~{target:,} on a layer of {old:,}", "accepted_strokes": n,
+                "accept_operator_ms": accept_ms, "next_tick_ms": next_tick_ms,
+                "main_thread_ms": accept_ms + next_tick_ms}
+    accepted.update(summary(artist.ticks))
+    return [idle, accepted]
+
+
 def case_import_shot(tmp: Path, frames: int = 96, strokes: int = 1000) -> dict:
     """Import a farm's shot: ``frames`` frame files of ~``strokes`` strokes each."""
     from core import FillParams
@@ -227,6 +265,7 @@ def main() -> None:
     c5000, obj, artist = case_suggest(tmp, 5000)
     cases += [c1000, c5000, case_regenerate(obj, artist), case_accept(obj, artist)]
     cases.append(case_import_shot(tmp))
+    cases += case_big_layer(tmp)
     results = {"bpy": bpy.app.version_string,
                "tick_interval_s": TICK, "cases": cases, "peak_rss_mb": peak_rss_mb()}
     for c in cases:

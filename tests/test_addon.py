@@ -167,6 +167,23 @@ def test_accept_moves_every_attribute_and_marks_the_strokes(scene):
     np.testing.assert_array_equal(old.point["radius"][1], artist_before[1]["radius"])
 
 
+def test_strokes_drawn_suggested_and_accepted_stay_poly_curves(scene):
+    # a curve type written as zero is Catmull-Rom: Blender would smooth every such stroke
+    # and evaluate it at many more points, so appends must leave Blender's poly type
+    obj, layer, *_ = scene
+    artist = Artist(bpy, obj).start()
+    for stroke in hatch_disk(6):                     # one at a time, as drawn
+        artist.draw([stroke])
+        artist.tick()
+    assert artist.settle().endswith("strokes suggested")
+    drawing = layer.frames[0].drawing
+    assert (gpa.curve_values(drawing, "curve_type", 1) == 1).all()
+    assert (gpa.curve_values(artist.preview(), "curve_type", 1) == 1).all()
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    assert count(drawing) > 6
+    assert (gpa.curve_values(drawing, "curve_type", 1) == 1).all()
+
+
 def test_accept_selected_takes_only_the_selection(scene):
     obj, layer, *_ = scene
     draw_strokes(obj, layer, hatch_disk())
