@@ -8,6 +8,9 @@ them directly or through the operators.
 Waiting.  With ``wait=None`` an action waits for its result when Blender runs without a
 window and no watcher runs (a script), and otherwise returns at once: the watcher's tick,
 or a short timer, writes the result when it is ready.
+
+One function per operator, kept in one module so the whole set of things an artist can do
+reads in one place; each function is short.
 """
 
 from __future__ import annotations

@@ -9,6 +9,9 @@ points get radius and opacity 0 unless written, ``remove_strokes(indices=[])`` r
 everything, a missing ``.selection`` attribute means every stroke is selected, attribute
 references die when the drawing grows, and drawings go stale after undo (so no reference
 to a drawing is kept between calls).
+
+It is a little over the house's ~450 lines on purpose: keeping every Grease Pencil read
+and write (and every trap above) in one module is the point of it.
 """
 
 from __future__ import annotations

@@ -3,6 +3,10 @@
 Each ``bpy.ops.autostroke.*`` gathers the context, calls one plain function and reports
 what happened.  The functions raise :class:`ControllerError` with a sentence for the
 artist; operators turn that into a report and CANCELLED, never a traceback.
+
+The module is long because it holds one short class per action (about twenty), each
+mostly Blender's declarations (properties, descriptions, poll); the logic is in
+:mod:`.actions`, so splitting the declarations apart would only scatter the menu.
 """
 
 from __future__ import annotations

@@ -3,6 +3,10 @@
 The Blender add-on and headless pipelines drive an :class:`Autocompleter` per layer and
 frame: ``add_stroke`` after every finished stroke, then ``accept``, ``reject`` or one of the
 edits, which all return the new :class:`Suggestion`.
+
+The module is over the house's ~450 lines because the session is one state machine (the
+history, the pending suggestion, the accept mark) whose methods are the artist's actions;
+the maths each action needs lives in the modules it imports.
 """
 
 from __future__ import annotations
