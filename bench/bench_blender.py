@@ -25,7 +25,6 @@ import tempfile
 import time
 from pathlib import Path
 
-import cv2
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -39,7 +38,7 @@ from autostroke_addon import gp_adapter as gpa  # noqa: E402
 from autostroke_addon import live  # noqa: E402
 from autostroke_addon.reference_map import image_of  # noqa: E402
 from bench.machine import peak_rss_mb, write_results  # noqa: E402
-from fixtures.blender_scene import Artist, new_drawing  # noqa: E402
+from fixtures.blender_scene import Artist, drawing_over  # noqa: E402
 from fixtures.scenes import hatch_row, line_stroke  # noqa: E402
 
 TICK = 0.1
@@ -80,11 +79,8 @@ def reference_scene(tmp: Path, width: int, height: int, box, name: str):
     img = np.full((height, width, 3), 220, np.uint8)
     x0, y0, x1, y1 = box
     img[y0:y1, x0:x1] = (70, 110, 170)
-    path = tmp / f"{name}.png"
-    cv2.imwrite(str(path), img[:, :, ::-1])
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    obj, layer = new_drawing(bpy, materials=("Ink",))
-    bpy.ops.autostroke.set_reference(filepath=str(path))
+    obj, layer = drawing_over(bpy, img, tmp / f"{name}.png", materials=("Ink",))
     image = image_of(obj.autostroke.reference)
     assert image.size[0] == width                  # loaded, as when shown in the viewport
     return obj, layer

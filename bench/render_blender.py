@@ -45,13 +45,19 @@ def setup_render(scene, path: Path) -> None:
     scene.render.filepath = str(path)
 
 
-def main() -> None:
+def unlit_scene():
+    """A fresh file with the add-on registered and the test scene, its layers unlit."""
     OUT.mkdir(parents=True, exist_ok=True)
     bpy.ops.wm.read_factory_settings(use_empty=True)
     autostroke_addon.register()
     obj, layer, *_ = make_scene(bpy, Path(tempfile.mkdtemp()))
-    for l in obj.data.layers:
-        l.use_lights = False                      # strokes show their own colours
+    for each in obj.data.layers:
+        each.use_lights = False                   # strokes show their own colours
+    return obj, layer
+
+
+def main() -> None:
+    obj, layer = unlit_scene()
     obj.data.materials[1].grease_pencil.color = (0.05, 0.05, 0.1, 1.0)
     dots = [Stroke([[165.0 + 6 * k, 110.0], [165.5 + 6 * k, 110.5]]) for k in range(6)]
     draw_strokes(obj, layer, dots)

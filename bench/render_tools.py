@@ -23,9 +23,9 @@ import bpy  # noqa: E402
 
 import autostroke_addon  # noqa: E402
 from autostroke_addon import gp_adapter as gpa  # noqa: E402
-from bench.render_blender import setup_render  # noqa: E402
+from bench.render_blender import setup_render, unlit_scene  # noqa: E402
 from bench.render_synthesis import contact_sheet  # noqa: E402
-from fixtures.blender_scene import draw_strokes, hatch_disk, make_scene  # noqa: E402
+from fixtures.blender_scene import draw_strokes, hatch_disk  # noqa: E402
 
 OUT = ROOT / "bench" / "renders"
 
@@ -35,12 +35,7 @@ def pts(points):
 
 
 def main() -> None:
-    OUT.mkdir(parents=True, exist_ok=True)
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    autostroke_addon.register()
-    obj, layer, *_ = make_scene(bpy, Path(tempfile.mkdtemp()))
-    for l in obj.data.layers:
-        l.use_lights = False
+    obj, layer = unlit_scene()
     draw_strokes(obj, layer, hatch_disk())
     setup_render(bpy.context.scene, OUT / "tools_0.png")
     steps = [

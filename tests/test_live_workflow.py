@@ -296,14 +296,11 @@ def test_8_a_reference_from_file_faces_a_rotated_drawing(bpy_clean, tmp_path):
 def test_9_the_first_analysis_runs_on_the_worker_and_esc_cancels_it(bpy_clean, tmp_path):
     import cv2
 
-    from fixtures.blender_scene import new_drawing
+    from fixtures.blender_scene import drawing_over
 
     big = np.full((3000, 4000, 3), 200, np.uint8)
-    cv2.circle(big, (2000, 1500), 900, (40, 60, 200), -1)
-    path = tmp_path / "big.png"
-    cv2.imwrite(str(path), big)
-    obj, layer = new_drawing(bpy)
-    bpy.ops.autostroke.set_reference(filepath=str(path))
+    cv2.circle(big, (2000, 1500), 900, (200, 60, 40), -1)
+    obj, layer = drawing_over(bpy, big, tmp_path / "big.png")
     artist = Artist(bpy, obj).start()
     artist.draw([line_stroke((2000, 1500), 0.8, 60)])
     status = artist.tick()
@@ -415,18 +412,15 @@ def test_14_actions_grey_out_without_a_suggestion(scene):
 def test_14_the_preview_colour_contrasts_with_the_reference(bpy_clean, tmp_path):
     import cv2
 
-    from fixtures.blender_scene import new_drawing
+    from fixtures.blender_scene import drawing_over
 
-    warm = np.full((128, 128, 3), (30, 120, 240), np.uint8)      # orange (BGR)
-    cv2.circle(warm, (64, 64), 40, (20, 90, 200), -1)
-    path = tmp_path / "warm.png"
-    cv2.imwrite(str(path), warm)
-    obj, layer = new_drawing(bpy)
-    bpy.ops.autostroke.set_reference(filepath=str(path))
+    warm = np.full((128, 128, 3), (240, 120, 30), np.uint8)      # orange
+    cv2.circle(warm, (64, 64), 40, (200, 90, 20), -1)
+    obj, layer = drawing_over(bpy, warm, tmp_path / "warm.png")
     artist = Artist(bpy, obj).start()
     hatch(artist, hatch_row((50, 50), np.pi / 4, 6, 5.0, 8))
     tint = np.array(obj.data.layers[preview_layer_name("Lines")].tint_color)
-    mean = warm[:, :, ::-1].reshape(-1, 3).mean(axis=0) / 255
+    mean = warm.reshape(-1, 3).mean(axis=0) / 255
     assert np.linalg.norm(tint - mean) > 0.8
 
 
