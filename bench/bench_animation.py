@@ -1,7 +1,7 @@
 """Benchmark of carrying a fill along a shot: time per carried frame and its quality.
 
 Run with ``python build.py bench animation``.  The four generated 48-frame shots of
-``tests/sequences.py`` at 512 x 512, a hatch of about 1,000 strokes on the moving
+``fixtures/sequences.py`` at 512 x 512, a hatch of about 1,000 strokes on the moving
 cut-out, held (``boil="hold"``).  Prints and writes ``bench/results/animation.json``:
 per shot the median time per carried frame (flow and tracking, region, EM; reading the
 frame from memory), and issue 13's measures.  Target (read, not asserted): <= 150 ms

@@ -1,7 +1,7 @@
 """Benchmark of a shot in chunks: one process against a 2-worker Dask LocalCluster.
 
 Run with ``python build.py bench farm`` (needs the farm extra: dask[distributed]).  A
-96-frame shot (the moving cut-out of ``tests/sequences.py`` at 512 x 512, ~1,000 strokes
+96-frame shot (the moving cut-out of ``fixtures/sequences.py`` at 512 x 512, ~1,000 strokes
 a frame, PNG frames on disk), carried in hold mode: once by one process, then as 4 chunks
 of 24 frames on a ``LocalCluster`` of 2 worker processes.  Prints and writes
 ``bench/results/farm.json``: time per frame each way, the speed-up (the VM has 2
