@@ -610,7 +610,9 @@ class Controller:
                                            for i in sug.exemplar]),
                                 segments([placement.world(c) for c in contours(
                                     sug.inferred_region if sug.inferred_region is not None
-                                    else sug.region)], closed=True))
+                                    else sug.region)], closed=True),
+                                # hashed here, not in the tick that writes the preview
+                                written_sigs=gpa.signatures(buf.positions(), buf.offsets))
 
     def _submit_for(self, record: Record, what: str, job) -> None:
         record.generation += 1
@@ -712,8 +714,9 @@ class Controller:
             return
         if not np.isin(result.exemplar_sigs, record.sigs).all():
             return                                # an exemplar stroke was erased meanwhile
-        pending = Pending(result.sid, result.suggestion, result.exemplar_sigs,
-                          gpa.signatures(result.buffer.positions(), result.buffer.offsets),
+        written = result.written_sigs if result.written_sigs is not None else \
+            gpa.signatures(result.buffer.positions(), result.buffer.offsets)
+        pending = Pending(result.sid, result.suggestion, result.exemplar_sigs, written,
                           result.exemplar_world, result.outline_world)
         self._write_preview(obj, layer, record, result.buffer)
         saved_state.write_saved(obj.data, result.saved)

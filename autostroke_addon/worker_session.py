@@ -165,6 +165,7 @@ class SuggestionResult:
     exemplar_world: np.ndarray
     outline_world: np.ndarray
     note: str = ""
+    written_sigs: np.ndarray | None = None      # the buffer's stroke signatures
 
 
 def segments(polylines, closed: bool = False) -> np.ndarray:

@@ -200,10 +200,16 @@ def case_big_layer(tmp: Path, old: int = 100_000, target: int = 50_000) -> list[
     idle = {"case": f"idle tick, layer of {old:,}", "strokes_on_layer": old}
     idle.update(summary(artist.ticks))
     spacing = float(np.sqrt((size - 40) ** 2 / (1.32 * target)))
+    artist.ticks = []
+    t0 = time.perf_counter()
     for stroke in hatch_row((size * 0.3, size * 0.25), np.pi / 4, 6, spacing, 1.6 * spacing):
         artist.stroke(stroke)
     artist.wait_for_worker(timeout=600)
+    artist.timed_tick()                            # the look after the preview was written
     n = artist.suggested()
+    suggest = {"case": f"suggest ~{target:,} on a layer of {old:,}", "suggested_strokes": n,
+               "wall_ms": 1e3 * (time.perf_counter() - t0)}
+    suggest.update(summary(artist.ticks))
     bpy.context.view_layer.update()                # the redraw after the preview was written
     artist.ticks = []
     t0 = time.perf_counter()
@@ -219,7 +225,7 @@ def case_big_layer(tmp: Path, old: int = 100_000, target: int = 50_000) -> list[
                 "accept_operator_ms": accept_ms, "next_tick_ms": next_tick_ms,
                 "main_thread_ms": accept_ms + next_tick_ms}
     accepted.update(summary(artist.ticks))
-    return [idle, accepted]
+    return [idle, suggest, accepted]
 
 
 def case_import_shot(tmp: Path, frames: int = 96, strokes: int = 1000) -> dict:
