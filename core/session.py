@@ -104,6 +104,31 @@ def auto_colour(strokes: Sequence[Stroke], reference: Reference) -> list[Stroke]
 
     Colours are linear RGB (what Blender's vertex colour holds); each point keeps its own
     alpha, or 1 where the stroke had no colour.  Points off the image take the border's.
+
+    Parameters
+    ----------
+    strokes : sequence of Stroke
+        Points in reference pixels.
+    reference : Reference
+        Its ``rgb`` (sRGB in [0, 1]) is sampled at each point's nearest pixel.
+
+    Returns
+    -------
+    list of Stroke
+        The same strokes with ``color`` an (N, 4) float array per stroke: linear RGB, alpha.
+
+    References
+    ----------
+    The paper, "User Interface" > "Auxiliary Functions" (colouring strokes from the image).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from core import Reference, Stroke
+    >>> ref = Reference(np.full((8, 8, 3), 0.5, np.float32))
+    >>> [s] = auto_colour([Stroke([[1.0, 1.0], [5.0, 5.0]])], ref)
+    >>> np.round(s.color[0], 3).tolist()          # mid-grey sRGB is 0.214 linear
+    [0.214, 0.214, 0.214, 1.0]
     """
     out = []
     for s in strokes:
