@@ -1,0 +1,238 @@
+"""What a carry takes and gives: the source frame's style, the settings, a frame's result.
+
+Plain data shared by the tracking (:mod:`core.tracking`), the range driver
+(:mod:`core.animation`), the shot files (:mod:`core.shotfiles`) and the add-on.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from .flow import FLOW_PRESET
+from .inference import FillParams, orientation_field, radius_map
+from .reference import Reference
+from .stroke import Stroke
+from .synthesis import synthesize_detailed
+
+__all__ = ["CARRY_ITERATIONS", "ANCHOR", "ANCHOR_STRIDE", "CarryCancelled", "Style",
+           "FrameResult", "CarrySettings", "parse_boil", "seed_for"]
+
+CARRY_ITERATIONS = 5
+"""EM iterations on a carried frame (a fresh fill runs 15): the tracks start relaxed."""
+
+ANCHOR = 1.0
+"""Pull of a carried stroke towards its track: each EM update goes halfway back."""
+
+ANCHOR_STRIDE = 4
+"""Frames between anchors of the tracking chain (see :class:`Tracker`).  Eight drifted
+less on slow motion but lost the cut-out moving 4.4 px a frame at 512 px (35 px between
+anchors: IoU 0.79 on frame 48, 0.98 with four)."""
+
+
+class CarryCancelled(Exception):
+    """Raised inside the carry when ``cancel()`` returned True; results already yielded
+    stay valid."""
+
+
+@dataclass
+class Style:
+    """What one frame's fill carries to other frames.
+
+    Attributes
+    ----------
+    frame : int
+        The source frame's number.
+    exemplar : list of Stroke
+        The artist's exemplar strokes, reference pixels of the source frame.
+    params : FillParams
+    region : (H, W) bool array
+        The whole region on the source frame (covered area included).
+    strokes : list of Stroke
+        The source frame's fill (what was accepted or is pending).
+    sources : (M,) int array
+        Index into ``exemplar`` of the stroke each of ``strokes`` copies.
+    orientation : None, float or (H, W) float array, radians
+        The source frame's orientation frame; None: the one ``params`` implies.
+    seed : int
+    """
+
+    frame: int
+    exemplar: list
+    params: FillParams
+    region: np.ndarray
+    strokes: list
+    sources: np.ndarray
+    orientation: object = None
+    seed: int = 0
+
+    def __post_init__(self):
+        self.frame = int(self.frame)
+        self.exemplar = list(self.exemplar)
+        self.strokes = list(self.strokes)
+        if len(self.exemplar) == 0:
+            raise ValueError("A style needs at least one exemplar stroke.")
+        for name, group in (("exemplar", self.exemplar), ("strokes", self.strokes)):
+            for i, s in enumerate(group):
+                if not isinstance(s, Stroke):
+                    raise ValueError(f"Style {name}[{i}] is a {type(s).__name__}, not a "
+                                     "core.Stroke.")
+        if not isinstance(self.params, FillParams):
+            raise ValueError("Style params must be a core.FillParams.")
+        self.region = np.asarray(self.region)
+        if self.region.ndim != 2 or self.region.dtype != bool or not self.region.any():
+            raise ValueError("The style's region must be a non-empty (H, W) bool mask.")
+        self.sources = np.asarray(self.sources, dtype=np.int64).reshape(-1)
+        if len(self.sources) != len(self.strokes):
+            raise ValueError(f"The style has {len(self.strokes)} strokes but "
+                             f"{len(self.sources)} sources; give one exemplar index per "
+                             "stroke.")
+        if len(self.sources) and (self.sources.min() < 0
+                                  or self.sources.max() >= len(self.exemplar)):
+            raise ValueError("Style sources must index the exemplar strokes.")
+
+    @classmethod
+    def from_fill(cls, frame: int, exemplar: Sequence[Stroke], reference: Reference,
+                  region: np.ndarray, params: FillParams, *, seed: int = 0,
+                  iterations: int = 15) -> "Style":
+        """A style made by a batch fill of ``region`` on the source frame (no inference).
+
+        ``reference`` is the source frame's image; the exemplar strokes count as already
+        drawn there (their area is not refilled).
+        """
+        exemplar = list(exemplar)
+        if not exemplar:
+            raise ValueError("A style needs at least one exemplar stroke.")
+        region = np.asarray(region, bool)
+        orientation = orientation_field(exemplar, reference, params.follow_flow)
+        res = synthesize_detailed(exemplar, reference, region, orientation=orientation,
+                                  radius=radius_map(params, reference), existing=exemplar,
+                                  iterations=iterations, seed=seed,
+                                  axial=params.follow_flow)
+        return cls(frame, exemplar, params, region, res.strokes, res.source, orientation,
+                   seed)
+
+    @classmethod
+    def from_suggestion(cls, suggestion, history: Sequence[Stroke], frame: int,
+                        seed: int = 0) -> "Style":
+        """The style of an :class:`core.Suggestion` (pending or just accepted).
+
+        ``history`` is the session's history (``Autocompleter.history``), whose strokes
+        the suggestion's ``exemplar`` indices name.
+        """
+        exemplar = [history[i] for i in suggestion.exemplar]
+        region = suggestion.inferred_region if suggestion.inferred_region is not None \
+            else suggestion.region
+        sources = suggestion.sources if suggestion.sources is not None \
+            else np.zeros(len(suggestion.strokes), np.int64)
+        return cls(frame, exemplar, suggestion.params, np.asarray(region, bool),
+                   list(suggestion.strokes), sources, suggestion.orientation, seed)
+
+
+@dataclass
+class FrameResult:
+    """One frame's fill, as plain data.
+
+    Attributes
+    ----------
+    frame : int
+    strokes : list of Stroke
+        Reference pixels of that frame.  The artist's exemplar is not among them on the
+        source frame (it is already drawn there); on other frames its places are filled.
+    ids : (M,) int64 array
+        Per stroke, the id of the track it follows: the same id on two frames is the same
+        stroke carried.  -1 for a stroke born on an in-between frame (it becomes a track,
+        with an id, on the next anchor frame).
+    sources : (M,) int64 array, index into the style's exemplar of the stroke copied
+    region : (H, W) bool array, the region filled on this frame
+    params : FillParams
+    redrawn : bool
+        True where this frame started a new drawing (the source frame, a boil frame).
+    timings : dict of str to float, seconds
+        ``read``, ``track`` (flow and track upkeep), ``region``, ``synthesis``, ``total``
+        (wall clock) and ``cpu`` (process time, all threads).
+    """
+
+    frame: int
+    strokes: list
+    ids: np.ndarray
+    sources: np.ndarray
+    region: np.ndarray
+    params: FillParams
+    redrawn: bool = False
+    timings: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class CarrySettings:
+    """How a style is carried (everything that decides the strokes besides the inputs).
+
+    Attributes
+    ----------
+    boil : int
+        0 holds; N re-draws every N-th frame (1: every frame).  See :func:`parse_boil`.
+    iterations : int
+        EM iterations on a carried frame.
+    redraw_iterations : int
+        EM iterations of a re-drawn frame (a fresh fill).
+    anchor : float
+        Pull of carried strokes towards their tracks.
+    refine : bool
+        Refine the carried region with the region model on each frame.
+    flow_preset : int
+        ``cv2.DISOPTICAL_FLOW_PRESET_*``.
+    stride : int
+        Frames between anchors of the tracking chain.
+    """
+
+    boil: int = 0
+    iterations: int = CARRY_ITERATIONS
+    redraw_iterations: int = 15
+    anchor: float = ANCHOR
+    refine: bool = True
+    flow_preset: int = FLOW_PRESET
+    stride: int = ANCHOR_STRIDE
+
+    def __post_init__(self):
+        if int(self.boil) != self.boil or self.boil < 0:
+            raise ValueError(f"boil must be 0 (hold) or a positive frame count, got "
+                             f"{self.boil}.")
+        if int(self.stride) != self.stride or self.stride < 1:
+            raise ValueError(f"stride must be a positive frame count, got {self.stride}.")
+        for name in ("iterations", "redraw_iterations"):
+            v = getattr(self, name)
+            if int(v) != v or v < 0:
+                raise ValueError(f"{name} must be a non-negative integer, got {v}.")
+        if not np.isfinite(self.anchor) or self.anchor < 0:
+            raise ValueError(f"anchor must be zero or more, got {self.anchor}.")
+
+
+def parse_boil(boil) -> int:
+    """``"hold"`` -> 0, ``"every frame"`` -> 1, ``"every N"`` / ``"on twos"`` / N -> N."""
+    if isinstance(boil, (int, np.integer)) and not isinstance(boil, bool):
+        if boil < 0:
+            raise ValueError(f"boil must be 'hold', 'every frame' or 'every N'; got {boil}.")
+        return int(boil)
+    text = str(boil).strip().lower()
+    words = {"twos": 2, "threes": 3, "fours": 4}
+    if text == "hold":
+        return 0
+    if text == "every frame":
+        return 1
+    m = re.fullmatch(r"every\s+(\d+)(\s+frames?)?", text)
+    if m and int(m.group(1)) > 0:
+        return int(m.group(1))
+    m = re.fullmatch(r"on\s+(twos|threes|fours)", text)
+    if m:
+        return words[m.group(1)]
+    raise ValueError(f"boil must be 'hold', 'every frame', 'every N' or 'on twos'; got "
+                     f"{boil!r}.")
+
+
+def seed_for(style_seed: int, frame: int) -> int:
+    """A seed per (style, frame): the same in every process."""
+    return int(np.random.SeedSequence([int(style_seed) & 0xFFFFFFFF,
+                                       (int(frame) + 2**31) & 0xFFFFFFFF]).generate_state(1)[0])

@@ -1,0 +1,350 @@
+"""The carry's tracking chain and its per-frame step.
+
+:class:`Tracker` derives the state of any frame of a shot (a coordinate map to the
+source frame and the tracks) from the source over anchor frames; :func:`fill_frame`
+turns a frame's state into its strokes (the region refined on that frame's image, then
+anchored EM).  See :mod:`core.animation` for the method and the driver over a range.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from .carry_style import CarrySettings, FrameResult, Style, seed_for
+from .flow import (advect, dilate, erode, identity_coords, luma, local_rotation,
+                   region_flow, resample)
+from .inference import orientation_field, radius_map
+from .reference import Reference
+from .region import colour_region
+from .sequence import reference_from_pixels
+from .stroke import rebuild_strokes, stroke_summaries
+from .synthesis import (INITIAL_COPY_TOLERANCE, ExemplarContext, StartingStrokes,
+                        synthesize_detailed)
+from .texture import WORK_PX_PER_SPACING
+from .track_upkeep import (DENSITY_TOLERANCE, inverse_area, largest_holes, points_inside,
+                           radius_at, thin_out, uncrowded)
+
+__all__ = ["TrackState", "Tracker", "refine_region", "fill_frame", "REFINE_SEEDS",
+           "REFINE_MARGIN_SPACINGS", "BAND_SPACINGS", "INTERIOR_SPACINGS",
+           "REGION_FLOW_SPACINGS", "ROTATION_SMOOTHING"]
+
+REFINE_SEEDS = 32
+"""Seed points (deep inside the carried region) of the region model on each frame."""
+
+REFINE_MARGIN_SPACINGS = 4.0
+"""Background round the region that the region model sees, in bands."""
+
+BAND_SPACINGS = 0.5
+"""Half-width of the band around the carried outline where the region model decides, in
+spacings.  One spacing let GrabCut's outline (on its 160 px working copy) cost the exact
+regions of the test shots up to 0.07 IoU; half a spacing keeps them at 0.98."""
+
+INTERIOR_SPACINGS = 2.0
+"""Depth (in spacings) below the outline from which the region's own motion is taken."""
+
+REGION_FLOW_SPACINGS = 2.0
+"""Gaussian sigma (in spacings) over which the region's interior motion is extended."""
+
+ROTATION_SMOOTHING = 2.0
+"""Gaussian sigma (in spacings) of the local rotation map; the flow's Jacobian is noisy."""
+
+
+@dataclass
+class TrackState:
+    """The tracking state at one frame.
+
+    Attributes
+    ----------
+    frame : int
+    coords : (H, W, 2) float32 array or None
+        Per pixel of ``frame``, its position on the source frame (None: the identity).
+    centroids : (N, 2) float64 array, pixels
+    sources : (N,) int64 array, exemplar stroke each track copies
+    ids : (N,) int64 array; -1 for a stroke born on this in-between frame only
+    next_id : int
+    grey : (H, W) uint8 array, this frame's luma (what flows are computed on)
+    """
+
+    frame: int
+    coords: np.ndarray | None
+    centroids: np.ndarray
+    sources: np.ndarray
+    ids: np.ndarray
+    next_id: int
+    grey: np.ndarray
+
+
+class Tracker:
+    """The deterministic chain of a carry (see :mod:`core.animation`).
+
+    The chain visits *anchor* frames only: the source, every ``stride``-th frame from it,
+    and the re-drawn frames.  An anchor's state comes from the previous anchor's by one
+    optical flow between the two frames; any other frame's state comes from the anchor
+    before it the same way, and is not carried further.  So a frame costs one flow, the
+    state anywhere is a function of the source alone, reached in ``distance / stride``
+    flows, and a chain of flows between anchors drifts less than a chain of one-frame
+    flows (DIS's per-flow bias hardly grows with the displacement: on the moving cut-out
+    0.01-0.03 px per one-frame flow against 0.03 px per four-frame flow and 0.07 px per
+    eight-frame flow).  DIS finds displacements of up to about 20 px reliably.
+
+    Parameters
+    ----------
+    style : Style
+    references : ReferenceCache (or any callable frame -> Reference)
+    settings : CarrySettings
+    """
+
+    def __init__(self, style: Style, references, settings: CarrySettings):
+        self.style = style
+        self.refs = references
+        self.settings = settings
+        self.source_ref = references(style.frame)
+        if self.source_ref.shape != style.region.shape:
+            raise ValueError(f"The style's region is {style.region.shape} but the source "
+                             f"frame's image is {self.source_ref.shape}; they must match.")
+        self.exemplar = style.exemplar
+        self.source_orientation = (style.orientation if style.orientation is not None
+                                   else orientation_field(style.exemplar, self.source_ref,
+                                                          style.params.follow_flow))
+        self.source_radius = radius_map(style.params, self.source_ref)
+        self.context = ExemplarContext(self.source_ref, self.source_orientation,
+                                       self.source_radius)
+        ex_p, _ = stroke_summaries(self.exemplar)
+        self.exemplar_features = self.source_ref.patch_mean_lab(
+            ex_p, radius_at(self.source_radius, ex_p))
+        self._flow = cv2.DISOpticalFlow_create(settings.flow_preset)
+        # tracks per unit of sum(1 / R**2) over the region, on the source frame
+        n_source = len(self.exemplar) + len(style.strokes)
+        self.density = n_source / inverse_area(style.region, self.source_radius)
+
+    # ---- where the chain goes ---------------------------------------------------------
+    def is_redraw(self, frame: int) -> bool:
+        n = self.settings.boil
+        return n > 0 and frame != self.style.frame and (frame - self.style.frame) % n == 0
+
+    def is_anchor(self, frame: int) -> bool:
+        return (abs(frame - self.style.frame) % self.settings.stride == 0
+                or self.is_redraw(frame))
+
+    def spacing(self, ref: Reference):
+        return radius_map(self.style.params, ref)
+
+    def initial(self) -> TrackState:
+        """Tracks at the source frame: the exemplar strokes (copying themselves), then the
+        fill, ids 0, 1, ... in that order."""
+        k = len(self.exemplar)
+        ex_p, _ = stroke_summaries(self.exemplar)
+        fill_p = stroke_summaries(self.style.strokes)[0] if self.style.strokes else \
+            np.zeros((0, 2))
+        cents = np.concatenate([ex_p, fill_p])
+        sources = np.concatenate([np.arange(k), self.style.sources]).astype(np.int64)
+        ids = np.arange(len(cents), dtype=np.int64)
+        return TrackState(self.style.frame, None, cents, sources, ids, len(cents),
+                          luma(self.source_ref))
+
+    # ---- one derivation ---------------------------------------------------------------
+    def derive(self, anchor: TrackState, frame: int, *, persist: bool) -> TrackState:
+        """The state at ``frame`` from an anchor's, by one flow between the two frames.
+
+        ``persist``: ``frame`` is the next anchor, so new tracks get ids and dropped ones
+        are gone; otherwise new strokes are this frame's only (id -1).
+        """
+        ref = self.refs(frame)
+        grey = luma(ref)
+        if grey.shape != anchor.grey.shape:
+            raise ValueError(f"Frame {frame} is {grey.shape[1]} x {grey.shape[0]} px but "
+                             f"frame {anchor.frame} is {anchor.grey.shape[1]} x "
+                             f"{anchor.grey.shape[0]}; a sequence keeps one size.")
+        raw = self._flow.calc(grey, anchor.grey, None)              # this -> anchor
+        grid = identity_coords(grey.shape)
+        reach = grid + raw
+        r = self.spacing(ref)
+        r_typ = float(np.median(r)) if np.ndim(r) else float(r)
+        at_anchor = self.carried_region(anchor)
+        moved = cv2.remap(at_anchor.astype(np.float32), reach[:, :, 0] - 0.5,
+                          reach[:, :, 1] - 0.5, cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=0.0) >= 0.5
+        backward = region_flow(raw, erode(moved, INTERIOR_SPACINGS * r_typ),
+                                REGION_FLOW_SPACINGS * r_typ)
+        base = grid if anchor.coords is None else anchor.coords
+        reach = grid + backward
+        coords = cv2.remap(base, reach[:, :, 0] - 0.5, reach[:, :, 1] - 0.5,
+                           cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        cents = advect(anchor.centroids, backward)
+        state = TrackState(frame, coords, cents, anchor.sources, anchor.ids, anchor.next_id,
+                           grey)
+        return self._maintain(state, ref, persist)
+
+    def carried_region(self, state: TrackState) -> np.ndarray:
+        """(H, W) bool: the source region resampled through the coordinate map."""
+        if state.coords is None:
+            return self.style.region.copy()
+        return resample(self.style.region, state.coords) >= 0.5
+
+    def orientation(self, state: TrackState, ref: Reference):
+        """The orientation frame on ``state.frame`` (see :mod:`core.animation`)."""
+        if self.style.params.follow_flow:
+            return ref.tangent
+        base = self.source_orientation
+        if state.coords is None:
+            return base
+        r = self.spacing(ref)
+        sigma = ROTATION_SMOOTHING * float(np.median(r) if np.ndim(r) else r)
+        turn = local_rotation(state.coords, sigma)
+        if np.ndim(base) == 0:
+            return (float(base) + turn).astype(np.float64)
+        return (resample(base, state.coords, nearest=True) + turn).astype(np.float64)
+
+    def _maintain(self, state: TrackState, ref: Reference, persist: bool) -> TrackState:
+        """Drop tracks that left the region or crowd another; keep the density.
+
+        The tracks' domain is the carried region grown by the refinement band (the
+        region model may move the outline that far).  The number of tracks there is held
+        at the source frame's density (tracks per unit of 1 / R**2): where the domain
+        grows, or a zoom spreads the tracks, new ones are born in the largest holes; where
+        it shrinks, the most crowded die.
+        """
+        region = self.carried_region(state)
+        r = self.spacing(ref)
+        r_typ = float(np.median(r)) if np.ndim(r) else float(r)
+        room = dilate(region, BAND_SPACINGS * r_typ)
+        keep = points_inside(room, state.centroids)
+        cents, sources, ids = state.centroids[keep], state.sources[keep], state.ids[keep]
+        alive = uncrowded(cents, ids, r)
+        cents, sources, ids = cents[alive], sources[alive], ids[alive]
+        # the density is kept over the carried region; tracks in the band outside it
+        # stay (the refined outline may take them in) but are neither counted nor born
+        target = self.density * inverse_area(region, r)
+        counted = points_inside(region, cents)
+        next_id = state.next_id
+        if counted.sum() > target * (1.0 + DENSITY_TOLERANCE):
+            alive = ~counted | thin_out(cents, ids, r, int(round(counted.sum() - target)),
+                                         among=counted)
+            cents, sources, ids = cents[alive], sources[alive], ids[alive]
+        elif counted.sum() < target * (1.0 - DENSITY_TOLERANCE):
+            born = largest_holes(region, cents, r, int(round(target - counted.sum())))
+            if len(born):
+                rng = np.random.default_rng(seed_for(self.style.seed, state.frame))
+                cents = np.concatenate([cents, born])
+                sources = np.concatenate([sources, self._initial_copy(ref, born, r, rng)])
+                if persist:
+                    ids = np.concatenate([ids, np.arange(next_id, next_id + len(born))])
+                    next_id += len(born)
+                else:
+                    ids = np.concatenate([ids, np.full(len(born), -1)])
+        return TrackState(state.frame, state.coords, cents, sources.astype(np.int64),
+                          ids.astype(np.int64), next_id, state.grey)
+
+    def _initial_copy(self, ref, points, r, rng) -> np.ndarray:
+        """The exemplar stroke each new track copies: the nearest image feature, one of
+        the near-best at random (as a fresh fill starts)."""
+        feat = ref.patch_mean_lab(points, radius_at(r, points))
+        d = ((feat[:, None, :] - self.exemplar_features[None, :, :]) ** 2).sum(axis=2)
+        near = d <= d.min(axis=1, keepdims=True) + INITIAL_COPY_TOLERANCE
+        return np.where(near, rng.random(d.shape), -1.0).argmax(axis=1).astype(np.int64)
+
+    # ---- re-drawn frames --------------------------------------------------------------
+    def redraw(self, state: TrackState, ref: Reference, before_iteration=None
+               ) -> tuple[TrackState, "FrameResult"]:
+        """A fresh drawing on ``state.frame``: a full synthesis over the refined region,
+        whose strokes (new ids) replace the tracks."""
+        region = refine_region(self, state, ref)
+        res = synthesize_detailed(self.exemplar, ref, region,
+                                  orientation=self.orientation(state, ref),
+                                  radius=self.spacing(ref),
+                                  iterations=self.settings.redraw_iterations,
+                                  seed=seed_for(self.style.seed, state.frame),
+                                  axial=self.style.params.follow_flow,
+                                  exemplar_context=self.context,
+                                  before_iteration=before_iteration)
+        ids = np.arange(state.next_id, state.next_id + len(res.strokes), dtype=np.int64)
+        new = TrackState(state.frame, state.coords, res.centroids.copy(),
+                         res.source.astype(np.int64), ids, state.next_id + len(ids),
+                         state.grey)
+        result = FrameResult(state.frame, res.strokes, ids.copy(),
+                             res.source.astype(np.int64), region, self.style.params,
+                             redrawn=True,
+                             timings={"synthesis": res.timings.get("total", 0.0)})
+        return new, result
+
+
+def _lattice_seeds(mask: np.ndarray, count: int) -> np.ndarray:
+    """About ``count`` points of a square lattice inside ``mask`` (pixel centres),
+    evenly spread; (K, 2) float array."""
+    area = int(mask.sum())
+    if area == 0:
+        return np.zeros((0, 2))
+    step = max(1, int(np.sqrt(area / max(count, 1))))
+    rows, cols = np.nonzero(mask[::step, ::step])
+    pts = np.column_stack([cols * step + 0.5, rows * step + 0.5])
+    if len(pts) > count:
+        pts = pts[np.linspace(0, len(pts) - 1, count).astype(int)]
+    return pts
+
+
+def refine_region(tracker: Tracker, state: TrackState, ref: Reference) -> np.ndarray:
+    """The carried region snapped to ``ref``'s edges by the region model.
+
+    Inside the carried region deeper than a band (one spacing) it stays; outside it
+    farther than the band it stays out; within the band :func:`core.region.colour_region`
+    decides, seeded with the exemplar's first stroke copied onto a lattice deep inside
+    the carried region (a lattice, not the tracks, so the region depends on the carried
+    outline and the image only).  GrabCut runs on a crop round the region, so its
+    working copy resolves the outline finely.
+    """
+    carried = tracker.carried_region(state)
+    if not tracker.settings.refine or not carried.any():
+        return carried
+    r = tracker.spacing(ref)
+    band = BAND_SPACINGS * (float(np.median(r)) if np.ndim(r) else float(r))
+    inner = erode(carried, band)
+    outer = dilate(carried, band)
+    points = _lattice_seeds(erode(carried, 2 * band), REFINE_SEEDS)
+    if len(points) < 2:
+        return carried
+    rows, cols = np.nonzero(outer)
+    margin = int(np.ceil(REFINE_MARGIN_SPACINGS * band))
+    h, w = carried.shape
+    r0, r1 = max(rows.min() - margin, 0), min(rows.max() + margin + 1, h)
+    c0, c1 = max(cols.min() - margin, 0), min(cols.max() + margin + 1, w)
+    crop = reference_from_pixels(ref.rgb[r0:r1, c0:c1])
+    seeds = rebuild_strokes(tracker.exemplar, np.zeros(len(points), np.int64),
+                            np.zeros(len(points)), points - [c0, r0])
+    model = np.zeros(carried.shape, bool)
+    # the region model works at WORK_PX_PER_SPACING pixels per spacing: asked at that
+    # spacing, it works on the crop's own pixels, and snaps the outline to a pixel
+    model[r0:r1, c0:c1] = colour_region(crop, seeds, spacing=WORK_PX_PER_SPACING,
+                                        split=False)
+    return inner | (model & outer)
+
+
+def fill_frame(tracker: Tracker, state: TrackState, ref: Reference,
+               before_iteration=None) -> FrameResult:
+    """The strokes of ``state.frame``: anchored EM from the tracks in the refined region."""
+    settings = tracker.settings
+    t0 = time.perf_counter()
+    region = refine_region(tracker, state, ref)
+    t_region = time.perf_counter() - t0
+    inside = points_inside(region, state.centroids)
+    if not region.any() or not inside.any():
+        return FrameResult(state.frame, [], np.zeros(0, np.int64), np.zeros(0, np.int64),
+                           region, tracker.style.params)
+    # the tracker keeps the density, so the fill adds no strokes of its own: every stroke
+    # is a track
+    start = StartingStrokes(state.centroids[inside], state.sources[inside], settings.anchor,
+                            seed_new=False)
+    res = synthesize_detailed(tracker.exemplar, ref, region,
+                              orientation=tracker.orientation(state, ref),
+                              radius=tracker.spacing(ref), iterations=settings.iterations,
+                              seed=seed_for(tracker.style.seed, state.frame),
+                              axial=tracker.style.params.follow_flow, start=start,
+                              exemplar_context=tracker.context,
+                              before_iteration=before_iteration)
+    return FrameResult(state.frame, res.strokes, state.ids[inside].copy(),
+                       res.source.astype(np.int64), region, tracker.style.params,
+                       timings={"region": t_region,
+                                "synthesis": res.timings.get("total", 0.0)})
