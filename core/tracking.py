@@ -14,34 +14,25 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from .band_region import refine_in_band
 from .carry_style import CarrySettings, FrameResult, Style, seed_for
 from .flow import (advect, dilate, erode, identity_coords, luma, local_rotation,
                    region_flow, resample)
 from .inference import orientation_field, radius_map
 from .reference import Reference
-from .region import colour_region
-from .sequence import reference_from_pixels
-from .stroke import rebuild_strokes, stroke_summaries
+from .stroke import stroke_summaries
 from .synthesis import (INITIAL_COPY_TOLERANCE, ExemplarContext, StartingStrokes,
                         synthesize_detailed)
-from .texture import WORK_PX_PER_SPACING
 from .track_upkeep import (DENSITY_TOLERANCE, inverse_area, largest_holes, points_inside,
                            radius_at, thin_out, uncrowded)
 
-__all__ = ["TrackState", "Tracker", "refine_region", "fill_frame", "REFINE_SEEDS",
-           "REFINE_MARGIN_SPACINGS", "BAND_SPACINGS", "INTERIOR_SPACINGS",
-           "REGION_FLOW_SPACINGS", "ROTATION_SMOOTHING"]
-
-REFINE_SEEDS = 32
-"""Seed points (deep inside the carried region) of the region model on each frame."""
-
-REFINE_MARGIN_SPACINGS = 4.0
-"""Background round the region that the region model sees, in bands."""
+__all__ = ["TrackState", "Tracker", "refine_region", "fill_frame", "BAND_SPACINGS",
+           "INTERIOR_SPACINGS", "REGION_FLOW_SPACINGS", "ROTATION_SMOOTHING"]
 
 BAND_SPACINGS = 0.5
 """Half-width of the band around the carried outline where the region model decides, in
-spacings.  One spacing let GrabCut's outline (on its 160 px working copy) cost the exact
-regions of the test shots up to 0.07 IoU; half a spacing keeps them at 0.98."""
+spacings: wide enough for the carried outline's error, narrow enough to keep a
+neighbouring edge of the image out of its reach."""
 
 INTERIOR_SPACINGS = 2.0
 """Depth (in spacings) below the outline from which the region's own motion is taken."""
@@ -272,54 +263,20 @@ class Tracker:
         return new, result
 
 
-def _lattice_seeds(mask: np.ndarray, count: int) -> np.ndarray:
-    """About ``count`` points of a square lattice inside ``mask`` (pixel centres),
-    evenly spread; (K, 2) float array."""
-    area = int(mask.sum())
-    if area == 0:
-        return np.zeros((0, 2))
-    step = max(1, int(np.sqrt(area / max(count, 1))))
-    rows, cols = np.nonzero(mask[::step, ::step])
-    pts = np.column_stack([cols * step + 0.5, rows * step + 0.5])
-    if len(pts) > count:
-        pts = pts[np.linspace(0, len(pts) - 1, count).astype(int)]
-    return pts
-
-
 def refine_region(tracker: Tracker, state: TrackState, ref: Reference) -> np.ndarray:
     """The carried region snapped to ``ref``'s edges by the region model.
 
-    Inside the carried region deeper than a band (one spacing) it stays; outside it
-    farther than the band it stays out; within the band :func:`core.region.colour_region`
-    decides, seeded with the exemplar's first stroke copied onto a lattice deep inside
-    the carried region (a lattice, not the tracks, so the region depends on the carried
-    outline and the image only).  GrabCut runs on a crop round the region, so its
-    working copy resolves the outline finely.
+    Inside the carried region deeper than a band (:data:`BAND_SPACINGS` of the spacing)
+    it stays; outside it farther than the band it stays out; within the band GrabCut
+    decides (:func:`core.band_region.refine_in_band`).  The region depends on the
+    carried outline and the image only, never on the tracks.
     """
     carried = tracker.carried_region(state)
     if not tracker.settings.refine or not carried.any():
         return carried
     r = tracker.spacing(ref)
     band = BAND_SPACINGS * (float(np.median(r)) if np.ndim(r) else float(r))
-    inner = erode(carried, band)
-    outer = dilate(carried, band)
-    points = _lattice_seeds(erode(carried, 2 * band), REFINE_SEEDS)
-    if len(points) < 2:
-        return carried
-    rows, cols = np.nonzero(outer)
-    margin = int(np.ceil(REFINE_MARGIN_SPACINGS * band))
-    h, w = carried.shape
-    r0, r1 = max(rows.min() - margin, 0), min(rows.max() + margin + 1, h)
-    c0, c1 = max(cols.min() - margin, 0), min(cols.max() + margin + 1, w)
-    crop = reference_from_pixels(ref.rgb[r0:r1, c0:c1])
-    seeds = rebuild_strokes(tracker.exemplar, np.zeros(len(points), np.int64),
-                            np.zeros(len(points)), points - [c0, r0])
-    model = np.zeros(carried.shape, bool)
-    # the region model works at WORK_PX_PER_SPACING pixels per spacing: asked at that
-    # spacing, it works on the crop's own pixels, and snaps the outline to a pixel
-    model[r0:r1, c0:c1] = colour_region(crop, seeds, spacing=WORK_PX_PER_SPACING,
-                                        split=False)
-    return inner | (model & outer)
+    return refine_in_band(ref.rgb, carried, band)
 
 
 def fill_frame(tracker: Tracker, state: TrackState, ref: Reference,

@@ -10,8 +10,10 @@ import pytest
 from core import FillParams
 from core.animation import (CarryCancelled, CarrySettings, Style, carry_chunk,
                             carry_to_frames, iter_carry, parse_boil)
-from core.sequence import ReferenceCache
-from tests.sequences import MOTIONS, hatch_style, measure_carry, moving_sequence
+from core.band_region import refine_in_band
+from core.flow import dilate, erode
+from core.sequence import ReferenceCache, reference_from_pixels
+from tests.sequences import MOTIONS, hatch_style, iou, measure_carry, moving_sequence
 
 SHOTS = {}
 
@@ -61,6 +63,32 @@ def test_the_region_follows_the_subject_without_drifting(motion):
     assert measures[0]["iou"] == 1.0                  # the artist's region: the exact mask
     assert measures[-1]["iou"] >= measures[0]["iou"] - 0.03
     assert min(m["iou"] for m in measures) >= 0.95
+
+
+@pytest.mark.parametrize("motion", ["object", "pan"])
+def test_the_region_model_snaps_a_misplaced_outline_to_the_subject(motion):
+    """An outline carried 2 px off (inside a 3.5 px band) is pulled back onto the
+    subject's edge, and the band bounds what the image may change."""
+    seq = moving_sequence(motion)
+    frame = 20
+    truth = seq.mask(frame)
+    rgb = reference_from_pixels(seq.frame(frame)).rgb
+    for dx in (2, -2):
+        carried = np.roll(truth, dx, axis=1)
+        refined = refine_in_band(rgb, carried, 3.5)
+        assert iou(carried, truth) < 0.97
+        assert iou(refined, truth) >= 0.99, (dx, iou(refined, truth))
+        assert not (refined & ~dilate(carried, 3.5)).any()
+        assert refined[erode(carried, 3.5)].all()
+
+
+def test_the_region_model_leaves_a_region_without_an_inside_as_it_is():
+    rgb = np.full((64, 64, 3), 0.5, np.float32)
+    thin = np.zeros((64, 64), bool)
+    thin[30:33, 10:50] = True                       # 3 px thick: no inside deeper than 3.5
+    assert np.array_equal(refine_in_band(rgb, thin, 3.5), thin)
+    with pytest.raises(ValueError, match="band"):
+        refine_in_band(rgb, thin, 0.0)
 
 
 def test_the_hatching_turns_with_a_turning_subject():
