@@ -14,7 +14,7 @@ import numpy as np
 
 from .reference import Reference
 
-__all__ = ["FLOW_PRESET", "SMOOTH_STEP", "luma", "identity_coords", "sample_bilinear",
+__all__ = ["FLOW_PRESET", "SMOOTH_STEP", "FLOW_MARGIN", "luma", "flow_near", "identity_coords", "sample_bilinear",
            "advect", "smooth", "region_flow", "local_rotation", "resample", "dilate",
            "erode"]
 
@@ -24,14 +24,51 @@ degrees, 1% zoom, 1.5 px shift): ULTRAFAST 5 ms with 0.30 px median error (1.35 
 95th percentile), FAST 9 ms (0.23 / 0.79 px), MEDIUM 33 ms (0.09 / 0.37 px).  Errors add up
 along a shot's chain of flows, so the accurate preset is worth its time."""
 
+FLOW_MARGIN = 40
+"""Pixels round the region's bounding box where the flow is computed: DIS finds
+displacements of up to about 20 px, and the region's pixels keep as far again from the
+crop's border, where the flow is least reliable."""
+
 SMOOTH_STEP = 4
 """Grid step (pixels) of the smooth maps: the region's motion and the local rotation."""
 
 
 def luma(ref: Reference) -> np.ndarray:
     """(H, W) uint8 luma of a reference, what the flow is computed on."""
-    rgb8 = np.round(ref.rgb * 255.0).astype(np.uint8)
-    return cv2.cvtColor(rgb8, cv2.COLOR_RGB2GRAY)
+    return cv2.cvtColor(cv2.convertScaleAbs(ref.rgb, alpha=255.0), cv2.COLOR_RGB2GRAY)
+
+
+def flow_near(dis, grey: np.ndarray, other_grey: np.ndarray, mask: np.ndarray,
+              margin: int = FLOW_MARGIN) -> np.ndarray:
+    """Dense flow from ``grey`` to ``other_grey`` round ``mask``, zero elsewhere.
+
+    Parameters
+    ----------
+    dis : cv2.DISOpticalFlow
+    grey, other_grey : (H, W) uint8 arrays
+        The frame the flow starts on and the one it points into.
+    mask : (H, W) bool array
+        Where the flow is needed (on either frame); the flow is computed on its bounding
+        box grown by ``margin`` pixels, a third of a 512 px frame for a subject a
+        half-frame across.
+    margin : int, pixels
+
+    Returns
+    -------
+    (H, W, 2) float32 array, pixels: ``grey``'s pixel x lies at x + flow(x) on
+    ``other_grey``.
+    """
+    h, w = grey.shape
+    rows = np.flatnonzero(mask.any(axis=1))
+    cols = np.flatnonzero(mask.any(axis=0))
+    out = np.zeros((h, w, 2), np.float32)
+    if not len(rows):
+        return out
+    r0, r1 = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, h)
+    c0, c1 = max(cols[0] - margin, 0), min(cols[-1] + margin + 1, w)
+    out[r0:r1, c0:c1] = dis.calc(np.ascontiguousarray(grey[r0:r1, c0:c1]),
+                                 np.ascontiguousarray(other_grey[r0:r1, c0:c1]), None)
+    return out
 
 
 def identity_coords(shape) -> np.ndarray:

@@ -9,15 +9,15 @@ anchored EM).  See :mod:`core.animation` for the method and the driver over a ra
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
 
 from .band_region import refine_in_band
 from .carry_style import CarrySettings, FrameResult, Style, seed_for
-from .flow import (advect, dilate, erode, identity_coords, luma, local_rotation,
-                   region_flow, resample)
+from .flow import (advect, dilate, erode, flow_near, identity_coords, luma,
+                   local_rotation, region_flow, resample)
 from .inference import orientation_field, radius_map
 from .reference import Reference
 from .stroke import stroke_summaries
@@ -58,6 +58,9 @@ class TrackState:
     ids : (N,) int64 array; -1 for a stroke born on this in-between frame only
     next_id : int
     grey : (H, W) uint8 array, this frame's luma (what flows are computed on)
+    region : (H, W) bool array or None
+        The carried region (:meth:`Tracker.carried_region`), kept once computed; treat
+        it as read-only.
     """
 
     frame: int
@@ -67,6 +70,7 @@ class TrackState:
     ids: np.ndarray
     next_id: int
     grey: np.ndarray
+    region: np.ndarray | None = field(default=None, repr=False, compare=False)
 
 
 class Tracker:
@@ -150,12 +154,12 @@ class Tracker:
             raise ValueError(f"Frame {frame} is {grey.shape[1]} x {grey.shape[0]} px but "
                              f"frame {anchor.frame} is {anchor.grey.shape[1]} x "
                              f"{anchor.grey.shape[0]}; a sequence keeps one size.")
-        raw = self._flow.calc(grey, anchor.grey, None)              # this -> anchor
+        at_anchor = self.carried_region(anchor)
+        raw = flow_near(self._flow, grey, anchor.grey, at_anchor)   # this -> anchor
         grid = identity_coords(grey.shape)
         reach = grid + raw
         r = self.spacing(ref)
         r_typ = float(np.median(r)) if np.ndim(r) else float(r)
-        at_anchor = self.carried_region(anchor)
         moved = cv2.remap(at_anchor.astype(np.float32), reach[:, :, 0] - 0.5,
                           reach[:, :, 1] - 0.5, cv2.INTER_LINEAR,
                           borderMode=cv2.BORDER_CONSTANT, borderValue=0.0) >= 0.5
@@ -171,10 +175,12 @@ class Tracker:
         return self._maintain(state, ref, persist)
 
     def carried_region(self, state: TrackState) -> np.ndarray:
-        """(H, W) bool: the source region resampled through the coordinate map."""
-        if state.coords is None:
-            return self.style.region.copy()
-        return resample(self.style.region, state.coords) >= 0.5
+        """(H, W) bool: the source region resampled through the coordinate map (computed
+        once per state; read-only)."""
+        if state.region is None:
+            state.region = self.style.region.copy() if state.coords is None else \
+                resample(self.style.region, state.coords) >= 0.5
+        return state.region
 
     def orientation(self, state: TrackState, ref: Reference):
         """The orientation frame on ``state.frame`` (see :mod:`core.animation`)."""
@@ -228,7 +234,7 @@ class Tracker:
                 else:
                     ids = np.concatenate([ids, np.full(len(born), -1)])
         return TrackState(state.frame, state.coords, cents, sources.astype(np.int64),
-                          ids.astype(np.int64), next_id, state.grey)
+                          ids.astype(np.int64), next_id, state.grey, region)
 
     def _initial_copy(self, ref, points, r, rng) -> np.ndarray:
         """The exemplar stroke each new track copies: the nearest image feature, one of
@@ -273,7 +279,7 @@ def refine_region(tracker: Tracker, state: TrackState, ref: Reference) -> np.nda
     """
     carried = tracker.carried_region(state)
     if not tracker.settings.refine or not carried.any():
-        return carried
+        return carried.copy()
     r = tracker.spacing(ref)
     band = BAND_SPACINGS * (float(np.median(r)) if np.ndim(r) else float(r))
     return refine_in_band(ref.rgb, carried, band)
