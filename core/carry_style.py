@@ -21,8 +21,9 @@ from .synthesis import synthesize_detailed
 __all__ = ["CARRY_ITERATIONS", "ANCHOR", "ANCHOR_STRIDE", "CarryCancelled", "Style",
            "FrameResult", "CarrySettings", "parse_boil", "seed_for"]
 
-CARRY_ITERATIONS = 5
-"""EM iterations on a carried frame (a fresh fill runs 15): the tracks start relaxed."""
+CARRY_ITERATIONS = 3
+"""EM iterations on a carried frame (a fresh fill runs 15): the tracks start relaxed, and
+three keep every frame of the test shots within issue 13's spacing and hole bounds."""
 
 ANCHOR = 1.0
 """Pull of a carried stroke towards its track: each EM update goes halfway back."""

@@ -14,9 +14,9 @@ import numpy as np
 
 from .reference import Reference
 
-__all__ = ["FLOW_PRESET", "SMOOTH_STEP", "FLOW_MARGIN", "luma", "flow_near", "identity_coords", "sample_bilinear",
-           "advect", "smooth", "region_flow", "local_rotation", "resample", "dilate",
-           "erode"]
+__all__ = ["FLOW_PRESET", "SMOOTH_STEP", "FLOW_MARGIN", "luma", "flow_near",
+           "identity_coords", "sample_bilinear", "advect", "smooth", "region_flow",
+           "local_rotation", "resample", "dilate", "erode"]
 
 FLOW_PRESET = cv2.DISOPTICAL_FLOW_PRESET_MEDIUM
 """DIS preset.  Measured on a 512 x 512 photograph moved by a known affine map (0.6

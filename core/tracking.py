@@ -112,9 +112,16 @@ class Tracker:
         self.exemplar_features = self.source_ref.patch_mean_lab(
             ex_p, radius_at(self.source_radius, ex_p))
         self._flow = cv2.DISOpticalFlow_create(settings.flow_preset)
+        self._identity = None
         # tracks per unit of sum(1 / R**2) over the region, on the source frame
         n_source = len(self.exemplar) + len(style.strokes)
         self.density = n_source / inverse_area(style.region, self.source_radius)
+
+    def _grid(self, shape) -> np.ndarray:
+        """(H, W, 2) pixel-centre positions, made once per carry (read-only)."""
+        if self._identity is None or self._identity.shape[:2] != tuple(shape):
+            self._identity = identity_coords(shape)
+        return self._identity
 
     # ---- where the chain goes ---------------------------------------------------------
     def is_redraw(self, frame: int) -> bool:
@@ -156,7 +163,7 @@ class Tracker:
                              f"{anchor.grey.shape[0]}; a sequence keeps one size.")
         at_anchor = self.carried_region(anchor)
         raw = flow_near(self._flow, grey, anchor.grey, at_anchor)   # this -> anchor
-        grid = identity_coords(grey.shape)
+        grid = self._grid(grey.shape)
         reach = grid + raw
         r = self.spacing(ref)
         r_typ = float(np.median(r)) if np.ndim(r) else float(r)
