@@ -1,9 +1,12 @@
-"""Benchmark of the synthesis engine: time per phase, peak memory, placement ratio.
+"""Benchmark of the synthesis engine: time per phase, peak memory, placement ratio, spacing.
 
 Run with ``python build.py bench synthesis``.  Prints the figures and writes them, with a
 description of the machine, to ``bench/results/synthesis.json``.  Figures are measured,
 never asserted: the targets (1,000 strokes <= 100 ms, 5,000 <= 500 ms median, peak memory
-under 200 MB) are judged by reading them.
+under 200 MB) are judged by reading them.  The spacing figures say whether a faster solver
+still fills as well: the median nearest-neighbour distance over R, its coefficient of
+variation, and the largest hole (the farthest a pixel at least R inside the region lies from
+every stroke's polyline, over R), each the median over the runs.
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import time
 import tracemalloc
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -23,12 +27,24 @@ sys.path.insert(0, str(ROOT))
 from bench.machine import describe_machine, peak_rss_mb  # noqa: E402
 from core import synthesize_detailed  # noqa: E402
 from core.matching import hungarian_cost, match_costs  # noqa: E402
-from tests.scenes import hatch_disk_scene  # noqa: E402
+from tests.scenes import hatch_disk_scene, nearest_spacing  # noqa: E402
 
 # Runs per case, each with its own seed.  The VM's timings drift by tens of percent over a
 # few seconds (other tenants); more runs of the quick case keep its median steady.
 REPEATS = {1000: 31, 5000: 15}
 SPACING = 8.0
+
+
+def spacing_quality(result, exemplar, region: np.ndarray) -> dict:
+    """NN/R median and CV of the outputs, and the largest hole over R (see the docstring)."""
+    nn = nearest_spacing(result.centroids) / SPACING
+    ink = np.zeros(region.shape, np.uint8)
+    cv2.polylines(ink, [np.round(s.points - 0.5).astype(np.int32).reshape(-1, 1, 2)
+                        for s in list(result.strokes) + list(exemplar)], False, 1)
+    gap = cv2.distanceTransform(1 - ink, cv2.DIST_L2, 5)
+    inner = cv2.distanceTransform(region.astype(np.uint8), cv2.DIST_L2, 5) > SPACING
+    return {"nn_over_r_median": float(np.median(nn)), "nn_cv": float(nn.std() / nn.mean()),
+            "largest_hole_over_r": float(gap[inner].max() / SPACING)}
 
 
 def run_case(n_target: int) -> dict:
@@ -40,6 +56,7 @@ def run_case(n_target: int) -> dict:
         gc.collect()
         runs.append(synthesize_detailed(exemplar, ref, region, **dict(kwargs, seed=seed)))
     phases = {k: float(np.median([r.timings[k] for r in runs])) for k in runs[0].timings}
+    quality = [spacing_quality(r, exemplar, region) for r in runs]
     totals = np.array([r.timings["total"] for r in runs])
     gc.collect()
     rss_before = peak_rss_mb()
@@ -62,6 +79,7 @@ def run_case(n_target: int) -> dict:
         "peak_traced_mb": traced_peak / 2 ** 20,
         "peak_rss_growth_mb": max(peak_rss_mb() - rss_before, 0.0),
         "region_pixels": int(region.sum()),
+        **{k: float(np.median([q[k] for q in quality])) for k in quality[0]},
     }
 
 
@@ -115,7 +133,9 @@ def main() -> None:
               f"{case['total_ms_p75']:.1f}, max {case['total_ms_max']:.1f}, "
               f"{case['repeats']} runs); {phases}; "
               f"total/placement {case['total_over_placement']:.1f}; peak traced "
-              f"{case['peak_traced_mb']:.1f} MB, RSS growth {case['peak_rss_growth_mb']:.1f} MB")
+              f"{case['peak_traced_mb']:.1f} MB, RSS growth {case['peak_rss_growth_mb']:.1f} MB; "
+              f"NN/R {case['nn_over_r_median']:.4f}, CV {case['nn_cv']:.4f}, largest hole "
+              f"{case['largest_hole_over_r']:.3f} R")
     nb = results["naive_baseline"]
     print(f"naive per-pair Hungarian matching for {nb['strokes']} strokes x 15 iterations: "
           f"{nb['naive_hungarian_matching_s_for_15_iterations']:.2f} s; vectorised "
