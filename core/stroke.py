@@ -65,7 +65,23 @@ class Stroke:
     The centroid is the mean of the points.  The dominant direction is the mean of the
     vectors from the first sample to every later sample, so the drawing order matters: the
     same segment drawn right-to-left points the other way.  A one-point stroke has a zero
-    direction.
+    direction.  This is the summary of [1]_.
+
+    References
+    ----------
+    .. [1] Y. Chen, K. C. Kwan, L.-Y. Wei and H. Fu, "Autocomplete Repetitive Stroking
+       with Image Guidance", UIST 2021: section 4.1, "Stroke Synthesis", its paragraph
+       on the stroke representation.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from core import Stroke
+    >>> dash = Stroke([[0.0, 0.0], [2.0, 0.0], [4.0, 0.0]], opacity=[1.0, 0.8, 0.4])
+    >>> dash.centroid, dash.direction
+    (array([2., 0.]), array([3., 0.]))
+    >>> Stroke(dash.points[::-1]).direction                  # drawn the other way
+    array([-3.,  0.])
     """
 
     points: np.ndarray
@@ -156,6 +172,25 @@ def stroke_summaries(strokes) -> tuple[np.ndarray, np.ndarray]:
     -------
     centroids : (K, 2) float array, pixels
     directions : (K, 2) float array, pixels
+        As :attr:`Stroke.centroid` and :attr:`Stroke.direction` of each stroke.
+
+    References
+    ----------
+    .. [1] Y. Chen, K. C. Kwan, L.-Y. Wei and H. Fu, "Autocomplete Repetitive Stroking
+       with Image Guidance", UIST 2021: section 4.1, "Stroke Synthesis", its paragraph
+       on the stroke representation.
+
+    Examples
+    --------
+    >>> from core import Stroke, stroke_summaries
+    >>> centroids, directions = stroke_summaries([Stroke([[0.0, 0.0], [0.0, 2.0]]),
+    ...                                           Stroke([[5.0, 1.0]])])
+    >>> centroids
+    array([[0., 1.],
+           [5., 1.]])
+    >>> directions
+    array([[0., 2.],
+           [0., 0.]])
     """
     k = len(strokes)
     centroids = np.empty((k, 2))
@@ -197,6 +232,34 @@ def transform_stroke(stroke: Stroke, angle: float, centroid) -> Stroke:
     angle : float, radians
         Rotation from +x towards +y (clockwise on screen, since image y points down).
     centroid : (2,) float array, pixels
+
+    Returns
+    -------
+    Stroke
+        The same number of points, their centroid at ``centroid``.
+
+    Raises
+    ------
+    ValueError
+        For an angle or a centroid that is not finite.
+
+    References
+    ----------
+    .. [1] Y. Chen, K. C. Kwan, L.-Y. Wei and H. Fu, "Autocomplete Repetitive Stroking
+       with Image Guidance", UIST 2021: section 4.1, "Stroke Synthesis", its paragraph
+       on the stroke representation: how output strokes are rebuilt after synthesis.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from core import Stroke, transform_stroke
+    >>> dash = Stroke([[0.0, 0.0], [4.0, 0.0]], opacity=[1.0, 0.5])
+    >>> turned = transform_stroke(dash, np.pi / 2, (10.0, 10.0))
+    >>> turned.points.round(6)
+    array([[10.,  8.],
+           [10., 12.]])
+    >>> turned.opacity
+    array([1. , 0.5])
     """
     c, s = np.cos(angle), np.sin(angle)
     rot = np.array([[c, -s], [s, c]])

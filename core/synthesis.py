@@ -3,10 +3,11 @@
 The solver follows the paper's "Stroke Synthesis" section, an extension of discrete element
 textures (Ma et al. 2011) with a reference image:
 
-1. *Initialise.*  Remove from the region the area already covered by existing strokes,
-   Poisson-disk sample centroids with the spatially varying spacing, and copy at each the
-   exemplar stroke whose image feature (mean Lab of an R x R patch) is closest.
-2. *Iterate* m times, with w = (i / m)^2 at iteration i:
+1. *Initialise* (:func:`_initialise`).  Remove from the region the area already covered by
+   existing strokes, Poisson-disk sample centroids with the spatially varying spacing, and
+   copy at each the exemplar stroke whose image feature (mean Lab of an R x R patch) is
+   closest.
+2. *Iterate* m times (:func:`_em_step`), with w = (i / m)^2 at iteration i:
    - search: for every output stroke find the exemplar stroke whose neighbourhood matches
      best: quadrant neighbourhoods (n = 4 exemplar, n = 1 output) within 2R in the frame
      rotated by the orientation field, neighbour offsets matched one to one, plus mu times
@@ -14,11 +15,14 @@ textures (Ma et al. 2011) with a reference image:
    - assign: each matched neighbour pair predicts where the two strokes should sit relative
      to each other; each output moves to the mean of its predictions blended with the
      1/R-weighted centroid of its Voronoi cell: (1 - w) * prediction + w * centroid.
-3. *Rebuild* each output from the exemplar stroke it matched: rotated from the exemplar's
-   local frame into the output's, moved to the output centroid, every per-point attribute
-   kept.
+3. *Rebuild* each output from the exemplar stroke it matched
+   (:func:`core.stroke.rebuild_strokes`): rotated from the exemplar's local frame into the
+   output's, moved to the output centroid, every per-point attribute kept.
 
-Choices where the paper is silent are documented at the names below.
+Choices where the paper is silent are documented at the names below.  The module is longer
+than most in core because the public API's docstrings and every phase of the solver sit
+together, so the algorithm reads in one file; :func:`covered_area` is region work and is
+due to move to :mod:`core.region`.
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ from .limits import (MAX_EXEMPLAR_STROKES, MAX_ITERATIONS, MAX_STROKES,
 from .poisson import PACKING, expected_samples, poisson_disk
 from .reference import Reference, sample_nearest
 from .spatial import mask_box
-from .stroke import Stroke, rebuild_strokes, stroke_summaries
+from .stroke import Stroke, rebuild_strokes, stroke_extents, stroke_summaries
 from .voronoi import VoronoiRaster
 from .worker import DaemonWorker, check_cancelled
 
@@ -65,8 +69,8 @@ COVERED_FRACTION = 1.0
 """Pixels closer than this fraction of R to an existing stroke's polyline count as covered.
 
 R is the gap the artist keeps between neighbouring strokes, so a pixel within R of a stroke
-already has its stroke.  Half of R (tried first) left the gaps between rows of an existing
-hatch open, and new strokes were seeded in between.
+already has its stroke; with any less, the gaps between the rows of an existing hatch stay
+open and new strokes are seeded in between.
 """
 
 COVERED_BORDER = 256
@@ -84,7 +88,11 @@ NEIGHBOUR_REACH = 2.0
 """Neighbourhood radius in units of the local spacing R (the paper's 2R)."""
 
 VORONOI_STEPS_PER_SPACING = 6.0
-"""Grid pixels per spacing R on the raster that computes the correction term."""
+"""Grid pixels per spacing R on the raster that computes the correction term.
+
+The coarsest grid that relaxes a fill as well as a per-pixel tessellation would (the same
+spacing and spread within noise); a coarser one leaves the fill visibly sparser and less
+even.  docs/design.md gives the figures."""
 
 VORONOI_REGION_CELLS = 3e6
 """Most grid pixels of the region on that raster; past it the step grows.  At 3 million a
@@ -97,11 +105,12 @@ class SynthesisResult:
 
     Attributes
     ----------
-    strokes : list of Stroke
-        The synthesised strokes, in no particular order.
+    strokes : list of M Stroke
+        The synthesised strokes: the starting strokes first, if any, then the sampled ones.
     source : (M,) int array
         Index into the exemplar of the stroke each output copies.
     centroids : (M, 2) float array, pixels
+        Where each output stroke's centroid ended, in the order of ``strokes``.
     rotation : (M,) float array, radians
         Rotation applied to the copied exemplar stroke.
     energy : list of dict
@@ -258,16 +267,6 @@ def _refuse_costly(fill: np.ndarray, rfield) -> None:
                      f"about {needed:.2f} px or more, or fill a smaller region.")
 
 
-def _extents(strokes: Sequence[Stroke]) -> tuple[np.ndarray, np.ndarray]:
-    """(K, 2) lowest and highest point of each stroke, pixels, in one vectorised pass."""
-    if not strokes:
-        return np.zeros((0, 2)), np.zeros((0, 2))
-    points = np.concatenate([s.points for s in strokes])
-    starts = np.cumsum([0] + [len(s.points) for s in strokes[:-1]])
-    return (np.minimum.reduceat(points, starts, axis=0),
-            np.maximum.reduceat(points, starts, axis=0))
-
-
 def _sample(value, points: np.ndarray) -> np.ndarray:
     if np.ndim(value) == 0:
         return np.full(len(points), float(value))
@@ -416,11 +415,17 @@ def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndar
                axial: bool = False) -> list[Stroke]:
     """Fill ``region`` with strokes in the style of ``exemplar`` over ``reference``.
 
+    The solver of [1]_, which extends the discrete element textures of [2]_ with a
+    reference image: see this module's docstring for its steps.
+
     Parameters
     ----------
     exemplar : sequence of Stroke
-        The repeated strokes to imitate, in reference pixels. At least one.
+        The repeated strokes to imitate, in reference pixels.  At least one, at most
+        :data:`core.limits.MAX_EXEMPLAR_STROKES`.
     reference : Reference
+        The reference image (H x W pixels) whose mean Lab colour under each stroke is the
+        image feature.
     region : (H, W) bool array
         Where output centroids may go; the reference's shape.
     orientation : None, float or (H, W) float array, radians
@@ -434,11 +439,13 @@ def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndar
         out of the region before sampling and they act as fixed neighbours; they never move
         and are not returned.
     iterations : int
-        m, the number of EM iterations (the paper shows 15).
+        m, the number of EM iterations (the paper shows 15); 0 returns the initial copies.
     seed : int
+        Seed of the random generator (Poisson-disk darts, initial copies); zero or more.
         Same seed and inputs, same output.
     image_weight : float
-        mu, weight of the image term (0.1 in the paper).
+        mu, weight of the squared Lab feature difference (in units of delta E 10) against
+        the neighbourhood term (0.1 in the paper); zero or more.
     use_correction, use_image : bool
         Switch off the correction term or the image term (both initial copy and search), for
         the paper's ablations.
@@ -469,10 +476,42 @@ def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndar
         ``MAX_EXEMPLAR_STROKES`` exemplar strokes or ``MAX_ITERATIONS`` iterations, stroke
         points beyond ``REACH_PER_SIDE`` reference sides, a negative seed or image weight.
 
+    See Also
+    --------
+    synthesize_detailed : the same, with the matches, energies and timings.
+
     Notes
     -----
     Strokes partly or wholly outside the image are accepted: image features, spacing and
     orientation are read at the nearest pixel on the image border.
+
+    References
+    ----------
+    .. [1] Y. Chen, K. C. Kwan, L.-Y. Wei and H. Fu, "Autocomplete Repetitive Stroking
+       with Image Guidance", UIST 2021: section 4.1, "Stroke Synthesis" (its problem
+       statement and its Initialization, Neighborhood term, Correction term and Solver
+       paragraphs); the stroke representation in the same section.
+    .. [2] C. Ma, L.-Y. Wei and X. Tong, "Discrete Element Textures", ACM Transactions on
+       Graphics 30(4), 2011: the EM solver the paper extends.
+
+    Examples
+    --------
+    Four strokes of a hatch drawn in a disk on a white reference; the fill repeats them at
+    their spacing, every stroke at the exemplar's angle (one global frame):
+
+    >>> import numpy as np
+    >>> from core import Reference, Stroke, synthesize
+    >>> reference = Reference.from_array(np.full((96, 96, 3), 255, np.uint8))  # white
+    >>> yy, xx = np.mgrid[:96, :96]
+    >>> region = (xx - 48) ** 2 + (yy - 48) ** 2 < 40 ** 2             # a disk, r = 40 px
+    >>> hatch = [Stroke([[28.0 + 8 * k, 30.0], [32.0 + 8 * k, 40.0]]) for k in range(4)]
+    >>> strokes = synthesize(hatch, reference, region, radius=8.0, existing=hatch)
+    >>> len(strokes) > 40
+    True
+    >>> all(region[int(y), int(x)] for x, y in (s.centroid for s in strokes))
+    True
+    >>> {round(float(np.degrees(s.angle)), 1) for s in strokes}
+    {68.2}
     """
     return synthesize_detailed(exemplar, reference, region, orientation=orientation,
                                radius=radius, existing=existing, iterations=iterations,
@@ -491,14 +530,131 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
                         before_iteration=None) -> SynthesisResult:
     """:func:`synthesize`, returning the matches, energies and timings too.
 
-    ``start`` (:class:`StartingStrokes`) seeds the fill with carried strokes; they are the
-    first outputs, in their order.  ``exemplar_context`` (:class:`ExemplarContext`) reads
-    the exemplar's features on the frame it was drawn on.  ``before_iteration(i)``, when
-    given, is called before EM iteration i (1-based); an exception it raises stops the
-    synthesis there (a cooperative cancel).
+    The function reads as the method of [1]_: check the inputs, summarise the exemplar,
+    initialise, run the EM iterations, rebuild the strokes.
+
+    Parameters
+    ----------
+    exemplar : sequence of Stroke, reference pixels
+    reference : Reference, H x W pixels
+    region : (H, W) bool array
+    orientation : None, float or (H, W) float array, radians
+    radius : float or (H, W) float array, pixels
+    existing : sequence of Stroke, reference pixels
+    iterations : int
+    seed : int
+    image_weight : float, per (delta E 10) squared
+    use_correction : bool
+    use_image : bool
+    axial : bool
+        These twelve as in :func:`synthesize`.
+    start : StartingStrokes, optional
+        Seeds the fill with carried strokes; they are the first outputs, in their order.
+    exemplar_context : ExemplarContext, optional
+        Reads the exemplar's features, spacing and frames on the frame it was drawn on.
+    before_iteration : callable (int) -> None, optional
+        Called before EM iteration i (1-based); an exception it raises stops the synthesis
+        there (a cooperative cancel).
+
+    Returns
+    -------
+    SynthesisResult
+
+    Raises
+    ------
+    ValueError
+        As :func:`synthesize`, and for starting strokes or an exemplar context that do not
+        fit the exemplar.
+
+    References
+    ----------
+    .. [1] Y. Chen, K. C. Kwan, L.-Y. Wei and H. Fu, "Autocomplete Repetitive Stroking
+       with Image Guidance", UIST 2021: section 4.1, "Stroke Synthesis" (its problem
+       statement and its Initialization, Neighborhood term, Correction term and Solver
+       paragraphs); the stroke representation in the same section.
+    .. [2] C. Ma, L.-Y. Wei and X. Tong, "Discrete Element Textures", ACM Transactions on
+       Graphics 30(4), 2011: the EM solver the paper extends.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from core import Reference, Stroke, synthesize_detailed
+    >>> reference = Reference.from_array(np.full((96, 96, 3), 255, np.uint8))  # white
+    >>> yy, xx = np.mgrid[:96, :96]
+    >>> region = (xx - 48) ** 2 + (yy - 48) ** 2 < 40 ** 2             # a disk, r = 40 px
+    >>> hatch = [Stroke([[28.0 + 8 * k, 30.0], [32.0 + 8 * k, 40.0]]) for k in range(4)]
+    >>> result = synthesize_detailed(hatch, reference, region, radius=8.0, existing=hatch)
+    >>> result.centroids.shape == (len(result.strokes), 2)
+    True
+    >>> len(result.energy), result.energy[-1]["w"]          # w = (i / m)**2, m = 15
+    (15, 1.0)
+    >>> result.energy[-1]["correction"] < result.energy[0]["correction"]
+    True
     """
     t_start = time.perf_counter()
-    # ---- input checks -------------------------------------------------------------------
+    timings = dict.fromkeys(("placement", "neighbourhoods", "matching", "correction",
+                             "update", "rebuild"), 0.0)
+    job = _checked_inputs(exemplar, reference, region, orientation, radius, existing,
+                          iterations, seed, image_weight, use_image, start, exemplar_context)
+    model = _exemplar_model(job.exemplar, *job.exemplar_fields)
+    fixed = _fixed_strokes(job.existing, job.existing_extents, job.region, job.rfield)
+
+    t0 = time.perf_counter()
+    free, pos, source, feature_at = _initialise(job, model, fixed, reference)
+    timings["placement"] += time.perf_counter() - t0
+    if len(pos) == 0:
+        timings["total"] = time.perf_counter() - t_start
+        return SynthesisResult([], np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros(0),
+                               [], timings, free)
+
+    solver = _Solver(model, fixed, feature_at, job.rfield, job.ofield, free,
+                     _correction_raster(job.region, job.rfield), job.mu, axial,
+                     job.start_centroids, job.anchor)
+    energy = []
+    for it in range(1, job.iterations + 1):
+        check_cancelled()
+        if before_iteration is not None:
+            before_iteration(it)
+        w = (it / job.iterations) ** 2 if use_correction else 0.0
+        pos, source, record = _em_step(solver, pos, source, w, timings)
+        energy.append(record)
+
+    t0 = time.perf_counter()
+    source[:len(job.start_sources)] = job.start_sources     # a carried stroke keeps its shape
+    rotation = solver.turn(_sample(job.ofield, pos), source)
+    strokes = rebuild_strokes(job.exemplar, source, rotation, pos)
+    timings["rebuild"] = time.perf_counter() - t0
+    timings["total"] = time.perf_counter() - t_start
+    return SynthesisResult(strokes, source, pos, rotation, energy, timings, free)
+
+
+@dataclass(frozen=True)
+class _Inputs:
+    """A synthesis request once checked: the strokes as lists, the fields as floats or maps.
+
+    ``start_centroids`` (S, 2) and ``start_sources`` (S,) are empty without starting
+    strokes; ``exemplar_fields`` is (reference, radius, orientation) of the exemplar's frame.
+    """
+
+    exemplar: list[Stroke]
+    existing: list[Stroke]
+    existing_extents: tuple[np.ndarray, np.ndarray]
+    region: np.ndarray
+    rfield: object
+    ofield: object
+    exemplar_fields: tuple
+    iterations: int
+    rng: np.random.Generator
+    mu: float
+    start_centroids: np.ndarray
+    start_sources: np.ndarray
+    anchor: float
+    seed_new: bool
+
+
+def _checked_inputs(exemplar, reference, region, orientation, radius, existing, iterations,
+                    seed, image_weight, use_image, start, exemplar_context) -> _Inputs:
+    """Every input check of :func:`synthesize_detailed`, in the order a caller meets them."""
     if not isinstance(reference, Reference):
         raise ValueError("reference must be a core.Reference (use Reference.from_array or "
                          "Reference.from_file).")
@@ -511,9 +667,9 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
                          "fewer strokes to repeat.")
     existing = _validate_strokes(existing, "existing")
     shape = reference.shape
-    ex_lo, ex_hi = _extents(exemplar)
+    ex_lo, ex_hi = stroke_extents(exemplar)
     check_reach(np.concatenate([ex_lo, ex_hi]), shape, "An exemplar stroke")
-    fx_lo, fx_hi = _extents(existing)
+    fx_lo, fx_hi = stroke_extents(existing)
     check_reach(np.concatenate([fx_lo, fx_hi]), shape, "An existing stroke")
     region = np.asarray(region)
     if region.shape != shape:
@@ -534,13 +690,13 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     iterations = check_integer(iterations, "iterations", low=0, high=MAX_ITERATIONS)
     rng = np.random.default_rng(check_integer(seed, "seed", low=0))
     mu = check_real(image_weight, "image_weight", low=0.0) if use_image else 0.0
-    timings = dict.fromkeys(("placement", "neighbourhoods", "matching", "correction",
-                             "update", "rebuild"), 0.0)
 
-    if start is not None:
-        st_p, st_src, anchor = _check_start(start, len(exemplar))
+    if start is None:
+        st_p, st_src, anchor, seed_new = np.zeros((0, 2)), np.zeros(0, np.int64), 0.0, True
+    else:
+        (st_p, st_src, anchor), seed_new = _check_start(start, len(exemplar)), start.seed_new
     if exemplar_context is None:
-        ex_ref, ex_rfield, ex_ofield = reference, rfield, ofield
+        exemplar_fields = (reference, rfield, ofield)
     else:
         ex_ref = exemplar_context.reference
         if not isinstance(ex_ref, Reference):
@@ -550,61 +706,119 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         ex_ofield = 0.0 if exemplar_context.orientation is None else _check_field(
             exemplar_context.orientation, ex_ref.shape, "exemplar orientation",
             positive=False, region=None)
+        exemplar_fields = (ex_ref, ex_rfield, ex_ofield)
+    return _Inputs(exemplar, existing, (fx_lo, fx_hi), region, rfield, ofield,
+                   exemplar_fields, iterations, rng, mu, st_p, st_src, anchor, seed_new)
 
-    # ---- exemplar summary and neighbourhoods ---------------------------------------------
+
+@dataclass(frozen=True)
+class _ExemplarModel:
+    """The exemplar as the search reads it.
+
+    Attributes
+    ----------
+    centroids, directions : (K, 2) float arrays, pixels
+    frames : (K,) float array, radians, the orientation at each centroid
+    features : (K, 3) float array, mean Lab of the R x R patch at each centroid
+    offsets : (K, L, 4) float array, packed neighbour offsets in units of R
+    valid : (K, L) bool array, which of the L slots hold a neighbour
+    """
+
+    centroids: np.ndarray
+    directions: np.ndarray
+    frames: np.ndarray
+    features: np.ndarray
+    offsets: np.ndarray
+    valid: np.ndarray
+
+
+def _exemplar_model(exemplar: list[Stroke], reference: Reference, rfield,
+                    ofield) -> _ExemplarModel:
+    """Summaries, image features and quadrant neighbourhoods (n = 4) of the exemplar."""
     ex_p, ex_v = stroke_summaries(exemplar)
-    ex_r = _sample(ex_rfield, ex_p)
-    if not np.all((ex_r >= MIN_SPACING) & (ex_r <= max_spacing(ex_ref.shape))):
+    ex_r = _sample(rfield, ex_p)
+    if not np.all((ex_r >= MIN_SPACING) & (ex_r <= max_spacing(reference.shape))):
         raise ValueError("The radius map must lie between "
-                         f"{MIN_SPACING:g} and {max_spacing(ex_ref.shape):g} px under the "
+                         f"{MIN_SPACING:g} and {max_spacing(reference.shape):g} px under the "
                          "exemplar strokes' centres too (core.limits).")
-    ex_o = _sample(ex_ofield, ex_p)
-    ex_feat = ex_ref.patch_mean_lab(ex_p, ex_r)
+    ex_o = _sample(ofield, ex_p)
+    ex_feat = reference.patch_mean_lab(ex_p, ex_r)
     ex_idx, ex_valid = quadrant_neighbours(ex_p, ex_p, ex_o, NEIGHBOUR_REACH * ex_r, 4,
                                            exclude_self=np.arange(len(ex_p)))
     ex_u = neighbour_offsets(ex_p, ex_v, ex_o, ex_r, ex_p, ex_v, ex_idx, ex_valid)
     ex_u, ex_valid, _ = pack_exemplar(ex_u, ex_valid)
+    return _ExemplarModel(ex_p, ex_v, ex_o, ex_feat, ex_u, ex_valid)
 
-    # ---- fixed strokes near the region ----------------------------------------------------
+
+@dataclass(frozen=True)
+class _FixedStrokes:
+    """The existing strokes a fill meets.
+
+    Attributes
+    ----------
+    covering : list of Stroke
+        Those whose ink may reach the region (their area is taken out of it).
+    centroids, directions : (F, 2) float arrays, pixels
+        Those centred within reach of the region: fixed neighbours and fixed darts.
+    """
+
+    covering: list[Stroke]
+    centroids: np.ndarray
+    directions: np.ndarray
+
+
+def _fixed_strokes(existing: list[Stroke], extents, region: np.ndarray,
+                   rfield) -> _FixedStrokes:
+    """The existing strokes near ``region``, by their centres and by their bounding boxes."""
+    if not existing:
+        return _FixedStrokes([], np.zeros((0, 2)), np.zeros((0, 2)))
+    fx_lo, fx_hi = extents
     r_max = float(np.max(rfield)) if np.ndim(rfield) == 0 else float(rfield[region].max())
-    rs, cs = mask_box(region, int(np.ceil(NEIGHBOUR_REACH * r_max)) + 1)
+    reach = int(np.ceil(NEIGHBOUR_REACH * r_max)) + 1
+    rs, cs = mask_box(region, reach)
     rs_region, cs_region = mask_box(region)
-    if existing:
-        fx_p, fx_v = stroke_summaries(existing)
-        near = ((fx_p[:, 0] >= cs.start) & (fx_p[:, 0] < cs.stop)
-                & (fx_p[:, 1] >= rs.start) & (fx_p[:, 1] < rs.stop))
-        fx_p, fx_v = fx_p[near], fx_v[near]
-        # a long stroke whose centre lies outside the box still covers what it crosses, and
-        # so does one just off the image (the box is not clipped to the image here)
-        reach = int(np.ceil(NEIGHBOUR_REACH * r_max)) + 1
-        touching = ((fx_hi[:, 0] >= cs_region.start - reach)
-                    & (fx_lo[:, 0] < cs_region.stop + reach)
-                    & (fx_hi[:, 1] >= rs_region.start - reach)
-                    & (fx_lo[:, 1] < rs_region.stop + reach))
-        covering = [s for s, keep in zip(existing, touching) if keep]
-    else:
-        covering, fx_p, fx_v = [], np.zeros((0, 2)), np.zeros((0, 2))
+    fx_p, fx_v = stroke_summaries(existing)
+    near = ((fx_p[:, 0] >= cs.start) & (fx_p[:, 0] < cs.stop)
+            & (fx_p[:, 1] >= rs.start) & (fx_p[:, 1] < rs.stop))
+    # a long stroke whose centre lies outside the box still covers what it crosses, and
+    # so does one just off the image (the box is not clipped to the image here)
+    touching = ((fx_hi[:, 0] >= cs_region.start - reach)
+                & (fx_lo[:, 0] < cs_region.stop + reach)
+                & (fx_hi[:, 1] >= rs_region.start - reach)
+                & (fx_lo[:, 1] < rs_region.stop + reach))
+    covering = [s for s, keep in zip(existing, touching) if keep]
+    return _FixedStrokes(covering, fx_p[near], fx_v[near])
 
-    # ---- initialisation ---------------------------------------------------------------------
-    t0 = time.perf_counter()
-    fill = region & ~covered_area(covering, region, rfield)
-    _refuse_costly(fill, rfield)
-    n_start = 0 if start is None else len(st_p)
-    darts = fx_p if start is None else np.concatenate([fx_p, st_p])
-    if start is None or start.seed_new:
-        pos = poisson_disk(fill, POISSON_FACTOR * (rfield if np.ndim(rfield) else
+
+def _initialise(job: _Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
+                reference: Reference):
+    """The paper's initialisation: free area, Poisson-disk positions, nearest-feature copies.
+
+    Returns
+    -------
+    free : (H, W) bool array, the region less the area existing strokes cover
+    pos : (N, 2) float array, pixels, the starting strokes first
+    source : (N,) int array, the exemplar stroke each output copies
+    feature_at : callable (points (N, 2), sizes (N,)) -> (N, 3) Lab features
+    """
+    rfield, rng = job.rfield, job.rng
+    free = job.region & ~covered_area(fixed.covering, job.region, rfield)
+    _refuse_costly(free, rfield)
+    n_start = len(job.start_centroids)
+    if job.seed_new:
+        # the starting strokes count as darts already thrown, like the fixed ones
+        darts = np.concatenate([fixed.centroids, job.start_centroids]) if n_start \
+            else fixed.centroids
+        pos = poisson_disk(free, POISSON_FACTOR * (rfield if np.ndim(rfield) else
                                                    float(rfield)), rng, fixed=darts)
     else:
         pos = np.zeros((0, 2))
     if n_start:
-        pos = np.concatenate([st_p, pos])
-    n = len(pos)
-    if n == 0:
-        timings["total"] = time.perf_counter() - t_start
-        return SynthesisResult([], np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros(0),
-                               [], timings, fill)
+        pos = np.concatenate([job.start_centroids, pos])
+    if len(pos) == 0:
+        return free, pos, np.zeros(0, np.int64), None
     pos_r = _sample(rfield, pos)
-    if np.ndim(rfield) == 0 and n > 200:
+    if np.ndim(rfield) == 0 and len(pos) > 200:
         # one spacing everywhere: read a box-filtered Lab map instead of four integral-image
         # corners per point (the same feature, a quarter of the gathers)
         box = reference.box_mean_lab(int(round(float(rfield))))
@@ -613,109 +827,137 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
             return sample_nearest(box, points).astype(np.float64)
     else:
         feature_at = reference.patch_mean_lab
-    feat_dist = _feature_distance(feature_at(pos, pos_r), ex_feat)
-    if mu > 0:
+    feat_dist = _feature_distance(feature_at(pos, pos_r), model.features)
+    if job.mu > 0:
         near_best = feat_dist <= feat_dist.min(axis=1, keepdims=True) + INITIAL_COPY_TOLERANCE
     else:
         near_best = np.ones_like(feat_dist, bool)
     # random choice among the near-best exemplar strokes, vectorised
     score = np.where(near_best, rng.random(feat_dist.shape), -1.0)
     source = score.argmax(axis=1)
-    if n_start:
-        source[:n_start] = st_src
-    timings["placement"] += time.perf_counter() - t0
+    source[:n_start] = job.start_sources
+    return free, pos, source, feature_at
 
+
+def _correction_raster(region: np.ndarray, rfield) -> VoronoiRaster:
+    """The raster the correction term's weighted Voronoi cells are computed on.
+
+    Its step is R / VORONOI_STEPS_PER_SPACING, the finest that still pays for itself (see
+    the constant), coarsened so that the region holds at most VORONOI_REGION_CELLS grid
+    pixels and its bounding box at most MAX_VORONOI_GRID_PIXELS; never under half a pixel.
+    """
+    rs, cs = mask_box(region)
     r_min = float(rfield) if np.ndim(rfield) == 0 else float(rfield[region].min())
-    # Voronoi grid: R/6 relaxes the fill as well as R/8 (median spacing 0.98 vs 0.99 of R,
-    # spread 0.095 vs 0.093 on the hatch benchmark) in 60% of the time; R/4 visibly does not
-    # (0.95, 0.110).  The grid is also capped at VORONOI_REGION_CELLS pixels of the region,
-    # and its bounding box (what the raster holds) at MAX_VORONOI_GRID_PIXELS.
-    box_pixels = (rs_region.stop - rs_region.start) * (cs_region.stop - cs_region.start)
+    box_pixels = (rs.stop - rs.start) * (cs.stop - cs.start)
     step = max(r_min / VORONOI_STEPS_PER_SPACING,
                np.sqrt(region.sum() / VORONOI_REGION_CELLS), 0.5,
                np.sqrt(box_pixels / MAX_VORONOI_GRID_PIXELS))
-    voronoi = VoronoiRaster(region, 1.0 / rfield if np.ndim(rfield) else 1.0, step)
-    out_self = np.arange(n)
-    energy = []
-    global_frame = np.ndim(ofield) == 0
+    return VoronoiRaster(region, 1.0 / rfield if np.ndim(rfield) else 1.0, step)
 
-    def turn(frame, copied):
+
+@dataclass(frozen=True)
+class _Solver:
+    """What every EM iteration reads and none changes."""
+
+    exemplar: _ExemplarModel
+    fixed: _FixedStrokes
+    feature_at: object
+    rfield: object
+    ofield: object
+    free: np.ndarray
+    voronoi: VoronoiRaster
+    mu: float
+    axial: bool
+    start_centroids: np.ndarray
+    anchor: float
+
+    def turn(self, frame, copied: np.ndarray):
         """Rotation taking the copied exemplar strokes' frames to the outputs' frames."""
-        delta = frame - ex_o[copied]
-        return np.mod(delta + np.pi / 2, np.pi) - np.pi / 2 if axial else delta
+        delta = frame - self.exemplar.frames[copied]
+        return np.mod(delta + np.pi / 2, np.pi) - np.pi / 2 if self.axial else delta
 
 
-    for it in range(1, iterations + 1):
-        check_cancelled()
-        if before_iteration is not None:
-            before_iteration(it)
-        w = (it / iterations) ** 2 if use_correction else 0.0
-        t0 = time.perf_counter()
-        pos_r = _sample(rfield, pos)
-        # one global frame: the angle is a constant and every rotation the identity
-        pos_o = float(ofield) if global_frame else _sample(ofield, pos)
-        pos_v = ex_v[source] if global_frame else _rotate(ex_v[source], turn(pos_o, source))
-        sites = np.concatenate([pos, fx_p])
-        # The correction term depends only on where the strokes are now.  Its OpenCV
-        # labelling, most of its cost, releases the GIL, so it runs on the second core
-        # while this thread finds the neighbourhoods and matches them.
-        pending = _tessellator().submit(voronoi.centroids, sites) if w > 0 else None
-        site_v = np.concatenate([pos_v, fx_v])
-        reach = NEIGHBOUR_REACH * pos_r
-        # all pairs within reach, fresh every iteration: twice as fast as the eight nearest
-        # per stroke then a pick per quadrant, and keeping neighbour lists across
-        # iterations (Verlet lists) was measured slower still
-        nb, nb_valid = nearest_in_quadrants(sites, n, pos_o, reach)
-        out_u = neighbour_offsets(pos, pos_v, pos_o, pos_r, sites, site_v, nb, nb_valid)
-        t1 = time.perf_counter()
-        timings["neighbourhoods"] += t1 - t0
+def _em_step(solver: _Solver, pos: np.ndarray, source: np.ndarray, w: float,
+             timings: dict) -> tuple[np.ndarray, np.ndarray, dict]:
+    """One EM iteration: search the best exemplar match of every output, then move it.
 
-        img = _feature_distance(feature_at(pos, pos_r), ex_feat) if mu > 0 else None
-        source, chosen_cost, slots = best_matches(out_u, nb_valid, ex_u, ex_valid,
-                                                  None if img is None else mu * img)
-        t2 = time.perf_counter()
-        timings["matching"] += t2 - t1
+    Parameters
+    ----------
+    pos : (N, 2) float array, pixels; source : (N,) int array, the current copies
+    w : float, weight of the correction term (0 switches it off)
+    timings : dict, seconds per phase, added to
 
-        # neighbour predictions with the newly matched exemplar strokes
-        predicted = _predicted_positions(pos, pos_o, pos_r, sites, nb, nb_valid, out_u,
-                                         source, slots, ex_u)
-        t3 = time.perf_counter()
-        timings["update"] += t3 - t2
-
-        if pending is not None:
-            centroid, _ = pending.result()
-            centroid = centroid[:n]
-            new = (1.0 - w) * predicted + w * centroid
-            corr = float((((pos - centroid) / pos_r[:, None]) ** 2).sum())
-        else:
-            new = predicted
-            corr = float("nan")
-        if n_start:
-            new[:n_start] = (new[:n_start] + anchor * st_p) / (1.0 + anchor)
-        t4 = time.perf_counter()
-        timings["correction"] += t4 - t3
-
-        # a stroke the update would push out of the region, or into the area existing
-        # strokes cover, stays where it was
-        rows = np.clip(np.floor(new[:, 1]).astype(np.int64), 0, shape[0] - 1)
-        cols = np.clip(np.floor(new[:, 0]).astype(np.int64), 0, shape[1] - 1)
-        inside = fill[rows, cols] & (new[:, 0] >= 0) & (new[:, 1] >= 0) \
-            & (new[:, 0] < shape[1]) & (new[:, 1] < shape[0])
-        pos = np.where(inside[:, None], new, pos)
-        energy.append({"w": w, "neighbourhood": float(chosen_cost.sum()),
-                       "image": float(img[out_self, source].sum()) if mu > 0 else 0.0,
-                       "correction": corr})
-        timings["update"] += time.perf_counter() - t4
-
-    # ---- rebuild ----------------------------------------------------------------------------
+    Returns
+    -------
+    pos : (N, 2) float array, pixels; source : (N,) int array, the new matches
+    energy : dict, this iteration's terms (see :class:`SynthesisResult`)
+    """
+    ex, fixed, ofield = solver.exemplar, solver.fixed, solver.ofield
+    n = len(pos)
+    global_frame = np.ndim(ofield) == 0
     t0 = time.perf_counter()
+    pos_r = _sample(solver.rfield, pos)
+    # one global frame: the angle is a constant and every rotation the identity
+    pos_o = float(ofield) if global_frame else _sample(ofield, pos)
+    pos_v = ex.directions[source] if global_frame else _rotate(ex.directions[source],
+                                                               solver.turn(pos_o, source))
+    sites = np.concatenate([pos, fixed.centroids])
+    # The correction term depends only on where the strokes are now.  Its OpenCV
+    # labelling, most of its cost, releases the GIL, so it runs on the second core
+    # while this thread finds the neighbourhoods and matches them.
+    pending = _tessellator().submit(solver.voronoi.centroids, sites) if w > 0 else None
+    site_v = np.concatenate([pos_v, fixed.directions])
+    reach = NEIGHBOUR_REACH * pos_r
+    # every stroke moves each iteration, so its neighbours are found afresh
+    nb, nb_valid = nearest_in_quadrants(sites, n, pos_o, reach)
+    out_u = neighbour_offsets(pos, pos_v, pos_o, pos_r, sites, site_v, nb, nb_valid)
+    t1 = time.perf_counter()
+    timings["neighbourhoods"] += t1 - t0
+
+    # E-step: the best exemplar stroke for each output's neighbourhood and image feature
+    img = _feature_distance(solver.feature_at(pos, pos_r), ex.features) \
+        if solver.mu > 0 else None
+    source, chosen_cost, slots = best_matches(out_u, nb_valid, ex.offsets, ex.valid,
+                                              None if img is None else solver.mu * img)
+    t2 = time.perf_counter()
+    timings["matching"] += t2 - t1
+
+    # M-step: neighbour predictions with the newly matched exemplar strokes
+    predicted = _predicted_positions(pos, pos_o, pos_r, sites, nb, nb_valid, out_u,
+                                     source, slots, ex.offsets)
+    t3 = time.perf_counter()
+    timings["update"] += t3 - t2
+
+    # blended with the cell centroids: (1 - w) * prediction + w * centroid
+    if pending is not None:
+        centroid, _ = pending.result()
+        centroid = centroid[:n]
+        new = (1.0 - w) * predicted + w * centroid
+        corr = float((((pos - centroid) / pos_r[:, None]) ** 2).sum())
+    else:
+        new = predicted
+        corr = float("nan")
+    n_start = len(solver.start_centroids)
     if n_start:
-        source[:n_start] = st_src                     # a carried stroke keeps its shape
-    rotation = turn(_sample(ofield, pos), source)
-    strokes = rebuild_strokes(exemplar, source, rotation, pos)
-    timings["rebuild"] = time.perf_counter() - t0
-    timings["total"] = time.perf_counter() - t_start
-    return SynthesisResult(strokes, source, pos, rotation, energy, timings, fill)
+        new[:n_start] = (new[:n_start] + solver.anchor * solver.start_centroids) \
+            / (1.0 + solver.anchor)
+    t4 = time.perf_counter()
+    timings["correction"] += t4 - t3
+
+    # a stroke the update would push out of the region, or into the area existing
+    # strokes cover, stays where it was
+    free = solver.free
+    h, w_px = free.shape
+    rows = np.clip(np.floor(new[:, 1]).astype(np.int64), 0, h - 1)
+    cols = np.clip(np.floor(new[:, 0]).astype(np.int64), 0, w_px - 1)
+    inside = free[rows, cols] & (new[:, 0] >= 0) & (new[:, 1] >= 0) \
+        & (new[:, 0] < w_px) & (new[:, 1] < h)
+    pos = np.where(inside[:, None], new, pos)
+    energy = {"w": w, "neighbourhood": float(chosen_cost.sum()),
+              "image": float(img[np.arange(n), source].sum()) if solver.mu > 0 else 0.0,
+              "correction": corr}
+    timings["update"] += time.perf_counter() - t4
+    return pos, source, energy
 
 
 _TESSELLATOR: DaemonWorker | None = None

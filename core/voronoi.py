@@ -27,9 +27,8 @@ class VoronoiRaster:
     density : float or (H, W) float array
         Weight of each pixel in the centroid; the synthesis uses 1 / R.
     step : float, pixels
-        Grid step.  Pure Lloyd relaxation at an eighth of the spacing matches an exact
-        per-pixel tessellation; inside the synthesis a sixth does as well (see
-        ``core.synthesis.VORONOI_STEPS_PER_SPACING``); a quarter visibly does not.
+        Grid step; the synthesis uses a sixth of the spacing
+        (``core.synthesis.VORONOI_STEPS_PER_SPACING`` says why).
 
     Notes
     -----
