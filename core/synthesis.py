@@ -94,6 +94,14 @@ The coarsest grid that relaxes a fill as well as a per-pixel tessellation would 
 spacing and spread within noise); a coarser one leaves the fill visibly sparser and less
 even.  docs/design.md gives the figures."""
 
+SPLIT_SEARCH_STROKES = 15_000
+"""From this many outputs on, the search of each EM iteration is split between two threads
+(both cores): below it, handing half of it over costs more than it saves."""
+
+SPLIT_SEARCH_SHARE = 0.5
+"""Fraction of the outputs the calling thread searches; the second core takes the rest
+after labelling the correction term's cells."""
+
 VORONOI_REGION_CELLS = 3e6
 """Most grid pixels of the region on that raster; past it the step grows.  At 3 million a
 fill within core.limits.MAX_STROKES keeps R / 6; 100,000 strokes get R / 4.8."""
@@ -119,7 +127,10 @@ class SynthesisResult:
         in units of R**2) and ``w``.
     timings : dict of str to float, seconds
         ``placement`` (Poisson sampling plus the initial copy), ``neighbourhoods``,
-        ``matching``, ``correction``, ``update``, ``rebuild`` and ``total``.
+        ``matching``, ``correction``, ``update``, ``rebuild`` and ``total``.  When the
+        search is shared between two threads (:data:`SPLIT_SEARCH_STROKES`),
+        ``neighbourhoods`` and ``matching`` are the calling thread's share, and the wait for
+        the other share counts in ``matching``.
     free_region : (H, W) bool array or None
         The region without the area existing strokes cover (where strokes were placed).
     """
@@ -600,7 +611,12 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     fixed = _fixed_strokes(job.existing, job.existing_extents, job.region, job.rfield)
 
     t0 = time.perf_counter()
-    free, pos, source, feature_at = _initialise(job, model, fixed, reference)
+    free = _free_area(job, fixed)
+    # the correction term's raster depends on the region alone: the second core builds it
+    # while this thread places the strokes
+    raster = _tessellator().submit(_correction_raster, job.region, job.rfield) \
+        if use_correction else None
+    pos, source, feature_at = _initialise(job, model, fixed, free, reference)
     timings["placement"] += time.perf_counter() - t0
     if len(pos) == 0:
         timings["total"] = time.perf_counter() - t_start
@@ -608,7 +624,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
                                [], timings, free)
 
     solver = _Solver(model, fixed, feature_at, job.rfield, job.ofield, free,
-                     _correction_raster(job.region, job.rfield), job.mu, axial,
+                     None if raster is None else raster.result(), job.mu, axial,
                      job.start_centroids, job.anchor)
     energy = []
     for it in range(1, job.iterations + 1):
@@ -790,20 +806,28 @@ def _fixed_strokes(existing: list[Stroke], extents, region: np.ndarray,
     return _FixedStrokes(covering, fx_p[near], fx_v[near])
 
 
+def _free_area(job: _Inputs, fixed: _FixedStrokes) -> np.ndarray:
+    """(H, W) bool array: the region less the area existing strokes cover.
+
+    Raises the ValueError of :func:`_refuse_costly` for a fill too large to make.
+    """
+    free = job.region & ~covered_area(fixed.covering, job.region, job.rfield)
+    _refuse_costly(free, job.rfield)
+    return free
+
+
 def _initialise(job: _Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
-                reference: Reference):
-    """The paper's initialisation: free area, Poisson-disk positions, nearest-feature copies.
+                free: np.ndarray, reference: Reference):
+    """The paper's initialisation in the free area: Poisson-disk positions, each copying an
+    exemplar stroke of nearest image feature.
 
     Returns
     -------
-    free : (H, W) bool array, the region less the area existing strokes cover
     pos : (N, 2) float array, pixels, the starting strokes first
     source : (N,) int array, the exemplar stroke each output copies
     feature_at : callable (points (N, 2), sizes (N,)) -> (N, 3) Lab features
     """
     rfield, rng = job.rfield, job.rng
-    free = job.region & ~covered_area(fixed.covering, job.region, rfield)
-    _refuse_costly(free, rfield)
     n_start = len(job.start_centroids)
     if job.seed_new:
         # the starting strokes count as darts already thrown, like the fixed ones
@@ -816,7 +840,7 @@ def _initialise(job: _Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
     if n_start:
         pos = np.concatenate([job.start_centroids, pos])
     if len(pos) == 0:
-        return free, pos, np.zeros(0, np.int64), None
+        return pos, np.zeros(0, np.int64), None
     pos_r = _sample(rfield, pos)
     if np.ndim(rfield) == 0 and len(pos) > 200:
         # one spacing everywhere: read a box-filtered Lab map instead of four integral-image
@@ -836,7 +860,7 @@ def _initialise(job: _Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
     score = np.where(near_best, rng.random(feat_dist.shape), -1.0)
     source = score.argmax(axis=1)
     source[:n_start] = job.start_sources
-    return free, pos, source, feature_at
+    return pos, source, feature_at
 
 
 def _correction_raster(region: np.ndarray, rfield) -> VoronoiRaster:
@@ -865,7 +889,7 @@ class _Solver:
     rfield: object
     ofield: object
     free: np.ndarray
-    voronoi: VoronoiRaster
+    voronoi: VoronoiRaster | None          # None: no correction term
     mu: float
     axial: bool
     start_centroids: np.ndarray
@@ -908,19 +932,33 @@ def _em_step(solver: _Solver, pos: np.ndarray, source: np.ndarray, w: float,
     pending = _tessellator().submit(solver.voronoi.centroids, sites) if w > 0 else None
     site_v = np.concatenate([pos_v, fixed.directions])
     reach = NEIGHBOUR_REACH * pos_r
-    # every stroke moves each iteration, so its neighbours are found afresh
-    nb, nb_valid = nearest_in_quadrants(sites, n, pos_o, reach)
-    out_u = neighbour_offsets(pos, pos_v, pos_o, pos_r, sites, site_v, nb, nb_valid)
     t1 = time.perf_counter()
     timings["neighbourhoods"] += t1 - t0
-
-    # E-step: the best exemplar stroke for each output's neighbourhood and image feature
     img = _feature_distance(solver.feature_at(pos, pos_r), ex.features) \
         if solver.mu > 0 else None
-    source, chosen_cost, slots = best_matches(out_u, nb_valid, ex.offsets, ex.valid,
-                                              None if img is None else solver.mu * img)
+    extra = None if img is None else solver.mu * img
+    timings["matching"] += time.perf_counter() - t1
+    # E-step: every output's neighbourhood, and the exemplar stroke matching it best
+    if n < SPLIT_SEARCH_STROKES:
+        nb, nb_valid, out_u, source, chosen_cost, slots = _search(
+            ex, sites, site_v, pos_v, pos_o, pos_r, reach, extra, None, timings)
+    else:
+        # the outputs right of a vertical line are searched on the second core, once it
+        # has labelled the correction term's cells, while this thread searches the rest
+        cut = np.partition(pos[:, 0], int(n * SPLIT_SEARCH_SHARE))[int(n * SPLIT_SEARCH_SHARE)]
+        right = pos[:, 0] >= cut
+        shares = [np.flatnonzero(~right), np.flatnonzero(right)]
+        aside = {"neighbourhoods": 0.0, "matching": 0.0}
+        other = _tessellator().submit(_search, ex, sites, site_v, pos_v, pos_o, pos_r,
+                                      reach, extra, shares[1], aside)
+        here = _search(ex, sites, site_v, pos_v, pos_o, pos_r, reach, extra, shares[0],
+                       timings)
+        t_wait = time.perf_counter()
+        parts = [here, other.result()]
+        timings["matching"] += time.perf_counter() - t_wait
+        nb, nb_valid, out_u, source, chosen_cost, slots = (
+            _gathered([part[i] for part in parts], shares, n) for i in range(6))
     t2 = time.perf_counter()
-    timings["matching"] += t2 - t1
 
     # M-step: neighbour predictions with the newly matched exemplar strokes
     predicted = _predicted_positions(pos, pos_o, pos_r, sites, nb, nb_valid, out_u,
@@ -958,6 +996,62 @@ def _em_step(solver: _Solver, pos: np.ndarray, source: np.ndarray, w: float,
               "correction": corr}
     timings["update"] += time.perf_counter() - t4
     return pos, source, energy
+
+
+def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, extra,
+            rows: np.ndarray, timings: dict) -> tuple:
+    """Neighbourhoods of the outputs ``rows`` and their best exemplar matches (E-step).
+
+    Each output's answer depends only on the sites near it, so any share of the outputs
+    gives the same rows as all of them at once.
+
+    Parameters
+    ----------
+    sites, site_v : (S, 2) float arrays, pixels: the outputs, then the fixed strokes
+    pos_v, pos_r, reach : (N, ...) arrays of every output; pos_o : float or (N,) radians
+    extra : (N, K) float array or None, the weighted image term
+    rows : (M,) int array or None, the outputs searched here (None: all, M = N)
+    timings : dict, ``neighbourhoods`` and ``matching`` seconds, added to
+
+    Returns
+    -------
+    nb : (M, 4) int array, site index; nb_valid : (M, 4) bool array
+    out_u : (M, 4, 4) float array; source : (M,) int array; cost : (M,) float array
+    slots : (M, 4) int array
+    """
+    t0 = time.perf_counter()
+    n = len(pos_r)
+    if rows is None:
+        centres, share_o, share_r, share_v, share_x = sites[:n], pos_o, pos_r, pos_v, extra
+        nb, nb_valid = nearest_in_quadrants(sites, n, pos_o, reach)
+    else:
+        centres, share_r, share_v = sites[rows], pos_r[rows], pos_v[rows]
+        share_o = pos_o if np.ndim(pos_o) == 0 else pos_o[rows]
+        share_x = None if extra is None else extra[rows]
+        # these outputs first, then every other site within reach of their box
+        mine = np.zeros(len(sites), bool)
+        mine[rows] = True
+        share_reach = reach[rows]
+        lo = centres.min(axis=0) - share_reach.max()
+        hi = centres.max(axis=0) + share_reach.max()
+        near = ~mine & np.all((sites >= lo) & (sites <= hi), axis=1)
+        order = np.concatenate([rows, np.flatnonzero(near)])
+        local, nb_valid = nearest_in_quadrants(sites[order], len(rows), share_o, share_reach)
+        nb = np.where(nb_valid, order[local], 0)
+    out_u = neighbour_offsets(centres, share_v, share_o, share_r, sites, site_v, nb, nb_valid)
+    t1 = time.perf_counter()
+    timings["neighbourhoods"] += t1 - t0
+    source, cost, slots = best_matches(out_u, nb_valid, ex.offsets, ex.valid, share_x)
+    timings["matching"] += time.perf_counter() - t1
+    return nb, nb_valid, out_u, source, cost, slots
+
+
+def _gathered(parts: list[np.ndarray], shares: list[np.ndarray], n: int) -> np.ndarray:
+    """One (N, ...) array from the arrays of disjoint shares of the rows."""
+    out = np.empty((n,) + parts[0].shape[1:], parts[0].dtype)
+    for part, rows in zip(parts, shares):
+        out[rows] = part
+    return out
 
 
 _TESSELLATOR: DaemonWorker | None = None

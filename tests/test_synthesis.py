@@ -281,3 +281,32 @@ def test_a_stroke_with_no_points_or_nan_is_refused_before_synthesis():
         Stroke(np.zeros((0, 2)))
     with pytest.raises(ValueError, match="NaN"):
         Stroke([[1.0, np.nan]])
+
+
+def test_the_search_shared_between_two_threads_gives_the_same_strokes(monkeypatch):
+    import core.synthesis as synthesis_module
+    yy, xx = np.mgrid[:H, :W]
+    ex = hatch_exemplar()
+    kwargs = dict(radius=np.where(xx < 128, 7.0, 9.0), orientation=0.3 + 0.002 * yy,
+                  existing=ex, seed=4, iterations=6)
+    whole = synthesize_detailed(ex, WHITE, DISK, **kwargs)
+    shares = []
+    real = synthesis_module._search
+
+    def recording(*args):
+        shares.append(args[-2])
+        return real(*args)
+
+    monkeypatch.setattr(synthesis_module, "_search", recording)
+    monkeypatch.setattr(synthesis_module, "SPLIT_SEARCH_STROKES", 10)
+    split = synthesize_detailed(ex, WHITE, DISK, **kwargs)
+    # every iteration searched two disjoint shares that together make every output
+    assert len(shares) == 2 * 6
+    for first, second in zip(shares[::2], shares[1::2]):
+        both = np.sort(np.concatenate([first, second]))
+        np.testing.assert_array_equal(both, np.arange(len(whole.strokes)))
+        assert min(len(first), len(second)) > 0.4 * len(whole.strokes)
+    np.testing.assert_array_equal(split.source, whole.source)
+    np.testing.assert_array_equal(split.centroids, whole.centroids)
+    assert [e["neighbourhood"] for e in split.energy] == \
+        [e["neighbourhood"] for e in whole.energy]
