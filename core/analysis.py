@@ -27,6 +27,10 @@ GRADIENT_SIGMA = 1.0
 TENSOR_MAX_SIDE = 1024
 """The structure tensor is computed on a copy at most this many pixels on its long side."""
 
+STRIP_PIXELS = 1 << 20
+"""Pixels processed at once where a full-size float temporary of a large reference would
+otherwise be made (the upsampled tensor field, the quantised copy for segmentation)."""
+
 
 def gradient_magnitude(lightness: np.ndarray, sigma: float = GRADIENT_SIGMA) -> np.ndarray:
     """|grad L*| after a Gaussian blur, in L* units per pixel.
@@ -100,17 +104,45 @@ def tangent_field(rgb: np.ndarray, sigma_t: float | None = None,
     for out, (a, b) in zip(range(3), ((gx, gx), (gx, gy), (gy, gy))):
         tensor[..., out] = a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
     tensor = cv2.GaussianBlur(tensor, (0, 0), sigma_t * scale)
-    if scale < 1.0:
-        tensor = cv2.resize(tensor, (w, h), interpolation=cv2.INTER_LINEAR)
+    angle = np.empty((h, w), np.float32)
+    coherence = np.empty((h, w), np.float32)
+    if scale >= 1.0:
+        _eigen_into(tensor, angle, coherence)
+        return angle, coherence
+    # bilinear upsampling is separable: widen the small tensor to the full width once, then
+    # interpolate rows and take eigenvectors a strip at a time, so the full-size tensor and
+    # its temporaries never exist at once (they were 3.5 GB at 8192 x 4096)
+    small_h = tensor.shape[0]
+    wide = cv2.resize(tensor, (w, small_h), interpolation=cv2.INTER_LINEAR)
+    # cv2.resize's sample positions: source row (y + 0.5) * small_h / h - 0.5, clamped
+    src = (np.arange(h, dtype=np.float64) + 0.5) * (small_h / h) - 0.5
+    src = np.clip(src, 0.0, small_h - 1)
+    row0 = np.minimum(np.floor(src).astype(np.intp), small_h - 1)
+    row1 = np.minimum(row0 + 1, small_h - 1)
+    frac = (src - row0).astype(np.float32)[:, None, None]
+    step = max(1, STRIP_PIXELS // max(w, 1))
+    for y0 in range(0, h, step):
+        y1 = min(h, y0 + step)
+        t = frac[y0:y1]
+        strip = wide[row0[y0:y1]] * (1 - t) + wide[row1[y0:y1]] * t
+        _eigen_into(strip, angle[y0:y1], coherence[y0:y1])
+    return angle, coherence
+
+
+def _eigen_into(tensor: np.ndarray, angle: np.ndarray, coherence: np.ndarray) -> None:
+    """Tangent angle and coherence of an (h, w, 3) tensor (E, F, G), written in place."""
     e, f, g = tensor[..., 0], tensor[..., 1], tensor[..., 2]
+    diff = e - g
     # major eigenvector (across edges) at 0.5 atan2(2F, E - G); the tangent is 90 deg off
-    angle = 0.5 * np.arctan2(2 * f, e - g) + np.float32(np.pi / 2)
+    np.arctan2(2 * f, diff, out=angle)
+    angle *= np.float32(0.5)
+    angle += np.float32(np.pi / 2)
     angle[angle > np.pi / 2] -= np.float32(np.pi)
-    root = np.sqrt((e - g) ** 2 + 4 * f * f)
     total = e + g
-    coherence = np.square(root / np.maximum(total, np.float32(1e-12)))
+    root = np.sqrt(diff * diff + 4 * f * f)
+    np.divide(root, np.maximum(total, np.float32(1e-12)), out=coherence)
+    np.square(coherence, out=coherence)
     coherence[total <= 1e-12] = 0.0
-    return angle.astype(np.float32, copy=False), coherence.astype(np.float32, copy=False)
 
 
 def graph_segmentation(rgb: np.ndarray, *, max_side: int = 384, k: float = 400.0,
@@ -140,7 +172,7 @@ def graph_segmentation(rgb: np.ndarray, *, max_side: int = 384, k: float = 400.0
     """
     h, w = rgb.shape[:2]
     scale = min(1.0, max_side / max(h, w))
-    work = (np.clip(rgb, 0, 1) * 255).astype(np.uint8)[:, :, ::-1]      # BGR for OpenCV
+    work = _to_uint8(rgb)[:, :, ::-1]      # BGR for OpenCV
     if scale < 1.0:
         work = cv2.resize(work, (max(1, round(w * scale)), max(1, round(h * scale))),
                           interpolation=cv2.INTER_AREA)
@@ -151,6 +183,18 @@ def graph_segmentation(rgb: np.ndarray, *, max_side: int = 384, k: float = 400.0
     if scale < 1.0:
         labels = cv2.resize(labels, (w, h), interpolation=cv2.INTER_NEAREST)
     return labels
+
+
+def _to_uint8(rgb: np.ndarray) -> np.ndarray:
+    """(H, W, C) float in [0, 1] to uint8 by truncation, ``(clip(rgb) * 255).astype(uint8)``,
+    a strip of rows at a time so a large image needs no full-size float temporaries."""
+    out = np.empty(rgb.shape, np.uint8)
+    step = max(1, STRIP_PIXELS // max(rgb.shape[1], 1))
+    for y0 in range(0, rgb.shape[0], step):
+        strip = np.clip(rgb[y0:y0 + step], 0, 1)
+        strip *= 255
+        out[y0:y0 + step] = strip
+    return out
 
 
 def load_label_image(path, shape: tuple[int, int] | None = None) -> np.ndarray:

@@ -74,6 +74,15 @@ def _trim_cache() -> None:
         total -= gone.nbytes
 
 
+def _evict(cache: OrderedDict, budget: int, keep: int = 0) -> None:
+    """Drop the least recently used arrays of ``cache`` until it holds at most ``budget``
+    bytes, keeping at least the ``keep`` newest."""
+    total = sum(m.nbytes for m in cache.values())
+    while len(cache) > keep and total > budget:
+        _, gone = cache.popitem(last=False)
+        total -= gone.nbytes
+
+
 def cached_bytes() -> int:
     """Bytes held by the references in the module's cache (see :data:`CACHE_BYTES`)."""
     with _CACHE_LOCK:
@@ -121,10 +130,11 @@ def _to_float_rgb(image: np.ndarray, order: str, out_of_range: str = "error") ->
         raise ValueError("A reference image must be (H, W) grey, (H, W, 3) colour or "
                          f"(H, W, 4) colour with alpha; got shape {arr.shape}.")
     _check_size(arr.shape)
+    # one pass and one float32 array (casting first, then dividing, made two)
     if arr.dtype == np.uint8:
-        data = arr.astype(np.float32) / 255.0
+        data = np.divide(arr, np.float32(255), dtype=np.float32)
     elif arr.dtype == np.uint16:
-        data = arr.astype(np.float32) / 65535.0
+        data = np.divide(arr, np.float32(65535), dtype=np.float32)
     elif arr.dtype == bool:
         data = arr.astype(np.float32)
     elif np.issubdtype(arr.dtype, np.floating):
@@ -326,7 +336,8 @@ class Reference:
     @cached_property
     def lab(self) -> np.ndarray:
         """(H, W, 3) float32 CIELAB (L in [0, 100]), divided by :data:`LAB_UNIT`."""
-        return cv2.cvtColor(self.rgb, cv2.COLOR_RGB2Lab) / np.float32(LAB_UNIT)
+        lab = cv2.cvtColor(self.rgb, cv2.COLOR_RGB2Lab)
+        return np.divide(lab, np.float32(LAB_UNIT), out=lab)
 
     def box_mean_lab(self, size: int) -> np.ndarray:
         """(H, W, 3) float32 map of the mean Lab over a ``size`` x ``size`` box at each pixel.
@@ -342,13 +353,14 @@ class Reference:
             if hit is not None:
                 cache.move_to_end(size)
                 return hit
-        box = cv2.blur(self.lab, (size, size), borderType=cv2.BORDER_REFLECT)
+        lab = self.lab
+        with _BOX_LOCK:
+            # make room first: the maps evicted for this one are not held while it is made
+            _evict(cache, BOX_CACHE_BYTES - lab.nbytes)
+        box = cv2.blur(lab, (size, size), borderType=cv2.BORDER_REFLECT)
         with _BOX_LOCK:
             cache[size] = box
-            total = sum(m.nbytes for m in cache.values())
-            while len(cache) > 1 and total > BOX_CACHE_BYTES:
-                _, gone = cache.popitem(last=False)
-                total -= gone.nbytes
+            _evict(cache, BOX_CACHE_BYTES, keep=1)
         return box
 
     @property

@@ -45,6 +45,40 @@ def test_large_images_get_the_same_flow_from_the_reduced_tensor():
     assert np.degrees(np.median(np.abs(axial_difference(angle[ring], around[ring])))) < 5
 
 
+def test_a_large_field_is_the_same_whatever_the_strips_it_is_upsampled_in(monkeypatch):
+    import core.analysis as analysis_module
+    photo = cv2.imread(str(DATA / "chelsea.png"))[:, :, ::-1]
+    rgb = cv2.resize(photo, (1500, 1100), interpolation=cv2.INTER_CUBIC).astype(np.float32)
+    rgb /= 255
+    whole = tangent_field(rgb)                       # one strip: every row at once
+    monkeypatch.setattr(analysis_module, "STRIP_PIXELS", 1500 * 7)      # 158 strips of 7
+    strips = tangent_field(rgb)
+    np.testing.assert_array_equal(strips[0], whole[0])
+    np.testing.assert_array_equal(strips[1], whole[1])
+    # and the upsampled field is the tensor's bilinear upsampling: compare a row against
+    # the eigenvectors of cv2.resize's tensor at that row, computed here independently
+    small = cv2.resize(rgb, (1024, 751), interpolation=cv2.INTER_AREA)
+    small = cv2.GaussianBlur(small, (0, 0), 1024 / 1500)
+    gx = cv2.Sobel(small, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
+    gy = cv2.Sobel(small, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
+    tensor = np.stack([(gx * gx).sum(2), (gx * gy).sum(2), (gy * gy).sum(2)], axis=2)
+    tensor = cv2.GaussianBlur(tensor, (0, 0), 15 * 1024 / 1500)
+    e, f, g = np.moveaxis(cv2.resize(tensor, (1500, 1100), interpolation=cv2.INTER_LINEAR), 2, 0)
+    angle = np.mod(0.5 * np.arctan2(2 * f, e - g) + np.pi, np.pi) - np.pi / 2
+    coherence = (np.hypot(e - g, 2 * f) / np.maximum(e + g, 1e-12)) ** 2
+    sure = coherence > 0.05
+    np.testing.assert_allclose(whole[1], coherence, atol=1e-4)
+    assert np.degrees(np.abs(axial_difference(whole[0][sure], angle[sure]))).max() < 0.1
+
+
+def test_quantising_in_strips_truncates_like_numpy(monkeypatch):
+    import core.analysis as analysis_module
+    rgb = np.random.default_rng(4).uniform(-0.2, 1.2, (37, 29, 3))
+    monkeypatch.setattr(analysis_module, "STRIP_PIXELS", 29 * 5)
+    np.testing.assert_array_equal(analysis_module._to_uint8(rgb),
+                                  (np.clip(rgb, 0, 1) * 255).astype(np.uint8))
+
+
 def test_default_segmentation_covers_each_region_with_one_segment():
     img, d, sq = regions_scene()
     labels = graph_segmentation(img.astype(np.float32) / 255)

@@ -45,6 +45,24 @@ def test_an_evicted_box_map_is_computed_again_the_same(monkeypatch):
     np.testing.assert_array_equal(ref.box_mean_lab(9), first)
 
 
+def test_a_new_box_map_is_made_after_the_old_ones_are_evicted(monkeypatch):
+    ref = square_reference(shade=13)
+    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", 2 * ref.lab.nbytes)
+    held = []
+    real_blur = reference_module.cv2.blur
+
+    def recording_blur(src, ksize, **kwargs):
+        held.append(list(ref.__dict__["_box_cache"]))
+        return real_blur(src, ksize, **kwargs)
+
+    monkeypatch.setattr(reference_module.cv2, "blur", recording_blur)
+    for size in (3, 4, 5, 6):
+        ref.box_mean_lab(size)
+    # room for two maps: while the third and fourth are made only one older map is held
+    assert held == [[], [3], [4], [5]]
+    assert list(ref.__dict__["_box_cache"]) == [5, 6]
+
+
 def test_the_reference_cache_is_bounded_by_bytes(monkeypatch):
     monkeypatch.setattr(reference_module, "_CACHE", reference_module.OrderedDict())
     first = square_reference(300, shade=1).analyse()
