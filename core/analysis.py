@@ -45,10 +45,22 @@ def gradient_magnitude(lightness: np.ndarray, sigma: float = GRADIENT_SIGMA) -> 
     (H, W) float32 array.  A sharp black-to-white edge peaks near 100 / (sigma sqrt(2 pi)),
     about 40 at sigma = 1.
     """
-    blurred = cv2.GaussianBlur(lightness.astype(np.float32), (0, 0), sigma)
-    gx = cv2.Sobel(blurred, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
-    gy = cv2.Sobel(blurred, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
-    return cv2.magnitude(gx, gy)
+    lightness = lightness.astype(np.float32, copy=False)
+    h, w = lightness.shape
+    out = np.empty((h, w), np.float32)
+    # a strip of rows at a time, each read with enough rows around it for the blur and the
+    # derivative to see what they see on the whole image: the same values, without four
+    # full-size temporaries
+    halo = int(np.ceil(4 * sigma)) + 2
+    step = max(1, STRIP_PIXELS // max(w, 1))
+    for y0 in range(0, h, step):
+        y1 = min(h, y0 + step)
+        a, b = max(0, y0 - halo), min(h, y1 + halo)
+        blurred = cv2.GaussianBlur(lightness[a:b], (0, 0), sigma)
+        gx = cv2.Sobel(blurred, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
+        gy = cv2.Sobel(blurred, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
+        out[y0:y1] = cv2.magnitude(gx, gy)[y0 - a:y1 - a]
+    return out
 
 
 def tensor_sigma(shape: tuple[int, int]) -> float:
@@ -107,31 +119,40 @@ def tangent_field(rgb: np.ndarray, sigma_t: float | None = None,
     angle = np.empty((h, w), np.float32)
     coherence = np.empty((h, w), np.float32)
     if scale >= 1.0:
-        _eigen_into(tensor, angle, coherence)
+        _eigen_into(tensor[..., 0], tensor[..., 1], tensor[..., 2], angle, coherence)
         return angle, coherence
     # bilinear upsampling is separable: widen the small tensor to the full width once, then
     # interpolate rows and take eigenvectors a strip at a time, so the full-size tensor and
     # its temporaries never exist at once (they were 3.5 GB at 8192 x 4096)
     small_h = tensor.shape[0]
-    wide = cv2.resize(tensor, (w, small_h), interpolation=cv2.INTER_LINEAR)
+    # one contiguous plane per tensor entry: strided channel views made every step slower
+    wide = [cv2.resize(np.ascontiguousarray(tensor[..., k]), (w, small_h),
+                       interpolation=cv2.INTER_LINEAR) for k in range(3)]
     # cv2.resize's sample positions: source row (y + 0.5) * small_h / h - 0.5, clamped
     src = (np.arange(h, dtype=np.float64) + 0.5) * (small_h / h) - 0.5
     src = np.clip(src, 0.0, small_h - 1)
     row0 = np.minimum(np.floor(src).astype(np.intp), small_h - 1)
     row1 = np.minimum(row0 + 1, small_h - 1)
-    frac = (src - row0).astype(np.float32)[:, None, None]
+    frac = (src - row0).astype(np.float32)[:, None]
     step = max(1, STRIP_PIXELS // max(w, 1))
     for y0 in range(0, h, step):
         y1 = min(h, y0 + step)
         t = frac[y0:y1]
-        strip = wide[row0[y0:y1]] * (1 - t) + wide[row1[y0:y1]] * t
-        _eigen_into(strip, angle[y0:y1], coherence[y0:y1])
+        planes = []
+        for plane in wide:
+            lo = plane[row0[y0:y1]]
+            hi = plane[row1[y0:y1]]
+            hi -= lo
+            hi *= t
+            lo += hi
+            planes.append(lo)
+        _eigen_into(*planes, angle[y0:y1], coherence[y0:y1])
     return angle, coherence
 
 
-def _eigen_into(tensor: np.ndarray, angle: np.ndarray, coherence: np.ndarray) -> None:
-    """Tangent angle and coherence of an (h, w, 3) tensor (E, F, G), written in place."""
-    e, f, g = tensor[..., 0], tensor[..., 1], tensor[..., 2]
+def _eigen_into(e: np.ndarray, f: np.ndarray, g: np.ndarray, angle: np.ndarray,
+                coherence: np.ndarray) -> None:
+    """Tangent angle and coherence of the (h, w) tensor entries E, F, G, written in place."""
     diff = e - g
     # major eigenvector (across edges) at 0.5 atan2(2F, E - G); the tangent is 90 deg off
     np.arctan2(2 * f, diff, out=angle)
@@ -172,10 +193,12 @@ def graph_segmentation(rgb: np.ndarray, *, max_side: int = 384, k: float = 400.0
     """
     h, w = rgb.shape[:2]
     scale = min(1.0, max_side / max(h, w))
-    work = _to_uint8(rgb)[:, :, ::-1]      # BGR for OpenCV
+    work = _to_uint8(rgb)
     if scale < 1.0:
         work = cv2.resize(work, (max(1, round(w * scale)), max(1, round(h * scale))),
                           interpolation=cv2.INTER_AREA)
+    # BGR for OpenCV, after the resize: a reversed view is copied whole by cv2
+    work = np.ascontiguousarray(work[:, :, ::-1])
     min_size = max(4, int(min_fraction * work.shape[0] * work.shape[1]))
     seg = cv2.ximgproc.segmentation.createGraphSegmentation(sigma=sigma, k=k,
                                                             min_size=min_size)
@@ -190,8 +213,10 @@ def _to_uint8(rgb: np.ndarray) -> np.ndarray:
     a strip of rows at a time so a large image needs no full-size float temporaries."""
     out = np.empty(rgb.shape, np.uint8)
     step = max(1, STRIP_PIXELS // max(rgb.shape[1], 1))
+    buffer = np.empty((step,) + rgb.shape[1:], np.result_type(rgb.dtype, np.float32))
     for y0 in range(0, rgb.shape[0], step):
-        strip = np.clip(rgb[y0:y0 + step], 0, 1)
+        strip = buffer[:len(rgb[y0:y0 + step])]
+        np.clip(rgb[y0:y0 + step], 0, 1, out=strip)
         strip *= 255
         out[y0:y0 + step] = strip
     return out

@@ -71,6 +71,20 @@ def test_a_large_field_is_the_same_whatever_the_strips_it_is_upsampled_in(monkey
     assert np.degrees(np.abs(axial_difference(whole[0][sure], angle[sure]))).max() < 0.1
 
 
+def test_the_gradient_is_the_same_whatever_the_strips_it_is_computed_in(monkeypatch):
+    import core.analysis as analysis_module
+    from core.analysis import gradient_magnitude
+    photo = cv2.imread(str(DATA / "chelsea.png"))[:, :, ::-1]
+    lightness = Reference.from_array(photo).lightness
+    whole = gradient_magnitude(lightness, 1.5)
+    monkeypatch.setattr(analysis_module, "STRIP_PIXELS", photo.shape[1] * 3)   # 3 rows each
+    np.testing.assert_allclose(gradient_magnitude(lightness, 1.5), whole, rtol=1e-6, atol=1e-5)
+    blurred = cv2.GaussianBlur(lightness, (0, 0), 1.5)
+    gx = cv2.Sobel(blurred, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
+    gy = cv2.Sobel(blurred, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
+    np.testing.assert_allclose(whole, np.hypot(gx, gy), rtol=1e-6, atol=1e-5)
+
+
 def test_quantising_in_strips_truncates_like_numpy(monkeypatch):
     import core.analysis as analysis_module
     rgb = np.random.default_rng(4).uniform(-0.2, 1.2, (37, 29, 3))
