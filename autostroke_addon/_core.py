@@ -3,7 +3,8 @@
 The extension build copies ``core/`` into this package, so the installed add-on imports it
 relatively (it lives at ``bl_ext.<repo>.autostroke``).  In a development checkout the
 top-level ``core`` package is used instead.  Every name the add-on takes from ``core`` is
-listed here, so a reader's trail leads to the module that defines it.
+listed here, so a reader's trail leads to the module that defines it.  ``animation`` and
+``shotfiles`` are imported when first asked for: drawing a still never needs them.
 """
 
 try:
@@ -13,8 +14,17 @@ except ImportError:
 
 from importlib import import_module  # noqa: E402
 
-animation = import_module(core.__name__ + ".animation")
-shotfiles = import_module(core.__name__ + ".shotfiles")
+_LAZY_MODULES = ("animation", "shotfiles")
+
+
+def __getattr__(name: str):
+    if name in _LAZY_MODULES:
+        module = import_module(core.__name__ + "." + name)
+        globals()[name] = module
+        return module
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 Autocompleter = core.session.Autocompleter
 Suggestion = core.session.Suggestion
 Stroke = core.stroke.Stroke

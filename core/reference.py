@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import os
 import threading
 from collections import OrderedDict
 from functools import cached_property
@@ -36,6 +37,20 @@ BOX_CACHE_BYTES = 256 * 2 ** 20
 """Most bytes of box-filtered Lab maps (:meth:`Reference.box_mean_lab`, 12 bytes a pixel
 each) one reference keeps; the least recently used go first, the newest always stays.
 256 MiB holds five maps of a 2048 x 2048 reference, one of a 4096 x 4096."""
+
+
+def _build_lab_tables() -> None:
+    cv2.cvtColor(np.zeros((1, 1, 3), np.float32), cv2.COLOR_RGB2Lab)
+
+
+# OpenCV builds its tables for Lab conversion at the first one a process makes (84 ms, as
+# long as converting a 1024 x 1024 image).  A thread started at import builds them while the
+# rest of core is imported (cv2 lets go of the GIL).  A fork first waits for it, so no child
+# inherits tables half built.
+_LAB_TABLES = threading.Thread(target=_build_lab_tables, name="autostroke-lab-tables",
+                               daemon=True)
+_LAB_TABLES.start()
+os.register_at_fork(before=_LAB_TABLES.join)
 
 
 def _digest(*arrays) -> bytes:

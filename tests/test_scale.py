@@ -164,3 +164,29 @@ def test_a_fill_at_the_stroke_limit_keeps_the_fine_voronoi_grid(monkeypatch):
     res = synthesize_detailed(exemplar, ref, region, radius=spacing, iterations=0)
     assert len(res.strokes) > 40_000
     assert steps == [pytest.approx(spacing / synthesis_module.VORONOI_STEPS_PER_SPACING)]
+
+
+def test_a_fork_during_the_lab_table_warm_up_waits_for_it():
+    import subprocess
+    import sys
+    from pathlib import Path
+    # a slow stand-in for the first Lab conversion, so the fork lands while it runs
+    script = """
+import os, sys, time, cv2
+sys.path.insert(0, sys.argv[1])
+real, built = cv2.cvtColor, []
+def slow(*args, **kwargs):
+    time.sleep(0.5)
+    built.append(1)
+    return real(*args, **kwargs)
+cv2.cvtColor = slow
+import core.reference
+pid = os.fork()
+if pid == 0:
+    os._exit(0 if built else 3)
+print(os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]))
+"""
+    root = str(Path(__file__).resolve().parents[1])
+    done = subprocess.run([sys.executable, "-c", script, root], capture_output=True,
+                          text=True, timeout=120, check=True)
+    assert done.stdout.split() == ["0"]
