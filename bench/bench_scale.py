@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import gc
 import json
+import os
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -37,49 +39,103 @@ def _photo(width: int, height: int):
     return cv2.resize(photo, (width, height), interpolation=cv2.INTER_CUBIC)
 
 
+def disk_mask(shape, centre, radius: float):
+    """``tests.scenes.disk`` made inside the disk's bounding box only: the same mask, without
+    that helper's full-size index grids (930 MB at 8192 x 4096, which the peak-memory row
+    used to count as the fills')."""
+    import numpy as np
+    mask = np.zeros(shape, bool)
+    r0, r1 = max(0, int(centre[1] - radius) - 1), min(shape[0], int(centre[1] + radius) + 2)
+    c0, c1 = max(0, int(centre[0] - radius) - 1), min(shape[1], int(centre[0] + radius) + 2)
+    yy, xx = np.mgrid[r0:r1, c0:c1]
+    mask[r0:r1, c0:c1] = (xx + 0.5 - centre[0]) ** 2 + (yy + 0.5 - centre[1]) ** 2 < radius ** 2
+    return mask
+
+
 def _lift_reference_limit() -> None:
     import core.reference
     core.reference.MAX_REFERENCE_PIXELS = 8192 * 8192
 
 
-def case_analysis(width: int, height: int) -> dict:
+def analysis_size(width: int, height: int) -> tuple[int, int]:
+    """(W, H) the add-on analyses a ``width`` x ``height`` image at: scaled down to fit
+    core.limits, as ``autostroke_addon.reference_map.analysis_size`` does (that module is
+    not imported here: its package needs bpy)."""
+    from core.limits import MAX_REFERENCE_PIXELS, MAX_REFERENCE_SIDE
+    scale = min(1.0, (MAX_REFERENCE_PIXELS / (width * height)) ** 0.5,
+                MAX_REFERENCE_SIDE / max(width, height))
+    if scale >= 1.0:
+        return width, height
+    return max(1, int(width * scale)), max(1, int(height * scale))
+
+
+FEATURES = ("lab", "labels", "lightness", "gradient", "_tangent")
+"""What ``Reference.analyse`` computes, in its order; timed one by one here."""
+
+
+def case_analysis(width: int, height: int, fitted: bool = False) -> dict:
     """First analysis in a worker thread (how the add-on runs it), then three fills at
-    different uniform spacings (each reads its own box-filtered Lab map): peak RSS."""
+    different uniform spacings (each reads its own box-filtered Lab map): peak RSS.
+
+    ``fitted``: the image is first scaled down to fit core.limits and the decoded pixels
+    are dropped, as the add-on does with a large file (``read_fitted``); the fit is timed
+    with the analysis.  Otherwise the limit is lifted and the decoded image stays held."""
+    import cv2
     import numpy as np
     from bench.machine import peak_rss_mb
     from core import Reference, synthesize
-    from tests.scenes import disk, hatch_row
+    from tests.scenes import hatch_row
 
-    lifted = width * height > 4096 * 4096
+    lifted = width * height > 4096 * 4096 and not fitted
     if lifted:
         _lift_reference_limit()
-    image = _photo(width, height)
+    held = {"image": _photo(width, height)}
     rss_image = peak_rss_mb()
     box = {}
 
     def work():
+        steps = {}
         t0 = time.perf_counter()
-        box["ref"] = Reference.from_array(image).analyse()
+        image = held.pop("image") if fitted else held["image"]
+        if fitted:
+            image = cv2.resize(image, analysis_size(width, height),
+                               interpolation=cv2.INTER_AREA)
+            steps["fit"] = time.perf_counter() - t0
+        t = time.perf_counter()
+        ref = Reference.from_array(image)
+        del image
+        steps["from_array"] = time.perf_counter() - t
+        for name in FEATURES:
+            t = time.perf_counter()
+            getattr(ref, name)
+            steps[name.strip("_")] = time.perf_counter() - t
         box["seconds"] = time.perf_counter() - t0
+        box["ref"], box["steps"] = ref.analyse(), steps
 
     worker = threading.Thread(target=work)
     worker.start()
     worker.join()
     ref = box["ref"]
     rss_analysis = peak_rss_mb()
-    region = disk(ref.shape, (width / 2, height / 2), 300)
+    h, w = ref.shape
+    region = disk_mask(ref.shape, (w / 2, h / 2), 300)
     fills = []
     for spacing in (8.0, 10.0, 12.0):
-        ex = hatch_row((width / 2 - 60, height / 2 - 60), np.pi / 4, 6, spacing, 1.6 * spacing)
+        ex = hatch_row((w / 2 - 60, h / 2 - 60), np.pi / 4, 6, spacing, 1.6 * spacing)
         t0 = time.perf_counter()
         strokes = synthesize(ex, ref, region, radius=spacing, existing=ex, iterations=15)
         fills.append({"spacing": spacing, "strokes": len(strokes),
                       "seconds": time.perf_counter() - t0})
     box_cache = ref.__dict__.get("_box_cache", {})
-    return {"size": f"{width}x{height}", "limit_lifted_in_this_process": lifted,
-            "first_analysis_s": box["seconds"], "peak_rss_after_analysis_mb": rss_analysis,
+    return {"size": f"{width}x{height}", "analysed_size": f"{w}x{h}",
+            "limit_lifted_in_this_process": lifted, "decoded_image_held": not fitted,
+            "first_analysis_s": box["seconds"],
+            **{f"step_{k}_s": v for k, v in box["steps"].items()},
+            "peak_rss_after_analysis_mb": rss_analysis,
             "rss_of_decoded_image_mb": rss_image, "peak_rss_after_3_fills_mb": peak_rss_mb(),
-            "fills": fills, "box_maps_cached": len(box_cache)}
+            "fills": fills, "box_maps_cached": len(box_cache),
+            "box_cache_mb": ref.box_cache_bytes / 2 ** 20,
+            "reference_nbytes_mb": ref.nbytes / 2 ** 20}
 
 
 def case_region(size: int) -> dict:
@@ -177,7 +233,11 @@ def case_history(history: int, repeats: int) -> dict:
 
 
 def case_cold_start() -> dict:
-    """Fresh process: import core, load a 512 x 512 photo, three strokes, a suggestion."""
+    """Fresh process: import core, a 600 x 600 reference, three strokes, a suggestion.
+
+    ``run_case`` runs it with Python's bytecode cache, as an installed add-on has it from
+    its second start on (``cold_start``), and without (``cold_start_no_bytecode``: this
+    VM sets PYTHONDONTWRITEBYTECODE, so every process compiled core's source)."""
     t0 = time.perf_counter()
     import numpy as np
     from core import Autocompleter, Reference
@@ -185,31 +245,51 @@ def case_cold_start() -> dict:
     from tests.scenes import hatch_row
     img = np.full((600, 600, 3), 210, np.uint8)
     img[44:556, 44:556] = (70, 110, 170)
+    t_strokes = time.perf_counter()
     ac = Autocompleter(Reference.from_array(img))
     sug = None
     for s in hatch_row((120, 90), np.pi / 4, 3, 14.0, 22.4):
         sug = ac.add_stroke(s)
-    return {"import_core_s": t_import, "import_to_first_suggestion_s": time.perf_counter() - t0,
-            "strokes": 0 if sug is None else len(sug.strokes)}
+    t_end = time.perf_counter()
+    return {"import_core_s": t_import, "import_to_first_suggestion_s": t_end - t0,
+            "reference_and_3_strokes_s": t_end - t_strokes,
+            "strokes": 0 if sug is None else len(sug.strokes),
+            "bytecode_cache": not sys.dont_write_bytecode}
 
 
 CASES = {
     "analysis_4096x4096": lambda: case_analysis(4096, 4096),
     "analysis_8192x4096": lambda: case_analysis(8192, 4096),
+    "analysis_8192x4096_fitted": lambda: case_analysis(8192, 4096, fitted=True),
     "region_512": lambda: case_region(512),
     "region_4096": lambda: case_region(4096),
     "synthesis_1000": lambda: case_synthesis(1000, 9),
     "synthesis_100000": lambda: case_synthesis(100_000, 1),
     "history_50000": lambda: case_history(50_000, 31),
     "cold_start": case_cold_start,
+    "cold_start_no_bytecode": case_cold_start,
 }
 # runs (fresh processes) per case; the median of each figure is kept
-PROCESSES = {"analysis_4096x4096": 3, "analysis_8192x4096": 2, "cold_start": 5}
+PROCESSES = {"analysis_4096x4096": 3, "analysis_8192x4096": 3,
+             "analysis_8192x4096_fitted": 3, "cold_start": 5, "cold_start_no_bytecode": 5}
+PYCACHE = Path(tempfile.gettempdir()) / "autostroke_bench_pycache"
+"""Where the cold-start case keeps bytecode (outside the tree; filled by one unmeasured
+run first)."""
+
+
+def _environment(name: str) -> dict:
+    env = dict(os.environ)
+    if name == "cold_start":
+        env.pop("PYTHONDONTWRITEBYTECODE", None)
+        env["PYTHONPYCACHEPREFIX"] = str(PYCACHE)
+    else:
+        env["PYTHONDONTWRITEBYTECODE"] = "1"
+    return env
 
 
 def run_case(name: str) -> dict:
     done = subprocess.run([sys.executable, __file__, "--case", name], capture_output=True,
-                          text=True, check=False)
+                          text=True, check=False, env=_environment(name))
     if done.returncode != 0:
         raise RuntimeError(f"case {name} failed:\n{done.stderr}")
     return json.loads(done.stdout.strip().splitlines()[-1])
@@ -230,6 +310,7 @@ def main() -> None:
     from bench.machine import describe_machine
 
     results = {}
+    run_case("cold_start")                  # fills the bytecode cache; not measured
     for name in CASES:
         results[name] = median_of([run_case(name) for _ in range(PROCESSES.get(name, 1))])
         print(name, json.dumps(results[name]), flush=True)
@@ -251,13 +332,22 @@ def main() -> None:
         "synthesis_100000_nn_over_r_relative_to_1000": s100["nn_over_r_median"]
         / s1["nn_over_r_median"],
         "suggest_history_50000_extra_ms": results["history_50000"]["extra_ms_paired_median"],
+        "first_analysis_8192x4096_fitted_s":
+            results["analysis_8192x4096_fitted"]["first_analysis_s"],
+        "peak_rss_8192x4096_fitted_3_regenerates_mb":
+            results["analysis_8192x4096_fitted"]["peak_rss_after_3_fills_mb"],
         "import_to_first_suggestion_s": results["cold_start"]["import_to_first_suggestion_s"],
+        "import_to_first_suggestion_no_bytecode_s":
+            results["cold_start_no_bytecode"]["import_to_first_suggestion_s"],
     }
     for key, value in rows.items():
         print(f"{key:>48}: {value:.4g}")
     out = {"rows": rows, "cases": results, "machine": describe_machine(),
            "note": "2-core VM shared with other agents; timings are noisy. 8192x4096 and "
-                   "100,000 strokes lift core.limits in their own process."}
+                   "100,000 strokes lift core.limits in their own process; "
+                   "analysis_8192x4096_fitted is the add-on's way: the image scaled to fit "
+                   "core.limits (5792x2896) and the decoded pixels dropped. cold_start runs "
+                   "with a bytecode cache, cold_start_no_bytecode without."}
     path = ROOT / "bench" / "results" / "scale.json"
     path.write_text(json.dumps(out, indent=2) + "\n")
     print(f"wrote {path.relative_to(ROOT)}")

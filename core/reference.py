@@ -20,6 +20,13 @@ __all__ = ["Reference", "sample_nearest", "clamp_to_image"]
 DIRECT_PATCHES = 64
 """Up to this many points, patch means are read from crops instead of an integral image."""
 
+INTEGRAL_WINDOW_FRACTION = 0.25
+"""Patch means whose boxes (with a margin) cover at most this fraction of the image read
+an integral image of that window only; past it, the whole image's is built and kept."""
+
+INTEGRAL_WINDOW_MARGIN = 64
+"""Least margin, in pixels, around the boxes when a window's integral image is built."""
+
 # References built from the same pixels (and labels) share one object, so its features are
 # computed once per image content, however many times the add-on or a pipeline loads it.
 # The cache is bounded by the bytes its references hold (features are computed after a
@@ -414,6 +421,34 @@ class Reference:
         # float64 integral image so box means stay exact on large images.
         return cv2.integral(self.lab.astype(np.float64))
 
+    def _integral_over(self, top: int, left: int, bottom: int, right: int):
+        """An integral image of Lab covering rows [top, bottom) and columns [left, right),
+        and its origin (row, col).
+
+        The whole image's is 24 bytes a pixel (0.8 GB at 8192 x 4096) and is built only
+        when the boxes span more than :data:`INTEGRAL_WINDOW_FRACTION` of the image; a
+        fill's boxes usually lie in its region, so a window around them is built instead,
+        with a margin for the strokes' next moves, and kept until boxes leave it.
+        """
+        if "_lab_integral" in self.__dict__:
+            return self._lab_integral, (0, 0)
+        h, w = self.shape
+        window = self.__dict__.get("_lab_integral_window")
+        if window is not None:
+            (r0, c0, r1, c1), ii = window
+            if r0 <= top and c0 <= left and bottom <= r1 and right <= c1:
+                return ii, (r0, c0)
+        margin_r = max(INTEGRAL_WINDOW_MARGIN, (bottom - top) // 4)
+        margin_c = max(INTEGRAL_WINDOW_MARGIN, (right - left) // 4)
+        r0, r1 = max(0, top - margin_r), min(h, bottom + margin_r)
+        c0, c1 = max(0, left - margin_c), min(w, right + margin_c)
+        if (r1 - r0) * (c1 - c0) > INTEGRAL_WINDOW_FRACTION * h * w:
+            self.__dict__.pop("_lab_integral_window", None)
+            return self._lab_integral, (0, 0)
+        ii = cv2.integral(self.lab[r0:r1, c0:c1].astype(np.float64))
+        self.__dict__["_lab_integral_window"] = ((r0, c0, r1, c1), ii)
+        return ii, (r0, c0)
+
     def patch_mean_lab(self, points: np.ndarray, size) -> np.ndarray:
         """Mean Lab feature of a ``size`` x ``size`` patch centred at each point.
 
@@ -434,6 +469,9 @@ class Reference:
         # points off the image move onto the border; pixels whose centres fall in
         # [x - size/2, x + size/2) x [y - size/2, y + size/2) count
         r0, r1, c0, c1 = self._box_bounds(points, size)
-        ii = self._lab_integral
+        ii, (top, left) = self._integral_over(int(r0.min()), int(c0.min()), int(r1.max()),
+                                              int(c1.max()))
+        area = ((r1 - r0) * (c1 - c0))[:, None]
+        r0, r1, c0, c1 = r0 - top, r1 - top, c0 - left, c1 - left
         total = ii[r1, c1] - ii[r0, c1] - ii[r1, c0] + ii[r0, c0]
-        return total / ((r1 - r0) * (c1 - c0))[:, None]
+        return total / area

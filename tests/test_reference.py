@@ -99,3 +99,35 @@ def test_sample_nearest_reads_the_pixel_under_each_point_clamped_to_the_border()
     assert not view.flags.c_contiguous
     np.testing.assert_array_equal(sample_nearest(view, points[:3]),
                                   view[[0, 6, 3], [0, 4, 4]])
+
+
+def test_patch_means_in_a_small_area_read_a_window_of_the_integral_image():
+    photo = cv2.imread(str(DATA / "chelsea.png"))[:, :, ::-1]
+    ref = Reference.from_array(cv2.resize(photo, (720, 480)))
+    whole = Reference.from_array(cv2.resize(photo, (720, 480)), labels=np.zeros((480, 720),
+                                                                                 int))
+    whole.__dict__["_lab_integral"] = cv2.integral(whole.lab.astype(np.float64))
+    rng = np.random.default_rng(5)
+    near = rng.uniform((300, 200), (380, 260), (200, 2))
+    sizes = rng.uniform(1, 12, 200)
+    np.testing.assert_allclose(ref.patch_mean_lab(near, sizes),
+                               whole.patch_mean_lab(near, sizes), rtol=0, atol=1e-9)
+    assert "_lab_integral" not in ref.__dict__
+    (r0, c0, r1, c1), window = ref.__dict__["_lab_integral_window"]
+    assert window.shape == (r1 - r0 + 1, c1 - c0 + 1, 3) and window.size < 0.15 * 480 * 720 * 3
+    # a little further along, inside the margin: the same window is read
+    ref.patch_mean_lab(near + 20, sizes)
+    assert ref.__dict__["_lab_integral_window"][1] is window
+    # points over the whole image: the whole image's integral, kept
+    spread = rng.uniform((0, 0), (720, 480), (300, 2))
+    np.testing.assert_allclose(ref.patch_mean_lab(spread, 7.0),
+                               whole.patch_mean_lab(spread, 7.0), rtol=0, atol=1e-9)
+    assert "_lab_integral" in ref.__dict__ and "_lab_integral_window" not in ref.__dict__
+    # and each is the plain mean of its box's pixels
+    lab = ref.lab.astype(np.float64)
+    x, y = near[0]
+    half = sizes[0] / 2
+    rows = np.arange(480)[(np.arange(480) + 0.5 >= y - half) & (np.arange(480) + 0.5 < y + half)]
+    cols = np.arange(720)[(np.arange(720) + 0.5 >= x - half) & (np.arange(720) + 0.5 < x + half)]
+    np.testing.assert_allclose(ref.patch_mean_lab(near[:1], sizes[:1])[0],
+                               lab[rows][:, cols].reshape(-1, 3).mean(axis=0), atol=1e-6)
