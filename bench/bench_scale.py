@@ -95,7 +95,7 @@ def case_analysis(width: int, height: int, fitted: bool = False) -> dict:
 
     def work():
         steps = {}
-        t0 = time.perf_counter()
+        t0, cpu0 = time.perf_counter(), time.process_time()
         image = held.pop("image") if fitted else held["image"]
         if fitted:
             image = cv2.resize(image, analysis_size(width, height),
@@ -110,6 +110,8 @@ def case_analysis(width: int, height: int, fitted: bool = False) -> dict:
             getattr(ref, name)
             steps[name.strip("_")] = time.perf_counter() - t
         box["seconds"] = time.perf_counter() - t0
+        # every thread of the process (OpenCV's pool too): less swayed by the VM's load
+        box["cpu_seconds"] = time.process_time() - cpu0
         box["ref"], box["steps"] = ref.analyse(), steps
 
     worker = threading.Thread(target=work)
@@ -129,7 +131,7 @@ def case_analysis(width: int, height: int, fitted: bool = False) -> dict:
     box_cache = ref.__dict__.get("_box_cache", {})
     return {"size": f"{width}x{height}", "analysed_size": f"{w}x{h}",
             "limit_lifted_in_this_process": lifted, "decoded_image_held": not fitted,
-            "first_analysis_s": box["seconds"],
+            "first_analysis_s": box["seconds"], "first_analysis_cpu_s": box["cpu_seconds"],
             **{f"step_{k}_s": v for k, v in box["steps"].items()},
             "peak_rss_after_analysis_mb": rss_analysis,
             "rss_of_decoded_image_mb": rss_image, "peak_rss_after_3_fills_mb": peak_rss_mb(),
@@ -310,6 +312,7 @@ def main() -> None:
     from bench.machine import describe_machine
 
     results = {}
+    load_before = os.getloadavg()
     run_case("cold_start")                  # fills the bytecode cache; not measured
     for name in CASES:
         results[name] = median_of([run_case(name) for _ in range(PROCESSES.get(name, 1))])
@@ -343,6 +346,7 @@ def main() -> None:
     for key, value in rows.items():
         print(f"{key:>48}: {value:.4g}")
     out = {"rows": rows, "cases": results, "machine": describe_machine(),
+           "load_average_1_5_15_min": {"before": load_before, "after": os.getloadavg()},
            "note": "2-core VM shared with other agents; timings are noisy. 8192x4096 and "
                    "100,000 strokes lift core.limits in their own process; "
                    "analysis_8192x4096_fitted is the add-on's way: the image scaled to fit "
