@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import os
 import threading
 from collections import OrderedDict
 from functools import cached_property
@@ -18,6 +19,13 @@ __all__ = ["Reference", "sample_nearest", "clamp_to_image"]
 
 DIRECT_PATCHES = 64
 """Up to this many points, patch means are read from crops instead of an integral image."""
+
+INTEGRAL_WINDOW_FRACTION = 0.25
+"""Patch means whose boxes (with a margin) cover at most this fraction of the image read
+an integral image of that window only; past it, the whole image's is built and kept."""
+
+INTEGRAL_WINDOW_MARGIN = 64
+"""Least margin, in pixels, around the boxes when a window's integral image is built."""
 
 # References built from the same pixels (and labels) share one object, so its features are
 # computed once per image content, however many times the add-on or a pipeline loads it.
@@ -36,6 +44,20 @@ BOX_CACHE_BYTES = 256 * 2 ** 20
 """Most bytes of box-filtered Lab maps (:meth:`Reference.box_mean_lab`, 12 bytes a pixel
 each) one reference keeps; the least recently used go first, the newest always stays.
 256 MiB holds five maps of a 2048 x 2048 reference, one of a 4096 x 4096."""
+
+
+def _build_lab_tables() -> None:
+    cv2.cvtColor(np.zeros((1, 1, 3), np.float32), cv2.COLOR_RGB2Lab)
+
+
+# OpenCV builds its tables for Lab conversion at the first one a process makes (84 ms, as
+# long as converting a 1024 x 1024 image).  A thread started at import builds them while the
+# rest of core is imported (cv2 lets go of the GIL).  A fork first waits for it, so no child
+# inherits tables half built.
+_LAB_TABLES = threading.Thread(target=_build_lab_tables, name="autostroke-lab-tables",
+                               daemon=True)
+_LAB_TABLES.start()
+os.register_at_fork(before=_LAB_TABLES.join)
 
 
 def _digest(*arrays) -> bytes:
@@ -71,6 +93,15 @@ def _trim_cache() -> None:
     total = sum(ref.nbytes for ref in _CACHE.values())
     while len(_CACHE) > 1 and (len(_CACHE) > _CACHE_SIZE or total > CACHE_BYTES):
         _, gone = _CACHE.popitem(last=False)
+        total -= gone.nbytes
+
+
+def _evict(cache: OrderedDict, budget: int, keep: int = 0) -> None:
+    """Drop the least recently used arrays of ``cache`` until it holds at most ``budget``
+    bytes, keeping at least the ``keep`` newest."""
+    total = sum(m.nbytes for m in cache.values())
+    while len(cache) > keep and total > budget:
+        _, gone = cache.popitem(last=False)
         total -= gone.nbytes
 
 
@@ -121,10 +152,11 @@ def _to_float_rgb(image: np.ndarray, order: str, out_of_range: str = "error") ->
         raise ValueError("A reference image must be (H, W) grey, (H, W, 3) colour or "
                          f"(H, W, 4) colour with alpha; got shape {arr.shape}.")
     _check_size(arr.shape)
+    # one pass and one float32 array (casting first, then dividing, made two)
     if arr.dtype == np.uint8:
-        data = arr.astype(np.float32) / 255.0
+        data = np.divide(arr, np.float32(255), dtype=np.float32)
     elif arr.dtype == np.uint16:
-        data = arr.astype(np.float32) / 65535.0
+        data = np.divide(arr, np.float32(65535), dtype=np.float32)
     elif arr.dtype == bool:
         data = arr.astype(np.float32)
     elif np.issubdtype(arr.dtype, np.floating):
@@ -326,7 +358,8 @@ class Reference:
     @cached_property
     def lab(self) -> np.ndarray:
         """(H, W, 3) float32 CIELAB (L in [0, 100]), divided by :data:`LAB_UNIT`."""
-        return cv2.cvtColor(self.rgb, cv2.COLOR_RGB2Lab) / np.float32(LAB_UNIT)
+        lab = cv2.cvtColor(self.rgb, cv2.COLOR_RGB2Lab)
+        return np.divide(lab, np.float32(LAB_UNIT), out=lab)
 
     def box_mean_lab(self, size: int) -> np.ndarray:
         """(H, W, 3) float32 map of the mean Lab over a ``size`` x ``size`` box at each pixel.
@@ -342,13 +375,14 @@ class Reference:
             if hit is not None:
                 cache.move_to_end(size)
                 return hit
-        box = cv2.blur(self.lab, (size, size), borderType=cv2.BORDER_REFLECT)
+        lab = self.lab
+        with _BOX_LOCK:
+            # make room first: the maps evicted for this one are not held while it is made
+            _evict(cache, BOX_CACHE_BYTES - lab.nbytes)
+        box = cv2.blur(lab, (size, size), borderType=cv2.BORDER_REFLECT)
         with _BOX_LOCK:
             cache[size] = box
-            total = sum(m.nbytes for m in cache.values())
-            while len(cache) > 1 and total > BOX_CACHE_BYTES:
-                _, gone = cache.popitem(last=False)
-                total -= gone.nbytes
+            _evict(cache, BOX_CACHE_BYTES, keep=1)
         return box
 
     @property
@@ -387,6 +421,34 @@ class Reference:
         # float64 integral image so box means stay exact on large images.
         return cv2.integral(self.lab.astype(np.float64))
 
+    def _integral_over(self, top: int, left: int, bottom: int, right: int):
+        """An integral image of Lab covering rows [top, bottom) and columns [left, right),
+        and its origin (row, col).
+
+        The whole image's is 24 bytes a pixel (0.8 GB at 8192 x 4096) and is built only
+        when the boxes span more than :data:`INTEGRAL_WINDOW_FRACTION` of the image; a
+        fill's boxes usually lie in its region, so a window around them is built instead,
+        with a margin for the strokes' next moves, and kept until boxes leave it.
+        """
+        if "_lab_integral" in self.__dict__:
+            return self._lab_integral, (0, 0)
+        h, w = self.shape
+        window = self.__dict__.get("_lab_integral_window")
+        if window is not None:
+            (r0, c0, r1, c1), ii = window
+            if r0 <= top and c0 <= left and bottom <= r1 and right <= c1:
+                return ii, (r0, c0)
+        margin_r = max(INTEGRAL_WINDOW_MARGIN, (bottom - top) // 4)
+        margin_c = max(INTEGRAL_WINDOW_MARGIN, (right - left) // 4)
+        r0, r1 = max(0, top - margin_r), min(h, bottom + margin_r)
+        c0, c1 = max(0, left - margin_c), min(w, right + margin_c)
+        if (r1 - r0) * (c1 - c0) > INTEGRAL_WINDOW_FRACTION * h * w:
+            self.__dict__.pop("_lab_integral_window", None)
+            return self._lab_integral, (0, 0)
+        ii = cv2.integral(self.lab[r0:r1, c0:c1].astype(np.float64))
+        self.__dict__["_lab_integral_window"] = ((r0, c0, r1, c1), ii)
+        return ii, (r0, c0)
+
     def patch_mean_lab(self, points: np.ndarray, size) -> np.ndarray:
         """Mean Lab feature of a ``size`` x ``size`` patch centred at each point.
 
@@ -407,6 +469,9 @@ class Reference:
         # points off the image move onto the border; pixels whose centres fall in
         # [x - size/2, x + size/2) x [y - size/2, y + size/2) count
         r0, r1, c0, c1 = self._box_bounds(points, size)
-        ii = self._lab_integral
+        ii, (top, left) = self._integral_over(int(r0.min()), int(c0.min()), int(r1.max()),
+                                              int(c1.max()))
+        area = ((r1 - r0) * (c1 - c0))[:, None]
+        r0, r1, c0, c1 = r0 - top, r1 - top, c0 - left, c1 - left
         total = ii[r1, c1] - ii[r0, c1] - ii[r1, c0] + ii[r0, c0]
-        return total / ((r1 - r0) * (c1 - c0))[:, None]
+        return total / area
