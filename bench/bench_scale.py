@@ -40,7 +40,7 @@ def _photo(width: int, height: int):
 
 
 def disk_mask(shape, centre, radius: float):
-    """``tests.scenes.disk`` made inside the disk's bounding box only: the same mask, without
+    """``fixtures.scenes.disk`` made inside the disk's bounding box only: the same mask, without
     that helper's full-size index grids (930 MB at 8192 x 4096, which the peak-memory row
     used to count as the fills')."""
     import numpy as np
