@@ -8,7 +8,7 @@ import pytest
 
 # modules whose public docstrings carry Examples sections; add a module here when its
 # docstrings gain examples
-MODULES = ["core.stroke", "core.synthesis"]
+MODULES = ["core.inference", "core.session", "core.stroke", "core.synthesis"]
 
 
 @pytest.mark.parametrize("name", MODULES)
