@@ -34,8 +34,9 @@ __all__ = [
 ]
 
 MAX_REFERENCE_PIXELS = 4096 * 4096
-"""Most pixels a reference may have.  Analysis holds about 70 bytes per pixel: 1.1 GB and
-3.5 s for a 4096 x 4096 photograph."""
+"""Most pixels a reference may have.  Analysis keeps 44 bytes per pixel (the float image,
+Lab and five per-pixel maps: 0.74 GB for a 4096 x 4096 photograph, a peak of 0.98 GB for
+the process; ``bench/bench_scale.py``)."""
 
 MAX_REFERENCE_SIDE = 16384
 """Longest side a reference may have, in pixels (a long strip within the pixel limit)."""
