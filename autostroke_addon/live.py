@@ -38,7 +38,6 @@ from . import gp_adapter as gpa
 from . import pending as saved_state
 from ._core import (CancelToken, Cancelled, DaemonWorker, FillParams, Reference, Suggestion,
                     check_cancelled, orientation_field)
-from ._core import animation as _animation
 from .reference_map import (ReferenceMap, UnusableReference, fitted, frame_path, image_file,
                             read_fitted,
                             image_of, image_pixels, image_size, image_user_of,
@@ -902,8 +901,10 @@ class Controller:
             session = self._session(key, ref_key)
             if exact:
                 base = session.base(sid)
-                session.last_style = _animation.Style.from_suggestion(base, session.ac.history, key[1],
-                                                           seed=session.ac.seed)
+                from ._core import animation     # only once something is accepted
+
+                session.last_style = animation.Style.from_suggestion(
+                    base, session.ac.history, key[1], seed=session.ac.seed)
                 session.ac.suggestion = base
                 session.ac.accept(indices.tolist())
                 session.sigs.extend(int(s) for s in moved_sigs)
