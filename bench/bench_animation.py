@@ -3,13 +3,14 @@
 Run with ``python build.py bench animation``.  The four generated 48-frame shots of
 ``tests/sequences.py`` at 512 x 512, a hatch of about 1,000 strokes on the moving
 cut-out, held (``boil="hold"``).  Prints and writes ``bench/results/animation.json``:
-per shot the median time per carried frame (flow and tracking, region, EM; reading the
-frame from memory), and issue 13's measures.  Target (read, not asserted): <= 150 ms
-median per carried frame, flow included.
+per shot the median time per carried frame over three carries (``--repeats``; flow and
+tracking, region, EM; reading the frame from memory), and issue 13's measures.  Target
+(read, not asserted): <= 150 ms median per carried frame, flow included.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import sys
@@ -30,17 +31,27 @@ SPACING = 5.75          # about 1,000 strokes on the 512 px cut-out
 PHASES = ("track", "region", "synthesis", "total")
 
 
-def run_shot(motion: str) -> dict:
+def run_shot(motion: str, repeats: int) -> dict:
+    """One shot carried ``repeats`` times (the same strokes each time); the timings are
+    medians over every carried frame of every run, the measures those of the first."""
     seq = moving_sequence(motion, size=SIZE)
     style = hatch_style(seq, spacing=SPACING)
-    t0 = time.perf_counter()
-    results = carry_to_frames(style, seq.frame, seq.numbers, boil="hold")
-    wall = time.perf_counter() - t0
+    carried, walls, per_run = [], [], []
+    for run in range(repeats):
+        t0 = time.perf_counter()
+        out = carry_to_frames(style, seq.frame, seq.numbers, boil="hold")
+        walls.append(time.perf_counter() - t0)
+        if run == 0:
+            results = out
+        carried += out[1:]
+        per_run.append(1e3 * float(np.median([r.timings["total"] for r in out[1:]])))
+    wall = float(np.median(walls))
     measures = measure_carry(seq, results, style)
-    carried = results[1:]
     timing = {k: 1e3 * float(np.median([r.timings[k] for r in carried])) for k in PHASES}
     return {
         "frames": len(results),
+        "runs": repeats,
+        "ms_per_frame_median_per_run": per_run,
         "strokes_median": int(np.median([m["strokes"] for m in measures])),
         "ms_per_frame_median": timing["total"],
         "cpu_ms_per_frame_median": 1e3 * float(np.median([r.timings["cpu"] for r in carried])),
@@ -63,13 +74,17 @@ def run_shot(motion: str) -> dict:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=3,
+                        help="carries of each shot whose frame timings are pooled (default 3)")
+    repeats = max(1, parser.parse_args().repeats)
     results = {"machine": describe_machine(), "size": SIZE, "spacing": SPACING,
                "load_average_at_start": list(os.getloadavg()),
-               "note": "2-core VM shared with other tenants; medians of 47 carried frames "
-                       "per shot", "shots": {}}
+               "note": f"2-core VM shared with other tenants; medians of 47 carried frames "
+                       f"x {repeats} runs per shot", "shots": {}}
     all_totals = []
     for motion in MOTIONS:
-        shot = run_shot(motion)
+        shot = run_shot(motion, repeats)
         results["shots"][motion] = shot
         all_totals.append(shot["ms_per_frame_median"])
         phases = ", ".join(f"{k} {v:.0f}" for k, v in shot["phase_ms_median"].items())
