@@ -8,8 +8,9 @@ neither grow into a neighbour of the same colour nor lose its inside.
 
 Because nearly every pixel of the crop is fixed, GrabCut's colour models (one Gaussian
 mixture each for the subject and its surroundings) are fitted once, to an even sample of
-the crop's pixels, and frozen for a single graph cut (``GC_EVAL_FREEZE_MODEL``); that cut
-at the crop's own pixels is what resolves the outline to a pixel.
+the crop's pixels, and frozen for a single graph cut (``GC_EVAL_FREEZE_MODEL``) on the
+small tiles the band crosses; that cut at the frame's own pixels is what resolves the
+outline to a pixel.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 
 from .flow import dilate, erode
 
-__all__ = ["refine_in_band", "MODEL_SAMPLES", "MARGIN_BANDS"]
+__all__ = ["refine_in_band", "MODEL_SAMPLES", "MARGIN_BANDS", "TILE", "TILE_OVERLAP"]
 
 MODEL_SAMPLES = 4000
 """Pixels of the crop that the colour models are fitted to, half on either side of the
@@ -28,6 +29,14 @@ carried outline, evenly spread."""
 MARGIN_BANDS = 4.0
 """Background round the band that the crop holds, in band half-widths (what the
 background's colour model sees)."""
+
+
+TILE = 16
+"""Side (pixels) of the tiles the graph cut runs on; only those the band crosses are cut."""
+
+TILE_OVERLAP = 4
+"""Least number of pixels of its neighbours each tile's cut sees on every side (at least
+the band's half-width)."""
 
 
 def refine_in_band(rgb: np.ndarray, carried: np.ndarray, band: float) -> np.ndarray:
@@ -87,13 +96,36 @@ def refine_in_band(rgb: np.ndarray, carried: np.ndarray, band: float) -> np.ndar
     cv2.setRNGSeed(0)
     try:
         cv2.grabCut(sample_bgr, sample_map, None, bgd, fgd, 0, cv2.GC_INIT_WITH_MASK)
-        cv2.grabCut(bgr, trimap, None, bgd, fgd, 1, cv2.GC_EVAL_FREEZE_MODEL)
+        labels = _cut_in_tiles(bgr, trimap, bgd, fgd, max(TILE_OVERLAP, int(np.ceil(band))))
     except cv2.error:
         # too few distinct colours on one side to fit a mixture: the carried outline stands
         return carried.copy()
     out = inner.copy()
-    out[crop] |= (trimap == cv2.GC_FGD) | (trimap == cv2.GC_PR_FGD)
+    out[crop] |= (labels == cv2.GC_FGD) | (labels == cv2.GC_PR_FGD)
     return out & outer
+
+
+def _cut_in_tiles(bgr: np.ndarray, trimap: np.ndarray, bgd: np.ndarray, fgd: np.ndarray,
+                  overlap: int) -> np.ndarray:
+    """GrabCut's graph cut with the frozen colour models ``bgd``, ``fgd`` on the
+    :data:`TILE` tiles of the crop that hold undecided pixels, each seeing ``overlap``
+    pixels of its neighbours (so the cut runs across the seams).  The graph's cost grows
+    with every pixel in it, fixed or not, and the band crosses a small share of the
+    tiles.  Returns the (h, w) uint8 labels."""
+    undecided = (trimap == cv2.GC_PR_BGD) | (trimap == cv2.GC_PR_FGD)
+    labels = trimap.copy()
+    h, w = trimap.shape
+    for y in range(0, h, TILE):
+        for x in range(0, w, TILE):
+            if not undecided[y:y + TILE, x:x + TILE].any():
+                continue
+            ya, yb = max(y - overlap, 0), min(y + TILE + overlap, h)
+            xa, xb = max(x - overlap, 0), min(x + TILE + overlap, w)
+            part = np.ascontiguousarray(trimap[ya:yb, xa:xb])
+            cv2.grabCut(np.ascontiguousarray(bgr[ya:yb, xa:xb]), part, None, bgd, fgd, 1,
+                        cv2.GC_EVAL_FREEZE_MODEL)
+            labels[y:y + TILE, x:x + TILE] = part[y - ya:y - ya + TILE, x - xa:x - xa + TILE]
+    return labels
 
 
 def _even(indices: np.ndarray, count: int) -> np.ndarray:
