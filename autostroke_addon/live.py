@@ -20,6 +20,11 @@ Cancelling.  Suggestion, edit and reference jobs carry a :class:`CancelToken`;
 the synthesis checks it once per EM iteration and the reference analysis between its
 steps.  A newer request for a record cancels the older one; Esc in the watcher cancels
 whatever is computing.
+
+The module is long (about 950 lines) because what it owns is one piece of state: the
+controller, its records and their previews change together, and splitting them would let
+two modules write the same record.  What does not touch that state is already elsewhere
+(:mod:`.worker_session`, :mod:`.strokes`, :mod:`.reference_map`, :mod:`.pending`).
 """
 
 from __future__ import annotations

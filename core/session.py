@@ -12,7 +12,7 @@ the maths each action needs lives in the modules it imports.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
@@ -437,9 +437,9 @@ class Autocompleter:
             after = sample_nearest(field, cents[touched])
             for i, turn in zip(touched, axial_difference(after, before)):
                 strokes[i] = transform_stroke(strokes[i], float(turn), cents[i])
-        new = Suggestion(list(sug.exemplar), sug.region, strokes, sug.params, field,
-                         sug.inferred_region, sug.colour_shared, sug.label_shared,
-                         sug.density_r2, sources=sug.sources, notes=list(sug.notes))
+        # everything else (region, params, density choice, notes) is the suggestion's own
+        new = replace(sug, exemplar=list(sug.exemplar), strokes=strokes, orientation=field,
+                      notes=list(sug.notes), timings=dict(sug.timings))
         self.suggestion = new
         return new
 

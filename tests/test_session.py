@@ -236,6 +236,8 @@ def test_a_gesture_turns_exactly_the_suggestions_it_touches(hatched):
     assert np.degrees(np.abs(axial_difference(angles[on_line], 0.0))).max() < 15
     for pts, s in zip(history_before, ac.history):
         np.testing.assert_array_equal(pts, s.points)                # never the artist's
+    # the suggestion is the same one, turned: its inferred density choice comes along
+    assert after.density is before.density and after.params == before.params
     # the bent frame stays for the next regeneration
     assert np.ndim(ac.regenerate(spacing=6.5).orientation) == 2
     with pytest.raises(ValueError, match="at least two points"):
