@@ -14,6 +14,11 @@ except ImportError:
 
 from importlib import import_module  # noqa: E402
 
+# imported by name, not reached through whatever ``core/__init__`` happens to import
+inference, limits, reference, region, session, stroke, worker = (
+    import_module(f"{core.__name__}.{name}") for name in
+    ("inference", "limits", "reference", "region", "session", "stroke", "worker"))
+
 _LAZY_MODULES = ("animation", "shotfiles")
 
 
@@ -25,21 +30,21 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-Autocompleter = core.session.Autocompleter
-Suggestion = core.session.Suggestion
-Stroke = core.stroke.Stroke
-MIN_SPACING = core.limits.MIN_SPACING
-MAX_REFERENCE_PIXELS = core.limits.MAX_REFERENCE_PIXELS
-MAX_REFERENCE_SIDE = core.limits.MAX_REFERENCE_SIDE
-FillParams = core.inference.FillParams
-orientation_field = core.inference.orientation_field
-Reference = core.reference.Reference
-scissors_region = core.region.scissors_region
-strokes_from_flat = core.stroke.strokes_from_flat
-CancelToken = core.worker.CancelToken
-Cancelled = core.worker.Cancelled
-DaemonWorker = core.worker.DaemonWorker
-check_cancelled = core.worker.check_cancelled
+Autocompleter = session.Autocompleter
+Suggestion = session.Suggestion
+Stroke = stroke.Stroke
+MIN_SPACING = limits.MIN_SPACING
+MAX_REFERENCE_PIXELS = limits.MAX_REFERENCE_PIXELS
+MAX_REFERENCE_SIDE = limits.MAX_REFERENCE_SIDE
+FillParams = inference.FillParams
+orientation_field = inference.orientation_field
+Reference = reference.Reference
+scissors_region = region.scissors_region
+strokes_from_flat = stroke.strokes_from_flat
+CancelToken = worker.CancelToken
+Cancelled = worker.Cancelled
+DaemonWorker = worker.DaemonWorker
+check_cancelled = worker.check_cancelled
 
 __all__ = ["animation", "shotfiles", "Autocompleter", "CancelToken", "Cancelled",
            "DaemonWorker", "FillParams", "MAX_REFERENCE_PIXELS",

@@ -372,7 +372,8 @@ def signatures(positions: np.ndarray, offsets: np.ndarray) -> np.ndarray:
 
 TAIL_POINTS = 4096
 """Up to this many points, :func:`read_tail` reads element by element instead of reading
-every point of the drawing (a new stroke on a layer of 100,000 costs ~1 ms, not ~60)."""
+every point of the drawing: a new stroke on a big layer then costs what the stroke does,
+not what the layer does."""
 
 
 def read_tail(drawing, first: int, offsets: np.ndarray) -> StrokeBuffer:

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["UnusableReference", "ReferenceMap", "analysis_size", "fitted", "read_fitted",
-           "image_of", "image_pixels", "image_size",
+           "image_file", "image_of", "image_pixels", "image_size",
            "image_user_of", "layer_to_world", "map_key", "sequence_frame", "frame_path"]
 
 PARALLEL_TOLERANCE = 1e-6

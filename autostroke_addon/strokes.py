@@ -14,7 +14,8 @@ import numpy as np
 from ._core import strokes_from_flat
 from .gp_adapter import KIND_ATTRIBUTE, StrokeBuffer
 
-__all__ = ["AttributeTypes", "POINT_FIELDS", "core_strokes", "stroke_buffer"]
+__all__ = ["AttributeTypes", "POINT_FIELDS", "attribute_types", "core_strokes",
+           "stroke_buffer"]
 
 POINT_FIELDS = {"position", "radius", "opacity", "vertex_color", "delta_time"}
 """Point attributes that become core.Stroke fields rather than extras."""

@@ -4,7 +4,8 @@ Run with ``python build.py bench animation``.  The four generated 48-frame shots
 ``fixtures/sequences.py`` at 512 x 512, a hatch of about 1,000 strokes on the moving
 cut-out, held (``boil="hold"``).  Prints and writes ``bench/results/animation.json``:
 per shot the median time per carried frame over three carries (``--repeats``; flow and
-tracking, region, EM; reading the frame from memory), and issue 13's measures.  Target
+tracking, region, EM; reading the frame from memory), persistence, region IoU, spacing and
+holes per frame.  Target
 (read, not asserted): <= 150 ms median per carried frame, flow included.
 """
 

@@ -3,7 +3,7 @@
 Run with ``python build.py bench scale``.  Prints the figures and writes them with the
 machine description to ``bench/results/scale.json``.  Each case runs in its own Python
 process (``--case NAME``), so peak memory and cold start are the case's own, and one case's
-caches do not help the next.  Goals (issue 12, not asserted): first analysis 8192 x 4096
+caches do not help the next.  Goals (read, not asserted): first analysis 8192 x 4096
 <= 2 s; peak memory with three regenerates <= 600 MB; a 384 px square found alike on 512 and
 4096 px (IoU >= 0.95); 100,000 strokes <= 4 s with spacing within 2% of 1,000 strokes;
 stroke to suggestion with 50,000 history strokes <= +5 ms; import to first suggestion

@@ -5,19 +5,22 @@ reference-image pixels: x to the right, y down, origin at the top-left corner.
 
 Public names
 ------------
-Stroke
-    A drawn stroke: points and per-point attributes; centroid and dominant direction.
-Reference
-    The reference image and its cached features.
+Stroke, stroke_summaries, transform_stroke
+    A drawn stroke: points and per-point attributes; centroid and dominant direction;
+    those of many strokes at once; a stroke turned about a point.
+Reference, load_label_image
+    The reference image and its cached features; a label image of one's own.
 synthesize, synthesize_detailed, SynthesisResult
     Fill a region with strokes in the style of an exemplar.
 Autocompleter, Suggestion, FillParams
     The autocomplete session: add strokes, get suggestions, accept, reject, edit.
 auto_colour, OnnxSegmenter
     Colour strokes from the reference; a user's segmentation model.
+
+Other modules are imported by name (``core.region``, ``core.animation``, ...); shots'
+modules (``animation``, ``sequence``, ``shotfiles``) load only when used.
 """
 
-from . import region, worker
 from .analysis import OnnxSegmenter, load_label_image
 from .inference import FillParams
 from .reference import Reference

@@ -111,7 +111,7 @@ def tangent_field(rgb: np.ndarray, sigma_t: float | None = None,
     img = cv2.GaussianBlur(img, (0, 0), max(sigma_d * scale, 0.5))
     gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
     gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
-    # channel sums by two adds each: numpy's reduction over a length-3 axis is slower
+    # channel sums written out as two adds: no reduction over a length-3 axis
     tensor = np.empty(gx.shape[:2] + (3,), np.float32)
     for out, (a, b) in zip(range(3), ((gx, gx), (gx, gy), (gy, gy))):
         tensor[..., out] = a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
@@ -123,9 +123,9 @@ def tangent_field(rgb: np.ndarray, sigma_t: float | None = None,
         return angle, coherence
     # bilinear upsampling is separable: widen the small tensor to the full width once, then
     # interpolate rows and take eigenvectors a strip at a time, so the full-size tensor and
-    # its temporaries never exist at once (they were 3.5 GB at 8192 x 4096)
+    # its temporaries never exist at once (at 8192 x 4096 they would take gigabytes)
     small_h = tensor.shape[0]
-    # one contiguous plane per tensor entry: strided channel views made every step slower
+    # one contiguous plane per tensor entry, so every step reads memory in order
     wide = [cv2.resize(np.ascontiguousarray(tensor[..., k]), (w, small_h),
                        interpolation=cv2.INTER_LINEAR) for k in range(3)]
     # cv2.resize's sample positions: source row (y + 0.5) * small_h / h - 0.5, clamped

@@ -27,7 +27,7 @@ frame back to the anchor before it) moves
 
 - a coordinate map from every pixel of the frame to where it was on the source frame, so
   the region is the source region resampled, with no frame-by-frame rounding of a mask.
-  Near the outline the flow is replaced by the region's own motion (:func:`_region_flow`);
+  Near the outline the flow is replaced by the region's own motion (:func:`core.flow.region_flow`);
 - the *tracks*: one material point per stroke.  Tracks start as the source frame's
   strokes (the exemplar and the fill, after the source's own relaxation), move with the
   flow, are dropped when they leave the region or crowd another track, and new tracks

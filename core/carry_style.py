@@ -23,7 +23,8 @@ __all__ = ["CARRY_ITERATIONS", "ANCHOR", "ANCHOR_STRIDE", "CarryCancelled", "Sty
 
 CARRY_ITERATIONS = 3
 """EM iterations on a carried frame (a fresh fill runs 15): the tracks start relaxed, and
-three keep every frame of the test shots within issue 13's spacing and hole bounds."""
+three keep every frame of the test shots within 7% of the exemplar's spacing and with no
+hole over 1.3 times the exemplar's."""
 
 ANCHOR = 1.0
 """Pull of a carried stroke towards its track: each EM update goes halfway back."""

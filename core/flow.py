@@ -19,10 +19,8 @@ __all__ = ["FLOW_PRESET", "SMOOTH_STEP", "FLOW_MARGIN", "luma", "flow_near",
            "local_rotation", "resample", "dilate", "erode"]
 
 FLOW_PRESET = cv2.DISOPTICAL_FLOW_PRESET_MEDIUM
-"""DIS preset.  Measured on a 512 x 512 photograph moved by a known affine map (0.6
-degrees, 1% zoom, 1.5 px shift): ULTRAFAST 5 ms with 0.30 px median error (1.35 px at the
-95th percentile), FAST 9 ms (0.23 / 0.79 px), MEDIUM 33 ms (0.09 / 0.37 px).  Errors add up
-along a shot's chain of flows, so the accurate preset is worth its time."""
+"""DIS preset: the accurate one, because a flow's error adds up along a shot's chain of
+flows (docs/design.md has the presets' errors and times)."""
 
 FLOW_MARGIN = 40
 """Pixels round the region's bounding box where the flow is computed: DIS finds
@@ -106,8 +104,8 @@ def advect(points: np.ndarray, backward: np.ndarray, steps: int = 4) -> np.ndarr
 
 def smooth(image: np.ndarray, sigma: float) -> np.ndarray:
     """Gaussian blur with a sigma of many pixels, computed on a grid ``SMOOTH_STEP`` times
-    coarser and brought back bilinearly (what is smoothed here is smooth anyway; at full
-    resolution the blurs took 50 ms a frame at 512 x 512)."""
+    coarser and brought back bilinearly: what is smoothed here is smooth anyway, so the
+    full-resolution blur would only cost time."""
     h, w = image.shape[:2]
     step = SMOOTH_STEP if sigma >= 2 * SMOOTH_STEP else 1
     if step == 1:
@@ -125,11 +123,9 @@ def region_flow(flow: np.ndarray, interior: np.ndarray, sigma: float) -> np.ndar
     Outside it, the flow is an affine motion fitted to the interior's flow plus the
     interior's residual from that fit, spread by a Gaussian-weighted mean (normalised
     convolution), fading back to the raw flow far from the interior.  Near an outline,
-    patch-based flow mixes the subject's motion with the background's, and a region
-    moved by it sheds pixels at every step (measured on the moving cut-out: IoU 0.64
-    after 47 frames with the raw flow, 0.98 with the interior's).  The affine part
-    carries a zoom or a turn out to the outline exactly; a plain mean of the interior's
-    flow lagged behind a zoom (IoU 0.91 after a 1.3 x zoom).
+    patch-based flow mixes the subject's motion with the background's, so a region moved
+    by it would shed pixels at every step; the affine part carries a zoom or a turn out to
+    the outline exactly, which a plain mean of the interior's flow would not.
     """
     rows, cols = np.nonzero(interior)
     if len(rows) < 3:

@@ -6,7 +6,8 @@ refused with a ValueError whose sentence gives the number and what to do.  An au
 suggestion (``Autocompleter.add_stroke``) never asks for more than they allow: its inferred
 spacing is raised instead, and the suggestion's ``notes`` say so.
 
-The figures in the docstrings were measured on the project's 2-core VM (README, "Limits").
+Why each bound is where it is, with the time and memory it keeps a call to, is in the
+README's "Limits" section.
 """
 
 from __future__ import annotations

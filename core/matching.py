@@ -325,7 +325,7 @@ def _pair_costs(out_u, out_valid, ex_u, ex_valid):
 def _pair_block(part: np.ndarray, rows: np.ndarray, ks: np.ndarray) -> np.ndarray:
     """(L, P, J) bracket of output ``rows[p]`` against exemplar stroke ``ks[p]``."""
     n_slots, n, j, k = part.shape
-    # one flat gather: several times faster than fancy indexing on two separated axes
+    # one flat gather rather than fancy indexing on two separated axes
     flat = (rows[:, None] * j + np.arange(j)) * k + ks[:, None]            # (P, J)
     return np.take(part.reshape(n_slots, n * j * k), flat, axis=1)
 

@@ -96,8 +96,8 @@ def select_quadrants(sites: np.ndarray, centres: np.ndarray, frame_angle: np.nda
     if n == 0 or len(sites) == 0:
         return index, valid
     present = candidates < len(sites)
-    # np.take on a padded copy: a row gather several times faster than fancy indexing,
-    # and the empty slot S reads the pad instead of needing a mask first
+    # np.take on a padded copy: one row gather, and the empty slot S reads the pad
+    # instead of needing a mask first
     padded = np.concatenate([sites, np.zeros((1, 2))])
     rel = np.take(padded, candidates, axis=0) - centres[:, None, :]
     rx, ry = rel[..., 0], rel[..., 1]

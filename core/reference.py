@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import os
 import threading
@@ -50,14 +51,16 @@ def _build_lab_tables() -> None:
     cv2.cvtColor(np.zeros((1, 1, 3), np.float32), cv2.COLOR_RGB2Lab)
 
 
-# OpenCV builds its tables for Lab conversion at the first one a process makes (84 ms, as
-# long as converting a 1024 x 1024 image).  A thread started at import builds them while the
+# OpenCV builds its tables for Lab conversion at the first one a process makes, which costs
+# as much as converting a large image.  A thread started at import builds them while the
 # rest of core is imported (cv2 lets go of the GIL).  A fork first waits for it, so no child
-# inherits tables half built.
+# inherits tables half built; so does the interpreter's exit, since a thread killed inside
+# OpenCV's C++ aborts the process.
 _LAB_TABLES = threading.Thread(target=_build_lab_tables, name="autostroke-lab-tables",
                                daemon=True)
 _LAB_TABLES.start()
 os.register_at_fork(before=_LAB_TABLES.join)
+atexit.register(_LAB_TABLES.join)
 
 
 def _digest(*arrays) -> bytes:
@@ -152,7 +155,7 @@ def _to_float_rgb(image: np.ndarray, order: str, out_of_range: str = "error") ->
         raise ValueError("A reference image must be (H, W) grey, (H, W, 3) colour or "
                          f"(H, W, 4) colour with alpha; got shape {arr.shape}.")
     _check_size(arr.shape)
-    # one pass and one float32 array (casting first, then dividing, made two)
+    # one pass into one float32 array (no full-size intermediate)
     if arr.dtype == np.uint8:
         data = np.divide(arr, np.float32(255), dtype=np.float32)
     elif arr.dtype == np.uint16:
@@ -218,7 +221,7 @@ def sample_nearest(image: np.ndarray, points: np.ndarray) -> np.ndarray:
     if not image.flags.c_contiguous:        # flattening would copy the whole image
         return image[rows, cols]
     h, w = image.shape[:2]
-    # one np.take on the flattened pixels: faster than image[rows, cols]
+    # one np.take on the flattened pixels: a single contiguous gather
     flat = image.reshape((h * w,) + image.shape[2:])
     return np.take(flat, rows * w + cols, axis=0)
 

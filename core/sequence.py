@@ -23,7 +23,7 @@ import numpy as np
 from .reference import Reference
 
 __all__ = ["ImageSequence", "MovieSequence", "ReferenceCache", "open_sequence",
-           "IMAGE_SUFFIXES"]
+           "reference_from_pixels", "reference_bytes", "IMAGE_SUFFIXES"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".exr", ".bmp", ".webp")
 

@@ -55,7 +55,7 @@ from .inference import FillParams
 from .stroke import Stroke
 
 __all__ = ["FRAME_FORMAT", "frame_path", "write_frame", "read_frame", "save_style",
-           "load_style", "write_chunk", "frames_in", "TEMP_MARK"]
+           "load_style", "write_chunk", "frames_in", "remove_partial_files", "TEMP_MARK"]
 
 FRAME_FORMAT = "autostroke-frame/1"
 STYLE_FORMAT = "autostroke-style/1"
@@ -119,8 +119,8 @@ def _unpack_strokes(prefix: str, data) -> list[Stroke]:
     extra = {key[len(prefix) + 6:]: data[key] for key in data
              if key.startswith(f"{prefix}extra.")}
     meta = json.loads(str(data[f"{prefix}meta"]))
-    # the whole file is checked once, then strokes are views into it: building each
-    # Stroke with its own checks took 50 ms for a frame of 1,000 strokes
+    # the whole file is checked once, then strokes are views into it, without each
+    # Stroke checking its own arrays again
     n_points = len(points)
     if (points.ndim != 2 or points.shape[1:] != (2,) or len(offsets) != len(meta) + 1
             or offsets[0] != 0 or offsets[-1] != n_points or np.any(np.diff(offsets) < 1)):

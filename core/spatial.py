@@ -17,8 +17,8 @@ REACH_GROUP_FACTOR = 1.5
 def fast_tree(points: np.ndarray) -> cKDTree:
     """A k-d tree over (N, 2) points with sliding-midpoint splits.
 
-    It builds in half the time of scipy's default (balanced, compact) tree and answers the
-    pair and nearest-neighbour queries used here as fast.
+    It builds faster than scipy's default (balanced, compact) tree and answers the pair
+    and nearest-neighbour queries used here as fast.
     """
     return cKDTree(points, balanced_tree=False, compact_nodes=False)
 
@@ -62,8 +62,8 @@ def grouped_pairs(points: np.ndarray, reach: np.ndarray, sites: cKDTree
 def mask_box(mask: np.ndarray, margin: int = 0) -> tuple[slice, slice]:
     """Rows and columns of a non-empty mask's bounding box, grown by ``margin`` pixels.
 
-    Two axis reductions: several times faster than ``np.nonzero`` on a large mask.  The box
-    is clipped to the mask's shape.
+    Two axis reductions, not ``np.nonzero`` over every pixel.  The box is clipped to the
+    mask's shape.
     """
     rows = np.flatnonzero(mask.any(axis=1))
     cols = np.flatnonzero(mask.any(axis=0))

@@ -58,8 +58,7 @@ def pytest_sessionfinish(session, exitstatus):
 
 def pytest_unconfigure(config):
     """Under bpy 4.5 the process hangs at exit once an add-on has registered anything and
-    a synthesis has run (bisected: a load_post handler alone is enough; bpy 5.0 exits
-    cleanly).  The results are all reported by now, so leave without Python's
+    a synthesis has run (a load_post handler alone is enough; bpy 5.0 exits cleanly).  The results are all reported by now, so leave without Python's
     finalisation, keeping pytest's exit status."""
     bpy = sys.modules.get("bpy")
     if bpy is None or bpy.app.version >= (5, 0, 0):

@@ -1,7 +1,8 @@
-"""Carrying one frame's fill along a moving shot (issue 13's measures, on real photographs).
+"""Carrying one frame's fill along a moving shot, measured on real photographs: strokes
+persist, stay inside the subject, keep their spacing, and the region does not drift.
 
-Each motion's 48-frame carry runs once per module (about ten seconds each on the 2-core
-VM); the tests read its measures.
+Each motion's 48-frame carry runs once per module (seconds each); the tests read its
+measures.
 """
 
 import numpy as np

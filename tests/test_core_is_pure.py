@@ -20,3 +20,12 @@ def test_no_core_source_mentions_bpy_imports():
         text = path.read_text()
         assert "import bpy" not in text and "from bpy" not in text, path
         assert "import mathutils" not in text, path
+
+
+def test_a_process_that_only_imports_core_exits_cleanly():
+    # core starts a thread at import (OpenCV's Lab tables); a process that ends at once
+    # must wait for it rather than abort inside OpenCV
+    for _ in range(5):
+        done = subprocess.run([sys.executable, "-c", "import core"], cwd=ROOT,
+                              capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr

@@ -1,4 +1,4 @@
-"""Shots in chunks (issue 14): the file format, Dask, a killed worker, Open Job Description.
+"""Shots in chunks: the file format, Dask, a killed worker, Open Job Description.
 
 A 24-frame shot at 128 px (about 60 strokes a frame) keeps the cluster tests to seconds.
 """

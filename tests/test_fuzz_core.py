@@ -1,4 +1,4 @@
-"""Property-based fuzzing of the autocomplete session (issue 15), with hypothesis.
+"""Property-based fuzzing of the autocomplete session, with hypothesis.
 
 A state machine plays an artist and a script at once: strokes that repeat and that do
 not, near-duplicates, strokes far off the reference, accepting all, part or out of range,
@@ -16,7 +16,7 @@ steps stay fast).  After every step it checks:
   capped at MEMORY_HEADROOM beyond what the process held, and each step's peak resident
   memory growth (Linux's VmHWM, reset per step) stays under STEP_MEMORY.
 
-CI runs a fixed, derandomised budget (about a minute on the 2-core VM); ``--fuzz`` runs a
+CI runs a fixed, derandomised budget (about a minute); ``--fuzz`` runs a
 larger one over ``--fuzz-seeds`` seeds (``python build.py test -- --fuzz``).
 """
 

@@ -3,7 +3,7 @@
 Each test starts the watcher, draws, lets ticks and the worker run (``Artist.settle``),
 then edits, selects in Edit mode, changes frame or layer, erases, undoes, saves and
 reloads, disables and enables, the way a session goes.  One test per problem found when
-the add-on was tried as a new user would (the numbers of the live-workflow issue).
+the add-on was tried as a new user would (numbered in the order they were found).
 """
 
 import numpy as np

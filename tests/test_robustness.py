@@ -1,5 +1,5 @@
-"""Regression tests for issue 15: what an artist or a script does cannot crash, hang or
-exhaust memory in core.  Each test is one of the issue's minimal reproductions."""
+"""Regression tests: what an artist or a script does cannot crash, hang or exhaust memory
+in core.  Each test is the smallest input found to do one of those before it was fixed."""
 
 import tracemalloc
 
@@ -46,7 +46,7 @@ def test_a_density_model_negative_over_the_image_falls_back_to_the_typical_spaci
     ac = Autocompleter(RAMP)
     sug = None
     for x in [200, 203, 207, 212, 218, 225]:
-        sug = ac.add_stroke(Stroke([[x, 123.0], [x, 133.0]]))      # the 6th used to raise
+        sug = ac.add_stroke(Stroke([[x, 123.0], [x, 133.0]]))      # the 6th fits a model
     assert sug is not None and sug.params.uniform
     assert sug.params.spacing == pytest.approx(4.5)               # the median gap
     # the fallback is said: by inference's own choice (the fit does not hold over the
@@ -97,7 +97,7 @@ def test_the_same_stroke_drawn_twice_asks_for_no_micro_spacing(ref, offset):
     assert sug is not None and sug.params.spacing >= MIN_SPACING
     assert len(sug) <= MAX_STROKES
     assert any("spacing" in note for note in sug.notes)
-    assert peak < 1.5e9                          # was 6.7 GB, then a MemoryError
+    assert peak < 1.5e9                          # the fill is bounded, not the image
 
 
 # ---- 3. tiny spacings are refused before they are paid ---------------------------------------
@@ -115,7 +115,7 @@ def test_tiny_spacings_are_refused_with_the_number_and_what_to_do():
 
 def test_the_density_floor_holds_when_four_times_the_typical_spacing_is_below_it():
     field = radius_map(FillParams(1e-9, 1e-12), GREY)
-    assert field.min() >= MIN_SPACING             # was 4e-9 px
+    assert field.min() >= MIN_SPACING             # never a near-zero spacing
 
 
 def test_poisson_sampling_refuses_a_distance_whose_square_underflows():
@@ -238,7 +238,7 @@ def test_clamping_to_the_image_does_not_wrap_around_past_int64():
 
 # ---- 7. small validation gaps -------------------------------------------------------------------
 def test_small_validation_gaps_are_closed():
-    refused(lambda: Autocompleter(GREY, seed=-1), "seed")          # was at the first suggestion
+    refused(lambda: Autocompleter(GREY, seed=-1), "seed")          # at once, not later
     refused(lambda: Autocompleter(GREY, iterations="3"), "'3'")
     refused(lambda: Stroke(np.array([[1 + 1j, 2.0], [3.0, 4.0]])), "complex")
     refused(lambda: Stroke([["a", "b"]]), "numbers")

@@ -1,4 +1,4 @@
-"""Core at scale: bounded caches, long histories (issue 12).  Timings live in
+"""Core at scale: bounded caches, long histories, big references.  Timings live in
 bench/bench_scale.py; these tests check the behaviour the figures rely on."""
 
 from __future__ import annotations
