@@ -93,7 +93,7 @@ def match_costs(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     same one this is the optimal assignment (every row at its minimum).  Where they collide
     a greedy pass settles it: the cheapest remaining pair is fixed first, J times.  With at
     most one output neighbour per quadrant collisions are few and the greedy answer is
-    within a fraction of a percent of the Hungarian optimum (``tests/test_neighbourhood.py``
+    within a fraction of a percent of the Hungarian optimum (``tests/test_matching.py``
     measures it against ``scipy.optimize.linear_sum_assignment``).
     """
     n_slots = ex_valid.shape[1]
@@ -103,10 +103,20 @@ def match_costs(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
                             out_valid[:, None], miss[:, None])               # (N, K, J)
     clash = _clashes(match, n_slots)
     if clash.any():
-        ni, ki = np.nonzero(clash)
-        sub = _pair_block(part, ni, ki).transpose(1, 2, 0) + out_norm[ni, :, None]
-        match[ni, ki], cost[ni, ki] = _greedy_assign(sub, out_valid[ni], miss[ni])
+        outs, exs = np.nonzero(clash)
+        match[outs, exs], cost[outs, exs] = _settle(part, out_norm, out_valid, miss, outs, exs)
     return cost, match
+
+
+def _settle(part, out_norm, out_valid, miss, outs: np.ndarray, exs: np.ndarray
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """Greedy assignment of output ``outs[p]``'s neighbours to exemplar ``exs[p]``'s.
+
+    Returns the (P, J) matched slots and the (P,) costs, for pairs whose cheapest slots
+    collide.
+    """
+    sub = _pair_block(part, outs, exs).transpose(1, 2, 0) + out_norm[outs, :, None]
+    return _greedy_assign(sub, out_valid[outs], miss[outs])
 
 
 def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
@@ -143,7 +153,7 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     ----------
     The paper, "Stroke Synthesis" (the neighbourhood similarity and its matching step).
     """
-    n, j = out_valid.shape
+    n = out_valid.shape[0]
     k, n_slots = ex_valid.shape
     part, out_norm, miss = _pair_costs(out_u, out_valid, ex_u, ex_valid)
     bound = _summed(_cheapest(part, out_norm, miss))                        # (N, K)
@@ -156,10 +166,9 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
         return best, cost, match
     # settle the colliding choices, then look at the pairs that could still beat them:
     # those whose bound, raised for their own collisions, is clearly lower
-    ks = best[rows]
-    sub = _pair_block(part, rows, ks).transpose(1, 2, 0) + out_norm[rows, :, None]
-    match[rows], cost[rows] = _greedy_assign(sub, out_valid[rows], miss[rows])
-    threshold = cost[rows] if extra is None else cost[rows] + extra[rows, ks]
+    settled_ex = best[rows]
+    match[rows], cost[rows] = _settle(part, out_norm, out_valid, miss, rows, settled_ex)
+    threshold = cost[rows] if extra is None else cost[rows] + extra[rows, settled_ex]
     raised = _collision_bound(np.take(part, rows, axis=1), out_norm[rows], out_valid[rows],
                               miss[rows], bound[rows])                      # (P, K)
     if extra is not None:
@@ -168,31 +177,32 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     # tie (exemplar strokes of a regular hatch have the same neighbourhood), and settling
     # them all would cost most of the matching time
     challenge = raised < threshold[:, None] - TIE_TOLERANCE
-    challenge[np.arange(len(rows)), ks] = False
-    pi, ki = np.nonzero(challenge)
-    if len(pi) == 0:
+    challenge[np.arange(len(rows)), settled_ex] = False
+    row_of, rival_ex = np.nonzero(challenge)             # index into rows, exemplar stroke
+    if len(row_of) == 0:
         return best, cost, match
-    o_total = np.full(challenge.shape, np.inf)
-    o_total[np.arange(len(rows)), ks] = threshold
-    # each challenger's own cost: exact where its neighbours do not collide, else settled
-    ci = rows[pi]
-    c_match = _cheapest_slots(_pair_block(part, ci, ki), out_norm[ci], out_valid[ci], miss[ci])
-    c_cost = bound[ci, ki]
-    clash = _clashes(c_match[:, None, :], n_slots)[:, 0]
+    totals = np.full(challenge.shape, np.inf)
+    totals[np.arange(len(rows)), settled_ex] = threshold
+    # each rival's own cost: exact where its neighbours do not collide, else settled
+    rival_out = rows[row_of]
+    rival_match = _cheapest_slots(_pair_block(part, rival_out, rival_ex), out_norm[rival_out],
+                                  out_valid[rival_out], miss[rival_out])
+    rival_cost = bound[rival_out, rival_ex]
+    clash = _clashes(rival_match[:, None, :], n_slots)[:, 0]
     if clash.any():
-        si = ci[clash]
-        sub = _pair_block(part, si, ki[clash]).transpose(1, 2, 0) + out_norm[si, :, None]
-        c_match[clash], c_cost[clash] = _greedy_assign(sub, out_valid[si], miss[si])
-    o_total[pi, ki] = c_cost if extra is None else c_cost + extra[ci, ki]
+        rival_match[clash], rival_cost[clash] = _settle(
+            part, out_norm, out_valid, miss, rival_out[clash], rival_ex[clash])
+    totals[row_of, rival_ex] = rival_cost if extra is None else \
+        rival_cost + extra[rival_out, rival_ex]
     # every pair left out has a raised bound, hence a cost, above the threshold
-    o_best = o_total.argmin(axis=1)
-    moved = np.nonzero(o_best != ks)[0]
-    which = np.full((len(rows), k), -1, np.int64)
-    which[pi, ki] = np.arange(len(pi))
-    chosen = which[moved, o_best[moved]]
-    best[rows[moved]] = o_best[moved]
-    cost[rows[moved]] = c_cost[chosen]
-    match[rows[moved]] = c_match[chosen]
+    winner = totals.argmin(axis=1)
+    moved = np.nonzero(winner != settled_ex)[0]
+    rival_index = np.full((len(rows), k), -1, np.int64)
+    rival_index[row_of, rival_ex] = np.arange(len(row_of))
+    chosen = rival_index[moved, winner[moved]]
+    best[rows[moved]] = winner[moved]
+    cost[rows[moved]] = rival_cost[chosen]
+    match[rows[moved]] = rival_match[chosen]
     return best, cost, match
 
 
