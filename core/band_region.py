@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 
 from .flow import dilate, erode
+from .spatial import mask_box
 
 __all__ = ["refine_in_band", "MODEL_SAMPLES", "MARGIN_BANDS", "TILE", "TILE_OVERLAP"]
 
@@ -69,15 +70,9 @@ def refine_in_band(rgb: np.ndarray, carried: np.ndarray, band: float) -> np.ndar
     if not inner.any():
         return carried.copy()
     outer = dilate(carried, band)
-    rows = np.flatnonzero(outer.any(axis=1))
-    cols = np.flatnonzero(outer.any(axis=0))
-    margin = int(np.ceil(MARGIN_BANDS * band))
-    h, w = carried.shape
-    r0, r1 = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, h)
-    c0, c1 = max(cols[0] - margin, 0), min(cols[-1] + margin + 1, w)
-    crop = (slice(r0, r1), slice(c0, c1))
+    crop = mask_box(outer, int(np.ceil(MARGIN_BANDS * band)))
     bgr = (np.clip(rgb[crop][:, :, ::-1], 0, 1) * 255 + 0.5).astype(np.uint8)
-    trimap = np.full((r1 - r0, c1 - c0), cv2.GC_BGD, np.uint8)
+    trimap = np.full(bgr.shape[:2], cv2.GC_BGD, np.uint8)
     trimap[outer[crop]] = cv2.GC_PR_BGD
     trimap[outer[crop] & carried[crop]] = cv2.GC_PR_FGD
     trimap[inner[crop]] = cv2.GC_FGD

@@ -13,6 +13,7 @@ import cv2
 import numpy as np
 
 from .reference import Reference
+from .spatial import mask_box
 
 __all__ = ["FLOW_PRESET", "SMOOTH_STEP", "FLOW_MARGIN", "luma", "flow_near",
            "identity_coords", "sample_bilinear", "advect", "smooth", "region_flow",
@@ -57,15 +58,12 @@ def flow_near(dis, grey: np.ndarray, other_grey: np.ndarray, mask: np.ndarray,
     ``other_grey``.
     """
     h, w = grey.shape
-    rows = np.flatnonzero(mask.any(axis=1))
-    cols = np.flatnonzero(mask.any(axis=0))
     out = np.zeros((h, w, 2), np.float32)
-    if not len(rows):
+    if not mask.any():
         return out
-    r0, r1 = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, h)
-    c0, c1 = max(cols[0] - margin, 0), min(cols[-1] + margin + 1, w)
-    out[r0:r1, c0:c1] = dis.calc(np.ascontiguousarray(grey[r0:r1, c0:c1]),
-                                 np.ascontiguousarray(other_grey[r0:r1, c0:c1]), None)
+    box = mask_box(mask, margin)
+    out[box] = dis.calc(np.ascontiguousarray(grey[box]), np.ascontiguousarray(other_grey[box]),
+                        None)
     return out
 
 
