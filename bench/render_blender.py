@@ -7,7 +7,6 @@ accepted.  Writes ``bench/renders/blender_pending.png`` and ``blender_accepted.p
 
 from __future__ import annotations
 
-import math
 import os
 import sys
 import tempfile
@@ -21,28 +20,14 @@ import bpy  # noqa: E402
 
 import autostroke_addon  # noqa: E402
 from core import Stroke  # noqa: E402
-from fixtures.blender_scene import draw_strokes, hatch_disk, make_scene  # noqa: E402
+from fixtures.blender_scene import draw_strokes, hatch_disk, make_scene, workbench  # noqa: E402
 
 OUT = ROOT / "bench" / "renders"
 
 
 def setup_render(scene, path: Path) -> None:
-    cam_data = bpy.data.cameras.new("Camera")
-    cam_data.type = "ORTHO"
-    cam_data.ortho_scale = 2.1
-    cam = bpy.data.objects.new("Camera", cam_data)
-    cam.location = (0, -5, 0)
-    cam.rotation_euler = (math.pi / 2, 0, 0)
-    scene.collection.objects.link(cam)
-    scene.camera = cam
-    scene.render.engine = "BLENDER_WORKBENCH"
-    scene.display.shading.light = "FLAT"
-    scene.display.shading.color_type = "TEXTURE"
-    scene.view_settings.view_transform = "Standard"
-    scene.world = bpy.data.worlds.new("World")
-    scene.world.color = (0.05, 0.05, 0.05)
-    scene.render.resolution_x = scene.render.resolution_y = 768
-    scene.render.filepath = str(path)
+    """The test scene's square reference, framed whole at 768 x 768."""
+    workbench(bpy, path, (768, 768), scale=2.1)
 
 
 def unlit_scene():

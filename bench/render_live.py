@@ -30,33 +30,13 @@ import mathutils  # noqa: E402
 import autostroke_addon  # noqa: E402
 from autostroke_addon import live  # noqa: E402
 from core import Stroke  # noqa: E402
-from fixtures.blender_scene import Artist, new_drawing  # noqa: E402
+from fixtures.blender_scene import Artist, new_drawing, workbench  # noqa: E402
 
 OUT = ROOT / "bench" / "renders"
 
 
-def camera(scene, location, rotation, scale):
-    cam = scene.camera
-    if cam is None:
-        cam = bpy.data.objects.new("Camera", bpy.data.cameras.new("Camera"))
-        scene.collection.objects.link(cam)
-        scene.camera = cam
-    cam.data.type = "ORTHO"
-    cam.data.ortho_scale = scale
-    cam.location = location
-    cam.rotation_euler = rotation
-
-
-def render(path: Path) -> None:
-    scene = bpy.context.scene
-    scene.render.engine = "BLENDER_WORKBENCH"
-    scene.display.shading.light = "FLAT"
-    scene.display.shading.color_type = "TEXTURE"
-    scene.view_settings.view_transform = "Standard"
-    scene.world = scene.world or bpy.data.worlds.new("World")
-    scene.world.color = (0.05, 0.05, 0.05)
-    scene.render.resolution_x, scene.render.resolution_y = 960, 720
-    scene.render.filepath = str(path)
+def render(path: Path, location, rotation, scale: float) -> None:
+    workbench(bpy, path, (960, 720), scale=scale, location=location, rotation=rotation)
     bpy.ops.render.render(write_still=True)
 
 
@@ -87,12 +67,10 @@ def main() -> None:
     # the artist's view: along the drawing plane's normal (the object's local -Y side)
     rot = obj.matrix_world.to_quaternion()
     normal = rot @ mathutils.Vector((0, 1, 0))
-    camera(bpy.context.scene, obj.matrix_world.translation - 6 * normal,
+    render(OUT / "live_front.png", obj.matrix_world.translation - 6 * normal,
            (rot @ mathutils.Euler((math.pi / 2, 0, 0)).to_quaternion()).to_euler(), 3.2)
-    render(OUT / "live_front.png")
     eye = mathutils.Vector((4.5, -4.0, 4.5))
-    camera(bpy.context.scene, eye, (-eye).to_track_quat("-Z", "Y").to_euler(), 3.6)
-    render(OUT / "live_top.png")
+    render(OUT / "live_top.png", eye, (-eye).to_track_quat("-Z", "Y").to_euler(), 3.6)
     front, top = cv2.imread(str(OUT / "live_front.png")), cv2.imread(str(OUT / "live_top.png"))
     sheet = np.hstack([front, np.full((front.shape[0], 16, 3), 255, np.uint8), top])
     for text, x in ((f"artist's view: {n} suggestions over the table", 12),

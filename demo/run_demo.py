@@ -10,7 +10,6 @@ a render with manual strokes black and autocompleted ones red, and ``summary.jso
 from __future__ import annotations
 
 import json
-import math
 import os
 import sys
 import tempfile
@@ -29,6 +28,7 @@ import autostroke_addon  # noqa: E402
 from autostroke_addon import gp_adapter as gpa  # noqa: E402
 from autostroke_addon import actions  # noqa: E402
 from autostroke_addon.reference_map import ReferenceMap, layer_to_world  # noqa: E402
+from fixtures.blender_scene import new_drawing, workbench  # noqa: E402
 
 OUT = ROOT / "demo_output"
 INK = (0.08, 0.06, 0.05, 1.0)
@@ -36,17 +36,9 @@ INK = (0.08, 0.06, 0.05, 1.0)
 
 def new_scene(reference: Path):
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    gp = gpa.grease_pencil_data().new("Drawing")
-    obj = bpy.data.objects.new("Drawing", gp)
-    bpy.context.scene.collection.objects.link(obj)
-    mat = bpy.data.materials.new("Ink")
-    bpy.data.materials.create_gpencil_data(mat)
-    mat.grease_pencil.color = INK
-    gp.materials.append(mat)
-    layer = gp.layers.new("Ink")
-    layer.frames.new(1)
+    obj, layer = new_drawing(bpy, materials=("Ink",))
+    obj.data.materials[0].grease_pencil.color = INK
     layer.use_lights = False
-    bpy.context.view_layer.objects.active = obj
     result = bpy.ops.autostroke.set_reference(filepath=str(reference))
     if result != {"FINISHED"}:
         raise SystemExit("demo: could not set the reference image")
@@ -70,26 +62,9 @@ def draw(obj, layer, record) -> None:
     gpa.append_strokes(layer.frames[0].drawing, buf)
 
 
-def workbench(scene, path: Path, aspect: float, world=(0.05, 0.05, 0.05)) -> None:
-    cam = scene.camera
-    if cam is None:
-        cam_data = bpy.data.cameras.new("Camera")
-        cam_data.type = "ORTHO"
-        cam = bpy.data.objects.new("Camera", cam_data)
-        scene.collection.objects.link(cam)
-        scene.camera = cam
-    cam.location = (0, -5, 0)
-    cam.rotation_euler = (math.pi / 2, 0, 0)
-    cam.data.ortho_scale = 2.0 * aspect * 1.02
-    scene.render.engine = "BLENDER_WORKBENCH"
-    scene.display.shading.light = "FLAT"
-    scene.display.shading.color_type = "TEXTURE"
-    scene.view_settings.view_transform = "Standard"
-    scene.world = scene.world or bpy.data.worlds.new("World")
-    scene.world.color = world
-    scene.render.resolution_x = 1080
-    scene.render.resolution_y = round(1080 / aspect)
-    scene.render.filepath = str(path)
+def render(path: Path, aspect: float, world=(0.05, 0.05, 0.05)) -> None:
+    """The reference framed whole, 1080 pixels wide."""
+    workbench(bpy, path, (1080, round(1080 / aspect)), scale=2.0 * aspect * 1.02, world=world)
     bpy.ops.render.render(write_still=True)
 
 
@@ -122,7 +97,7 @@ def main() -> None:
 
     image = obj.autostroke.reference.active_material.node_tree.nodes["Image Texture"].image
     aspect = image.size[0] / image.size[1]
-    workbench(ctx.scene, OUT / "render.png", aspect)
+    render(OUT / "render.png", aspect)
     # the saved file is untouched from here on: split the strokes by kind into two tinted
     # layers (black manual, red autocompleted) over white, for the second render
     drawing = layer.frames[0].drawing
@@ -134,7 +109,7 @@ def main() -> None:
         idx = np.flatnonzero(gpa.stroke_kinds(drawing) == kind)
         gpa.move_strokes(drawing, target.frames[0].drawing, idx)
     obj.autostroke.reference.hide_render = True
-    workbench(ctx.scene, OUT / "render_manual_autocompleted.png", aspect, world=(1, 1, 1))
+    render(OUT / "render_manual_autocompleted.png", aspect, world=(1, 1, 1))
 
     summary = {"manual_strokes": manual, "autocompleted_strokes": auto,
                "accepted": accepted, "suggestions": len(suggestion_ms),
