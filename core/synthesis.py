@@ -94,6 +94,11 @@ The coarsest grid that relaxes a fill as well as a per-pixel tessellation would 
 spacing and spread within noise); a coarser one leaves the fill visibly sparser and less
 even.  docs/design.md gives the figures."""
 
+BOX_FEATURES = 200
+"""From this many strokes on, a fill at one spacing reads its image features from a
+box-filtered Lab map of the whole reference, made once per spacing, rather than from four
+corners of the integral image per stroke."""
+
 SPLIT_SEARCH_STROKES = 15_000
 """From this many outputs on, the search of each EM iteration is split between two threads
 (both cores): below it, handing half of it over costs more than it saves."""
@@ -616,7 +621,11 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     # while this thread places the strokes
     raster = _tessellator().submit(_correction_raster, job.region, job.rfield) \
         if use_correction else None
-    pos, source, feature_at = _initialise(job, model, fixed, free, reference)
+    # and so does the box-filtered Lab map a large fill at one spacing reads
+    box_map = _tessellator().submit(reference.box_mean_lab, int(round(float(job.rfield)))) \
+        if np.ndim(job.rfield) == 0 and estimated_strokes(free, job.rfield) > BOX_FEATURES \
+        else None
+    pos, source, feature_at = _initialise(job, model, fixed, free, reference, box_map)
     timings["placement"] += time.perf_counter() - t0
     if len(pos) == 0:
         timings["total"] = time.perf_counter() - t_start
@@ -817,9 +826,12 @@ def _free_area(job: _Inputs, fixed: _FixedStrokes) -> np.ndarray:
 
 
 def _initialise(job: _Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
-                free: np.ndarray, reference: Reference):
+                free: np.ndarray, reference: Reference, box_map=None):
     """The paper's initialisation in the free area: Poisson-disk positions, each copying an
     exemplar stroke of nearest image feature.
+
+    ``box_map``, a future of ``reference.box_mean_lab`` at the spacing, is read for a
+    uniform spacing and more than :data:`BOX_FEATURES` strokes.
 
     Returns
     -------
@@ -842,10 +854,11 @@ def _initialise(job: _Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
     if len(pos) == 0:
         return pos, np.zeros(0, np.int64), None
     pos_r = _sample(rfield, pos)
-    if np.ndim(rfield) == 0 and len(pos) > 200:
+    if np.ndim(rfield) == 0 and len(pos) > BOX_FEATURES:
         # one spacing everywhere: read a box-filtered Lab map instead of four integral-image
         # corners per point (the same feature, a quarter of the gathers)
-        box = reference.box_mean_lab(int(round(float(rfield))))
+        box = box_map.result() if box_map is not None else \
+            reference.box_mean_lab(int(round(float(rfield))))
 
         def feature_at(points, _size):
             return sample_nearest(box, points).astype(np.float64)
