@@ -952,15 +952,13 @@ def _em_step(solver: _Solver, pos: np.ndarray, source: np.ndarray, w: float,
     extra = None if img is None else solver.mu * img
     timings["matching"] += time.perf_counter() - t1
     # E-step: every output's neighbourhood, and the exemplar stroke matching it best
-    if n < SPLIT_SEARCH_STROKES:
+    shares = _search_shares(pos) if n >= SPLIT_SEARCH_STROKES else None
+    if shares is None:
         nb, nb_valid, out_u, source, chosen_cost, slots = _search(
             ex, sites, site_v, pos_v, pos_o, pos_r, reach, extra, None, timings)
     else:
         # the outputs right of a vertical line are searched on the second core, once it
         # has labelled the correction term's cells, while this thread searches the rest
-        cut = np.partition(pos[:, 0], int(n * SPLIT_SEARCH_SHARE))[int(n * SPLIT_SEARCH_SHARE)]
-        right = pos[:, 0] >= cut
-        shares = [np.flatnonzero(~right), np.flatnonzero(right)]
         aside = {"neighbourhoods": 0.0, "matching": 0.0}
         other = _tessellator().submit(_search, ex, sites, site_v, pos_v, pos_o, pos_r,
                                       reach, extra, shares[1], aside)
@@ -1057,6 +1055,16 @@ def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, extra
     source, cost, slots = best_matches(out_u, nb_valid, ex.offsets, ex.valid, share_x)
     timings["matching"] += time.perf_counter() - t1
     return nb, nb_valid, out_u, source, cost, slots
+
+
+def _search_shares(pos: np.ndarray) -> list[np.ndarray] | None:
+    """Outputs left of the :data:`SPLIT_SEARCH_SHARE` quantile of x, and the others; None
+    when one side would be empty (every output at one x)."""
+    k = int(len(pos) * SPLIT_SEARCH_SHARE)
+    right = pos[:, 0] >= np.partition(pos[:, 0], k)[k]
+    if right.all() or not right.any():
+        return None
+    return [np.flatnonzero(~right), np.flatnonzero(right)]
 
 
 def _gathered(parts: list[np.ndarray], shares: list[np.ndarray], n: int) -> np.ndarray:

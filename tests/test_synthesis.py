@@ -310,3 +310,12 @@ def test_the_search_shared_between_two_threads_gives_the_same_strokes(monkeypatc
     np.testing.assert_array_equal(split.centroids, whole.centroids)
     assert [e["neighbourhood"] for e in split.energy] == \
         [e["neighbourhood"] for e in whole.energy]
+
+
+def test_outputs_all_at_one_x_are_searched_whole():
+    from core.synthesis import _search_shares
+    column = np.column_stack([np.full(50, 3.0), np.arange(50.0)])
+    assert _search_shares(column) is None
+    left, right = _search_shares(np.column_stack([np.arange(50.0), np.zeros(50)]))
+    np.testing.assert_array_equal(left, np.arange(25))
+    np.testing.assert_array_equal(right, np.arange(25, 50))
