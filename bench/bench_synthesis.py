@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import gc
 import json
+import os
 import sys
 import time
 import tracemalloc
@@ -123,7 +124,10 @@ def naive_matching_estimate(n_target: int = 1000) -> dict:
 
 
 def main() -> None:
-    results = {"machine": describe_machine(), "cases": [run_case(n) for n in (1000, 5000)],
+    # the VM is shared: its load at the start says how far the timings can be trusted
+    load = os.getloadavg()
+    results = {"machine": describe_machine(), "load_average_1_5_15_min": load,
+               "cases": [run_case(n) for n in (1000, 5000)],
                "naive_baseline": naive_matching_estimate()}
     for case in results["cases"]:
         phases = ", ".join(f"{k} {v:.1f}" for k, v in case["phase_ms_median"].items()
@@ -142,6 +146,8 @@ def main() -> None:
           f"{nb['vectorised_matching_s_for_15_iterations'] * 1e3:.1f} ms "
           f"({nb['matching_speedup']:.0f}x), energy ratio "
           f"{nb['energy_ratio_fast_over_hungarian']:.4f}")
+    print(f"load average at the start: {load[0]:.1f} (1 min), {load[1]:.1f} (5 min) on "
+          f"{os.cpu_count()} cores")
     out = ROOT / "bench" / "results" / "synthesis.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=2) + "\n")
