@@ -619,10 +619,10 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     free = _free_area(job, fixed)
     # the correction term's raster depends on the region alone: the second core builds it
     # while this thread places the strokes
-    raster = _tessellator().submit(_correction_raster, job.region, job.rfield) \
+    raster = _second_core().submit(_correction_raster, job.region, job.rfield) \
         if use_correction else None
     # and so does the box-filtered Lab map a large fill at one spacing reads
-    box_map = _tessellator().submit(reference.box_mean_lab, int(round(float(job.rfield)))) \
+    box_map = _second_core().submit(reference.box_mean_lab, int(round(float(job.rfield)))) \
         if np.ndim(job.rfield) == 0 and estimated_strokes(free, job.rfield) > BOX_FEATURES \
         else None
     pos, source, feature_at = _initialise(job, model, fixed, free, reference, box_map)
@@ -942,7 +942,7 @@ def _em_step(solver: _Solver, pos: np.ndarray, source: np.ndarray, w: float,
     # The correction term depends only on where the strokes are now.  Its OpenCV
     # labelling, most of its cost, releases the GIL, so it runs on the second core
     # while this thread finds the neighbourhoods and matches them.
-    pending = _tessellator().submit(solver.voronoi.centroids, sites) if w > 0 else None
+    pending = _second_core().submit(solver.voronoi.centroids, sites) if w > 0 else None
     site_v = np.concatenate([pos_v, fixed.directions])
     reach = NEIGHBOUR_REACH * pos_r
     t1 = time.perf_counter()
@@ -960,7 +960,7 @@ def _em_step(solver: _Solver, pos: np.ndarray, source: np.ndarray, w: float,
         # the outputs right of a vertical line are searched on the second core, once it
         # has labelled the correction term's cells, while this thread searches the rest
         aside = {"neighbourhoods": 0.0, "matching": 0.0}
-        other = _tessellator().submit(_search, ex, sites, site_v, pos_v, pos_o, pos_r,
+        other = _second_core().submit(_search, ex, sites, site_v, pos_v, pos_o, pos_r,
                                       reach, extra, shares[1], aside)
         here = _search(ex, sites, site_v, pos_v, pos_o, pos_r, reach, extra, shares[0],
                        timings)
@@ -1075,17 +1075,19 @@ def _gathered(parts: list[np.ndarray], shares: list[np.ndarray], n: int) -> np.n
     return out
 
 
-_TESSELLATOR: DaemonWorker | None = None
-_TESSELLATOR_LOCK = threading.Lock()
+_SECOND_CORE: DaemonWorker | None = None
+_SECOND_CORE_LOCK = threading.Lock()
 
 
-def _tessellator() -> DaemonWorker:
-    """One worker thread for the correction term, created on first use and shared."""
-    global _TESSELLATOR
-    with _TESSELLATOR_LOCK:
-        if _TESSELLATOR is None:
-            _TESSELLATOR = DaemonWorker("autostroke-voronoi")
-        return _TESSELLATOR
+def _second_core() -> DaemonWorker:
+    """The worker thread on the second core, created on first use and shared by every
+    synthesis: the correction term's raster and cells, the box-filtered Lab map, and at
+    scale a share of each iteration's search."""
+    global _SECOND_CORE
+    with _SECOND_CORE_LOCK:
+        if _SECOND_CORE is None:
+            _SECOND_CORE = DaemonWorker("autostroke-synthesis")
+        return _SECOND_CORE
 
 
 def _feature_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
