@@ -94,6 +94,11 @@ The coarsest grid that relaxes a fill as well as a per-pixel tessellation would 
 spacing and spread within noise); a coarser one leaves the fill visibly sparser and less
 even.  docs/design.md gives the figures."""
 
+BOX_FEATURES = 200
+"""From this many strokes on, a fill at one spacing reads its image features from a
+box-filtered Lab map of the whole reference, made once per spacing, rather than from four
+corners of the integral image per stroke."""
+
 SPLIT_SEARCH_STROKES = 15_000
 """From this many outputs on, the search of each EM iteration is split between two threads
 (both cores): below it, handing half of it over costs more than it saves."""
@@ -614,9 +619,13 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     free = _free_area(job, fixed)
     # the correction term's raster depends on the region alone: the second core builds it
     # while this thread places the strokes
-    raster = _tessellator().submit(_correction_raster, job.region, job.rfield) \
+    raster = _second_core().submit(_correction_raster, job.region, job.rfield) \
         if use_correction else None
-    pos, source, feature_at = _initialise(job, model, fixed, free, reference)
+    # and so does the box-filtered Lab map a large fill at one spacing reads
+    box_map = _second_core().submit(reference.box_mean_lab, int(round(float(job.rfield)))) \
+        if np.ndim(job.rfield) == 0 and estimated_strokes(free, job.rfield) > BOX_FEATURES \
+        else None
+    pos, source, feature_at = _initialise(job, model, fixed, free, reference, box_map)
     timings["placement"] += time.perf_counter() - t0
     if len(pos) == 0:
         timings["total"] = time.perf_counter() - t_start
@@ -817,9 +826,12 @@ def _free_area(job: _Inputs, fixed: _FixedStrokes) -> np.ndarray:
 
 
 def _initialise(job: _Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
-                free: np.ndarray, reference: Reference):
+                free: np.ndarray, reference: Reference, box_map=None):
     """The paper's initialisation in the free area: Poisson-disk positions, each copying an
     exemplar stroke of nearest image feature.
+
+    ``box_map``, a future of ``reference.box_mean_lab`` at the spacing, is read for a
+    uniform spacing and more than :data:`BOX_FEATURES` strokes.
 
     Returns
     -------
@@ -842,10 +854,11 @@ def _initialise(job: _Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
     if len(pos) == 0:
         return pos, np.zeros(0, np.int64), None
     pos_r = _sample(rfield, pos)
-    if np.ndim(rfield) == 0 and len(pos) > 200:
+    if np.ndim(rfield) == 0 and len(pos) > BOX_FEATURES:
         # one spacing everywhere: read a box-filtered Lab map instead of four integral-image
         # corners per point (the same feature, a quarter of the gathers)
-        box = reference.box_mean_lab(int(round(float(rfield))))
+        box = box_map.result() if box_map is not None else \
+            reference.box_mean_lab(int(round(float(rfield))))
 
         def feature_at(points, _size):
             return sample_nearest(box, points).astype(np.float64)
@@ -929,7 +942,7 @@ def _em_step(solver: _Solver, pos: np.ndarray, source: np.ndarray, w: float,
     # The correction term depends only on where the strokes are now.  Its OpenCV
     # labelling, most of its cost, releases the GIL, so it runs on the second core
     # while this thread finds the neighbourhoods and matches them.
-    pending = _tessellator().submit(solver.voronoi.centroids, sites) if w > 0 else None
+    pending = _second_core().submit(solver.voronoi.centroids, sites) if w > 0 else None
     site_v = np.concatenate([pos_v, fixed.directions])
     reach = NEIGHBOUR_REACH * pos_r
     t1 = time.perf_counter()
@@ -939,17 +952,15 @@ def _em_step(solver: _Solver, pos: np.ndarray, source: np.ndarray, w: float,
     extra = None if img is None else solver.mu * img
     timings["matching"] += time.perf_counter() - t1
     # E-step: every output's neighbourhood, and the exemplar stroke matching it best
-    if n < SPLIT_SEARCH_STROKES:
+    shares = _search_shares(pos) if n >= SPLIT_SEARCH_STROKES else None
+    if shares is None:
         nb, nb_valid, out_u, source, chosen_cost, slots = _search(
             ex, sites, site_v, pos_v, pos_o, pos_r, reach, extra, None, timings)
     else:
         # the outputs right of a vertical line are searched on the second core, once it
         # has labelled the correction term's cells, while this thread searches the rest
-        cut = np.partition(pos[:, 0], int(n * SPLIT_SEARCH_SHARE))[int(n * SPLIT_SEARCH_SHARE)]
-        right = pos[:, 0] >= cut
-        shares = [np.flatnonzero(~right), np.flatnonzero(right)]
         aside = {"neighbourhoods": 0.0, "matching": 0.0}
-        other = _tessellator().submit(_search, ex, sites, site_v, pos_v, pos_o, pos_r,
+        other = _second_core().submit(_search, ex, sites, site_v, pos_v, pos_o, pos_r,
                                       reach, extra, shares[1], aside)
         here = _search(ex, sites, site_v, pos_v, pos_o, pos_r, reach, extra, shares[0],
                        timings)
@@ -1046,6 +1057,16 @@ def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, extra
     return nb, nb_valid, out_u, source, cost, slots
 
 
+def _search_shares(pos: np.ndarray) -> list[np.ndarray] | None:
+    """Outputs left of the :data:`SPLIT_SEARCH_SHARE` quantile of x, and the others; None
+    when one side would be empty (every output at one x)."""
+    k = int(len(pos) * SPLIT_SEARCH_SHARE)
+    right = pos[:, 0] >= np.partition(pos[:, 0], k)[k]
+    if right.all() or not right.any():
+        return None
+    return [np.flatnonzero(~right), np.flatnonzero(right)]
+
+
 def _gathered(parts: list[np.ndarray], shares: list[np.ndarray], n: int) -> np.ndarray:
     """One (N, ...) array from the arrays of disjoint shares of the rows."""
     out = np.empty((n,) + parts[0].shape[1:], parts[0].dtype)
@@ -1054,17 +1075,19 @@ def _gathered(parts: list[np.ndarray], shares: list[np.ndarray], n: int) -> np.n
     return out
 
 
-_TESSELLATOR: DaemonWorker | None = None
-_TESSELLATOR_LOCK = threading.Lock()
+_SECOND_CORE: DaemonWorker | None = None
+_SECOND_CORE_LOCK = threading.Lock()
 
 
-def _tessellator() -> DaemonWorker:
-    """One worker thread for the correction term, created on first use and shared."""
-    global _TESSELLATOR
-    with _TESSELLATOR_LOCK:
-        if _TESSELLATOR is None:
-            _TESSELLATOR = DaemonWorker("autostroke-voronoi")
-        return _TESSELLATOR
+def _second_core() -> DaemonWorker:
+    """The worker thread on the second core, created on first use and shared by every
+    synthesis: the correction term's raster and cells, the box-filtered Lab map, and at
+    scale a share of each iteration's search."""
+    global _SECOND_CORE
+    with _SECOND_CORE_LOCK:
+        if _SECOND_CORE is None:
+            _SECOND_CORE = DaemonWorker("autostroke-synthesis")
+        return _SECOND_CORE
 
 
 def _feature_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
