@@ -3,11 +3,11 @@
 The solver follows the paper's "Stroke Synthesis" section, an extension of discrete element
 textures (Ma et al. 2011) with a reference image:
 
-1. *Initialise* (:func:`_initialise`).  Remove from the region the area already covered by
+1. *Initialise* (:func:`core.synthesis_steps.initialise`).  Remove from the region the area already covered by
    existing strokes, Poisson-disk sample centroids with the spatially varying spacing, and
    copy at each the exemplar stroke whose image feature (mean Lab of an R x R patch) is
    closest.
-2. *Iterate* m times (:func:`_em_step`), with w = (i / m)^2 at iteration i:
+2. *Iterate* m times (:func:`core.synthesis_steps.em_step`), with w = (i / m)^2 at iteration i:
    - search: for every output stroke find the exemplar stroke whose neighbourhood matches
      best: quadrant neighbourhoods (n = 4 exemplar, n = 1 output) within 2R in the frame
      rotated by the orientation field, neighbour offsets matched one to one, plus mu times
@@ -19,97 +19,31 @@ textures (Ma et al. 2011) with a reference image:
    (:func:`core.stroke.rebuild_strokes`): rotated from the exemplar's local frame into the
    output's, moved to the output centroid, every per-point attribute kept.
 
-Choices where the paper is silent are documented at the names below.  The module is longer
-than most in core because the public API's docstrings and every phase of the solver sit
-together, so the algorithm reads in one file; :func:`covered_area` is region work and is
-due to move to :mod:`core.region`.
+This module holds the entry points, what they return and the driver that runs the steps
+in that order; the steps themselves, and the constants where the paper is silent, each
+with its reason, are in :mod:`core.synthesis_steps`.
 """
 
 from __future__ import annotations
 
-import threading
 import time
 from dataclasses import dataclass, field
 from typing import Sequence
 
-import cv2
 import numpy as np
 
-from .matching import best_matches, pack_exemplar
-from .neighbourhood import nearest_in_quadrants, neighbour_offsets, quadrant_neighbours
-from .limits import (MAX_EXEMPLAR_STROKES, MAX_ITERATIONS, MAX_STROKES,
-                     MAX_VORONOI_GRID_PIXELS, MIN_SPACING, check_integer, check_reach,
-                     check_real, max_spacing)
-from .poisson import PACKING, expected_samples, poisson_disk
-from .reference import Reference, sample_nearest
-from .spatial import mask_box
-from .stroke import Stroke, rebuild_strokes, stroke_extents, stroke_summaries
-from .voronoi import VoronoiRaster
-from .worker import DaemonWorker, check_cancelled
+from .reference import Reference
+from .stroke import Stroke, rebuild_strokes
+from .synthesis_steps import (BOX_FEATURES, COVERED_FRACTION, IMAGE_WEIGHT,
+                              INITIAL_COPY_TOLERANCE, NEIGHBOUR_REACH, POISSON_FACTOR, Solver,
+                              checked_inputs, correction_raster, covered_area, em_step,
+                              estimated_strokes, exemplar_model, fixed_strokes, free_area,
+                              initialise, sample_field, second_core)
+from .worker import check_cancelled
 
 __all__ = ["synthesize", "synthesize_detailed", "SynthesisResult", "IMAGE_WEIGHT",
-           "StartingStrokes", "ExemplarContext", "estimated_strokes"]
-
-IMAGE_WEIGHT = 0.1
-"""mu, the weight of the image term against the neighbourhood term (the paper's value)."""
-
-POISSON_FACTOR = 0.86
-"""Poisson-disk distance as a fraction of the spacing R.
-
-R is the distance from a stroke to its nearest neighbour in the exemplar, so the output
-should show the same median nearest-neighbour distance.  Dart throwing at distance d leaves
-about 0.58 / d**2 samples per pixel (``core.poisson``), and the solver then relaxes them (the
-neighbourhood term lines them up, the correction term evens them out) to a median
-nearest-neighbour distance of about 1.16 d.  Sampling at R itself would leave the fill
-about 16% sparser than the exemplar; 0.86 R matches it within 3% on hatching and
-stippling (``tests/test_synthesis.py`` holds it to 7%).
-"""
-
-COVERED_FRACTION = 1.0
-"""Pixels closer than this fraction of R to an existing stroke's polyline count as covered.
-
-R is the gap the artist keeps between neighbouring strokes, so a pixel within R of a stroke
-already has its stroke; with any less, the gaps between the rows of an existing hatch stay
-open and new strokes are seeded in between.
-"""
-
-COVERED_BORDER = 256
-"""How far past the image's border, in pixels, strokes are drawn when finding the covered
-area.  A stroke just off the image covers pixels inside it; one farther off than this
-counts only where a spacing over 256 px would reach, and the canvas stays within the image
-plus 256 px a side instead of growing with the spacing."""
-
-INITIAL_COPY_TOLERANCE = 0.25
-"""Exemplar strokes within this squared feature distance (delta E of 5) of the best one are
-equally good initial copies; one is drawn at random so a uniform area does not start as
-copies of a single stroke."""
-
-NEIGHBOUR_REACH = 2.0
-"""Neighbourhood radius in units of the local spacing R (the paper's 2R)."""
-
-VORONOI_STEPS_PER_SPACING = 6.0
-"""Grid pixels per spacing R on the raster that computes the correction term.
-
-The coarsest grid that relaxes a fill as well as a per-pixel tessellation would (the same
-spacing and spread within noise); a coarser one leaves the fill visibly sparser and less
-even.  docs/design.md gives the figures."""
-
-BOX_FEATURES = 200
-"""From this many strokes on, a fill at one spacing reads its image features from a
-box-filtered Lab map of the whole reference, made once per spacing, rather than from four
-corners of the integral image per stroke."""
-
-SPLIT_SEARCH_STROKES = 15_000
-"""From this many outputs on, the search of each EM iteration is split between two threads
-(both cores): below it, handing half of it over costs more than it saves."""
-
-SPLIT_SEARCH_SHARE = 0.5
-"""Fraction of the outputs the calling thread searches; the second core takes the rest
-after labelling the correction term's cells."""
-
-VORONOI_REGION_CELLS = 3e6
-"""Most grid pixels of the region on that raster; past it the step grows.  At 3 million a
-fill within core.limits.MAX_STROKES keeps R / 6; 100,000 strokes get R / 4.8."""
+           "StartingStrokes", "ExemplarContext", "estimated_strokes", "covered_area",
+           "POISSON_FACTOR", "NEIGHBOUR_REACH", "INITIAL_COPY_TOLERANCE", "COVERED_FRACTION"]
 
 
 @dataclass
@@ -194,234 +128,6 @@ class ExemplarContext:
     reference: Reference
     orientation: object
     radius: object
-
-
-def _check_start(start: StartingStrokes, n_exemplar: int) -> tuple[np.ndarray, np.ndarray,
-                                                                     float]:
-    cents = np.asarray(start.centroids, dtype=np.float64).reshape(-1, 2)
-    src = np.asarray(start.sources)
-    if src.shape != (len(cents),) or (len(src) and not np.issubdtype(src.dtype, np.integer)):
-        raise ValueError(f"Starting strokes need one integer source per centroid; got "
-                         f"{len(cents)} centroids and sources of shape {src.shape}.")
-    if not np.all(np.isfinite(cents)):
-        raise ValueError("Starting stroke centroids contain NaN or infinite values.")
-    if len(src) and (src.min() < 0 or src.max() >= n_exemplar):
-        raise ValueError(f"Starting stroke sources must index the exemplar (0 to "
-                         f"{n_exemplar - 1}); got {src.min()} to {src.max()}.")
-    anchor = float(start.anchor)
-    if not np.isfinite(anchor) or anchor < 0:
-        raise ValueError(f"The anchor weight must be zero or more, got {start.anchor}.")
-    return cents, src.astype(np.int64), anchor
-
-
-def _check_field(value, shape, name: str, *, positive: bool, region: np.ndarray | None):
-    """A scalar or an (H, W) float map, validated; returns a float or an array.
-
-    A positive field is a spacing: it must also lie in [MIN_SPACING, max_spacing(shape)].
-    """
-    if value is None:
-        raise ValueError(f"{name} is required.")
-    raw = np.asarray(value)
-    if raw.dtype == bool or raw.dtype.kind not in "iuf":
-        raise ValueError(f"{name} must be a real number or a float map, got "
-                         f"{type(value).__name__} of {raw.dtype}.")
-    arr = raw.astype(np.float64)
-    if arr.ndim == 0:
-        v = float(arr)
-        if not np.isfinite(v):
-            raise ValueError(f"{name} must be finite, got {v}.")
-        if positive and not v > 0:
-            raise ValueError(f"{name} must be positive (pixels), got {v}.")
-        if positive and not MIN_SPACING <= v <= max_spacing(shape):
-            raise ValueError(f"{name} must lie between {MIN_SPACING:g} and "
-                             f"{max_spacing(shape):g} px on this reference "
-                             f"(core.limits), got {v:g}.")
-        return v
-    if arr.shape != tuple(shape):
-        raise ValueError(f"{name} map must have the reference image's shape {tuple(shape)}, "
-                         f"got {arr.shape}.")
-    where = region if region is not None else np.ones(shape, bool)
-    if not np.all(np.isfinite(arr[where])):
-        raise ValueError(f"{name} map contains NaN or infinite values inside the region.")
-    if positive and not np.all(arr[where] > 0):
-        raise ValueError(f"{name} map must be positive everywhere in the region "
-                         f"(smallest value {arr[where].min():g}).")
-    if positive and where.any() and not (MIN_SPACING <= arr[where].min()
-                                         and arr[where].max() <= max_spacing(shape)):
-        raise ValueError(f"{name} map must lie between {MIN_SPACING:g} and "
-                         f"{max_spacing(shape):g} px in the region (core.limits), got "
-                         f"{arr[where].min():g} to {arr[where].max():g}.")
-    return arr
-
-
-def estimated_strokes(region: np.ndarray, radius) -> float:
-    """About how many strokes a synthesis of ``region`` at spacing ``radius`` makes.
-
-    Poisson-disk sampling at :data:`POISSON_FACTOR` R places them (``core.poisson``); the
-    relaxation moves strokes but neither adds nor removes any.  Measured: 50,109 strokes for
-    an estimate of 51,400 on a 256 x 256 region at R = 1 px.
-
-    Parameters
-    ----------
-    region : (H, W) bool array, where strokes go (covered area already removed)
-    radius : float or (H, W) float array, pixels
-    """
-    return expected_samples(region, POISSON_FACTOR * (radius if np.ndim(radius)
-                                                      else float(radius)))
-
-
-def _refuse_costly(fill: np.ndarray, rfield) -> None:
-    """A ValueError with the number when the fill would make more than MAX_STROKES."""
-    count = estimated_strokes(fill, rfield)
-    if count <= MAX_STROKES:
-        return
-    area = float(np.count_nonzero(fill))
-    # the uniform spacing that makes MAX_STROKES on this area
-    needed = np.sqrt(PACKING * area / MAX_STROKES) / POISSON_FACTOR
-    raise ValueError(f"This fill would make about {count:,.0f} strokes, more than the limit "
-                     f"of {MAX_STROKES:,} (core.limits.MAX_STROKES); raise the spacing to "
-                     f"about {needed:.2f} px or more, or fill a smaller region.")
-
-
-def _sample(value, points: np.ndarray) -> np.ndarray:
-    if np.ndim(value) == 0:
-        return np.full(len(points), float(value))
-    return sample_nearest(value, points).astype(np.float64)
-
-
-def _rotate(vectors: np.ndarray, angle: np.ndarray) -> np.ndarray:
-    c, s = np.cos(angle), np.sin(angle)
-    return np.column_stack([c * vectors[:, 0] - s * vectors[:, 1],
-                            s * vectors[:, 0] + c * vectors[:, 1]])
-
-
-def _predicted_positions(pos, frame, spacing, sites, nb, nb_valid, out_u, source, slots,
-                         ex_u) -> np.ndarray:
-    """Where the matched exemplar neighbourhoods put each output stroke (the M-step).
-
-    Each output neighbour matched to an exemplar neighbour should sit at that neighbour's
-    offset; one left unmatched but closer than R should be pushed out to R along its own
-    direction.  The centre is predicted from each such neighbour, each moving neighbour from
-    the centre, and every stroke goes to the mean of its predictions (or stays put).
-
-    Parameters
-    ----------
-    pos : (N, 2) float array, pixels; frame : float or (N,) radians; spacing : (N,) pixels
-    sites : (S, 2) float array, the outputs then the fixed strokes
-    nb, nb_valid : (N, J) int and bool arrays, site index of each output neighbour
-    out_u : (N, J, 4) float array, neighbour offsets in units of R
-    source : (N,) int array, matched exemplar stroke; slots : (N, J) int array (L: none)
-    ex_u : (K, L, 4) float array, exemplar neighbour offsets
-
-    Returns
-    -------
-    (N, 2) float array, pixels
-    """
-    n = len(pos)
-    k, l, _ = ex_u.shape
-    paired = nb_valid & (slots < l)
-    gap = np.sqrt(out_u[..., 0] ** 2 + out_u[..., 1] ** 2)
-    crowded = nb_valid & ~paired & (gap < 1.0)
-    weight = (paired | crowded).astype(np.float64)
-    # dense (N, J) arrays, one per coordinate: J is 4, and masking is cheaper than
-    # compacting; local offsets in units of R, matched ones from the exemplar
-    flat = source[:, None] * l + np.minimum(slots, l - 1)
-    inv_gap = 1.0 / np.where(crowded, gap, 1.0)
-    lx = np.where(paired, np.take(ex_u[:, :, 0], flat), out_u[..., 0] * inv_gap)
-    ly = np.where(paired, np.take(ex_u[:, :, 1], flat), out_u[..., 1] * inv_gap)
-    c, s = (float(np.cos(frame)), float(np.sin(frame))) if np.ndim(frame) == 0 else \
-        (np.cos(frame)[:, None], np.sin(frame)[:, None])
-    r = spacing[:, None] * weight                      # zero for the unused slots
-    dx = r * (c * lx - s * ly)                         # pixels
-    dy = r * (s * lx + c * ly)
-    site = np.take(sites, nb, axis=0)
-    # the centre as each neighbour places it
-    gx = (site[..., 0] - dx) * weight
-    gy = (site[..., 1] - dy) * weight
-    sum_x, sum_y, count = gx[:, 0].copy(), gy[:, 0].copy(), weight[:, 0].copy()
-    for col in range(1, nb.shape[1]):
-        sum_x += gx[:, col]
-        sum_y += gy[:, col]
-        count += weight[:, col]
-    # and each moving neighbour as the centre places it
-    moving = (weight > 0) & (nb < n)
-    target = nb[moving]
-    count += np.bincount(target, minlength=n)
-    sum_x += np.bincount(target, (pos[:, 0, None] + dx)[moving], minlength=n)
-    sum_y += np.bincount(target, (pos[:, 1, None] + dy)[moving], minlength=n)
-    predicted = pos.copy()
-    has = count > 0
-    predicted[has, 0] = sum_x[has] / count[has]
-    predicted[has, 1] = sum_y[has] / count[has]
-    return predicted
-
-
-def covered_area(strokes: Sequence[Stroke], region: np.ndarray, radius) -> np.ndarray:
-    """Pixels of ``region`` within COVERED_FRACTION * R of any existing stroke's polyline.
-
-    Parameters
-    ----------
-    strokes : sequence of Stroke
-    region : (H, W) bool array
-    radius : float or (H, W) float array, pixels
-
-    Returns
-    -------
-    (H, W) bool array, a subset of ``region``.
-    """
-    covered = np.zeros(region.shape, bool)
-    if not strokes or not region.any():
-        return covered
-    rmap = np.broadcast_to(np.asarray(radius, dtype=np.float64), region.shape)
-    r_max = float(radius) if np.ndim(radius) == 0 else float(rmap[region].max())
-    margin = int(np.ceil(COVERED_FRACTION * r_max)) + 2
-    rs, cs = mask_box(region)
-    # no pixel farther than the margin from every stroke point is covered: work only on the
-    # part of the region's box near the strokes (a few strokes cover a sliver of it).  The
-    # ink may reach past the image's border: a stroke just off the image still covers the
-    # pixels within R of it
-    all_pts = np.concatenate([st.points for st in strokes])
-    far = np.clip(all_pts, -1e9, 1e9)                 # far-off strokes stay in int64 too
-    low = np.floor(far.min(axis=0)).astype(np.int64) - margin
-    high = np.ceil(far.max(axis=0)).astype(np.int64) + margin + 1
-    border = min(margin, COVERED_BORDER)
-    h, w = region.shape
-    y0 = max(rs.start - margin, int(low[1]), -border)
-    y1 = min(rs.stop + margin, int(high[1]), h + border)
-    x0 = max(cs.start - margin, int(low[0]), -border)
-    x1 = min(cs.stop + margin, int(high[0]), w + border)
-    # the region's pixels the ink can reach, in the image
-    rs = slice(max(rs.start, y0), min(rs.stop, y1))
-    cs = slice(max(cs.start, x0), min(cs.stop, x1))
-    if rs.stop <= rs.start or cs.stop <= cs.start:
-        return covered                     # every stroke is far from the region
-    ink = np.zeros((y1 - y0, x1 - x0), np.uint8)
-    offset = np.array([x0, y0], dtype=np.float64)
-    # every stroke at once: one rounding, views per stroke, one polylines call
-    sizes = np.array([len(st.points) for st in strokes])
-    pts = all_pts - offset
-    pts = np.round(np.clip(pts, -1e6, 1e6)).astype(np.int32)      # far-off strokes stay in int32
-    inside = ((pts[:, 0] >= 0) & (pts[:, 0] < ink.shape[1])
-              & (pts[:, 1] >= 0) & (pts[:, 1] < ink.shape[0]))
-    ink[pts[inside, 1], pts[inside, 0]] = 1
-    lines = [piece.reshape(-1, 1, 2) for piece, k in
-             zip(np.split(pts, np.cumsum(sizes)[:-1]), sizes) if k > 1]
-    if lines:
-        cv2.polylines(ink, lines, False, 1, thickness=1)
-    if not ink.any():
-        return covered
-    dist = cv2.distanceTransform((1 - ink).astype(np.uint8), cv2.DIST_L2, 5)
-    dist = dist[rs.start - y0:rs.stop - y0, cs.start - x0:cs.stop - x0]
-    covered[rs, cs] = (dist < COVERED_FRACTION * rmap[rs, cs]) & region[rs, cs]
-    return covered
-
-
-def _validate_strokes(strokes, name: str) -> list[Stroke]:
-    out = list(strokes)
-    for i, s in enumerate(out):
-        if not isinstance(s, Stroke):
-            raise ValueError(f"{name}[{i}] is a {type(s).__name__}, not a core.Stroke.")
-    return out
 
 
 def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndarray, *,
@@ -610,29 +316,29 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     t_start = time.perf_counter()
     timings = dict.fromkeys(("placement", "neighbourhoods", "matching", "correction",
                              "update", "rebuild"), 0.0)
-    job = _checked_inputs(exemplar, reference, region, orientation, radius, existing,
+    job = checked_inputs(exemplar, reference, region, orientation, radius, existing,
                           iterations, seed, image_weight, use_image, start, exemplar_context)
-    model = _exemplar_model(job.exemplar, *job.exemplar_fields)
-    fixed = _fixed_strokes(job.existing, job.existing_extents, job.region, job.rfield)
+    model = exemplar_model(job.exemplar, *job.exemplar_fields)
+    fixed = fixed_strokes(job.existing, job.existing_extents, job.region, job.rfield)
 
     t0 = time.perf_counter()
-    free = _free_area(job, fixed)
+    free = free_area(job, fixed)
     # the correction term's raster depends on the region alone: the second core builds it
     # while this thread places the strokes
-    raster = _second_core().submit(_correction_raster, job.region, job.rfield) \
+    raster = second_core().submit(correction_raster, job.region, job.rfield) \
         if use_correction else None
     # and so does the box-filtered Lab map a large fill at one spacing reads
-    box_map = _second_core().submit(reference.box_mean_lab, int(round(float(job.rfield)))) \
+    box_map = second_core().submit(reference.box_mean_lab, int(round(float(job.rfield)))) \
         if np.ndim(job.rfield) == 0 and estimated_strokes(free, job.rfield) > BOX_FEATURES \
         else None
-    pos, source, feature_at = _initialise(job, model, fixed, free, reference, box_map)
+    pos, source, feature_at = initialise(job, model, fixed, free, reference, box_map)
     timings["placement"] += time.perf_counter() - t0
     if len(pos) == 0:
         timings["total"] = time.perf_counter() - t_start
         return SynthesisResult([], np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros(0),
                                [], timings, free)
 
-    solver = _Solver(model, fixed, feature_at, job.rfield, job.ofield, free,
+    solver = Solver(model, fixed, feature_at, job.rfield, job.ofield, free,
                      None if raster is None else raster.result(), job.mu, axial,
                      job.start_centroids, job.anchor)
     energy = []
@@ -641,456 +347,13 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         if before_iteration is not None:
             before_iteration(it)
         w = (it / job.iterations) ** 2 if use_correction else 0.0
-        pos, source, record = _em_step(solver, pos, source, w, timings)
+        pos, source, record = em_step(solver, pos, source, w, timings)
         energy.append(record)
 
     t0 = time.perf_counter()
     source[:len(job.start_sources)] = job.start_sources     # a carried stroke keeps its shape
-    rotation = solver.turn(_sample(job.ofield, pos), source)
+    rotation = solver.turn(sample_field(job.ofield, pos), source)
     strokes = rebuild_strokes(job.exemplar, source, rotation, pos)
     timings["rebuild"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
     return SynthesisResult(strokes, source, pos, rotation, energy, timings, free)
-
-
-@dataclass(frozen=True)
-class _Inputs:
-    """A synthesis request once checked: the strokes as lists, the fields as floats or maps.
-
-    ``start_centroids`` (S, 2) and ``start_sources`` (S,) are empty without starting
-    strokes; ``exemplar_fields`` is (reference, radius, orientation) of the exemplar's frame.
-    """
-
-    exemplar: list[Stroke]
-    existing: list[Stroke]
-    existing_extents: tuple[np.ndarray, np.ndarray]
-    region: np.ndarray
-    rfield: object
-    ofield: object
-    exemplar_fields: tuple
-    iterations: int
-    rng: np.random.Generator
-    mu: float
-    start_centroids: np.ndarray
-    start_sources: np.ndarray
-    anchor: float
-    seed_new: bool
-
-
-def _checked_inputs(exemplar, reference, region, orientation, radius, existing, iterations,
-                    seed, image_weight, use_image, start, exemplar_context) -> _Inputs:
-    """Every input check of :func:`synthesize_detailed`, in the order a caller meets them."""
-    if not isinstance(reference, Reference):
-        raise ValueError("reference must be a core.Reference (use Reference.from_array or "
-                         "Reference.from_file).")
-    exemplar = _validate_strokes(exemplar, "exemplar")
-    if not exemplar:
-        raise ValueError("The exemplar is empty: give at least one stroke to imitate.")
-    if len(exemplar) > MAX_EXEMPLAR_STROKES:
-        raise ValueError(f"The exemplar has {len(exemplar)} strokes, more than the limit of "
-                         f"{MAX_EXEMPLAR_STROKES} (core.limits.MAX_EXEMPLAR_STROKES); pick "
-                         "fewer strokes to repeat.")
-    existing = _validate_strokes(existing, "existing")
-    shape = reference.shape
-    ex_lo, ex_hi = stroke_extents(exemplar)
-    check_reach(np.concatenate([ex_lo, ex_hi]), shape, "An exemplar stroke")
-    fx_lo, fx_hi = stroke_extents(existing)
-    check_reach(np.concatenate([fx_lo, fx_hi]), shape, "An existing stroke")
-    region = np.asarray(region)
-    if region.shape != shape:
-        raise ValueError(f"The region must have the reference image's shape {shape}, "
-                         f"got {region.shape}.")
-    if region.dtype != bool:
-        if region.dtype.kind not in "iuf":
-            raise ValueError(f"The region must be a boolean mask, got {region.dtype}.")
-        if not np.all(np.isfinite(region)):
-            raise ValueError("The region mask contains NaN or infinite values; pass a "
-                             "boolean mask.")
-    region = region.astype(bool)
-    if not region.any():
-        raise ValueError("The region has no pixels: choose a region to fill.")
-    rfield = _check_field(radius, shape, "radius", positive=True, region=region)
-    ofield = 0.0 if orientation is None else _check_field(orientation, shape, "orientation",
-                                                          positive=False, region=None)
-    iterations = check_integer(iterations, "iterations", low=0, high=MAX_ITERATIONS)
-    rng = np.random.default_rng(check_integer(seed, "seed", low=0))
-    mu = check_real(image_weight, "image_weight", low=0.0) if use_image else 0.0
-
-    if start is None:
-        st_p, st_src, anchor, seed_new = np.zeros((0, 2)), np.zeros(0, np.int64), 0.0, True
-    else:
-        (st_p, st_src, anchor), seed_new = _check_start(start, len(exemplar)), start.seed_new
-    if exemplar_context is None:
-        exemplar_fields = (reference, rfield, ofield)
-    else:
-        ex_ref = exemplar_context.reference
-        if not isinstance(ex_ref, Reference):
-            raise ValueError("exemplar_context.reference must be a core.Reference.")
-        ex_rfield = _check_field(exemplar_context.radius, ex_ref.shape, "exemplar radius",
-                                 positive=True, region=None)
-        ex_ofield = 0.0 if exemplar_context.orientation is None else _check_field(
-            exemplar_context.orientation, ex_ref.shape, "exemplar orientation",
-            positive=False, region=None)
-        exemplar_fields = (ex_ref, ex_rfield, ex_ofield)
-    return _Inputs(exemplar, existing, (fx_lo, fx_hi), region, rfield, ofield,
-                   exemplar_fields, iterations, rng, mu, st_p, st_src, anchor, seed_new)
-
-
-@dataclass(frozen=True)
-class _ExemplarModel:
-    """The exemplar as the search reads it.
-
-    Attributes
-    ----------
-    centroids, directions : (K, 2) float arrays, pixels
-    frames : (K,) float array, radians, the orientation at each centroid
-    features : (K, 3) float array, mean Lab of the R x R patch at each centroid
-    offsets : (K, L, 4) float array, packed neighbour offsets in units of R
-    valid : (K, L) bool array, which of the L slots hold a neighbour
-    """
-
-    centroids: np.ndarray
-    directions: np.ndarray
-    frames: np.ndarray
-    features: np.ndarray
-    offsets: np.ndarray
-    valid: np.ndarray
-
-
-def _exemplar_model(exemplar: list[Stroke], reference: Reference, rfield,
-                    ofield) -> _ExemplarModel:
-    """Summaries, image features and quadrant neighbourhoods (n = 4) of the exemplar."""
-    ex_p, ex_v = stroke_summaries(exemplar)
-    ex_r = _sample(rfield, ex_p)
-    if not np.all((ex_r >= MIN_SPACING) & (ex_r <= max_spacing(reference.shape))):
-        raise ValueError("The radius map must lie between "
-                         f"{MIN_SPACING:g} and {max_spacing(reference.shape):g} px under the "
-                         "exemplar strokes' centres too (core.limits).")
-    ex_o = _sample(ofield, ex_p)
-    ex_feat = reference.patch_mean_lab(ex_p, ex_r)
-    ex_idx, ex_valid = quadrant_neighbours(ex_p, ex_p, ex_o, NEIGHBOUR_REACH * ex_r, 4,
-                                           exclude_self=np.arange(len(ex_p)))
-    ex_u = neighbour_offsets(ex_p, ex_v, ex_o, ex_r, ex_p, ex_v, ex_idx, ex_valid)
-    ex_u, ex_valid, _ = pack_exemplar(ex_u, ex_valid)
-    return _ExemplarModel(ex_p, ex_v, ex_o, ex_feat, ex_u, ex_valid)
-
-
-@dataclass(frozen=True)
-class _FixedStrokes:
-    """The existing strokes a fill meets.
-
-    Attributes
-    ----------
-    covering : list of Stroke
-        Those whose ink may reach the region (their area is taken out of it).
-    centroids, directions : (F, 2) float arrays, pixels
-        Those centred within reach of the region: fixed neighbours and fixed darts.
-    """
-
-    covering: list[Stroke]
-    centroids: np.ndarray
-    directions: np.ndarray
-
-
-def _fixed_strokes(existing: list[Stroke], extents, region: np.ndarray,
-                   rfield) -> _FixedStrokes:
-    """The existing strokes near ``region``, by their centres and by their bounding boxes."""
-    if not existing:
-        return _FixedStrokes([], np.zeros((0, 2)), np.zeros((0, 2)))
-    fx_lo, fx_hi = extents
-    r_max = float(np.max(rfield)) if np.ndim(rfield) == 0 else float(rfield[region].max())
-    reach = int(np.ceil(NEIGHBOUR_REACH * r_max)) + 1
-    rs, cs = mask_box(region, reach)
-    rs_region, cs_region = mask_box(region)
-    fx_p, fx_v = stroke_summaries(existing)
-    near = ((fx_p[:, 0] >= cs.start) & (fx_p[:, 0] < cs.stop)
-            & (fx_p[:, 1] >= rs.start) & (fx_p[:, 1] < rs.stop))
-    # a long stroke whose centre lies outside the box still covers what it crosses, and
-    # so does one just off the image (the box is not clipped to the image here)
-    touching = ((fx_hi[:, 0] >= cs_region.start - reach)
-                & (fx_lo[:, 0] < cs_region.stop + reach)
-                & (fx_hi[:, 1] >= rs_region.start - reach)
-                & (fx_lo[:, 1] < rs_region.stop + reach))
-    covering = [s for s, keep in zip(existing, touching) if keep]
-    return _FixedStrokes(covering, fx_p[near], fx_v[near])
-
-
-def _free_area(job: _Inputs, fixed: _FixedStrokes) -> np.ndarray:
-    """(H, W) bool array: the region less the area existing strokes cover.
-
-    Raises the ValueError of :func:`_refuse_costly` for a fill too large to make.
-    """
-    free = job.region & ~covered_area(fixed.covering, job.region, job.rfield)
-    _refuse_costly(free, job.rfield)
-    return free
-
-
-def _initialise(job: _Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
-                free: np.ndarray, reference: Reference, box_map=None):
-    """The paper's initialisation in the free area: Poisson-disk positions, each copying an
-    exemplar stroke of nearest image feature.
-
-    ``box_map``, a future of ``reference.box_mean_lab`` at the spacing, is read for a
-    uniform spacing and more than :data:`BOX_FEATURES` strokes.
-
-    Returns
-    -------
-    pos : (N, 2) float array, pixels, the starting strokes first
-    source : (N,) int array, the exemplar stroke each output copies
-    feature_at : callable (points (N, 2), sizes (N,)) -> (N, 3) Lab features
-    """
-    rfield, rng = job.rfield, job.rng
-    n_start = len(job.start_centroids)
-    if job.seed_new:
-        # the starting strokes count as darts already thrown, like the fixed ones
-        darts = np.concatenate([fixed.centroids, job.start_centroids]) if n_start \
-            else fixed.centroids
-        pos = poisson_disk(free, POISSON_FACTOR * (rfield if np.ndim(rfield) else
-                                                   float(rfield)), rng, fixed=darts)
-    else:
-        pos = np.zeros((0, 2))
-    if n_start:
-        pos = np.concatenate([job.start_centroids, pos])
-    if len(pos) == 0:
-        return pos, np.zeros(0, np.int64), None
-    pos_r = _sample(rfield, pos)
-    if np.ndim(rfield) == 0 and len(pos) > BOX_FEATURES:
-        # one spacing everywhere: read a box-filtered Lab map instead of four integral-image
-        # corners per point (the same feature, a quarter of the gathers)
-        box = box_map.result() if box_map is not None else \
-            reference.box_mean_lab(int(round(float(rfield))))
-
-        def feature_at(points, _size):
-            return sample_nearest(box, points).astype(np.float64)
-    else:
-        feature_at = reference.patch_mean_lab
-    feat_dist = _feature_distance(feature_at(pos, pos_r), model.features)
-    if job.mu > 0:
-        near_best = feat_dist <= feat_dist.min(axis=1, keepdims=True) + INITIAL_COPY_TOLERANCE
-    else:
-        near_best = np.ones_like(feat_dist, bool)
-    # random choice among the near-best exemplar strokes, vectorised
-    score = np.where(near_best, rng.random(feat_dist.shape), -1.0)
-    source = score.argmax(axis=1)
-    source[:n_start] = job.start_sources
-    return pos, source, feature_at
-
-
-def _correction_raster(region: np.ndarray, rfield) -> VoronoiRaster:
-    """The raster the correction term's weighted Voronoi cells are computed on.
-
-    Its step is R / VORONOI_STEPS_PER_SPACING, the finest that still pays for itself (see
-    the constant), coarsened so that the region holds at most VORONOI_REGION_CELLS grid
-    pixels and its bounding box at most MAX_VORONOI_GRID_PIXELS; never under half a pixel.
-    """
-    rs, cs = mask_box(region)
-    r_min = float(rfield) if np.ndim(rfield) == 0 else float(rfield[region].min())
-    box_pixels = (rs.stop - rs.start) * (cs.stop - cs.start)
-    step = max(r_min / VORONOI_STEPS_PER_SPACING,
-               np.sqrt(region.sum() / VORONOI_REGION_CELLS), 0.5,
-               np.sqrt(box_pixels / MAX_VORONOI_GRID_PIXELS))
-    return VoronoiRaster(region, 1.0 / rfield if np.ndim(rfield) else 1.0, step)
-
-
-@dataclass(frozen=True)
-class _Solver:
-    """What every EM iteration reads and none changes."""
-
-    exemplar: _ExemplarModel
-    fixed: _FixedStrokes
-    feature_at: object
-    rfield: object
-    ofield: object
-    free: np.ndarray
-    voronoi: VoronoiRaster | None          # None: no correction term
-    mu: float
-    axial: bool
-    start_centroids: np.ndarray
-    anchor: float
-
-    def turn(self, frame, copied: np.ndarray):
-        """Rotation taking the copied exemplar strokes' frames to the outputs' frames."""
-        delta = frame - self.exemplar.frames[copied]
-        return np.mod(delta + np.pi / 2, np.pi) - np.pi / 2 if self.axial else delta
-
-
-def _em_step(solver: _Solver, pos: np.ndarray, source: np.ndarray, w: float,
-             timings: dict) -> tuple[np.ndarray, np.ndarray, dict]:
-    """One EM iteration: search the best exemplar match of every output, then move it.
-
-    Parameters
-    ----------
-    pos : (N, 2) float array, pixels; source : (N,) int array, the current copies
-    w : float, weight of the correction term (0 switches it off)
-    timings : dict, seconds per phase, added to
-
-    Returns
-    -------
-    pos : (N, 2) float array, pixels; source : (N,) int array, the new matches
-    energy : dict, this iteration's terms (see :class:`SynthesisResult`)
-    """
-    ex, fixed, ofield = solver.exemplar, solver.fixed, solver.ofield
-    n = len(pos)
-    global_frame = np.ndim(ofield) == 0
-    t0 = time.perf_counter()
-    pos_r = _sample(solver.rfield, pos)
-    # one global frame: the angle is a constant and every rotation the identity
-    pos_o = float(ofield) if global_frame else _sample(ofield, pos)
-    pos_v = ex.directions[source] if global_frame else _rotate(ex.directions[source],
-                                                               solver.turn(pos_o, source))
-    sites = np.concatenate([pos, fixed.centroids])
-    # The correction term depends only on where the strokes are now.  Its OpenCV
-    # labelling, most of its cost, releases the GIL, so it runs on the second core
-    # while this thread finds the neighbourhoods and matches them.
-    pending = _second_core().submit(solver.voronoi.centroids, sites) if w > 0 else None
-    site_v = np.concatenate([pos_v, fixed.directions])
-    reach = NEIGHBOUR_REACH * pos_r
-    t1 = time.perf_counter()
-    timings["neighbourhoods"] += t1 - t0
-    img = _feature_distance(solver.feature_at(pos, pos_r), ex.features) \
-        if solver.mu > 0 else None
-    extra = None if img is None else solver.mu * img
-    timings["matching"] += time.perf_counter() - t1
-    # E-step: every output's neighbourhood, and the exemplar stroke matching it best
-    shares = _search_shares(pos) if n >= SPLIT_SEARCH_STROKES else None
-    if shares is None:
-        nb, nb_valid, out_u, source, chosen_cost, slots = _search(
-            ex, sites, site_v, pos_v, pos_o, pos_r, reach, extra, None, timings)
-    else:
-        # the outputs right of a vertical line are searched on the second core, once it
-        # has labelled the correction term's cells, while this thread searches the rest
-        aside = {"neighbourhoods": 0.0, "matching": 0.0}
-        other = _second_core().submit(_search, ex, sites, site_v, pos_v, pos_o, pos_r,
-                                      reach, extra, shares[1], aside)
-        here = _search(ex, sites, site_v, pos_v, pos_o, pos_r, reach, extra, shares[0],
-                       timings)
-        t_wait = time.perf_counter()
-        parts = [here, other.result()]
-        timings["matching"] += time.perf_counter() - t_wait
-        nb, nb_valid, out_u, source, chosen_cost, slots = (
-            _gathered([part[i] for part in parts], shares, n) for i in range(6))
-    t2 = time.perf_counter()
-
-    # M-step: neighbour predictions with the newly matched exemplar strokes
-    predicted = _predicted_positions(pos, pos_o, pos_r, sites, nb, nb_valid, out_u,
-                                     source, slots, ex.offsets)
-    t3 = time.perf_counter()
-    timings["update"] += t3 - t2
-
-    # blended with the cell centroids: (1 - w) * prediction + w * centroid
-    if pending is not None:
-        centroid, _ = pending.result()
-        centroid = centroid[:n]
-        new = (1.0 - w) * predicted + w * centroid
-        corr = float((((pos - centroid) / pos_r[:, None]) ** 2).sum())
-    else:
-        new = predicted
-        corr = float("nan")
-    n_start = len(solver.start_centroids)
-    if n_start:
-        new[:n_start] = (new[:n_start] + solver.anchor * solver.start_centroids) \
-            / (1.0 + solver.anchor)
-    t4 = time.perf_counter()
-    timings["correction"] += t4 - t3
-
-    # a stroke the update would push out of the region, or into the area existing
-    # strokes cover, stays where it was
-    free = solver.free
-    h, w_px = free.shape
-    rows = np.clip(np.floor(new[:, 1]).astype(np.int64), 0, h - 1)
-    cols = np.clip(np.floor(new[:, 0]).astype(np.int64), 0, w_px - 1)
-    inside = free[rows, cols] & (new[:, 0] >= 0) & (new[:, 1] >= 0) \
-        & (new[:, 0] < w_px) & (new[:, 1] < h)
-    pos = np.where(inside[:, None], new, pos)
-    energy = {"w": w, "neighbourhood": float(chosen_cost.sum()),
-              "image": float(img[np.arange(n), source].sum()) if solver.mu > 0 else 0.0,
-              "correction": corr}
-    timings["update"] += time.perf_counter() - t4
-    return pos, source, energy
-
-
-def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, extra,
-            rows: np.ndarray, timings: dict) -> tuple:
-    """Neighbourhoods of the outputs ``rows`` and their best exemplar matches (E-step).
-
-    Each output's answer depends only on the sites near it, so any share of the outputs
-    gives the same rows as all of them at once.
-
-    Parameters
-    ----------
-    sites, site_v : (S, 2) float arrays, pixels: the outputs, then the fixed strokes
-    pos_v, pos_r, reach : (N, ...) arrays of every output; pos_o : float or (N,) radians
-    extra : (N, K) float array or None, the weighted image term
-    rows : (M,) int array or None, the outputs searched here (None: all, M = N)
-    timings : dict, ``neighbourhoods`` and ``matching`` seconds, added to
-
-    Returns
-    -------
-    nb : (M, 4) int array, site index; nb_valid : (M, 4) bool array
-    out_u : (M, 4, 4) float array; source : (M,) int array; cost : (M,) float array
-    slots : (M, 4) int array
-    """
-    t0 = time.perf_counter()
-    n = len(pos_r)
-    if rows is None:
-        centres, share_o, share_r, share_v, share_x = sites[:n], pos_o, pos_r, pos_v, extra
-        nb, nb_valid = nearest_in_quadrants(sites, n, pos_o, reach)
-    else:
-        centres, share_r, share_v = sites[rows], pos_r[rows], pos_v[rows]
-        share_o = pos_o if np.ndim(pos_o) == 0 else pos_o[rows]
-        share_x = None if extra is None else extra[rows]
-        # these outputs first, then every other site within reach of their box
-        mine = np.zeros(len(sites), bool)
-        mine[rows] = True
-        share_reach = reach[rows]
-        lo = centres.min(axis=0) - share_reach.max()
-        hi = centres.max(axis=0) + share_reach.max()
-        near = ~mine & np.all((sites >= lo) & (sites <= hi), axis=1)
-        order = np.concatenate([rows, np.flatnonzero(near)])
-        local, nb_valid = nearest_in_quadrants(sites[order], len(rows), share_o, share_reach)
-        nb = np.where(nb_valid, order[local], 0)
-    out_u = neighbour_offsets(centres, share_v, share_o, share_r, sites, site_v, nb, nb_valid)
-    t1 = time.perf_counter()
-    timings["neighbourhoods"] += t1 - t0
-    source, cost, slots = best_matches(out_u, nb_valid, ex.offsets, ex.valid, share_x)
-    timings["matching"] += time.perf_counter() - t1
-    return nb, nb_valid, out_u, source, cost, slots
-
-
-def _search_shares(pos: np.ndarray) -> list[np.ndarray] | None:
-    """Outputs left of the :data:`SPLIT_SEARCH_SHARE` quantile of x, and the others; None
-    when one side would be empty (every output at one x)."""
-    k = int(len(pos) * SPLIT_SEARCH_SHARE)
-    right = pos[:, 0] >= np.partition(pos[:, 0], k)[k]
-    if right.all() or not right.any():
-        return None
-    return [np.flatnonzero(~right), np.flatnonzero(right)]
-
-
-def _gathered(parts: list[np.ndarray], shares: list[np.ndarray], n: int) -> np.ndarray:
-    """One (N, ...) array from the arrays of disjoint shares of the rows."""
-    out = np.empty((n,) + parts[0].shape[1:], parts[0].dtype)
-    for part, rows in zip(parts, shares):
-        out[rows] = part
-    return out
-
-
-_SECOND_CORE: DaemonWorker | None = None
-_SECOND_CORE_LOCK = threading.Lock()
-
-
-def _second_core() -> DaemonWorker:
-    """The worker thread on the second core, created on first use and shared by every
-    synthesis: the correction term's raster and cells, the box-filtered Lab map, and at
-    scale a share of each iteration's search."""
-    global _SECOND_CORE
-    with _SECOND_CORE_LOCK:
-        if _SECOND_CORE is None:
-            _SECOND_CORE = DaemonWorker("autostroke-synthesis")
-        return _SECOND_CORE
-
-
-def _feature_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(N, K) squared distances between (N, 3) and (K, 3) feature rows."""
-    d = (a * a).sum(axis=1)[:, None] + (b * b).sum(axis=1)[None, :] - 2.0 * (a @ b.T)
-    return np.maximum(d, 0.0)

@@ -148,7 +148,7 @@ def test_rebuild_leaves_the_garbage_collector_as_it_found_it(collecting):
 
 
 def test_a_fill_at_the_stroke_limit_keeps_the_fine_voronoi_grid(monkeypatch):
-    import core.synthesis as synthesis_module
+    import core.synthesis_steps as synthesis_module
     from core import synthesize_detailed
     from fixtures.scenes import hatch_disk_scene
     steps = []

@@ -284,7 +284,7 @@ def test_a_stroke_with_no_points_or_nan_is_refused_before_synthesis():
 
 
 def test_the_search_shared_between_two_threads_gives_the_same_strokes(monkeypatch):
-    import core.synthesis as synthesis_module
+    import core.synthesis_steps as synthesis_module
     yy, xx = np.mgrid[:H, :W]
     ex = hatch_exemplar()
     kwargs = dict(radius=np.where(xx < 128, 7.0, 9.0), orientation=0.3 + 0.002 * yy,
@@ -313,7 +313,7 @@ def test_the_search_shared_between_two_threads_gives_the_same_strokes(monkeypatc
 
 
 def test_outputs_all_at_one_x_are_searched_whole():
-    from core.synthesis import _search_shares
+    from core.synthesis_steps import _search_shares
     column = np.column_stack([np.full(50, 3.0), np.arange(50.0)])
     assert _search_shares(column) is None
     left, right = _search_shares(np.column_stack([np.arange(50.0), np.zeros(50)]))
