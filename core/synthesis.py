@@ -36,9 +36,10 @@ from .reference import Reference
 from .stroke import Stroke, rebuild_strokes
 from .synthesis_steps import (BOX_FEATURES, COVERED_FRACTION, IMAGE_WEIGHT,
                               INITIAL_COPY_TOLERANCE, NEIGHBOUR_REACH, POISSON_FACTOR, Solver,
-                              checked_inputs, correction_raster, covered_area, em_step,
+                              correction_raster, covered_area, em_step,
                               estimated_strokes, exemplar_model, fixed_strokes, free_area,
                               initialise, sample_field, second_core)
+from .synthesis_inputs import checked_inputs
 from .worker import check_cancelled
 
 __all__ = ["synthesize", "synthesize_detailed", "SynthesisResult", "IMAGE_WEIGHT",

@@ -1,12 +1,13 @@
 """The steps of stroke synthesis, in the order :func:`core.synthesis.synthesize_detailed`
-runs them: check the request, model the exemplar, take in the strokes already there,
-initialise the outputs, then the EM iterations (search, assign) with the correction term's
-raster, and the helpers they share.  The constants are the choices where the paper is
+runs them once :mod:`core.synthesis_inputs` has checked the request: model the exemplar,
+take in the strokes already there, initialise the outputs, then the EM iterations (search,
+assign) with the correction term's raster, and the helpers they share.  The constants are the choices where the paper is
 silent, each with its reason.
 
-The module is over the house's ~450 lines because the EM step and the two searches it
-runs (on one or two cores) belong together; the public entry points and their docstrings
-are in :mod:`core.synthesis`.
+The module is over the house's ~450 lines because the EM step, the two searches it runs
+(on one or two cores) and the initialisation they start from share one exemplar model
+and one set of constants; the public entry points and their docstrings are in
+:mod:`core.synthesis`.
 """
 
 from __future__ import annotations
@@ -21,23 +22,21 @@ import numpy as np
 
 from .matching import best_matches, pack_exemplar
 from .neighbourhood import nearest_in_quadrants, neighbour_offsets, quadrant_neighbours
-from .limits import (MAX_EXEMPLAR_STROKES, MAX_ITERATIONS, MAX_STROKES,
-                     MAX_VORONOI_GRID_PIXELS, MIN_SPACING, check_integer, check_reach,
-                     check_real, max_spacing)
+from .limits import MAX_STROKES, MAX_VORONOI_GRID_PIXELS, MIN_SPACING, max_spacing
 from .poisson import PACKING, expected_samples, poisson_disk
 from .reference import Reference, sample_nearest
 from .spatial import mask_box
-from .stroke import Stroke, stroke_extents, stroke_summaries
+from .stroke import Stroke, stroke_summaries
 from .voronoi import VoronoiRaster
 from .worker import DaemonWorker
 
 if TYPE_CHECKING:
-    from .synthesis import StartingStrokes
+    from .synthesis_inputs import Inputs
 
 __all__ = ["IMAGE_WEIGHT", "POISSON_FACTOR", "COVERED_FRACTION", "COVERED_BORDER",
            "INITIAL_COPY_TOLERANCE", "NEIGHBOUR_REACH", "VORONOI_STEPS_PER_SPACING",
            "BOX_FEATURES", "SPLIT_SEARCH_STROKES", "SPLIT_SEARCH_SHARE", "VORONOI_REGION_CELLS",
-           "estimated_strokes", "covered_area", "checked_inputs", "exemplar_model",
+           "estimated_strokes", "covered_area", "exemplar_model",
            "fixed_strokes", "free_area", "initialise", "correction_raster", "Solver", "em_step",
            "second_core", "sample_field"]
 
@@ -111,64 +110,6 @@ after labelling the correction term's cells."""
 VORONOI_REGION_CELLS = 3e6
 """Most grid pixels of the region on that raster; past it the step grows.  At 3 million a
 fill within core.limits.MAX_STROKES keeps R / 6; 100,000 strokes get R / 4.8."""
-
-
-def _check_start(start: StartingStrokes, n_exemplar: int) -> tuple[np.ndarray, np.ndarray,
-                                                                     float]:
-    cents = np.asarray(start.centroids, dtype=np.float64).reshape(-1, 2)
-    src = np.asarray(start.sources)
-    if src.shape != (len(cents),) or (len(src) and not np.issubdtype(src.dtype, np.integer)):
-        raise ValueError(f"Starting strokes need one integer source per centroid; got "
-                         f"{len(cents)} centroids and sources of shape {src.shape}.")
-    if not np.all(np.isfinite(cents)):
-        raise ValueError("Starting stroke centroids contain NaN or infinite values.")
-    if len(src) and (src.min() < 0 or src.max() >= n_exemplar):
-        raise ValueError(f"Starting stroke sources must index the exemplar (0 to "
-                         f"{n_exemplar - 1}); got {src.min()} to {src.max()}.")
-    anchor = float(start.anchor)
-    if not np.isfinite(anchor) or anchor < 0:
-        raise ValueError(f"The anchor weight must be zero or more, got {start.anchor}.")
-    return cents, src.astype(np.int64), anchor
-
-
-def _check_field(value, shape, name: str, *, positive: bool, region: np.ndarray | None):
-    """A scalar or an (H, W) float map, validated; returns a float or an array.
-
-    A positive field is a spacing: it must also lie in [MIN_SPACING, max_spacing(shape)].
-    """
-    if value is None:
-        raise ValueError(f"{name} is required.")
-    raw = np.asarray(value)
-    if raw.dtype == bool or raw.dtype.kind not in "iuf":
-        raise ValueError(f"{name} must be a real number or a float map, got "
-                         f"{type(value).__name__} of {raw.dtype}.")
-    arr = raw.astype(np.float64)
-    if arr.ndim == 0:
-        v = float(arr)
-        if not np.isfinite(v):
-            raise ValueError(f"{name} must be finite, got {v}.")
-        if positive and not v > 0:
-            raise ValueError(f"{name} must be positive (pixels), got {v}.")
-        if positive and not MIN_SPACING <= v <= max_spacing(shape):
-            raise ValueError(f"{name} must lie between {MIN_SPACING:g} and "
-                             f"{max_spacing(shape):g} px on this reference "
-                             f"(core.limits), got {v:g}.")
-        return v
-    if arr.shape != tuple(shape):
-        raise ValueError(f"{name} map must have the reference image's shape {tuple(shape)}, "
-                         f"got {arr.shape}.")
-    where = region if region is not None else np.ones(shape, bool)
-    if not np.all(np.isfinite(arr[where])):
-        raise ValueError(f"{name} map contains NaN or infinite values inside the region.")
-    if positive and not np.all(arr[where] > 0):
-        raise ValueError(f"{name} map must be positive everywhere in the region "
-                         f"(smallest value {arr[where].min():g}).")
-    if positive and where.any() and not (MIN_SPACING <= arr[where].min()
-                                         and arr[where].max() <= max_spacing(shape)):
-        raise ValueError(f"{name} map must lie between {MIN_SPACING:g} and "
-                         f"{max_spacing(shape):g} px in the region (core.limits), got "
-                         f"{arr[where].min():g} to {arr[where].max():g}.")
-    return arr
 
 
 def estimated_strokes(region: np.ndarray, radius) -> float:
@@ -333,97 +274,6 @@ def covered_area(strokes: Sequence[Stroke], region: np.ndarray, radius) -> np.nd
     return covered
 
 
-def _validate_strokes(strokes, name: str) -> list[Stroke]:
-    out = list(strokes)
-    for i, s in enumerate(out):
-        if not isinstance(s, Stroke):
-            raise ValueError(f"{name}[{i}] is a {type(s).__name__}, not a core.Stroke.")
-    return out
-
-
-@dataclass(frozen=True)
-class _Inputs:
-    """A synthesis request once checked: the strokes as lists, the fields as floats or maps.
-
-    ``start_centroids`` (S, 2) and ``start_sources`` (S,) are empty without starting
-    strokes; ``exemplar_fields`` is (reference, radius, orientation) of the exemplar's frame.
-    """
-
-    exemplar: list[Stroke]
-    existing: list[Stroke]
-    existing_extents: tuple[np.ndarray, np.ndarray]
-    region: np.ndarray
-    rfield: object
-    ofield: object
-    exemplar_fields: tuple
-    iterations: int
-    rng: np.random.Generator
-    mu: float
-    start_centroids: np.ndarray
-    start_sources: np.ndarray
-    anchor: float
-    seed_new: bool
-
-
-def checked_inputs(exemplar, reference, region, orientation, radius, existing, iterations,
-                    seed, image_weight, use_image, start, exemplar_context) -> _Inputs:
-    """Every input check of :func:`synthesize_detailed`, in the order a caller meets them."""
-    if not isinstance(reference, Reference):
-        raise ValueError("reference must be a core.Reference (use Reference.from_array or "
-                         "Reference.from_file).")
-    exemplar = _validate_strokes(exemplar, "exemplar")
-    if not exemplar:
-        raise ValueError("The exemplar is empty: give at least one stroke to imitate.")
-    if len(exemplar) > MAX_EXEMPLAR_STROKES:
-        raise ValueError(f"The exemplar has {len(exemplar)} strokes, more than the limit of "
-                         f"{MAX_EXEMPLAR_STROKES} (core.limits.MAX_EXEMPLAR_STROKES); pick "
-                         "fewer strokes to repeat.")
-    existing = _validate_strokes(existing, "existing")
-    shape = reference.shape
-    ex_lo, ex_hi = stroke_extents(exemplar)
-    check_reach(np.concatenate([ex_lo, ex_hi]), shape, "An exemplar stroke")
-    fx_lo, fx_hi = stroke_extents(existing)
-    check_reach(np.concatenate([fx_lo, fx_hi]), shape, "An existing stroke")
-    region = np.asarray(region)
-    if region.shape != shape:
-        raise ValueError(f"The region must have the reference image's shape {shape}, "
-                         f"got {region.shape}.")
-    if region.dtype != bool:
-        if region.dtype.kind not in "iuf":
-            raise ValueError(f"The region must be a boolean mask, got {region.dtype}.")
-        if not np.all(np.isfinite(region)):
-            raise ValueError("The region mask contains NaN or infinite values; pass a "
-                             "boolean mask.")
-    region = region.astype(bool)
-    if not region.any():
-        raise ValueError("The region has no pixels: choose a region to fill.")
-    rfield = _check_field(radius, shape, "radius", positive=True, region=region)
-    ofield = 0.0 if orientation is None else _check_field(orientation, shape, "orientation",
-                                                          positive=False, region=None)
-    iterations = check_integer(iterations, "iterations", low=0, high=MAX_ITERATIONS)
-    rng = np.random.default_rng(check_integer(seed, "seed", low=0))
-    mu = check_real(image_weight, "image_weight", low=0.0) if use_image else 0.0
-
-    if start is None:
-        st_p, st_src, anchor, seed_new = np.zeros((0, 2)), np.zeros(0, np.int64), 0.0, True
-    else:
-        (st_p, st_src, anchor), seed_new = _check_start(start, len(exemplar)), start.seed_new
-    if exemplar_context is None:
-        exemplar_fields = (reference, rfield, ofield)
-    else:
-        ex_ref = exemplar_context.reference
-        if not isinstance(ex_ref, Reference):
-            raise ValueError("exemplar_context.reference must be a core.Reference.")
-        ex_rfield = _check_field(exemplar_context.radius, ex_ref.shape, "exemplar radius",
-                                 positive=True, region=None)
-        ex_ofield = 0.0 if exemplar_context.orientation is None else _check_field(
-            exemplar_context.orientation, ex_ref.shape, "exemplar orientation",
-            positive=False, region=None)
-        exemplar_fields = (ex_ref, ex_rfield, ex_ofield)
-    return _Inputs(exemplar, existing, (fx_lo, fx_hi), region, rfield, ofield,
-                   exemplar_fields, iterations, rng, mu, st_p, st_src, anchor, seed_new)
-
-
 @dataclass(frozen=True)
 class _ExemplarModel:
     """The exemplar as the search reads it.
@@ -503,7 +353,7 @@ def fixed_strokes(existing: list[Stroke], extents, region: np.ndarray,
     return _FixedStrokes(covering, fx_p[near], fx_v[near])
 
 
-def free_area(job: _Inputs, fixed: _FixedStrokes) -> np.ndarray:
+def free_area(job: Inputs, fixed: _FixedStrokes) -> np.ndarray:
     """(H, W) bool array: the region less the area existing strokes cover.
 
     Raises the ValueError of :func:`_refuse_costly` for a fill too large to make.
@@ -513,7 +363,7 @@ def free_area(job: _Inputs, fixed: _FixedStrokes) -> np.ndarray:
     return free
 
 
-def initialise(job: _Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
+def initialise(job: Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
                 free: np.ndarray, reference: Reference, box_map=None):
     """The paper's initialisation in the free area: Poisson-disk positions, each copying an
     exemplar stroke of nearest image feature.
