@@ -1,4 +1,8 @@
-"""The reference image and the features computed from it, lazily and once."""
+"""The reference image and the features computed from it, lazily and once.
+
+A little over the house's ~450 lines: the features share one object and its caches (per
+reference, bounded by bytes), so the code that fills and evicts them stays together.
+"""
 
 from __future__ import annotations
 

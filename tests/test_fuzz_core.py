@@ -1,4 +1,5 @@
-"""Property-based fuzzing of the autocomplete session, with hypothesis.
+"""Property-based fuzzing of the autocomplete session, with hypothesis.  (Long because
+one state machine holds every action and the invariants checked after each.)
 
 A state machine plays an artist and a script at once: strokes that repeat and that do
 not, near-duplicates, strokes far off the reference, accepting all, part or out of range,

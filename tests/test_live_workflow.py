@@ -3,7 +3,8 @@
 Each test starts the watcher, draws, lets ticks and the worker run (``Artist.settle``),
 then edits, selects in Edit mode, changes frame or layer, erases, undoes, saves and
 reloads, disables and enables, the way a session goes.  One test per problem found when
-the add-on was tried as a new user would (numbered in the order they were found).
+the add-on was tried as a new user would (numbered in the order they were found); one
+module, so the scenarios read as one session.
 """
 
 import numpy as np
