@@ -101,7 +101,19 @@ def iter_carry(style: Style, reader, frames: Iterable[int], *, boil="hold",
                settings: CarrySettings | None = None, cancel: Callable[[], bool] | None = None,
                progress: Callable[[int, int, int], None] | None = None,
                cache_bytes: int = 512 * 2**20) -> Iterator[FrameResult]:
-    """:func:`carry_to_frames`, yielding each frame's result as soon as it is done."""
+    """:func:`carry_to_frames`, yielding each frame's result as soon as it is done.
+
+    Parameters
+    ----------
+    style, reader, frames, boil, settings, cancel, progress, cache_bytes
+        As for :func:`carry_to_frames`.
+
+    Yields
+    ------
+    FrameResult
+        One per requested frame, in the order :func:`carry_to_frames` lists them.  A
+        cancelled carry stops with :class:`CarryCancelled`; what was yielded stays valid.
+    """
     if not isinstance(style, Style):
         raise ValueError("style must be a core.animation.Style (see Style.from_suggestion).")
     if settings is None:
@@ -189,6 +201,8 @@ def carry_to_frames(style: Style, reader, frames: Iterable[int], *, boil="hold",
         valid.
     progress : callable (frame, done, total), optional
         Called after each requested frame is finished.
+    cache_bytes : int, default 512 MiB
+        Byte budget of the analysed references kept while carrying.
 
     Returns
     -------
@@ -198,6 +212,28 @@ def carry_to_frames(style: Style, reader, frames: Iterable[int], *, boil="hold",
     Notes
     -----
     No Blender and no shared state: safe to run on a worker thread, one carry per thread.
+
+    References
+    ----------
+    The paper draws one frame; carrying its fill along a video follows Bénard et al.
+    2013, "Stylizing Animation by Example" (temporal coherence from optical flow), with
+    each frame's strokes relaxed by the paper's "Stroke Synthesis" EM iterations.
+
+    Examples
+    --------
+    A flat grey sequence: the fill of frame 1 holds on frames 2 and 3.
+
+    >>> import numpy as np
+    >>> from core import FillParams, Reference, Stroke
+    >>> grey = np.full((96, 96, 3), 128, np.uint8)
+    >>> yy, xx = np.mgrid[:96, :96]
+    >>> region = (xx - 48) ** 2 + (yy - 48) ** 2 < 30 ** 2
+    >>> hatch = [Stroke([[x, 30.0], [x + 4, 40.0]]) for x in (30.0, 37.0, 44.0)]
+    >>> style = Style.from_fill(1, hatch, Reference.from_array(grey), region,
+    ...                         FillParams(7.0))
+    >>> results = carry_to_frames(style, lambda frame: grey, [2, 3])
+    >>> [r.frame for r in results], len(results[1].strokes) == len(results[0].strokes)
+    ([2, 3], True)
     """
     return list(iter_carry(style, reader, frames, boil=boil, settings=settings,
                            cancel=cancel, progress=progress, cache_bytes=cache_bytes))
@@ -211,6 +247,18 @@ def carry_chunk(style: Style, reader, first: int, last: int, *, boil="hold",
     (one flow per anchor and the track upkeep, no filling), so a chunk gives exactly the
     strokes a one-process carry of the whole range gives for those frames, in whichever
     process and order it runs.
+
+    Parameters
+    ----------
+    style, reader, boil, settings
+        As for :func:`carry_to_frames`; further keywords go to it too.
+    first, last : int
+        The chunk's frames, inclusive, ``first <= last``.
+
+    Returns
+    -------
+    list of FrameResult
+        As :func:`carry_to_frames` gives them for ``range(first, last + 1)``.
     """
     if int(last) < int(first):
         raise ValueError(f"A chunk's last frame ({last}) comes before its first ({first}).")

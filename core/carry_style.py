@@ -102,8 +102,26 @@ class Style:
                   iterations: int = 15) -> "Style":
         """A style made by a batch fill of ``region`` on the source frame (no inference).
 
-        ``reference`` is the source frame's image; the exemplar strokes count as already
-        drawn there (their area is not refilled).
+        Parameters
+        ----------
+        frame : int
+            The source frame.
+        exemplar : sequence of Stroke
+            The strokes to repeat, reference pixels; they count as already drawn on the
+            source frame (their area is not refilled).
+        reference : Reference
+            The source frame's image.
+        region : (H, W) bool array
+            Where to fill on the source frame.
+        params : FillParams
+            Spacing (pixels), density coefficients, follow-flow flag.
+        seed : int, default 0
+        iterations : int, default 15
+            EM iterations of the source frame's fill.
+
+        Returns
+        -------
+        Style
         """
         exemplar = list(exemplar)
         if not exemplar:
@@ -122,8 +140,21 @@ class Style:
                         seed: int = 0) -> "Style":
         """The style of an :class:`core.Suggestion` (pending or just accepted).
 
-        ``history`` is the session's history (``Autocompleter.history``), whose strokes
-        the suggestion's ``exemplar`` indices name.
+        Parameters
+        ----------
+        suggestion : Suggestion
+            Its exemplar indices, params, region (the inferred one when there is one),
+            strokes and orientation are taken as they are.
+        history : sequence of Stroke
+            The session's history (``Autocompleter.history``), whose strokes the
+            suggestion's ``exemplar`` indices name.
+        frame : int
+            The frame the suggestion was made on: the carry's source.
+        seed : int, default 0
+
+        Returns
+        -------
+        Style
         """
         exemplar = [history[i] for i in suggestion.exemplar]
         region = suggestion.inferred_region if suggestion.inferred_region is not None \
@@ -213,7 +244,28 @@ class CarrySettings:
 
 
 def parse_boil(boil) -> int:
-    """``"hold"`` -> 0, ``"every frame"`` -> 1, ``"every N"`` / ``"on twos"`` / N -> N."""
+    """The boil setting as a frame count: 0 holds, N re-draws every N-th frame.
+
+    Parameters
+    ----------
+    boil : str or int
+        ``"hold"``, ``"every frame"``, ``"every N"`` / ``"every N frames"``, ``"on twos"`` /
+        ``"on threes"`` / ``"on fours"``, or a count >= 0.
+
+    Returns
+    -------
+    int
+
+    References
+    ----------
+    Hand-drawn animation's "on twos" (a new drawing every second frame); the paper draws
+    one frame only.
+
+    Examples
+    --------
+    >>> parse_boil("hold"), parse_boil("on twos"), parse_boil("every 4 frames"), parse_boil(1)
+    (0, 2, 4, 1)
+    """
     if isinstance(boil, (int, np.integer)) and not isinstance(boil, bool):
         if boil < 0:
             raise ValueError(f"boil must be 'hold', 'every frame' or 'every N'; got {boil}.")

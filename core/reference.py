@@ -252,6 +252,11 @@ class Reference:
     """
 
     def __init__(self, rgb: np.ndarray, labels: np.ndarray | None = None):
+        if not (isinstance(rgb, np.ndarray) and rgb.ndim == 3 and rgb.shape[2] == 3
+                and np.issubdtype(rgb.dtype, np.floating)):
+            raise ValueError("Reference(rgb) takes an (H, W, 3) float RGB array in [0, 1]; "
+                             "for 8- or 16-bit, grey or RGBA images use "
+                             "Reference.from_array(image).")
         self.rgb = rgb
         self.label_source = "graph-segmentation" if labels is None else "user"
         if labels is not None:

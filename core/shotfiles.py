@@ -67,14 +67,25 @@ _ATTRIBUTES = ("times", "radius", "opacity", "color")
 
 
 def frame_path(folder, frame: int) -> Path:
-    """The result file of ``frame`` in ``folder``."""
+    """The result file of ``frame`` in ``folder``: ``frame_NNNNNN.npz`` (six digits, a
+    minus sign before them for a negative frame).
+
+    Examples
+    --------
+    >>> frame_path("shot", 12).as_posix(), frame_path("shot", -3).name
+    ('shot/frame_000012.npz', 'frame_-000003.npz')
+    """
     frame = int(frame)
     sign = "-" if frame < 0 else ""
     return Path(folder) / f"frame_{sign}{abs(frame):06d}.npz"
 
 
 def frames_in(folder) -> list[int]:
-    """Frame numbers that have a (complete) result file in ``folder``, ascending."""
+    """Frame numbers that have a complete result file in ``folder``, ascending.
+
+    Files being written (hidden, with :data:`TEMP_MARK` in the name) are not counted, so
+    a folder a farm is still filling lists only what is finished.
+    """
     out = []
     for p in Path(folder).glob("frame_*.npz"):
         try:
@@ -191,7 +202,38 @@ def _write_atomically(path: Path, data: bytes) -> None:
 
 
 def write_frame(folder, result: FrameResult) -> Path:
-    """Write one frame's result atomically; returns its path (see the module notes)."""
+    """Write one frame's result atomically (a temporary file renamed into place).
+
+    Parameters
+    ----------
+    folder : str or Path
+        The shot's folder (it must exist).
+    result : FrameResult
+        The frame's strokes (reference pixels), track ids, sources, region and params.
+
+    Returns
+    -------
+    Path
+        ``frame_path(folder, result.frame)``.
+
+    Raises
+    ------
+    ValueError
+        If the result has not one id per stroke.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> import numpy as np
+    >>> from core import FillParams, Stroke
+    >>> from core.carry_style import FrameResult
+    >>> folder = tempfile.mkdtemp()
+    >>> result = FrameResult(12, [Stroke([[1.0, 2.0], [3.0, 4.0]])], np.array([7]),
+    ...                      np.array([0]), np.ones((8, 8), bool), FillParams(5.0))
+    >>> path = write_frame(folder, result)
+    >>> frames_in(folder), read_frame(path).ids.tolist(), read_frame(path).params.spacing
+    ([12], [7], 5.0)
+    """
     arrays = _pack_strokes("", list(result.strokes))
     arrays.update(_pack_region(result.region))
     arrays.update({"format": np.array(FRAME_FORMAT), "frame": np.int64(result.frame),
@@ -207,7 +249,23 @@ def write_frame(folder, result: FrameResult) -> Path:
 
 
 def read_frame(path) -> FrameResult:
-    """A :class:`FrameResult` read back from :func:`write_frame`'s file."""
+    """A :class:`FrameResult` read back from :func:`write_frame`'s file.
+
+    Parameters
+    ----------
+    path : str or Path
+        A frame file (:func:`frame_path`).
+
+    Returns
+    -------
+    FrameResult
+        Equal to what was written, timings aside.
+
+    Raises
+    ------
+    ValueError
+        If the file is not an Autostroke frame result of this format.
+    """
     with np.load(Path(path), allow_pickle=False) as data:
         data = dict(data)
     if str(data.get("format")) != FRAME_FORMAT:
@@ -219,7 +277,20 @@ def read_frame(path) -> FrameResult:
 
 
 def save_style(style: Style, path) -> Path:
-    """Write a :class:`Style` for workers to load (atomically)."""
+    """Write a :class:`Style` for workers to load (atomically).
+
+    Parameters
+    ----------
+    style : Style
+        The source frame's exemplar, properties, region, fill and seed.
+    path : str or Path
+        Where to write it (``.npz``).
+
+    Returns
+    -------
+    Path
+        ``path``; :func:`load_style` reads it back.
+    """
     arrays = _pack_strokes("exemplar.", style.exemplar)
     arrays.update(_pack_strokes("strokes.", style.strokes))
     arrays.update(_pack_region(style.region))
@@ -234,6 +305,13 @@ def save_style(style: Style, path) -> Path:
 
 
 def load_style(path) -> Style:
+    """The :class:`Style` that :func:`save_style` wrote to ``path``.
+
+    Raises
+    ------
+    ValueError
+        If the file does not exist or is not an Autostroke style of this format.
+    """
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"Style file {str(path)!r} does not exist; write it with "
@@ -259,7 +337,24 @@ def write_chunk(style: Style, reader, first: int, last: int, folder, *, boil="ho
     whole chunk is there nothing is computed.  The carry is deterministic, so a chunk run
     twice (a retry after a lost worker) writes the very same bytes either way.
 
-    Returns the chunk's frame files, in frame order.
+    Parameters
+    ----------
+    style : Style
+        What to carry (:func:`load_style` on a worker).
+    reader : callable
+        ``reader(frame)`` gives that frame's reference (:class:`core.sequence.ReferenceCache`
+        over :func:`core.sequence.open_sequence`).
+    first, last : int
+        The chunk's frames, inclusive.
+    folder : str or Path
+        Where the frame files go.
+    boil, settings, cancel, progress
+        As for :func:`core.animation.iter_carry`.
+
+    Returns
+    -------
+    list of Path
+        The chunk's frame files, in frame order.
     """
     first, last = int(first), int(last)
     if last < first:
@@ -285,4 +380,5 @@ def remove_partial_files(folder) -> list[Path]:
 
 
 def frame_files(folder, frames: Iterable[int]) -> list[Path]:
+    """The result files of ``frames`` in ``folder`` (whether written yet or not)."""
     return [frame_path(folder, f) for f in frames]

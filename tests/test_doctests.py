@@ -8,7 +8,8 @@ import pytest
 
 # modules whose public docstrings carry Examples sections; add a module here when its
 # docstrings gain examples
-MODULES = ["core.inference", "core.session", "core.stroke", "core.synthesis"]
+MODULES = ["core.animation", "core.carry_style", "core.inference", "core.session",
+           "core.shotfiles", "core.stroke", "core.synthesis"]
 
 
 @pytest.mark.parametrize("name", MODULES)

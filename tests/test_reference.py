@@ -131,3 +131,11 @@ def test_patch_means_in_a_small_area_read_a_window_of_the_integral_image():
     cols = np.arange(720)[(np.arange(720) + 0.5 >= x - half) & (np.arange(720) + 0.5 < x + half)]
     np.testing.assert_allclose(ref.patch_mean_lab(near[:1], sizes[:1])[0],
                                lab[rows][:, cols].reshape(-1, 3).mean(axis=0), atol=1e-6)
+
+
+def test_the_plain_constructor_points_other_images_to_from_array():
+    with pytest.raises(ValueError, match="from_array"):
+        Reference(np.zeros((8, 8, 3), np.uint8))
+    with pytest.raises(ValueError, match="from_array"):
+        Reference(np.zeros((8, 8), np.float32))
+    assert Reference(np.zeros((8, 8, 3), np.float32)).shape == (8, 8)
