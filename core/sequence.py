@@ -174,8 +174,30 @@ MOVIE_SUFFIXES = (".mp4", ".mov", ".avi", ".mkv", ".webm", ".m4v", ".mpg", ".mpe
 def open_sequence(source, first: int = 1):
     """A reader for ``source``: an :class:`ImageSequence` or a :class:`MovieSequence`.
 
-    A path with a movie suffix is a movie (``first`` numbers its frames); anything else is
-    an image sequence (a folder, a pattern, or one of its files).
+    Parameters
+    ----------
+    source : str or Path
+        A movie file (by its suffix), or an image sequence: a folder, a pattern with
+        ``#`` for the frame number, or one of its numbered files.
+    first : int, default 1
+        The scene frame of a movie's first frame (image sequences are numbered by their
+        file names).
+
+    Returns
+    -------
+    ImageSequence or MovieSequence
+        ``reader(frame)`` gives that frame's (H, W, 3) uint8 RGB image; ``reader.frames``
+        the frame numbers there are.
+
+    Examples
+    --------
+    >>> import tempfile, cv2, numpy as np
+    >>> folder = tempfile.mkdtemp()
+    >>> for f in (1, 2):
+    ...     _ = cv2.imwrite(f"{folder}/shot_{f:04d}.png", np.full((4, 6, 3), 10 * f, np.uint8))
+    >>> reader = open_sequence(folder)
+    >>> reader.frames, reader(2).shape, int(reader(2)[0, 0, 0])
+    ([1, 2], (4, 6, 3), 20)
     """
     path = Path(source)
     if path.suffix.lower() in MOVIE_SUFFIXES:

@@ -248,8 +248,23 @@ class Autocompleter:
             raise
 
     def add_existing(self, stroke: Stroke, autocompleted: bool = False) -> int:
-        """Record a stroke without looking for a repetition (strokes already on the layer
-        when the session starts, or suggestions accepted elsewhere).  Returns its index."""
+        """Record a stroke without looking for a repetition.
+
+        For strokes already on the layer when the session starts, or suggestions accepted
+        elsewhere.
+
+        Parameters
+        ----------
+        stroke : Stroke
+            Points in reference pixels; it must touch the reference.
+        autocompleted : bool, default False
+            True for an accepted suggestion (it never becomes part of an exemplar).
+
+        Returns
+        -------
+        int
+            Its index in :attr:`history`.
+        """
         if not isinstance(stroke, Stroke):
             raise ValueError(f"add_stroke takes a core.Stroke, not {type(stroke).__name__}.")
         check_reach(stroke.points, self.reference.shape, "The stroke")
@@ -262,6 +277,15 @@ class Autocompleter:
 
         What :meth:`add_stroke` does after recording the stroke; the pending suggestion is
         replaced (by None when nothing repeats), and left as it was if anything raises.
+
+        Returns
+        -------
+        Suggestion or None
+
+        References
+        ----------
+        The paper, "Our Approach" > "Inference": the exemplar is the recent strokes that
+        repeat; region, density and orientation follow from them and the image.
         """
         suggestion = self._suggest()
         self.suggestion = suggestion
@@ -331,14 +355,19 @@ class Autocompleter:
         return list(range(start, len(self.history)))
 
     def reject(self) -> None:
-        """Drop the pending suggestion (nothing else changes)."""
+        """Drop the pending suggestion; the history and everything else stay."""
         self.suggestion = None
 
     def remove_strokes(self, indices: Sequence[int]) -> None:
-        """Forget history strokes the artist erased or undid (indices into the history).
+        """Forget history strokes the artist erased or undid.
 
         A pending suggestion survives, with its exemplar indices renumbered, unless one of
         its exemplar strokes was removed; then it is cleared.
+
+        Parameters
+        ----------
+        indices : sequence of int
+            Indices into :attr:`history`; an empty sequence removes nothing.
         """
         gone = set(self._check_indices(indices, len(self.history), "history stroke"))
         if not gone:
@@ -359,9 +388,28 @@ class Autocompleter:
                    **changes) -> Suggestion:
         """Synthesise again with changed properties or a new region.
 
-        ``changes`` are FillParams fields: ``spacing``, ``lightness_coeff``,
-        ``gradient_coeff``, ``follow_flow``.  Changing ``follow_flow`` resets the frame to
-        the flow or the global one; otherwise the current (possibly bent) frame is kept.
+        Changing ``follow_flow`` resets the frame to the flow or the global one; otherwise
+        the current (possibly bent) frame is kept.
+
+        Parameters
+        ----------
+        region : (H, W) bool array, optional
+            A new region; the suggestion's inferred region when omitted.
+        seed : int, optional
+            A new base seed (>= 0) for this and later suggestions.
+        **changes
+            :class:`FillParams` fields: ``spacing`` (pixels), ``lightness_coeff`` (pixels
+            per unit of L*), ``gradient_coeff`` (pixels per unit of L* per pixel),
+            ``follow_flow`` (bool).
+
+        Returns
+        -------
+        Suggestion
+            The new pending suggestion; a refused request changes nothing.
+
+        References
+        ----------
+        The paper, "User Interface" > "Interactive Editing" (density editing).
         """
         sug = self._need_suggestion("regenerate")
         params = sug.params.with_changes(**changes)
@@ -385,7 +433,24 @@ class Autocompleter:
         return new
 
     def edit_region(self, points, mode: str = "new") -> Suggestion:
-        """New / add / subtract region from a closed intelligent-scissors path."""
+        """A new region, or one added to or cut from the current, along a closed
+        intelligent-scissors loop through ``points``, then fill again.
+
+        Parameters
+        ----------
+        points : (N, 2) array of float
+            The loop's anchors, reference pixels, N >= 3.
+        mode : {"new", "add", "subtract"}
+
+        Returns
+        -------
+        Suggestion
+
+        References
+        ----------
+        The paper, "User Interface" > "Interactive Editing" (propagation region editing,
+        with Mortensen and Barrett's intelligent scissors).
+        """
         sug = self._need_suggestion("edit the region of")
         if mode not in ("new", "add", "subtract"):
             raise ValueError(f"Region mode must be 'new', 'add' or 'subtract', got {mode!r}.")
@@ -395,13 +460,16 @@ class Autocompleter:
         return self.regenerate(region=combine_regions(sug.inferred_region, cut, mode))
 
     def expand_region(self, width: float) -> Suggestion:
-        """Grow the region by ``width`` pixels and fill again."""
+        """Grow the region by ``width`` pixels (>= 0) and fill again; returns the new
+        :class:`Suggestion`.  See "Interactive Editing" in the paper (expanding a region by
+        a fixed width)."""
         sug = self._need_suggestion("expand the region of")
         width = check_real(width, "The expansion width", low=0.0)
         return self.regenerate(region=expand_region(sug.inferred_region, width))
 
     def set_region(self, mask: np.ndarray) -> Suggestion:
-        """Replace the region with the artist's mask and fill again."""
+        """Replace the region with the artist's ``mask`` ((H, W) bool, the reference's
+        shape) and fill again; returns the new :class:`Suggestion`."""
         self._need_suggestion("set the region of")
         if mask is None:
             raise ValueError("set_region needs an (H, W) mask; to keep the region, call "
@@ -416,6 +484,23 @@ class Autocompleter:
         centre lies within the radius rotate about their centre by how much the frame
         turned there; the rest, and the artist's strokes, do not move.  Later
         regenerations keep the bent frame.
+
+        Parameters
+        ----------
+        polyline : (N, 2) array of float
+            The drag, reference pixels, N >= 2.
+        radius : float
+            The brush radius, pixels, > 0.
+
+        Returns
+        -------
+        Suggestion
+            The same suggestion, its touched strokes turned and its frame bent.
+
+        References
+        ----------
+        The paper, "User Interface" > "Interactive Editing" (orientation editing with the
+        gesture brush); the field maths is :func:`core.inference.bend_field`.
         """
         sug = self._need_suggestion("bend the orientation of")
         line = _points(polyline, "The orientation gesture")
@@ -445,7 +530,27 @@ class Autocompleter:
 
     def batch_fill(self, exemplar: Sequence[int], region: np.ndarray,
                    params: FillParams) -> Suggestion:
-        """Fill ``region`` with the given history strokes and properties; no inference."""
+        """Fill ``region`` with the given history strokes and properties; no inference.
+
+        Parameters
+        ----------
+        exemplar : sequence of int
+            Indices into :attr:`history` of the strokes to repeat (at least one).
+        region : (H, W) bool array
+            Where to fill.
+        params : FillParams
+            Spacing and density coefficients, follow-flow flag.
+
+        Returns
+        -------
+        Suggestion
+            Pending, like an inferred one (accept or reject it the same way).
+
+        References
+        ----------
+        The paper, "Evaluation": the comparison mode, in which the artist picks exemplar,
+        region and properties.
+        """
         chosen = self._check_indices(exemplar, len(self.history), "history stroke")
         if not chosen:
             raise ValueError("Batch fill needs at least one exemplar stroke: select the "

@@ -9,7 +9,7 @@ import pytest
 # modules whose public docstrings carry Examples sections; add a module here when its
 # docstrings gain examples
 MODULES = ["core.animation", "core.carry_style", "core.inference", "core.session",
-           "core.shotfiles", "core.stroke", "core.synthesis"]
+           "core.sequence", "core.shotfiles", "core.stroke", "core.synthesis"]
 
 
 @pytest.mark.parametrize("name", MODULES)
