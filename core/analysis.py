@@ -236,6 +236,20 @@ def load_label_image(path, shape: tuple[int, int] | None = None) -> np.ndarray:
     -------
     (H, W) int32 array.  Index images keep their values; colour images get one label per
     distinct colour, numbered in order of first appearance in raster order.
+
+    References
+    ----------
+    The paper, "Our Approach" > "Inference": the label term of the region, from any
+    segmentation (here the user's own).
+
+    Examples
+    --------
+    >>> import tempfile, cv2, numpy as np
+    >>> path = tempfile.mkdtemp() + "/labels.png"
+    >>> colours = np.zeros((4, 6, 3), np.uint8); colours[:, 3:] = (0, 0, 255)
+    >>> _ = cv2.imwrite(path, colours)
+    >>> load_label_image(path, shape=(8, 12))[::4, ::3].tolist()   # resized, nearest
+    [[0, 0, 1, 1], [0, 0, 1, 1]]
     """
     path = Path(path)
     if not path.is_file():
@@ -276,6 +290,20 @@ class OnnxSegmenter:
         Subtracted after scaling.
     scale : float
         Multiplies the 0..255 pixel values (1/255 for models trained on [0, 1] input).
+
+    References
+    ----------
+    The paper, "Our Approach" > "Inference" (labels from a segmentation model).
+
+    Examples
+    --------
+    A missing file is refused with what to do (a real model runs through
+    ``Reference.with_labels``):
+
+    >>> OnnxSegmenter("no_such_model.onnx")
+    Traceback (most recent call last):
+    ...
+    ValueError: Segmentation model 'no_such_model.onnx' does not exist; choose an .onnx file or leave the model empty to use the built-in segmentation.
     """
 
     def __init__(self, path, input_size: tuple[int, int] = (512, 512),

@@ -298,8 +298,22 @@ class Reference:
     def from_file(cls, path, labels=None) -> "Reference":
         """A reference read from an image file (PNG, JPEG, TIFF, ...; 8 or 16 bit).
 
-        ``labels`` may be an (H, W) int array or the path of a label image (see
-        :func:`core.analysis.load_label_image`).
+        Parameters
+        ----------
+        path : str or Path
+            The image file, grey, RGB or RGBA (alpha is dropped).
+        labels : (H, W) int array or str or Path, optional
+            Labels of one's own, or the path of a label image (see
+            :func:`core.analysis.load_label_image`); the built-in segmentation otherwise.
+
+        Returns
+        -------
+        Reference
+
+        Raises
+        ------
+        ValueError
+            If the file is missing or not an image OpenCV reads, or past the size limits.
         """
         path = Path(path)
         if not path.is_file():
@@ -317,8 +331,18 @@ class Reference:
         return cls.from_array(data, labels)
 
     def with_labels(self, labels) -> "Reference":
-        """The same image with other labels: an (H, W) int array, a label image path, or
-        an :class:`core.analysis.OnnxSegmenter` run on this image."""
+        """The same image with other labels.
+
+        Parameters
+        ----------
+        labels : (H, W) int array, str, Path or OnnxSegmenter
+            The labels, a label image's path, or a segmentation model run on this image.
+
+        Returns
+        -------
+        Reference
+            A new reference (features are computed again, lazily).
+        """
         if isinstance(labels, analysis.OnnxSegmenter):
             ref = Reference.from_array(self.rgb, labels(self.rgb))
             ref.label_source = f"onnx:{labels.path.name}"
@@ -376,6 +400,7 @@ class Reference:
     def box_mean_lab(self, size: int) -> np.ndarray:
         """(H, W, 3) float32 map of the mean Lab over a ``size`` x ``size`` box at each pixel.
 
+        ``size`` is the box's side in pixels (>= 1; the synthesis uses the spacing R).
         Cached per size, least recently used first out past :data:`BOX_CACHE_BYTES`;
         reading it at a pixel gives what :meth:`patch_mean_lab` gives for a point at that
         pixel's centre, except that boxes are clipped (not shifted) at the border.

@@ -8,8 +8,8 @@ import pytest
 
 # modules whose public docstrings carry Examples sections; add a module here when its
 # docstrings gain examples
-MODULES = ["core.animation", "core.carry_style", "core.inference", "core.session",
-           "core.sequence", "core.shotfiles", "core.stroke", "core.synthesis"]
+MODULES = ["core.analysis", "core.animation", "core.carry_style", "core.inference",
+           "core.sequence", "core.session", "core.shotfiles", "core.stroke", "core.synthesis"]
 
 
 @pytest.mark.parametrize("name", MODULES)
