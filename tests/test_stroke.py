@@ -68,8 +68,11 @@ def test_rebuild_strokes_matches_transform_stroke():
         assert f.radius is ex[i].radius
 
 
-def test_summaries_match_properties():
+def test_summaries_of_straight_strokes_by_hand():
+    # n evenly spaced points over a length L: the mean of the vectors from the first point
+    # to the others is n / (2 (n - 1)) L along the line
     ex = [line_stroke((5, 5), 0.2, 9), line_stroke((30, 7), 2.0, 6, n_points=4)]
     c, d = stroke_summaries(ex)
-    np.testing.assert_allclose(c, [s.centroid for s in ex])
-    np.testing.assert_allclose(d, [s.direction for s in ex])
+    np.testing.assert_allclose(c, [[5, 5], [30, 7]], atol=1e-12)
+    np.testing.assert_allclose(d, [np.multiply(9 * 8 / 14, [np.cos(0.2), np.sin(0.2)]),
+                                   np.multiply(6 * 4 / 6, [np.cos(2.0), np.sin(2.0)])])
