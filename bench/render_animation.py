@@ -88,13 +88,14 @@ def boil_sheet(motion: str = "object") -> np.ndarray:
 def main() -> None:
     out = ROOT / "bench" / "renders"
     out.mkdir(parents=True, exist_ok=True)
-    strip_img = strip()
+    strip_img, boil_img = strip(), boil_sheet()
     cv2.imwrite(str(out / "animation_strip.png"), strip_img)
-    cv2.imwrite(str(out / "animation_boil.png"), boil_sheet())
+    cv2.imwrite(str(out / "animation_boil.png"), boil_img)
     if "--docs" in sys.argv:
-        small = cv2.resize(strip_img, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
-        cv2.imwrite(str(ROOT / "docs" / "animation_strip.jpg"), small,
-                    [cv2.IMWRITE_JPEG_QUALITY, 82])
+        for name, img in (("animation_strip", strip_img), ("animation_boil", boil_img)):
+            small = cv2.resize(img, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
+            cv2.imwrite(str(ROOT / "docs" / f"{name}.jpg"), small,
+                        [cv2.IMWRITE_JPEG_QUALITY, 82])
     print(f"wrote {out / 'animation_strip.png'} and {out / 'animation_boil.png'}")
 
 
