@@ -12,7 +12,6 @@ holes per frame.  Target
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import sys
 import time
@@ -23,7 +22,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bench.machine import describe_machine  # noqa: E402
+from bench.machine import write_results  # noqa: E402
 from core.animation import carry_to_frames  # noqa: E402
 from fixtures.sequences import MOTIONS, hatch_style, measure_carry, moving_sequence  # noqa: E402
 
@@ -79,7 +78,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3,
                         help="carries of each shot whose frame timings are pooled (default 3)")
     repeats = max(1, parser.parse_args().repeats)
-    results = {"machine": describe_machine(), "size": SIZE, "spacing": SPACING,
+    results = {"size": SIZE, "spacing": SPACING,
                "load_average_at_start": list(os.getloadavg()),
                "note": f"2-core VM shared with other tenants; medians of 47 carried frames "
                        f"x {repeats} runs per shot", "shots": {}}
@@ -101,8 +100,7 @@ def main() -> None:
     results["load_average_at_end"] = list(os.getloadavg())
     print(f"median over shots: {results['ms_per_frame_median_of_shots']:.0f} ms per carried "
           "frame (target 150 ms)")
-    out = ROOT / "bench" / "results" / "animation.json"
-    out.write_text(json.dumps(results, indent=2) + "\n")
+    write_results("animation", results)
 
 
 if __name__ == "__main__":

@@ -309,7 +309,7 @@ def median_of(runs: list[dict]) -> dict:
 
 def main() -> None:
     import numpy as np
-    from bench.machine import describe_machine
+    from bench.machine import write_results
 
     results = {}
     load_before = os.getloadavg()
@@ -345,16 +345,14 @@ def main() -> None:
     }
     for key, value in rows.items():
         print(f"{key:>48}: {value:.4g}")
-    out = {"rows": rows, "cases": results, "machine": describe_machine(),
+    out = {"rows": rows, "cases": results,
            "load_average_1_5_15_min": {"before": load_before, "after": os.getloadavg()},
            "note": "2-core VM shared with other agents; timings are noisy. 8192x4096 and "
                    "100,000 strokes lift core.limits in their own process; "
                    "analysis_8192x4096_fitted is the add-on's way: the image scaled to fit "
                    "core.limits (5792x2896) and the decoded pixels dropped. cold_start runs "
                    "with a bytecode cache, cold_start_no_bytecode without."}
-    path = ROOT / "bench" / "results" / "scale.json"
-    path.write_text(json.dumps(out, indent=2) + "\n")
-    print(f"wrote {path.relative_to(ROOT)}")
+    write_results("scale", out)
 
 
 if __name__ == "__main__":

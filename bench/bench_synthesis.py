@@ -12,7 +12,6 @@ every stroke's polyline, over R), each the median over the runs.
 from __future__ import annotations
 
 import gc
-import json
 import os
 import sys
 import time
@@ -25,7 +24,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bench.machine import describe_machine, peak_rss_mb  # noqa: E402
+from bench.machine import peak_rss_mb, write_results  # noqa: E402
 from core import synthesize_detailed  # noqa: E402
 from core.matching import hungarian_cost, match_costs  # noqa: E402
 from fixtures.scenes import hatch_disk_scene, nearest_spacing  # noqa: E402
@@ -126,7 +125,7 @@ def naive_matching_estimate(n_target: int = 1000) -> dict:
 def main() -> None:
     # the VM is shared: its load at the start says how far the timings can be trusted
     load = os.getloadavg()
-    results = {"machine": describe_machine(), "load_average_1_5_15_min": load,
+    results = {"load_average_1_5_15_min": load,
                "cases": [run_case(n) for n in (1000, 5000)],
                "naive_baseline": naive_matching_estimate()}
     for case in results["cases"]:
@@ -148,10 +147,7 @@ def main() -> None:
           f"{nb['energy_ratio_fast_over_hungarian']:.4f}")
     print(f"load average at the start: {load[0]:.1f} (1 min), {load[1]:.1f} (5 min) on "
           f"{os.cpu_count()} cores")
-    out = ROOT / "bench" / "results" / "synthesis.json"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=2) + "\n")
-    print(f"written {out.relative_to(ROOT)}")
+    write_results("synthesis", results)
 
 
 if __name__ == "__main__":
