@@ -9,6 +9,7 @@ import numpy as np
 
 from .reference import Reference, sample_nearest
 from .stroke import Stroke
+from .texture import material_labels
 
 __all__ = [
     "Grouping",
@@ -178,7 +179,8 @@ def group_exemplar(strokes: Sequence[Stroke], reference: Reference,
     same_shape = fd <= SHAPE_THRESHOLD * np.maximum(lengths[0], lengths[1:])
 
     colour = colour_features(reference, cents) * COLOUR_WEIGHTS
-    labels = sample_nearest(reference.labels, cents)
+    # the material a stroke lies on, not the few stones of its segment
+    labels = sample_nearest(material_labels(reference), cents)
     # running weighted spread of the first j + 1 strokes, for every j at once
     count = np.arange(1, len(group) + 1)[:, None]
     mean = np.cumsum(colour, axis=0) / count

@@ -9,8 +9,8 @@ import numpy as np
 
 from .reference import Reference
 from .stroke import Stroke
-from .texture import (TEXTURE_CHANNELS, TextureFeatures, texture_features,
-                      texture_features_of, work_scale)
+from .texture import (TEXTURE_CHANNELS, TextureFeatures, material_labels,
+                      texture_features, texture_features_of, work_scale)
 
 __all__ = [
     "colour_distance",
@@ -89,6 +89,13 @@ visible difference, whatever the deviations)."""
 SEED_AGREEMENT = 0.8
 """...and when at least this share of the strokes' pixels lie on one side (strokes drawn
 over both textures say the artist means them as one material)."""
+
+SPLIT_WINDOW = 0.6
+"""The split blurs the texture statistics once more, by this many of their windows."""
+
+SPLIT_MAX_INTERFACE = 8.0
+"""...and when the two sides form a few compact parts: their interface is at most this
+many times the square root of the smaller side's area (see :func:`_interface_ratio`)."""
 
 SPLIT_MIN_SHARE = 0.08
 """...and when the smaller cluster holds at least this share of the colour region."""
@@ -246,7 +253,18 @@ def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin,
     if not split:
         return fg
     newest = shifted[-max(2, len(shifted) // 3):]
-    return split_by_texture(tex, fg, seeds, _seed_pixels(newest, tex.scale, (h, w)))
+    return split_by_texture(tex, fg, seeds, _seed_pixels(newest, tex.scale, (h, w)),
+                            stroke_ids=_stroke_ids(shifted, tex.scale, (h, w)))
+
+
+def _stroke_ids(exemplar: Sequence[Stroke], scale: float, shape) -> np.ndarray:
+    """(h, w) int32: 1 + the index of the newest stroke on each pixel, 0 elsewhere."""
+    h, w = shape
+    ids = np.zeros((h, w), np.int32)
+    for k, s in enumerate(exemplar):
+        one = _seed_pixels([s], scale, shape)
+        ids[one > 0] = k + 1
+    return ids
 
 
 def _tidy(fg: np.ndarray, seeds: np.ndarray, spacing_px: float) -> np.ndarray:
@@ -265,7 +283,8 @@ def _tidy(fg: np.ndarray, seeds: np.ndarray, spacing_px: float) -> np.ndarray:
 
 
 def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray,
-                     recent: np.ndarray | None = None) -> np.ndarray:
+                     recent: np.ndarray | None = None, *,
+                     stroke_ids: np.ndarray | None = None) -> np.ndarray:
     """Keep the material of the seeds when ``region`` holds two textures.
 
     Parameters
@@ -276,6 +295,11 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
         The pixels of the newest strokes, which decide the side (default: all seeds).
         An exemplar can reach back over a few strokes of the previous material when
         both share their colour; the newest strokes say which one the artist is on.
+    stroke_ids : (h, w) int array, optional
+        1 + each seed pixel's stroke index in drawing order (0 off the strokes).  When
+        the strokes, in order, lie first all on one side and then all on the other, the
+        artist moved to the other material: its side is kept, however few strokes are on
+        it yet.
 
     Returns
     -------
@@ -294,6 +318,14 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     """
     region = np.asarray(region, bool)
     feats = tex.features_within(region)[..., TEXTURE_CHANNELS]
+    # a second, wider window for the split: within one material the statistics wander
+    # over a few spacings, and at 1.25 spacings the clusters of grass and gravel overlap
+    sigma = SPLIT_WINDOW * tex.window
+    if sigma > 0:
+        feats = np.dstack([cv2.GaussianBlur(np.ascontiguousarray(feats[..., k:k + 4]),
+                                            (0, 0), sigma, borderType=cv2.BORDER_REFLECT
+                                            ).reshape(feats.shape[:2] + (-1,))
+                           for k in range(0, feats.shape[2], 4)])
     samples = feats[region]
     if len(samples) < 64:
         return region
@@ -321,19 +353,69 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     mid = float((a.mean(axis=0) + b.mean(axis=0)) @ axis / 2)
     score = feats.reshape(-1, feats.shape[-1]) @ axis.astype(np.float32)
     score = score.reshape(region.shape) - mid
-    deciding = seeds if recent is None or not (recent > 0).any() else recent
-    if not (deciding > 0).any():
-        return region
-    above = float((score[deciding > 0] > 0).mean())
-    if SEED_AGREEMENT > above > 1 - SEED_AGREEMENT:
-        return region            # the strokes cover both textures: to the artist, one
+    if _interface_ratio(score > 0, region) > SPLIT_MAX_INTERFACE:
+        return region            # a patchwork: one material whose statistics wander
+    moved = None if stroke_ids is None else _moved_to(score, stroke_ids)
+    if moved is not None:
+        above = 1.0 if moved else 0.0
+    else:
+        deciding = seeds if recent is None or not (recent > 0).any() else recent
+        if not (deciding > 0).any():
+            return region
+        above = float((score[deciding > 0] > 0).mean())
+        if SEED_AGREEMENT > above > 1 - SEED_AGREEMENT:
+            return region            # the strokes cover both textures: to the artist, one
     keep = region & ((score > 0) if above >= 0.5 else (score <= 0))
     return keep | (region & (seeds > 0))
 
 
+def _interface_ratio(side: np.ndarray, region: np.ndarray) -> float:
+    """Length of the interface between the two sides within ``region`` over the square
+    root of the smaller side's area (3.5 for a disk, about 2 for a straight cut across,
+    far more for a patchwork of islands)."""
+    inside_h = region[:, 1:] & region[:, :-1]
+    inside_v = region[1:] & region[:-1]
+    length = (np.count_nonzero(inside_h & (side[:, 1:] != side[:, :-1]))
+              + np.count_nonzero(inside_v & (side[1:] != side[:-1])))
+    smaller = min(np.count_nonzero(side & region), np.count_nonzero(~side & region))
+    return float(length) / max(np.sqrt(smaller), 1.0)
+
+
+def _moved_to(score: np.ndarray, stroke_ids: np.ndarray) -> bool | None:
+    """The side (True: score > 0) the artist moved to, or None when the strokes in drawing
+    order do not go from all on one side to all on the other.
+
+    Each stroke counts on a side when :data:`SEED_AGREEMENT` of its pixels are; a stroke
+    that is not clearly on one side leaves the decision to the newest strokes' majority.
+    """
+    ids = stroke_ids.ravel()
+    on = ids > 0
+    if not on.any():
+        return None
+    n = int(ids.max())
+    count = np.bincount(ids[on], minlength=n + 1)[1:]
+    above = np.bincount(ids[on], (score.ravel()[on] > 0).astype(np.float64),
+                        minlength=n + 1)[1:]
+    drawn = count > 0
+    share = above[drawn] / count[drawn]
+    side = np.where(share >= SEED_AGREEMENT, 1, np.where(share <= 1 - SEED_AGREEMENT, -1, 0))
+    if len(side) < 2 or side[-1] == 0:
+        return None
+    run = len(side) - np.flatnonzero(np.append(side[::-1] != side[-1], True))[0]
+    before = side[:len(side) - run]
+    if len(before) and (before == -side[-1]).all():
+        return bool(side[-1] > 0)
+    return None
+
+
 def label_region(reference: Reference, label: int) -> np.ndarray:
-    """(H, W) bool: the pixels carrying ``label``."""
-    return reference.labels == int(label)
+    """(H, W) bool: the pixels of the material carrying ``label``.
+
+    With the caller's labels, exactly the pixels of that label; with the built-in
+    segmentation, the label's segment and the touching segments of the same material
+    (:func:`core.texture.material_labels`).
+    """
+    return material_labels(reference) == int(label)
 
 
 def nearest_component(mask: np.ndarray, point) -> np.ndarray:

@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 __all__ = [
     "TextureFeatures",
@@ -26,6 +28,7 @@ __all__ = [
     "TEXTURE_CHANNELS",
     "WORK_PX_PER_SPACING",
     "MAX_WORK_PIXELS",
+    "material_labels",
 ]
 
 WORK_PX_PER_SPACING = 4.0
@@ -276,3 +279,80 @@ def texture_features(reference, spacing: float) -> TextureFeatures:
         while len(cache) > _CACHE_ENTRIES:
             cache.popitem(last=False)
     return feats
+
+
+MATERIAL_COLOUR = 14.0
+"""Two touching segments of the built-in segmentation belong to one material when their
+mean colours lie within this lightness-weighted Lab distance (the region's
+:data:`core.region.NEAR_COLOUR`)..."""
+
+MATERIAL_TEXTURE_RATIO = 2.5
+"""...and their spread of L* and mean gradient differ by at most this factor."""
+
+MATERIAL_MIN_CONTACT = 4
+"""Segments touch when they share at least this many pixel edges."""
+
+
+def material_labels(reference) -> np.ndarray:
+    """(H, W) int32: the reference's labels with touching segments of one material merged.
+
+    The built-in graph segmentation cuts a textured material (gravel, a brick wall) into
+    many segments, one per few stones, so "the strokes share a label" meant "the strokes
+    lie on the same few stones".  Merging touching segments whose mean colour, spread of
+    lightness and mean gradient agree (:data:`MATERIAL_COLOUR`,
+    :data:`MATERIAL_TEXTURE_RATIO`) makes a label one material again.  The comparison is
+    pairwise between the original segments, so a lighting ramp merges step by step.
+    Labels the caller gave are taken as they are.  Computed once per reference.
+
+    Returns
+    -------
+    (H, W) int32 array; each material carries the smallest id of its segments.
+    """
+    labels = reference.labels
+    if getattr(reference, "label_source", "user") != "graph-segmentation":
+        return labels
+    with _LOCK:
+        hit = reference.__dict__.get("_material_labels")
+    if hit is not None:
+        return hit
+    merged = _merge_materials(labels, reference.lab * np.float32(10.0), reference.gradient)
+    with _LOCK:
+        reference.__dict__["_material_labels"] = merged
+    return merged
+
+
+def _merge_materials(labels: np.ndarray, lab: np.ndarray, gradient: np.ndarray) -> np.ndarray:
+    ids, inverse = np.unique(labels, return_inverse=True)
+    inverse = inverse.reshape(labels.shape)
+    n = len(ids)
+    if n < 2:
+        return labels
+    flat = inverse.ravel()
+    count = np.bincount(flat, minlength=n).astype(np.float64)
+    means = np.stack([np.bincount(flat, lab[..., k].ravel(), n) for k in range(3)], 1)
+    means /= count[:, None]
+    light2 = np.bincount(flat, (lab[..., 0].astype(np.float64) ** 2).ravel(), n) / count
+    spread = np.sqrt(np.maximum(light2 - means[:, 0] ** 2, 0.0)) + 1.0
+    grad = np.bincount(flat, gradient.ravel().astype(np.float64), n) / count + 0.1
+    pairs = np.concatenate([
+        np.column_stack([inverse[:, :-1].ravel(), inverse[:, 1:].ravel()]),
+        np.column_stack([inverse[:-1].ravel(), inverse[1:].ravel()])])
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    pairs = np.sort(pairs, axis=1)
+    key, contact = np.unique(pairs[:, 0] * n + pairs[:, 1], return_counts=True)
+    a, b = key // n, key % n
+    touching = contact >= MATERIAL_MIN_CONTACT
+    a, b = a[touching], b[touching]
+    weights = np.sqrt(np.array([0.12, 0.44, 0.44]) / 0.44)
+    colour = np.linalg.norm((means[a] - means[b]) * weights, axis=1)
+    same = ((colour < MATERIAL_COLOUR)
+            & (np.maximum(spread[a], spread[b]) < MATERIAL_TEXTURE_RATIO
+               * np.minimum(spread[a], spread[b]))
+            & (np.maximum(grad[a], grad[b]) < MATERIAL_TEXTURE_RATIO
+               * np.minimum(grad[a], grad[b])))
+    graph = coo_matrix((np.ones(int(same.sum())), (a[same], b[same])), shape=(n, n))
+    _, component = connected_components(graph, directed=False)
+    # each material carries the smallest original id of its segments
+    first = np.full(component.max() + 1, np.iinfo(np.int64).max)
+    np.minimum.at(first, component, ids)
+    return first[component][inverse].astype(np.int32)

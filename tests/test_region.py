@@ -118,7 +118,7 @@ def test_two_touching_textures_of_one_colour_separate(monkeypatch):
         assert inter / (region | shape.mask).sum() > 0.9, shape.name  # IoU
     # colour alone runs into the neighbour: the texture split is what separates them
     import core.region as region_module
-    monkeypatch.setattr(region_module, "split_by_texture", lambda tex, fg, *seeds: fg)
+    monkeypatch.setattr(region_module, "split_by_texture", lambda tex, fg, *seeds, **keywords: fg)
     colour_only = colour_region(ref, middle_out_hatch(brick, ref, 8))
     assert (colour_only & brick.mask).sum() / colour_only.sum() < 0.5
 
