@@ -15,10 +15,10 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-HARDEST = ("blob brick in gravel", "blob grass in gravel", "split gravel | grass",
-           "sliver brick across gravel", "grass (green) on moon (ochre)",
-           "cat face (blob) on coffee", "coffee cup (ellipse) on gravel",
-           "shaded moon, hatch follows lightness")
+HARDEST = ("blob brick in gravel", "split gravel | brick", "blob grass in gravel",
+           "split gravel | grass", "sliver gravel across grass",
+           "cat face (ellipse) on grass", "coffee cup (ellipse) on gravel",
+           "shaded moon, even hatch")
 
 
 def main(argv=None) -> None:

@@ -9,7 +9,7 @@ import numpy as np
 
 from .reference import Reference
 from .stroke import Stroke
-from .texture import (TEXTURE_CHANNELS, TextureFeatures, material_labels,
+from .texture import (TEXTURE_CHANNELS, TextureFeatures, material_region,
                       texture_features, texture_features_of, work_scale)
 
 __all__ = [
@@ -254,7 +254,21 @@ def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin,
         return fg
     newest = shifted[-max(2, len(shifted) // 3):]
     return split_by_texture(tex, fg, seeds, _seed_pixels(newest, tex.scale, (h, w)),
-                            stroke_ids=_stroke_ids(shifted, tex.scale, (h, w)))
+                            stroke_ids=_stroke_ids(shifted, tex.scale, (h, w)),
+                            jumped=_jumped(shifted, tex.spacing))
+
+
+MOVE_REACH = 2.0
+"""A stroke starts somewhere new when its centre lies more than this many spacings from
+every earlier stroke's."""
+
+
+def _jumped(exemplar: Sequence[Stroke], spacing: float) -> np.ndarray:
+    """(K,) bool: each stroke lies beyond :data:`MOVE_REACH` spacings of all earlier ones."""
+    cents = np.array([s.centroid for s in exemplar], np.float64).reshape(-1, 2)
+    d = np.linalg.norm(cents[:, None] - cents[None], axis=2)
+    d[np.triu_indices(len(cents))] = np.inf
+    return d.min(axis=1) > MOVE_REACH * spacing
 
 
 def _stroke_ids(exemplar: Sequence[Stroke], scale: float, shape) -> np.ndarray:
@@ -284,7 +298,8 @@ def _tidy(fg: np.ndarray, seeds: np.ndarray, spacing_px: float) -> np.ndarray:
 
 def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray,
                      recent: np.ndarray | None = None, *,
-                     stroke_ids: np.ndarray | None = None) -> np.ndarray:
+                     stroke_ids: np.ndarray | None = None,
+                     jumped: np.ndarray | None = None) -> np.ndarray:
     """Keep the material of the seeds when ``region`` holds two textures.
 
     Parameters
@@ -299,7 +314,9 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
         1 + each seed pixel's stroke index in drawing order (0 off the strokes).  When
         the strokes, in order, lie first all on one side and then all on the other, the
         artist moved to the other material: its side is kept, however few strokes are on
-        it yet.
+        it yet, provided the first stroke on it started somewhere new (``jumped``).
+    jumped : (K,) bool array, optional
+        Per stroke, whether it lies away from all earlier ones; default: all True.
 
     Returns
     -------
@@ -355,7 +372,7 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     score = score.reshape(region.shape) - mid
     if _interface_ratio(score > 0, region) > SPLIT_MAX_INTERFACE:
         return region            # a patchwork: one material whose statistics wander
-    moved = None if stroke_ids is None else _moved_to(score, stroke_ids)
+    moved = None if stroke_ids is None else _moved_to(score, stroke_ids, jumped)
     if moved is not None:
         above = 1.0 if moved else 0.0
     else:
@@ -381,7 +398,8 @@ def _interface_ratio(side: np.ndarray, region: np.ndarray) -> float:
     return float(length) / max(np.sqrt(smaller), 1.0)
 
 
-def _moved_to(score: np.ndarray, stroke_ids: np.ndarray) -> bool | None:
+def _moved_to(score: np.ndarray, stroke_ids: np.ndarray,
+              jumped: np.ndarray | None = None) -> bool | None:
     """The side (True: score > 0) the artist moved to, or None when the strokes in drawing
     order do not go from all on one side to all on the other.
 
@@ -398,12 +416,16 @@ def _moved_to(score: np.ndarray, stroke_ids: np.ndarray) -> bool | None:
                         minlength=n + 1)[1:]
     drawn = count > 0
     share = above[drawn] / count[drawn]
+    starts = np.ones(n, bool) if jumped is None else np.asarray(jumped, bool)[:n]
+    starts = starts[drawn]
     side = np.where(share >= SEED_AGREEMENT, 1, np.where(share <= 1 - SEED_AGREEMENT, -1, 0))
     if len(side) < 2 or side[-1] == 0:
         return None
-    run = len(side) - np.flatnonzero(np.append(side[::-1] != side[-1], True))[0]
+    run = int(np.flatnonzero(np.append(side[::-1] != side[-1], True))[0])
     before = side[:len(side) - run]
-    if len(before) and (before == -side[-1]).all():
+    # within one material a stroke by the last ones can fall on a patch of the other
+    # side; moving to another material is starting somewhere new
+    if len(before) and (before == -side[-1]).all() and starts[len(side) - run]:
         return bool(side[-1] > 0)
     return None
 
@@ -413,9 +435,10 @@ def label_region(reference: Reference, label: int) -> np.ndarray:
 
     With the caller's labels, exactly the pixels of that label; with the built-in
     segmentation, the label's segment and the touching segments of the same material
-    (:func:`core.texture.material_labels`).
+    (:func:`core.texture.material_labels`), and the pixels of its colour in the segments
+    it touches (:func:`core.texture.material_region`).
     """
-    return material_labels(reference) == int(label)
+    return material_region(reference, label)
 
 
 def nearest_component(mask: np.ndarray, point) -> np.ndarray:

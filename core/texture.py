@@ -29,6 +29,7 @@ __all__ = [
     "WORK_PX_PER_SPACING",
     "MAX_WORK_PIXELS",
     "material_labels",
+    "material_region",
 ]
 
 WORK_PX_PER_SPACING = 4.0
@@ -281,13 +282,16 @@ def texture_features(reference, spacing: float) -> TextureFeatures:
     return feats
 
 
-MATERIAL_COLOUR = 14.0
+MATERIAL_COLOUR = 20.0
 """Two touching segments of the built-in segmentation belong to one material when their
 mean colours lie within this lightness-weighted Lab distance (the region's
 :data:`core.region.NEAR_COLOUR`)..."""
 
-MATERIAL_TEXTURE_RATIO = 2.5
+MATERIAL_TEXTURE_RATIO = 3.0
 """...and their spread of L* and mean gradient differ by at most this factor."""
+
+MATERIAL_SIDE = 512
+"""Segment statistics are gathered on a strided copy of at most this many pixels a side."""
 
 MATERIAL_MIN_CONTACT = 4
 """Segments touch when they share at least this many pixel edges."""
@@ -315,18 +319,35 @@ def material_labels(reference) -> np.ndarray:
         hit = reference.__dict__.get("_material_labels")
     if hit is not None:
         return hit
-    merged = _merge_materials(labels, reference.lab * np.float32(10.0), reference.gradient)
+    # the statistics of segments need no full resolution: a strided copy of at most
+    # MATERIAL_SIDE pixels a side, so a big reference costs what a small one does
+    step = max(1, int(np.ceil(max(labels.shape) / MATERIAL_SIDE)))
+    lookup = _merge_materials(labels[::step, ::step],
+                              reference.lab[::step, ::step] * np.float32(10.0),
+                              reference.gradient[::step, ::step])
+    merged = labels if lookup is None else _relabel(labels, *lookup)
     with _LOCK:
         reference.__dict__["_material_labels"] = merged
     return merged
 
 
-def _merge_materials(labels: np.ndarray, lab: np.ndarray, gradient: np.ndarray) -> np.ndarray:
+def _relabel(labels: np.ndarray, ids: np.ndarray, material: np.ndarray) -> np.ndarray:
+    """``labels`` with each of ``ids`` replaced by its ``material``; others unchanged."""
+    lo, hi = int(labels.min()), int(labels.max())
+    table = np.arange(lo, hi + 1, dtype=np.int64)
+    table[ids - lo] = material
+    return table[labels - lo].astype(np.int32)
+
+
+def _merge_materials(labels: np.ndarray, lab: np.ndarray,
+                     gradient: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(ids, material id of each) for the segments of ``labels`` (h, w), or None when
+    there is nothing to merge."""
     ids, inverse = np.unique(labels, return_inverse=True)
     inverse = inverse.reshape(labels.shape)
     n = len(ids)
     if n < 2:
-        return labels
+        return None
     flat = inverse.ravel()
     count = np.bincount(flat, minlength=n).astype(np.float64)
     means = np.stack([np.bincount(flat, lab[..., k].ravel(), n) for k in range(3)], 1)
@@ -355,4 +376,44 @@ def _merge_materials(labels: np.ndarray, lab: np.ndarray, gradient: np.ndarray) 
     # each material carries the smallest original id of its segments
     first = np.full(component.max() + 1, np.iinfo(np.int64).max)
     np.minimum.at(first, component, ids)
-    return first[component][inverse].astype(np.int32)
+    return ids.astype(np.int64), first[component]
+
+
+def material_region(reference, label: int) -> np.ndarray:
+    """(H, W) bool: the material ``label`` of :func:`material_labels`, with the pixels of
+    its colour in the segments it touches.
+
+    The graph segmentation is not exact at a material's rim: a segment of the neighbour
+    can take in a lobe of the material, and the label would then cut the lobe off.  Of
+    the touching segments, the pixels whose colour (blurred over a pixel and a half) lies
+    within :data:`MATERIAL_COLOUR` of the material's mean colour are added.  Caller's labels
+    are taken as they are.
+    """
+    labels = material_labels(reference)
+    inside = labels == int(label)
+    if getattr(reference, "label_source", "user") != "graph-segmentation" or not inside.any():
+        return inside
+    step = max(1, int(np.ceil(max(labels.shape) / MATERIAL_SIDE)))
+    with _LOCK:
+        colour = reference.__dict__.get("_material_colour")
+    if colour is None:
+        small = np.ascontiguousarray(reference.lab[::step, ::step] * np.float32(10.0))
+        colour = cv2.GaussianBlur(small, (0, 0), 1.5)
+        with _LOCK:
+            reference.__dict__["_material_colour"] = colour
+    small_labels = labels[::step, ::step]
+    small_inside = small_labels == int(label)
+    if not small_inside.any():
+        return inside
+    ring = cv2.dilate(small_inside.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    neighbours = np.unique(small_labels[ring & ~small_inside])
+    if not len(neighbours):
+        return inside
+    weights = np.sqrt(np.array([0.12, 0.44, 0.44], np.float32) / np.float32(0.44))
+    mean = colour[small_inside].mean(axis=0)
+    near = np.linalg.norm((colour - mean) * weights, axis=2) < MATERIAL_COLOUR
+    add = near & np.isin(small_labels, neighbours)
+    if step > 1:
+        add = cv2.resize(add.astype(np.uint8), (labels.shape[1], labels.shape[0]),
+                         interpolation=cv2.INTER_NEAREST) > 0
+    return inside | (add[:labels.shape[0], :labels.shape[1]] & np.isin(labels, neighbours))

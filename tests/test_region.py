@@ -188,3 +188,42 @@ def test_texture_features_are_cached_per_spacing_and_bounded():
     assert spacing_bucket(7.0) not in ref.__dict__["_texture_cache"]
     with pytest.raises(ValueError, match="positive"):
         texture_features(ref, 0.0)
+
+
+def test_built_in_labels_hold_a_textured_material_in_one_label():
+    from core.texture import material_labels
+    from tests.texture_scenes import collage_cases, one_material_cases
+    for case in (next(c for c in collage_cases() if c.name == "split gravel | brick"),
+                 next(c for c in one_material_cases() if c.name.startswith("gravel (red)"))):
+        ref = Reference.from_array((case.image * 255).astype(np.uint8))
+        gravel = case.shapes[0]
+        assert ref.label_source == "graph-segmentation"
+        x, y = middle_out_hatch(gravel, ref, 1)[0].centroid.astype(int)
+        # the segmentation cuts the gravel into many pieces; its material is the gravel
+        segment = ref.labels == ref.labels[y, x]
+        assert (segment & gravel.mask).sum() < 0.5 * gravel.mask.sum(), case.name
+        material = label_region(ref, int(material_labels(ref)[y, x]))
+        assert (material & gravel.mask).sum() > 0.85 * gravel.mask.sum(), case.name
+    # a neighbour of another colour stays out (one of the same colour may join: the
+    # texture split of the colour region is what tells those apart)
+    assert (material & ~gravel.mask).sum() < 0.05 * (~gravel.mask).sum()
+    # the caller's labels are taken as they are
+    user = Reference.from_array((case.image * 255).astype(np.uint8), labels=ref.labels + 1)
+    assert material_labels(user) is user.labels
+
+
+def test_strokes_that_move_on_to_the_neighbour_material_take_its_region():
+    case = brick_in_gravel()
+    ref = Reference.from_array((case.image * 255).astype(np.uint8))
+    brick, gravel = case.shapes
+    # six strokes on the brick blob, then the first one on the gravel around it
+    ex = middle_out_hatch(brick, ref, 6) + middle_out_hatch(gravel, ref, 1)
+    region = colour_region(ref, ex)
+    inter = (region & gravel.mask).sum()
+    assert inter / region.sum() > 0.95
+    assert inter / (region | gravel.mask).sum() > 0.9
+    # strokes drawn over both materials in turn mean one material: nothing is split off
+    both = [s for pair in zip(middle_out_hatch(brick, ref, 4),
+                              middle_out_hatch(gravel, ref, 4)) for s in pair]
+    whole = colour_region(ref, both)
+    assert whole.sum() > 0.9 * ref.shape[0] * ref.shape[1]
