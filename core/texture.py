@@ -282,13 +282,19 @@ def texture_features(reference, spacing: float) -> TextureFeatures:
     return feats
 
 
-MATERIAL_COLOUR = 20.0
+MATERIAL_COLOUR = 14.0
 """Two touching segments of the built-in segmentation belong to one material when their
-mean colours lie within this lightness-weighted Lab distance (the region's
-:data:`core.region.NEAR_COLOUR`)..."""
+mean colours lie within this lightness-weighted Lab distance (between the region's
+:data:`core.region.NEAR_COLOUR` and :data:`core.region.FAR_COLOUR`: loose enough for the
+stones of one gravel, not so loose that an object runs into a photograph of its
+colours)..."""
 
-MATERIAL_TEXTURE_RATIO = 3.0
+MATERIAL_TEXTURE_RATIO = 2.5
 """...and their spread of L* and mean gradient differ by at most this factor."""
+
+MATERIAL_RIM_COLOUR = 8.0
+"""Pixels of a touching segment join a material when their colour lies within this
+distance of its mean (the region's :data:`core.region.NEAR_COLOUR`)."""
 
 MATERIAL_SIDE = 512
 """Segment statistics are gathered on a strided copy of at most this many pixels a side."""
@@ -386,11 +392,27 @@ def material_region(reference, label: int) -> np.ndarray:
     The graph segmentation is not exact at a material's rim: a segment of the neighbour
     can take in a lobe of the material, and the label would then cut the lobe off.  Of
     the touching segments, the pixels whose colour (blurred over a pixel and a half) lies
-    within :data:`MATERIAL_COLOUR` of the material's mean colour are added.  Caller's labels
+    within :data:`MATERIAL_RIM_COLOUR` of the material's mean colour are added.  Caller's labels
     are taken as they are.
     """
+    label = int(label)
+    with _LOCK:
+        cache = reference.__dict__.setdefault("_material_regions", OrderedDict())
+        hit = cache.get(label)
+        if hit is not None:
+            cache.move_to_end(label)
+            return hit.copy()
+    region = _material_region(reference, label)
+    with _LOCK:
+        cache[label] = region
+        while len(cache) > _CACHE_ENTRIES:
+            cache.popitem(last=False)
+    return region.copy()
+
+
+def _material_region(reference, label: int) -> np.ndarray:
     labels = material_labels(reference)
-    inside = labels == int(label)
+    inside = labels == label
     if getattr(reference, "label_source", "user") != "graph-segmentation" or not inside.any():
         return inside
     step = max(1, int(np.ceil(max(labels.shape) / MATERIAL_SIDE)))
@@ -411,7 +433,7 @@ def material_region(reference, label: int) -> np.ndarray:
         return inside
     weights = np.sqrt(np.array([0.12, 0.44, 0.44], np.float32) / np.float32(0.44))
     mean = colour[small_inside].mean(axis=0)
-    near = np.linalg.norm((colour - mean) * weights, axis=2) < MATERIAL_COLOUR
+    near = np.linalg.norm((colour - mean) * weights, axis=2) < MATERIAL_RIM_COLOUR
     add = near & np.isin(small_labels, neighbours)
     if step > 1:
         add = cv2.resize(add.astype(np.uint8), (labels.shape[1], labels.shape[0]),

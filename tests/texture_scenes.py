@@ -156,10 +156,24 @@ def collage_cases() -> list[Case]:
         ta, tb = recolour(texture(a), HUES[hue]), recolour(texture(b), HUES[hue])
         sliver = band(shape, SIZE * 0.45, 36)
         img = np.where(sliver[..., None], ta, tb)
+        # the band cuts the neighbour in two: two shapes to the artist (a region found
+        # from strokes is one connected area)
+        above, below = _two_sides(~sliver)
         cases.append(Case(f"sliver {a} across {b}", "collage", b, img, [
             Shape(f"{a} sliver", sliver, np.pi / 2.5, 6.0),
-            Shape(f"{b} around", ~sliver, -np.pi / 5, 7.0)]))
+            Shape(f"{b} above", above, -np.pi / 5, 7.0),
+            Shape(f"{b} below", below, -np.pi / 5, 7.0)]))
     return cases
+
+
+def _two_sides(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The two connected parts of ``mask``, the upper one first."""
+    n, parts = cv2.connectedComponents(mask.astype(np.uint8), connectivity=4)
+    if n != 3:
+        raise ValueError(f"Expected the band to cut the image in two, got {n - 1} parts.")
+    one, two = parts == 1, parts == 2
+    return (one, two) if np.argwhere(one)[:, 0].mean() < np.argwhere(two)[:, 0].mean() \
+        else (two, one)
 
 
 def one_material_cases() -> list[Case]:
