@@ -292,9 +292,10 @@ colours)..."""
 MATERIAL_TEXTURE_RATIO = 2.5
 """...and their spread of L* and mean gradient differ by at most this factor."""
 
-MATERIAL_RIM_COLOUR = 8.0
+MATERIAL_RIM_COLOUR = 11.0
 """Pixels of a touching segment join a material when their colour lies within this
-distance of its mean (the region's :data:`core.region.NEAR_COLOUR`)."""
+distance of its mean (a little looser than the region's :data:`core.region.NEAR_COLOUR`:
+a material's rim is a blend of it and its neighbour)."""
 
 MATERIAL_SIDE = 512
 """Segment statistics are gathered on a strided copy of at most this many pixels a side."""
