@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 __all__ = [
     "TextureFeatures",
@@ -26,6 +28,8 @@ __all__ = [
     "TEXTURE_CHANNELS",
     "WORK_PX_PER_SPACING",
     "MAX_WORK_PIXELS",
+    "material_labels",
+    "material_region",
 ]
 
 WORK_PX_PER_SPACING = 4.0
@@ -276,3 +280,163 @@ def texture_features(reference, spacing: float) -> TextureFeatures:
         while len(cache) > _CACHE_ENTRIES:
             cache.popitem(last=False)
     return feats
+
+
+MATERIAL_COLOUR = 14.0
+"""Two touching segments of the built-in segmentation belong to one material when their
+mean colours lie within this lightness-weighted Lab distance (between the region's
+:data:`core.region.NEAR_COLOUR` and :data:`core.region.FAR_COLOUR`: loose enough for the
+stones of one gravel, not so loose that an object runs into a photograph of its
+colours)..."""
+
+MATERIAL_TEXTURE_RATIO = 2.5
+"""...and their spread of L* and mean gradient differ by at most this factor."""
+
+MATERIAL_RIM_COLOUR = 11.0
+"""Pixels of a touching segment join a material when their colour lies within this
+distance of its mean (a little looser than the region's :data:`core.region.NEAR_COLOUR`:
+a material's rim is a blend of it and its neighbour)."""
+
+MATERIAL_SIDE = 512
+"""Segment statistics are gathered on a strided copy of at most this many pixels a side."""
+
+MATERIAL_MIN_CONTACT = 4
+"""Segments touch when they share at least this many pixel edges."""
+
+
+def material_labels(reference) -> np.ndarray:
+    """(H, W) int32: the reference's labels with touching segments of one material merged.
+
+    The built-in graph segmentation cuts a textured material (gravel, a brick wall) into
+    many segments, one per few stones, so "the strokes share a label" meant "the strokes
+    lie on the same few stones".  Merging touching segments whose mean colour, spread of
+    lightness and mean gradient agree (:data:`MATERIAL_COLOUR`,
+    :data:`MATERIAL_TEXTURE_RATIO`) makes a label one material again.  The comparison is
+    pairwise between the original segments, so a lighting ramp merges step by step.
+    Labels the caller gave are taken as they are.  Computed once per reference.
+
+    Returns
+    -------
+    (H, W) int32 array; each material carries the smallest id of its segments.
+    """
+    labels = reference.labels
+    if getattr(reference, "label_source", "user") != "graph-segmentation":
+        return labels
+    with _LOCK:
+        hit = reference.__dict__.get("_material_labels")
+    if hit is not None:
+        return hit
+    # the statistics of segments need no full resolution: a strided copy of at most
+    # MATERIAL_SIDE pixels a side, so a big reference costs what a small one does
+    step = max(1, int(np.ceil(max(labels.shape) / MATERIAL_SIDE)))
+    lookup = _merge_materials(labels[::step, ::step],
+                              reference.lab[::step, ::step] * np.float32(10.0),
+                              reference.gradient[::step, ::step])
+    merged = labels if lookup is None else _relabel(labels, *lookup)
+    with _LOCK:
+        reference.__dict__["_material_labels"] = merged
+    return merged
+
+
+def _relabel(labels: np.ndarray, ids: np.ndarray, material: np.ndarray) -> np.ndarray:
+    """``labels`` with each of ``ids`` replaced by its ``material``; others unchanged."""
+    lo, hi = int(labels.min()), int(labels.max())
+    table = np.arange(lo, hi + 1, dtype=np.int64)
+    table[ids - lo] = material
+    return table[labels - lo].astype(np.int32)
+
+
+def _merge_materials(labels: np.ndarray, lab: np.ndarray,
+                     gradient: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(ids, material id of each) for the segments of ``labels`` (h, w), or None when
+    there is nothing to merge."""
+    ids, inverse = np.unique(labels, return_inverse=True)
+    inverse = inverse.reshape(labels.shape)
+    n = len(ids)
+    if n < 2:
+        return None
+    flat = inverse.ravel()
+    count = np.bincount(flat, minlength=n).astype(np.float64)
+    means = np.stack([np.bincount(flat, lab[..., k].ravel(), n) for k in range(3)], 1)
+    means /= count[:, None]
+    light2 = np.bincount(flat, (lab[..., 0].astype(np.float64) ** 2).ravel(), n) / count
+    spread = np.sqrt(np.maximum(light2 - means[:, 0] ** 2, 0.0)) + 1.0
+    grad = np.bincount(flat, gradient.ravel().astype(np.float64), n) / count + 0.1
+    pairs = np.concatenate([
+        np.column_stack([inverse[:, :-1].ravel(), inverse[:, 1:].ravel()]),
+        np.column_stack([inverse[:-1].ravel(), inverse[1:].ravel()])])
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    pairs = np.sort(pairs, axis=1)
+    key, contact = np.unique(pairs[:, 0] * n + pairs[:, 1], return_counts=True)
+    a, b = key // n, key % n
+    touching = contact >= MATERIAL_MIN_CONTACT
+    a, b = a[touching], b[touching]
+    weights = np.sqrt(np.array([0.12, 0.44, 0.44]) / 0.44)
+    colour = np.linalg.norm((means[a] - means[b]) * weights, axis=1)
+    same = ((colour < MATERIAL_COLOUR)
+            & (np.maximum(spread[a], spread[b]) < MATERIAL_TEXTURE_RATIO
+               * np.minimum(spread[a], spread[b]))
+            & (np.maximum(grad[a], grad[b]) < MATERIAL_TEXTURE_RATIO
+               * np.minimum(grad[a], grad[b])))
+    graph = coo_matrix((np.ones(int(same.sum())), (a[same], b[same])), shape=(n, n))
+    _, component = connected_components(graph, directed=False)
+    # each material carries the smallest original id of its segments
+    first = np.full(component.max() + 1, np.iinfo(np.int64).max)
+    np.minimum.at(first, component, ids)
+    return ids.astype(np.int64), first[component]
+
+
+def material_region(reference, label: int) -> np.ndarray:
+    """(H, W) bool: the material ``label`` of :func:`material_labels`, with the pixels of
+    its colour in the segments it touches.
+
+    The graph segmentation is not exact at a material's rim: a segment of the neighbour
+    can take in a lobe of the material, and the label would then cut the lobe off.  Of
+    the touching segments, the pixels whose colour (blurred over a pixel and a half) lies
+    within :data:`MATERIAL_RIM_COLOUR` of the material's mean colour are added.  Caller's labels
+    are taken as they are.
+    """
+    label = int(label)
+    with _LOCK:
+        cache = reference.__dict__.setdefault("_material_regions", OrderedDict())
+        hit = cache.get(label)
+        if hit is not None:
+            cache.move_to_end(label)
+            return hit.copy()
+    region = _material_region(reference, label)
+    with _LOCK:
+        cache[label] = region
+        while len(cache) > _CACHE_ENTRIES:
+            cache.popitem(last=False)
+    return region.copy()
+
+
+def _material_region(reference, label: int) -> np.ndarray:
+    labels = material_labels(reference)
+    inside = labels == label
+    if getattr(reference, "label_source", "user") != "graph-segmentation" or not inside.any():
+        return inside
+    step = max(1, int(np.ceil(max(labels.shape) / MATERIAL_SIDE)))
+    with _LOCK:
+        colour = reference.__dict__.get("_material_colour")
+    if colour is None:
+        small = np.ascontiguousarray(reference.lab[::step, ::step] * np.float32(10.0))
+        colour = cv2.GaussianBlur(small, (0, 0), 1.5)
+        with _LOCK:
+            reference.__dict__["_material_colour"] = colour
+    small_labels = labels[::step, ::step]
+    small_inside = small_labels == int(label)
+    if not small_inside.any():
+        return inside
+    ring = cv2.dilate(small_inside.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
+    neighbours = np.unique(small_labels[ring & ~small_inside])
+    if not len(neighbours):
+        return inside
+    weights = np.sqrt(np.array([0.12, 0.44, 0.44], np.float32) / np.float32(0.44))
+    mean = colour[small_inside].mean(axis=0)
+    near = np.linalg.norm((colour - mean) * weights, axis=2) < MATERIAL_RIM_COLOUR
+    add = near & np.isin(small_labels, neighbours)
+    if step > 1:
+        add = cv2.resize(add.astype(np.uint8), (labels.shape[1], labels.shape[0]),
+                         interpolation=cv2.INTER_NEAREST) > 0
+    return inside | (add[:labels.shape[0], :labels.shape[1]] & np.isin(labels, neighbours))
