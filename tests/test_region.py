@@ -192,7 +192,7 @@ def test_texture_features_are_cached_per_spacing_and_bounded():
 
 def test_built_in_labels_hold_a_textured_material_in_one_label():
     from core.texture import material_labels
-    from tests.texture_scenes import collage_cases, one_material_cases
+    from fixtures.texture_scenes import collage_cases, one_material_cases
     for case in (next(c for c in collage_cases() if c.name == "split gravel | brick"),
                  next(c for c in one_material_cases() if c.name.startswith("gravel (red)"))):
         ref = Reference.from_array((case.image * 255).astype(np.uint8))
