@@ -15,9 +15,10 @@ except ImportError:
 from importlib import import_module  # noqa: E402
 
 # imported by name, not reached through whatever ``core/__init__`` happens to import
-inference, limits, reference, region, session, stroke, worker = (
+carry_style, inference, limits, reference, region_edit, session, stroke, worker = (
     import_module(f"{core.__name__}.{name}") for name in
-    ("inference", "limits", "reference", "region", "session", "stroke", "worker"))
+    ("carry_style", "inference", "limits", "reference", "region_edit", "session", "stroke",
+     "worker"))
 
 _LAZY_MODULES = ("animation", "shotfiles")
 
@@ -30,6 +31,7 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
+Style = carry_style.Style
 Autocompleter = session.Autocompleter
 Suggestion = session.Suggestion
 Stroke = stroke.Stroke
@@ -39,7 +41,8 @@ MAX_REFERENCE_SIDE = limits.MAX_REFERENCE_SIDE
 FillParams = inference.FillParams
 orientation_field = inference.orientation_field
 Reference = reference.Reference
-scissors_region = region.scissors_region
+live_wire = region_edit.live_wire
+scissors_region = region_edit.scissors_region
 strokes_from_flat = stroke.strokes_from_flat
 CancelToken = worker.CancelToken
 Cancelled = worker.Cancelled
@@ -48,6 +51,6 @@ check_cancelled = worker.check_cancelled
 
 __all__ = ["animation", "shotfiles", "Autocompleter", "CancelToken", "Cancelled",
            "DaemonWorker", "FillParams", "MAX_REFERENCE_PIXELS",
-           "MAX_REFERENCE_SIDE", "MIN_SPACING", "Reference", "Stroke",
-           "Suggestion", "check_cancelled", "orientation_field", "scissors_region",
-           "strokes_from_flat"]
+           "MAX_REFERENCE_SIDE", "MIN_SPACING", "Reference", "Stroke", "Style",
+           "Suggestion", "check_cancelled", "live_wire", "orientation_field",
+           "scissors_region", "strokes_from_flat"]

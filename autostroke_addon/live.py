@@ -41,8 +41,8 @@ import numpy as np
 
 from . import gp_adapter as gpa
 from . import pending as saved_state
-from ._core import (CancelToken, Cancelled, DaemonWorker, FillParams, Reference, Suggestion,
-                    check_cancelled, orientation_field)
+from ._core import (CancelToken, Cancelled, DaemonWorker, FillParams, Reference, Style,
+                    Suggestion, check_cancelled, orientation_field)
 from .reference_map import (ReferenceMap, UnusableReference, fitted, frame_path, image_file,
                             read_fitted,
                             image_of, image_pixels, image_size, image_user_of,
@@ -906,9 +906,7 @@ class Controller:
             session = self._session(key, ref_key)
             if exact:
                 base = session.base(sid)
-                from ._core import animation     # only once something is accepted
-
-                session.last_style = animation.Style.from_suggestion(
+                session.last_style = Style.from_suggestion(
                     base, session.ac.history, key[1], seed=session.ac.seed)
                 session.ac.suggestion = base
                 session.ac.accept(indices.tolist())

@@ -12,6 +12,7 @@ import bpy
 import numpy as np
 
 from . import actions, live
+from ._core import live_wire
 from .live import ControllerError
 from .operators import REGION_MODES
 from .reference_map import fitted, image_of, image_pixels
@@ -82,8 +83,6 @@ class AUTOSTROKE_OT_scissors_tool(_ModalTool, bpy.types.Operator):
                                  description="What the loop does to the region")
 
     def invoke(self, context, event):
-        import cv2
-
         obj = context.active_object
         try:
             ref_obj = actions.reference_of(obj)
@@ -93,12 +92,9 @@ class AUTOSTROKE_OT_scissors_tool(_ModalTool, bpy.types.Operator):
         except ControllerError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        # the same live wire as core.region.scissors_path, kept for the mouse to follow
+        # the live wire the region will be cut along, kept for the mouse to follow
         rgb = fitted((np.clip(image[:, :, :3], 0, 1) * 255).astype(np.uint8))
-        self.wire = cv2.segmentation.IntelligentScissorsMB()
-        self.wire.setEdgeFeatureCannyParameters(32, 100)
-        self.wire.setGradientMagnitudeMaxLimit(200)
-        self.wire.applyImage(rgb[:, :, ::-1].copy())
+        self.wire = live_wire(rgb)
         self.shape = rgb.shape[:2]
         self.committed = []
         return super().invoke(context, event)

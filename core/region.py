@@ -1,4 +1,14 @@
-"""Regions: inferred from the exemplar, and edited by the artist."""
+"""Regions inferred from the exemplar: colour at the strokes' scale (GrabCut), split by
+texture where two materials of one hue meet, a label's region, the component under a
+stroke.  The artist's edits of a region are in :mod:`core.region_edit`.
+
+A little over the house's ~450 lines: the colour region and its texture split share the
+working copy and its helpers, and read as one step of inference.
+
+References
+----------
+The paper, "Our Approach" > "Inference" (the region from colour and labels).
+"""
 
 from __future__ import annotations
 
@@ -8,6 +18,7 @@ import cv2
 import numpy as np
 
 from .reference import Reference
+from .spatial import mask_box
 from .stroke import Stroke
 from .texture import (TEXTURE_CHANNELS, TextureFeatures, material_region,
                       texture_features, texture_features_of, work_scale)
@@ -19,11 +30,8 @@ __all__ = [
     "split_by_texture",
     "label_region",
     "nearest_component",
-    "scissors_path",
-    "scissors_region",
-    "combine_regions",
-    "expand_region",
-    "check_mask",
+    "covered_area",
+    "COVERED_FRACTION",
 ]
 
 GRABCUT_ITERATIONS = 3
@@ -144,9 +152,8 @@ def colour_region(reference: Reference, exemplar: Sequence[Stroke], *,
     the exemplar's probable foreground; beyond :data:`FAR_COLOUR` sure background; the
     rest probable background.  GrabCut then fits its colour models to that and cuts along
     image edges.  Comparing colours at the strokes' scale, not pixel by pixel, is what
-    keeps a textured material (dark gaps between bright stones) whole; seeding from the
-    strokes' pixels alone was tried first, and on photographs the region collapsed onto
-    the strokes.
+    keeps a textured material (dark gaps between bright stones) whole; seeded from the
+    strokes' pixels alone, a photograph's region would collapse onto the strokes.
 
     Then texture: when the colour region holds two clusters of texture statistics far
     apart (:data:`SPLIT_SEPARATION`), the region keeps the side of the discriminant that
@@ -463,99 +470,77 @@ def nearest_component(mask: np.ndarray, point) -> np.ndarray:
     return labels == labels[rows[nearest], cols[nearest]]
 
 
-def combine_regions(current: np.ndarray | None, new: np.ndarray, mode: str) -> np.ndarray:
-    """``new`` replaces (``"new"``), is added to (``"add"``) or cut from (``"subtract"``)
-    the current region."""
-    if mode == "new" or current is None:
-        if mode == "subtract":
-            raise ValueError("There is no region to subtract from; make a new region first.")
-        return new.copy()
-    if current.shape != new.shape:
-        raise ValueError(f"Region shapes differ: {current.shape} and {new.shape}.")
-    if mode == "add":
-        return current | new
-    if mode == "subtract":
-        return current & ~new
-    raise ValueError(f"Region mode must be 'new', 'add' or 'subtract', got {mode!r}.")
+COVERED_FRACTION = 1.0
+"""Pixels closer than this fraction of R to an existing stroke's polyline count as covered.
+
+R is the gap the artist keeps between neighbouring strokes, so a pixel within R of a stroke
+already has its stroke; with any less, the gaps between the rows of an existing hatch stay
+open and new strokes are seeded in between.
+"""
 
 
-def scissors_path(reference: Reference, anchors) -> np.ndarray:
-    """The closed live-wire path through ``anchors`` (OpenCV's IntelligentScissorsMB).
+COVERED_BORDER = 256
+"""How far past the image's border, in pixels, strokes are drawn when finding the covered
+area.  A stroke just off the image covers pixels inside it; one farther off than this
+counts only where a spacing over 256 px would reach, and the canvas stays within the image
+plus 256 px a side instead of growing with the spacing."""
 
-    Between consecutive anchors (and from the last back to the first) the path follows
-    the cheapest route along image edges.
+
+def covered_area(strokes: Sequence[Stroke], region: np.ndarray, radius) -> np.ndarray:
+    """Pixels of ``region`` within COVERED_FRACTION * R of any existing stroke's polyline.
 
     Parameters
     ----------
-    reference : Reference
-    anchors : (P, 2) float array, pixels (x, y); P >= 3; clamped into the image.
+    strokes : sequence of Stroke
+    region : (H, W) bool array
+    radius : float or (H, W) float array, pixels
 
     Returns
     -------
-    (M, 2) int array, pixels (x, y), the closed polygon.
+    (H, W) bool array, a subset of ``region``.
     """
-    anchors = np.asarray(anchors, dtype=np.float64)
-    if anchors.ndim != 2 or anchors.shape[1] != 2:
-        raise ValueError(f"Scissors points must have shape (P, 2), got {anchors.shape}.")
-    if len(anchors) < 3:
-        raise ValueError(f"A scissors region needs at least three points to close a loop; "
-                         f"got {len(anchors)}.")
-    if not np.all(np.isfinite(anchors)):
-        raise ValueError("Scissors points contain NaN or infinite coordinates.")
-    h, w = reference.shape
-    pts = np.column_stack([np.clip(np.round(anchors[:, 0] - 0.5), 0, w - 1),
-                           np.clip(np.round(anchors[:, 1] - 0.5), 0, h - 1)]).astype(int)
-    # work on the anchors' bounding box plus a margin: the cost map is built per anchor
-    margin = max(8, int(0.05 * max(h, w)))
-    x0, y0 = max(pts[:, 0].min() - margin, 0), max(pts[:, 1].min() - margin, 0)
-    x1, y1 = min(pts[:, 0].max() + margin + 1, w), min(pts[:, 1].max() + margin + 1, h)
-    crop = (reference.rgb[y0:y1, x0:x1, ::-1] * 255).astype(np.uint8)
-    tool = cv2.segmentation.IntelligentScissorsMB()
-    tool.setEdgeFeatureCannyParameters(32, 100)
-    tool.setGradientMagnitudeMaxLimit(200)
-    tool.applyImage(crop)
-    local = pts - [x0, y0]
-    path = []
-    for a, b in zip(local, np.roll(local, -1, axis=0)):
-        tool.buildMap((int(a[0]), int(a[1])))
-        # from the source (a) to the target (b), in drawing order
-        path.append(tool.getContour((int(b[0]), int(b[1]))).reshape(-1, 2))
-    poly = np.concatenate(path) + [x0, y0]
-    return poly.astype(np.int64)
-
-
-def scissors_region(reference: Reference, anchors) -> np.ndarray:
-    """(H, W) bool: the inside of the closed :func:`scissors_path` through ``anchors``."""
-    poly = scissors_path(reference, anchors)
-    mask = np.zeros(reference.shape, np.uint8)
-    cv2.fillPoly(mask, [poly.astype(np.int32).reshape(-1, 1, 2)], 1)
-    return mask.astype(bool)
-
-
-def expand_region(mask: np.ndarray, width: float) -> np.ndarray:
-    """``mask`` grown by ``width`` pixels in every direction (a disk dilation).
-
-    Raises ValueError for a negative width (use subtract to shrink a region).
-    """
-    mask = check_mask(mask, np.shape(mask))
-    width = float(width)
-    if not np.isfinite(width) or width < 0:
-        raise ValueError(f"The expansion width must be zero or more pixels, got {width}.")
-    if width == 0 or not mask.any():
-        return mask.copy()
-    # distance to the region, exact Euclidean, so the growth is round
-    dist = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    return dist <= width
-
-
-def check_mask(mask, shape) -> np.ndarray:
-    """A boolean (H, W) mask of the given shape, or a ValueError that says what is wrong."""
-    arr = np.asarray(mask)
-    if arr.shape != tuple(shape):
-        raise ValueError(f"The region mask must have the reference's shape {tuple(shape)}, "
-                         f"got {arr.shape}.")
-    if arr.dtype != bool:
-        if not np.issubdtype(arr.dtype, np.number):
-            raise ValueError(f"The region mask must be boolean, got {arr.dtype}.")
-        arr = arr != 0
-    return arr
+    covered = np.zeros(region.shape, bool)
+    if not strokes or not region.any():
+        return covered
+    rmap = np.broadcast_to(np.asarray(radius, dtype=np.float64), region.shape)
+    r_max = float(radius) if np.ndim(radius) == 0 else float(rmap[region].max())
+    margin = int(np.ceil(COVERED_FRACTION * r_max)) + 2
+    rs, cs = mask_box(region)
+    # no pixel farther than the margin from every stroke point is covered: work only on the
+    # part of the region's box near the strokes (a few strokes cover a sliver of it).  The
+    # ink may reach past the image's border: a stroke just off the image still covers the
+    # pixels within R of it
+    all_pts = np.concatenate([st.points for st in strokes])
+    far = np.clip(all_pts, -1e9, 1e9)                 # far-off strokes stay in int64 too
+    low = np.floor(far.min(axis=0)).astype(np.int64) - margin
+    high = np.ceil(far.max(axis=0)).astype(np.int64) + margin + 1
+    border = min(margin, COVERED_BORDER)
+    h, w = region.shape
+    y0 = max(rs.start - margin, int(low[1]), -border)
+    y1 = min(rs.stop + margin, int(high[1]), h + border)
+    x0 = max(cs.start - margin, int(low[0]), -border)
+    x1 = min(cs.stop + margin, int(high[0]), w + border)
+    # the region's pixels the ink can reach, in the image
+    rs = slice(max(rs.start, y0), min(rs.stop, y1))
+    cs = slice(max(cs.start, x0), min(cs.stop, x1))
+    if rs.stop <= rs.start or cs.stop <= cs.start:
+        return covered                     # every stroke is far from the region
+    ink = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    offset = np.array([x0, y0], dtype=np.float64)
+    # every stroke at once: one rounding, views per stroke, one polylines call
+    sizes = np.array([len(st.points) for st in strokes])
+    pts = all_pts - offset
+    pts = np.round(np.clip(pts, -1e6, 1e6)).astype(np.int32)      # far-off strokes stay in int32
+    inside = ((pts[:, 0] >= 0) & (pts[:, 0] < ink.shape[1])
+              & (pts[:, 1] >= 0) & (pts[:, 1] < ink.shape[0]))
+    ink[pts[inside, 1], pts[inside, 0]] = 1
+    lines = [piece.reshape(-1, 1, 2) for piece, k in
+             zip(np.split(pts, np.cumsum(sizes)[:-1]), sizes) if k > 1]
+    if lines:
+        cv2.polylines(ink, lines, False, 1, thickness=1)
+    if not ink.any():
+        return covered
+    dist = cv2.distanceTransform((1 - ink).astype(np.uint8), cv2.DIST_L2, 5)
+    dist = dist[rs.start - y0:rs.stop - y0, cs.start - x0:cs.stop - x0]
+    covered[rs, cs] = (dist < COVERED_FRACTION * rmap[rs, cs]) & region[rs, cs]
+    return covered

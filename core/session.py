@@ -26,8 +26,8 @@ from .limits import (MAX_ITERATIONS, MAX_STROKES, MIN_SPACING,
                      check_integer, check_reach, check_real, max_spacing)
 from .poisson import PACKING
 from .reference import Reference, sample_nearest
-from .region import (check_mask, colour_region, combine_regions, expand_region,
-                     label_region, nearest_component, scissors_region)
+from .region import colour_region, label_region, nearest_component
+from .region_edit import check_mask, combine_regions, expand_region, scissors_region
 from .spatial import mask_box
 from .stroke import Stroke, stroke_extents, transform_stroke
 from .synthesis import (NEIGHBOUR_REACH, POISSON_FACTOR, estimated_strokes,

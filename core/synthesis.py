@@ -34,17 +34,17 @@ import numpy as np
 
 from .reference import Reference
 from .stroke import Stroke, rebuild_strokes
-from .synthesis_steps import (BOX_FEATURES, COVERED_FRACTION, IMAGE_WEIGHT,
+from .synthesis_steps import (BOX_FEATURES, IMAGE_WEIGHT,
                               INITIAL_COPY_TOLERANCE, NEIGHBOUR_REACH, POISSON_FACTOR, Solver,
-                              correction_raster, covered_area, em_step,
+                              correction_raster, em_step,
                               estimated_strokes, exemplar_model, fixed_strokes, free_area,
                               initialise, sample_field, second_core)
 from .synthesis_inputs import checked_inputs
 from .worker import check_cancelled
 
 __all__ = ["synthesize", "synthesize_detailed", "SynthesisResult", "IMAGE_WEIGHT",
-           "StartingStrokes", "ExemplarContext", "estimated_strokes", "covered_area",
-           "POISSON_FACTOR", "NEIGHBOUR_REACH", "INITIAL_COPY_TOLERANCE", "COVERED_FRACTION"]
+           "StartingStrokes", "ExemplarContext", "estimated_strokes", "POISSON_FACTOR",
+           "NEIGHBOUR_REACH", "INITIAL_COPY_TOLERANCE"]
 
 
 @dataclass
@@ -183,8 +183,9 @@ def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndar
         Output strokes; their centroids lie in the region, outside the area existing
         strokes cover, from the initialisation through every iteration (an update that
         would move a stroke there leaves it where it was).  Covered is decided per pixel
-        (:func:`covered_area`), so a centroid keeps at least COVERED_FRACTION R minus about
-        2 px (the rasterising of strokes and centroids) from every existing polyline.
+        (:func:`core.region.covered_area`), so a centroid keeps at least
+        ``core.region.COVERED_FRACTION`` R minus about 2 px (the rasterising of strokes
+        and centroids) from every existing polyline.
         Points of a stroke may reach outside the region or the image: strokes are rebuilt
         whole, never clipped.  At most :data:`core.limits.MAX_STROKES` (estimated first).
 

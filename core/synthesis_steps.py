@@ -15,9 +15,8 @@ from __future__ import annotations
 import threading
 import time
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
-import cv2
 import numpy as np
 
 from .matching import best_matches, pack_exemplar
@@ -25,6 +24,7 @@ from .neighbourhood import nearest_in_quadrants, neighbour_offsets, quadrant_nei
 from .limits import MAX_STROKES, MAX_VORONOI_GRID_PIXELS, MIN_SPACING, max_spacing
 from .poisson import PACKING, expected_samples, poisson_disk
 from .reference import Reference, sample_nearest
+from .region import covered_area
 from .spatial import mask_box
 from .stroke import Stroke, stroke_summaries
 from .voronoi import VoronoiRaster
@@ -33,10 +33,10 @@ from .worker import DaemonWorker
 if TYPE_CHECKING:
     from .synthesis_inputs import Inputs
 
-__all__ = ["IMAGE_WEIGHT", "POISSON_FACTOR", "COVERED_FRACTION", "COVERED_BORDER",
+__all__ = ["IMAGE_WEIGHT", "POISSON_FACTOR",
            "INITIAL_COPY_TOLERANCE", "NEIGHBOUR_REACH", "VORONOI_STEPS_PER_SPACING",
            "BOX_FEATURES", "SPLIT_SEARCH_STROKES", "SPLIT_SEARCH_SHARE", "VORONOI_REGION_CELLS",
-           "estimated_strokes", "covered_area", "exemplar_model",
+           "estimated_strokes", "exemplar_model",
            "fixed_strokes", "free_area", "initialise", "correction_raster", "Solver", "em_step",
            "second_core", "sample_field"]
 
@@ -55,22 +55,6 @@ nearest-neighbour distance of about 1.16 d.  Sampling at R itself would leave th
 about 16% sparser than the exemplar; 0.86 R matches it within 3% on hatching and
 stippling (``tests/test_synthesis.py`` holds it to 7%).
 """
-
-
-COVERED_FRACTION = 1.0
-"""Pixels closer than this fraction of R to an existing stroke's polyline count as covered.
-
-R is the gap the artist keeps between neighbouring strokes, so a pixel within R of a stroke
-already has its stroke; with any less, the gaps between the rows of an existing hatch stay
-open and new strokes are seeded in between.
-"""
-
-
-COVERED_BORDER = 256
-"""How far past the image's border, in pixels, strokes are drawn when finding the covered
-area.  A stroke just off the image covers pixels inside it; one farther off than this
-counts only where a spacing over 256 px would reach, and the canvas stays within the image
-plus 256 px a side instead of growing with the spacing."""
 
 
 INITIAL_COPY_TOLERANCE = 0.25
@@ -212,66 +196,6 @@ def _predicted_positions(pos, frame, spacing, sites, nb, nb_valid, out_u, source
     predicted[has, 0] = sum_x[has] / count[has]
     predicted[has, 1] = sum_y[has] / count[has]
     return predicted
-
-
-def covered_area(strokes: Sequence[Stroke], region: np.ndarray, radius) -> np.ndarray:
-    """Pixels of ``region`` within COVERED_FRACTION * R of any existing stroke's polyline.
-
-    Parameters
-    ----------
-    strokes : sequence of Stroke
-    region : (H, W) bool array
-    radius : float or (H, W) float array, pixels
-
-    Returns
-    -------
-    (H, W) bool array, a subset of ``region``.
-    """
-    covered = np.zeros(region.shape, bool)
-    if not strokes or not region.any():
-        return covered
-    rmap = np.broadcast_to(np.asarray(radius, dtype=np.float64), region.shape)
-    r_max = float(radius) if np.ndim(radius) == 0 else float(rmap[region].max())
-    margin = int(np.ceil(COVERED_FRACTION * r_max)) + 2
-    rs, cs = mask_box(region)
-    # no pixel farther than the margin from every stroke point is covered: work only on the
-    # part of the region's box near the strokes (a few strokes cover a sliver of it).  The
-    # ink may reach past the image's border: a stroke just off the image still covers the
-    # pixels within R of it
-    all_pts = np.concatenate([st.points for st in strokes])
-    far = np.clip(all_pts, -1e9, 1e9)                 # far-off strokes stay in int64 too
-    low = np.floor(far.min(axis=0)).astype(np.int64) - margin
-    high = np.ceil(far.max(axis=0)).astype(np.int64) + margin + 1
-    border = min(margin, COVERED_BORDER)
-    h, w = region.shape
-    y0 = max(rs.start - margin, int(low[1]), -border)
-    y1 = min(rs.stop + margin, int(high[1]), h + border)
-    x0 = max(cs.start - margin, int(low[0]), -border)
-    x1 = min(cs.stop + margin, int(high[0]), w + border)
-    # the region's pixels the ink can reach, in the image
-    rs = slice(max(rs.start, y0), min(rs.stop, y1))
-    cs = slice(max(cs.start, x0), min(cs.stop, x1))
-    if rs.stop <= rs.start or cs.stop <= cs.start:
-        return covered                     # every stroke is far from the region
-    ink = np.zeros((y1 - y0, x1 - x0), np.uint8)
-    offset = np.array([x0, y0], dtype=np.float64)
-    # every stroke at once: one rounding, views per stroke, one polylines call
-    sizes = np.array([len(st.points) for st in strokes])
-    pts = all_pts - offset
-    pts = np.round(np.clip(pts, -1e6, 1e6)).astype(np.int32)      # far-off strokes stay in int32
-    inside = ((pts[:, 0] >= 0) & (pts[:, 0] < ink.shape[1])
-              & (pts[:, 1] >= 0) & (pts[:, 1] < ink.shape[0]))
-    ink[pts[inside, 1], pts[inside, 0]] = 1
-    lines = [piece.reshape(-1, 1, 2) for piece, k in
-             zip(np.split(pts, np.cumsum(sizes)[:-1]), sizes) if k > 1]
-    if lines:
-        cv2.polylines(ink, lines, False, 1, thickness=1)
-    if not ink.any():
-        return covered
-    dist = cv2.distanceTransform((1 - ink).astype(np.uint8), cv2.DIST_L2, 5)
-    dist = dist[rs.start - y0:rs.stop - y0, cs.start - x0:cs.stop - x0]
-    covered[rs, cs] = (dist < COVERED_FRACTION * rmap[rs, cs]) & region[rs, cs]
-    return covered
 
 
 @dataclass(frozen=True)

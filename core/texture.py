@@ -37,8 +37,8 @@ WORK_PX_PER_SPACING = 4.0
 the region is then resolved at the strokes' own scale on any size of reference."""
 
 MAX_WORK_PIXELS = 224 * 224
-"""Pixel budget of the working copy (GrabCut's cost grows with it: 12 ms at 128 px, 25-55 ms
-at 192 px, 95-200 ms at 384 px on a 2-core VM)."""
+"""Pixel budget of the working copy: GrabCut's cost grows with it, and this keeps the
+region step inside the stroke-to-suggestion budget (README, "Regions")."""
 
 MIN_WORK_SIDE = 128
 """The working copy is never reduced below this long side (unless the reference is smaller)."""
@@ -193,8 +193,7 @@ def _compute(rgb: np.ndarray, spacing: float) -> TextureFeatures:
     shape = rgb.shape[:2]
     scale = work_scale(shape, spacing)
     detail_scale = min(1.0, DETAIL_FACTOR * scale)
-    # resize the float image first, then convert: converting a big image to 8 bits and
-    # only then shrinking it costs six times as much
+    # resize the float image first, then convert: only the small copy is converted
     work_rgb = _resized(rgb, scale, shape)
     h, w = work_rgb.shape[:2]
     bgr = (np.clip(work_rgb[:, :, ::-1], 0, 1) * 255 + 0.5).astype(np.uint8)

@@ -7,7 +7,7 @@ from scipy.spatial import cKDTree
 
 from core.inference import radius_map
 from core.reference import sample_nearest
-from core.synthesis import COVERED_FRACTION
+from core.region import COVERED_FRACTION
 
 COVER_TOLERANCE_PX = 2.5
 """A suggested centroid keeps at least COVERED_FRACTION R - (this + COVER_TOLERANCE_REL R)

@@ -5,8 +5,9 @@ import numpy as np
 import pytest
 
 from core import Reference
-from core.region import (check_mask, colour_region, combine_regions, expand_region,
-                         label_region, nearest_component, scissors_path, scissors_region)
+from core.region import colour_region, label_region, nearest_component
+from core.region_edit import (check_mask, combine_regions, expand_region, scissors_path,
+                              scissors_region)
 from fixtures.scenes import disk, hatch_row, regions_scene
 
 

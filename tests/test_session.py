@@ -8,7 +8,8 @@ import pytest
 from core import Autocompleter, FillParams, Reference, Stroke
 from core.inference import axial_difference
 from core.reference import sample_nearest
-from core.region import FAR_COLOUR, colour_distance, scissors_region
+from core.region import FAR_COLOUR, colour_distance
+from core.region_edit import scissors_region
 from core.session import srgb_to_linear
 from fixtures.scenes import (disk, hatch_row, line_stroke, ramp_scene, regions_scene,
                           sphere_scene)

@@ -213,7 +213,7 @@ def test_an_exemplar_of_one_stroke_still_fills():
 
 
 def test_the_covered_area_is_the_region_near_existing_strokes():
-    from core.synthesis import COVERED_FRACTION, covered_area
+    from core.region import COVERED_FRACTION, covered_area
     h, w, spacing = 90, 120, 6.0
     region = disk((h, w), (60, 45), 40)
     strokes = [line_stroke((50, 40), 0.7, 20), line_stroke((70, 50), -0.3, 20),
