@@ -171,13 +171,13 @@ def case_synthesis(n_target: int, repeats: int) -> dict:
     """A hatch copied into a disk sized for ``n_target`` strokes, spacing 8 px."""
     import numpy as np
     import core.poisson
-    import core.synthesis
+    import core.synthesis_steps
     from core import synthesize_detailed
     from fixtures.scenes import hatch_disk_scene, nearest_spacing
 
-    lifted = n_target > core.synthesis.MAX_STROKES
+    lifted = n_target > core.synthesis_steps.MAX_STROKES
     if lifted:
-        core.synthesis.MAX_STROKES = core.poisson.MAX_STROKES = 2 * n_target
+        core.synthesis_steps.MAX_STROKES = core.poisson.MAX_STROKES = 2 * n_target
     spacing = 8.0
     ref, region, exemplar = hatch_disk_scene(n_target, spacing)
     kwargs = dict(radius=spacing, existing=exemplar, iterations=15)

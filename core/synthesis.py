@@ -67,10 +67,7 @@ class SynthesisResult:
         in units of R**2) and ``w``.
     timings : dict of str to float, seconds
         ``placement`` (Poisson sampling plus the initial copy), ``neighbourhoods``,
-        ``matching``, ``correction``, ``update``, ``rebuild`` and ``total``.  When the
-        search is shared between two threads (:data:`SPLIT_SEARCH_STROKES`),
-        ``neighbourhoods`` and ``matching`` are the calling thread's share, and the wait for
-        the other share counts in ``matching``.
+        ``matching``, ``correction``, ``update``, ``rebuild`` and ``total``.
     free_region : (H, W) bool array or None
         The region without the area existing strokes cover (where strokes were placed).
     """

@@ -35,7 +35,7 @@ if TYPE_CHECKING:
 
 __all__ = ["IMAGE_WEIGHT", "POISSON_FACTOR",
            "INITIAL_COPY_TOLERANCE", "NEIGHBOUR_REACH", "VORONOI_STEPS_PER_SPACING",
-           "BOX_FEATURES", "SPLIT_SEARCH_STROKES", "SPLIT_SEARCH_SHARE", "VORONOI_REGION_CELLS",
+           "BOX_FEATURES", "VORONOI_REGION_CELLS",
            "estimated_strokes", "exemplar_model",
            "fixed_strokes", "free_area", "initialise", "correction_raster", "Solver", "em_step",
            "second_core", "sample_field"]
@@ -79,16 +79,6 @@ BOX_FEATURES = 200
 """From this many strokes on, a fill at one spacing reads its image features from a
 box-filtered Lab map of the whole reference, made once per spacing, rather than from four
 corners of the integral image per stroke."""
-
-
-SPLIT_SEARCH_STROKES = 15_000
-"""From this many outputs on, the search of each EM iteration is split between two threads
-(both cores): below it, handing half of it over costs more than it saves."""
-
-
-SPLIT_SEARCH_SHARE = 0.5
-"""Fraction of the outputs the calling thread searches; the second core takes the rest
-after labelling the correction term's cells."""
 
 
 VORONOI_REGION_CELLS = 3e6
@@ -414,23 +404,8 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
     extra = None if img is None else solver.mu * img
     timings["matching"] += time.perf_counter() - t1
     # E-step: every output's neighbourhood, and the exemplar stroke matching it best
-    shares = _search_shares(pos) if n >= SPLIT_SEARCH_STROKES else None
-    if shares is None:
-        nb, nb_valid, out_u, source, chosen_cost, slots = _search(
-            ex, sites, site_v, pos_v, pos_o, pos_r, reach, extra, None, timings)
-    else:
-        # the outputs right of a vertical line are searched on the second core, once it
-        # has labelled the correction term's cells, while this thread searches the rest
-        aside = {"neighbourhoods": 0.0, "matching": 0.0}
-        other = second_core().submit(_search, ex, sites, site_v, pos_v, pos_o, pos_r,
-                                      reach, extra, shares[1], aside)
-        here = _search(ex, sites, site_v, pos_v, pos_o, pos_r, reach, extra, shares[0],
-                       timings)
-        t_wait = time.perf_counter()
-        parts = [here, other.result()]
-        timings["matching"] += time.perf_counter() - t_wait
-        nb, nb_valid, out_u, source, chosen_cost, slots = (
-            _gathered([part[i] for part in parts], shares, n) for i in range(6))
+    nb, nb_valid, out_u, source, chosen_cost, slots = _search(
+        ex, sites, site_v, pos_v, pos_o, pos_r, reach, extra, timings)
     t2 = time.perf_counter()
 
     # M-step: neighbour predictions with the newly matched exemplar strokes
@@ -472,69 +447,31 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
 
 
 def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, extra,
-            rows: np.ndarray, timings: dict) -> tuple:
-    """Neighbourhoods of the outputs ``rows`` and their best exemplar matches (E-step).
-
-    Each output's answer depends only on the sites near it, so any share of the outputs
-    gives the same rows as all of them at once.
+            timings: dict) -> tuple:
+    """Neighbourhoods of the outputs and their best exemplar matches (E-step).
 
     Parameters
     ----------
     sites, site_v : (S, 2) float arrays, pixels: the outputs, then the fixed strokes
     pos_v, pos_r, reach : (N, ...) arrays of every output; pos_o : float or (N,) radians
     extra : (N, K) float array or None, the weighted image term
-    rows : (M,) int array or None, the outputs searched here (None: all, M = N)
     timings : dict, ``neighbourhoods`` and ``matching`` seconds, added to
 
     Returns
     -------
-    nb : (M, 4) int array, site index; nb_valid : (M, 4) bool array
-    out_u : (M, 4, 4) float array; source : (M,) int array; cost : (M,) float array
-    slots : (M, 4) int array
+    nb : (N, 4) int array, site index; nb_valid : (N, 4) bool array
+    out_u : (N, 4, 4) float array; source : (N,) int array; cost : (N,) float array
+    slots : (N, 4) int array
     """
     t0 = time.perf_counter()
     n = len(pos_r)
-    if rows is None:
-        centres, share_o, share_r, share_v, share_x = sites[:n], pos_o, pos_r, pos_v, extra
-        nb, nb_valid = nearest_in_quadrants(sites, n, pos_o, reach)
-    else:
-        centres, share_r, share_v = sites[rows], pos_r[rows], pos_v[rows]
-        share_o = pos_o if np.ndim(pos_o) == 0 else pos_o[rows]
-        share_x = None if extra is None else extra[rows]
-        # these outputs first, then every other site within reach of their box
-        mine = np.zeros(len(sites), bool)
-        mine[rows] = True
-        share_reach = reach[rows]
-        lo = centres.min(axis=0) - share_reach.max()
-        hi = centres.max(axis=0) + share_reach.max()
-        near = ~mine & np.all((sites >= lo) & (sites <= hi), axis=1)
-        order = np.concatenate([rows, np.flatnonzero(near)])
-        local, nb_valid = nearest_in_quadrants(sites[order], len(rows), share_o, share_reach)
-        nb = np.where(nb_valid, order[local], 0)
-    out_u = neighbour_offsets(centres, share_v, share_o, share_r, sites, site_v, nb, nb_valid)
+    nb, nb_valid = nearest_in_quadrants(sites, n, pos_o, reach)
+    out_u = neighbour_offsets(sites[:n], pos_v, pos_o, pos_r, sites, site_v, nb, nb_valid)
     t1 = time.perf_counter()
     timings["neighbourhoods"] += t1 - t0
-    source, cost, slots = best_matches(out_u, nb_valid, ex.offsets, ex.valid, share_x)
+    source, cost, slots = best_matches(out_u, nb_valid, ex.offsets, ex.valid, extra)
     timings["matching"] += time.perf_counter() - t1
     return nb, nb_valid, out_u, source, cost, slots
-
-
-def _search_shares(pos: np.ndarray) -> list[np.ndarray] | None:
-    """Outputs left of the :data:`SPLIT_SEARCH_SHARE` quantile of x, and the others; None
-    when one side would be empty (every output at one x)."""
-    k = int(len(pos) * SPLIT_SEARCH_SHARE)
-    right = pos[:, 0] >= np.partition(pos[:, 0], k)[k]
-    if right.all() or not right.any():
-        return None
-    return [np.flatnonzero(~right), np.flatnonzero(right)]
-
-
-def _gathered(parts: list[np.ndarray], shares: list[np.ndarray], n: int) -> np.ndarray:
-    """One (N, ...) array from the arrays of disjoint shares of the rows."""
-    out = np.empty((n,) + parts[0].shape[1:], parts[0].dtype)
-    for part, rows in zip(parts, shares):
-        out[rows] = part
-    return out
 
 
 _SECOND_CORE: DaemonWorker | None = None
