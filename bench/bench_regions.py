@@ -26,7 +26,6 @@ accepted, or the last one offered.  Writes ``bench/results/regions.json``.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 import traceback
@@ -39,7 +38,7 @@ from scipy.spatial import cKDTree
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bench.machine import describe_machine  # noqa: E402
+from bench.machine import write_results  # noqa: E402
 from core import Autocompleter, Reference  # noqa: E402
 from fixtures.texture_scenes import all_cases, artist_spacing_at, hatch_strokes  # noqa: E402
 
@@ -235,15 +234,12 @@ def main(argv=None) -> None:
     summary = summarise(results)
     for k, v in summary.items():
         print(f"{k}: {v:.3f}" if isinstance(v, float) else f"{k}: {v}")
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"machine": describe_machine(), "summary": summary,
-                               "settings": {"max_manual": MAX_MANUAL,
-                                            "inside_share": INSIDE_SHARE,
-                                            "hole_tolerance": HOLE_TOLERANCE,
-                                            "spacing_range": SPACING_RANGE},
-                               "cases": results}, indent=2) + "\n")
-    print(f"written {out}")
+    write_results("regions", {"summary": summary,
+                              "settings": {"max_manual": MAX_MANUAL,
+                                           "inside_share": INSIDE_SHARE,
+                                           "hole_tolerance": HOLE_TOLERANCE,
+                                           "spacing_range": SPACING_RANGE},
+                              "cases": results}, Path(args.out))
 
 
 if __name__ == "__main__":

@@ -69,6 +69,21 @@ class FillParams:
     gradient_coeff : float, pixels per (L* unit per pixel)
     follow_flow : bool
         Orient strokes along the image's edge tangent field instead of one global frame.
+
+    References
+    ----------
+    The paper, "User Interface" > "Interactive Editing" (density editing: spacing,
+    lightness and gradient coefficients) and "Our Approach" > "Inference" (their fit).
+
+    Examples
+    --------
+    >>> params = FillParams(6.0)
+    >>> params.uniform, params.with_changes(lightness_coeff=0.05).uniform
+    (True, False)
+    >>> FillParams(0.01)
+    Traceback (most recent call last):
+    ...
+    ValueError: The spacing must be at least 1 px (core.limits.MIN_SPACING), got 0.01.
     """
 
     spacing: float
@@ -89,6 +104,8 @@ class FillParams:
                              f"(core.limits.MIN_SPACING), got {self.spacing:g}.")
 
     def with_changes(self, **changes) -> "FillParams":
+        """A copy with some of ``spacing``, ``lightness_coeff``, ``gradient_coeff``,
+        ``follow_flow`` changed (checked as a new one is)."""
         unknown = set(changes) - {"spacing", "lightness_coeff", "gradient_coeff",
                                   "follow_flow"}
         if unknown:
@@ -98,6 +115,7 @@ class FillParams:
 
     @property
     def uniform(self) -> bool:
+        """True when both coefficients are zero: one spacing everywhere."""
         return self.lightness_coeff == 0 and self.gradient_coeff == 0
 
 
