@@ -267,18 +267,25 @@ def texture_features(reference, spacing: float) -> TextureFeatures:
     TextureFeatures
     """
     bucket = spacing_bucket(spacing)
+    return _cached(reference, "_texture_cache", bucket,
+                   lambda: _compute(reference.rgb, bucket))
+
+
+def _cached(reference, name: str, key, compute):
+    """``compute()`` kept in the reference's least-recently-used cache ``name`` under
+    ``key`` (at most :data:`_CACHE_ENTRIES` entries); computed outside the lock."""
     with _LOCK:
-        cache = reference.__dict__.setdefault("_texture_cache", OrderedDict())
-        hit = cache.get(bucket)
+        cache = reference.__dict__.setdefault(name, OrderedDict())
+        hit = cache.get(key)
         if hit is not None:
-            cache.move_to_end(bucket)
+            cache.move_to_end(key)
             return hit
-    feats = _compute(reference.rgb, bucket)
+    value = compute()
     with _LOCK:
-        cache[bucket] = feats
+        cache[key] = value
         while len(cache) > _CACHE_ENTRIES:
             cache.popitem(last=False)
-    return feats
+    return value
 
 
 MATERIAL_COLOUR = 14.0
@@ -396,18 +403,8 @@ def material_region(reference, label: int) -> np.ndarray:
     are taken as they are.
     """
     label = int(label)
-    with _LOCK:
-        cache = reference.__dict__.setdefault("_material_regions", OrderedDict())
-        hit = cache.get(label)
-        if hit is not None:
-            cache.move_to_end(label)
-            return hit.copy()
-    region = _material_region(reference, label)
-    with _LOCK:
-        cache[label] = region
-        while len(cache) > _CACHE_ENTRIES:
-            cache.popitem(last=False)
-    return region.copy()
+    return _cached(reference, "_material_regions", label,
+                   lambda: _material_region(reference, label)).copy()
 
 
 def _material_region(reference, label: int) -> np.ndarray:
