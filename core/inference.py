@@ -1,4 +1,9 @@
-"""Contextual constraints from the exemplar and the reference: orientation and density."""
+"""Contextual constraints from the exemplar and the reference: orientation and density.
+
+A little over the house's ~450 lines: the orientation brush's field edit
+(:func:`bend_field`) sits with the orientation field it edits and the axial-angle helpers
+both use.
+"""
 
 from __future__ import annotations
 

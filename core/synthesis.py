@@ -39,7 +39,7 @@ from .synthesis_steps import (BOX_FEATURES, IMAGE_WEIGHT,
                               correction_raster, em_step,
                               estimated_strokes, exemplar_model, fixed_strokes, free_area,
                               initialise, sample_field, second_core)
-from .synthesis_inputs import checked_inputs
+from .synthesis_inputs import ExemplarContext, StartingStrokes, checked_inputs
 from .worker import check_cancelled
 
 __all__ = ["synthesize", "synthesize_detailed", "SynthesisResult", "IMAGE_WEIGHT",
@@ -79,53 +79,6 @@ class SynthesisResult:
     energy: list[dict] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
     free_region: np.ndarray | None = None
-
-
-@dataclass(frozen=True)
-class StartingStrokes:
-    """Strokes a synthesis starts from instead of sampling them (a fill carried from the
-    previous frame of a shot, :mod:`core.animation`).
-
-    They count as darts already thrown: new strokes are sampled only where none is within
-    the Poisson distance (or not at all, with ``seed_new=False``).  They take part in every EM iteration like the others, but each
-    update is pulled back towards the starting centroid, and they keep the exemplar stroke
-    they copy when rebuilt, so a carried stroke keeps its shape.
-
-    Attributes
-    ----------
-    centroids : (N, 2) float array, pixels
-    sources : (N,) int array, index into the exemplar of the stroke each copies
-    anchor : float
-        Weight of the starting centroid against the EM's own update: each update becomes
-        ``(update + anchor * start) / (1 + anchor)``.  0 lets them move freely.
-    seed_new : bool
-        Sample new strokes where the region has room (False: the outputs are exactly the
-        starting strokes, moved).
-    """
-
-    centroids: np.ndarray
-    sources: np.ndarray
-    anchor: float = 1.0
-    seed_new: bool = True
-
-
-@dataclass(frozen=True)
-class ExemplarContext:
-    """The frame the exemplar was drawn on, when synthesis runs on another frame.
-
-    The exemplar's image features, orientation frames and spacing are read here instead of
-    on the reference being filled.
-
-    Attributes
-    ----------
-    reference : Reference
-    orientation : None, float or (H, W) float array, radians (as ``orientation``)
-    radius : float or (H, W) float array, pixels (as ``radius``)
-    """
-
-    reference: Reference
-    orientation: object
-    radius: object
 
 
 def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndarray, *,

@@ -1,11 +1,11 @@
-"""The checks of a synthesis request: the strokes, the fields (spacing and orientation,
-scalar or per pixel), starting strokes and an exemplar's own context, turned into one
-checked request (:class:`Inputs`) or a ValueError with a sentence that says what to do."""
+"""A synthesis request's optional parts (:class:`StartingStrokes`, :class:`ExemplarContext`)
+and its checks: the strokes, the fields (spacing and orientation, scalar or per pixel),
+starting strokes and an exemplar's own context, turned into one checked request
+(:class:`Inputs`) or a ValueError with a sentence that says what to do."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -14,10 +14,54 @@ from .limits import (MAX_EXEMPLAR_STROKES, MAX_ITERATIONS, MIN_SPACING, check_in
 from .reference import Reference
 from .stroke import Stroke, stroke_extents
 
-if TYPE_CHECKING:
-    from .synthesis import StartingStrokes
+__all__ = ["ExemplarContext", "Inputs", "StartingStrokes", "checked_inputs"]
 
-__all__ = ["Inputs", "checked_inputs"]
+
+@dataclass(frozen=True)
+class StartingStrokes:
+    """Strokes a synthesis starts from instead of sampling them (a fill carried from the
+    previous frame of a shot, :mod:`core.animation`).
+
+    They count as darts already thrown: new strokes are sampled only where none is within
+    the Poisson distance (or not at all, with ``seed_new=False``).  They take part in every EM iteration like the others, but each
+    update is pulled back towards the starting centroid, and they keep the exemplar stroke
+    they copy when rebuilt, so a carried stroke keeps its shape.
+
+    Attributes
+    ----------
+    centroids : (N, 2) float array, pixels
+    sources : (N,) int array, index into the exemplar of the stroke each copies
+    anchor : float
+        Weight of the starting centroid against the EM's own update: each update becomes
+        ``(update + anchor * start) / (1 + anchor)``.  0 lets them move freely.
+    seed_new : bool
+        Sample new strokes where the region has room (False: the outputs are exactly the
+        starting strokes, moved).
+    """
+
+    centroids: np.ndarray
+    sources: np.ndarray
+    anchor: float = 1.0
+    seed_new: bool = True
+
+
+@dataclass(frozen=True)
+class ExemplarContext:
+    """The frame the exemplar was drawn on, when synthesis runs on another frame.
+
+    The exemplar's image features, orientation frames and spacing are read here instead of
+    on the reference being filled.
+
+    Attributes
+    ----------
+    reference : Reference
+    orientation : None, float or (H, W) float array, radians (as ``orientation``)
+    radius : float or (H, W) float array, pixels (as ``radius``)
+    """
+
+    reference: Reference
+    orientation: object
+    radius: object
 
 
 def _check_start(start: StartingStrokes, n_exemplar: int) -> tuple[np.ndarray, np.ndarray,
