@@ -175,6 +175,11 @@ def run_case(case) -> dict:
     return out
 
 
+def _stat(reduce, values) -> float | None:
+    """``reduce`` of ``values`` as a float; None when a --only run has none of them."""
+    return float(reduce(values)) if len(values) else None
+
+
 def summarise(cases: list[dict]) -> dict:
     shapes = [(c, s) for c in cases if "shapes" in c for s in c["shapes"]]
     material = [s for c, s in shapes if s["kind"] == "material"]
@@ -186,13 +191,13 @@ def summarise(cases: list[dict]) -> dict:
         "cases": len(cases),
         "backgrounds": len({c.get("background") for c in cases}),
         "exceptions": sum(1 for c in cases if "error" in c),
-        "material_iou_mean": float(np.mean([s["region_iou"] for s in material])),
-        "material_iou_min": float(np.min([s["region_iou"] for s in material])),
-        "object_precision_min": float(np.min([s["region_precision"] for s in objects])),
-        "object_precision_mean": float(np.mean([s["region_precision"] for s in objects])),
+        "material_iou_mean": _stat(np.mean, [s["region_iou"] for s in material]),
+        "material_iou_min": _stat(np.min, [s["region_iou"] for s in material]),
+        "object_precision_min": _stat(np.min, [s["region_precision"] for s in objects]),
+        "object_precision_mean": _stat(np.mean, [s["region_precision"] for s in objects]),
         "hole_ratio_max": float(np.max(finite)) if finite else float("inf"),
         "shapes_without_suggestion": sum(1 for _, s in shapes if s["suggested"] == 0),
-        "collage_auto_share_min": float(np.min([c.get("auto_share", 0.0) for c in collages])),
+        "collage_auto_share_min": _stat(np.min, [c.get("auto_share", 0.0) for c in collages]),
         "auto_share_mean": float(np.mean(shares)),
         "auto_share_all_strokes": float(
             sum(s["autocompleted"] for _, s in shapes)
