@@ -153,17 +153,25 @@ def tangent_field(rgb: np.ndarray, sigma_t: float | None = None,
 def _eigen_into(e: np.ndarray, f: np.ndarray, g: np.ndarray, angle: np.ndarray,
                 coherence: np.ndarray) -> None:
     """Tangent angle and coherence of the (h, w) tensor entries E, F, G, written in place."""
-    diff = e - g
-    # major eigenvector (across edges) at 0.5 atan2(2F, E - G); the tangent is 90 deg off
-    np.arctan2(2 * f, diff, out=angle)
+    # the major eigenvector (across edges) lies at 0.5 atan2(2F, E - G); the tangent, 90
+    # degrees off, at 0.5 atan2(-2F, G - E), which is already in (-pi/2, pi/2].  Two
+    # scratch arrays and in-place passes: the strips are large and fresh memory is slow.
+    across = np.subtract(g, e)
+    twice_f = np.multiply(f, np.float32(-2))
+    np.arctan2(twice_f, across, out=angle)
     angle *= np.float32(0.5)
-    angle += np.float32(np.pi / 2)
-    angle[angle > np.pi / 2] -= np.float32(np.pi)
-    total = e + g
-    root = np.sqrt(diff * diff + 4 * f * f)
-    np.divide(root, np.maximum(total, np.float32(1e-12)), out=coherence)
-    np.square(coherence, out=coherence)
-    coherence[total <= 1e-12] = 0.0
+    # coherence ((l1 - l2) / (l1 + l2))^2 = ((E - G)^2 + 4 F^2) / (E + G)^2
+    np.multiply(across, across, out=coherence)
+    np.multiply(twice_f, twice_f, out=twice_f)
+    coherence += twice_f
+    total = np.add(e, g, out=across)
+    flat = total <= 1e-12
+    np.maximum(total, np.float32(1e-12), out=total)
+    np.multiply(total, total, out=total)
+    np.divide(coherence, total, out=coherence)
+    if flat.any():
+        coherence[flat] = 0.0
+        angle[flat] = np.float32(np.pi / 2)
 
 
 def graph_segmentation(rgb: np.ndarray, *, max_side: int = 384, k: float = 400.0,
