@@ -239,7 +239,14 @@ def case_cold_start() -> dict:
 
     ``run_case`` runs it with Python's bytecode cache, as an installed add-on has it from
     its second start on (``cold_start``), and without (``cold_start_no_bytecode``: this
-    VM sets PYTHONDONTWRITEBYTECODE, so every process compiled core's source)."""
+    VM sets PYTHONDONTWRITEBYTECODE, so every process compiled core's source).  The row is
+    ``import_to_first_suggestion_s``, from ``import numpy`` to the suggestion the third
+    stroke returns, whatever core runs on its threads meanwhile (scipy's import, OpenCV's
+    Lab tables); ``process_start_to_first_suggestion_s`` adds the interpreter's start and
+    this script's own imports (from ``run_case`` spawning the process).  The second stroke
+    already returns a suggestion (``import_to_second_stroke_suggestion_s``); the third
+    infers and fills again with three strokes.  ``cpu_s`` is the process's CPU time, all
+    threads."""
     t0 = time.perf_counter()
     import numpy as np
     from core import Autocompleter, Reference
@@ -249,13 +256,20 @@ def case_cold_start() -> dict:
     img[44:556, 44:556] = (70, 110, 170)
     t_strokes = time.perf_counter()
     ac = Autocompleter(Reference.from_array(img))
-    sug = None
+    sug, returned = None, []
     for s in hatch_row((120, 90), np.pi / 4, 3, 14.0, 22.4):
         sug = ac.add_stroke(s)
+        returned.append(time.perf_counter() - t0)
     t_end = time.perf_counter()
+    spawned = os.environ.get(SPAWNED)
     return {"import_core_s": t_import, "import_to_first_suggestion_s": t_end - t0,
+            "process_start_to_first_suggestion_s":
+                None if spawned is None else time.time() - float(spawned),
+            "import_to_second_stroke_suggestion_s": returned[1],
             "reference_and_3_strokes_s": t_end - t_strokes,
+            "cpu_s": time.process_time(),
             "strokes": 0 if sug is None else len(sug.strokes),
+            "region_pixels": 0 if sug is None else int(np.count_nonzero(sug.region)),
             "bytecode_cache": not sys.dont_write_bytecode}
 
 
@@ -279,8 +293,13 @@ PYCACHE = Path(tempfile.gettempdir()) / "autostroke_bench_pycache"
 run first)."""
 
 
+SPAWNED = "AUTOSTROKE_BENCH_SPAWNED"
+"""The environment variable a case's process finds its spawning time in (``time.time()``)."""
+
+
 def _environment(name: str) -> dict:
     env = dict(os.environ)
+    env[SPAWNED] = repr(time.time())
     if name == "cold_start":
         env.pop("PYTHONDONTWRITEBYTECODE", None)
         env["PYTHONPYCACHEPREFIX"] = str(PYCACHE)

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
+
+from .lazy_scipy import cKDTree
 
 __all__ = ["REACH_GROUP_FACTOR", "fast_tree", "grouped_pairs", "mask_box",
            "pairs_within_reach"]

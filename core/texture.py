@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
+
+from .lazy_scipy import connected_components, coo_matrix
 
 __all__ = [
     "TextureFeatures",
