@@ -75,3 +75,78 @@ if pid == 0:
 print(os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]))
 """, 0.5)
     assert out == ["0"]
+
+
+def _square_reference():
+    import numpy as np
+    from core import Reference
+    img = np.full((200, 200, 3), 0.8, np.float32)
+    img[30:170, 30:170] = (0.3, 0.45, 0.65)
+    return Reference(img)          # not from_array: a fresh object, nothing computed
+
+
+def _hatch(count: int):
+    import numpy as np
+    from fixtures.scenes import hatch_row
+    return hatch_row((60, 50), np.pi / 4, count, 8.0, 12.0)
+
+
+def test_a_session_prefetches_what_its_first_suggestion_needs():
+    import numpy as np
+    from core import analysis
+    from core.prefetch import PREFETCHED, prefetch_features
+    ref = _square_reference()
+    thread = prefetch_features(ref)
+    assert thread is not None
+    thread.join()
+    assert all(name in ref.__dict__ for name in PREFETCHED)
+    np.testing.assert_array_equal(ref.labels, analysis.graph_segmentation(ref.rgb))
+    assert prefetch_features(ref) is None            # nothing left to compute
+
+
+def test_a_big_reference_is_left_to_its_caller(monkeypatch):
+    import core.prefetch as prefetch
+    monkeypatch.setattr(prefetch, "PREFETCH_PIXELS", 199 * 200)
+    ref = _square_reference()
+    assert prefetch.prefetch_features(ref) is None
+    assert not any(name in ref.__dict__ for name in prefetch.PREFETCHED)
+
+
+def test_the_suggestion_is_the_same_with_and_without_the_prefetch(monkeypatch):
+    import numpy as np
+    import core.session as session
+    from core import Autocompleter
+    strokes = _hatch(3)
+    with_prefetch = Autocompleter(_square_reference())
+    first = [with_prefetch.add_stroke(s) for s in strokes][-1]
+    monkeypatch.setattr(session, "prefetch_features", lambda reference: None)
+    plain = Autocompleter(_square_reference())
+    second = [plain.add_stroke(s) for s in strokes][-1]
+    assert "labels" in plain.reference.__dict__       # computed by the suggestion itself
+    assert len(first.strokes) == len(second.strokes) > 50
+    np.testing.assert_array_equal(first.region, second.region)
+    for a, b in zip(first.strokes, second.strokes):
+        np.testing.assert_array_equal(a.points, b.points)
+
+
+def test_a_fork_during_a_prefetch_waits_for_it():
+    script = """
+import os, sys, time
+sys.path.insert(0, sys.argv[1])
+import numpy as np
+import core.analysis
+real = core.analysis.tangent_field
+def slow(*args, **kwargs):
+    time.sleep(0.5)
+    return real(*args, **kwargs)
+core.analysis.tangent_field = slow
+from core import Autocompleter, Reference
+ac = Autocompleter(Reference(np.full((64, 64, 3), 0.5, np.float32)))
+pid = os.fork()
+if pid == 0:
+    os._exit(0 if "_tangent" in ac.reference.__dict__ else 3)
+print(os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]))
+"""
+    done = subprocess.run([sys.executable, "-c", script, ROOT], capture_output=True,
+                          text=True, timeout=60, check=True)
+    assert done.stdout.split() == ["0"]
