@@ -220,9 +220,9 @@ def _compute(rgb: np.ndarray, spacing: float) -> TextureFeatures:
     local_coh = (np.sqrt((local[0] - local[2]) ** 2 + 4 * local[1] ** 2)
                  / (local[0] + local[2] + np.float32(FLAT_ENERGY)))
     maps += [local_coh, jxx, jxy, jyy]
-    stack = np.dstack(maps)
-    # OpenCV resizes at most four channels at a time
-    raw = np.dstack([_fit(stack[:, :, k:k + 4], (h, w)) for k in range(0, stack.shape[2], 4)])
+    # OpenCV resizes at most four channels at a time: each group of maps is stacked on its
+    # own, so every map is copied once
+    raw = np.dstack([_fit(np.dstack(maps[k:k + 4]), (h, w)) for k in range(0, len(maps), 4)])
     sigma = max(0.8, WINDOW_SPACINGS * spacing * scale)
     feats = _features(_blur(raw, sigma))
     return TextureFeatures(scale=scale, spacing=spacing, bgr=bgr, lab=lab, features=feats,
