@@ -25,7 +25,6 @@ from .lazy_scipy import cKDTree
 from .limits import (MAX_ITERATIONS, MAX_STROKES, MIN_SPACING,
                      check_integer, check_reach, check_real, max_spacing)
 from .poisson import PACKING
-from .prefetch import prefetch_features
 from .reference import Reference, sample_nearest
 from .region import colour_region, label_region, nearest_component
 from .region_edit import check_mask, combine_regions, expand_region, scissors_region
@@ -211,8 +210,6 @@ class Autocompleter:
         # history length at the last accept: see _candidates
         self.accepted_upto = 0
         self._extents = _HistoryExtents()
-        # the first suggestion's segmentation and tangent field start on a thread now
-        prefetch_features(reference)
 
     # ---- the stroke stream -------------------------------------------------------------
     def add_stroke(self, stroke: Stroke) -> Suggestion | None:
