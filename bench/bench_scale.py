@@ -246,7 +246,8 @@ def case_cold_start() -> dict:
     this script's own imports (from ``run_case`` spawning the process).  The second stroke
     already returns a suggestion (``import_to_second_stroke_suggestion_s``); the third
     infers and fills again with three strokes.  ``cpu_s`` is the process's CPU time, all
-    threads."""
+    threads, and ``main_thread_cpu_s`` the main thread's: the least the row can be on a
+    machine whose other cores do the threads' work."""
     t0 = time.perf_counter()
     import numpy as np
     from core import Autocompleter, Reference
@@ -267,7 +268,7 @@ def case_cold_start() -> dict:
                 None if spawned is None else time.time() - float(spawned),
             "import_to_second_stroke_suggestion_s": returned[1],
             "reference_and_3_strokes_s": t_end - t_strokes,
-            "cpu_s": time.process_time(),
+            "cpu_s": time.process_time(), "main_thread_cpu_s": time.thread_time(),
             "strokes": 0 if sug is None else len(sug.strokes),
             "region_pixels": 0 if sug is None else int(np.count_nonzero(sug.region)),
             "bytecode_cache": not sys.dont_write_bytecode}
