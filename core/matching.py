@@ -153,9 +153,27 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     ----------
     The paper, "Stroke Synthesis" (the neighbourhood similarity and its matching step).
     """
+    n, j = out_valid.shape
+    right = _exemplar_factor(ex_u, ex_valid)
+    best = np.empty(n, np.int64)
+    cost = np.empty(n)
+    match = np.empty((n, j), np.int64)
+    # block by block of outputs (each output's choice is its own): a block's bracket stays
+    # in the cache from the product that writes it to the minima that read it
+    step = max(_BLOCK_BYTES // (4 * ex_valid.size * max(j, 1)), 16)
+    for start in range(0, n, step):
+        block = slice(start, min(start + step, n))
+        best[block], cost[block], match[block] = _best_in_block(
+            out_u[block], out_valid[block], ex_u, ex_valid, right,
+            None if extra is None else extra[block])
+    return best, cost, match
+
+
+def _best_in_block(out_u, out_valid, ex_u, ex_valid, right, extra):
+    """:func:`best_matches` of a block of outputs; ``right`` is :func:`_exemplar_factor`."""
     n = out_valid.shape[0]
     k, n_slots = ex_valid.shape
-    part, out_norm, miss = _pair_costs(out_u, out_valid, ex_u, ex_valid)
+    part, out_norm, miss = _pair_costs(out_u, out_valid, ex_u, ex_valid, right)
     bound = _summed(_cheapest(part, out_norm, miss))                        # (N, K)
     total = bound if extra is None else bound + extra
     best = total.argmin(axis=1)
@@ -295,12 +313,31 @@ def _cheapest_slots(block: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarr
 _SINGLE_THREAD_PRODUCT = 65536 * 4
 
 
-def _pair_costs(out_u, out_valid, ex_u, ex_valid):
+# Bytes of the float32 bracket of one block of best_matches: a few blocks fit in the L2
+# cache between the product that writes the bracket and the minima that read it.
+_BLOCK_BYTES = 1 << 20
+
+
+def _exemplar_factor(ex_u: np.ndarray, ex_valid: np.ndarray) -> np.ndarray:
+    """(L, 5, K) float32 right factor of :func:`_pair_costs`' product: [-2 b, |b|^2]."""
+    k, n_slots, _ = ex_u.shape
+    # float32 halves the memory traffic of the largest array of an iteration; offsets are
+    # O(1), so single precision loses nothing that matters.  1e30, not inf, for an invalid
+    # slot: a BLAS kernel need not keep inf intact.
+    ex32 = ex_u.astype(np.float32)
+    right = np.empty((n_slots, 5, k), np.float32)
+    right[:, :4] = -2.0 * ex32.transpose(1, 2, 0)
+    right[:, 4] = np.where(ex_valid.T, (ex32 ** 2).sum(axis=2).T, np.float32(1e30))
+    return right
+
+
+def _pair_costs(out_u, out_valid, ex_u, ex_valid, right=None):
     """Squared difference of every output neighbour with every exemplar neighbour, in parts.
 
     |a - b|^2 = |a|^2 + (|b|^2 - 2 a.b), and the bracket for all pairs is a matrix product
-    of [a, 1] with [-2 b, |b|^2].  |a|^2 is the same for every exemplar slot, so it is added
-    only after the cheapest slot is found.
+    of [a, 1] with [-2 b, |b|^2] (``right``: :func:`_exemplar_factor`, made here if not
+    given).  |a|^2 is the same for every exemplar slot, so it is added only after the
+    cheapest slot is found.
 
     Returns
     -------
@@ -314,13 +351,8 @@ def _pair_costs(out_u, out_valid, ex_u, ex_valid):
     n, j, _ = out_u.shape
     k, n_slots, _ = ex_u.shape
     miss = missing_costs(out_u, out_valid).astype(np.float32)
-    # float32 halves the memory traffic of the largest array of an iteration; offsets are
-    # O(1), so single precision loses nothing that matters.  1e30, not inf, for an invalid
-    # slot: a BLAS kernel need not keep inf intact.
-    ex32 = ex_u.astype(np.float32)
-    right = np.empty((n_slots, 5, k), np.float32)
-    right[:, :4] = -2.0 * ex32.transpose(1, 2, 0)
-    right[:, 4] = np.where(ex_valid.T, (ex32 ** 2).sum(axis=2).T, np.float32(1e30))
+    if right is None:
+        right = _exemplar_factor(ex_u, ex_valid)
     left = np.ones((n * j, 5), np.float32)
     left[:, :4] = out_u.reshape(n * j, 4)
     out_norm = np.einsum("ij,ij->i", left[:, :4], left[:, :4]).reshape(n, j)

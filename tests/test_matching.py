@@ -100,6 +100,20 @@ def test_lazy_settling_picks_what_full_settling_picks():
             np.testing.assert_array_equal(best_match, match[rows, best])
 
 
+def test_outputs_taken_block_by_block_choose_what_they_choose_all_at_once(monkeypatch):
+    import core.matching
+    rng = np.random.default_rng(3)
+    for out_u, ok, ex_u, ex_ok in _suite_neighbourhoods():
+        extra = rng.uniform(0, 0.3, (len(out_u), len(ex_u)))
+        whole = best_matches(out_u, ok, ex_u, ex_ok, extra)
+        # the smallest block (16 outputs): 150 outputs in ten blocks, the last one short
+        monkeypatch.setattr(core.matching, "_BLOCK_BYTES", 1)
+        blocks = best_matches(out_u, ok, ex_u, ex_ok, extra)
+        monkeypatch.undo()
+        for a, b in zip(whole, blocks):
+            np.testing.assert_array_equal(a, b)
+
+
 def test_a_tie_between_identical_exemplar_neighbourhoods_goes_either_way_at_no_cost():
     # two exemplar strokes with the same neighbourhood: both colliding outputs may take
     # either, and the cost is the same
