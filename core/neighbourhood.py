@@ -168,23 +168,45 @@ def nearest_in_quadrants(sites: np.ndarray, count: int, frame_angle, reach: np.n
     valid = np.zeros((count, 4), bool)
     if count == 0 or len(sites) < 2 or not len(reach) or reach.max() <= 0:
         return index, valid
-    centre, other = pairs_within_reach(sites, count, reach)
-    rel = np.take(sites, other, axis=0) - np.take(sites, centre, axis=0)
+    first, second, both_ways = pairs_within_reach(sites, count, reach)
+    # each pair's offset and distance once; a pair of two centres is read from either end
+    rel = np.take(sites, second, axis=0) - np.take(sites, first, axis=0)
     rx, ry = rel[:, 0], rel[:, 1]
     d2 = rx * rx + ry * ry
-    ok = (d2 < np.take(reach, centre) ** 2) & (d2 > 0)
+    back = slice(0, both_ways)
     if np.ndim(frame_angle) == 0:
         c, s = float(np.cos(frame_angle)), float(np.sin(frame_angle))
+        lx, ly = c * rx + s * ry, c * ry - s * rx
+        # the offset seen from the other end is exactly the negated one
+        ahead = _quadrant_of_local(lx, ly)
+        behind = _quadrant_of_local(-lx[back], -ly[back])
     else:
         angle = np.asarray(frame_angle, dtype=np.float64)
-        c, s = np.take(np.cos(angle), centre), np.take(np.sin(angle), centre)
-    slot = (centre * 4 + _quadrant(rx, ry, c, s))[ok]
-    d2, other = d2[ok], other[ok]
+        cos, sin = np.cos(angle), np.sin(angle)
+        ahead = _quadrant(rx, ry, np.take(cos, first), np.take(sin, first))
+        behind = _quadrant(-rx[back], -ry[back], np.take(cos, second[back]),
+                           np.take(sin, second[back]))
+    r2 = reach * reach
+    # (slot, distance, other end) of each pair as read from either end
+    reads = [(first, second, d2, ahead, (d2 < np.take(r2, first)) & (d2 > 0))]
+    if both_ways:
+        d2_back = d2[back]
+        reads.append((second[back], first[back], d2_back, behind,
+                      (d2_back < np.take(r2, second[back])) & (d2_back > 0)))
+    reads = [(centre * 4 + quadrant, dist, other) if ok.all() else
+             ((centre * 4 + quadrant)[ok], dist[ok], other[ok])
+             for centre, other, dist, quadrant, ok in reads]
     nearest = np.full(count * 4, np.inf)
-    np.minimum.at(nearest, slot, d2)
-    win = d2 == nearest[slot]
+    for slot, dist, _ in reads:
+        np.minimum.at(nearest, slot, dist)
+    wins = [dist == np.take(nearest, slot) for slot, dist, _ in reads]
     chosen = np.full(count * 4, len(sites), np.int64)
-    np.minimum.at(chosen, slot[win], other[win])
+    if sum(np.count_nonzero(win) for win in wins) == np.count_nonzero(nearest < np.inf):
+        for (slot, _, other), win in zip(reads, wins):
+            chosen[slot[win]] = other[win]      # one winner per slot: no tie to break
+    else:
+        for (slot, _, other), win in zip(reads, wins):
+            np.minimum.at(chosen, slot[win], other[win])
     valid = (chosen < len(sites)).reshape(count, 4)
     index = np.where(valid, chosen.reshape(count, 4), 0)
     return index, valid
@@ -213,9 +235,15 @@ def _quadrant(rx, ry, c, s):
     Anticlockwise on screen from the frame's +x axis: (+,+) -> 0, (-,+) -> 1, (-,-) -> 2,
     (+,-) -> 3, as integer arrays.
     """
-    below = (c * ry - s * rx) < 0          # local y < 0
-    left = (c * rx + s * ry) < 0           # local x < 0
-    return 2 * below + (left ^ below)
+    return _quadrant_of_local(c * rx + s * ry, c * ry - s * rx)
+
+
+def _quadrant_of_local(lx, ly):
+    """:func:`_quadrant` of offsets already in the local frame, as an int8 array."""
+    below = ly < 0
+    left = lx < 0
+    # bool arithmetic in int8: a quarter of the memory of the int64 it would promote to
+    return (below.view(np.int8) << 1) | (left ^ below).view(np.int8)
 
 
 def _frame_trig(frame_angle):

@@ -73,25 +73,31 @@ def mask_box(mask: np.ndarray, margin: int = 0) -> tuple[slice, slice]:
 
 
 def pairs_within_reach(sites: np.ndarray, count: int, reach: np.ndarray
-                        ) -> tuple[np.ndarray, np.ndarray]:
-    """(centre, other) index pairs: every site within ``reach[centre]`` of each centre.
+                        ) -> tuple[np.ndarray, np.ndarray, int]:
+    """Index pairs of sites within ``reach`` of a centre (the first ``count`` sites).
 
-    Farther pairs may come too (the caller filters by distance).  Pairs between two
-    non-centres are never made.
+    Returns
+    -------
+    first, second : (P,) int arrays
+        The first ``both_ways`` pairs join two centres and are listed once (``first <
+        second``): each is a pair of either centre.  The rest are (centre, site) pairs
+        read one way.  Farther pairs may come too (the caller filters by distance); pairs
+        between two non-centres are never made.
+    both_ways : int
     """
     r_min, r_max = float(reach[reach > 0].min()), float(reach.max())
     if r_max > REACH_GROUP_FACTOR * r_min:
         # one query at the largest reach would cost (largest / own reach)^2 pairs per dense
         # centre: query groups of similar reach instead
-        return grouped_pairs(sites[:count], reach, fast_tree(sites))
-    # one query: pairs among the centres (read both ways round), then each centre's pairs
-    # with the other sites
+        first, second = grouped_pairs(sites[:count], reach, fast_tree(sites))
+        return first, second, 0
+    # one query: pairs among the centres, then each centre's pairs with the other sites
     centres = fast_tree(sites[:count])
     pairs = centres.query_pairs(r_max, output_type="ndarray")
-    centre, other = [pairs[:, 0], pairs[:, 1]], [pairs[:, 1], pairs[:, 0]]
-    if len(sites) > count:
-        cross = centres.sparse_distance_matrix(fast_tree(sites[count:]), r_max,
-                                               output_type="ndarray")
-        centre.append(cross["i"].astype(np.int64))
-        other.append(cross["j"].astype(np.int64) + count)
-    return np.concatenate(centre), np.concatenate(other)
+    if len(sites) == count:
+        return pairs[:, 0], pairs[:, 1], len(pairs)
+    cross = centres.sparse_distance_matrix(fast_tree(sites[count:]), r_max,
+                                           output_type="ndarray")
+    first = np.concatenate([pairs[:, 0], cross["i"]])
+    second = np.concatenate([pairs[:, 1], cross["j"].astype(np.int64) + count])
+    return first, second, len(pairs)
