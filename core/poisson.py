@@ -46,6 +46,11 @@ def _conflicting_pairs(points: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray
     a, b : (P,) int arrays
     """
     d_min, d_max = float(dist.min()), float(dist.max())
+    if d_max == d_min:
+        # one distance: the tree's own test (no farther than it) is the conflict, but for
+        # darts exactly that far apart
+        pairs = fast_tree(points).query_pairs(d_max, output_type="ndarray")
+        return pairs[:, 0], pairs[:, 1]
     if d_max <= REACH_GROUP_FACTOR * d_min:
         pairs = fast_tree(points).query_pairs(d_max, output_type="ndarray")
         a, b = pairs[:, 0], pairs[:, 1]
@@ -89,23 +94,23 @@ def _greedy_independent_set(points: np.ndarray, dist: np.ndarray,
     if c == 0:
         return keep
     a, b = _conflicting_pairs(points, dist)
+    # each pair from its lower to its higher priority end: a candidate is a winner when no
+    # live pair starts at it, and a winner's neighbours are the starts of its pairs
+    swap = np.take(priority, a) > np.take(priority, b)
+    a, b = np.where(swap, b, a), np.where(swap, a, b)
     alive = np.ones(c, bool)
     while alive.any():
         # a pair with a settled end never matters again: drop it for good, so each round
         # works on fewer pairs
         live = np.take(alive, a) & np.take(alive, b)
         a, b = a[live], b[live]
-        best_neighbour = np.full(c, -np.inf)
-        np.maximum.at(best_neighbour, a, np.take(priority, b))
-        np.maximum.at(best_neighbour, b, np.take(priority, a))
-        winners = alive & (priority > best_neighbour)
+        beaten = np.zeros(c, bool)
+        beaten[a] = True
+        winners = alive & ~beaten
         keep |= winners
         alive &= ~winners
         # neighbours of winners can never be kept
-        lose = np.zeros(c, bool)
-        lose[b[np.take(winners, a)]] = True
-        lose[a[np.take(winners, b)]] = True
-        alive &= ~lose
+        alive[a[np.take(winners, b)]] = False
     return keep
 
 
@@ -189,6 +194,12 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
         rows, cols = np.divmod(pixels[pick], region.shape[1])
         cand = np.column_stack([cols, rows]) + rng.random((n_cand, 2))
         cand_d = np.full(n_cand, d_pix[0]) if uniform else d_pix[pick]
+        # the tree work runs on the candidates in bands of 8 rows, left to right: a query
+        # then meets the tree nodes of the one before (half the time of the random order
+        # the darts are drawn in); the draws, their priorities and the order of the
+        # samples returned stay those of the random order
+        order = np.argsort((rows >> 3) * region.shape[1] + cols)
+        near = np.ones(n_cand, bool)
         if len(accepted):
             # with one distance everywhere the nearest accepted sample decides exactly.
             # Nothing beyond the largest conflict distance can conflict: the bound lets the
@@ -196,12 +207,19 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
             # len(accepted) reads the padding)
             k = 1 if uniform else min(4, len(accepted))
             reach = 0.5 * (float(cand_d.max()) + float(accepted_d.max()))
-            gap, idx = fast_tree(accepted).query(cand, k=k, distance_upper_bound=reach)
+            gap, idx = fast_tree(accepted).query(cand[order], k=k, distance_upper_bound=reach)
             gap, idx = gap.reshape(n_cand, k), idx.reshape(n_cand, k)
             padded_d = np.append(accepted_d, 0.0)
-            ok = np.all(gap >= 0.5 * (cand_d[:, None] + padded_d[idx]), axis=1)
-            cand, cand_d = cand[ok], cand_d[ok]
-        keep = _greedy_independent_set(cand, cand_d, rng.permutation(len(cand)).astype(float))
-        accepted = np.concatenate([accepted, cand[keep]])
-        accepted_d = np.concatenate([accepted_d, cand_d[keep]])
+            near = np.all(gap >= 0.5 * (cand_d[order][:, None] + padded_d[idx]), axis=1)
+            order = order[near]
+        # each candidate left keeps the priority it has in the random order
+        left = np.zeros(n_cand, bool)
+        left[order] = True
+        rank = np.cumsum(left) - 1
+        priority = rng.permutation(len(order)).astype(float)[rank[order]]
+        keep = _greedy_independent_set(cand[order], cand_d[order], priority)
+        kept = np.zeros(n_cand, bool)
+        kept[order[keep]] = True
+        accepted = np.concatenate([accepted, cand[kept]])
+        accepted_d = np.concatenate([accepted_d, cand_d[kept]])
     return accepted[n_fixed:]
