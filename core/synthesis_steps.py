@@ -491,17 +491,17 @@ def second_core() -> DaemonWorker:
         return _SECOND_CORE
 
 
-# Rows of a block of _feature_distance's product: OpenBLAS keeps a product of at most
-# 65536 * 4 multiply-adds on the calling thread, where more would wake a second BLAS
-# thread to compete with the correction term's worker for the second core.
-_FEATURE_BLOCK = 8192
+# Most multiply-adds in one block of _feature_distance's product: OpenBLAS keeps a product
+# of at most 65536 * 4 on the calling thread, where more would wake a second BLAS thread to
+# compete with the correction term's worker for the second core.
+_SINGLE_THREAD_PRODUCT = 65536 * 4
 
 
 def _feature_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """(N, K) squared distances between (N, 3) and (K, 3) feature rows."""
     # |a|^2 + |b|^2 - 2 a.b, block by block of rows, in place
     out = np.empty((len(a), len(b)))
-    step = max(_FEATURE_BLOCK * 12 // max(len(b), 1), 1)
+    step = max(_SINGLE_THREAD_PRODUCT // max(a.shape[1] * len(b), 1), 1)
     b_norm = (b * b).sum(axis=1)[None, :]
     b_twice = 2.0 * b.T
     for start in range(0, len(a), step):
