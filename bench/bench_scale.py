@@ -184,9 +184,13 @@ def case_synthesis(n_target: int, repeats: int) -> dict:
     runs = []
     for seed in range(repeats):
         gc.collect()
+        # CPU seconds too: on a shared VM they drift far less than the wall clock does
+        main_cpu, process_cpu = time.thread_time(), time.process_time()
         res = synthesize_detailed(exemplar, ref, region, seed=seed, **kwargs)
+        main_cpu, process_cpu = time.thread_time() - main_cpu, time.process_time() - process_cpu
         nn = nearest_spacing(res.centroids) / spacing
-        runs.append({"seconds": res.timings["total"], "rebuild_s": res.timings["rebuild"],
+        runs.append({"seconds": res.timings["total"], "main_thread_cpu_s": main_cpu,
+                     "process_cpu_s": process_cpu, "rebuild_s": res.timings["rebuild"],
                      "correction_s": res.timings["correction"], "strokes": len(res.strokes),
                      "nn_over_r_median": float(np.median(nn)),
                      "nn_cv": float(np.std(nn) / np.mean(nn))})
