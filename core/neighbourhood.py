@@ -267,15 +267,15 @@ def neighbour_offsets(centres: np.ndarray, directions: np.ndarray, frame_angle: 
     (N, M, 4) float array; rows of invalid slots are zero.
     """
     safe = np.where(valid, index, 0)
-    dp = np.take(sites, safe, axis=0) - centres[:, None, :]      # np.take: a fast gather
-    dv = np.take(site_directions, safe, axis=0) - directions[:, None, :]
     c, s = _frame_trig(frame_angle)
     c = c / spacing[:, None]
     s = s / spacing[:, None]
     out = np.empty(index.shape + (4,))
-    out[..., 0] = c * dp[..., 0] + s * dp[..., 1]
-    out[..., 1] = -s * dp[..., 0] + c * dp[..., 1]
-    out[..., 2] = c * dv[..., 0] + s * dv[..., 1]
-    out[..., 3] = -s * dv[..., 0] + c * dv[..., 1]
+    # one coordinate at a time, each a contiguous (N, M) array gathered from its column
+    for col, (points, own) in enumerate(((sites, centres), (site_directions, directions))):
+        dx = np.take(points[:, 0], safe) - own[:, 0, None]
+        dy = np.take(points[:, 1], safe) - own[:, 1, None]
+        out[..., 2 * col] = c * dx + s * dy
+        out[..., 2 * col + 1] = -s * dx + c * dy
     out[~valid] = 0.0
     return out
