@@ -288,10 +288,10 @@ class Controller:
 
         def load():
             ref = source()
-            for feature in ("lab", "lightness", "gradient", "labels", "_tangent"):
+            for feature in ref.ANALYSED:
                 check_cancelled()
                 getattr(ref, feature)
-            self.reference_colour = tuple(float(c) for c in ref.rgb.mean(axis=(0, 1)))
+            self.reference_colour = tuple(float(c) for c in ref.mean_rgb)
             return ref
 
         w, h = size

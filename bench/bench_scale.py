@@ -69,8 +69,10 @@ def analysis_size(width: int, height: int) -> tuple[int, int]:
     return max(1, int(width * scale)), max(1, int(height * scale))
 
 
-FEATURES = ("lab", "labels", "lightness", "gradient", "_tangent")
-"""What ``Reference.analyse`` computes, in its order; timed one by one here."""
+def _features() -> tuple[str, ...]:
+    """What ``Reference.analyse`` computes, in its order; timed one by one here."""
+    from core import Reference
+    return Reference.ANALYSED
 
 
 def case_analysis(width: int, height: int, fitted: bool = False) -> dict:
@@ -105,7 +107,7 @@ def case_analysis(width: int, height: int, fitted: bool = False) -> dict:
         ref = Reference.from_array(image)
         del image
         steps["from_array"] = time.perf_counter() - t
-        for name in FEATURES:
+        for name in _features():
             t = time.perf_counter()
             getattr(ref, name)
             steps[name.strip("_")] = time.perf_counter() - t

@@ -14,7 +14,12 @@ import numpy as np
 __all__ = [
     "GRADIENT_SIGMA",
     "gradient_magnitude",
+    "lab_of",
+    "lightness_and_gradient",
+    "smoothed_tensor",
     "tangent_field",
+    "tensor_eigen",
+    "tensor_eigen_at",
     "tensor_sigma",
     "graph_segmentation",
     "load_label_image",
@@ -56,11 +61,72 @@ def gradient_magnitude(lightness: np.ndarray, sigma: float = GRADIENT_SIGMA) -> 
     for y0 in range(0, h, step):
         y1 = min(h, y0 + step)
         a, b = max(0, y0 - halo), min(h, y1 + halo)
-        blurred = cv2.GaussianBlur(lightness[a:b], (0, 0), sigma)
-        gx = cv2.Sobel(blurred, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
-        gy = cv2.Sobel(blurred, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
-        out[y0:y1] = cv2.magnitude(gx, gy)[y0 - a:y1 - a]
+        out[y0:y1] = _gradient_rows(lightness[a:b], sigma)[y0 - a:y1 - a]
     return out
+
+
+def lab_of(pixels: np.ndarray) -> np.ndarray:
+    """CIELAB of an image block, float32 (L in [0, 100]).
+
+    Parameters
+    ----------
+    pixels : (h, w, 3) uint8 (0..255 read as [0, 1]) or float32 RGB in [0, 1]
+
+    Returns
+    -------
+    (h, w, 3) float32 array: the value of every pixel does not depend on the block it is
+    converted in.
+    """
+    if pixels.dtype == np.uint8:
+        pixels = np.divide(pixels, np.float32(255), dtype=np.float32)
+    return cv2.cvtColor(np.ascontiguousarray(pixels, np.float32), cv2.COLOR_RGB2Lab)
+
+
+def lightness_and_gradient(pixels: np.ndarray, sigma: float = GRADIENT_SIGMA,
+                           dtype=np.float16) -> tuple[np.ndarray, np.ndarray]:
+    """L* and :func:`gradient_magnitude` of it, from RGB pixels, a strip of rows at a time.
+
+    Parameters
+    ----------
+    pixels : (H, W, 3) uint8 or float32 RGB (as :func:`lab_of`)
+    sigma : float, pixels
+    dtype : the stored dtype of both maps
+        float16 by default: L* to within 0.03 and the gradient to within 0.02 L*/pixel
+        (half a unit in float16's last place), at 2 bytes a pixel each; computed in float32.
+
+    Returns
+    -------
+    lightness : (H, W) array, L* in [0, 100]
+    gradient : (H, W) array, L* per pixel
+    """
+    h, w = pixels.shape[:2]
+    lightness = np.empty((h, w), dtype)
+    gradient = np.empty((h, w), dtype)
+    halo = int(np.ceil(4 * sigma)) + 2
+    step = max(1, STRIP_PIXELS // max(w, 1))
+    for y0 in range(0, h, step):
+        y1 = min(h, y0 + step)
+        a, b = max(0, y0 - halo), min(h, y1 + halo)
+        light = cv2.extractChannel(lab_of(pixels[a:b]), 0)
+        _store(lightness[y0:y1], light[y0 - a:y1 - a])
+        _store(gradient[y0:y1], _gradient_rows(light, sigma)[y0 - a:y1 - a])
+    return lightness, gradient
+
+
+def _store(out: np.ndarray, values: np.ndarray) -> None:
+    """``out[...] = values`` (float32 values), through OpenCV's conversion when ``out`` is
+    float16: the same rounding as numpy's, five times faster."""
+    if out.dtype == np.float16:
+        out[...] = cv2.convertFp16(np.ascontiguousarray(values)).view(np.float16)
+    else:
+        out[...] = values
+
+
+def _gradient_rows(lightness: np.ndarray, sigma: float) -> np.ndarray:
+    blurred = cv2.GaussianBlur(lightness, (0, 0), sigma)
+    gx = cv2.Sobel(blurred, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
+    gy = cv2.Sobel(blurred, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
+    return cv2.magnitude(gx, gy)
 
 
 def tensor_sigma(shape: tuple[int, int]) -> float:
@@ -78,7 +144,7 @@ def tangent_field(rgb: np.ndarray, sigma_t: float | None = None,
 
     Parameters
     ----------
-    rgb : (H, W, 3) float array in [0, 1]
+    rgb : (H, W, 3) float array in [0, 1], or uint8
     sigma_t : float, pixels, optional
         Tensor smoothing; default :func:`tensor_sigma`.
     sigma_d : float, pixels
@@ -94,46 +160,88 @@ def tangent_field(rgb: np.ndarray, sigma_t: float | None = None,
 
     Notes
     -----
-    The tensor is summed over the three channels, so colour edges of equal lightness count.
-    Images larger than :data:`TENSOR_MAX_SIDE` are analysed on a reduced copy and the
-    smoothed tensor is resized back before the eigen-analysis, which keeps a 2048 x 2048
-    reference near a fifth of a second.
+    :func:`smoothed_tensor` then :func:`tensor_eigen`: images larger than
+    :data:`TENSOR_MAX_SIDE` are analysed on a reduced copy and the smoothed tensor is
+    interpolated back before the eigen-analysis.
+    """
+    tensor = smoothed_tensor(rgb, sigma_t, sigma_d)
+    return tensor_eigen(tensor, rgb.shape[:2])
+
+
+def smoothed_tensor(rgb: np.ndarray, sigma_t: float | None = None,
+                    sigma_d: float = GRADIENT_SIGMA) -> np.ndarray:
+    """The structure tensor smoothed at ``sigma_t``, on a copy of at most
+    :data:`TENSOR_MAX_SIDE` pixels a side.
+
+    Parameters
+    ----------
+    rgb : (H, W, 3) float array in [0, 1], or uint8 (0..255 read as [0, 1])
+    sigma_t, sigma_d : float, pixels (as :func:`tangent_field`)
+
+    Returns
+    -------
+    (3, h, w) float32 array: the entries E = sum gx^2, F = sum gx gy, G = sum gy^2 over the
+    three channels, on the reduced grid (``h, w`` = the image's shape times
+    ``min(1, TENSOR_MAX_SIDE / max(H, W))``).  :func:`tensor_eigen` and
+    :func:`tensor_eigen_at` read it back at the image's pixels.
     """
     h, w = rgb.shape[:2]
     sigma_t = tensor_sigma((h, w)) if sigma_t is None else float(sigma_t)
     # derivatives and smoothing on a copy of at most TENSOR_MAX_SIDE pixels: the flow is
     # smooth at the scale of sigma_t, far coarser than that copy's pixels
     scale = min(1.0, TENSOR_MAX_SIDE / max(h, w))
-    img = rgb.astype(np.float32, copy=False)      # cv2 below never writes into it
+    img = rgb
     if scale < 1.0:
+        # an 8-bit image is reduced as it is (a float copy of it would be 12 bytes a pixel)
         img = cv2.resize(img, (max(1, round(w * scale)), max(1, round(h * scale))),
                          interpolation=cv2.INTER_AREA)
+    if img.dtype == np.uint8:
+        img = np.divide(img, np.float32(255), dtype=np.float32)
+    else:
+        img = img.astype(np.float32, copy=False)      # cv2 below never writes into it
     img = cv2.GaussianBlur(img, (0, 0), max(sigma_d * scale, 0.5))
     gx = cv2.Sobel(img, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
     gy = cv2.Sobel(img, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
     # channel sums written out as two adds: no reduction over a length-3 axis
-    tensor = np.empty(gx.shape[:2] + (3,), np.float32)
+    tensor = np.empty((3,) + gx.shape[:2], np.float32)
     for out, (a, b) in zip(range(3), ((gx, gx), (gx, gy), (gy, gy))):
-        tensor[..., out] = a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
-    tensor = cv2.GaussianBlur(tensor, (0, 0), sigma_t * scale)
-    angle = np.empty((h, w), np.float32)
-    coherence = np.empty((h, w), np.float32)
-    if scale >= 1.0:
-        _eigen_into(tensor[..., 0], tensor[..., 1], tensor[..., 2], angle, coherence)
-        return angle, coherence
+        plane = a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1] + a[..., 2] * b[..., 2]
+        tensor[out] = cv2.GaussianBlur(plane, (0, 0), sigma_t * scale)
+    return tensor
+
+
+def _linear_positions(full: int, small: int):
+    """cv2.resize's INTER_LINEAR sample positions from ``small`` to ``full`` pixels: the
+    lower source index, the upper one, and the weight of the upper one, per output pixel."""
+    src = (np.arange(full, dtype=np.float64) + 0.5) * (small / full) - 0.5
+    src = np.clip(src, 0.0, small - 1)
+    i0 = np.minimum(np.floor(src).astype(np.intp), small - 1)
+    i1 = np.minimum(i0 + 1, small - 1)
+    return i0, i1, (src - i0).astype(np.float32)
+
+
+def tensor_eigen(tensor: np.ndarray, shape: tuple[int, int], *, want=("angle", "coherence")):
+    """Tangent angle and coherence at every pixel of an image of ``shape`` (H, W), from the
+    :func:`smoothed_tensor` ``tensor`` (3, h, w) interpolated bilinearly.
+
+    ``want`` names the fields returned, in that order (each (H, W) float32): asking for
+    one field keeps the other's full-size array from being made.
+    """
+    h, w = shape
+    small_h, small_w = tensor.shape[1:]
+    fields = {name: np.empty((h, w), np.float32) for name in ("angle", "coherence")
+              if name in want}
+    angle, coherence = fields.get("angle"), fields.get("coherence")
+    if (small_h, small_w) == (h, w):
+        _eigen_into(tensor[0], tensor[1], tensor[2], angle, coherence)
+        return tuple(fields[name] for name in want)
     # bilinear upsampling is separable: widen the small tensor to the full width once, then
     # interpolate rows and take eigenvectors a strip at a time, so the full-size tensor and
     # its temporaries never exist at once (at 8192 x 4096 they would take gigabytes)
-    small_h = tensor.shape[0]
-    # one contiguous plane per tensor entry, so every step reads memory in order
-    wide = [cv2.resize(np.ascontiguousarray(tensor[..., k]), (w, small_h),
-                       interpolation=cv2.INTER_LINEAR) for k in range(3)]
-    # cv2.resize's sample positions: source row (y + 0.5) * small_h / h - 0.5, clamped
-    src = (np.arange(h, dtype=np.float64) + 0.5) * (small_h / h) - 0.5
-    src = np.clip(src, 0.0, small_h - 1)
-    row0 = np.minimum(np.floor(src).astype(np.intp), small_h - 1)
-    row1 = np.minimum(row0 + 1, small_h - 1)
-    frac = (src - row0).astype(np.float32)[:, None]
+    wide = [cv2.resize(np.ascontiguousarray(plane), (w, small_h),
+                       interpolation=cv2.INTER_LINEAR) for plane in tensor]
+    row0, row1, frac = _linear_positions(h, small_h)
+    frac = frac[:, None]
     step = max(1, STRIP_PIXELS // max(w, 1))
     for y0 in range(0, h, step):
         y1 = min(h, y0 + step)
@@ -146,32 +254,67 @@ def tangent_field(rgb: np.ndarray, sigma_t: float | None = None,
             hi *= t
             lo += hi
             planes.append(lo)
-        _eigen_into(*planes, angle[y0:y1], coherence[y0:y1])
+        _eigen_into(*planes, None if angle is None else angle[y0:y1],
+                    None if coherence is None else coherence[y0:y1])
+    return tuple(fields[name] for name in want)
+
+
+def tensor_eigen_at(tensor: np.ndarray, shape: tuple[int, int], rows: np.ndarray,
+                    cols: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """What :func:`tensor_eigen` gives at the pixels (``rows``, ``cols``) (M,) only.
+
+    Returns
+    -------
+    angle, coherence : (M,) float32 arrays (within float rounding of the full fields)
+    """
+    h, w = shape
+    small_h, small_w = tensor.shape[1:]
+    rows = np.asarray(rows, np.intp)
+    cols = np.asarray(cols, np.intp)
+    if (small_h, small_w) == (h, w):
+        planes = [plane[rows, cols] for plane in tensor]
+    else:
+        r0, r1, fr = _linear_positions(h, small_h)
+        c0, c1, fc = _linear_positions(w, small_w)
+        r0, r1, fr, c0, c1, fc = r0[rows], r1[rows], fr[rows], c0[cols], c1[cols], fc[cols]
+        planes = []
+        for plane in tensor:
+            top = plane[r0, c0] + fc * (plane[r0, c1] - plane[r0, c0])
+            bottom = plane[r1, c0] + fc * (plane[r1, c1] - plane[r1, c0])
+            planes.append((top + fr * (bottom - top)).astype(np.float32))
+    angle = np.empty(len(rows), np.float32)
+    coherence = np.empty(len(rows), np.float32)
+    _eigen_into(*planes, angle, coherence)
     return angle, coherence
 
 
-def _eigen_into(e: np.ndarray, f: np.ndarray, g: np.ndarray, angle: np.ndarray,
-                coherence: np.ndarray) -> None:
-    """Tangent angle and coherence of the (h, w) tensor entries E, F, G, written in place."""
+def _eigen_into(e: np.ndarray, f: np.ndarray, g: np.ndarray, angle: np.ndarray | None,
+                coherence: np.ndarray | None) -> None:
+    """Tangent angle and coherence of the tensor entries E, F, G, written in place (either
+    output may be None: it is then not computed)."""
     # the major eigenvector (across edges) lies at 0.5 atan2(2F, E - G); the tangent, 90
     # degrees off, at 0.5 atan2(-2F, G - E), which is already in (-pi/2, pi/2].  Two
     # scratch arrays and in-place passes: the strips are large and fresh memory is slow.
     across = np.subtract(g, e)
     twice_f = np.multiply(f, np.float32(-2))
-    np.arctan2(twice_f, across, out=angle)
-    angle *= np.float32(0.5)
+    total = np.add(e, g)
+    flat = total <= 1e-12
+    if angle is not None:
+        np.arctan2(twice_f, across, out=angle)
+        angle *= np.float32(0.5)
+        if flat.any():
+            angle[flat] = np.float32(np.pi / 2)
+    if coherence is None:
+        return
     # coherence ((l1 - l2) / (l1 + l2))^2 = ((E - G)^2 + 4 F^2) / (E + G)^2
     np.multiply(across, across, out=coherence)
     np.multiply(twice_f, twice_f, out=twice_f)
     coherence += twice_f
-    total = np.add(e, g, out=across)
-    flat = total <= 1e-12
     np.maximum(total, np.float32(1e-12), out=total)
     np.multiply(total, total, out=total)
     np.divide(coherence, total, out=coherence)
     if flat.any():
         coherence[flat] = 0.0
-        angle[flat] = np.float32(np.pi / 2)
 
 
 def graph_segmentation(rgb: np.ndarray, *, max_side: int = 384, k: float = 400.0,
@@ -185,7 +328,7 @@ def graph_segmentation(rgb: np.ndarray, *, max_side: int = 384, k: float = 400.0
 
     Parameters
     ----------
-    rgb : (H, W, 3) float array in [0, 1]
+    rgb : (H, W, 3) float array in [0, 1], or uint8
     max_side : int
         The image is segmented at this long side at most, then labels are resized back.
     k : float
@@ -197,11 +340,12 @@ def graph_segmentation(rgb: np.ndarray, *, max_side: int = 384, k: float = 400.0
 
     Returns
     -------
-    (H, W) int32 array of labels 0..n-1.
+    (H, W) array of labels 0..n-1: uint16 when there are at most 65,536 labels (always at
+    the default ``max_side``), else int32.
     """
     h, w = rgb.shape[:2]
     scale = min(1.0, max_side / max(h, w))
-    work = _to_uint8(rgb)
+    work = rgb if rgb.dtype == np.uint8 else _to_uint8(rgb)
     if scale < 1.0:
         work = cv2.resize(work, (max(1, round(w * scale)), max(1, round(h * scale))),
                           interpolation=cv2.INTER_AREA)
@@ -210,7 +354,9 @@ def graph_segmentation(rgb: np.ndarray, *, max_side: int = 384, k: float = 400.0
     min_size = max(4, int(min_fraction * work.shape[0] * work.shape[1]))
     seg = cv2.ximgproc.segmentation.createGraphSegmentation(sigma=sigma, k=k,
                                                             min_size=min_size)
-    labels = seg.processImage(work).astype(np.int32)
+    labels = seg.processImage(work)
+    # two bytes a pixel where the labels fit (cv2 resizes uint16, not uint32, nearest)
+    labels = labels.astype(np.uint16 if labels.max(initial=0) < 2 ** 16 else np.int32)
     if scale < 1.0:
         labels = cv2.resize(labels, (w, h), interpolation=cv2.INTER_NEAREST)
     return labels

@@ -156,10 +156,10 @@ def infer_orientation(exemplar: Sequence[Stroke], reference: Reference) -> bool:
     moving = np.hypot(dirs[:, 0], dirs[:, 1]) > 1e-6
     if moving.sum() < 2:
         return False
-    if np.median(sample_nearest(reference.coherence, cents[moving])) < MIN_COHERENCE:
+    if np.median(reference.coherence_at(cents[moving])) < MIN_COHERENCE:
         return False
     angles = np.arctan2(dirs[moving, 1], dirs[moving, 0])
-    field = sample_nearest(reference.tangent, cents[moving])
+    field = reference.tangent_at(cents[moving])
     to_field = axial_spread(axial_difference(angles, field))
     # the flow must also explain the strokes better than one global frame does: parallel
     # strokes next to each other "agree" with any locally smooth field
@@ -297,8 +297,9 @@ def choose_density(exemplar: Sequence[Stroke], reference: Reference,
     area = np.ones(reference.shape, bool) if region is None else np.asarray(region, bool)
     if not area.any():
         area = np.ones(reference.shape, bool)
-    field = (coef[2] + coef[0] * reference.lightness[area]
-             + coef[1] * reference.gradient[area])
+    # the maps are float16: the arithmetic is done in float64
+    field = (coef[2] + coef[0] * reference.lightness[area].astype(np.float64)
+             + coef[1] * reference.gradient[area].astype(np.float64))
     predicted = (float(np.percentile(field, 5)), float(np.percentile(field, 95)))
     lo, hi = observed[0] / (1 + RANGE_MARGIN), observed[1] * (1 + RANGE_MARGIN)
     if predicted[0] < lo or predicted[1] > hi:
@@ -338,8 +339,14 @@ def radius_map(params: FillParams, reference: Reference, *, floor: float | None 
                              f"(core.limits.MAX_SPACING_PER_SIDE), got {params.spacing:g}.")
         return float(params.spacing)
     with np.errstate(over="ignore", invalid="ignore"):
-        field = (params.spacing + params.lightness_coeff * reference.lightness
-                 + params.gradient_coeff * reference.gradient).astype(np.float64)
+        # the maps are float16: cast before the arithmetic, not after
+        field = reference.lightness.astype(np.float64)
+        field *= params.lightness_coeff
+        field += params.spacing
+        grad = reference.gradient.astype(np.float64)
+        grad *= params.gradient_coeff
+        field += grad
+        del grad
     typical = float(np.median(field))
     if not np.isfinite(typical) or not typical > 0:
         raise ValueError("These density settings give no positive spacing; raise the "

@@ -45,10 +45,11 @@ whatever its size."""
 _CACHE_LOCK = threading.Lock()
 _BOX_LOCK = threading.Lock()
 
-BOX_CACHE_BYTES = 256 * 2 ** 20
-"""Most bytes of box-filtered Lab maps (:meth:`Reference.box_mean_lab`, 12 bytes a pixel
-each) one reference keeps; the least recently used go first, the newest always stays.
-256 MiB holds five maps of a 2048 x 2048 reference, one of a 4096 x 4096."""
+BOX_CACHE_BYTES = 64 * 2 ** 20
+"""Most bytes of box-filtered Lab maps (:meth:`Reference.box_mean_lab`; a map of a box of
+``size`` px takes 6 / (size // 2)^2 bytes a pixel: 12 MiB for 8 px on 8192 x 4096) one
+reference keeps; the least recently used go first, the newest always stays.  64 MiB holds
+five maps of 8 px on 8192 x 4096, ten on 4096 x 4096."""
 
 
 def _build_lab_tables() -> None:
@@ -119,7 +120,7 @@ def cached_bytes() -> int:
 
 
 def _array_bytes(value) -> int:
-    if isinstance(value, np.ndarray):
+    if isinstance(value, (np.ndarray, BoxMap)):
         return value.nbytes
     if isinstance(value, (tuple, list)):
         return sum(_array_bytes(v) for v in value)
@@ -145,8 +146,9 @@ def _check_size(shape) -> None:
                          "(core.limits); scale it down first.")
 
 
-def _to_float_rgb(image: np.ndarray, order: str, out_of_range: str = "error") -> np.ndarray:
-    """Normalise an image array to (H, W, 3) float32 sRGB in [0, 1].
+def _to_pixels(image: np.ndarray, order: str, out_of_range: str = "error") -> np.ndarray:
+    """Normalise an image array to the (H, W, 3) sRGB pixels a :class:`Reference` keeps:
+    uint8 for an 8-bit grey or colour image (3 bytes a pixel), float32 in [0, 1] otherwise.
 
     Grey becomes three equal channels; an alpha channel is composited over white, which is
     how a transparent reference reads on paper.  Float pixels outside [0, 1] are refused,
@@ -159,6 +161,12 @@ def _to_float_rgb(image: np.ndarray, order: str, out_of_range: str = "error") ->
         raise ValueError("A reference image must be (H, W) grey, (H, W, 3) colour or "
                          f"(H, W, 4) colour with alpha; got shape {arr.shape}.")
     _check_size(arr.shape)
+    if arr.dtype == np.uint8 and (arr.ndim == 2 or arr.shape[2] == 3):
+        # kept as it came: every feature is computed from these bytes, a strip at a time
+        data = np.repeat(arr[:, :, None], 3, axis=2) if arr.ndim == 2 else arr
+        if order == "bgr":
+            data = data[:, :, ::-1]
+        return np.array(data, order="C")                 # a copy the caller cannot change
     # one pass into one float32 array (no full-size intermediate)
     if arr.dtype == np.uint8:
         data = np.divide(arr, np.float32(255), dtype=np.float32)
@@ -230,6 +238,58 @@ def sample_nearest(image: np.ndarray, points: np.ndarray) -> np.ndarray:
     return np.take(flat, rows * w + cols, axis=0)
 
 
+class BoxMap:
+    """Mean Lab over a ``size`` x ``size`` box, kept every ``stride`` pixels and read
+    bilinearly between them (:meth:`Reference.box_mean_lab`).
+
+    A box mean is smooth at the scale of its box, so a grid half a box apart
+    (:data:`BOX_GRID_FRACTION`) holds what the full-resolution map held, in float16 (Lab
+    units to within 0.005) at 6 / stride^2 bytes a pixel instead of 12.
+
+    Attributes
+    ----------
+    grid : (h, w, 3) float16 array
+        The box mean at pixels (``offset + i * stride``, ``offset + j * stride``), in
+        :data:`LAB_UNIT` units.
+    size, stride, offset : int, pixels
+    """
+
+    def __init__(self, grid: np.ndarray, size: int, stride: int, offset: int):
+        self.grid, self.size, self.stride, self.offset = grid, size, stride, offset
+
+    @property
+    def nbytes(self) -> int:
+        return self.grid.nbytes
+
+    def at(self, points: np.ndarray) -> np.ndarray:
+        """(M, 3) float64 box means at ``points`` (M, 2) pixels (x, y); points off the
+        image read the border."""
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        gh, gw = self.grid.shape[:2]
+        # pixel (r, c) holds the box centred at (c + 0.5, r + 0.5)
+        gx = np.clip((points[:, 0] - 0.5 - self.offset) / self.stride, 0.0, gw - 1)
+        gy = np.clip((points[:, 1] - 0.5 - self.offset) / self.stride, 0.0, gh - 1)
+        c0 = np.minimum(gx.astype(np.intp), max(gw - 2, 0))
+        r0 = np.minimum(gy.astype(np.intp), max(gh - 2, 0))
+        c1, r1 = np.minimum(c0 + 1, gw - 1), np.minimum(r0 + 1, gh - 1)
+        fx, fy = (gx - c0)[:, None], (gy - r0)[:, None]
+        flat = self.grid.reshape(-1, 3)
+        top_l, top_r, bot_l, bot_r = (np.take(flat, r * gw + c, axis=0).astype(np.float64)
+                                      for r, c in ((r0, c0), (r0, c1), (r1, c0), (r1, c1)))
+        top = top_l + fx * (top_r - top_l)
+        bottom = bot_l + fx * (bot_r - bot_l)
+        return top + fy * (bottom - top)
+
+
+BOX_GRID_FRACTION = 2
+"""A box map of side ``size`` is kept every ``max(1, size // BOX_GRID_FRACTION)`` pixels.
+
+Read bilinearly, a grid half a box apart is as close to the exact patch means as the
+full-resolution map read at the nearest pixel was (on a photograph, boxes of 8 to 20 px:
+median error 0.018-0.029 against 0.016-0.025 Lab units, 99th percentile 0.14-0.22
+against 0.17-0.25)."""
+
+
 class Reference:
     """A reference image with lazily computed, cached features.
 
@@ -239,8 +299,10 @@ class Reference:
 
     Attributes
     ----------
-    rgb : (H, W, 3) float32 array
-        sRGB in [0, 1], alpha already composited over white.
+    pixels : (H, W, 3) uint8 or float32 array
+        The image as kept: 8-bit sRGB as it came for an 8-bit grey or colour image (3
+        bytes a pixel), float32 sRGB in [0, 1] otherwise (alpha already composited over
+        white).  Every feature is computed from it, a strip of rows at a time.
     label_source : str
         Where :attr:`labels` come from: ``"user"`` (a label array or image),
         ``"onnx:<file>"`` (a model) or ``"graph-segmentation"`` (the built-in default).
@@ -249,15 +311,25 @@ class Reference:
     -----
     :meth:`from_array` and :meth:`from_file` return the same object for the same pixels and
     labels (a small cache keyed by content), so analysis is done once per image.
+
+    What :meth:`analyse` keeps is about 11 bytes a pixel for an 8-bit image: the pixels
+    (3), the labels (2, uint16), L* and its gradient (2 each, float16) and the structure
+    tensor on a grid of at most :data:`core.analysis.TENSOR_MAX_SIDE` pixels a side.  The
+    full-resolution float maps (:attr:`rgb`, :attr:`lab`, :attr:`tangent`,
+    :attr:`coherence`; 4 bytes a pixel a channel) are made only when read; core reads
+    points and crops instead (:meth:`lab_at`, :meth:`lab_every`, :meth:`tangent_at`, ...).
     """
+
+    ANALYSED = ("labels", "_lightness_gradient", "_tensor")
+    """The features :meth:`analyse` computes, in its order."""
 
     def __init__(self, rgb: np.ndarray, labels: np.ndarray | None = None):
         if not (isinstance(rgb, np.ndarray) and rgb.ndim == 3 and rgb.shape[2] == 3
-                and np.issubdtype(rgb.dtype, np.floating)):
-            raise ValueError("Reference(rgb) takes an (H, W, 3) float RGB array in [0, 1]; "
-                             "for 8- or 16-bit, grey or RGBA images use "
+                and (np.issubdtype(rgb.dtype, np.floating) or rgb.dtype == np.uint8)):
+            raise ValueError("Reference(rgb) takes an (H, W, 3) float RGB array in [0, 1] "
+                             "or uint8 RGB; for 16-bit, grey or RGBA images use "
                              "Reference.from_array(image).")
-        self.rgb = rgb
+        self.pixels = rgb if rgb.dtype == np.uint8 else rgb.astype(np.float32, copy=False)
         self.label_source = "graph-segmentation" if labels is None else "user"
         if labels is not None:
             labels = np.asarray(labels)
@@ -292,8 +364,7 @@ class Reference:
             raise ValueError(f"out_of_range must be 'error' or 'clip', got {out_of_range!r}.")
         rgb = np.asarray(rgb)
         return _cached(_digest(rgb, labels) + out_of_range.encode(),
-                       lambda: cls(_to_float_rgb(rgb, "rgb", out_of_range), labels))
-
+                       lambda: cls(_to_pixels(rgb, "rgb", out_of_range), labels))
     @classmethod
     def from_file(cls, path, labels=None) -> "Reference":
         """A reference read from an image file (PNG, JPEG, TIFF, ...; 8 or 16 bit).
@@ -344,66 +415,140 @@ class Reference:
             A new reference (features are computed again, lazily).
         """
         if isinstance(labels, analysis.OnnxSegmenter):
-            ref = Reference.from_array(self.rgb, labels(self.rgb))
+            ref = Reference.from_array(self.pixels, labels(self._float_rgb()))
             ref.label_source = f"onnx:{labels.path.name}"
             return ref
         if isinstance(labels, (str, Path)):
             labels = analysis.load_label_image(labels, self.shape)
-        return Reference.from_array(self.rgb, labels)
+        return Reference.from_array(self.pixels, labels)
 
     @property
     def shape(self) -> tuple[int, int]:
         """(H, W) in pixels."""
-        return self.rgb.shape[:2]
+        return self.pixels.shape[:2]
+
+    @cached_property
+    def rgb(self) -> np.ndarray:
+        """(H, W, 3) float32 sRGB in [0, 1] (alpha composited over white).
+
+        Made on first read from :attr:`pixels` (12 bytes a pixel for an 8-bit image) and
+        kept; :meth:`rgb_at` reads points without it.
+        """
+        return self._float_rgb()
+
+    def _float_rgb(self) -> np.ndarray:
+        if "rgb" in self.__dict__ or self.pixels.dtype != np.uint8:
+            return self.__dict__.get("rgb", self.pixels)
+        return np.divide(self.pixels, np.float32(255), dtype=np.float32)
+
+    def rgb_at(self, points: np.ndarray) -> np.ndarray:
+        """(M, 3) float32 sRGB in [0, 1] at the pixel under each point (M, 2) (x, y)."""
+        values = sample_nearest(self.pixels, np.asarray(points, np.float64).reshape(-1, 2))
+        if values.dtype == np.uint8:
+            return np.divide(values, np.float32(255), dtype=np.float32)
+        return values
+
+    @property
+    def mean_rgb(self) -> np.ndarray:
+        """(3,) float64 mean sRGB in [0, 1] over the image."""
+        mean = self.pixels.reshape(-1, 3).mean(axis=0, dtype=np.float64)
+        return mean / 255.0 if self.pixels.dtype == np.uint8 else mean
 
     @cached_property
     def labels(self) -> np.ndarray:
-        """(H, W) int32 semantic labels: the caller's, or the built-in segmentation's."""
-        return analysis.graph_segmentation(self.rgb)
+        """(H, W) integer semantic labels: the caller's (int32), or the built-in
+        segmentation's (uint16 when they fit; see :func:`core.analysis.graph_segmentation`)."""
+        return analysis.graph_segmentation(self.pixels)
 
     @cached_property
+    def _lightness_gradient(self) -> tuple[np.ndarray, np.ndarray]:
+        return analysis.lightness_and_gradient(self.pixels)
+
+    @property
     def lightness(self) -> np.ndarray:
-        """(H, W) float32 CIE L* in [0, 100]."""
-        return self.lab[..., 0] * np.float32(LAB_UNIT)
+        """(H, W) float16 CIE L* in [0, 100] (to within 0.03; cast it before arithmetic
+        that needs more)."""
+        return self._lightness_gradient[0]
 
-    @cached_property
+    @property
     def gradient(self) -> np.ndarray:
-        """(H, W) float32 |grad L*| in L* units per pixel (Gaussian derivative, 1 px)."""
-        return analysis.gradient_magnitude(self.lightness)
+        """(H, W) float16 |grad L*| in L* units per pixel (Gaussian derivative, 1 px)."""
+        return self._lightness_gradient[1]
 
     @cached_property
-    def _tangent(self) -> tuple[np.ndarray, np.ndarray]:
-        return analysis.tangent_field(self.rgb)
+    def _tensor(self) -> np.ndarray:
+        return analysis.smoothed_tensor(self.pixels)
 
-    @property
+    @cached_property
     def tangent(self) -> np.ndarray:
-        """(H, W) float32 edge tangent angle in radians, (-pi/2, pi/2], axial."""
-        return self._tangent[0]
+        """(H, W) float32 edge tangent angle in radians, (-pi/2, pi/2], axial.
 
-    @property
+        Made from the structure tensor on first read and kept (4 bytes a pixel);
+        :meth:`tangent_at` reads points without it."""
+        return analysis.tensor_eigen(self._tensor, self.shape, want=("angle",))[0]
+
+    @cached_property
     def coherence(self) -> np.ndarray:
-        """(H, W) float32 anisotropy of the structure tensor in [0, 1]."""
-        return self._tangent[1]
+        """(H, W) float32 anisotropy of the structure tensor in [0, 1] (made on first read,
+        as :attr:`tangent`)."""
+        return analysis.tensor_eigen(self._tensor, self.shape, want=("coherence",))[0]
+
+    def tangent_at(self, points: np.ndarray) -> np.ndarray:
+        """(M,) float32 :attr:`tangent` at the pixel under each point (M, 2) (x, y)."""
+        return self._eigen_at(points)[0]
+
+    def coherence_at(self, points: np.ndarray) -> np.ndarray:
+        """(M,) float32 :attr:`coherence` at the pixel under each point (M, 2) (x, y)."""
+        return self._eigen_at(points)[1]
+
+    def _eigen_at(self, points):
+        rows, cols = clamp_to_image(np.asarray(points, np.float64).reshape(-1, 2), self.shape)
+        return analysis.tensor_eigen_at(self._tensor, self.shape, rows, cols)
 
     def analyse(self) -> "Reference":
         """Compute every feature now (the first suggestion then costs no analysis)."""
-        for name in ("lab", "labels", "lightness", "gradient", "_tangent"):
+        for name in self.ANALYSED:
             getattr(self, name)
         return self
 
     @cached_property
     def lab(self) -> np.ndarray:
-        """(H, W, 3) float32 CIELAB (L in [0, 100]), divided by :data:`LAB_UNIT`."""
-        lab = cv2.cvtColor(self.rgb, cv2.COLOR_RGB2Lab)
+        """(H, W, 3) float32 CIELAB (L in [0, 100]), divided by :data:`LAB_UNIT`.
+
+        Made on first read and kept (12 bytes a pixel); core reads :meth:`lab_crop`,
+        :meth:`lab_every` and :meth:`box_mean_lab` instead."""
+        h, w = self.shape
+        lab = np.empty((h, w, 3), np.float32)
+        step = max(1, analysis.STRIP_PIXELS // max(w, 1))
+        for y0 in range(0, h, step):
+            lab[y0:y0 + step] = self.lab_crop(y0, min(h, y0 + step), 0, w)
+        return lab
+
+    def lab_crop(self, top: int, bottom: int, left: int, right: int) -> np.ndarray:
+        """(bottom - top, right - left, 3) float32 :attr:`lab` of rows [top, bottom) and
+        columns [left, right), converted from the pixels unless :attr:`lab` exists."""
+        if "lab" in self.__dict__:
+            return self.__dict__["lab"][top:bottom, left:right]
+        lab = analysis.lab_of(self.pixels[top:bottom, left:right])
         return np.divide(lab, np.float32(LAB_UNIT), out=lab)
 
-    def box_mean_lab(self, size: int) -> np.ndarray:
-        """(H, W, 3) float32 map of the mean Lab over a ``size`` x ``size`` box at each pixel.
+    def lab_every(self, step: int) -> np.ndarray:
+        """``lab[::step, ::step]`` (a new float32 array), converted from those pixels only."""
+        step = max(int(step), 1)
+        if "lab" in self.__dict__:
+            return self.__dict__["lab"][::step, ::step].copy()
+        lab = analysis.lab_of(self.pixels[::step, ::step])
+        return np.divide(lab, np.float32(LAB_UNIT), out=lab)
+
+    def box_mean_lab(self, size: int) -> BoxMap:
+        """:class:`BoxMap` of the mean Lab over a ``size`` x ``size`` box at each pixel.
 
         ``size`` is the box's side in pixels (>= 1; the synthesis uses the spacing R).
+        The map is kept every ``max(1, size // BOX_GRID_FRACTION)`` pixels, float16.
         Cached per size, least recently used first out past :data:`BOX_CACHE_BYTES`;
-        reading it at a pixel gives what :meth:`patch_mean_lab` gives for a point at that
-        pixel's centre, except that boxes are clipped (not shifted) at the border.
+        reading it at a pixel of its grid gives what :meth:`patch_mean_lab` gives for a
+        point at that pixel's centre, except that boxes are clipped (not shifted) at the
+        border; between grid pixels it is interpolated bilinearly.
         """
         size = max(int(size), 1)
         cache = self.__dict__.setdefault("_box_cache", OrderedDict())
@@ -412,11 +557,27 @@ class Reference:
             if hit is not None:
                 cache.move_to_end(size)
                 return hit
-        lab = self.lab
+        h, w = self.shape
+        stride = max(1, size // BOX_GRID_FRACTION)
+        offset = (stride - 1) // 2
+        rows = np.arange(offset, h, stride)
+        cols = np.arange(offset, w, stride)
         with _BOX_LOCK:
             # make room first: the maps evicted for this one are not held while it is made
-            _evict(cache, BOX_CACHE_BYTES - lab.nbytes)
-        box = cv2.blur(lab, (size, size), borderType=cv2.BORDER_REFLECT)
+            _evict(cache, BOX_CACHE_BYTES - len(rows) * len(cols) * 6)
+        grid = np.empty((len(rows), len(cols), 3), np.float16)
+        # a strip of grid rows at a time, each blurred with the rows its boxes reach: the
+        # same means as one blur of the whole image, without its full-size Lab and map
+        halo = size // 2 + 1
+        per_strip = max(1, analysis.STRIP_PIXELS // (max(w, 1) * stride))
+        for g0 in range(0, len(rows), per_strip):
+            g1 = min(len(rows), g0 + per_strip)
+            y0, y1 = int(rows[g0]), int(rows[g1 - 1]) + 1
+            a, b = max(0, y0 - halo), min(h, y1 + halo)
+            blurred = cv2.blur(self.lab_crop(a, b, 0, w), (size, size),
+                               borderType=cv2.BORDER_REFLECT)
+            grid[g0:g1] = blurred[rows[g0:g1] - a][:, cols]
+        box = BoxMap(grid, size, stride, offset)
         with _BOX_LOCK:
             cache[size] = box
             _evict(cache, BOX_CACHE_BYTES, keep=1)
@@ -446,17 +607,18 @@ class Reference:
 
     def _patch_mean_direct(self, points: np.ndarray, size) -> np.ndarray:
         # a few points: crop and average, no integral image needed
-        lab = self.lab
         r0, r1, c0, c1 = self._box_bounds(points, size)
         out = np.empty((len(points), 3))
         for i in range(len(points)):
-            out[i] = lab[r0[i]:r1[i], c0[i]:c1[i]].reshape(-1, 3).mean(axis=0, dtype=np.float64)
+            crop = self.lab_crop(r0[i], r1[i], c0[i], c1[i])
+            out[i] = crop.reshape(-1, 3).mean(axis=0, dtype=np.float64)
         return out
 
     @cached_property
     def _lab_integral(self) -> np.ndarray:
         # float64 integral image so box means stay exact on large images.
-        return cv2.integral(self.lab.astype(np.float64))
+        h, w = self.shape
+        return cv2.integral(self.lab_crop(0, h, 0, w).astype(np.float64))
 
     def _integral_over(self, top: int, left: int, bottom: int, right: int):
         """An integral image of Lab covering rows [top, bottom) and columns [left, right),
@@ -482,7 +644,7 @@ class Reference:
         if (r1 - r0) * (c1 - c0) > INTEGRAL_WINDOW_FRACTION * h * w:
             self.__dict__.pop("_lab_integral_window", None)
             return self._lab_integral, (0, 0)
-        ii = cv2.integral(self.lab[r0:r1, c0:c1].astype(np.float64))
+        ii = cv2.integral(self.lab_crop(r0, r1, c0, c1).astype(np.float64))
         self.__dict__["_lab_integral_window"] = ((r0, c0, r1, c1), ii)
         return ii, (r0, c0)
 

@@ -132,7 +132,7 @@ def auto_colour(strokes: Sequence[Stroke], reference: Reference) -> list[Stroke]
     """
     out = []
     for s in strokes:
-        rgb = srgb_to_linear(sample_nearest(reference.rgb, s.points))
+        rgb = srgb_to_linear(reference.rgb_at(s.points))
         alpha = s.color[:, 3:4] if s.color is not None else np.ones((len(s), 1))
         out.append(s.replace(color=np.hstack([rgb, alpha])))
     return out

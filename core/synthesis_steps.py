@@ -313,7 +313,7 @@ def initialise(job: Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
             reference.box_mean_lab(int(round(float(rfield))))
 
         def feature_at(points, _size):
-            return sample_nearest(box, points).astype(np.float64)
+            return box.at(points)
     else:
         feature_at = reference.patch_mean_lab
     feat_dist = _feature_distance(feature_at(pos, pos_r), model.features)

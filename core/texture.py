@@ -336,7 +336,7 @@ def material_labels(reference) -> np.ndarray:
     # MATERIAL_SIDE pixels a side, so a big reference costs what a small one does
     step = max(1, int(np.ceil(max(labels.shape) / MATERIAL_SIDE)))
     lookup = _merge_materials(labels[::step, ::step],
-                              reference.lab[::step, ::step] * np.float32(10.0),
+                              reference.lab_every(step) * np.float32(10.0),
                               reference.gradient[::step, ::step])
     merged = labels if lookup is None else _relabel(labels, *lookup)
     with _LOCK:
@@ -416,7 +416,7 @@ def _material_region(reference, label: int) -> np.ndarray:
     with _LOCK:
         colour = reference.__dict__.get("_material_colour")
     if colour is None:
-        small = np.ascontiguousarray(reference.lab[::step, ::step] * np.float32(10.0))
+        small = np.ascontiguousarray(reference.lab_every(step) * np.float32(10.0))
         colour = cv2.GaussianBlur(small, (0, 0), 1.5)
         with _LOCK:
             reference.__dict__["_material_colour"] = colour

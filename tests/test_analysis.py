@@ -75,7 +75,7 @@ def test_the_gradient_is_the_same_whatever_the_strips_it_is_computed_in(monkeypa
     import core.analysis as analysis_module
     from core.analysis import gradient_magnitude
     photo = cv2.imread(str(DATA / "chelsea.png"))[:, :, ::-1]
-    lightness = Reference.from_array(photo).lightness
+    lightness = Reference.from_array(photo).lightness.astype(np.float32)
     whole = gradient_magnitude(lightness, 1.5)
     monkeypatch.setattr(analysis_module, "STRIP_PIXELS", photo.shape[1] * 3)   # 3 rows each
     np.testing.assert_allclose(gradient_magnitude(lightness, 1.5), whole, rtol=1e-6, atol=1e-5)
@@ -83,6 +83,21 @@ def test_the_gradient_is_the_same_whatever_the_strips_it_is_computed_in(monkeypa
     gx = cv2.Sobel(blurred, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
     gy = cv2.Sobel(blurred, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
     np.testing.assert_allclose(whole, np.hypot(gx, gy), rtol=1e-6, atol=1e-5)
+
+
+def test_the_stored_lightness_and_gradient_are_the_float32_ones_to_float16(monkeypatch):
+    import core.analysis as analysis_module
+    from core.analysis import gradient_magnitude, lab_of, lightness_and_gradient
+    photo = np.ascontiguousarray(cv2.imread(str(DATA / "chelsea.png"))[:, :, ::-1])
+    light32 = lab_of(photo)[:, :, 0]
+    grad32 = gradient_magnitude(light32)
+    monkeypatch.setattr(analysis_module, "STRIP_PIXELS", photo.shape[1] * 7)   # 7 rows each
+    light, grad = lightness_and_gradient(photo)
+    assert light.dtype == grad.dtype == np.float16
+    # float16 keeps 11 bits: half a unit in the last place relative, nothing more
+    np.testing.assert_allclose(light, light32, rtol=2 ** -11, atol=1e-4)
+    np.testing.assert_allclose(grad, grad32, rtol=2 ** -11, atol=1e-4)
+    assert float(np.abs(light32 - light).max()) > 0        # it is float16, not a copy
 
 
 def test_quantising_in_strips_truncates_like_numpy(monkeypatch):

@@ -135,7 +135,9 @@ def test_patch_means_in_a_small_area_read_a_window_of_the_integral_image():
 
 def test_the_plain_constructor_points_other_images_to_from_array():
     with pytest.raises(ValueError, match="from_array"):
-        Reference(np.zeros((8, 8, 3), np.uint8))
+        Reference(np.zeros((8, 8, 3), np.uint16))
+    # 8-bit RGB is what from_array keeps: read as 0..255
+    assert float(Reference(np.full((8, 8, 3), 255, np.uint8)).rgb.min()) == 1.0
     with pytest.raises(ValueError, match="from_array"):
         Reference(np.zeros((8, 8), np.float32))
     assert Reference(np.zeros((8, 8, 3), np.float32)).shape == (8, 8)

@@ -20,34 +20,46 @@ def square_reference(size: int = 600, shade: int = 0) -> Reference:
 
 def test_box_maps_stay_under_their_budget_after_many_regenerates(monkeypatch):
     ref = square_reference(shade=11)
-    one_map = ref.lab.nbytes
-    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", 3 * one_map)
+    sizes = list(range(14, 31, 2))
+    # maps are kept on a grid tied to the box: a larger box takes fewer bytes
+    other = square_reference(shade=10)
+    size_bytes = {size: other.box_mean_lab(size).nbytes for size in sizes}
+    budget = 2 * size_bytes[14]
+    # the newest maps that fit the budget, and no older one with them
+    kept = []
+    for size in reversed(sizes):
+        if sum(size_bytes[k] for k in kept) + size_bytes[size] > budget:
+            break
+        kept.insert(0, size)
+    assert 2 < len(kept) < len(sizes)
+    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", budget)
     ac = Autocompleter(ref, iterations=2)
     for s in hatch_row((120, 90), np.pi / 4, 4, 14.0, 22.4):
         ac.add_stroke(s)
     assert ac.suggestion is not None
-    for spacing in np.linspace(14.0, 30.0, 9):
+    for spacing in sizes:
         ac.regenerate(spacing=float(spacing))
-        assert ref.box_cache_bytes <= 3 * one_map
+        assert ref.box_cache_bytes <= budget
     cache = ref.__dict__["_box_cache"]
-    assert len(cache) == 3
     # the newest sizes are kept, and a kept map is the same one the fill read
-    assert list(cache) == [26, 28, 30]
+    assert list(cache) == kept
     assert ref.box_mean_lab(30) is cache[30]
 
 
 def test_an_evicted_box_map_is_computed_again_the_same(monkeypatch):
     ref = square_reference(shade=12)
-    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", ref.lab.nbytes)
-    first = ref.box_mean_lab(9).copy()
+    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", ref.box_mean_lab(5).nbytes)
+    ref.__dict__["_box_cache"].clear()
+    first = ref.box_mean_lab(9).grid.copy()
     ref.box_mean_lab(5)
     assert list(ref.__dict__["_box_cache"]) == [5]       # one map fits: 9 went out
-    np.testing.assert_array_equal(ref.box_mean_lab(9), first)
+    np.testing.assert_array_equal(ref.box_mean_lab(9).grid, first)
 
 
 def test_a_new_box_map_is_made_after_the_old_ones_are_evicted(monkeypatch):
     ref = square_reference(shade=13)
-    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", 2 * ref.lab.nbytes)
+    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", 2 * ref.box_mean_lab(1).nbytes)
+    ref.__dict__["_box_cache"].clear()
     held = []
     real_blur = reference_module.cv2.blur
 
@@ -56,11 +68,11 @@ def test_a_new_box_map_is_made_after_the_old_ones_are_evicted(monkeypatch):
         return real_blur(src, ksize, **kwargs)
 
     monkeypatch.setattr(reference_module.cv2, "blur", recording_blur)
-    for size in (3, 4, 5, 6):
+    for size in (1, 2, 3):                  # kept at every pixel: the same bytes each
         ref.box_mean_lab(size)
-    # room for two maps: while the third and fourth are made only one older map is held
-    assert held == [[], [3], [4], [5]]
-    assert list(ref.__dict__["_box_cache"]) == [5, 6]
+    # room for two maps: while the third is made only one older map is held
+    assert held == [[], [1], [2]]
+    assert list(ref.__dict__["_box_cache"]) == [2, 3]
 
 
 def test_the_reference_cache_is_bounded_by_bytes(monkeypatch):
