@@ -78,7 +78,9 @@ def lab_of(pixels: np.ndarray) -> np.ndarray:
     converted in.
     """
     if pixels.dtype == np.uint8:
-        pixels = np.divide(pixels, np.float32(255), dtype=np.float32)
+        # a fresh float copy: converted in place, so a block costs one float array
+        scaled = np.divide(pixels, np.float32(255), dtype=np.float32)
+        return cv2.cvtColor(scaled, cv2.COLOR_RGB2Lab, dst=scaled)
     return cv2.cvtColor(np.ascontiguousarray(pixels, np.float32), cv2.COLOR_RGB2Lab)
 
 
@@ -340,8 +342,8 @@ def graph_segmentation(rgb: np.ndarray, *, max_side: int = 384, k: float = 400.0
 
     Returns
     -------
-    (H, W) array of labels 0..n-1: uint16 when there are at most 65,536 labels (always at
-    the default ``max_side``), else int32.
+    (H, W) array of labels 0..n-1, in the smallest of uint8, uint16 and int32 that holds
+    them (uint16 at most at the default ``max_side``).
     """
     h, w = rgb.shape[:2]
     scale = min(1.0, max_side / max(h, w))
@@ -355,8 +357,10 @@ def graph_segmentation(rgb: np.ndarray, *, max_side: int = 384, k: float = 400.0
     seg = cv2.ximgproc.segmentation.createGraphSegmentation(sigma=sigma, k=k,
                                                             min_size=min_size)
     labels = seg.processImage(work)
-    # two bytes a pixel where the labels fit (cv2 resizes uint16, not uint32, nearest)
-    labels = labels.astype(np.uint16 if labels.max(initial=0) < 2 ** 16 else np.int32)
+    # one or two bytes a pixel where the labels fit (cv2 resizes uint8 and uint16 nearest)
+    most = int(labels.max(initial=0))
+    labels = labels.astype(np.uint8 if most < 2 ** 8 else np.uint16 if most < 2 ** 16
+                           else np.int32)
     if scale < 1.0:
         labels = cv2.resize(labels, (w, h), interpolation=cv2.INTER_NEAREST)
     return labels

@@ -312,8 +312,8 @@ class Reference:
     :meth:`from_array` and :meth:`from_file` return the same object for the same pixels and
     labels (a small cache keyed by content), so analysis is done once per image.
 
-    What :meth:`analyse` keeps is about 11 bytes a pixel for an 8-bit image: the pixels
-    (3), the labels (2, uint16), L* and its gradient (2 each, float16) and the structure
+    What :meth:`analyse` keeps is 10-11 bytes a pixel for an 8-bit image: the pixels
+    (3), the labels (1-2, uint8 or uint16), L* and its gradient (2 each, float16) and the structure
     tensor on a grid of at most :data:`core.analysis.TENSOR_MAX_SIDE` pixels a side.  The
     full-resolution float maps (:attr:`rgb`, :attr:`lab`, :attr:`tangent`,
     :attr:`coherence`; 4 bytes a pixel a channel) are made only when read; core reads
@@ -457,7 +457,8 @@ class Reference:
     @cached_property
     def labels(self) -> np.ndarray:
         """(H, W) integer semantic labels: the caller's (int32), or the built-in
-        segmentation's (uint16 when they fit; see :func:`core.analysis.graph_segmentation`)."""
+        segmentation's (uint8 or uint16 when they fit; see
+        :func:`core.analysis.graph_segmentation`)."""
         return analysis.graph_segmentation(self.pixels)
 
     @cached_property
@@ -569,7 +570,8 @@ class Reference:
         # a strip of grid rows at a time, each blurred with the rows its boxes reach: the
         # same means as one blur of the whole image, without its full-size Lab and map
         halo = size // 2 + 1
-        per_strip = max(1, analysis.STRIP_PIXELS // (max(w, 1) * stride))
+        # quarter strips: this runs on the second core while a fill holds its own arrays
+        per_strip = max(1, analysis.STRIP_PIXELS // (4 * max(w, 1) * stride))
         for g0 in range(0, len(rows), per_strip):
             g1 = min(len(rows), g0 + per_strip)
             y0, y1 = int(rows[g0]), int(rows[g1 - 1]) + 1

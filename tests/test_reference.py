@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from core import Reference
+from core.reference import sample_nearest
 
 DATA = Path(__file__).parent / "data"
 
@@ -141,3 +142,27 @@ def test_the_plain_constructor_points_other_images_to_from_array():
     with pytest.raises(ValueError, match="from_array"):
         Reference(np.zeros((8, 8), np.float32))
     assert Reference(np.zeros((8, 8, 3), np.float32)).shape == (8, 8)
+
+
+def test_an_8bit_reference_keeps_its_bytes_and_reads_points_as_its_full_maps():
+    photo = cv2.imread(str(Path(__file__).parent / "data" / "chelsea.png"))[:, :, ::-1]
+    big = cv2.resize(photo, (1500, 1100), interpolation=cv2.INTER_CUBIC)   # over 1024 a side
+    ref = Reference.from_array(big).analyse()
+    assert ref.pixels.dtype == np.uint8 and np.array_equal(ref.pixels, big)
+    assert ref.pixels is not big                           # a copy the caller cannot change
+    # what analyse keeps: no float image, no full Lab, no full tangent field
+    assert not {"rgb", "lab", "tangent", "coherence"} & set(ref.__dict__)
+    # 3 + 1 + 2 + 2 bytes a pixel (pixels, uint8 labels, float16 L* and gradient) and the
+    # structure tensor on its grid of at most 1024 px a side
+    assert ref._tensor.shape == (3, 751, 1024)
+    assert ref.nbytes == 8 * big.shape[0] * big.shape[1] + ref._tensor.nbytes
+    points = np.random.default_rng(3).uniform([-5, -5], [1505, 1105], (400, 2))
+    np.testing.assert_allclose(ref.tangent_at(points), sample_nearest(ref.tangent, points),
+                               atol=1e-4)
+    np.testing.assert_allclose(ref.coherence_at(points),
+                               sample_nearest(ref.coherence, points), atol=1e-5)
+    np.testing.assert_array_equal(ref.rgb_at(points), sample_nearest(ref.rgb, points))
+    np.testing.assert_allclose(ref.lab_every(7), ref.lab[::7, ::7], atol=1e-6)
+    np.testing.assert_allclose(ref.mean_rgb, ref.rgb.reshape(-1, 3).mean(axis=0, dtype=np.float64),
+                               atol=1e-6)
+    np.testing.assert_allclose(ref.lightness, ref.lab[..., 0] * 10, rtol=2 ** -11, atol=1e-3)

@@ -68,6 +68,7 @@ def test_a_new_box_map_is_made_after_the_old_ones_are_evicted(monkeypatch):
         return real_blur(src, ksize, **kwargs)
 
     monkeypatch.setattr(reference_module.cv2, "blur", recording_blur)
+    monkeypatch.setattr(reference_module.analysis, "STRIP_PIXELS", 1 << 24)   # one strip
     for size in (1, 2, 3):                  # kept at every pixel: the same bytes each
         ref.box_mean_lab(size)
     # room for two maps: while the third is made only one older map is held
@@ -202,3 +203,22 @@ print(os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]))
     done = subprocess.run([sys.executable, "-c", script, root], capture_output=True,
                           text=True, timeout=120, check=True)
     assert done.stdout.split() == ["0"]
+
+
+def test_a_box_map_made_in_strips_is_the_whole_images_blur_on_its_grid(monkeypatch):
+    import cv2
+    img = cv2.imread(str(reference_module.Path(__file__).parent / "data" / "chelsea.png"))
+    ref = Reference.from_array(np.ascontiguousarray(img[:, :, ::-1]))
+    monkeypatch.setattr(reference_module.analysis, "STRIP_PIXELS", 4 * ref.shape[1] * 9)
+    box = ref.box_mean_lab(11)                      # strips of 9 grid rows, 5 px apart
+    assert box.stride == 5 and box.grid.dtype == np.float16
+    whole = cv2.blur(ref.lab, (11, 11), borderType=cv2.BORDER_REFLECT)
+    on_grid = whole[box.offset::box.stride, box.offset::box.stride]
+    np.testing.assert_allclose(box.grid, on_grid, rtol=2 ** -10, atol=1e-3)
+    # read at grid pixels' centres it gives those values; between them it interpolates
+    ys, xs = np.mgrid[box.offset:ref.shape[0]:box.stride, box.offset:ref.shape[1]:box.stride]
+    centres = np.column_stack([xs.ravel() + 0.5, ys.ravel() + 0.5])
+    np.testing.assert_allclose(box.at(centres), box.grid.reshape(-1, 3), atol=1e-6)
+    between = centres[:-1] + [box.stride / 2, 0]
+    exact = ref.patch_mean_lab(between, 11.0)
+    assert np.median(np.abs(box.at(between) - exact)) < 0.05
