@@ -35,9 +35,13 @@ __all__ = [
 ]
 
 MAX_REFERENCE_PIXELS = 4096 * 4096
-"""Most pixels a reference may have.  Analysis keeps 44 bytes per pixel (the float image,
-Lab and five per-pixel maps: 0.74 GB for a 4096 x 4096 photograph, a peak of 0.98 GB for
-the process; ``bench/bench_scale.py``)."""
+"""Most pixels a reference may have.  Analysis keeps 8-9 bytes per pixel of an 8-bit image
+(its pixels 3, labels 1-2, L* and its gradient 2 each in float16) and a structure tensor of
+at most 1024 px a side (9 MB): 0.15 GB for a 4096 x 4096 photograph, a peak of 0.33 GB
+for the process, 0.38 GB with three fills (``bench/bench_scale.py``).  A 16-bit or float
+image keeps float32 pixels (12 bytes).  Full-resolution float maps (the float image, Lab,
+the tangent field: 4 bytes a pixel a channel) are made only if something reads them
+whole (``core.Reference``)."""
 
 MAX_REFERENCE_SIDE = 16384
 """Longest side a reference may have, in pixels (a long strip within the pixel limit)."""
