@@ -593,7 +593,9 @@ class Reference:
     @property
     def nbytes(self) -> int:
         """Bytes of the pixels and of every feature computed so far (caches included)."""
-        return sum(_array_bytes(v) for v in list(self.__dict__.values()))
+        # a float image's rgb is its pixels: counted once
+        return sum(_array_bytes(v) for k, v in list(self.__dict__.items())
+                   if not (k == "rgb" and v is self.__dict__.get("pixels")))
 
     def _box_bounds(self, points: np.ndarray, size):
         h, w = self.shape

@@ -166,3 +166,8 @@ def test_an_8bit_reference_keeps_its_bytes_and_reads_points_as_its_full_maps():
     np.testing.assert_allclose(ref.mean_rgb, ref.rgb.reshape(-1, 3).mean(axis=0, dtype=np.float64),
                                atol=1e-6)
     np.testing.assert_allclose(ref.lightness, ref.lab[..., 0] * 10, rtol=2 ** -11, atol=1e-3)
+    # what was read whole is counted; a float image's rgb is its pixels, counted once
+    assert ref.nbytes == (8 + 12 + 12 + 4 + 4) * big.shape[0] * big.shape[1] + ref._tensor.nbytes
+    flat = Reference.from_array(big.astype(np.float32) / 255)
+    before = flat.nbytes
+    assert flat.rgb is flat.pixels and flat.nbytes == before
