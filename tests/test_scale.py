@@ -20,34 +20,46 @@ def square_reference(size: int = 600, shade: int = 0) -> Reference:
 
 def test_box_maps_stay_under_their_budget_after_many_regenerates(monkeypatch):
     ref = square_reference(shade=11)
-    one_map = ref.lab.nbytes
-    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", 3 * one_map)
+    sizes = list(range(14, 31, 2))
+    # maps are kept on a grid tied to the box: a larger box takes fewer bytes
+    other = square_reference(shade=10)
+    size_bytes = {size: other.box_mean_lab(size).nbytes for size in sizes}
+    budget = 2 * size_bytes[14]
+    # the newest maps that fit the budget, and no older one with them
+    kept = []
+    for size in reversed(sizes):
+        if sum(size_bytes[k] for k in kept) + size_bytes[size] > budget:
+            break
+        kept.insert(0, size)
+    assert 2 < len(kept) < len(sizes)
+    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", budget)
     ac = Autocompleter(ref, iterations=2)
     for s in hatch_row((120, 90), np.pi / 4, 4, 14.0, 22.4):
         ac.add_stroke(s)
     assert ac.suggestion is not None
-    for spacing in np.linspace(14.0, 30.0, 9):
+    for spacing in sizes:
         ac.regenerate(spacing=float(spacing))
-        assert ref.box_cache_bytes <= 3 * one_map
+        assert ref.box_cache_bytes <= budget
     cache = ref.__dict__["_box_cache"]
-    assert len(cache) == 3
     # the newest sizes are kept, and a kept map is the same one the fill read
-    assert list(cache) == [26, 28, 30]
+    assert list(cache) == kept
     assert ref.box_mean_lab(30) is cache[30]
 
 
 def test_an_evicted_box_map_is_computed_again_the_same(monkeypatch):
     ref = square_reference(shade=12)
-    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", ref.lab.nbytes)
-    first = ref.box_mean_lab(9).copy()
+    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", ref.box_mean_lab(5).nbytes)
+    ref.__dict__["_box_cache"].clear()
+    first = ref.box_mean_lab(9).grid.copy()
     ref.box_mean_lab(5)
     assert list(ref.__dict__["_box_cache"]) == [5]       # one map fits: 9 went out
-    np.testing.assert_array_equal(ref.box_mean_lab(9), first)
+    np.testing.assert_array_equal(ref.box_mean_lab(9).grid, first)
 
 
 def test_a_new_box_map_is_made_after_the_old_ones_are_evicted(monkeypatch):
     ref = square_reference(shade=13)
-    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", 2 * ref.lab.nbytes)
+    monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", 2 * ref.box_mean_lab(1).nbytes)
+    ref.__dict__["_box_cache"].clear()
     held = []
     real_blur = reference_module.cv2.blur
 
@@ -56,11 +68,12 @@ def test_a_new_box_map_is_made_after_the_old_ones_are_evicted(monkeypatch):
         return real_blur(src, ksize, **kwargs)
 
     monkeypatch.setattr(reference_module.cv2, "blur", recording_blur)
-    for size in (3, 4, 5, 6):
+    monkeypatch.setattr(reference_module.analysis, "STRIP_PIXELS", 1 << 24)   # one strip
+    for size in (1, 2, 3):                  # kept at every pixel: the same bytes each
         ref.box_mean_lab(size)
-    # room for two maps: while the third and fourth are made only one older map is held
-    assert held == [[], [3], [4], [5]]
-    assert list(ref.__dict__["_box_cache"]) == [5, 6]
+    # room for two maps: while the third is made only one older map is held
+    assert held == [[], [1], [2]]
+    assert list(ref.__dict__["_box_cache"]) == [2, 3]
 
 
 def test_the_reference_cache_is_bounded_by_bytes(monkeypatch):
@@ -190,3 +203,22 @@ print(os.waitstatus_to_exitcode(os.waitpid(pid, 0)[1]))
     done = subprocess.run([sys.executable, "-c", script, root], capture_output=True,
                           text=True, timeout=120, check=True)
     assert done.stdout.split() == ["0"]
+
+
+def test_a_box_map_made_in_strips_is_the_whole_images_blur_on_its_grid(monkeypatch):
+    import cv2
+    img = cv2.imread(str(reference_module.Path(__file__).parent / "data" / "chelsea.png"))
+    ref = Reference.from_array(np.ascontiguousarray(img[:, :, ::-1]))
+    monkeypatch.setattr(reference_module.analysis, "STRIP_PIXELS", 4 * ref.shape[1] * 9)
+    box = ref.box_mean_lab(11)                      # strips of 9 grid rows, 5 px apart
+    assert box.stride == 5 and box.grid.dtype == np.float16
+    whole = cv2.blur(ref.lab, (11, 11), borderType=cv2.BORDER_REFLECT)
+    on_grid = whole[box.offset::box.stride, box.offset::box.stride]
+    np.testing.assert_allclose(box.grid, on_grid, rtol=2 ** -10, atol=1e-3)
+    # read at grid pixels' centres it gives those values; between them it interpolates
+    ys, xs = np.mgrid[box.offset:ref.shape[0]:box.stride, box.offset:ref.shape[1]:box.stride]
+    centres = np.column_stack([xs.ravel() + 0.5, ys.ravel() + 0.5])
+    np.testing.assert_allclose(box.at(centres), box.grid.reshape(-1, 3), atol=1e-6)
+    between = centres[:-1] + [box.stride / 2, 0]
+    exact = ref.patch_mean_lab(between, 11.0)
+    assert np.median(np.abs(box.at(between) - exact)) < 0.05
