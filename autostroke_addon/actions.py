@@ -193,14 +193,39 @@ def suggest(obj, frame: int, *, wait=None) -> int:
 def accept(obj, frame: int, *, only_selected: bool = False) -> int:
     """Move the pending suggestion (or its selected strokes) into its layer, marked as
     autocompleted; the rest of the preview is discarded.  Returns the count moved."""
+    _evaluate()
     ctl, ref, layer, kf, record = _record(obj, frame)
     ctl.poll(obj)
-    return ctl.accept(obj, layer, kf, ref, only_selected=only_selected)
+    moved = ctl.accept(obj, layer, kf, ref, only_selected=only_selected)
+    _evaluate(own_write=ctl)
+    return moved
 
 
 def reject(obj, frame: int) -> int:
+    _evaluate()
     ctl, ref, layer, kf, record = _record(obj, frame)
-    return ctl.reject(obj, layer, kf, ref)
+    removed = ctl.reject(obj, layer, kf, ref)
+    _evaluate(own_write=ctl)
+    return removed
+
+
+def _evaluate(own_write=None) -> None:
+    """Let Blender evaluate the depsgraph now (nothing to do when nothing changed).
+
+    Before an action writes, this brings in every change still waiting for evaluation
+    (the depsgraph handler marks it for the controller).  After the write, with the
+    controller as ``own_write``: the update that write causes is the action's own, which
+    the records already follow, so it is not a change to look for and the next tick
+    reads no drawing (on a layer of 100,000 strokes that read is most of a tick).
+    Blender evaluates before the next redraw anyway; this only does it first.
+    """
+    view_layer = bpy.context.view_layer
+    if view_layer is None:
+        return
+    dirty = own_write.dirty if own_write is not None else None
+    view_layer.update()
+    if own_write is not None:
+        own_write.dirty = dirty
 
 
 def _edit(obj, frame: int, change, what: str, wait, *, need_pending=True) -> int:

@@ -205,6 +205,10 @@ def _attribute(drawing, name: str, data_type: str, domain: str):
     return attr
 
 
+# what ``add_strokes`` gives the new strokes' attributes: zeros, but a poly curve type
+_ADDED = {"curve_type": 1}
+
+
 def append_strokes(drawing, buffer: StrokeBuffer) -> np.ndarray:
     """Add ``buffer``'s strokes at the end of ``drawing``, every attribute written.
 
@@ -213,43 +217,50 @@ def append_strokes(drawing, buffer: StrokeBuffer) -> np.ndarray:
     the zeros ``add_strokes`` leaves); every other one keeps what ``add_strokes`` gives
     new strokes (a poly ``curve_type``, not the zero that means Catmull-Rom).  Returns the
     indices of the new strokes.
+
+    Blender writes an attribute only whole, and touching one copies it once more when the
+    evaluated depsgraph shares it; so an attribute the drawing has is not touched at all
+    when ``add_strokes`` already gave the new strokes the buffer's values (zeros, a poly
+    curve type), and is grown after ``add_strokes`` (one read, one write).
     """
     n_old_pts = len(drawing.attributes["position"].data) if "position" in drawing.attributes \
         else 0
     n_old_curves = len(drawing.curve_offsets) - 1
     if buffer.count == 0:
         return np.zeros(0, np.int64)
-    wanted = {"POINT": set(buffer.point), "CURVE": set(buffer.curve)}
     n_pts, n_curves = n_old_pts + int(buffer.offsets[-1]), n_old_curves + buffer.count
     sizes = {"POINT": (n_old_pts, n_pts), "CURVE": (n_old_curves, n_curves)}
-    # read what will be rewritten first (attribute references die when the drawing grows),
-    # straight into the grown arrays: one copy of the old values, not two
-    grown = {}
+    present = {}
     for attr in drawing.attributes:
-        if attr.name == ".selection" or attr.data_type not in _TYPES \
-                or attr.domain not in wanted:
-            continue
-        if attr.name in wanted[attr.domain] or attr.name in _DEFAULTS:
-            prop, dtype, comps = _TYPES[attr.data_type]
-            old_n, new_n = sizes[attr.domain]
-            full = np.empty(new_n * comps, dtype)
-            if old_n:
-                attr.data.foreach_get(prop, full[:old_n * comps])
-            grown[(attr.name, attr.domain)] = (attr.data_type, full)
-    drawing.add_strokes(buffer.sizes.tolist())
+        if attr.name != ".selection" and attr.data_type in _TYPES \
+                and attr.domain in sizes:
+            present[attr.name] = (attr.domain, attr.data_type)
+    writes = []                                    # (name, domain, data_type, new values)
     for domain, values in (("POINT", buffer.point), ("CURVE", buffer.curve)):
+        for name, (data_type, value) in values.items():
+            have = present.get(name)
+            if have is not None and have != (domain, data_type):
+                raise TypeError(f"Attribute {name!r} is {have[0]}/{have[1]} in the "
+                                f"drawing but {domain}/{data_type} in the strokes.")
+            if have is not None and np.all(np.asarray(value) == _ADDED.get(name, 0)):
+                continue                           # add_strokes writes these values
+            writes.append((name, domain, data_type, value))
+    for name, (domain, data_type) in present.items():
+        if name in _DEFAULTS and name not in buffer.point and name not in buffer.curve \
+                and np.any(np.asarray(_DEFAULTS[name]) != _ADDED.get(name, 0)):
+            writes.append((name, domain, data_type, _DEFAULTS[name]))
+    drawing.add_strokes(buffer.sizes.tolist())
+    for name, domain, data_type, value in writes:
+        prop, dtype, comps = _TYPES[data_type]
         old_n, new_n = sizes[domain]
-        for name in {name for (name, dom) in grown if dom == domain} | set(values):
-            data_type, value = values[name] if name in values else \
-                (grown[(name, domain)][0], _DEFAULTS[name])
-            prop, dtype, comps = _TYPES[data_type]
-            if (name, domain) in grown:
-                full = grown[(name, domain)][1]
-            else:                        # new to the drawing: the old strokes get defaults
-                full = np.empty(new_n * comps, dtype)
-                full.reshape(new_n, comps)[:old_n] = _DEFAULTS.get(name, 0)
-            full.reshape(new_n, comps)[old_n:] = np.reshape(value, (-1, comps))
-            _attribute(drawing, name, data_type, domain).data.foreach_set(prop, full)
+        attr = _attribute(drawing, name, data_type, domain)
+        full = np.empty(new_n * comps, dtype)
+        if name not in present:                    # new to the drawing: old strokes get defaults
+            full.reshape(new_n, comps)[:old_n] = _DEFAULTS.get(name, 0)
+        elif old_n:
+            attr.data.foreach_get(prop, full)
+        full.reshape(new_n, comps)[old_n:] = np.reshape(value, (-1, comps))
+        attr.data.foreach_set(prop, full)
     drawing.tag_positions_changed()
     return np.arange(n_old_curves, n_curves)
 

@@ -143,6 +143,9 @@ class Pending:
     exemplar_sigs : (E,) int64, the exemplar strokes' signatures
     written_sigs : (M,) int64, signatures of the preview strokes as written
     exemplar_world, outline_world : (K, 3) float arrays, line segments for the overlay
+    written_offsets, written_positions : (M + 1,) int and (P, 3) float32 arrays, the
+        preview's strokes as written (None if unknown): while the preview still holds
+        them, its signatures are ``written_sigs`` without hashing them again
     """
 
     id: str
@@ -151,6 +154,16 @@ class Pending:
     written_sigs: np.ndarray
     exemplar_world: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     outline_world: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    written_offsets: np.ndarray | None = None
+    written_positions: np.ndarray | None = None
+
+    def signatures_of(self, buf) -> np.ndarray:
+        """(S,) signatures of ``buf``, the preview's strokes as read now."""
+        if (self.written_positions is not None and len(self.written_sigs) == buf.count
+                and np.array_equal(buf.offsets, self.written_offsets)
+                and np.array_equal(buf.positions(), self.written_positions)):
+            return self.written_sigs
+        return gpa.stroke_signatures(buf)
 
 
 class Record:
@@ -229,6 +242,7 @@ class Controller:
         self.worker_sessions: dict[tuple[str, int], WorkerSession] = {}   # worker only
         self._worker = DaemonWorker("autostroke-worker")
         self.jobs: list[Job] = []
+        self._deferred: list[tuple] = []     # (placeholder future, token, fn), in order
         self.dirty = True
         self.sight = None
         self._image_key = None
@@ -626,14 +640,32 @@ class Controller:
         self._submit(record.key, record.generation, what, job,
                      token=CancelToken(), apply=self._apply_suggestion)
 
-    def _submit(self, key, generation, what, fn, *, token=None, apply=None) -> Future:
-        fut = self._worker.submit_cancellable(token, fn)
+    def _submit(self, key, generation, what, fn, *, token=None, apply=None,
+                defer: bool = False) -> Future:
+        """Queue ``fn`` on the worker.  A ``defer``red call waits until the next look
+        (:meth:`poll`) or the next call queued, so it never competes with what the main
+        thread does before then; calls still run in the order queued."""
+        if defer:
+            fut: Future = Future()
+            self._deferred.append((fut, token, fn))
+        else:
+            self._release_deferred()
+            fut = self._worker.submit_cancellable(token, fn)
         self.jobs.append(Job(key, generation, what, time.perf_counter(), fut, token, apply))
         return fut
+
+    def _release_deferred(self) -> None:
+        deferred, self._deferred = self._deferred, []
+        for fut, token, fn in deferred:
+            queued = self._worker.submit_cancellable(token, fn)
+            for job in self.jobs:
+                if job.future is fut:
+                    job.future = queued
 
     # ---- results ---------------------------------------------------------------------------
     def poll(self, obj) -> None:
         """Write the results that finished (main thread); drop the superseded ones."""
+        self._release_deferred()
         done = [j for j in self.jobs if j.future.done()]
         if not done:
             return
@@ -679,6 +711,7 @@ class Controller:
     def drain(self, obj, timeout: float = 600.0) -> None:
         """Wait for everything queued, then write the results (scripts and tests)."""
         deadline = time.perf_counter() + timeout
+        self._release_deferred()
         for job in list(self.jobs):
             left = deadline - time.perf_counter()
             try:
@@ -721,7 +754,8 @@ class Controller:
         written = result.written_sigs if result.written_sigs is not None else \
             gpa.signatures(result.buffer.positions(), result.buffer.offsets)
         pending = Pending(result.sid, result.suggestion, result.exemplar_sigs, written,
-                          result.exemplar_world, result.outline_world)
+                          result.exemplar_world, result.outline_world,
+                          result.buffer.offsets, result.buffer.positions())
         self._write_preview(obj, layer, record, result.buffer)
         saved_state.write_saved(obj.data, result.saved)
         record.pending = pending
@@ -848,10 +882,11 @@ class Controller:
             record.message = result.note
             return
         drawing = self.preview_drawing(obj, record)
-        written = gpa.stroke_signatures(gpa.read_drawing(drawing)) if drawing is not None \
-            else np.zeros(0, np.int64)
+        buf = gpa.read_drawing(drawing) if drawing is not None else None
+        written = gpa.stroke_signatures(buf) if buf is not None else np.zeros(0, np.int64)
         pending = Pending(result.sid, result.suggestion, result.exemplar_sigs, written,
-                          result.exemplar_world, result.outline_world)
+                          result.exemplar_world, result.outline_world,
+                          *((buf.offsets, buf.positions()) if buf is not None else ()))
         record.pending = pending
         record.remember(pending)
 
@@ -875,15 +910,18 @@ class Controller:
         if only_selected and len(chosen) == 0:
             raise ControllerError("No suggested stroke is selected; select some with lasso or "
                                   "box select in Edit mode, or accept all.")
+        pending = record.pending
         buf = gpa.read_drawing(preview)
+        preview_sigs = pending.signatures_of(buf) if pending is not None \
+            else gpa.stroke_signatures(buf)
         if len(chosen) < count:
             buf = buf.take(chosen)
+        moved_sigs = preview_sigs[chosen]
         buf.curve[gpa.KIND_ATTRIBUTE] = ("INT", np.full(buf.count, gpa.KIND_AUTOCOMPLETED,
                                                         np.int32))
-        buf.curve.pop(gpa.INDEX_ATTRIBUTE, None)
+        indices = buf.curve.pop(gpa.INDEX_ATTRIBUTE, (None, np.full(buf.count, -1)))[1]
         drawing = kf.drawing
         gpa.append_strokes(drawing, buf)
-        moved_sigs = gpa.signatures(buf.positions(), buf.offsets)
         # the snapshot follows the write, so the next tick reads nothing
         base = int(record.offsets[-1])
         record.offsets = np.concatenate([record.offsets, buf.offsets[1:] + base])
@@ -893,14 +931,14 @@ class Controller:
         record.pointer = drawing.as_pointer()
         record.sigs = np.concatenate([record.sigs, moved_sigs])
         record.auto = np.concatenate([record.auto, np.ones(len(moved_sigs), bool)])
-        pending = record.pending
-        indices = gpa.stroke_indices(preview)[chosen]
+        indices = np.asarray(indices, np.int64)
         exact = (pending is not None and len(pending.written_sigs) == count
                  and np.array_equal(pending.written_sigs[chosen], moved_sigs)
                  and np.all(indices >= 0))
         placement = self.placement(obj, layer, record, ref_obj)
         key, ref_key = record.key, record.ref_key
         sid = pending.id if pending is not None else None
+        every = exact and np.array_equal(indices, np.arange(len(pending.suggestion)))
 
         def remember():
             session = self._session(key, ref_key)
@@ -909,13 +947,14 @@ class Controller:
                 session.last_style = Style.from_suggestion(
                     base, session.ac.history, key[1], seed=session.ac.seed)
                 session.ac.suggestion = base
-                session.ac.accept(indices.tolist())
-                session.sigs.extend(int(s) for s in moved_sigs)
+                session.ac.accept(None if every else indices.tolist())
+                session.sigs.extend(moved_sigs.tolist())
             else:                                  # strokes the artist edited: read them
                 strokes = core_strokes(buf, placement.pixels(buf.positions()))
                 session.add(strokes, moved_sigs, np.ones(len(strokes), bool))
 
-        self._submit(key, None, "", remember)
+        # the history grows after the next look, not while the artist waits for it
+        self._submit(key, None, "", remember, defer=True)
         self._cancel_record(record)
         self._clear_preview(obj, record)
         return buf.count
@@ -933,6 +972,7 @@ class Controller:
 
     def close(self) -> None:
         self.cancel()
+        self._deferred = []
         self._worker.shutdown()
 
 

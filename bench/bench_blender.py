@@ -14,11 +14,15 @@ Cases:
 - *accept ~5,000*: the Accept operator and the ticks after it.
 
 The image of the large reference is loaded before timing, as it is once it shows in the
-viewport.  Writes ``bench/results/blender.json``.
+viewport.  Writes ``bench/results/blender.json``; ``--only big_layer`` (or another
+case's name: big_reference, suggest, import_shot) runs that case alone and replaces its
+rows in the file, keeping the others.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
 import os
 import sys
 import tempfile
@@ -212,9 +216,10 @@ def case_big_layer(tmp: Path, old: int = 100_000, target: int = 50_000) -> list[
     suggest.update(summary(artist.ticks))
     bpy.context.view_layer.update()                # the redraw after the preview was written
     artist.ticks = []
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.thread_time()
     assert bpy.ops.autostroke.accept() == {"FINISHED"}     # Blender's update included
     accept_ms = 1e3 * (time.perf_counter() - t0)
+    accept_cpu_ms = 1e3 * (time.thread_time() - c0)      # this thread's, on a shared VM
     artist.timed_tick()
     next_tick_ms = 1e3 * artist.ticks[-1]
     for _ in range(5):
@@ -222,7 +227,8 @@ def case_big_layer(tmp: Path, old: int = 100_000, target: int = 50_000) -> list[
         time.sleep(TICK)
     artist.wait_for_worker()
     accepted = {"case": f"accept ~{target:,} on a layer of {old:,}", "accepted_strokes": n,
-                "accept_operator_ms": accept_ms, "next_tick_ms": next_tick_ms,
+                "accept_operator_ms": accept_ms,
+                "accept_operator_cpu_ms": accept_cpu_ms, "next_tick_ms": next_tick_ms,
                 "main_thread_ms": accept_ms + next_tick_ms}
     accepted.update(summary(artist.ticks))
     return [idle, suggest, accepted]
@@ -259,17 +265,55 @@ def case_import_shot(tmp: Path, frames: int = 96, strokes: int = 1000) -> dict:
             "ticks": 0, "tick_max_ms": 0.0, "tick_p95_ms": 0.0}
 
 
-def main() -> None:
+CASES = ("big_reference", "suggest", "import_shot", "big_layer")
+
+
+def run_cases(only: str, tmp: Path) -> list[dict]:
+    cases = []
+    if only in ("", "big_reference"):
+        cases.append(case_big_reference(tmp))
+    if only in ("", "suggest"):
+        c1000, _, _ = case_suggest(tmp, 1000)
+        c5000, obj, artist = case_suggest(tmp, 5000)
+        cases += [c1000, c5000, case_regenerate(obj, artist), case_accept(obj, artist)]
+    if only in ("", "import_shot"):
+        cases.append(case_import_shot(tmp))
+    if only in ("", "big_layer"):
+        cases += case_big_layer(tmp)
+    return cases
+
+
+def merged(cases: list[dict]) -> list[dict]:
+    """The rows of bench/results/blender.json with ``cases``' rows replaced (in place)."""
+    from bench.machine import RESULTS
+
+    path = RESULTS / "blender.json"
+    old = json.loads(path.read_text())["cases"] if path.is_file() else []
+    new = {c["case"]: c for c in cases}
+    out = [new.pop(c["case"], c) for c in old]
+    return out + list(new.values())
+
+
+def previous_peak() -> float:
+    from bench.machine import RESULTS
+
+    path = RESULTS / "blender.json"
+    return json.loads(path.read_text()).get("peak_rss_mb", 0.0) if path.is_file() else 0.0
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--only", default="", choices=("",) + CASES,
+                        help="run one case and replace its rows in blender.json")
+    args = parser.parse_args(argv)
     autostroke_addon.register()
     tmp = Path(tempfile.mkdtemp())
-    cases = [case_big_reference(tmp)]
-    c1000, _, _ = case_suggest(tmp, 1000)
-    c5000, obj, artist = case_suggest(tmp, 5000)
-    cases += [c1000, c5000, case_regenerate(obj, artist), case_accept(obj, artist)]
-    cases.append(case_import_shot(tmp))
-    cases += case_big_layer(tmp)
-    results = {"bpy": bpy.app.version_string,
-               "tick_interval_s": TICK, "cases": cases, "peak_rss_mb": peak_rss_mb()}
+    cases = run_cases(args.only, tmp)
+    results = {"bpy": bpy.app.version_string, "tick_interval_s": TICK,
+               "cases": merged(cases) if args.only else cases,
+               "peak_rss_mb": peak_rss_mb()}
+    if args.only:                       # the peak of a whole run stays the file's figure
+        results["peak_rss_mb"] = max(results["peak_rss_mb"], previous_peak())
     for c in cases:
         if "import_s" in c:
             print(f"{c['case']}: {c['import_s']:.2f} s ({c['per_frame_ms']:.1f} ms a frame)")

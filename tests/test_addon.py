@@ -167,6 +167,63 @@ def test_accept_moves_every_attribute_and_marks_the_strokes(scene):
     np.testing.assert_array_equal(old.point["radius"][1], artist_before[1]["radius"])
 
 
+def _buffer(rng, sizes, *, zero=(), lacking=()):
+    """Strokes of ``sizes`` points with every attribute an artist's stroke has, random
+    values, except the attributes in ``zero`` (all zeros, a poly curve type) and without
+    those in ``lacking``."""
+    offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+    n, p = len(sizes), int(offsets[-1])
+    point = {"position": ("FLOAT_VECTOR", rng.random((p, 3), dtype=np.float32)),
+             "radius": ("FLOAT", rng.random(p, dtype=np.float32)),
+             "opacity": ("FLOAT", rng.random(p, dtype=np.float32)),
+             "vertex_color": ("FLOAT_COLOR", rng.random((p, 4), dtype=np.float32)),
+             "delta_time": ("FLOAT", rng.random(p, dtype=np.float32))}
+    curve = {"curve_type": ("INT8", np.full(n, 1, np.int8)),
+             "material_index": ("INT", rng.integers(1, 3, n).astype(np.int32)),
+             "init_time": ("FLOAT", rng.random(n, dtype=np.float32)),
+             gpa.KIND_ATTRIBUTE: ("INT", np.full(n, gpa.KIND_AUTOCOMPLETED, np.int32))}
+    for values in (point, curve):
+        for name in list(values):
+            if name in lacking:
+                del values[name]
+            elif name in zero:
+                t, v = values[name]
+                values[name] = (t, np.full_like(v, 1 if name == "curve_type" else 0))
+    return gpa.StrokeBuffer(offsets, point, curve)
+
+
+def test_appended_strokes_read_back_exactly_and_the_old_ones_stay(scene):
+    # append_strokes leaves alone the attributes add_strokes already fills right (zeros,
+    # a poly curve type): that holds only if Blender fills them so, in 4.5 as in 5.0,
+    # also once the evaluated depsgraph shares the drawing's arrays
+    obj, layer, *_ = scene
+    rng = np.random.default_rng(3)
+    drawing = layer.frames[0].drawing
+    first = _buffer(rng, rng.integers(2, 9, 40))
+    gpa.append_strokes(drawing, first)
+    bpy.context.view_layer.update()
+    zero = ("vertex_color", "delta_time", "material_index", "init_time", "curve_type",
+            gpa.KIND_ATTRIBUTE)
+    second = _buffer(rng, rng.integers(2, 9, 30), zero=zero, lacking=("radius",))
+    new = gpa.append_strokes(drawing, second)
+    np.testing.assert_array_equal(new, np.arange(40, 70))
+    after = gpa.read_drawing(drawing)
+    for got, want in ((after.take(range(40)), first), (after.take(range(40, 70)), second)):
+        np.testing.assert_array_equal(got.offsets, want.offsets)
+        for domain in ("point", "curve"):
+            for name, (_, value) in getattr(want, domain).items():
+                np.testing.assert_array_equal(getattr(got, domain)[name][1], value,
+                                              err_msg=name)
+    # a drawing attribute the strokes lack gets Blender's default, not add_strokes' zero
+    np.testing.assert_array_equal(after.take(range(40, 70)).point["radius"][1], 0.01)
+    # an attribute new to the drawing: the old strokes get its default
+    third = _buffer(rng, [3, 4])
+    third.curve["my_mark"] = ("INT", np.array([5, 6], np.int32))
+    gpa.append_strokes(drawing, third)
+    np.testing.assert_array_equal(gpa.curve_values(drawing, "my_mark", -1),
+                                  [0] * 70 + [5, 6])
+
+
 def test_strokes_drawn_suggested_and_accepted_stay_poly_curves(scene):
     # a curve type written as zero is Catmull-Rom: Blender would smooth every such stroke
     # and evaluate it at many more points, so appends must leave Blender's poly type
