@@ -160,8 +160,15 @@ def stop_watching(obj_name: str) -> None:
 def watch_step(obj, frame: int, *, wait: bool = False) -> str:
     """What the modal watcher does on each timer event: one look, results written."""
     ctl = controller_for(obj)
+    # around a preview write, whose own depsgraph update is then not a change to look
+    # for; only with the worker idle, which would take the interpreter lock meanwhile
+    writes = ctl.results_ready()
+    if writes:
+        _evaluate()
     status = ctl.tick(obj, frame, reference_of(obj), wait=wait,
                       auto_colour=obj.autostroke.auto_colour)
+    if writes:
+        _evaluate(own_write=ctl)
     show_values(obj, frame)
     return status
 

@@ -721,6 +721,14 @@ class Controller:
                                       "to cancel.") from None
         self.poll(obj)
 
+    def results_ready(self) -> bool:
+        """A finished job waits to be written (the next :meth:`poll` may write a drawing)
+        and nothing runs on the worker (calls deferred to the next look start after it)."""
+        waiting = {id(fut) for fut, _, _ in self._deferred}
+        done = [j.future.done() for j in self.jobs]
+        return any(d and j.apply is not None for d, j in zip(done, self.jobs)) and all(
+            d or id(j.future) in waiting for d, j in zip(done, self.jobs))
+
     def busy(self) -> bool:
         return any(j.what and not j.future.done() for j in self.jobs)
 

@@ -113,19 +113,16 @@ class WorkerSession:
         if sid not in self.suggestions:
             raise SuggestionGone("The suggestion to edit is gone; draw again or suggest.")
         sug, sigs = self.suggestions[sid]
-        # the last history stroke with each signature, found with numpy: a dict of the
-        # whole history costs tens of milliseconds on a layer of 100,000 strokes
-        if len(sigs) == 0:
-            return replace(sug, exemplar=[])
+        # only the history strokes carrying one of the signatures go into the dict (the
+        # last one of each wins): a dict of the whole history costs tens of milliseconds
+        # on a layer of 100,000 strokes
         history = np.fromiter(self.sigs, np.int64, len(self.sigs))
-        order = np.argsort(history[::-1], kind="stable")
-        found = np.searchsorted(history[::-1], sigs, sorter=order)
-        found = np.minimum(found, max(len(history) - 1, 0))
-        last = len(history) - 1 - order[found] if len(history) else found
-        if not len(history) or np.any(history[last] != sigs):
+        hits = np.flatnonzero(np.isin(history, sigs))
+        where = dict(zip(history[hits].tolist(), hits.tolist()))
+        if any(s not in where for s in sigs.tolist()):
             raise SuggestionGone("Some exemplar strokes of this suggestion were erased; "
                                  "draw a few similar strokes again.")
-        return replace(sug, exemplar=last.tolist())
+        return replace(sug, exemplar=[where[s] for s in sigs.tolist()])
 
 
 OFF_IMAGE = Stroke(np.array([[-1.0, -1.0]]))

@@ -448,6 +448,81 @@ def test_undo_and_redo_of_an_accept_keep_the_record_true(artist):
     assert gpa.stroke_count(drawing_of(artist)) == 6                  # never hidden
 
 
+def _history_of(artist):
+    ctl = live.existing_controller(artist.obj)
+    session = ctl.worker_sessions[("Lines", 1)]
+    return session.sigs, session.ac.autocompleted
+
+
+def _assert_record_true(artist):
+    """The record's snapshot and history are the drawing's, and so is the worker's."""
+    drawing = drawing_of(artist)
+    record = live.existing_controller(artist.obj).records[("Lines", 1)]
+    buf = gpa.read_drawing(drawing)
+    np.testing.assert_array_equal(record.positions, buf.positions())
+    np.testing.assert_array_equal(record.offsets, buf.offsets)
+    sigs = gpa.stroke_signatures(buf)
+    np.testing.assert_array_equal(record.drawing_sigs, sigs)
+    assert sorted(record.sigs.tolist()) == sorted(sigs.tolist())
+    history, auto = _history_of(artist)
+    assert sorted(history) == sorted(sigs.tolist())
+    kinds = dict(zip(sigs.tolist(), gpa.stroke_kinds(drawing).tolist()))
+    assert [kinds[s] == gpa.KIND_AUTOCOMPLETED for s in history] == auto
+
+
+def test_the_look_after_an_accept_reads_no_drawing_and_the_history_follows(artist,
+                                                                          monkeypatch):
+    n = suggested_on(artist)
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    # the history grows only after the next look, so it never competes with that look
+    history, _ = _history_of(artist)
+    assert len(history) == 6
+    reads = []
+    for name in ("read_positions", "read_offsets", "read_drawing", "read_tail"):
+        real = getattr(gpa, name)
+        monkeypatch.setattr(gpa, name, lambda *a, _real=real, _name=name, **k:
+                            reads.append(_name) or _real(*a, **k))
+    artist.tick()
+    assert reads == []                      # the accept's own write is not a change
+    monkeypatch.undo()
+    artist.settle()
+    assert len(_history_of(artist)[0]) == 6 + n
+    _assert_record_true(artist)
+    # strokes drawn right after come after the accepted ones, in the worker too
+    artist.draw([line_stroke((60, 200), 0.4, 10)])
+    artist.settle()
+    _assert_record_true(artist)
+
+
+def test_an_edit_waiting_for_evaluation_before_an_accept_is_seen(artist):
+    # the artist moves one of their strokes and accepts before Blender evaluated the move:
+    # the accept evaluates it first, so the move is not taken for the accept's own write
+    suggested_on(artist)
+    drawing = drawing_of(artist)
+    pos = gpa.read_positions(drawing).copy()
+    pos[:4] += (0.01, 0.0, 0.02)                    # the first stroke's points
+    drawing.attributes["position"].data.foreach_set("vector", pos.ravel())
+    actions.accept(artist.obj, artist.frame)
+    artist.settle()
+    _assert_record_true(artist)
+
+
+def test_an_accept_of_an_edited_preview_takes_the_edit(artist):
+    # moving preview strokes before accepting: the accepted strokes are where the artist
+    # put them, and the history holds them there (not the suggestion as written)
+    n = suggested_on(artist)
+    preview = artist.preview()
+    pos = gpa.read_positions(preview).copy()
+    pos[:, 0] += 0.003
+    preview.attributes["position"].data.foreach_set("vector", pos.ravel())
+    bpy.context.view_layer.update()
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    artist.settle()
+    got = gpa.read_drawing(drawing_of(artist)).take(range(6, 6 + n)).positions()
+    np.testing.assert_array_equal(got, pos)
+    _assert_record_true(artist)
+
+
 def test_a_session_of_strokes_accepts_and_erases_never_changes_the_artists_strokes(artist):
     obj = artist.obj
     suggested_on(artist)
