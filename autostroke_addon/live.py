@@ -934,7 +934,7 @@ class Controller:
         base = int(record.offsets[-1])
         record.offsets = np.concatenate([record.offsets, buf.offsets[1:] + base])
         record.positions = np.concatenate([record.positions,
-                                           buf.positions().astype(np.float32)])
+                                           buf.positions().astype(np.float32, copy=False)])
         record.drawing_sigs = np.concatenate([record.drawing_sigs, moved_sigs])
         record.pointer = drawing.as_pointer()
         record.sigs = np.concatenate([record.sigs, moved_sigs])
