@@ -113,9 +113,13 @@ class WorkerSession:
         if sid not in self.suggestions:
             raise SuggestionGone("The suggestion to edit is gone; draw again or suggest.")
         sug, sigs = self.suggestions[sid]
-        where = {s: i for i, s in enumerate(self.sigs)}
-        missing = [s for s in sigs.tolist() if s not in where]
-        if missing:
+        # only the history strokes carrying one of the signatures go into the dict (the
+        # last one of each wins): a dict of the whole history costs tens of milliseconds
+        # on a layer of 100,000 strokes
+        history = np.fromiter(self.sigs, np.int64, len(self.sigs))
+        hits = np.flatnonzero(np.isin(history, sigs))
+        where = dict(zip(history[hits].tolist(), hits.tolist()))
+        if any(s not in where for s in sigs.tolist()):
             raise SuggestionGone("Some exemplar strokes of this suggestion were erased; "
                                  "draw a few similar strokes again.")
         return replace(sug, exemplar=[where[s] for s in sigs.tolist()])
