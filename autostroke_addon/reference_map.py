@@ -160,7 +160,9 @@ def image_file(image) -> Path | None:
 
 
 def image_pixels(image) -> np.ndarray:
-    """(H, W, 4) float32 RGBA of a bpy image, row 0 at the top (as in the file)."""
+    """(H, W, 4) RGBA of a bpy image, row 0 at the top (as in the file): uint8 for an 8-bit
+    image (its float pixels are its bytes over 255, so they round back exactly, and the
+    reference keeps 3 bytes a pixel instead of 12), float32 for a float one."""
     path = Path(image.filepath_from_user() if image.filepath else "")
     if image.source == "FILE" and image.filepath and not path.is_file() \
             and not image.packed_file:
@@ -169,7 +171,10 @@ def image_pixels(image) -> np.ndarray:
     w, h = image_size(image)
     buf = np.empty(w * h * 4, np.float32)
     image.pixels.foreach_get(buf)
-    return buf.reshape(h, w, 4)[::-1].copy()
+    rgba = buf.reshape(h, w, 4)[::-1]
+    if not image.is_float:
+        return np.rint(rgba * np.float32(255)).astype(np.uint8)
+    return rgba.copy()
 
 
 def _rectangle(obj, w: int, h: int) -> tuple[np.ndarray, np.ndarray]:

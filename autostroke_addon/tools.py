@@ -93,7 +93,9 @@ class AUTOSTROKE_OT_scissors_tool(_ModalTool, bpy.types.Operator):
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         # the live wire the region will be cut along, kept for the mouse to follow
-        rgb = fitted((np.clip(image[:, :, :3], 0, 1) * 255).astype(np.uint8))
+        rgb = image[:, :, :3] if image.dtype == np.uint8 else \
+            (np.clip(image[:, :, :3], 0, 1) * 255).astype(np.uint8)
+        rgb = fitted(np.ascontiguousarray(rgb))
         self.wire = live_wire(rgb)
         self.shape = rgb.shape[:2]
         self.committed = []

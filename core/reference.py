@@ -167,6 +167,10 @@ def _to_pixels(image: np.ndarray, order: str, out_of_range: str = "error") -> np
         if order == "bgr":
             data = data[:, :, ::-1]
         return np.array(data, order="C")                 # a copy the caller cannot change
+    if arr.dtype == np.uint8 and arr.ndim == 3:
+        # an 8-bit image with alpha stays 8-bit: composited over white a strip at a time
+        data = _over_white_uint8(arr)
+        return np.ascontiguousarray(data[:, :, ::-1]) if order == "bgr" else data
     # one pass into one float32 array (no full-size intermediate)
     if arr.dtype == np.uint8:
         data = np.divide(arr, np.float32(255), dtype=np.float32)
@@ -195,6 +199,19 @@ def _to_pixels(image: np.ndarray, order: str, out_of_range: str = "error") -> np
     if order == "bgr":
         data = data[:, :, ::-1]
     return np.ascontiguousarray(data)
+
+
+def _over_white_uint8(rgba: np.ndarray, rows: int = 512) -> np.ndarray:
+    """(H, W, 3) uint8: (H, W, 4) uint8 ``rgba`` composited over white, rounded to the
+    nearest level (within half a level of the float composite)."""
+    h, w = rgba.shape[:2]
+    out = np.empty((h, w, 3), np.uint8)
+    for top in range(0, h, rows):
+        strip = rgba[top:top + rows].astype(np.uint32)
+        alpha = strip[:, :, 3:4]
+        mixed = strip[:, :, :3] * alpha + 255 * (255 - alpha) + 127
+        out[top:top + rows] = mixed // 255
+    return out
 
 
 def clamp_to_image(points: np.ndarray, shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:

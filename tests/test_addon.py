@@ -85,6 +85,25 @@ def test_mapping_of_a_rotated_scaled_offset_image_empty(bpy_clean, tmp_path):
     np.testing.assert_allclose(centre[0], middle, atol=1e-5)
 
 
+def test_an_8_bit_image_is_read_as_its_bytes_and_a_float_one_as_floats(bpy_clean):
+    from autostroke_addon.reference_map import image_pixels
+
+    rng = np.random.default_rng(5)
+    levels = rng.integers(0, 256, (6, 5, 4)).astype(np.float32) / 255
+    for is_float in (False, True):
+        image = bpy_clean.data.images.new(f"px{is_float}", 5, 6, alpha=True,
+                                          float_buffer=is_float)
+        image.pixels.foreach_set(levels[::-1].ravel())
+        read = image_pixels(image)
+        if is_float:
+            assert read.dtype == np.float32
+            np.testing.assert_allclose(read, levels, atol=1e-6)
+        else:
+            # rows top-down as in the file, every level back exactly
+            assert read.dtype == np.uint8
+            np.testing.assert_array_equal(read, np.rint(levels * 255).astype(np.uint8))
+
+
 def test_mapping_through_object_and_layer_transforms(scene):
     obj, layer, *_ = scene
     obj.location = (0.3, -0.2, 0.1)

@@ -171,3 +171,15 @@ def test_an_8bit_reference_keeps_its_bytes_and_reads_points_as_its_full_maps():
     flat = Reference.from_array(big.astype(np.float32) / 255)
     before = flat.nbytes
     assert flat.rgb is flat.pixels and flat.nbytes == before
+
+
+def test_an_8_bit_image_with_alpha_is_kept_in_8_bits():
+    # PNG references often carry alpha: compositing must not turn them into float32 (12
+    # bytes a pixel instead of 3)
+    rng = np.random.default_rng(3)
+    rgba = rng.integers(0, 256, (40, 30, 4), dtype=np.uint8)
+    ref = Reference.from_array(rgba)
+    assert ref.pixels.dtype == np.uint8 and ref.pixels.shape == (40, 30, 3)
+    alpha = rgba[:, :, 3:] / 255.0
+    composite = rgba[:, :, :3] / 255.0 * alpha + (1.0 - alpha)
+    assert np.abs(ref.rgb - composite).max() <= 0.5 / 255 + 1e-6
