@@ -45,8 +45,8 @@ def refine_in_band(rgb: np.ndarray, carried: np.ndarray, band: float) -> np.ndar
 
     Parameters
     ----------
-    rgb : (H, W, 3) float array, RGB in [0, 1]
-        The frame's image.
+    rgb : (H, W, 3) uint8 array, or float array in [0, 1]
+        The frame's image in RGB order (a reference's ``pixels``).
     carried : (H, W) bool array
         The region carried to this frame.
     band : float, pixels
@@ -71,7 +71,10 @@ def refine_in_band(rgb: np.ndarray, carried: np.ndarray, band: float) -> np.ndar
         return carried.copy()
     outer = dilate(carried, band)
     crop = mask_box(outer, int(np.ceil(MARGIN_BANDS * band)))
-    bgr = (np.clip(rgb[crop][:, :, ::-1], 0, 1) * 255 + 0.5).astype(np.uint8)
+    if rgb.dtype == np.uint8:
+        bgr = np.ascontiguousarray(rgb[crop][:, :, ::-1])
+    else:
+        bgr = (np.clip(rgb[crop][:, :, ::-1], 0, 1) * 255 + 0.5).astype(np.uint8)
     trimap = np.full(bgr.shape[:2], cv2.GC_BGD, np.uint8)
     trimap[outer[crop]] = cv2.GC_PR_BGD
     trimap[outer[crop] & carried[crop]] = cv2.GC_PR_FGD

@@ -34,7 +34,10 @@ SMOOTH_STEP = 4
 
 def luma(ref: Reference) -> np.ndarray:
     """(H, W) uint8 luma of a reference, what the flow is computed on."""
-    return cv2.cvtColor(cv2.convertScaleAbs(ref.rgb, alpha=255.0), cv2.COLOR_RGB2GRAY)
+    pixels = ref.pixels
+    if pixels.dtype != np.uint8:
+        pixels = cv2.convertScaleAbs(pixels, alpha=255.0)
+    return cv2.cvtColor(pixels, cv2.COLOR_RGB2GRAY)
 
 
 def flow_near(dis, grey: np.ndarray, other_grey: np.ndarray, mask: np.ndarray,

@@ -289,7 +289,7 @@ def refine_region(tracker: Tracker, state: TrackState, ref: Reference) -> np.nda
         return carried.copy()
     r = tracker.spacing(ref)
     band = BAND_SPACINGS * (float(np.median(r)) if np.ndim(r) else float(r))
-    return refine_in_band(ref.rgb, carried, band)
+    return refine_in_band(ref.pixels, carried, band)
 
 
 def fill_frame(tracker: Tracker, state: TrackState, ref: Reference,
