@@ -25,6 +25,8 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--core", default="", help="directory holding another core package")
     parser.add_argument("--out", default="")
+    parser.add_argument("--only", default="", help="draw the cases whose name contains "
+                        "any of these comma-separated strings (default: the hardest)")
     args = parser.parse_args(argv)
     if args.core:
         sys.path.insert(0, str(Path(args.core).resolve()))
@@ -41,7 +43,8 @@ def main(argv=None) -> None:
 
     tiles = []
     for case in all_cases():
-        if case.name not in HARDEST:
+        wanted = [w for w in args.only.split(",") if w]
+        if (not any(w in case.name for w in wanted)) if wanted else case.name not in HARDEST:
             continue
         ref = Reference.from_array((np.clip(case.image, 0, 1) * 255).astype(np.uint8))
         ac = Autocompleter(ref, seed=0)

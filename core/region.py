@@ -12,7 +12,7 @@ The paper, "Our Approach" > "Inference" (the region from colour and labels).
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import NamedTuple, Sequence
 
 import cv2
 import numpy as np
@@ -26,6 +26,9 @@ from .texture import (TEXTURE_CHANNELS, TextureFeatures, material_region,
 __all__ = [
     "colour_distance",
     "colour_region",
+    "colour_region_parts",
+    "ColourRegion",
+    "bound_by_label",
     "exemplar_spacing",
     "split_by_texture",
     "label_region",
@@ -108,6 +111,17 @@ many times the square root of the smaller side's area (see :func:`_interface_rat
 SPLIT_MIN_SHARE = 0.08
 """...and when the smaller cluster holds at least this share of the colour region."""
 
+SPLIT_REFINE = 8
+"""Rounds of reassigning the two texture clusters by their discriminant after k-means."""
+
+SPLIT_MAX_COLOUR = 4.0
+"""...and when the two clusters' mean colours at the strokes' scale lie within this
+lightness-weighted Lab distance (half :data:`NEAR_COLOUR`).  The split is for materials
+that colour cannot tell apart; two parts of clearly different colour that GrabCut, cutting
+along colour edges, still kept together are one object of several colours (a face and its
+eyes, a crater in the moon, a lit and a shaded side), and their texture differs with
+their colour."""
+
 
 def exemplar_spacing(exemplar: Sequence[Stroke]) -> float:
     """The median distance from each exemplar centroid to its nearest other, pixels.
@@ -138,8 +152,31 @@ def _seed_pixels(exemplar: Sequence[Stroke], scale: float, shape) -> np.ndarray:
     return seeds
 
 
+class ColourRegion(NamedTuple):
+    """The result of :func:`colour_region_parts`.
+
+    Attributes
+    ----------
+    region : (H, W) bool array
+        What :func:`colour_region` returns.
+    like_exemplar : (H, W) bool array
+        The pixels whose colour at the strokes' scale lies within :data:`NEAR_COLOUR` of
+        the exemplar's (GrabCut's probable foreground), on the whole reference.
+    """
+
+    region: np.ndarray
+    like_exemplar: np.ndarray
+
+
 def colour_region(reference: Reference, exemplar: Sequence[Stroke], *,
                   spacing: float | None = None, split: bool = True) -> np.ndarray:
+    """The area of the material the exemplar strokes were drawn on; see
+    :func:`colour_region_parts`, whose ``region`` this is."""
+    return colour_region_parts(reference, exemplar, spacing=spacing, split=split).region
+
+
+def colour_region_parts(reference: Reference, exemplar: Sequence[Stroke], *,
+                        spacing: float | None = None, split: bool = True) -> ColourRegion:
     """The area of the material the exemplar strokes were drawn on (GrabCut and texture).
 
     Everything happens on the working copy of :func:`core.texture.texture_features`,
@@ -169,7 +206,7 @@ def colour_region(reference: Reference, exemplar: Sequence[Stroke], *,
 
     Returns
     -------
-    (H, W) bool array.
+    ColourRegion : the region and the pixels of the exemplar's colours.
     """
     exemplar = list(exemplar)
     if not exemplar:
@@ -179,25 +216,29 @@ def colour_region(reference: Reference, exemplar: Sequence[Stroke], *,
     elif not (np.isfinite(spacing) and spacing > 0):
         raise ValueError(f"The spacing must be a positive number of pixels, got {spacing}.")
     tex = texture_features(reference, spacing)
-    fg = _region_on(tex, exemplar, (0, 0), split)
-    if fg is None:
-        return np.zeros(reference.shape, bool)
+    found = _region_on(tex, exemplar, (0, 0), split)
+    if found is None:
+        nothing = np.zeros(reference.shape, bool)
+        return ColourRegion(nothing, nothing.copy())
+    fg, near = found
     region = _resize_mask(fg, reference.shape)
+    like = _resize_mask(near, reference.shape)
     # a region small on a big reference: find it again on a crop around it, at the
     # strokes' own resolution (the whole picture was reduced to fit the pixel budget)
     box = _crop_box(region, spacing, reference.shape)
     if box is None:
-        return region
+        return ColourRegion(region, like)
     y0, y1, x0, x1 = box
     if work_scale((y1 - y0, x1 - x0), tex.spacing) < 1.25 * tex.scale:
-        return region                    # the crop would not be resolved any finer
+        return ColourRegion(region, like)     # the crop would not be resolved any finer
     crop = texture_features_of(reference.rgb[y0:y1, x0:x1], spacing)
     fine = _region_on(crop, exemplar, (x0, y0), split)
     if fine is None:
-        return region
+        return ColourRegion(region, like)
     out = np.zeros(reference.shape, bool)
-    out[y0:y1, x0:x1] = _resize_mask(fine, (y1 - y0, x1 - x0))
-    return out
+    out[y0:y1, x0:x1] = _resize_mask(fine[0], (y1 - y0, x1 - x0))
+    like[y0:y1, x0:x1] = _resize_mask(fine[1], (y1 - y0, x1 - x0))
+    return ColourRegion(out, like)
 
 
 def _crop_box(region: np.ndarray, spacing: float, shape) -> tuple[int, int, int, int] | None:
@@ -217,9 +258,10 @@ def _crop_box(region: np.ndarray, spacing: float, shape) -> tuple[int, int, int,
 
 
 def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin,
-               split: bool = True) -> np.ndarray | None:
+               split: bool = True) -> tuple[np.ndarray, np.ndarray] | None:
     """GrabCut and the texture split on one working copy; ``origin`` (x, y) is where the
-    copy's top-left corner lies on the reference.  None when no stroke falls on it."""
+    copy's top-left corner lies on the reference.  Returns (region, pixels of the
+    exemplar's colours), both (h, w) bool; None when no stroke falls on it."""
     h, w = tex.shape
     shifted = [s.replace(points=s.points - np.asarray(origin, float)) for s in exemplar]
     seeds = _seed_pixels(shifted, tex.scale, (h, w))
@@ -257,12 +299,13 @@ def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin,
             # images; then the region is the pixels of the exemplar's colours
             fg = (dist < NEAR_COLOUR) | (seeds > 0)
     fg = _tidy(fg, seeds, tex.spacing * tex.scale)
+    near = dist < NEAR_COLOUR
     if not split:
-        return fg
+        return fg, near
     newest = shifted[-max(2, len(shifted) // 3):]
     return split_by_texture(tex, fg, seeds, _seed_pixels(newest, tex.scale, (h, w)),
                             stroke_ids=_stroke_ids(shifted, tex.scale, (h, w)),
-                            jumped=_jumped(shifted, tex.spacing))
+                            jumped=_jumped(shifted, tex.spacing)), near
 
 
 MOVE_REACH = 2.0
@@ -331,10 +374,12 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
 
     Notes
     -----
-    The texture channels inside the region are clustered in two (k-means); the clusters'
-    linear discriminant projects every pixel onto one axis.  When the clusters lie at
-    least :data:`SPLIT_SEPARATION` pooled standard deviations apart and the smaller holds
-    :data:`SPLIT_MIN_SHARE` of the region, and :data:`SEED_AGREEMENT` of the newest
+    The texture channels inside the region are clustered in two (k-means, then up to
+    :data:`SPLIT_REFINE` rounds of reassignment by the clusters' linear discriminant);
+    the discriminant projects every pixel onto one axis.  When the clusters lie at
+    least :data:`SPLIT_SEPARATION` pooled standard deviations apart, the smaller holds
+    :data:`SPLIT_MIN_SHARE` of the region, their mean colours lie within
+    :data:`SPLIT_MAX_COLOUR`, and :data:`SEED_AGREEMENT` of the newest
     strokes' pixels lie on one side, the region keeps the pixels on the seeds' side
     of the midpoint between the two means.  The statistics are blurred over about a
     spacing, and the midpoint of a blurred step is where the step was, so the cut lands on
@@ -353,28 +398,35 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     samples = feats[region]
     if len(samples) < 64:
         return region
+    pick = np.arange(len(samples))
     if len(samples) > SPLIT_SAMPLES:
-        samples = samples[np.linspace(0, len(samples) - 1, SPLIT_SAMPLES).astype(int)]
+        pick = np.linspace(0, len(samples) - 1, SPLIT_SAMPLES).astype(int)
+        samples = samples[pick]
     samples = np.ascontiguousarray(samples, np.float32)
     cv2.setRNGSeed(0)
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
     _, labels, centres = cv2.kmeans(samples, 2, None, criteria, 2, cv2.KMEANS_PP_CENTERS)
     labels = labels.ravel()
+    axis, mid, separation, diff = _discriminant(samples, labels)
+    # k-means cuts along the widest spread of the statistics, which within a material is
+    # often not the direction that tells two materials apart; reassigning by the
+    # discriminant (hard EM of two Gaussians of one shape) turns the cut towards it
+    for _ in range(SPLIT_REFINE):
+        moved_labels = (samples.astype(np.float64) @ axis > mid).astype(labels.dtype)
+        if (moved_labels == labels).all() or min(moved_labels.mean(),
+                                                 1 - moved_labels.mean()) < SPLIT_MIN_SHARE:
+            break
+        labels = moved_labels
+        axis, mid, separation, diff = _discriminant(samples, labels)
     share = min(labels.mean(), 1 - labels.mean())
     if share < SPLIT_MIN_SHARE:
         return region
-    a, b = samples[labels == 0].astype(np.float64), samples[labels == 1].astype(np.float64)
-    pooled = (np.cov(a, rowvar=False) * (len(a) - 1) + np.cov(b, rowvar=False) * (len(b) - 1)
-              ) / (len(samples) - 2)
-    # a floor of a quarter unit per channel: inside a flat colour the statistics hardly
-    # vary, and a sliver of edge pixels would otherwise sit "many deviations" away
-    pooled += SPREAD_FLOOR ** 2 * np.eye(pooled.shape[0])
-    diff = b.mean(axis=0) - a.mean(axis=0)
-    axis = np.linalg.solve(pooled, diff)
-    separation = float(np.sqrt(max(diff @ axis, 0.0)))
+    colour = tex.features[..., :3][region][pick] * 10.0
+    colour_gap = (colour[labels == 0].mean(axis=0) - colour[labels == 1].mean(axis=0))
+    if np.linalg.norm(colour_gap * np.sqrt(DISTANCE_WEIGHTS)) > SPLIT_MAX_COLOUR:
+        return region
     if separation < SPLIT_SEPARATION or np.abs(diff).max() < SPLIT_MIN_UNITS:
         return region
-    mid = float((a.mean(axis=0) + b.mean(axis=0)) @ axis / 2)
     score = feats.reshape(-1, feats.shape[-1]) @ axis.astype(np.float32)
     score = score.reshape(region.shape) - mid
     if _interface_ratio(score > 0, region) > SPLIT_MAX_INTERFACE:
@@ -391,6 +443,27 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
             return region            # the strokes cover both textures: to the artist, one
     keep = region & ((score > 0) if above >= 0.5 else (score <= 0))
     return keep | (region & (seeds > 0))
+
+
+def _discriminant(samples: np.ndarray, labels: np.ndarray
+                  ) -> tuple[np.ndarray, float, float, np.ndarray]:
+    """Linear discriminant of two labelled clusters of ``samples`` (N, C).
+
+    Returns (axis (C,), midpoint on it, separation in pooled deviations, difference of
+    the means (C,), cluster 1 minus cluster 0); cluster 1 lies above the midpoint.
+    """
+    a = samples[labels == 0].astype(np.float64)
+    b = samples[labels == 1].astype(np.float64)
+    pooled = (np.cov(a, rowvar=False) * (len(a) - 1) + np.cov(b, rowvar=False) * (len(b) - 1)
+              ) / (len(samples) - 2)
+    # a floor of a quarter unit per channel: inside a flat colour the statistics hardly
+    # vary, and a sliver of edge pixels would otherwise sit "many deviations" away
+    pooled += SPREAD_FLOOR ** 2 * np.eye(pooled.shape[0])
+    diff = b.mean(axis=0) - a.mean(axis=0)
+    axis = np.linalg.solve(pooled, diff)
+    separation = float(np.sqrt(max(diff @ axis, 0.0)))
+    mid = float((a.mean(axis=0) + b.mean(axis=0)) @ axis / 2)
+    return axis, mid, separation, diff
 
 
 def _interface_ratio(side: np.ndarray, region: np.ndarray) -> float:
@@ -435,6 +508,51 @@ def _moved_to(score: np.ndarray, stroke_ids: np.ndarray,
     if len(before) and (before == -side[-1]).all() and starts[len(side) - run]:
         return bool(side[-1] > 0)
     return None
+
+
+LABEL_DETAIL = 1.0 / 3.0
+"""Where the label and the colour region disagree, parts narrower than twice this many
+spacings do not count: the segmentation's boundary is ragged at the pixel level along a
+material's rim, and a sliver of a stroke's width is no evidence of another object."""
+
+
+def bound_by_label(colour: ColourRegion, label: np.ndarray, spacing: float) -> np.ndarray:
+    """(H, W) bool: the colour region, less what a label says belongs to another object.
+
+    The paper intersects the colour and the label regions.  Here the label removes only
+    pixels of the exemplar's own colours (``colour.like_exemplar``) that it puts in
+    another segment, in parts at least ``2 * LABEL_DETAIL`` spacings across.  Between parts
+    of one colour the label is the only evidence of a boundary (a same-coloured object
+    beside the shape); parts of other colours that GrabCut kept inside its colour edges
+    (a face's eyes, a crater, a shaded side) are parts of the object, which the
+    segmentation cuts at every change of colour.
+
+    Parameters
+    ----------
+    colour : ColourRegion
+    label : (H, W) bool array, the label's region (:func:`label_region`)
+    spacing : float, pixels, the strokes' spacing
+    """
+    if not (np.isfinite(spacing) and spacing > 0):
+        raise ValueError(f"The spacing must be a positive number of pixels, got {spacing}.")
+    region = np.asarray(colour.region, bool)
+    label = np.asarray(label, bool)
+    if label.shape != region.shape:
+        raise ValueError(f"The label region is {label.shape} but the colour region is "
+                         f"{region.shape}; pass masks of the reference's shape.")
+    other = region & ~label & np.asarray(colour.like_exemplar, bool)
+    if not other.any():
+        return region
+    rs, cs = mask_box(other)
+    r = max(1, int(round(LABEL_DETAIL * spacing)))
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    # a margin of the kernel's reach round the parts, so the opening sees their edges
+    y0, y1 = max(rs.start - r, 0), min(rs.stop + r, region.shape[0])
+    x0, x1 = max(cs.start - r, 0), min(cs.stop + r, region.shape[1])
+    wide = cv2.morphologyEx(other[y0:y1, x0:x1].astype(np.uint8), cv2.MORPH_OPEN, kernel)
+    out = region.copy()
+    out[y0:y1, x0:x1] &= wide == 0
+    return out
 
 
 def label_region(reference: Reference, label: int) -> np.ndarray:

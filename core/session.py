@@ -26,7 +26,8 @@ from .limits import (MAX_ITERATIONS, MAX_STROKES, MIN_SPACING,
                      check_integer, check_reach, check_real, max_spacing)
 from .poisson import PACKING
 from .reference import Reference, sample_nearest
-from .region import colour_region, label_region, nearest_component
+from .region import (bound_by_label, colour_region, colour_region_parts, exemplar_spacing,
+                     label_region, nearest_component)
 from .region_edit import check_mask, combine_regions, expand_region, scissors_region
 from .spatial import mask_box
 from .stroke import Stroke, stroke_extents, transform_stroke
@@ -642,14 +643,19 @@ class Autocompleter:
         return params, notes
 
     def _infer_region(self, exemplar: Sequence[Stroke], grouping) -> np.ndarray:
-        parts = []
-        if grouping.colour_shared:
-            parts.append(colour_region(self.reference, exemplar))
-        if grouping.label_shared:
-            parts.append(label_region(self.reference, grouping.label))
-        if not parts:
+        if grouping.colour_shared and grouping.label_shared:
+            # the label bounds the colour region between parts of the exemplar's colour
+            # only (core.region.bound_by_label); a plain intersection cut objects of
+            # several colours into their segments
+            region = bound_by_label(colour_region_parts(self.reference, exemplar),
+                                    label_region(self.reference, grouping.label),
+                                    exemplar_spacing(exemplar))
+        elif grouping.colour_shared:
+            region = colour_region(self.reference, exemplar)
+        elif grouping.label_shared:
+            region = label_region(self.reference, grouping.label)
+        else:
             return np.zeros(self.reference.shape, bool)
-        region = parts[0] if len(parts) == 1 else parts[0] & parts[1]
         return nearest_component(region, exemplar[-1].centroid)
 
     def _candidates(self) -> list[int]:

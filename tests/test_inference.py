@@ -150,3 +150,27 @@ def test_fill_params_checks():
     ref = Reference.from_array(ramp_scene())
     with pytest.raises(ValueError, match="no positive spacing"):
         radius_map(FillParams(-50.0, 0.1, 0.0), ref)
+
+
+@pytest.mark.parametrize("texture_name", ["gravel", "grass"])
+def test_a_lightness_driven_hatch_on_a_photographed_texture_gets_the_model(texture_name):
+    import cv2
+
+    from fixtures.texture_scenes import recolour, texture
+    size = 256
+    ramp = np.tile(np.linspace(-35.0, 35.0, size, dtype=np.float32), (size, 1))
+    img = recolour(texture(texture_name, size), (50.0, 0.0, 0.0), shade=ramp)
+    ref = Reference.from_array((img * 255).astype(np.uint8))
+    # the photograph's grain spreads L* by about 15 under the ramp's 70: the artist's
+    # spacing follows the tone over a few pixels (4 px in the dark, about 14 in the light)
+    tone = cv2.GaussianBlur(ref.lightness.astype(np.float32), (0, 0), 6.0)[128]
+    assert ref.lightness.std() > 20
+    gap = lambda x: 4.0 + 0.12 * tone[int(min(x, size - 1))]
+    ex = spaced_row(gap, count=26)
+    assert ex[-1].centroid[0] > 200
+    choice = choose_density(ex, ref)
+    assert choice.uses_model, choice.reason
+    assert choice.p_value < 1e-4 and choice.lightness_coeff > 0.05
+    field = radius_map(FillParams(choice.spacing, choice.lightness_coeff,
+                                  choice.gradient_coeff), ref)
+    assert field[:, 200:].mean() > 1.5 * field[:, :40].mean()

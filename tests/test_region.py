@@ -228,3 +228,42 @@ def test_strokes_that_move_on_to_the_neighbour_material_take_its_region():
                               middle_out_hatch(gravel, ref, 4)) for s in pair]
     whole = colour_region(ref, both)
     assert whole.sum() > 0.9 * ref.shape[0] * ref.shape[1]
+
+
+def test_an_object_of_several_colours_is_not_split_by_texture(monkeypatch):
+    from fixtures.texture_scenes import object_cases
+    case = next(c for c in object_cases() if c.name == "cat face (ellipse) on grass")
+    ref = Reference.from_array((case.image * 255).astype(np.uint8))
+    face = case.shapes[0]
+    # strokes on the fur; the eyes and the nose differ from it in colour and in texture
+    region = colour_region(ref, middle_out_hatch(face, ref, 20))
+    assert (region & face.mask).sum() / (region | face.mask).sum() > 0.95
+    # without the colour check the texture split cuts the face at its eyes
+    import core.region as region_module
+    monkeypatch.setattr(region_module, "SPLIT_MAX_COLOUR", np.inf)
+    cut = colour_region(ref, middle_out_hatch(face, ref, 20))
+    assert (cut & face.mask).sum() / (cut | face.mask).sum() < 0.8
+
+
+def test_a_label_bounds_the_exemplars_colour_and_keeps_an_objects_other_colours():
+    from core.region import ColourRegion, bound_by_label
+    yy, xx = np.mgrid[:120, :160]
+    region = (xx < 140) & (yy < 100)               # the colour region runs on to x = 140
+    eye = np.hypot(xx - 30, yy - 40) < 9            # a part of another colour inside it
+    like = region & ~eye
+    label = xx < 80                                 # the object's segment ends at x = 80,
+    label |= (xx < 82) & (yy % 10 < 2)              # with a ragged rim a pixel or two wide,
+    label &= ~eye                                   # the eye is a segment of its own
+    label[50:52, 66:80] = False                     # and a notch two pixels wide
+    out = bound_by_label(ColourRegion(region, like), label, spacing=9.0)
+    # the same-coloured neighbour goes (the opening leaves its convex corners, apart)
+    assert not nearest_component(out, (40.0, 60.0))[:, 88:].any()
+    assert out[:, 88:].sum() < 10
+    assert out[eye].all()                           # the eye stays
+    assert out[50:52, 60:80].all() and out[(yy < 100) & (xx < 78)].all()
+    # a plain intersection would lose the eye and the notch
+    assert not (region & label)[eye].any()
+    with pytest.raises(ValueError, match="shape"):
+        bound_by_label(ColourRegion(region, like), label[:10], spacing=9.0)
+    with pytest.raises(ValueError, match="positive"):
+        bound_by_label(ColourRegion(region, like), label, spacing=0.0)
