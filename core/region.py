@@ -84,10 +84,13 @@ map costs one pass per colour)."""
 SPLIT_SAMPLES = 12000
 """Pixels of the colour region the texture clustering looks at (evenly spread)."""
 
-SPLIT_SEPARATION = 3.0
+SPLIT_SEPARATION = 3.3
 """Two texture clusters inside the colour region count as two materials when their means
 lie at least this many pooled standard deviations apart (Mahalanobis distance, after
-linear discriminant analysis)."""
+linear discriminant analysis).  The clusters are reassigned to maximise that distance
+(:data:`SPLIT_REFINE`), which moves one material's own two halves apart as well: measured
+on photographed textures, one material's refined halves reached 3.0-3.1 deviations, two
+materials of one colour 3.6-7.9."""
 
 SPREAD_FLOOR = 0.25
 """Smallest within-cluster standard deviation, in feature units, that the separation
@@ -406,18 +409,7 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     cv2.setRNGSeed(0)
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
     _, labels, centres = cv2.kmeans(samples, 2, None, criteria, 2, cv2.KMEANS_PP_CENTERS)
-    labels = labels.ravel()
-    axis, mid, separation, diff = _discriminant(samples, labels)
-    # k-means cuts along the widest spread of the statistics, which within a material is
-    # often not the direction that tells two materials apart; reassigning by the
-    # discriminant (hard EM of two Gaussians of one shape) turns the cut towards it
-    for _ in range(SPLIT_REFINE):
-        moved_labels = (samples.astype(np.float64) @ axis > mid).astype(labels.dtype)
-        if (moved_labels == labels).all() or min(moved_labels.mean(),
-                                                 1 - moved_labels.mean()) < SPLIT_MIN_SHARE:
-            break
-        labels = moved_labels
-        axis, mid, separation, diff = _discriminant(samples, labels)
+    labels, axis, mid, separation, diff = _refined(samples, labels.ravel())
     share = min(labels.mean(), 1 - labels.mean())
     if share < SPLIT_MIN_SHARE:
         return region
@@ -443,6 +435,25 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
             return region            # the strokes cover both textures: to the artist, one
     keep = region & ((score > 0) if above >= 0.5 else (score <= 0))
     return keep | (region & (seeds > 0))
+
+
+def _refined(samples: np.ndarray, labels: np.ndarray
+             ) -> tuple[np.ndarray, np.ndarray, float, float, np.ndarray]:
+    """Two clusters of ``samples`` (N, C) reassigned by their discriminant until stable.
+
+    k-means cuts along the widest spread of the statistics, which within a material is
+    often not the direction that tells two materials apart; reassigning every sample to
+    its side of the discriminant (hard EM of two Gaussians of one shape) turns the cut
+    towards that direction.  Returns (labels, then :func:`_discriminant`'s four values).
+    """
+    axis, mid, separation, diff = _discriminant(samples, labels)
+    for _ in range(SPLIT_REFINE):
+        moved = (samples.astype(np.float64) @ axis > mid).astype(labels.dtype)
+        if (moved == labels).all() or min(moved.mean(), 1 - moved.mean()) < SPLIT_MIN_SHARE:
+            break
+        labels = moved
+        axis, mid, separation, diff = _discriminant(samples, labels)
+    return labels, axis, mid, separation, diff
 
 
 def _discriminant(samples: np.ndarray, labels: np.ndarray

@@ -267,3 +267,29 @@ def test_a_label_bounds_the_exemplars_colour_and_keeps_an_objects_other_colours(
         bound_by_label(ColourRegion(region, like), label[:10], spacing=9.0)
     with pytest.raises(ValueError, match="positive"):
         bound_by_label(ColourRegion(region, like), label, spacing=0.0)
+
+
+def test_grass_beside_gravel_of_one_colour_separates_after_the_clusters_are_refined(
+        monkeypatch):
+    from fixtures.texture_scenes import collage_cases
+    case = next(c for c in collage_cases() if c.name == "split gravel | grass")
+    ref = Reference.from_array((case.image * 255).astype(np.uint8))
+    gravel = case.shapes[0]
+    ex = middle_out_hatch(gravel, ref, 20)
+    region = colour_region(ref, ex)
+    assert (region & gravel.mask).sum() / (region | gravel.mask).sum() > 0.93
+    # k-means alone cuts within the materials: too few deviations apart, no split
+    import core.region as region_module
+    monkeypatch.setattr(region_module, "SPLIT_REFINE", 0)
+    unrefined = colour_region(ref, ex)
+    assert (unrefined & gravel.mask).sum() / (unrefined | gravel.mask).sum() < 0.9
+
+
+def test_a_thin_shape_of_one_material_is_not_split_at_its_thin_parts():
+    from fixtures.texture_scenes import one_material_cases
+    case = next(c for c in one_material_cases() if c.name == "brick horse on chelsea")
+    ref = Reference.from_array((case.image * 255).astype(np.uint8))
+    horse = case.shapes[0]
+    region = colour_region(ref, middle_out_hatch(horse, ref, 40))
+    # the head, the neck and the hind legs are brick as the body is
+    assert (region & horse.mask).sum() / (region | horse.mask).sum() > 0.8
