@@ -444,36 +444,47 @@ def _refined(samples: np.ndarray, labels: np.ndarray
     k-means cuts along the widest spread of the statistics, which within a material is
     often not the direction that tells two materials apart; reassigning every sample to
     its side of the discriminant (hard EM of two Gaussians of one shape) turns the cut
-    towards that direction.  Returns (labels, then :func:`_discriminant`'s four values).
+    towards that direction.  Returns (labels (N,), then :func:`_discriminant`'s four
+    values).
     """
-    axis, mid, separation, diff = _discriminant(samples, labels)
+    centre = samples.mean(axis=0, dtype=np.float64)
+    x = samples.astype(np.float64) - centre
+    gram = x.T @ x                        # the same for every assignment
+    axis, mid, separation, diff = _discriminant(x, gram, labels)
     for _ in range(SPLIT_REFINE):
-        moved = (samples.astype(np.float64) @ axis > mid).astype(labels.dtype)
+        moved = (x @ axis > mid).astype(labels.dtype)
         if (moved == labels).all() or min(moved.mean(), 1 - moved.mean()) < SPLIT_MIN_SHARE:
             break
         labels = moved
-        axis, mid, separation, diff = _discriminant(samples, labels)
-    return labels, axis, mid, separation, diff
+        axis, mid, separation, diff = _discriminant(x, gram, labels)
+    return labels, axis, mid + float(centre @ axis), separation, diff
 
 
-def _discriminant(samples: np.ndarray, labels: np.ndarray
+def _discriminant(x: np.ndarray, gram: np.ndarray, labels: np.ndarray
                   ) -> tuple[np.ndarray, float, float, np.ndarray]:
-    """Linear discriminant of two labelled clusters of ``samples`` (N, C).
+    """Linear discriminant of two labelled clusters of centred samples ``x`` (N, C),
+    whose ``gram`` is x.T @ x (C, C).
 
     Returns (axis (C,), midpoint on it, separation in pooled deviations, difference of
     the means (C,), cluster 1 minus cluster 0); cluster 1 lies above the midpoint.
     """
-    a = samples[labels == 0].astype(np.float64)
-    b = samples[labels == 1].astype(np.float64)
-    pooled = (np.cov(a, rowvar=False) * (len(a) - 1) + np.cov(b, rowvar=False) * (len(b) - 1)
-              ) / (len(samples) - 2)
+    n = len(x)
+    ones = labels.astype(np.float64)
+    n_b = float(ones.sum())
+    n_a = n - n_b
+    sum_b = ones @ x
+    mean_b = sum_b / n_b
+    mean_a = -sum_b / n_a                 # x is centred: the two sums cancel
+    # within-cluster scatter from the shared Gram matrix: one pass per assignment
+    scatter = gram - n_a * np.outer(mean_a, mean_a) - n_b * np.outer(mean_b, mean_b)
+    pooled = scatter / (n - 2)
     # a floor of a quarter unit per channel: inside a flat colour the statistics hardly
     # vary, and a sliver of edge pixels would otherwise sit "many deviations" away
     pooled += SPREAD_FLOOR ** 2 * np.eye(pooled.shape[0])
-    diff = b.mean(axis=0) - a.mean(axis=0)
+    diff = mean_b - mean_a
     axis = np.linalg.solve(pooled, diff)
     separation = float(np.sqrt(max(diff @ axis, 0.0)))
-    mid = float((a.mean(axis=0) + b.mean(axis=0)) @ axis / 2)
+    mid = float((mean_a + mean_b) @ axis / 2)
     return axis, mid, separation, diff
 
 
