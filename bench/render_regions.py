@@ -15,10 +15,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-HARDEST = ("blob brick in gravel", "split gravel | brick", "blob grass in gravel",
-           "split gravel | grass", "sliver gravel across grass",
-           "cat face (ellipse) on grass", "coffee cup (ellipse) on gravel",
-           "shaded moon, even hatch")
+HARDEST = ("split gravel | grass", "blob grass in gravel", "sliver gravel across grass",
+           "moon (blue) on brick (red)", "gravel horse on coffee", "brick horse on chelsea",
+           "cat face (ellipse) on grass", "coffee cup (ellipse) on gravel")
 
 
 def main(argv=None) -> None:

@@ -91,7 +91,7 @@ def history_session(far: int, near: int, shade: int) -> Autocompleter:
     ref = square_reference(900, shade=shade)
     ac = Autocompleter(ref, iterations=4)
     rng = np.random.default_rng(3)
-    for x, y, a in zip(rng.uniform(10, 890, far), rng.uniform(880, 895, far),
+    for x, y, a in zip(rng.uniform(10, 890, far), rng.uniform(888, 896, far),
                        rng.uniform(0, np.pi, far)):
         ac.add_existing(line_stroke((x, y), a, 6.0, 4), autocompleted=True)
     # long strokes whose centres lie outside the square but which cross into it
