@@ -458,6 +458,14 @@ class Reference:
             return self.__dict__.get("rgb", self.pixels)
         return np.divide(self.pixels, np.float32(255), dtype=np.float32)
 
+    def rgb_crop(self, rows: slice, cols: slice) -> np.ndarray:
+        """(h, w, 3) float32 sRGB in [0, 1] of the window ``pixels[rows, cols]``, made from
+        that window alone (nothing kept)."""
+        window = self.pixels[rows, cols]
+        if window.dtype == np.uint8:
+            return np.divide(window, np.float32(255), dtype=np.float32)
+        return window.copy()
+
     def rgb_at(self, points: np.ndarray) -> np.ndarray:
         """(M, 3) float32 sRGB in [0, 1] at the pixel under each point (M, 2) (x, y)."""
         values = sample_nearest(self.pixels, np.asarray(points, np.float64).reshape(-1, 2))

@@ -234,7 +234,7 @@ def colour_region_parts(reference: Reference, exemplar: Sequence[Stroke], *,
     y0, y1, x0, x1 = box
     if work_scale((y1 - y0, x1 - x0), tex.spacing) < 1.25 * tex.scale:
         return ColourRegion(region, like)     # the crop would not be resolved any finer
-    crop = texture_features_of(reference.rgb[y0:y1, x0:x1], spacing)
+    crop = texture_features_of(reference.rgb_crop(slice(y0, y1), slice(x0, x1)), spacing)
     fine = _region_on(crop, exemplar, (x0, y0), split)
     if fine is None:
         return ColourRegion(region, like)

@@ -125,7 +125,7 @@ def scissors_path(reference: Reference, anchors) -> np.ndarray:
     margin = max(8, int(0.05 * max(h, w)))
     x0, y0 = max(pts[:, 0].min() - margin, 0), max(pts[:, 1].min() - margin, 0)
     x1, y1 = min(pts[:, 0].max() + margin + 1, w), min(pts[:, 1].max() + margin + 1, h)
-    tool = live_wire(reference.rgb[y0:y1, x0:x1])
+    tool = live_wire(reference.rgb_crop(slice(y0, y1), slice(x0, x1)))
     local = pts - [x0, y0]
     path = []
     for a, b in zip(local, np.roll(local, -1, axis=0)):

@@ -164,7 +164,7 @@ def test_a_lightness_driven_hatch_on_a_photographed_texture_gets_the_model(textu
     # the photograph's grain spreads L* by about 15 under the ramp's 70: the artist's
     # spacing follows the tone over a few pixels (4 px in the dark, about 14 in the light)
     tone = cv2.GaussianBlur(ref.lightness.astype(np.float32), (0, 0), 6.0)[128]
-    assert ref.lightness.std() > 20
+    assert ref.lightness.std(dtype=np.float64) > 20            # stored in float16
     gap = lambda x: 4.0 + 0.12 * tone[int(min(x, size - 1))]
     ex = spaced_row(gap, count=26)
     assert ex[-1].centroid[0] > 200
