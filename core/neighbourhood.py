@@ -131,8 +131,8 @@ def select_quadrants(sites: np.ndarray, centres: np.ndarray, frame_angle: np.nda
     return index, valid
 
 
-def nearest_in_quadrants(sites: np.ndarray, count: int, frame_angle, reach: np.ndarray
-                         ) -> tuple[np.ndarray, np.ndarray]:
+def nearest_in_quadrants(sites: np.ndarray, count: int, frame_angle, reach: np.ndarray,
+                         pairs: tuple | None = None) -> tuple[np.ndarray, np.ndarray]:
     """The nearest site in each quadrant of each of the first ``count`` sites, within reach.
 
     The output strokes' neighbourhoods (one neighbour per quadrant): every pair within
@@ -149,6 +149,9 @@ def nearest_in_quadrants(sites: np.ndarray, count: int, frame_angle, reach: np.n
         Orientation of each centre's local frame; quadrants are taken in that frame.
     reach : (count,) float array, pixels
         Only sites closer than this count (the method uses twice the local spacing).
+    pairs : tuple, optional
+        What :func:`core.spatial.pairs_within_reach` returns for these sites, count and
+        reach, if already made (e.g. on another thread: its tree work releases the GIL).
 
     Returns
     -------
@@ -168,10 +171,13 @@ def nearest_in_quadrants(sites: np.ndarray, count: int, frame_angle, reach: np.n
     valid = np.zeros((count, 4), bool)
     if count == 0 or len(sites) < 2 or not len(reach) or reach.max() <= 0:
         return index, valid
-    first, second, both_ways = pairs_within_reach(sites, count, reach)
+    first, second, both_ways = pairs if pairs is not None else \
+        pairs_within_reach(sites, count, reach)
     # each pair's offset and distance once; a pair of two centres is read from either end
-    rel = np.take(sites, second, axis=0) - np.take(sites, first, axis=0)
-    rx, ry = rel[:, 0], rel[:, 1]
+    # gathered from contiguous columns: a row gather of (S, 2) costs more than two of (S,)
+    xs, ys = np.ascontiguousarray(sites[:, 0]), np.ascontiguousarray(sites[:, 1])
+    rx = np.take(xs, second) - np.take(xs, first)
+    ry = np.take(ys, second) - np.take(ys, first)
     d2 = rx * rx + ry * ry
     back = slice(0, both_ways)
     if np.ndim(frame_angle) == 0:

@@ -25,7 +25,7 @@ from .limits import MAX_STROKES, MAX_VORONOI_GRID_PIXELS, MIN_SPACING, max_spaci
 from .poisson import PACKING, expected_samples, poisson_disk
 from .reference import Reference, sample_nearest
 from .region import covered_area
-from .spatial import mask_box
+from .spatial import mask_box, pairs_within_reach
 from .stroke import Stroke, stroke_summaries
 from .voronoi import VoronoiRaster
 from .worker import DaemonWorker
@@ -166,10 +166,10 @@ def _predicted_positions(pos, frame, spacing, sites, nb, nb_valid, out_u, source
     r = spacing[:, None] * weight                      # zero for the unused slots
     dx = r * (c * lx - s * ly)                         # pixels
     dy = r * (s * lx + c * ly)
-    site = np.take(sites, nb, axis=0)
-    # the centre as each neighbour places it
-    gx = (site[..., 0] - dx) * weight
-    gy = (site[..., 1] - dy) * weight
+    # the centre as each neighbour places it; gathered from contiguous columns, as
+    # neighbour_offsets does
+    gx = (np.take(np.ascontiguousarray(sites[:, 0]), nb) - dx) * weight
+    gy = (np.take(np.ascontiguousarray(sites[:, 1]), nb) - dy) * weight
     sum_x, sum_y, count = gx[:, 0].copy(), gy[:, 0].copy(), weight[:, 0].copy()
     for col in range(1, nb.shape[1]):
         sum_x += gx[:, col]
@@ -391,12 +391,15 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
     pos_v = ex.directions[source] if global_frame else _rotate(ex.directions[source],
                                                                solver.turn(pos_o, source))
     sites = np.concatenate([pos, fixed.centroids])
-    # The correction term depends only on where the strokes are now.  Its OpenCV
-    # labelling, most of its cost, releases the GIL, so it runs on the second core
-    # while this thread finds the neighbourhoods and matches them.
+    reach = NEIGHBOUR_REACH * pos_r
+    # The neighbourhoods' pairs and the correction term depend only on where the strokes
+    # are now, and their k-d tree and OpenCV work, most of their cost, releases the GIL:
+    # the second core makes them (the pairs first, as the search needs them first) while
+    # this thread computes the image term.
+    pending_pairs = second_core().submit(pairs_within_reach, sites, n, reach) \
+        if len(sites) > 1 else None
     pending = second_core().submit(solver.voronoi.centroids, sites) if w > 0 else None
     site_v = np.concatenate([pos_v, fixed.directions])
-    reach = NEIGHBOUR_REACH * pos_r
     t1 = time.perf_counter()
     timings["neighbourhoods"] += t1 - t0
     img = _feature_distance(solver.feature_at(pos, pos_r), ex.features) \
@@ -405,7 +408,7 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
     timings["matching"] += time.perf_counter() - t1
     # E-step: every output's neighbourhood, and the exemplar stroke matching it best
     nb, nb_valid, out_u, source, chosen_cost, slots = _search(
-        ex, sites, site_v, pos_v, pos_o, pos_r, reach, extra, timings)
+        ex, sites, site_v, pos_v, pos_o, pos_r, reach, pending_pairs, extra, timings)
     t2 = time.perf_counter()
 
     # M-step: neighbour predictions with the newly matched exemplar strokes
@@ -446,14 +449,16 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
     return pos, source, energy
 
 
-def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, extra,
-            timings: dict) -> tuple:
+def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, pending_pairs,
+            extra, timings: dict) -> tuple:
     """Neighbourhoods of the outputs and their best exemplar matches (E-step).
 
     Parameters
     ----------
     sites, site_v : (S, 2) float arrays, pixels: the outputs, then the fixed strokes
     pos_v, pos_r, reach : (N, ...) arrays of every output; pos_o : float or (N,) radians
+    pending_pairs : Future of :func:`core.spatial.pairs_within_reach` of these sites, or
+        None for fewer than two sites
     extra : (N, K) float array or None, the weighted image term
     timings : dict, ``neighbourhoods`` and ``matching`` seconds, added to
 
@@ -465,7 +470,8 @@ def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, extra
     """
     t0 = time.perf_counter()
     n = len(pos_r)
-    nb, nb_valid = nearest_in_quadrants(sites, n, pos_o, reach)
+    nb, nb_valid = nearest_in_quadrants(
+        sites, n, pos_o, reach, None if pending_pairs is None else pending_pairs.result())
     out_u = neighbour_offsets(sites[:n], pos_v, pos_o, pos_r, sites, site_v, nb, nb_valid)
     t1 = time.perf_counter()
     timings["neighbourhoods"] += t1 - t0
