@@ -65,9 +65,11 @@ RECENT_SUGGESTIONS = 4
 
 REFERENCE_BUDGET = 1536 * 2 ** 20
 """Bytes of analysed reference frames (of an image sequence or movie) a controller keeps."""
-REFERENCE_BYTES_PER_PIXEL = 52
-"""What an analysed reference holds per pixel: RGB, Lab, lightness, gradient, labels,
-tangent and coherence (float32 and int32 maps)."""
+REFERENCE_BYTES_PER_PIXEL = 24
+"""About what an analysed reference holds per pixel, counted high: an 8-bit image keeps
+its 3 bytes, labels and material labels 1-2 each, L* and gradient 2 each (about 10); a
+float image 12 bytes of pixels instead of 3.  The tangent field and box maps sit on
+coarser grids (see :class:`core.Reference`)."""
 
 WATCHING: set[str] = set()
 """Names of the objects a running watcher follows (runtime only: never saved in a file)."""

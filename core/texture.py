@@ -356,9 +356,10 @@ def material_labels(reference) -> np.ndarray:
 def _relabel(labels: np.ndarray, ids: np.ndarray, material: np.ndarray) -> np.ndarray:
     """``labels`` with each of ``ids`` replaced by its ``material``; others unchanged."""
     lo, hi = int(labels.min()), int(labels.max())
-    table = np.arange(lo, hi + 1, dtype=np.int64)
+    # a material's id is one of its segments' ids, so it fits the labels' own (small) type
+    table = np.arange(lo, hi + 1, dtype=labels.dtype)
     table[ids - lo] = material
-    return table[labels - lo].astype(np.int32)
+    return table[labels] if lo == 0 else table[labels - lo]
 
 
 def _merge_materials(labels: np.ndarray, lab: np.ndarray,
