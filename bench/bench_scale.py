@@ -247,8 +247,8 @@ def case_cold_start() -> dict:
     its second start on (``cold_start``), and without (``cold_start_no_bytecode``: this
     VM sets PYTHONDONTWRITEBYTECODE, so every process compiled core's source).  The row is
     ``import_to_first_suggestion_s``, from ``import numpy`` to the suggestion the third
-    stroke returns, whatever core runs on its threads meanwhile (scipy's import, OpenCV's
-    Lab tables); ``process_start_to_first_suggestion_s`` adds the interpreter's start and
+    stroke returns, whatever core runs on its thread meanwhile (OpenCV's Lab
+    tables); ``process_start_to_first_suggestion_s`` adds the interpreter's start and
     this script's own imports (from ``run_case`` spawning the process).  The second stroke
     already returns a suggestion (``import_to_second_stroke_suggestion_s``); the third
     infers and fills again with three strokes.  ``cpu_s`` is the process's CPU time, all

@@ -11,8 +11,9 @@ from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
+from scipy import special
+from scipy.spatial import cKDTree
 
-from .lazy_scipy import cKDTree, special
 from .limits import MAX_GESTURE_SAMPLES, MIN_SPACING, check_real, max_spacing
 from .reference import Reference, sample_nearest
 from .stroke import Stroke, stroke_summaries

@@ -6,8 +6,8 @@ Matching neighbourhoods against the exemplar's is :mod:`core.matching`.
 from __future__ import annotations
 
 import numpy as np
+from scipy.spatial import cKDTree
 
-from .lazy_scipy import cKDTree
 from .spatial import pairs_within_reach
 
 __all__ = [

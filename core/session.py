@@ -16,12 +16,12 @@ from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .grouping import MAX_EXEMPLAR, group_exemplar
 from .inference import (DensityChoice, FillParams, axial_difference, bend_field,
                         choose_density, infer_orientation, nearest_spacings,
                         orientation_field, radius_map)
-from .lazy_scipy import cKDTree
 from .limits import (MAX_ITERATIONS, MAX_STROKES, MIN_SPACING,
                      check_integer, check_reach, check_real, max_spacing)
 from .poisson import PACKING

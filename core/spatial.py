@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-
-from .lazy_scipy import cKDTree
+from scipy.spatial import cKDTree
 
 __all__ = ["REACH_GROUP_FACTOR", "fast_tree", "grouped_pairs", "mask_box",
            "pairs_within_reach"]

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from scipy.spatial import cKDTree
 
-from .lazy_scipy import cKDTree
 from .reference import sample_nearest
 
 __all__ = ["CROWDED_FRACTION", "DENSITY_TOLERANCE", "inverse_area", "radius_at",
