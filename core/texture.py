@@ -189,26 +189,17 @@ def _fit(img: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
                       interpolation=cv2.INTER_AREA)
 
 
-def _resized_rgb(pixels: np.ndarray, scale: float, shape: tuple[int, int]) -> np.ndarray:
-    """(h, w, 3) float32 RGB in [0, 1]: ``pixels`` (uint8, or float in [0, 1]) resized by
-    ``scale``; an 8-bit image is resized in its bytes, so no full-size float copy is made."""
-    small = _resized(pixels, scale, shape)
-    if small.dtype == np.uint8:
-        return np.divide(small, np.float32(255), dtype=np.float32)
-    return small
-
-
 def _compute(rgb: np.ndarray, spacing: float) -> TextureFeatures:
     shape = rgb.shape[:2]
     scale = work_scale(shape, spacing)
     detail_scale = min(1.0, DETAIL_FACTOR * scale)
-    # resize first, then convert: only the small copy is converted
-    work_rgb = _resized_rgb(rgb, scale, shape)
+    # resize the float image first, then convert: only the small copy is converted
+    work_rgb = _resized(rgb, scale, shape)
     h, w = work_rgb.shape[:2]
     bgr = (np.clip(work_rgb[:, :, ::-1], 0, 1) * 255 + 0.5).astype(np.uint8)
     lab = cv2.cvtColor(np.ascontiguousarray(work_rgb, np.float32), cv2.COLOR_RGB2Lab)
 
-    detail = _resized_rgb(rgb, detail_scale, shape)
+    detail = _resized(rgb, detail_scale, shape)
     dlab = cv2.cvtColor(np.ascontiguousarray(detail, np.float32), cv2.COLOR_RGB2Lab)
     light = dlab[:, :, 0]
     per_spacing = spacing * detail_scale             # detail pixels per spacing
@@ -277,7 +268,10 @@ def texture_features(reference, spacing: float) -> TextureFeatures:
     """
     bucket = spacing_bucket(spacing)
     return _cached(reference, "_texture_cache", bucket,
-                   lambda: _compute(reference.pixels, bucket))
+                   # a float copy made for this and dropped, not the reference's kept one:
+                   # resizing the bytes instead moved Lab by up to a unit, enough to flip
+                   # a region on the edge of a decision
+                   lambda: _compute(reference.rgb_crop(slice(None), slice(None)), bucket))
 
 
 def _cached(reference, name: str, key, compute):
