@@ -201,6 +201,16 @@ def _to_pixels(image: np.ndarray, order: str, out_of_range: str = "error") -> np
     return np.ascontiguousarray(data)
 
 
+def _as_float(values: np.ndarray) -> np.ndarray:
+    """``values`` of a reference's pixels as float32 in [0, 1]: 8-bit ones divided into a
+    new array, float ones as they are (a read-only view, so no caller changes them)."""
+    if values.dtype == np.uint8:
+        return np.divide(values, np.float32(255), dtype=np.float32)
+    view = values.view()
+    view.flags.writeable = False
+    return view
+
+
 def _over_white_uint8(rgba: np.ndarray, rows: int = 512) -> np.ndarray:
     """(H, W, 3) uint8: (H, W, 4) uint8 ``rgba`` composited over white, rounded to the
     nearest level (within half a level of the float composite)."""
@@ -455,23 +465,18 @@ class Reference:
 
     def _float_rgb(self) -> np.ndarray:
         if "rgb" in self.__dict__ or self.pixels.dtype != np.uint8:
-            return self.__dict__.get("rgb", self.pixels)
-        return np.divide(self.pixels, np.float32(255), dtype=np.float32)
+            return self.__dict__.get("rgb", self.pixels)         # a float image is its own
+        return _as_float(self.pixels)
 
     def rgb_crop(self, rows: slice, cols: slice) -> np.ndarray:
         """(h, w, 3) float32 sRGB in [0, 1] of the window ``pixels[rows, cols]``, made from
-        that window alone (nothing kept)."""
-        window = self.pixels[rows, cols]
-        if window.dtype == np.uint8:
-            return np.divide(window, np.float32(255), dtype=np.float32)
-        return window.copy()
+        that window alone and not kept (a read-only view of a float image's own pixels)."""
+        return _as_float(self.pixels[rows, cols])
 
     def rgb_at(self, points: np.ndarray) -> np.ndarray:
         """(M, 3) float32 sRGB in [0, 1] at the pixel under each point (M, 2) (x, y)."""
-        values = sample_nearest(self.pixels, np.asarray(points, np.float64).reshape(-1, 2))
-        if values.dtype == np.uint8:
-            return np.divide(values, np.float32(255), dtype=np.float32)
-        return values
+        return _as_float(sample_nearest(self.pixels,
+                                        np.asarray(points, np.float64).reshape(-1, 2)))
 
     @property
     def mean_rgb(self) -> np.ndarray:
