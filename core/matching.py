@@ -161,18 +161,39 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     # block by block of outputs (each output's choice is its own): a block's bracket stays
     # in the cache from the product that writes it to the minima that read it
     step = max(_BLOCK_BYTES // (4 * ex_valid.size * max(j, 1)), 16)
+    clashing = []
     for start in range(0, n, step):
         block = slice(start, min(start + step, n))
-        best[block], cost[block], match[block] = _best_in_block(
+        best[block], cost[block], match[block], clash = _best_in_block(
             out_u[block], out_valid[block], ex_u, ex_valid, right,
             None if extra is None else extra[block])
+        if clash is not None:
+            clashing.append((start + clash[0],) + clash[1:])
+    if clashing:
+        # the few colliding choices of every block, settled together: the work per row
+        # is the same, the calls per block are not
+        rows, part, out_norm, out_valid_rows, miss, bound = (
+            np.concatenate(parts, axis=1 if i == 1 else 0)
+            for i, parts in enumerate(zip(*clashing)))
+        best[rows], cost[rows], match[rows] = _settle_clashes(
+            part, out_norm, out_valid_rows, miss, bound, best[rows],
+            None if extra is None else extra[rows])
     return best, cost, match
 
 
 def _best_in_block(out_u, out_valid, ex_u, ex_valid, right, extra):
-    """:func:`best_matches` of a block of outputs; ``right`` is :func:`_exemplar_factor`."""
+    """:func:`best_matches` of a block of outputs, ``right`` being :func:`_exemplar_factor`,
+    before its colliding choices are settled.
+
+    Returns
+    -------
+    best, cost, match : as :func:`best_matches`, the colliding rows not yet settled
+    clash : None, or (rows, part, out_norm, out_valid, miss, bound) of the colliding rows:
+        their indices in the block, then :func:`_pair_costs`' arrays and the bound, (L, P,
+        J, K), (P, J) and (P, K), for :func:`_settle_clashes`
+    """
     n = out_valid.shape[0]
-    k, n_slots = ex_valid.shape
+    n_slots = ex_valid.shape[1]
     part, out_norm, miss = _pair_costs(out_u, out_valid, ex_u, ex_valid, right)
     bound = _summed(_cheapest(part, out_norm, miss))                        # (N, K)
     total = bound if extra is None else bound + extra
@@ -181,28 +202,47 @@ def _best_in_block(out_u, out_valid, ex_u, ex_valid, right, extra):
     match = _cheapest_slots(_pair_block(part, np.arange(n), best), out_norm, out_valid, miss)
     rows = np.nonzero(_clashes(match[:, None, :], n_slots)[:, 0])[0]
     if len(rows) == 0:
-        return best, cost, match
-    # settle the colliding choices, then look at the pairs that could still beat them:
-    # those whose bound, raised for their own collisions, is clearly lower
-    settled_ex = best[rows]
-    match[rows], cost[rows] = _settle(part, out_norm, out_valid, miss, rows, settled_ex)
-    threshold = cost[rows] if extra is None else cost[rows] + extra[rows, settled_ex]
-    raised = _collision_bound(np.take(part, rows, axis=1), out_norm[rows], out_valid[rows],
-                              miss[rows], bound[rows])                      # (P, K)
+        return best, cost, match, None
+    return best, cost, match, (rows, np.take(part, rows, axis=1), out_norm[rows],
+                               out_valid[rows], miss[rows], bound[rows])
+
+
+def _settle_clashes(part, out_norm, out_valid, miss, bound, best, extra):
+    """Settle choices whose neighbours collide, then look at the pairs that could still
+    beat them: those whose bound, raised for their own collisions, is clearly lower.
+
+    Parameters
+    ----------
+    part : (L, P, J, K) float32 array; out_norm, miss : (P, J); out_valid : (P, J) bool
+        As :func:`_pair_costs` returns them, for the P outputs to settle.
+    bound : (P, K) float array, the collision-blind bound
+    best : (P,) int array, their choices
+    extra : (P, K) float array or None
+
+    Returns
+    -------
+    best : (P,) int array; cost : (P,) float array; match : (P, J) int array
+    """
+    p, k = bound.shape
+    n_slots = part.shape[0]
+    rows = np.arange(p)
+    settled_ex = best
+    match, cost = _settle(part, out_norm, out_valid, miss, rows, settled_ex)
+    threshold = cost if extra is None else cost + extra[rows, settled_ex]
+    raised = _collision_bound(part, out_norm, out_valid, miss, bound)      # (P, K)
     if extra is not None:
-        raised += extra[rows]
+        raised += extra
     # a pair within TIE_TOLERANCE of the settled choice cannot beat it by more; many do
     # tie (exemplar strokes of a regular hatch have the same neighbourhood), and settling
     # them all would cost most of the matching time
     challenge = raised < threshold[:, None] - TIE_TOLERANCE
-    challenge[np.arange(len(rows)), settled_ex] = False
-    row_of, rival_ex = np.nonzero(challenge)             # index into rows, exemplar stroke
-    if len(row_of) == 0:
-        return best, cost, match
+    challenge[rows, settled_ex] = False
+    rival_out, rival_ex = np.nonzero(challenge)          # output, exemplar stroke
+    if len(rival_out) == 0:
+        return settled_ex, cost, match
     totals = np.full(challenge.shape, np.inf)
-    totals[np.arange(len(rows)), settled_ex] = threshold
+    totals[rows, settled_ex] = threshold
     # each rival's own cost: exact where its neighbours do not collide, else settled
-    rival_out = rows[row_of]
     rival_match = _cheapest_slots(_pair_block(part, rival_out, rival_ex), out_norm[rival_out],
                                   out_valid[rival_out], miss[rival_out])
     rival_cost = bound[rival_out, rival_ex]
@@ -210,17 +250,18 @@ def _best_in_block(out_u, out_valid, ex_u, ex_valid, right, extra):
     if clash.any():
         rival_match[clash], rival_cost[clash] = _settle(
             part, out_norm, out_valid, miss, rival_out[clash], rival_ex[clash])
-    totals[row_of, rival_ex] = rival_cost if extra is None else \
+    totals[rival_out, rival_ex] = rival_cost if extra is None else \
         rival_cost + extra[rival_out, rival_ex]
     # every pair left out has a raised bound, hence a cost, above the threshold
     winner = totals.argmin(axis=1)
     moved = np.nonzero(winner != settled_ex)[0]
-    rival_index = np.full((len(rows), k), -1, np.int64)
-    rival_index[row_of, rival_ex] = np.arange(len(row_of))
+    rival_index = np.full((p, k), -1, np.int64)
+    rival_index[rival_out, rival_ex] = np.arange(len(rival_out))
     chosen = rival_index[moved, winner[moved]]
-    best[rows[moved]] = winner[moved]
-    cost[rows[moved]] = rival_cost[chosen]
-    match[rows[moved]] = rival_match[chosen]
+    best = settled_ex.copy()
+    best[moved] = winner[moved]
+    cost[moved] = rival_cost[chosen]
+    match[moved] = rival_match[chosen]
     return best, cost, match
 
 

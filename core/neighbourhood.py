@@ -180,25 +180,30 @@ def nearest_in_quadrants(sites: np.ndarray, count: int, frame_angle, reach: np.n
     ry = np.take(ys, second) - np.take(ys, first)
     d2 = rx * rx + ry * ry
     back = slice(0, both_ways)
+    # the offset seen from the other end is exactly the negated one, so what is below
+    # and left of one end is above and right of the other (compared, not negated)
     if np.ndim(frame_angle) == 0:
         c, s = float(np.cos(frame_angle)), float(np.sin(frame_angle))
-        lx, ly = c * rx + s * ry, c * ry - s * rx
-        # the offset seen from the other end is exactly the negated one
-        ahead = _quadrant_of_local(lx, ly)
-        behind = _quadrant_of_local(-lx[back], -ly[back])
+        lx, ly = (rx, ry) if (c, s) == (1.0, 0.0) else (c * rx + s * ry, c * ry - s * rx)
+        ahead = _quadrant_from_sides(ly < 0, lx < 0)
+        behind = _quadrant_from_sides(ly[back] > 0, lx[back] > 0)
     else:
         angle = np.asarray(frame_angle, dtype=np.float64)
         cos, sin = np.cos(angle), np.sin(angle)
         ahead = _quadrant(rx, ry, np.take(cos, first), np.take(sin, first))
-        behind = _quadrant(-rx[back], -ry[back], np.take(cos, second[back]),
-                           np.take(sin, second[back]))
+        c, s, bx, by = np.take(cos, second[back]), np.take(sin, second[back]), rx[back], ry[back]
+        behind = _quadrant_from_sides(c * by - s * bx > 0, c * bx + s * by > 0)
     r2 = reach * reach
+    # one reach everywhere (a uniform spacing) is compared as a number, not gathered
+    uniform = r2.min() == r2.max()
     # (slot, distance, other end) of each pair as read from either end
-    reads = [(first, second, d2, ahead, (d2 < np.take(r2, first)) & (d2 > 0))]
+    reads = [(first, second, d2, ahead,
+              (d2 < (r2[0] if uniform else np.take(r2, first))) & (d2 > 0))]
     if both_ways:
         d2_back = d2[back]
         reads.append((second[back], first[back], d2_back, behind,
-                      (d2_back < np.take(r2, second[back])) & (d2_back > 0)))
+                      (d2_back < (r2[0] if uniform else np.take(r2, second[back])))
+                      & (d2_back > 0)))
     reads = [(centre * 4 + quadrant, dist, other) if ok.all() else
              ((centre * 4 + quadrant)[ok], dist[ok], other[ok])
              for centre, other, dist, quadrant, ok in reads]
@@ -206,13 +211,15 @@ def nearest_in_quadrants(sites: np.ndarray, count: int, frame_angle, reach: np.n
     for slot, dist, _ in reads:
         np.minimum.at(nearest, slot, dist)
     wins = [dist == np.take(nearest, slot) for slot, dist, _ in reads]
-    chosen = np.full(count * 4, len(sites), np.int64)
+    # one slot past the end takes the losers' writes: a scatter, no compaction
+    chosen = np.full(count * 4 + 1, len(sites), np.int64)
     if sum(np.count_nonzero(win) for win in wins) == np.count_nonzero(nearest < np.inf):
         for (slot, _, other), win in zip(reads, wins):
-            chosen[slot[win]] = other[win]      # one winner per slot: no tie to break
+            chosen[np.where(win, slot, count * 4)] = other  # one winner a slot: no tie
     else:
         for (slot, _, other), win in zip(reads, wins):
             np.minimum.at(chosen, slot[win], other[win])
+    chosen = chosen[:-1]
     valid = (chosen < len(sites)).reshape(count, 4)
     index = np.where(valid, chosen.reshape(count, 4), 0)
     return index, valid
@@ -246,8 +253,11 @@ def _quadrant(rx, ry, c, s):
 
 def _quadrant_of_local(lx, ly):
     """:func:`_quadrant` of offsets already in the local frame, as an int8 array."""
-    below = ly < 0
-    left = lx < 0
+    return _quadrant_from_sides(ly < 0, lx < 0)
+
+
+def _quadrant_from_sides(below, left):
+    """Quadrant (int8 array) of offsets below (local y < 0) and left (local x < 0) or not."""
     # bool arithmetic in int8: a quarter of the memory of the int64 it would promote to
     return (below.view(np.int8) << 1) | (left ^ below).view(np.int8)
 
