@@ -100,10 +100,6 @@ def _greedy_independent_set(points: np.ndarray, dist: np.ndarray,
     a, b = np.where(swap, b, a), np.where(swap, a, b)
     alive = np.ones(c, bool)
     while alive.any():
-        # a pair with a settled end never matters again: drop it for good, so each round
-        # works on fewer pairs
-        live = np.take(alive, a) & np.take(alive, b)
-        a, b = a[live], b[live]
         beaten = np.zeros(c, bool)
         beaten[a] = True
         winners = alive & ~beaten
@@ -111,6 +107,10 @@ def _greedy_independent_set(points: np.ndarray, dist: np.ndarray,
         alive &= ~winners
         # neighbours of winners can never be kept
         alive[a[np.take(winners, b)]] = False
+        # a pair with a settled end never matters again: drop it for good, so each round
+        # works on fewer pairs (every pair is live in the first)
+        live = np.take(alive, a) & np.take(alive, b)
+        a, b = a[live], b[live]
     return keep
 
 
@@ -207,17 +207,25 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
             # len(accepted) reads the padding)
             k = 1 if uniform else min(4, len(accepted))
             reach = 0.5 * (float(cand_d.max()) + float(accepted_d.max()))
-            gap, idx = fast_tree(accepted).query(cand[order], k=k, distance_upper_bound=reach)
-            gap, idx = gap.reshape(n_cand, k), idx.reshape(n_cand, k)
-            padded_d = np.append(accepted_d, 0.0)
-            near = np.all(gap >= 0.5 * (cand_d[order][:, None] + padded_d[idx]), axis=1)
+            # on both cores: the second one's synthesis work (the correction raster, the
+            # box-filtered Lab map) is done or nearly by then
+            gap, idx = fast_tree(accepted).query(cand[order], k=k, distance_upper_bound=reach,
+                                                 workers=2)
+            if uniform:
+                # every conflict distance is d itself, the mean of d and d
+                near = gap >= d_pix[0]
+            else:
+                gap, idx = gap.reshape(n_cand, k), idx.reshape(n_cand, k)
+                padded_d = np.append(accepted_d, 0.0)
+                near = np.all(gap >= 0.5 * (cand_d[order][:, None] + padded_d[idx]), axis=1)
             order = order[near]
         # each candidate left keeps the priority it has in the random order
         left = np.zeros(n_cand, bool)
         left[order] = True
         rank = np.cumsum(left) - 1
         priority = rng.permutation(len(order)).astype(float)[rank[order]]
-        keep = _greedy_independent_set(cand[order], cand_d[order], priority)
+        keep = _greedy_independent_set(cand[order], np.full(len(order), d_pix[0]) if uniform
+                                       else cand_d[order], priority)
         kept = np.zeros(n_cand, bool)
         kept[order[keep]] = True
         accepted = np.concatenate([accepted, cand[kept]])

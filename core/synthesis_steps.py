@@ -175,12 +175,12 @@ def _predicted_positions(pos, frame, spacing, sites, nb, nb_valid, out_u, source
         sum_x += gx[:, col]
         sum_y += gy[:, col]
         count += weight[:, col]
-    # and each moving neighbour as the centre places it
-    moving = (weight > 0) & (nb < n)
-    target = nb[moving]
-    count += np.bincount(target, minlength=n)
-    sum_x += np.bincount(target, (pos[:, 0, None] + dx)[moving], minlength=n)
-    sum_y += np.bincount(target, (pos[:, 1, None] + dy)[moving], minlength=n)
+    # and each moving neighbour as the centre places it; the other slots count into a
+    # spare bin n, dropped (sums in the same order as over the moving slots alone)
+    target = np.where((weight > 0) & (nb < n), nb, n).ravel()
+    count += np.bincount(target, minlength=n + 1)[:n]
+    sum_x += np.bincount(target, (pos[:, 0, None] + dx).ravel(), minlength=n + 1)[:n]
+    sum_y += np.bincount(target, (pos[:, 1, None] + dy).ravel(), minlength=n + 1)[:n]
     predicted = pos.copy()
     has = count > 0
     predicted[has, 0] = sum_x[has] / count[has]
