@@ -300,8 +300,14 @@ def _collision_bound(part: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarr
     matched = ~(first > cap) & out_valid[:, :, None]
     gain = np.where(matched, np.minimum(second, cap) - np.maximum(first, 0.0), 0.0)
     raised = bound + gain.sum(axis=1)
+    # the largest gain per slot, as J - 1 elementwise maxima of contiguous (P, K) slices
+    # (a reduction over the middle axis cost about a fifth more)
     for col in range(n_slots):
-        raised -= np.where(matched & (slot == col), gain, 0.0).max(axis=1)
+        held = np.where(matched & (slot == col), gain, np.float32(0.0))
+        largest = held[:, 0].copy()
+        for j in range(1, held.shape[1]):
+            np.maximum(largest, held[:, j], out=largest)
+        raised -= largest
     return raised
 
 

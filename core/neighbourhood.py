@@ -284,6 +284,8 @@ def neighbour_offsets(centres: np.ndarray, directions: np.ndarray, frame_angle: 
     """
     safe = np.where(valid, index, 0)
     c, s = _frame_trig(frame_angle)
+    # a global frame at angle 0 turns nothing: its offsets are only scaled
+    unturned = np.ndim(frame_angle) == 0 and (c, s) == (1.0, 0.0)
     c = c / spacing[:, None]
     s = s / spacing[:, None]
     out = np.empty(index.shape + (4,))
@@ -291,7 +293,11 @@ def neighbour_offsets(centres: np.ndarray, directions: np.ndarray, frame_angle: 
     for col, (points, own) in enumerate(((sites, centres), (site_directions, directions))):
         dx = np.take(points[:, 0], safe) - own[:, 0, None]
         dy = np.take(points[:, 1], safe) - own[:, 1, None]
-        out[..., 2 * col] = c * dx + s * dy
-        out[..., 2 * col + 1] = -s * dx + c * dy
+        if unturned:
+            out[..., 2 * col] = c * dx
+            out[..., 2 * col + 1] = c * dy
+        else:
+            out[..., 2 * col] = c * dx + s * dy
+            out[..., 2 * col + 1] = -s * dx + c * dy
     out[~valid] = 0.0
     return out

@@ -164,8 +164,11 @@ def _predicted_positions(pos, frame, spacing, sites, nb, nb_valid, out_u, source
     c, s = (float(np.cos(frame)), float(np.sin(frame))) if np.ndim(frame) == 0 else \
         (np.cos(frame)[:, None], np.sin(frame)[:, None])
     r = spacing[:, None] * weight                      # zero for the unused slots
-    dx = r * (c * lx - s * ly)                         # pixels
-    dy = r * (s * lx + c * ly)
+    if np.ndim(frame) == 0 and (c, s) == (1.0, 0.0):  # a global frame at angle 0
+        dx, dy = r * lx, r * ly
+    else:
+        dx = r * (c * lx - s * ly)                     # pixels
+        dy = r * (s * lx + c * ly)
     # the centre as each neighbour places it; gathered from contiguous columns, as
     # neighbour_offsets does
     gx = (np.take(np.ascontiguousarray(sites[:, 0]), nb) - dx) * weight
