@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .limits import MAX_STROKES
-from .spatial import REACH_GROUP_FACTOR, fast_tree, grouped_pairs
+from .spatial import REACH_GROUP_FACTOR, fast_tree, grouped_pairs, pairs_within
 
 __all__ = ["PACKING", "expected_samples", "poisson_disk"]
 
@@ -49,11 +49,9 @@ def _conflicting_pairs(points: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray
     if d_max == d_min:
         # one distance: the tree's own test (no farther than it) is the conflict, but for
         # darts exactly that far apart
-        pairs = fast_tree(points).query_pairs(d_max, output_type="ndarray")
-        return pairs[:, 0], pairs[:, 1]
+        return pairs_within(points, d_max)
     if d_max <= REACH_GROUP_FACTOR * d_min:
-        pairs = fast_tree(points).query_pairs(d_max, output_type="ndarray")
-        a, b = pairs[:, 0], pairs[:, 1]
+        a, b = pairs_within(points, d_max)
     else:
         # one query at the largest distance would cost (largest / own)^2 pairs per dense
         # candidate: 1.3 GB for distances from 1 to 32 px.  A conflicting pair is closer

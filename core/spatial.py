@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 from scipy.spatial import cKDTree
 
-__all__ = ["REACH_GROUP_FACTOR", "fast_tree", "grouped_pairs", "mask_box",
-           "pairs_within_reach"]
+__all__ = ["REACH_GROUP_FACTOR", "SPLIT_PAIRS_POINTS", "fast_tree", "grouped_pairs",
+           "mask_box", "pairs_within", "pairs_within_reach"]
 
 # Reaches that differ by up to this factor share one k-d tree query at the largest of them.
 # A query costs about (query reach / own reach)^2 pairs per point, so a radius map that
@@ -21,6 +23,60 @@ def fast_tree(points: np.ndarray) -> cKDTree:
     and nearest-neighbour queries used here as fast.
     """
     return cKDTree(points, balanced_tree=False, compact_nodes=False)
+
+
+SPLIT_PAIRS_POINTS = 100_000
+"""From this many points on, :func:`pairs_within` queries two halves on two threads (a
+k-d tree's pair query releases the GIL; on a 100,000-stroke fill's 535,000 Poisson
+candidates it is about 0.2 s of one core)."""
+
+
+def pairs_within(points: np.ndarray, reach: float) -> tuple[np.ndarray, np.ndarray]:
+    """Every pair of points at most ``reach`` apart, once, as ``query_pairs`` finds them.
+
+    From :data:`SPLIT_PAIRS_POINTS` points on, the first and the second half of the points
+    are queried on two threads, then the pairs across them from the points within reach of
+    the other half's extent in y.  Any order of the points gives the same pairs; points
+    ordered along y, as the Poisson candidates' bands are, keep that strip thin.
+
+    Parameters
+    ----------
+    points : (N, 2) float array, pixels
+    reach : float, pixels
+
+    Returns
+    -------
+    a, b : (P,) int arrays, ``a < b``, in no particular order
+    """
+    n = len(points)
+    if n < SPLIT_PAIRS_POINTS:
+        pairs = fast_tree(points).query_pairs(reach, output_type="ndarray")
+        return pairs[:, 0], pairs[:, 1]
+    half = n // 2
+    first, second = points[:half], points[half:]
+    done: dict = {}
+
+    def first_pairs():
+        try:
+            done["pairs"] = fast_tree(first).query_pairs(reach, output_type="ndarray")
+        except Exception as error:        # handed to the caller below
+            done["error"] = error
+
+    thread = threading.Thread(target=first_pairs, name="autostroke-pairs", daemon=True)
+    thread.start()
+    try:
+        own = fast_tree(second).query_pairs(reach, output_type="ndarray") + half
+        near_second = np.flatnonzero(first[:, 1] >= second[:, 1].min() - reach)
+        near_first = np.flatnonzero(second[:, 1] <= first[:, 1].max() + reach)
+        across = fast_tree(first[near_second]).sparse_distance_matrix(
+            fast_tree(second[near_first]), reach, output_type="ndarray")
+    finally:
+        thread.join()
+    if "error" in done:
+        raise done["error"]
+    pairs = done["pairs"]
+    return (np.concatenate([pairs[:, 0], own[:, 0], near_second[across["i"]]]),
+            np.concatenate([pairs[:, 1], own[:, 1], half + near_first[across["j"]]]))
 
 
 def grouped_pairs(points: np.ndarray, reach: np.ndarray, sites: cKDTree
