@@ -8,7 +8,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 __all__ = ["REACH_GROUP_FACTOR", "SPLIT_PAIRS_POINTS", "fast_tree", "grouped_pairs",
-           "mask_box", "pairs_within", "pairs_within_reach"]
+           "mask_box", "pairs_within", "pairs_within_reach", "spatial_order"]
 
 # Reaches that differ by up to this factor share one k-d tree query at the largest of them.
 # A query costs about (query reach / own reach)^2 pairs per point, so a radius map that
@@ -126,6 +126,14 @@ def mask_box(mask: np.ndarray, margin: int = 0) -> tuple[slice, slice]:
     h, w = mask.shape
     return (slice(max(int(rows[0]) - margin, 0), min(int(rows[-1]) + margin + 1, h)),
             slice(max(int(cols[0]) - margin, 0), min(int(cols[-1]) + margin + 1, w)))
+
+
+def spatial_order(points: np.ndarray, band: float) -> np.ndarray:
+    """(N,) int array: an order of (N, 2) points in bands ``band`` pixels tall, top to
+    bottom, left to right in each: neighbours in the plane sit near each other in it."""
+    x, y = points[:, 0], points[:, 1]
+    rows = np.floor((y - y.min()) / band)
+    return np.argsort(rows * (float(x.max() - x.min()) + 1.0) + (x - x.min()), kind="stable")
 
 
 def pairs_within_reach(sites: np.ndarray, count: int, reach: np.ndarray

@@ -38,7 +38,7 @@ from .synthesis_steps import (BOX_FEATURES, IMAGE_WEIGHT,
                               INITIAL_COPY_TOLERANCE, NEIGHBOUR_REACH, POISSON_FACTOR, Solver,
                               correction_raster, em_step,
                               estimated_strokes, exemplar_model, fixed_strokes, free_area,
-                              initialise, sample_field, second_core)
+                              initialise, sample_field, second_core, solving_order)
 from .synthesis_inputs import ExemplarContext, StartingStrokes, checked_inputs
 from .worker import check_cancelled
 
@@ -293,6 +293,10 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     solver = Solver(model, fixed, feature_at, job.rfield, job.ofield, free,
                      None if raster is None else raster.result(), job.mu, axial,
                      job.start_centroids, job.anchor)
+    # a large fill is solved in bands across it (neighbours near each other in memory)
+    order = solving_order(pos, len(job.start_centroids), job.rfield)
+    if order is not None:
+        pos, source = pos[order], source[order]
     energy = []
     for it in range(1, job.iterations + 1):
         check_cancelled()
@@ -303,6 +307,8 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         energy.append(record)
 
     t0 = time.perf_counter()
+    if order is not None:                       # back in the darts' order
+        pos[order], source[order] = pos.copy(), source.copy()
     source[:len(job.start_sources)] = job.start_sources     # a carried stroke keeps its shape
     rotation = solver.turn(sample_field(job.ofield, pos), source)
     strokes = rebuild_strokes(job.exemplar, source, rotation, pos)

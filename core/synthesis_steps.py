@@ -25,7 +25,7 @@ from .limits import MAX_STROKES, MAX_VORONOI_GRID_PIXELS, MIN_SPACING, max_spaci
 from .poisson import PACKING, expected_samples, poisson_disk
 from .reference import Reference, sample_nearest
 from .region import covered_area
-from .spatial import mask_box, pairs_within_reach
+from .spatial import mask_box, pairs_within_reach, spatial_order
 from .stroke import Stroke, stroke_summaries
 from .voronoi import VoronoiRaster
 from .worker import DaemonWorker
@@ -38,7 +38,7 @@ __all__ = ["IMAGE_WEIGHT", "POISSON_FACTOR",
            "BOX_FEATURES", "VORONOI_REGION_CELLS",
            "estimated_strokes", "exemplar_model",
            "fixed_strokes", "free_area", "initialise", "correction_raster", "Solver", "em_step",
-           "second_core", "sample_field"]
+           "second_core", "sample_field", "SOLVE_IN_BANDS_STROKES", "solving_order"]
 
 IMAGE_WEIGHT = 0.1
 """mu, the weight of the image term against the neighbourhood term (the paper's value)."""
@@ -79,6 +79,17 @@ BOX_FEATURES = 200
 """From this many strokes on, a fill at one spacing reads its image features from a
 box-filtered Lab map of the whole reference, made once per spacing, rather than from four
 corners of the integral image per stroke."""
+
+
+SOLVE_IN_BANDS_STROKES = 20_000
+"""From this many strokes on, the solver holds the sampled strokes in bands across the
+fill (:func:`solving_order`) rather than in the darts' random order, and puts them back
+before the rebuild.  Every iteration gathers each stroke's neighbours by index; with
+neighbours near each other in memory those gathers stay in the cache: at 100,000 strokes
+the iterations' neighbourhoods, matching and update took about 0.6-0.75 of their time.
+Below it the arrays fit the cache anyway.  The order changes nothing but the rounding of
+sums taken in index order (the neighbours' predictions of a stroke): positions move by
+1e-12 px, the matches not at all."""
 
 
 VORONOI_REGION_CELLS = 3e6
@@ -329,6 +340,30 @@ def initialise(job: Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
     source = score.argmax(axis=1)
     source[:n_start] = job.start_sources
     return pos, source, feature_at
+
+
+def solving_order(pos: np.ndarray, n_start: int, rfield) -> np.ndarray | None:
+    """The order the solver holds the strokes in, or None for the order they came in.
+
+    From :data:`SOLVE_IN_BANDS_STROKES` strokes on: the starting strokes first, where the
+    solver expects them, then the sampled ones in bands a neighbourhood tall
+    (:func:`core.spatial.spatial_order`).
+
+    Parameters
+    ----------
+    pos : (N, 2) float array, pixels, the starting strokes first
+    n_start : int
+    rfield : float or (H, W) float array, pixels
+
+    Returns
+    -------
+    (N,) int array, a permutation of the strokes, or None
+    """
+    if len(pos) - n_start < SOLVE_IN_BANDS_STROKES:
+        return None
+    band = NEIGHBOUR_REACH * float(np.median(sample_field(rfield, pos[n_start:])))
+    return np.concatenate([np.arange(n_start),
+                           n_start + spatial_order(pos[n_start:], band)])
 
 
 def correction_raster(region: np.ndarray, rfield) -> VoronoiRaster:

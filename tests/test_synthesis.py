@@ -281,3 +281,27 @@ def test_a_stroke_with_no_points_or_nan_is_refused_before_synthesis():
         Stroke(np.zeros((0, 2)))
     with pytest.raises(ValueError, match="NaN"):
         Stroke([[1.0, np.nan]])
+
+
+def test_a_large_fill_solved_in_bands_gives_the_fill_of_the_darts_order(monkeypatch):
+    """The banded order (core.synthesis_steps.SOLVE_IN_BANDS_STROKES) changes only the
+    rounding of sums taken in index order: the same matches, the same strokes in the same
+    order, positions within 1e-9 px, starting strokes still first and anchored."""
+    import core.synthesis_steps
+    from core.synthesis import StartingStrokes
+
+    ex = hatch_exemplar()
+    start = np.array([[128.0, 128.0], [150.0, 110.0]])
+    kwargs = dict(radius=SPACING, existing=ex, seed=4,
+                  start=StartingStrokes(start, np.array([0, 5]), 10.0))
+    darts = synthesize_detailed(ex, WHITE, DISK, **kwargs)
+    monkeypatch.setattr(core.synthesis_steps, "SOLVE_IN_BANDS_STROKES", 50)
+    order = core.synthesis_steps.solving_order(darts.centroids, 2, SPACING)
+    assert order is not None and not np.array_equal(order, np.arange(len(order)))
+    assert np.array_equal(order[:2], [0, 1])
+    bands = synthesize_detailed(ex, WHITE, DISK, **kwargs)
+    np.testing.assert_array_equal(bands.source, darts.source)
+    np.testing.assert_allclose(bands.centroids, darts.centroids, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(bands.rotation, darts.rotation, rtol=0, atol=1e-12)
+    assert [s.points.tolist() for s in bands.strokes[:2]] == \
+        [s.points.tolist() for s in darts.strokes[:2]]
