@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .limits import MAX_STROKES
-from .spatial import REACH_GROUP_FACTOR, fast_tree, grouped_pairs
+from .spatial import REACH_GROUP_FACTOR, fast_tree, grouped_pairs, pairs_within
 
 __all__ = ["PACKING", "expected_samples", "poisson_disk"]
 
@@ -49,11 +49,9 @@ def _conflicting_pairs(points: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray
     if d_max == d_min:
         # one distance: the tree's own test (no farther than it) is the conflict, but for
         # darts exactly that far apart
-        pairs = fast_tree(points).query_pairs(d_max, output_type="ndarray")
-        return pairs[:, 0], pairs[:, 1]
+        return pairs_within(points, d_max)
     if d_max <= REACH_GROUP_FACTOR * d_min:
-        pairs = fast_tree(points).query_pairs(d_max, output_type="ndarray")
-        a, b = pairs[:, 0], pairs[:, 1]
+        a, b = pairs_within(points, d_max)
     else:
         # one query at the largest distance would cost (largest / own)^2 pairs per dense
         # candidate: 1.3 GB for distances from 1 to 32 px.  A conflicting pair is closer
@@ -100,10 +98,6 @@ def _greedy_independent_set(points: np.ndarray, dist: np.ndarray,
     a, b = np.where(swap, b, a), np.where(swap, a, b)
     alive = np.ones(c, bool)
     while alive.any():
-        # a pair with a settled end never matters again: drop it for good, so each round
-        # works on fewer pairs
-        live = np.take(alive, a) & np.take(alive, b)
-        a, b = a[live], b[live]
         beaten = np.zeros(c, bool)
         beaten[a] = True
         winners = alive & ~beaten
@@ -111,6 +105,10 @@ def _greedy_independent_set(points: np.ndarray, dist: np.ndarray,
         alive &= ~winners
         # neighbours of winners can never be kept
         alive[a[np.take(winners, b)]] = False
+        # a pair with a settled end never matters again: drop it for good, so each round
+        # works on fewer pairs (every pair is live in the first)
+        live = np.take(alive, a) & np.take(alive, b)
+        a, b = a[live], b[live]
     return keep
 
 
@@ -207,17 +205,25 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
             # len(accepted) reads the padding)
             k = 1 if uniform else min(4, len(accepted))
             reach = 0.5 * (float(cand_d.max()) + float(accepted_d.max()))
-            gap, idx = fast_tree(accepted).query(cand[order], k=k, distance_upper_bound=reach)
-            gap, idx = gap.reshape(n_cand, k), idx.reshape(n_cand, k)
-            padded_d = np.append(accepted_d, 0.0)
-            near = np.all(gap >= 0.5 * (cand_d[order][:, None] + padded_d[idx]), axis=1)
+            # on both cores: the second one's synthesis work (the correction raster, the
+            # box-filtered Lab map) is done or nearly by then
+            gap, idx = fast_tree(accepted).query(cand[order], k=k, distance_upper_bound=reach,
+                                                 workers=2)
+            if uniform:
+                # every conflict distance is d itself, the mean of d and d
+                near = gap >= d_pix[0]
+            else:
+                gap, idx = gap.reshape(n_cand, k), idx.reshape(n_cand, k)
+                padded_d = np.append(accepted_d, 0.0)
+                near = np.all(gap >= 0.5 * (cand_d[order][:, None] + padded_d[idx]), axis=1)
             order = order[near]
         # each candidate left keeps the priority it has in the random order
         left = np.zeros(n_cand, bool)
         left[order] = True
         rank = np.cumsum(left) - 1
         priority = rng.permutation(len(order)).astype(float)[rank[order]]
-        keep = _greedy_independent_set(cand[order], cand_d[order], priority)
+        keep = _greedy_independent_set(cand[order], np.full(len(order), d_pix[0]) if uniform
+                                       else cand_d[order], priority)
         kept = np.zeros(n_cand, bool)
         kept[order[keep]] = True
         accepted = np.concatenate([accepted, cand[kept]])
