@@ -117,6 +117,20 @@ SPLIT_MIN_SHARE = 0.08
 SPLIT_REFINE = 8
 """Rounds of reassigning the two texture clusters by their discriminant after k-means."""
 
+SEEDED_SEPARATION = 4.2
+"""When the k-means split finds no second material, a split started from the strokes'
+own pixels (their discriminant against the rest) is tried; it counts when its clusters
+lie this many deviations apart, with the within-cluster spread floored at only
+:data:`SEEDED_SPREAD_FLOOR`.  k-means cuts one material along its widest wandering
+and can miss a second material whose difference lies in a narrow direction; started from
+the strokes the cut turns to that direction.  Being steered, it needs a higher bar:
+measured on photographed textures, one material's seeded halves reached 3.5 deviations,
+grass beside gravel of one colour 4.7."""
+
+SEEDED_SPREAD_FLOOR = 0.05
+"""Smallest within-cluster standard deviation, in feature units, the seeded split assumes
+(the wide :data:`SPREAD_FLOOR` hides the narrow direction it looks for)."""
+
 SPLIT_MAX_COLOUR = 4.0
 """...and when the two clusters' mean colours at the strokes' scale lie within this
 lightness-weighted Lab distance (half :data:`NEAR_COLOUR`).  The split is for materials
@@ -406,23 +420,24 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
         pick = np.linspace(0, len(samples) - 1, SPLIT_SAMPLES).astype(int)
         samples = samples[pick]
     samples = np.ascontiguousarray(samples, np.float32)
+    colour = tex.features[..., :3][region][pick] * 10.0
     cv2.setRNGSeed(0)
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
     _, labels, centres = cv2.kmeans(samples, 2, None, criteria, 2, cv2.KMEANS_PP_CENTERS)
-    labels, axis, mid, separation, diff = _refined(samples, labels.ravel())
-    share = min(labels.mean(), 1 - labels.mean())
-    if share < SPLIT_MIN_SHARE:
-        return region
-    colour = tex.features[..., :3][region][pick] * 10.0
-    colour_gap = (colour[labels == 0].mean(axis=0) - colour[labels == 1].mean(axis=0))
-    if np.linalg.norm(colour_gap * np.sqrt(DISTANCE_WEIGHTS)) > SPLIT_MAX_COLOUR:
-        return region
-    if separation < SPLIT_SEPARATION or np.abs(diff).max() < SPLIT_MIN_UNITS:
-        return region
-    score = feats.reshape(-1, feats.shape[-1]) @ axis.astype(np.float32)
-    score = score.reshape(region.shape) - mid
-    if _interface_ratio(score > 0, region) > SPLIT_MAX_INTERFACE:
-        return region            # a patchwork: one material whose statistics wander
+    score = _split_score(feats, region, samples, colour, labels.ravel(), SPREAD_FLOOR,
+                         SPLIT_SEPARATION)
+    if score is None:
+        # the newest strokes, as for the side: an exemplar can reach back over the
+        # previous material
+        steering = seeds if recent is None or not (recent > 0).any() else recent
+        seeded = feats[(steering > 0) & region]
+        if len(seeded) < 16:
+            return region
+        score = _split_score(feats, region, samples, colour,
+                             _seeded_labels(samples, seeded), SEEDED_SPREAD_FLOOR,
+                             SEEDED_SEPARATION)
+        if score is None:
+            return region
     moved = None if stroke_ids is None else _moved_to(score, stroke_ids, jumped)
     if moved is not None:
         above = 1.0 if moved else 0.0
@@ -437,7 +452,47 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     return keep | (region & (seeds > 0))
 
 
-def _refined(samples: np.ndarray, labels: np.ndarray
+def _split_score(feats: np.ndarray, region: np.ndarray, samples: np.ndarray,
+                 colour: np.ndarray, labels: np.ndarray, floor: float,
+                 separation_needed: float) -> np.ndarray | None:
+    """(h, w) signed distance of every pixel to the cut between two materials, or None
+    when the clusters started from ``labels`` (N,) are not two materials.
+
+    ``samples`` (N, C) are the texture statistics of region pixels and ``colour`` (N, 3)
+    their Lab at the strokes' scale; the clusters must hold :data:`SPLIT_MIN_SHARE`, lie
+    within :data:`SPLIT_MAX_COLOUR` of each other in colour, ``separation_needed``
+    deviations apart (within-cluster spread floored at ``floor``) and one feature unit
+    apart, and cut the region into a few compact parts.
+    """
+    labels, axis, mid, separation, diff = _refined(samples, labels, floor)
+    share = min(labels.mean(), 1 - labels.mean())
+    if share < SPLIT_MIN_SHARE:
+        return None
+    colour_gap = (colour[labels == 0].mean(axis=0) - colour[labels == 1].mean(axis=0))
+    if np.linalg.norm(colour_gap * np.sqrt(DISTANCE_WEIGHTS)) > SPLIT_MAX_COLOUR:
+        return None
+    if separation < separation_needed or np.abs(diff).max() < SPLIT_MIN_UNITS:
+        return None
+    score = feats.reshape(-1, feats.shape[-1]) @ axis.astype(np.float32)
+    score = score.reshape(region.shape) - mid
+    if _interface_ratio(score > 0, region) > SPLIT_MAX_INTERFACE:
+        return None              # a patchwork: one material whose statistics wander
+    return score
+
+
+def _seeded_labels(samples: np.ndarray, seeded: np.ndarray) -> np.ndarray:
+    """(N,) two clusters of ``samples`` (N, C): the side of the discriminant between the
+    strokes' own statistics ``seeded`` (M, C) and all samples that the strokes lie on."""
+    both = np.concatenate([seeded, samples]).astype(np.float64)
+    centre = both.mean(axis=0)
+    x = both - centre
+    is_seed = np.zeros(len(both), np.int32)
+    is_seed[:len(seeded)] = 1
+    axis, mid, _, _ = _discriminant(x, x.T @ x, is_seed, SEEDED_SPREAD_FLOOR)
+    return (x[len(seeded):] @ axis > mid).astype(np.int32)
+
+
+def _refined(samples: np.ndarray, labels: np.ndarray, floor: float = SPREAD_FLOOR
              ) -> tuple[np.ndarray, np.ndarray, float, float, np.ndarray]:
     """Two clusters of ``samples`` (N, C) reassigned by their discriminant until stable.
 
@@ -450,20 +505,21 @@ def _refined(samples: np.ndarray, labels: np.ndarray
     centre = samples.mean(axis=0, dtype=np.float64)
     x = samples.astype(np.float64) - centre
     gram = x.T @ x                        # the same for every assignment
-    axis, mid, separation, diff = _discriminant(x, gram, labels)
+    axis, mid, separation, diff = _discriminant(x, gram, labels, floor)
     for _ in range(SPLIT_REFINE):
         moved = (x @ axis > mid).astype(labels.dtype)
         if (moved == labels).all() or min(moved.mean(), 1 - moved.mean()) < SPLIT_MIN_SHARE:
             break
         labels = moved
-        axis, mid, separation, diff = _discriminant(x, gram, labels)
+        axis, mid, separation, diff = _discriminant(x, gram, labels, floor)
     return labels, axis, mid + float(centre @ axis), separation, diff
 
 
-def _discriminant(x: np.ndarray, gram: np.ndarray, labels: np.ndarray
-                  ) -> tuple[np.ndarray, float, float, np.ndarray]:
+def _discriminant(x: np.ndarray, gram: np.ndarray, labels: np.ndarray,
+                  floor: float = SPREAD_FLOOR) -> tuple[np.ndarray, float, float, np.ndarray]:
     """Linear discriminant of two labelled clusters of centred samples ``x`` (N, C),
-    whose ``gram`` is x.T @ x (C, C).
+    whose ``gram`` is x.T @ x (C, C); the pooled deviation is at least ``floor`` per
+    channel.
 
     Returns (axis (C,), midpoint on it, separation in pooled deviations, difference of
     the means (C,), cluster 1 minus cluster 0); cluster 1 lies above the midpoint.
@@ -480,7 +536,7 @@ def _discriminant(x: np.ndarray, gram: np.ndarray, labels: np.ndarray
     pooled = scatter / (n - 2)
     # a floor of a quarter unit per channel: inside a flat colour the statistics hardly
     # vary, and a sliver of edge pixels would otherwise sit "many deviations" away
-    pooled += SPREAD_FLOOR ** 2 * np.eye(pooled.shape[0])
+    pooled += floor ** 2 * np.eye(pooled.shape[0])
     diff = mean_b - mean_a
     axis = np.linalg.solve(pooled, diff)
     separation = float(np.sqrt(max(diff @ axis, 0.0)))

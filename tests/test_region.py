@@ -293,3 +293,32 @@ def test_a_thin_shape_of_one_material_is_not_split_at_its_thin_parts():
     region = colour_region(ref, middle_out_hatch(horse, ref, 40))
     # the head, the neck and the hind legs are brick as the body is
     assert (region & horse.mask).sum() / (region | horse.mask).sum() > 0.8
+
+
+def test_grass_blob_in_gravel_of_one_colour_is_found_by_the_split_the_strokes_start(
+        monkeypatch):
+    from fixtures.texture_scenes import collage_cases
+    case = next(c for c in collage_cases() if c.name == "blob grass in gravel")
+    ref = Reference.from_array((case.image * 255).astype(np.uint8))
+    grass = case.shapes[0]
+    ex = middle_out_hatch(grass, ref, 20)
+    region = colour_region(ref, ex)
+    assert (region & grass.mask).sum() / (region | grass.mask).sum() > 0.8
+    assert (region & grass.mask).sum() / region.sum() > 0.85
+    # k-means cuts the gravel and the grass each in half, and alone finds no second
+    # material: the region was the whole picture
+    import core.region as region_module
+    monkeypatch.setattr(region_module, "SEEDED_SEPARATION", np.inf)
+    unseeded = colour_region(ref, ex)
+    assert (unseeded & grass.mask).sum() / (unseeded | grass.mask).sum() < 0.5
+
+
+@pytest.mark.parametrize("name", ["brick", "grass", "gravel", "moon"])
+def test_one_photographed_material_is_not_split_by_the_strokes_own_split(name):
+    from fixtures.texture_scenes import HUES, Shape, blob, recolour, texture
+    image = recolour(texture(name), HUES["red"])
+    ref = Reference.from_array((image * 255).astype(np.uint8))
+    for k, centre in enumerate([(160, 160), (90, 80), (230, 210)]):
+        patch = Shape("patch", blob((320, 320), centre, 60, phase=k), 0.7, 7.0)
+        region = colour_region(ref, middle_out_hatch(patch, ref, 20))
+        assert region.mean() > 0.95, (name, centre)
