@@ -21,7 +21,7 @@ from .reference import Reference
 from .spatial import mask_box
 from .stroke import Stroke
 from .texture import (TEXTURE_CHANNELS, TextureFeatures, material_region,
-                      texture_features, texture_features_of, work_scale)
+                      texture_features, crop_features, work_scale)
 
 __all__ = [
     "colour_distance",
@@ -248,7 +248,7 @@ def colour_region_parts(reference: Reference, exemplar: Sequence[Stroke], *,
     y0, y1, x0, x1 = box
     if work_scale((y1 - y0, x1 - x0), tex.spacing) < 1.25 * tex.scale:
         return ColourRegion(region, like)     # the crop would not be resolved any finer
-    crop = texture_features_of(reference.rgb_crop(slice(y0, y1), slice(x0, x1)), spacing)
+    crop = crop_features(reference, box, spacing)
     fine = _region_on(crop, exemplar, (x0, y0), split)
     if fine is None:
         return ColourRegion(region, like)
@@ -260,15 +260,24 @@ def colour_region_parts(reference: Reference, exemplar: Sequence[Stroke], *,
 
 def _crop_box(region: np.ndarray, spacing: float, shape) -> tuple[int, int, int, int] | None:
     """The region's bounding box grown by a margin, when it is much smaller than the
-    reference; else None."""
+    reference; else None.
+
+    The box's sides lie on a grid of four spacings, so the next strokes on the same region
+    find the same box again and its features come from the cache
+    (:func:`core.texture.crop_features`); the grid follows the spacing, so a reference and
+    its upscale with strokes scaled alike get the same box.
+    """
     rows = np.flatnonzero(region.any(axis=1))
     cols = np.flatnonzero(region.any(axis=0))
     if not len(rows):
         return None
     h, w = shape
     margin = int(np.ceil(2 * spacing + 0.15 * max(rows[-1] - rows[0], cols[-1] - cols[0])))
-    y0, y1 = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, h)
-    x0, x1 = max(cols[0] - margin, 0), min(cols[-1] + margin + 1, w)
+    grid = max(8, int(round(4 * spacing)))
+    y0 = max((rows[0] - margin) // grid * grid, 0)
+    x0 = max((cols[0] - margin) // grid * grid, 0)
+    y1 = min(-(-(rows[-1] + margin + 1) // grid) * grid, h)
+    x1 = min(-(-(cols[-1] + margin + 1) // grid) * grid, w)
     if (y1 - y0) * (x1 - x0) > 0.5 * h * w:
         return None
     return y0, y1, x0, x1

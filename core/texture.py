@@ -22,6 +22,7 @@ __all__ = [
     "TextureFeatures",
     "texture_features",
     "texture_features_of",
+    "crop_features",
     "work_scale",
     "spacing_bucket",
     "FEATURE_NAMES",
@@ -272,6 +273,27 @@ def texture_features(reference, spacing: float) -> TextureFeatures:
                    # resizing the bytes instead moved Lab by up to a unit, enough to flip
                    # a region on the edge of a decision
                    lambda: _compute(reference.rgb_crop(slice(None), slice(None)), bucket))
+
+
+def crop_features(reference, box: tuple[int, int, int, int],
+                  spacing: float) -> TextureFeatures:
+    """:class:`TextureFeatures` of the window ``box`` (y0, y1, x0, x1, reference pixels)
+    of the reference, for strokes about ``spacing`` apart.
+
+    Kept in the reference's cache like :func:`texture_features`: the next strokes on a
+    region find the same box again (see :func:`core.region.colour_region_parts`), and the
+    window's features took a third of a suggestion's time on a big reference.
+    """
+    y0, y1, x0, x1 = (int(v) for v in box)
+    h, w = reference.shape
+    if not (0 <= y0 < y1 <= h and 0 <= x0 < x1 <= w):
+        raise ValueError(f"The window {box} does not lie within the {w} x {h} reference; "
+                         f"give (y0, y1, x0, x1) with 0 <= y0 < y1 <= {h}, 0 <= x0 < x1 <= "
+                         f"{w}.")
+    bucket = spacing_bucket(spacing)
+    return _cached(reference, "_crop_texture_cache", (y0, y1, x0, x1, bucket),
+                   lambda: _compute(reference.rgb_crop(slice(y0, y1), slice(x0, x1)),
+                                    bucket))
 
 
 def _cached(reference, name: str, key, compute):

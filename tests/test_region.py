@@ -322,3 +322,26 @@ def test_one_photographed_material_is_not_split_by_the_strokes_own_split(name):
         patch = Shape("patch", blob((320, 320), centre, 60, phase=k), 0.7, 7.0)
         region = colour_region(ref, middle_out_hatch(patch, ref, 20))
         assert region.mean() > 0.95, (name, centre)
+
+
+def test_the_next_strokes_on_a_small_region_of_a_big_reference_reuse_its_window(monkeypatch):
+    import core.texture as texture_module
+    from core.texture import crop_features
+    img = np.full((1600, 1600, 3), 210, np.uint8)
+    img[200:700, 300:800] = (70, 110, 170)
+    ref = Reference.from_array(img)
+    strokes = hatch_row((420, 380), np.pi / 4, 10, 14.0, 22.4)
+    computed = []
+    real = texture_module._compute
+    monkeypatch.setattr(texture_module, "_compute",
+                        lambda rgb, spacing: computed.append(rgb.shape) or real(rgb, spacing))
+    first = colour_region(ref, strokes[:8])
+    assert len(computed) == 2            # the whole picture, then the window round the square
+    second = colour_region(ref, strokes[:9])
+    assert len(computed) == 2            # the ninth stroke finds the same window again
+    square = np.zeros(ref.shape, bool)
+    square[200:700, 300:800] = True
+    for region in (first, second):
+        assert (region & square).sum() / (region | square).sum() > 0.97
+    with pytest.raises(ValueError, match="within"):
+        crop_features(ref, (0, 2000, 0, 10), 14.0)
