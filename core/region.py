@@ -89,8 +89,8 @@ SPLIT_SEPARATION = 3.3
 lie at least this many pooled standard deviations apart (Mahalanobis distance, after
 linear discriminant analysis).  The clusters are reassigned to maximise that distance
 (:data:`SPLIT_REFINE`), which moves one material's own two halves apart as well: measured
-on photographed textures, one material's refined halves reached 3.0-3.1 deviations, two
-materials of one colour 3.6-7.9."""
+on photographed textures (with the local binary patterns), one material's refined halves
+reached 2.6-3.4 deviations, two materials of one colour 4.2-9.3."""
 
 SPREAD_FLOOR = 0.25
 """Smallest within-cluster standard deviation, in feature units, that the separation
@@ -118,18 +118,13 @@ SPLIT_REFINE = 8
 """Rounds of reassigning the two texture clusters by their discriminant after k-means."""
 
 SEEDED_SEPARATION = 4.2
-"""When the k-means split finds no second material, a split started from the strokes'
-own pixels (their discriminant against the rest) is tried; it counts when its clusters
-lie this many deviations apart, with the within-cluster spread floored at only
-:data:`SEEDED_SPREAD_FLOOR`.  k-means cuts one material along its widest wandering
-and can miss a second material whose difference lies in a narrow direction; started from
-the strokes the cut turns to that direction.  Being steered, it needs a higher bar:
-measured on photographed textures, one material's seeded halves reached 3.5 deviations,
-grass beside gravel of one colour 4.7."""
-
-SEEDED_SPREAD_FLOOR = 0.05
-"""Smallest within-cluster standard deviation, in feature units, the seeded split assumes
-(the wide :data:`SPREAD_FLOOR` hides the narrow direction it looks for)."""
+"""Besides the k-means split, a split started from the newest strokes' own statistics
+(their discriminant against the rest) is tried, and the one whose clusters lie further
+apart is kept; the seeded one counts from this many deviations.  k-means cuts one
+material along its widest wandering and can miss a second material whose difference lies
+in a narrow direction; started from the strokes the cut turns to that direction.  Being
+steered, it needs a higher bar: measured on photographed textures, one material's seeded
+halves reached 3.7 deviations."""
 
 SPLIT_MAX_COLOUR = 4.0
 """...and when the two clusters' mean colours at the strokes' scale lie within this
@@ -402,7 +397,9 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     -----
     The texture channels inside the region are clustered in two (k-means, then up to
     :data:`SPLIT_REFINE` rounds of reassignment by the clusters' linear discriminant);
-    the discriminant projects every pixel onto one axis.  When the clusters lie at
+    the discriminant projects every pixel onto one axis.  The same is tried from the
+    newest strokes' own pixels against the rest (:data:`SEEDED_SEPARATION`), and of the
+    two the split further apart is kept.  When the clusters lie at
     least :data:`SPLIT_SEPARATION` pooled standard deviations apart, the smaller holds
     :data:`SPLIT_MIN_SHARE` of the region, their mean colours lie within
     :data:`SPLIT_MAX_COLOUR`, and :data:`SEED_AGREEMENT` of the newest
@@ -417,10 +414,8 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     # over a few spacings, and at 1.25 spacings the clusters of grass and gravel overlap
     sigma = SPLIT_WINDOW * tex.window
     if sigma > 0:
-        feats = np.dstack([cv2.GaussianBlur(np.ascontiguousarray(feats[..., k:k + 4]),
-                                            (0, 0), sigma, borderType=cv2.BORDER_REFLECT
-                                            ).reshape(feats.shape[:2] + (-1,))
-                           for k in range(0, feats.shape[2], 4)])
+        feats = cv2.GaussianBlur(np.ascontiguousarray(feats), (0, 0), sigma,
+                                 borderType=cv2.BORDER_REFLECT).reshape(feats.shape)
     samples = feats[region]
     if len(samples) < 64:
         return region
@@ -432,21 +427,21 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     colour = tex.features[..., :3][region][pick] * 10.0
     cv2.setRNGSeed(0)
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
-    _, labels, centres = cv2.kmeans(samples, 2, None, criteria, 2, cv2.KMEANS_PP_CENTERS)
-    score = _split_score(feats, region, samples, colour, labels.ravel(), SPREAD_FLOOR,
-                         SPLIT_SEPARATION)
-    if score is None:
-        # the newest strokes, as for the side: an exemplar can reach back over the
-        # previous material
-        steering = seeds if recent is None or not (recent > 0).any() else recent
-        seeded = feats[(steering > 0) & region]
-        if len(seeded) < 16:
-            return region
-        score = _split_score(feats, region, samples, colour,
-                             _seeded_labels(samples, seeded), SEEDED_SPREAD_FLOOR,
-                             SEEDED_SEPARATION)
-        if score is None:
-            return region
+    _, labels, _ = cv2.kmeans(samples, 2, None, criteria, 2, cv2.KMEANS_PP_CENTERS)
+    found = [_split_score(feats, region, samples, colour, labels.ravel(),
+                          SPLIT_SEPARATION)]
+    # the newest strokes, as for the side: an exemplar can reach back over the previous
+    # material
+    steering = seeds if recent is None or not (recent > 0).any() else recent
+    seeded = feats[(steering > 0) & region]
+    if len(seeded) >= 16:
+        found.append(_split_score(feats, region, samples, colour,
+                                  _seeded_labels(samples, seeded), SEEDED_SEPARATION))
+    found = [f for f in found if f is not None
+             and _interface_ratio(f[0] > 0, region) <= SPLIT_MAX_INTERFACE]
+    if not found:
+        return region            # no split, or a patchwork: one material that wanders
+    score = max(found, key=lambda f: f[1])[0]
     moved = None if stroke_ids is None else _moved_to(score, stroke_ids, jumped)
     if moved is not None:
         above = 1.0 if moved else 0.0
@@ -462,18 +457,21 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
 
 
 def _split_score(feats: np.ndarray, region: np.ndarray, samples: np.ndarray,
-                 colour: np.ndarray, labels: np.ndarray, floor: float,
-                 separation_needed: float) -> np.ndarray | None:
-    """(h, w) signed distance of every pixel to the cut between two materials, or None
-    when the clusters started from ``labels`` (N,) are not two materials.
+                 colour: np.ndarray, labels: np.ndarray,
+                 separation_needed: float) -> tuple[np.ndarray, float] | None:
+    """((h, w) signed distance of every pixel to the cut between two materials, the
+    clusters' separation in deviations), or None when the clusters started from
+    ``labels`` (N,) are not two materials.
 
     ``samples`` (N, C) are the texture statistics of region pixels and ``colour`` (N, 3)
     their Lab at the strokes' scale; the clusters must hold :data:`SPLIT_MIN_SHARE`, lie
     within :data:`SPLIT_MAX_COLOUR` of each other in colour, ``separation_needed``
-    deviations apart (within-cluster spread floored at ``floor``) and one feature unit
-    apart, and cut the region into a few compact parts.
+    deviations apart and one feature unit apart (whether the cut makes a few compact
+    parts is for the caller to check).
     """
-    labels, axis, mid, separation, diff = _refined(samples, labels, floor)
+    if min(labels.mean(), 1 - labels.mean()) < SPLIT_MIN_SHARE:
+        return None              # the start is one cluster (a flat colour seen from seeds)
+    labels, axis, mid, separation, diff = _refined(samples, labels)
     share = min(labels.mean(), 1 - labels.mean())
     if share < SPLIT_MIN_SHARE:
         return None
@@ -483,10 +481,7 @@ def _split_score(feats: np.ndarray, region: np.ndarray, samples: np.ndarray,
     if separation < separation_needed or np.abs(diff).max() < SPLIT_MIN_UNITS:
         return None
     score = feats.reshape(-1, feats.shape[-1]) @ axis.astype(np.float32)
-    score = score.reshape(region.shape) - mid
-    if _interface_ratio(score > 0, region) > SPLIT_MAX_INTERFACE:
-        return None              # a patchwork: one material whose statistics wander
-    return score
+    return score.reshape(region.shape) - mid, separation
 
 
 def _seeded_labels(samples: np.ndarray, seeded: np.ndarray) -> np.ndarray:
@@ -497,11 +492,11 @@ def _seeded_labels(samples: np.ndarray, seeded: np.ndarray) -> np.ndarray:
     x = both - centre
     is_seed = np.zeros(len(both), np.int32)
     is_seed[:len(seeded)] = 1
-    axis, mid, _, _ = _discriminant(x, x.T @ x, is_seed, SEEDED_SPREAD_FLOOR)
+    axis, mid, _, _ = _discriminant(x, x.T @ x, is_seed)
     return (x[len(seeded):] @ axis > mid).astype(np.int32)
 
 
-def _refined(samples: np.ndarray, labels: np.ndarray, floor: float = SPREAD_FLOOR
+def _refined(samples: np.ndarray, labels: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray, float, float, np.ndarray]:
     """Two clusters of ``samples`` (N, C) reassigned by their discriminant until stable.
 
@@ -514,21 +509,20 @@ def _refined(samples: np.ndarray, labels: np.ndarray, floor: float = SPREAD_FLOO
     centre = samples.mean(axis=0, dtype=np.float64)
     x = samples.astype(np.float64) - centre
     gram = x.T @ x                        # the same for every assignment
-    axis, mid, separation, diff = _discriminant(x, gram, labels, floor)
+    axis, mid, separation, diff = _discriminant(x, gram, labels)
     for _ in range(SPLIT_REFINE):
         moved = (x @ axis > mid).astype(labels.dtype)
         if (moved == labels).all() or min(moved.mean(), 1 - moved.mean()) < SPLIT_MIN_SHARE:
             break
         labels = moved
-        axis, mid, separation, diff = _discriminant(x, gram, labels, floor)
+        axis, mid, separation, diff = _discriminant(x, gram, labels)
     return labels, axis, mid + float(centre @ axis), separation, diff
 
 
-def _discriminant(x: np.ndarray, gram: np.ndarray, labels: np.ndarray,
-                  floor: float = SPREAD_FLOOR) -> tuple[np.ndarray, float, float, np.ndarray]:
+def _discriminant(x: np.ndarray, gram: np.ndarray, labels: np.ndarray
+                  ) -> tuple[np.ndarray, float, float, np.ndarray]:
     """Linear discriminant of two labelled clusters of centred samples ``x`` (N, C),
-    whose ``gram`` is x.T @ x (C, C); the pooled deviation is at least ``floor`` per
-    channel.
+    whose ``gram`` is x.T @ x (C, C).
 
     Returns (axis (C,), midpoint on it, separation in pooled deviations, difference of
     the means (C,), cluster 1 minus cluster 0); cluster 1 lies above the midpoint.
@@ -545,7 +539,7 @@ def _discriminant(x: np.ndarray, gram: np.ndarray, labels: np.ndarray,
     pooled = scatter / (n - 2)
     # a floor of a quarter unit per channel: inside a flat colour the statistics hardly
     # vary, and a sliver of edge pixels would otherwise sit "many deviations" away
-    pooled += floor ** 2 * np.eye(pooled.shape[0])
+    pooled += SPREAD_FLOOR ** 2 * np.eye(pooled.shape[0])
     diff = mean_b - mean_a
     axis = np.linalg.solve(pooled, diff)
     separation = float(np.sqrt(max(diff @ axis, 0.0)))

@@ -60,24 +60,45 @@ FLAT_ENERGY = 0.5
 """Squared detail gradient, (L* per pixel)^2, below which an area counts as flat: its
 coherence and orientation fade to zero instead of following rounding noise."""
 
-FEATURE_NAMES = ("L mean", "a mean", "b mean", "contrast", "fine detail", "mid detail",
-                 "coarse detail", "local coherence", "orientation cos", "orientation sin")
+LBP_RADII = (1.0, 2.0)
+"""Radii, in pixels of the detail copy, of the local binary patterns counted."""
+
+LBP_TOLERANCE = 0.3
+"""A neighbour counts as brighter when it exceeds the centre by this share of the local
+spread of detail: in a flat area the patterns would otherwise follow rounding noise."""
+
+LBP_MIN_TOLERANCE = 0.05
+"""...and at least by this many L* units: in a flat colour the patterns would otherwise
+follow the rounding of the filters."""
+
+LBP_CODES = 10
+"""Rotation-invariant uniform patterns of eight neighbours: 0-8 brighter neighbours in
+one arc, and every other pattern."""
+
+FEATURE_NAMES = (("L mean", "a mean", "b mean", "contrast", "fine detail", "mid detail",
+                  "coarse detail", "local coherence", "orientation cos", "orientation sin")
+                 + tuple(f"pattern r{r:g} {k}" for r in LBP_RADII for k in range(LBP_CODES)))
 """The features, in order.  The first three are the colour at the strokes' scale; the rest
 describe texture and do not change under a lighting ramp: contrast (the spread of L*
 finer than half a spacing) and
 the mean magnitude of Laplacian-of-Gaussian responses at a tenth, a fifth and two fifths
 of a spacing are divided by the local L* (plus 10), local coherence is the structure
 tensor's anisotropy over a fifth of a spacing, and the orientation pair is the smoothed
-tensor's (cos 2t, sin 2t) weighted by its coherence (both of the same fine detail)."""
+tensor's (cos 2t, sin 2t) weighted by its coherence (both of the same fine detail).
+Then, per radius of :data:`LBP_RADII`, the share of pixels of each local binary pattern
+(:data:`LBP_CODES`): stones, blades and bricks differ in the shapes of their detail as
+much as in its energy, and the patterns see that where the energies agree (grass and
+gravel of one colour)."""
 
-TEXTURE_CHANNELS = slice(3, 10)
+TEXTURE_CHANNELS = slice(3, len(FEATURE_NAMES))
 """The channels of :data:`FEATURE_NAMES` that describe texture, not colour."""
 
 # the unit of each feature: one unit is a clearly visible difference (L* 10; a tenth of the
 # local lightness in contrast; ...); measured within one photographed material, most vary
 # by 0.3-1 unit over a 320 px reference
-_UNITS = np.array([10.0, 10.0, 10.0, 0.04, 0.012, 0.012, 0.012, 0.08, 0.5, 0.5],
-                  np.float32)
+# (a pattern's unit is 5% of the window's pixels)
+_UNITS = np.array([10.0, 10.0, 10.0, 0.04, 0.012, 0.012, 0.012, 0.08, 0.5, 0.5]
+                  + [0.05] * (len(LBP_RADII) * LBP_CODES), np.float32)
 
 _CACHE_ENTRIES = 4
 _LOCK = threading.Lock()
@@ -97,14 +118,15 @@ class TextureFeatures:
         The working copy in OpenCV's channel order (what GrabCut takes).
     lab : (h, w, 3) float32 array
         CIELAB of the working copy, L* in [0, 100].
-    features : (h, w, 10) float32 array
+    features : (h, w, F) float32 array
         :data:`FEATURE_NAMES`, each divided by its unit (so one unit is a clear difference).
     window : float, working pixels
         The Gaussian window of the statistics.
-    raw : (h, w, 11) float32 array
+    raw : (h, w, F + 1) float32 array
         The per-pixel maps the statistics average (L*, the squared detail of L* finer
         than half a spacing, a*, b*, three Laplacian magnitudes, local coherence, three
-        structure-tensor products of that detail).
+        structure-tensor products of that detail, then the local binary patterns'
+        indicator maps).  F is ``len(FEATURE_NAMES)``.
     """
 
     scale: float
@@ -116,7 +138,7 @@ class TextureFeatures:
     raw: np.ndarray
 
     def features_within(self, mask: np.ndarray) -> np.ndarray:
-        """(h, w, 10) features whose windows count only the pixels of ``mask`` (h, w).
+        """(h, w, F) features whose windows count only the pixels of ``mask`` (h, w).
 
         Normalised convolution: near the edge of a region the window would otherwise
         straddle the edge, and every region's rim would look like a texture of its own.
@@ -146,7 +168,7 @@ class TextureFeatures:
         return np.asarray(points, np.float64) * self.scale
 
     def sample(self, points: np.ndarray) -> np.ndarray:
-        """(M, 10) features under reference points (x, y); off the copy they clamp."""
+        """(M, F) features under reference points (x, y); off the copy they clamp."""
         w_pts = self.to_work(points)
         h, w = self.shape
         cols = np.clip(np.floor(w_pts[:, 0]).astype(np.int64), 0, w - 1)
@@ -221,6 +243,10 @@ def _compute(rgb: np.ndarray, spacing: float) -> TextureFeatures:
     local_coh = (np.sqrt((local[0] - local[2]) ** 2 + 4 * local[1] ** 2)
                  / (local[0] + local[2] + np.float32(FLAT_ENERGY)))
     maps += [local_coh, jxx, jxy, jyy]
+    spread = np.sqrt(cv2.GaussianBlur(detail_l * detail_l, (0, 0), max(0.7, per_spacing)))
+    for radius in LBP_RADII:
+        maps += _pattern_shares(light, radius,
+                                np.maximum(LBP_TOLERANCE * spread, LBP_MIN_TOLERANCE))
     # OpenCV resizes at most four channels at a time: each group of maps is stacked on its
     # own, so every map is copied once
     raw = np.dstack([_fit(np.dstack(maps[k:k + 4]), (h, w)) for k in range(0, len(maps), 4)])
@@ -230,21 +256,50 @@ def _compute(rgb: np.ndarray, spacing: float) -> TextureFeatures:
                            window=sigma, raw=raw)
 
 
+def _pattern_shares(light: np.ndarray, radius: float,
+                    tolerance: np.ndarray) -> list[np.ndarray]:
+    """:data:`LBP_CODES` (h, w) float32 maps, 1 where the pixel's rotation-invariant
+    uniform local binary pattern of radius ``radius`` (pixels) is that code.
+
+    ``light`` (h, w) is L*, smoothed here over a bit more than half the radius;
+    ``tolerance`` (h, w), L* units, how much brighter than the centre a neighbour must be.
+    """
+    smooth = cv2.GaussianBlur(light, (0, 0), 0.6 * radius)
+    h, w = smooth.shape
+    pad = int(np.ceil(radius)) + 1
+    padded = cv2.copyMakeBorder(smooth, pad, pad, pad, pad, cv2.BORDER_REFLECT)
+    above = smooth + tolerance
+    bits = np.empty((8, h, w), bool)
+    for k, angle in enumerate(2 * np.pi * np.arange(8) / 8):
+        shift = np.float32([[1, 0, -radius * np.cos(angle)], [0, 1, radius * np.sin(angle)]])
+        moved = cv2.warpAffine(padded, shift, padded.shape[::-1], flags=cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_REFLECT)
+        bits[k] = moved[pad:pad + h, pad:pad + w] >= above
+    brighter = bits.sum(axis=0, dtype=np.int8)
+    changes = (bits != np.roll(bits, 1, axis=0)).sum(axis=0, dtype=np.int8)
+    code = np.where(changes <= 2, brighter, np.int8(LBP_CODES - 1))
+    return [(code == k).astype(np.float32) for k in range(LBP_CODES)]
+
+
 def _blur(img: np.ndarray, sigma: float) -> np.ndarray:
-    return np.dstack([cv2.GaussianBlur(np.ascontiguousarray(img[:, :, k:k + 4]), (0, 0),
-                                       sigma, borderType=cv2.BORDER_REFLECT)
-                      for k in range(0, img.shape[2], 4)])
+    """(h, w, C) float32: every channel of ``img`` blurred at once (OpenCV's filters take
+    any number of channels; one call was 1.7x faster than groups of four, and equal)."""
+    out = cv2.GaussianBlur(np.ascontiguousarray(img), (0, 0), sigma,
+                           borderType=cv2.BORDER_REFLECT)
+    return out.reshape(img.shape)
 
 
 def _features(stack: np.ndarray) -> np.ndarray:
-    """(h, w, 10) features from the window means of the raw maps (h, w, 11)."""
+    """(h, w, F) features (:data:`FEATURE_NAMES`) from the window means of the raw maps
+    (h, w, F + 1)."""
     (mean_l, detail_power, mean_a, mean_b, fine, mid, coarse, coh, sxx, sxy,
-     syy) = np.moveaxis(stack, 2, 0)
+     syy) = np.moveaxis(stack[..., :11], 2, 0)
     norm = mean_l + np.float32(10.0)
     spread = np.sqrt(np.maximum(detail_power, 0.0))
     trace = sxx + syy + np.float32(FLAT_ENERGY)
     feats = np.dstack([mean_l, mean_a, mean_b, spread / norm, fine / norm, mid / norm,
-                       coarse / norm, coh, (sxx - syy) / trace, 2 * sxy / trace]) / _UNITS
+                       coarse / norm, coh, (sxx - syy) / trace, 2 * sxy / trace,
+                       stack[..., 11:]]) / _UNITS
     return np.ascontiguousarray(feats, np.float32)
 
 

@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from core import Reference
+from core import Reference, Stroke
 from core.region import colour_region, label_region, nearest_component
 from core.region_edit import (check_mask, combine_regions, expand_region, scissors_path,
                               scissors_region)
@@ -269,20 +269,37 @@ def test_a_label_bounds_the_exemplars_colour_and_keeps_an_objects_other_colours(
         bound_by_label(ColourRegion(region, like), label, spacing=0.0)
 
 
-def test_grass_beside_gravel_of_one_colour_separates_after_the_clusters_are_refined(
-        monkeypatch):
+def grass_blob_in_gravel():
     from fixtures.texture_scenes import collage_cases
-    case = next(c for c in collage_cases() if c.name == "split gravel | grass")
+    case = next(c for c in collage_cases() if c.name == "blob grass in gravel")
     ref = Reference.from_array((case.image * 255).astype(np.uint8))
-    gravel = case.shapes[0]
-    ex = middle_out_hatch(gravel, ref, 20)
+    return ref, case.shapes[0]
+
+
+def test_grass_in_gravel_of_one_colour_separates_after_the_clusters_are_refined(
+        monkeypatch):
+    ref, grass = grass_blob_in_gravel()
+    ex = middle_out_hatch(grass, ref, 20)
     region = colour_region(ref, ex)
-    assert (region & gravel.mask).sum() / (region | gravel.mask).sum() > 0.93
+    assert (region & grass.mask).sum() / (region | grass.mask).sum() > 0.88
+    assert (region & grass.mask).sum() / region.sum() > 0.92
     # k-means alone cuts within the materials: too few deviations apart, no split
     import core.region as region_module
     monkeypatch.setattr(region_module, "SPLIT_REFINE", 0)
     unrefined = colour_region(ref, ex)
-    assert (unrefined & gravel.mask).sum() / (unrefined | gravel.mask).sum() < 0.9
+    assert (unrefined & grass.mask).sum() / (unrefined | grass.mask).sum() < 0.5
+
+
+def test_the_shapes_of_detail_tell_grass_from_gravel_where_its_energy_does_not(
+        monkeypatch):
+    ref, grass = grass_blob_in_gravel()
+    ex = middle_out_hatch(grass, ref, 20)
+    assert (colour_region(ref, ex) & grass.mask).sum() / grass.mask.sum() > 0.9
+    # without the local binary patterns, contrast, Laplacian energy and coherence alone
+    import core.region as region_module
+    monkeypatch.setattr(region_module, "TEXTURE_CHANNELS", slice(3, 10))
+    plain = colour_region(ref, ex)
+    assert (plain & grass.mask).sum() / (plain | grass.mask).sum() < 0.5
 
 
 def test_a_thin_shape_of_one_material_is_not_split_at_its_thin_parts():
@@ -295,22 +312,20 @@ def test_a_thin_shape_of_one_material_is_not_split_at_its_thin_parts():
     assert (region & horse.mask).sum() / (region | horse.mask).sum() > 0.8
 
 
-def test_grass_blob_in_gravel_of_one_colour_is_found_by_the_split_the_strokes_start(
-        monkeypatch):
+def test_gravel_in_the_moon_is_cut_where_the_split_the_strokes_start_puts_it(monkeypatch):
     from fixtures.texture_scenes import collage_cases
-    case = next(c for c in collage_cases() if c.name == "blob grass in gravel")
+    case = next(c for c in collage_cases() if c.name == "blob gravel in moon")
     ref = Reference.from_array((case.image * 255).astype(np.uint8))
-    grass = case.shapes[0]
-    ex = middle_out_hatch(grass, ref, 20)
+    gravel = case.shapes[0]
+    ex = middle_out_hatch(gravel, ref, 20)
     region = colour_region(ref, ex)
-    assert (region & grass.mask).sum() / (region | grass.mask).sum() > 0.8
-    assert (region & grass.mask).sum() / region.sum() > 0.85
-    # k-means cuts the gravel and the grass each in half, and alone finds no second
-    # material: the region was the whole picture
+    assert (region & gravel.mask).sum() / (region | gravel.mask).sum() > 0.9
+    assert (region & gravel.mask).sum() / region.sum() > 0.94
+    # k-means's own split puts the moon's rocky rims with the gravel
     import core.region as region_module
     monkeypatch.setattr(region_module, "SEEDED_SEPARATION", np.inf)
     unseeded = colour_region(ref, ex)
-    assert (unseeded & grass.mask).sum() / (unseeded | grass.mask).sum() < 0.5
+    assert (unseeded & gravel.mask).sum() / unseeded.sum() < 0.88
 
 
 @pytest.mark.parametrize("name", ["brick", "grass", "gravel", "moon"])
@@ -345,3 +360,11 @@ def test_the_next_strokes_on_a_small_region_of_a_big_reference_reuse_its_window(
         assert (region & square).sum() / (region | square).sum() > 0.97
     with pytest.raises(ValueError, match="within"):
         crop_features(ref, (0, 2000, 0, 10), 14.0)
+
+
+def test_a_flat_colour_is_one_region_whichever_split_is_tried():
+    # seen from the strokes, a flat colour is all one cluster: the seeded split has
+    # nothing to start from and must say so, not divide by an empty cluster
+    ref = Reference(np.full((96, 96, 3), 0.8, np.float32))
+    strokes = [Stroke([[x, 20.0], [x + 4, 30.0]]) for x in (20.0, 26.0, 32.0, 38.0)]
+    assert colour_region(ref, strokes).all()
