@@ -21,7 +21,7 @@ from .reference import Reference
 from .spatial import mask_box
 from .stroke import Stroke
 from .texture import (TEXTURE_CHANNELS, TextureFeatures, material_region,
-                      texture_features, texture_features_of, work_scale)
+                      texture_features, crop_features, work_scale)
 
 __all__ = [
     "colour_distance",
@@ -89,8 +89,8 @@ SPLIT_SEPARATION = 3.3
 lie at least this many pooled standard deviations apart (Mahalanobis distance, after
 linear discriminant analysis).  The clusters are reassigned to maximise that distance
 (:data:`SPLIT_REFINE`), which moves one material's own two halves apart as well: measured
-on photographed textures, one material's refined halves reached 3.0-3.1 deviations, two
-materials of one colour 3.6-7.9."""
+on photographed textures (with the local binary patterns), one material's refined halves
+reached 2.6-3.4 deviations, two materials of one colour 4.2-9.3."""
 
 SPREAD_FLOOR = 0.25
 """Smallest within-cluster standard deviation, in feature units, that the separation
@@ -116,6 +116,15 @@ SPLIT_MIN_SHARE = 0.08
 
 SPLIT_REFINE = 8
 """Rounds of reassigning the two texture clusters by their discriminant after k-means."""
+
+SEEDED_SEPARATION = 4.2
+"""Besides the k-means split, a split started from the newest strokes' own statistics
+(their discriminant against the rest) is tried, and the one whose clusters lie further
+apart is kept; the seeded one counts from this many deviations.  k-means cuts one
+material along its widest wandering and can miss a second material whose difference lies
+in a narrow direction; started from the strokes the cut turns to that direction.  Being
+steered, it needs a higher bar: measured on photographed textures, one material's seeded
+halves reached 3.7 deviations."""
 
 SPLIT_MAX_COLOUR = 4.0
 """...and when the two clusters' mean colours at the strokes' scale lie within this
@@ -234,7 +243,7 @@ def colour_region_parts(reference: Reference, exemplar: Sequence[Stroke], *,
     y0, y1, x0, x1 = box
     if work_scale((y1 - y0, x1 - x0), tex.spacing) < 1.25 * tex.scale:
         return ColourRegion(region, like)     # the crop would not be resolved any finer
-    crop = texture_features_of(reference.rgb_crop(slice(y0, y1), slice(x0, x1)), spacing)
+    crop = crop_features(reference, box, spacing)
     fine = _region_on(crop, exemplar, (x0, y0), split)
     if fine is None:
         return ColourRegion(region, like)
@@ -246,15 +255,24 @@ def colour_region_parts(reference: Reference, exemplar: Sequence[Stroke], *,
 
 def _crop_box(region: np.ndarray, spacing: float, shape) -> tuple[int, int, int, int] | None:
     """The region's bounding box grown by a margin, when it is much smaller than the
-    reference; else None."""
+    reference; else None.
+
+    The box's sides lie on a grid of four spacings, so the next strokes on the same region
+    find the same box again and its features come from the cache
+    (:func:`core.texture.crop_features`); the grid follows the spacing, so a reference and
+    its upscale with strokes scaled alike get the same box.
+    """
     rows = np.flatnonzero(region.any(axis=1))
     cols = np.flatnonzero(region.any(axis=0))
     if not len(rows):
         return None
     h, w = shape
     margin = int(np.ceil(2 * spacing + 0.15 * max(rows[-1] - rows[0], cols[-1] - cols[0])))
-    y0, y1 = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, h)
-    x0, x1 = max(cols[0] - margin, 0), min(cols[-1] + margin + 1, w)
+    grid = max(8, int(round(4 * spacing)))
+    y0 = max((rows[0] - margin) // grid * grid, 0)
+    x0 = max((cols[0] - margin) // grid * grid, 0)
+    y1 = min(-(-(rows[-1] + margin + 1) // grid) * grid, h)
+    x1 = min(-(-(cols[-1] + margin + 1) // grid) * grid, w)
     if (y1 - y0) * (x1 - x0) > 0.5 * h * w:
         return None
     return y0, y1, x0, x1
@@ -379,7 +397,9 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     -----
     The texture channels inside the region are clustered in two (k-means, then up to
     :data:`SPLIT_REFINE` rounds of reassignment by the clusters' linear discriminant);
-    the discriminant projects every pixel onto one axis.  When the clusters lie at
+    the discriminant projects every pixel onto one axis.  The same is tried from the
+    newest strokes' own pixels against the rest (:data:`SEEDED_SEPARATION`), and of the
+    two the split further apart is kept.  When the clusters lie at
     least :data:`SPLIT_SEPARATION` pooled standard deviations apart, the smaller holds
     :data:`SPLIT_MIN_SHARE` of the region, their mean colours lie within
     :data:`SPLIT_MAX_COLOUR`, and :data:`SEED_AGREEMENT` of the newest
@@ -394,10 +414,8 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     # over a few spacings, and at 1.25 spacings the clusters of grass and gravel overlap
     sigma = SPLIT_WINDOW * tex.window
     if sigma > 0:
-        feats = np.dstack([cv2.GaussianBlur(np.ascontiguousarray(feats[..., k:k + 4]),
-                                            (0, 0), sigma, borderType=cv2.BORDER_REFLECT
-                                            ).reshape(feats.shape[:2] + (-1,))
-                           for k in range(0, feats.shape[2], 4)])
+        feats = cv2.GaussianBlur(np.ascontiguousarray(feats), (0, 0), sigma,
+                                 borderType=cv2.BORDER_REFLECT).reshape(feats.shape)
     samples = feats[region]
     if len(samples) < 64:
         return region
@@ -406,23 +424,24 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
         pick = np.linspace(0, len(samples) - 1, SPLIT_SAMPLES).astype(int)
         samples = samples[pick]
     samples = np.ascontiguousarray(samples, np.float32)
+    colour = tex.features[..., :3][region][pick] * 10.0
     cv2.setRNGSeed(0)
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
-    _, labels, centres = cv2.kmeans(samples, 2, None, criteria, 2, cv2.KMEANS_PP_CENTERS)
-    labels, axis, mid, separation, diff = _refined(samples, labels.ravel())
-    share = min(labels.mean(), 1 - labels.mean())
-    if share < SPLIT_MIN_SHARE:
-        return region
-    colour = tex.features[..., :3][region][pick] * 10.0
-    colour_gap = (colour[labels == 0].mean(axis=0) - colour[labels == 1].mean(axis=0))
-    if np.linalg.norm(colour_gap * np.sqrt(DISTANCE_WEIGHTS)) > SPLIT_MAX_COLOUR:
-        return region
-    if separation < SPLIT_SEPARATION or np.abs(diff).max() < SPLIT_MIN_UNITS:
-        return region
-    score = feats.reshape(-1, feats.shape[-1]) @ axis.astype(np.float32)
-    score = score.reshape(region.shape) - mid
-    if _interface_ratio(score > 0, region) > SPLIT_MAX_INTERFACE:
-        return region            # a patchwork: one material whose statistics wander
+    _, labels, _ = cv2.kmeans(samples, 2, None, criteria, 2, cv2.KMEANS_PP_CENTERS)
+    found = [_split_score(feats, region, samples, colour, labels.ravel(),
+                          SPLIT_SEPARATION)]
+    # the newest strokes, as for the side: an exemplar can reach back over the previous
+    # material
+    steering = seeds if recent is None or not (recent > 0).any() else recent
+    seeded = feats[(steering > 0) & region]
+    if len(seeded) >= 16:
+        found.append(_split_score(feats, region, samples, colour,
+                                  _seeded_labels(samples, seeded), SEEDED_SEPARATION))
+    found = [f for f in found if f is not None
+             and _interface_ratio(f[0] > 0, region) <= SPLIT_MAX_INTERFACE]
+    if not found:
+        return region            # no split, or a patchwork: one material that wanders
+    score = max(found, key=lambda f: f[1])[0]
     moved = None if stroke_ids is None else _moved_to(score, stroke_ids, jumped)
     if moved is not None:
         above = 1.0 if moved else 0.0
@@ -435,6 +454,46 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
             return region            # the strokes cover both textures: to the artist, one
     keep = region & ((score > 0) if above >= 0.5 else (score <= 0))
     return keep | (region & (seeds > 0))
+
+
+def _split_score(feats: np.ndarray, region: np.ndarray, samples: np.ndarray,
+                 colour: np.ndarray, labels: np.ndarray,
+                 separation_needed: float) -> tuple[np.ndarray, float] | None:
+    """((h, w) signed distance of every pixel to the cut between two materials, the
+    clusters' separation in deviations), or None when the clusters started from
+    ``labels`` (N,) are not two materials.
+
+    ``samples`` (N, C) are the texture statistics of region pixels and ``colour`` (N, 3)
+    their Lab at the strokes' scale; the clusters must hold :data:`SPLIT_MIN_SHARE`, lie
+    within :data:`SPLIT_MAX_COLOUR` of each other in colour, ``separation_needed``
+    deviations apart and one feature unit apart (whether the cut makes a few compact
+    parts is for the caller to check).
+    """
+    if min(labels.mean(), 1 - labels.mean()) < SPLIT_MIN_SHARE:
+        return None              # the start is one cluster (a flat colour seen from seeds)
+    labels, axis, mid, separation, diff = _refined(samples, labels)
+    share = min(labels.mean(), 1 - labels.mean())
+    if share < SPLIT_MIN_SHARE:
+        return None
+    colour_gap = (colour[labels == 0].mean(axis=0) - colour[labels == 1].mean(axis=0))
+    if np.linalg.norm(colour_gap * np.sqrt(DISTANCE_WEIGHTS)) > SPLIT_MAX_COLOUR:
+        return None
+    if separation < separation_needed or np.abs(diff).max() < SPLIT_MIN_UNITS:
+        return None
+    score = feats.reshape(-1, feats.shape[-1]) @ axis.astype(np.float32)
+    return score.reshape(region.shape) - mid, separation
+
+
+def _seeded_labels(samples: np.ndarray, seeded: np.ndarray) -> np.ndarray:
+    """(N,) two clusters of ``samples`` (N, C): the side of the discriminant between the
+    strokes' own statistics ``seeded`` (M, C) and all samples that the strokes lie on."""
+    both = np.concatenate([seeded, samples]).astype(np.float64)
+    centre = both.mean(axis=0)
+    x = both - centre
+    is_seed = np.zeros(len(both), np.int32)
+    is_seed[:len(seeded)] = 1
+    axis, mid, _, _ = _discriminant(x, x.T @ x, is_seed)
+    return (x[len(seeded):] @ axis > mid).astype(np.int32)
 
 
 def _refined(samples: np.ndarray, labels: np.ndarray
