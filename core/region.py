@@ -29,6 +29,7 @@ __all__ = [
     "colour_region_parts",
     "ColourRegion",
     "bound_by_label",
+    "complete_object",
     "exemplar_spacing",
     "split_by_texture",
     "label_region",
@@ -538,6 +539,108 @@ spacings do not count: the segmentation's boundary is ragged at the pixel level 
 material's rim, and a sliver of a stroke's width is no evidence of another object."""
 
 
+OBJECT_SPREAD = NEAR_COLOUR
+"""Strokes whose own colours at their scale spread this far or more (the root of the summed
+lightness-weighted Lab variances) cross parts of clearly different colours: the artist is
+hatching an object of several colours, not one material."""
+
+OBJECT_REACH = 0.5
+"""How far round the colour region the object's parts of other colours are looked for, in
+square roots of the region's area."""
+
+OBJECT_RIM = 0.5
+"""Pixels of the exemplar's colours outside the region, in parts narrower than twice this
+many spacings, are an object's rim (a blend of its parts), not the neighbour material the
+region was cut from."""
+
+
+def complete_object(reference: Reference, exemplar: Sequence[Stroke],
+                    colour: ColourRegion) -> np.ndarray:
+    """(H, W) bool: the colour region with the parts of other colours of the object the
+    strokes are drawn across.
+
+    The colour region covers what looks like the strokes' colours: right for a material,
+    but on a photographed object (a cup and its saucer, lit and in shade) it leaves the
+    object's other parts out, and the hatch then has holes the artist never leaves.  When
+    the strokes' own colours spread at least :data:`OBJECT_SPREAD` (they cross parts of
+    clearly different colours), GrabCut runs once more on the working copy: the region is
+    sure foreground; the pixels within :data:`OBJECT_REACH` of it probable foreground,
+    except those of the exemplar's colours (the same-coloured neighbour that colour and
+    texture already cut off stays sure background, its slivers narrower than
+    :data:`OBJECT_RIM` aside); the rest sure background.  GrabCut's two colour models then
+    keep what is more like the object than like its surroundings.  The built-in
+    segmentation's labels cannot do this: they cut an object at every change of colour and
+    merge a part into a surrounding of a near colour.
+
+    Parameters
+    ----------
+    reference : Reference
+    exemplar : sequence of Stroke, reference pixels
+    colour : ColourRegion, from :func:`colour_region_parts` (its region possibly bounded)
+
+    Returns
+    -------
+    (H, W) bool array: ``colour.region`` itself for strokes of one colour.
+    """
+    region = np.asarray(colour.region, bool)
+    exemplar = list(exemplar)
+    if not region.any() or len(exemplar) < 2:
+        return region
+    spacing = exemplar_spacing(exemplar)
+    tex = texture_features(reference, spacing)
+    h, w = tex.shape
+    seeds = _seed_pixels(exemplar, tex.scale, (h, w))
+    weights = np.sqrt(DISTANCE_WEIGHTS).astype(np.float32)
+    own = tex.features[..., :3][seeds > 0] * np.float32(10.0) * weights
+    if len(own) < 2 or float(np.sqrt(own.var(axis=0).sum())) < OBJECT_SPREAD:
+        return region
+    inside = cv2.resize(region.astype(np.uint8), (w, h), interpolation=cv2.INTER_AREA) > 0
+    if not inside.any():
+        return region
+    near = cv2.resize(np.asarray(colour.like_exemplar, np.uint8), (w, h),
+                      interpolation=cv2.INTER_AREA) > 0
+    reach = OBJECT_REACH * np.sqrt(np.count_nonzero(inside))
+    around = cv2.distanceTransform((~inside).astype(np.uint8), cv2.DIST_L2, 3) <= reach
+    r = max(1, int(round(OBJECT_RIM * tex.spacing * tex.scale)))
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    neighbour = cv2.morphologyEx((near & ~inside).astype(np.uint8), cv2.MORPH_OPEN,
+                                 kernel) > 0
+    candidate = around & ~inside & ~neighbour
+    if not candidate.any():
+        return region
+    # GrabCut on the candidates' box and a margin of surroundings: beyond it all is sure
+    # background, which only the background's colour model would see
+    rs, cs = mask_box(around)
+    margin = int(np.ceil(reach)) + 2
+    y0, y1 = max(rs.start - margin, 0), min(rs.stop + margin, h)
+    x0, x1 = max(cs.start - margin, 0), min(cs.stop + margin, w)
+    mask = np.full((y1 - y0, x1 - x0), cv2.GC_BGD, np.uint8)
+    mask[candidate[y0:y1, x0:x1]] = cv2.GC_PR_FGD
+    mask[inside[y0:y1, x0:x1]] = cv2.GC_FGD
+    if not (mask == cv2.GC_BGD).any():
+        return region
+    bgd = np.zeros((1, 65), np.float64)
+    fgd = np.zeros((1, 65), np.float64)
+    cv2.setRNGSeed(0)
+    try:
+        cv2.grabCut(np.ascontiguousarray(tex.bgr[y0:y1, x0:x1]), mask, None, bgd, fgd,
+                    GRABCUT_ITERATIONS, cv2.GC_INIT_WITH_MASK)
+    except cv2.error:
+        return region             # colour models that cannot be fitted: keep the colour
+    parts = np.zeros((h, w), bool)
+    parts[y0:y1, x0:x1] = mask == cv2.GC_PR_FGD
+    if not parts.any():
+        return region
+    return _tidy(region | _resize_mask(parts, region.shape), region, spacing)
+
+
+LABEL_MAX_SPILL = 1.0
+"""A label that holds more pixels outside the colour region than the region holds bounds
+nothing: it runs across the boundaries colour and texture found (the built-in
+segmentation merged the neighbour into the strokes' material), so where it cuts inside the
+region is no evidence of another object either."""
+
+
 def bound_by_label(colour: ColourRegion, label: np.ndarray, spacing: float) -> np.ndarray:
     """(H, W) bool: the colour region, less what a label says belongs to another object.
 
@@ -564,6 +667,8 @@ def bound_by_label(colour: ColourRegion, label: np.ndarray, spacing: float) -> n
                          f"{region.shape}; pass masks of the reference's shape.")
     other = region & ~label & np.asarray(colour.like_exemplar, bool)
     if not other.any():
+        return region
+    if np.count_nonzero(label & ~region) > LABEL_MAX_SPILL * np.count_nonzero(region):
         return region
     rs, cs = mask_box(other)
     r = max(1, int(round(LABEL_DETAIL * spacing)))

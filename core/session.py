@@ -26,7 +26,7 @@ from .limits import (MAX_ITERATIONS, MAX_STROKES, MIN_SPACING,
                      check_integer, check_reach, check_real, max_spacing)
 from .poisson import PACKING
 from .reference import Reference, sample_nearest
-from .region import (bound_by_label, colour_region, colour_region_parts, exemplar_spacing,
+from .region import (bound_by_label, colour_region_parts, complete_object, exemplar_spacing,
                      label_region, nearest_component)
 from .region_edit import check_mask, combine_regions, expand_region, scissors_region
 from .spatial import mask_box
@@ -647,11 +647,13 @@ class Autocompleter:
             # the label bounds the colour region between parts of the exemplar's colour
             # only (core.region.bound_by_label); a plain intersection cut objects of
             # several colours into their segments
-            region = bound_by_label(colour_region_parts(self.reference, exemplar),
-                                    label_region(self.reference, grouping.label),
-                                    exemplar_spacing(exemplar))
+            colour = colour_region_parts(self.reference, exemplar)
+            region = complete_object(self.reference, exemplar, colour._replace(
+                region=bound_by_label(colour, label_region(self.reference, grouping.label),
+                                      exemplar_spacing(exemplar))))
         elif grouping.colour_shared:
-            region = colour_region(self.reference, exemplar)
+            region = complete_object(self.reference, exemplar,
+                                     colour_region_parts(self.reference, exemplar))
         elif grouping.label_shared:
             region = label_region(self.reference, grouping.label)
         else:
