@@ -293,3 +293,57 @@ def test_a_thin_shape_of_one_material_is_not_split_at_its_thin_parts():
     region = colour_region(ref, middle_out_hatch(horse, ref, 40))
     # the head, the neck and the hind legs are brick as the body is
     assert (region & horse.mask).sum() / (region | horse.mask).sum() > 0.8
+
+
+def test_a_label_that_runs_on_past_the_colour_region_bounds_nothing(monkeypatch):
+    from core.region import ColourRegion, bound_by_label, colour_region_parts, exemplar_spacing
+    from core.texture import material_labels
+    from fixtures.texture_scenes import collage_cases
+    # a tiny scene: the label cuts a band out of the region and runs on far beyond it
+    yy, xx = np.mgrid[:100, :200]
+    region = xx < 60
+    label = ~region | ((xx < 60) & ((xx < 20) | (xx > 40)))
+    like = np.ones_like(region)
+    np.testing.assert_array_equal(bound_by_label(ColourRegion(region, like), label, 6.0),
+                                  region)
+    # a label about the region's own size still cuts the band
+    small = label & (xx < 80)
+    assert not bound_by_label(ColourRegion(region, like), small, 6.0)[:, 22:38].any()
+    # the real case: the built-in segmentation put a brick blob's lighter columns in a
+    # label of their own and the rest of the blob in the grass round it
+    case = next(c for c in collage_cases() if c.name == "blob brick in grass")
+    ref = Reference.from_array((case.image * 255).astype(np.uint8))
+    brick = case.shapes[0]
+    ex = middle_out_hatch(brick, ref, 2)
+    x, y = ex[-1].centroid.astype(int)
+    label = label_region(ref, int(material_labels(ref)[y, x]))
+    colour = colour_region_parts(ref, ex)
+    spacing = exemplar_spacing(ex)
+    out = bound_by_label(colour, label, spacing)
+    assert (out & brick.mask).sum() / (out | brick.mask).sum() > 0.9
+    import core.region as region_module
+    monkeypatch.setattr(region_module, "LABEL_MAX_SPILL", np.inf)
+    cut = bound_by_label(colour, label, spacing)
+    assert (cut & brick.mask).sum() / (cut | brick.mask).sum() < 0.8
+
+
+def test_an_objects_parts_of_other_colours_join_its_region():
+    from core.region import colour_region_parts, complete_object
+    from fixtures.texture_scenes import collage_cases, object_cases
+    case = next(c for c in object_cases() if c.name == "coffee cup (ellipse) on gravel")
+    ref = Reference.from_array((case.image * 255).astype(np.uint8))
+    cup = case.shapes[0]
+    # forty strokes from the middle out, over the crema and the cup's dark side
+    ex = middle_out_hatch(cup, ref, 40)
+    colour = colour_region_parts(ref, ex)
+    iou = (colour.region & cup.mask).sum() / (colour.region | cup.mask).sum()
+    assert iou < 0.8                       # the colour leaves the lit saucer out
+    whole = complete_object(ref, ex, colour)
+    assert (whole & cup.mask).sum() / (whole | cup.mask).sum() > 0.9
+    assert (whole & cup.mask).sum() / whole.sum() > 0.97     # and not the gravel round it
+    # strokes of one material's colour keep their colour region as it was
+    case = next(c for c in collage_cases() if c.name == "blob brick in moon")
+    ref = Reference.from_array((case.image * 255).astype(np.uint8))
+    ex = middle_out_hatch(case.shapes[0], ref, 20)
+    colour = colour_region_parts(ref, ex)
+    np.testing.assert_array_equal(complete_object(ref, ex, colour), colour.region)
