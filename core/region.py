@@ -166,10 +166,14 @@ class ColourRegion(NamedTuple):
     like_exemplar : (H, W) bool array
         The pixels whose colour at the strokes' scale lies within :data:`NEAR_COLOUR` of
         the exemplar's (GrabCut's probable foreground), on the whole reference.
+    other_material : (H, W) bool array or None
+        What the texture split took off GrabCut's region: a neighbour of the exemplar's
+        colours that is another material (None: not known).
     """
 
     region: np.ndarray
     like_exemplar: np.ndarray
+    other_material: np.ndarray | None = None
 
 
 def colour_region(reference: Reference, exemplar: Sequence[Stroke], *,
@@ -223,26 +227,28 @@ def colour_region_parts(reference: Reference, exemplar: Sequence[Stroke], *,
     found = _region_on(tex, exemplar, (0, 0), split)
     if found is None:
         nothing = np.zeros(reference.shape, bool)
-        return ColourRegion(nothing, nothing.copy())
-    fg, near = found
+        return ColourRegion(nothing, nothing.copy(), nothing.copy())
+    fg, near, cut = found
     region = _resize_mask(fg, reference.shape)
     like = _resize_mask(near, reference.shape)
+    cut = _resize_mask(cut, reference.shape) & ~region
     # a region small on a big reference: find it again on a crop around it, at the
     # strokes' own resolution (the whole picture was reduced to fit the pixel budget)
     box = _crop_box(region, spacing, reference.shape)
     if box is None:
-        return ColourRegion(region, like)
+        return ColourRegion(region, like, cut)
     y0, y1, x0, x1 = box
     if work_scale((y1 - y0, x1 - x0), tex.spacing) < 1.25 * tex.scale:
-        return ColourRegion(region, like)     # the crop would not be resolved any finer
+        return ColourRegion(region, like, cut)  # the crop would not be resolved any finer
     crop = texture_features_of(reference.rgb_crop(slice(y0, y1), slice(x0, x1)), spacing)
     fine = _region_on(crop, exemplar, (x0, y0), split)
     if fine is None:
-        return ColourRegion(region, like)
+        return ColourRegion(region, like, cut)
     out = np.zeros(reference.shape, bool)
     out[y0:y1, x0:x1] = _resize_mask(fine[0], (y1 - y0, x1 - x0))
     like[y0:y1, x0:x1] = _resize_mask(fine[1], (y1 - y0, x1 - x0))
-    return ColourRegion(out, like)
+    cut[y0:y1, x0:x1] = _resize_mask(fine[2], (y1 - y0, x1 - x0))
+    return ColourRegion(out, like, cut & ~out)
 
 
 def _crop_box(region: np.ndarray, spacing: float, shape) -> tuple[int, int, int, int] | None:
@@ -262,10 +268,11 @@ def _crop_box(region: np.ndarray, spacing: float, shape) -> tuple[int, int, int,
 
 
 def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin,
-               split: bool = True) -> tuple[np.ndarray, np.ndarray] | None:
+               split: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """GrabCut and the texture split on one working copy; ``origin`` (x, y) is where the
     copy's top-left corner lies on the reference.  Returns (region, pixels of the
-    exemplar's colours), both (h, w) bool; None when no stroke falls on it."""
+    exemplar's colours, what the texture split took off), all (h, w) bool; None when no
+    stroke falls on it."""
     h, w = tex.shape
     shifted = [s.replace(points=s.points - np.asarray(origin, float)) for s in exemplar]
     seeds = _seed_pixels(shifted, tex.scale, (h, w))
@@ -305,11 +312,12 @@ def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin,
     fg = _tidy(fg, seeds, tex.spacing * tex.scale)
     near = dist < NEAR_COLOUR
     if not split:
-        return fg, near
+        return fg, near, np.zeros((h, w), bool)
     newest = shifted[-max(2, len(shifted) // 3):]
-    return split_by_texture(tex, fg, seeds, _seed_pixels(newest, tex.scale, (h, w)),
+    kept = split_by_texture(tex, fg, seeds, _seed_pixels(newest, tex.scale, (h, w)),
                             stroke_ids=_stroke_ids(shifted, tex.scale, (h, w)),
-                            jumped=_jumped(shifted, tex.spacing)), near
+                            jumped=_jumped(shifted, tex.spacing))
+    return kept, near, fg & ~kept
 
 
 MOVE_REACH = 2.0
@@ -548,12 +556,6 @@ OBJECT_REACH = 0.5
 """How far round the colour region the object's parts of other colours are looked for, in
 square roots of the region's area."""
 
-OBJECT_RIM = 0.5
-"""Pixels of the exemplar's colours outside the region, in parts narrower than twice this
-many spacings, are an object's rim (a blend of its parts), not the neighbour material the
-region was cut from."""
-
-
 def complete_object(reference: Reference, exemplar: Sequence[Stroke],
                     colour: ColourRegion) -> np.ndarray:
     """(H, W) bool: the colour region with the parts of other colours of the object the
@@ -564,13 +566,14 @@ def complete_object(reference: Reference, exemplar: Sequence[Stroke],
     object's other parts out, and the hatch then has holes the artist never leaves.  When
     the strokes' own colours spread at least :data:`OBJECT_SPREAD` (they cross parts of
     clearly different colours), GrabCut runs once more on the working copy: the region is
-    sure foreground; the pixels within :data:`OBJECT_REACH` of it probable foreground,
-    except those of the exemplar's colours (the same-coloured neighbour that colour and
-    texture already cut off stays sure background, its slivers narrower than
-    :data:`OBJECT_RIM` aside); the rest sure background.  GrabCut's two colour models then
-    keep what is more like the object than like its surroundings.  The built-in
-    segmentation's labels cannot do this: they cut an object at every change of colour and
-    merge a part into a surrounding of a near colour.
+    sure foreground; within :data:`OBJECT_REACH` of it, the pixels of other colours are
+    probable foreground and those of the exemplar's colours probable background (GrabCut
+    decides both); a same-coloured neighbour of another material
+    (``colour.other_material``: what the texture split or the label took off) and
+    everything farther are sure background.  GrabCut's two colour models then keep what
+    is more like the object than like its surroundings.  The built-in segmentation's
+    labels cannot do this: they cut an object at every change of colour and merge a part
+    into a surrounding of a near colour.
 
     Parameters
     ----------
@@ -601,10 +604,10 @@ def complete_object(reference: Reference, exemplar: Sequence[Stroke],
                       interpolation=cv2.INTER_AREA) > 0
     reach = OBJECT_REACH * np.sqrt(np.count_nonzero(inside))
     around = cv2.distanceTransform((~inside).astype(np.uint8), cv2.DIST_L2, 3) <= reach
-    r = max(1, int(round(OBJECT_RIM * tex.spacing * tex.scale)))
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-    neighbour = cv2.morphologyEx((near & ~inside).astype(np.uint8), cv2.MORPH_OPEN,
-                                 kernel) > 0
+    neighbour = np.zeros((h, w), bool)
+    if colour.other_material is not None:
+        neighbour = cv2.resize(np.asarray(colour.other_material, np.uint8), (w, h),
+                               interpolation=cv2.INTER_AREA) > 0
     candidate = around & ~inside & ~neighbour
     if not candidate.any():
         return region
@@ -616,6 +619,7 @@ def complete_object(reference: Reference, exemplar: Sequence[Stroke],
     x0, x1 = max(cs.start - margin, 0), min(cs.stop + margin, w)
     mask = np.full((y1 - y0, x1 - x0), cv2.GC_BGD, np.uint8)
     mask[candidate[y0:y1, x0:x1]] = cv2.GC_PR_FGD
+    mask[(candidate & near)[y0:y1, x0:x1]] = cv2.GC_PR_BGD
     mask[inside[y0:y1, x0:x1]] = cv2.GC_FGD
     if not (mask == cv2.GC_BGD).any():
         return region
@@ -628,7 +632,7 @@ def complete_object(reference: Reference, exemplar: Sequence[Stroke],
     except cv2.error:
         return region             # colour models that cannot be fitted: keep the colour
     parts = np.zeros((h, w), bool)
-    parts[y0:y1, x0:x1] = mask == cv2.GC_PR_FGD
+    parts[y0:y1, x0:x1] = (mask == cv2.GC_PR_FGD) & candidate[y0:y1, x0:x1]
     if not parts.any():
         return region
     return _tidy(region | _resize_mask(parts, region.shape), region, spacing)

@@ -648,9 +648,12 @@ class Autocompleter:
             # only (core.region.bound_by_label); a plain intersection cut objects of
             # several colours into their segments
             colour = colour_region_parts(self.reference, exemplar)
+            bounded = bound_by_label(colour, label_region(self.reference, grouping.label),
+                                     exemplar_spacing(exemplar))
+            # what the label took off is a neighbour, as what the texture split took off
             region = complete_object(self.reference, exemplar, colour._replace(
-                region=bound_by_label(colour, label_region(self.reference, grouping.label),
-                                      exemplar_spacing(exemplar))))
+                region=bounded, other_material=colour.other_material | (colour.region
+                                                                        & ~bounded)))
         elif grouping.colour_shared:
             region = complete_object(self.reference, exemplar,
                                      colour_region_parts(self.reference, exemplar))
