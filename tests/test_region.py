@@ -341,6 +341,10 @@ def test_an_objects_parts_of_other_colours_join_its_region():
     whole = complete_object(ref, ex, colour)
     assert (whole & cup.mask).sum() / (whole | cup.mask).sum() > 0.9
     assert (whole & cup.mask).sum() / whole.sum() > 0.97     # and not the gravel round it
+    # the spoon's handle on the rim is of the white rim's colours, which GrabCut left out
+    # of the colour region: probable background to the object's GrabCut, not sure
+    assert whole[92, 230] and not colour.region[92, 230]
+    assert colour.other_material is not None and not colour.other_material[92, 230]
     # strokes of one material's colour keep their colour region as it was
     case = next(c for c in collage_cases() if c.name == "blob brick in moon")
     ref = Reference.from_array((case.image * 255).astype(np.uint8))
