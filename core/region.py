@@ -214,7 +214,8 @@ def colour_region_parts(reference: Reference, exemplar: Sequence[Stroke], *,
 
     Returns
     -------
-    ColourRegion : the region and the pixels of the exemplar's colours.
+    ColourRegion : the region, the pixels of the exemplar's colours and what the
+        texture split took off.
     """
     exemplar = list(exemplar)
     if not exemplar:
