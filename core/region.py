@@ -29,6 +29,7 @@ __all__ = [
     "colour_region_parts",
     "ColourRegion",
     "bound_by_label",
+    "complete_object",
     "exemplar_spacing",
     "split_by_texture",
     "label_region",
@@ -174,10 +175,14 @@ class ColourRegion(NamedTuple):
     like_exemplar : (H, W) bool array
         The pixels whose colour at the strokes' scale lies within :data:`NEAR_COLOUR` of
         the exemplar's (GrabCut's probable foreground), on the whole reference.
+    other_material : (H, W) bool array or None
+        What the texture split took off GrabCut's region: a neighbour of the exemplar's
+        colours that is another material (None: not known).
     """
 
     region: np.ndarray
     like_exemplar: np.ndarray
+    other_material: np.ndarray | None = None
 
 
 def colour_region(reference: Reference, exemplar: Sequence[Stroke], *,
@@ -218,7 +223,8 @@ def colour_region_parts(reference: Reference, exemplar: Sequence[Stroke], *,
 
     Returns
     -------
-    ColourRegion : the region and the pixels of the exemplar's colours.
+    ColourRegion : the region, the pixels of the exemplar's colours and what the
+        texture split took off.
     """
     exemplar = list(exemplar)
     if not exemplar:
@@ -231,26 +237,28 @@ def colour_region_parts(reference: Reference, exemplar: Sequence[Stroke], *,
     found = _region_on(tex, exemplar, (0, 0), split)
     if found is None:
         nothing = np.zeros(reference.shape, bool)
-        return ColourRegion(nothing, nothing.copy())
-    fg, near = found
+        return ColourRegion(nothing, nothing.copy(), nothing.copy())
+    fg, near, cut = found
     region = _resize_mask(fg, reference.shape)
     like = _resize_mask(near, reference.shape)
+    cut = _resize_mask(cut, reference.shape) & ~region
     # a region small on a big reference: find it again on a crop around it, at the
     # strokes' own resolution (the whole picture was reduced to fit the pixel budget)
     box = _crop_box(region, spacing, reference.shape)
     if box is None:
-        return ColourRegion(region, like)
+        return ColourRegion(region, like, cut)
     y0, y1, x0, x1 = box
     if work_scale((y1 - y0, x1 - x0), tex.spacing) < 1.25 * tex.scale:
-        return ColourRegion(region, like)     # the crop would not be resolved any finer
+        return ColourRegion(region, like, cut)  # the crop would not be resolved any finer
     crop = crop_features(reference, box, spacing)
     fine = _region_on(crop, exemplar, (x0, y0), split)
     if fine is None:
-        return ColourRegion(region, like)
+        return ColourRegion(region, like, cut)
     out = np.zeros(reference.shape, bool)
     out[y0:y1, x0:x1] = _resize_mask(fine[0], (y1 - y0, x1 - x0))
     like[y0:y1, x0:x1] = _resize_mask(fine[1], (y1 - y0, x1 - x0))
-    return ColourRegion(out, like)
+    cut[y0:y1, x0:x1] = _resize_mask(fine[2], (y1 - y0, x1 - x0))
+    return ColourRegion(out, like, cut & ~out)
 
 
 def _crop_box(region: np.ndarray, spacing: float, shape) -> tuple[int, int, int, int] | None:
@@ -279,10 +287,11 @@ def _crop_box(region: np.ndarray, spacing: float, shape) -> tuple[int, int, int,
 
 
 def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin,
-               split: bool = True) -> tuple[np.ndarray, np.ndarray] | None:
+               split: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """GrabCut and the texture split on one working copy; ``origin`` (x, y) is where the
     copy's top-left corner lies on the reference.  Returns (region, pixels of the
-    exemplar's colours), both (h, w) bool; None when no stroke falls on it."""
+    exemplar's colours, what the texture split took off), all (h, w) bool; None when no
+    stroke falls on it."""
     h, w = tex.shape
     shifted = [s.replace(points=s.points - np.asarray(origin, float)) for s in exemplar]
     seeds = _seed_pixels(shifted, tex.scale, (h, w))
@@ -322,11 +331,12 @@ def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin,
     fg = _tidy(fg, seeds, tex.spacing * tex.scale)
     near = dist < NEAR_COLOUR
     if not split:
-        return fg, near
+        return fg, near, np.zeros((h, w), bool)
     newest = shifted[-max(2, len(shifted) // 3):]
-    return split_by_texture(tex, fg, seeds, _seed_pixels(newest, tex.scale, (h, w)),
+    kept = split_by_texture(tex, fg, seeds, _seed_pixels(newest, tex.scale, (h, w)),
                             stroke_ids=_stroke_ids(shifted, tex.scale, (h, w)),
-                            jumped=_jumped(shifted, tex.spacing)), near
+                            jumped=_jumped(shifted, tex.spacing))
+    return kept, near, fg & ~kept
 
 
 MOVE_REACH = 2.0
@@ -597,6 +607,104 @@ spacings do not count: the segmentation's boundary is ragged at the pixel level 
 material's rim, and a sliver of a stroke's width is no evidence of another object."""
 
 
+OBJECT_SPREAD = NEAR_COLOUR
+"""Strokes whose own colours at their scale spread this far or more (the root of the summed
+lightness-weighted Lab variances) cross parts of clearly different colours: the artist is
+hatching an object of several colours, not one material."""
+
+OBJECT_REACH = 0.5
+"""How far round the colour region the object's parts of other colours are looked for, in
+square roots of the region's area."""
+
+def complete_object(reference: Reference, exemplar: Sequence[Stroke],
+                    colour: ColourRegion) -> np.ndarray:
+    """(H, W) bool: the colour region with the parts of other colours of the object the
+    strokes are drawn across.
+
+    The colour region covers what looks like the strokes' colours: right for a material,
+    but on a photographed object (a cup and its saucer, lit and in shade) it leaves the
+    object's other parts out, and the hatch then has holes the artist never leaves.  When
+    the strokes' own colours spread at least :data:`OBJECT_SPREAD` (they cross parts of
+    clearly different colours), GrabCut runs once more on the working copy: the region is
+    sure foreground; within :data:`OBJECT_REACH` of it, the pixels of other colours are
+    probable foreground and those of the exemplar's colours probable background (GrabCut
+    decides both); a same-coloured neighbour of another material
+    (``colour.other_material``: what the texture split or the label took off) and
+    everything farther are sure background.  GrabCut's two colour models then keep what
+    is more like the object than like its surroundings.  The built-in segmentation's
+    labels cannot do this: they cut an object at every change of colour and merge a part
+    into a surrounding of a near colour.
+
+    Parameters
+    ----------
+    reference : Reference
+    exemplar : sequence of Stroke, reference pixels
+    colour : ColourRegion, from :func:`colour_region_parts` (its region possibly bounded)
+
+    Returns
+    -------
+    (H, W) bool array: ``colour.region`` itself for strokes of one colour.
+    """
+    region = np.asarray(colour.region, bool)
+    exemplar = list(exemplar)
+    if not region.any() or len(exemplar) < 2:
+        return region
+    spacing = exemplar_spacing(exemplar)
+    tex = texture_features(reference, spacing)
+    h, w = tex.shape
+    seeds = _seed_pixels(exemplar, tex.scale, (h, w))
+    weights = np.sqrt(DISTANCE_WEIGHTS).astype(np.float32)
+    own = tex.features[..., :3][seeds > 0] * np.float32(10.0) * weights
+    if len(own) < 2 or float(np.sqrt(own.var(axis=0).sum())) < OBJECT_SPREAD:
+        return region
+    inside = cv2.resize(region.astype(np.uint8), (w, h), interpolation=cv2.INTER_AREA) > 0
+    if not inside.any():
+        return region
+    near = cv2.resize(np.asarray(colour.like_exemplar, np.uint8), (w, h),
+                      interpolation=cv2.INTER_AREA) > 0
+    reach = OBJECT_REACH * np.sqrt(np.count_nonzero(inside))
+    around = cv2.distanceTransform((~inside).astype(np.uint8), cv2.DIST_L2, 3) <= reach
+    neighbour = np.zeros((h, w), bool)
+    if colour.other_material is not None:
+        neighbour = cv2.resize(np.asarray(colour.other_material, np.uint8), (w, h),
+                               interpolation=cv2.INTER_AREA) > 0
+    candidate = around & ~inside & ~neighbour
+    if not candidate.any():
+        return region
+    # GrabCut on the candidates' box and a margin of surroundings: beyond it all is sure
+    # background, which only the background's colour model would see
+    rs, cs = mask_box(around)
+    margin = int(np.ceil(reach)) + 2
+    y0, y1 = max(rs.start - margin, 0), min(rs.stop + margin, h)
+    x0, x1 = max(cs.start - margin, 0), min(cs.stop + margin, w)
+    mask = np.full((y1 - y0, x1 - x0), cv2.GC_BGD, np.uint8)
+    mask[candidate[y0:y1, x0:x1]] = cv2.GC_PR_FGD
+    mask[(candidate & near)[y0:y1, x0:x1]] = cv2.GC_PR_BGD
+    mask[inside[y0:y1, x0:x1]] = cv2.GC_FGD
+    if not (mask == cv2.GC_BGD).any():
+        return region
+    bgd = np.zeros((1, 65), np.float64)
+    fgd = np.zeros((1, 65), np.float64)
+    cv2.setRNGSeed(0)
+    try:
+        cv2.grabCut(np.ascontiguousarray(tex.bgr[y0:y1, x0:x1]), mask, None, bgd, fgd,
+                    GRABCUT_ITERATIONS, cv2.GC_INIT_WITH_MASK)
+    except cv2.error:
+        return region             # colour models that cannot be fitted: keep the colour
+    parts = np.zeros((h, w), bool)
+    parts[y0:y1, x0:x1] = (mask == cv2.GC_PR_FGD) & candidate[y0:y1, x0:x1]
+    if not parts.any():
+        return region
+    return _tidy(region | _resize_mask(parts, region.shape), region, spacing)
+
+
+LABEL_MAX_SPILL = 1.0
+"""A label that holds more pixels outside the colour region than the region holds bounds
+nothing: it runs across the boundaries colour and texture found (the built-in
+segmentation merged the neighbour into the strokes' material), so where it cuts inside the
+region is no evidence of another object either."""
+
+
 def bound_by_label(colour: ColourRegion, label: np.ndarray, spacing: float) -> np.ndarray:
     """(H, W) bool: the colour region, less what a label says belongs to another object.
 
@@ -623,6 +731,8 @@ def bound_by_label(colour: ColourRegion, label: np.ndarray, spacing: float) -> n
                          f"{region.shape}; pass masks of the reference's shape.")
     other = region & ~label & np.asarray(colour.like_exemplar, bool)
     if not other.any():
+        return region
+    if np.count_nonzero(label & ~region) > LABEL_MAX_SPILL * np.count_nonzero(region):
         return region
     rs, cs = mask_box(other)
     r = max(1, int(round(LABEL_DETAIL * spacing)))
