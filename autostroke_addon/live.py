@@ -548,7 +548,7 @@ class Controller:
             session = self._session(key, ref_key)
             session.ac.auto_colour = bool(auto_colour)
             session.ac.suggestion = None
-            manual = [i for i, a in enumerate(session.ac.autocompleted) if not a]
+            manual = session.ac.manual_indices
             if manual and not session.ac._on_image(session.ac.history[manual[-1]]):
                 raise ControllerError("The last stroke is off the reference image; draw "
                                       "over the image to get suggestions.")

@@ -293,8 +293,9 @@ CASES = {
     "cold_start_no_bytecode": case_cold_start,
 }
 # runs (fresh processes) per case; the median of each figure is kept
-PROCESSES = {"analysis_4096x4096": 3, "analysis_8192x4096": 3,
-             "analysis_8192x4096_fitted": 3, "cold_start": 5, "cold_start_no_bytecode": 5}
+PROCESSES = {"analysis_4096x4096": 5, "analysis_8192x4096": 7,
+             "analysis_8192x4096_fitted": 3, "synthesis_100000": 3, "history_50000": 3,
+             "cold_start": 5, "cold_start_no_bytecode": 5}
 PYCACHE = Path(tempfile.gettempdir()) / "autostroke_bench_pycache"
 """Where the cold-start case keeps bytecode (outside the tree; filled by one unmeasured
 run first)."""

@@ -15,9 +15,9 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 
-HARDEST = ("split gravel | grass", "blob grass in gravel", "sliver gravel across grass",
-           "moon (blue) on brick (red)", "gravel horse on coffee", "brick horse on chelsea",
-           "cat face (ellipse) on grass", "coffee cup (ellipse) on gravel")
+HARDEST = ("blob grass in gravel", "sliver gravel across grass", "blob gravel in moon",
+           "split moon | brick", "brick horse on chelsea", "coffee cup (ellipse) on gravel",
+           "coffee cup (blob) on chelsea", "cat face (ellipse) on grass")
 
 
 def main(argv=None) -> None:

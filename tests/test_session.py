@@ -361,3 +361,27 @@ def test_a_huge_reference_works():
         sug = ac.add_stroke(s)
     assert sug is not None
     assert iou(sug.inferred_region, blob) > 0.8 and inside(blob, sug.strokes).all()
+
+
+def test_the_artists_own_strokes_are_tracked_through_accepts_erases_and_rollbacks():
+    ref = Reference(np.full((160, 160, 3), 0.8, np.float32))
+    ac = Autocompleter(ref)
+
+    def scanned():
+        return [i for i, auto in enumerate(ac.autocompleted) if not auto]
+
+    for x in (20.0, 26.0, 32.0, 38.0):
+        ac.add_stroke(Stroke([[x, 20.0], [x + 4, 30.0]]))
+    assert ac.manual_indices == scanned() == [0, 1, 2, 3]
+    accepted = ac.accept()
+    ac.add_existing(Stroke([[90.0, 90.0], [94.0, 100.0]]))
+    assert ac.manual_indices == scanned() == [0, 1, 2, 3, 4 + len(accepted)]
+    ac.remove_strokes([1, 5])                     # a new list, renumbered
+    assert ac.manual_indices == scanned()
+    del ac.history[3:], ac.autocompleted[3:]      # shortened in place, as a rollback does
+    assert ac.manual_indices == scanned() == [0, 1, 2]
+    ac.add_existing(Stroke([[50.0, 50.0]]), autocompleted=True)
+    ac.add_existing(Stroke([[60.0, 50.0]]))
+    assert ac.manual_indices == scanned() == [0, 1, 2, 4]
+    ac.manual_indices.append(99)                  # a copy: the session's own list is safe
+    assert ac.manual_indices == [0, 1, 2, 4]
