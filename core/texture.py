@@ -65,7 +65,9 @@ LBP_RADII = (1.0, 2.0)
 
 LBP_TOLERANCE = 0.3
 """A neighbour counts as brighter when it exceeds the centre by this share of the local
-spread of detail: in a flat area the patterns would otherwise follow rounding noise."""
+spread of detail, so the patterns describe the shapes of the detail whatever its
+contrast: with a fixed threshold of 2 L* a low-contrast material's smooth and rough
+parts (the moon's plains and craters) came out as two textures."""
 
 LBP_MIN_TOLERANCE = 0.05
 """...and at least by this many L* units: in a flat colour the patterns would otherwise
