@@ -438,15 +438,15 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     cv2.setRNGSeed(0)
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
     _, labels, _ = cv2.kmeans(samples, 2, None, criteria, 2, cv2.KMEANS_PP_CENTERS)
-    found = [_split_score(feats, region, samples, colour, labels.ravel(),
-                          SPLIT_SEPARATION)]
-    # the newest strokes, as for the side: an exemplar can reach back over the previous
-    # material
-    steering = seeds if recent is None or not (recent > 0).any() else recent
-    seeded = feats[(steering > 0) & region]
+    centred = _centred(samples)          # both starts refine the same samples
+    found = [_split_score(feats, region, colour, labels.ravel(), centred, SPLIT_SEPARATION)]
+    # the newest strokes start the second split and decide the side: an exemplar can reach
+    # back over the previous material
+    deciding = seeds if recent is None or not (recent > 0).any() else recent
+    seeded = feats[(deciding > 0) & region]
     if len(seeded) >= 16:
-        found.append(_split_score(feats, region, samples, colour,
-                                  _seeded_labels(samples, seeded), SEEDED_SEPARATION))
+        found.append(_split_score(feats, region, colour, _seeded_labels(samples, seeded),
+                                  centred, SEEDED_SEPARATION))
     found = [f for f in found if f is not None
              and _interface_ratio(f[0] > 0, region) <= SPLIT_MAX_INTERFACE]
     if not found:
@@ -456,7 +456,6 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     if moved is not None:
         above = 1.0 if moved else 0.0
     else:
-        deciding = seeds if recent is None or not (recent > 0).any() else recent
         if not (deciding > 0).any():
             return region
         above = float((score[deciding > 0] > 0).mean())
@@ -466,22 +465,22 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     return keep | (region & (seeds > 0))
 
 
-def _split_score(feats: np.ndarray, region: np.ndarray, samples: np.ndarray,
-                 colour: np.ndarray, labels: np.ndarray,
+def _split_score(feats: np.ndarray, region: np.ndarray, colour: np.ndarray,
+                 labels: np.ndarray, centred: tuple[np.ndarray, np.ndarray, np.ndarray],
                  separation_needed: float) -> tuple[np.ndarray, float] | None:
     """((h, w) signed distance of every pixel to the cut between two materials, the
     clusters' separation in deviations), or None when the clusters started from
     ``labels`` (N,) are not two materials.
 
-    ``samples`` (N, C) are the texture statistics of region pixels and ``colour`` (N, 3)
-    their Lab at the strokes' scale; the clusters must hold :data:`SPLIT_MIN_SHARE`, lie
+    ``centred`` is :func:`_centred` of the texture statistics of N region pixels and
+    ``colour`` (N, 3) their Lab at the strokes' scale; the clusters must hold :data:`SPLIT_MIN_SHARE`, lie
     within :data:`SPLIT_MAX_COLOUR` of each other in colour, ``separation_needed``
     deviations apart and one feature unit apart (whether the cut makes a few compact
     parts is for the caller to check).
     """
     if min(labels.mean(), 1 - labels.mean()) < SPLIT_MIN_SHARE:
         return None              # the start is one cluster (a flat colour seen from seeds)
-    labels, axis, mid, separation, diff = _refined(samples, labels)
+    labels, axis, mid, separation, diff = _refined(centred, labels)
     share = min(labels.mean(), 1 - labels.mean())
     if share < SPLIT_MIN_SHARE:
         return None
@@ -506,9 +505,18 @@ def _seeded_labels(samples: np.ndarray, seeded: np.ndarray) -> np.ndarray:
     return (x[len(seeded):] @ axis > mid).astype(np.int32)
 
 
-def _refined(samples: np.ndarray, labels: np.ndarray
+def _centred(samples: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(x, x.T @ x, centre) of ``samples`` (N, C): the samples less their mean (N, C),
+    float64, their Gram matrix (C, C), the same for every assignment, and the mean (C,)."""
+    centre = samples.mean(axis=0, dtype=np.float64)
+    x = samples.astype(np.float64) - centre
+    return x, x.T @ x, centre
+
+
+def _refined(centred: tuple[np.ndarray, np.ndarray, np.ndarray], labels: np.ndarray
              ) -> tuple[np.ndarray, np.ndarray, float, float, np.ndarray]:
-    """Two clusters of ``samples`` (N, C) reassigned by their discriminant until stable.
+    """Two clusters of samples (:func:`_centred`) reassigned by their discriminant until
+    stable.
 
     k-means cuts along the widest spread of the statistics, which within a material is
     often not the direction that tells two materials apart; reassigning every sample to
@@ -516,9 +524,7 @@ def _refined(samples: np.ndarray, labels: np.ndarray
     towards that direction.  Returns (labels (N,), then :func:`_discriminant`'s four
     values).
     """
-    centre = samples.mean(axis=0, dtype=np.float64)
-    x = samples.astype(np.float64) - centre
-    gram = x.T @ x                        # the same for every assignment
+    x, gram, centre = centred
     axis, mid, separation, diff = _discriminant(x, gram, labels)
     for _ in range(SPLIT_REFINE):
         moved = (x @ axis > mid).astype(labels.dtype)
