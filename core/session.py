@@ -163,8 +163,11 @@ class Autocompleter:
     ----------
     history : list of Stroke
         Every stroke of the layer, in the order added: the artist's and accepted ones.
+        Append to it, shorten it, or assign a new list; a stroke replaced in the middle
+        of the same list is not seen (the session keeps what it derives from the list
+        per position, so a layer of 50,000 strokes is not rescanned per suggestion).
     autocompleted : list of bool
-        Per history stroke, True for accepted suggestions.
+        Per history stroke, True for accepted suggestions; edited like :attr:`history`.
     suggestion : Suggestion or None
         The pending suggestion.
 
@@ -302,7 +305,10 @@ class Autocompleter:
         if not self._on_image(stroke):
             return None
         t0 = time.perf_counter()
-        history = self.history[:manual[-1] + 1]
+        # the grouping's newest stroke is the history's last; a copy of a long history
+        # only when the artist's newest stroke is not the last
+        history = self.history if manual[-1] == len(self.history) - 1 \
+            else self.history[:manual[-1] + 1]
         grouping = group_exemplar(history, self.reference, manual)
         t_group = time.perf_counter() - t0
         if not grouping.valid:
@@ -757,28 +763,33 @@ class Autocompleter:
 class _HistoryExtents:
     """Bounding boxes of a history's strokes, extended as strokes are appended.
 
-    The history is a plain list the session (and its callers) may edit anywhere: the boxes
-    are kept for the strokes seen last time and reused while that list is still the
-    history's beginning (an identity comparison, done in C), else computed afresh.
+    The boxes are kept for the list seen last time and reused while the history is that
+    same list, no shorter, with the same stroke at the last known position (a list
+    replaced, cut, or edited in front of that position is summarised afresh).  Comparing
+    the whole prefix instead, element by element, cost 2.4 ms of every suggestion on a
+    history of 50,000 strokes.
     """
 
     def __init__(self):
-        self.strokes: list[Stroke] = []
+        self.history: list[Stroke] | None = None
+        self.known = 0
+        self.last: Stroke | None = None
         self.low = np.zeros((0, 2))
         self.high = np.zeros((0, 2))
 
-    def of(self, history: Sequence[Stroke]) -> tuple[np.ndarray, np.ndarray]:
+    def of(self, history: list[Stroke]) -> tuple[np.ndarray, np.ndarray]:
         """(K, 2) low and high corners of the K history strokes, pixels (x, y)."""
-        known = len(self.strokes)
-        if known > len(history) or history[:known] != self.strokes:
-            known, self.strokes = 0, []
+        known = self.known
+        if (history is not self.history or known > len(history)
+                or (known and history[known - 1] is not self.last)):
+            known = 0
             self.low, self.high = np.zeros((0, 2)), np.zeros((0, 2))
         if known < len(history):
-            new = list(history[known:])
-            low, high = stroke_extents(new)
-            self.strokes = self.strokes + new
+            low, high = stroke_extents(history[known:])
             self.low = np.concatenate([self.low, low])
             self.high = np.concatenate([self.high, high])
+        self.history, self.known = history, len(history)
+        self.last = history[-1] if history else None
         return self.low, self.high
 
 

@@ -132,16 +132,27 @@ def test_a_long_history_gives_the_fill_the_whole_history_gives(monkeypatch):
 
 def test_history_boxes_follow_appends_removals_and_edits():
     ac = history_session(far=50, near=0, shade=22)
-    low, high = ac._extents.of(ac.history)
-    assert len(low) == len(ac.history)
-    ac.add_existing(line_stroke((400, 400), 0.0, 20.0, 5))
-    ac.remove_strokes([0, 1])
+
+    def assert_boxes_are_the_strokes():
+        low, high = ac._extents.of(ac.history)
+        np.testing.assert_array_equal(low, [s.points.min(axis=0) for s in ac.history])
+        np.testing.assert_array_equal(high, [s.points.max(axis=0) for s in ac.history])
+
+    assert_boxes_are_the_strokes()
+    ac.add_existing(line_stroke((400, 400), 0.0, 20.0, 5))          # appended
+    assert_boxes_are_the_strokes()
+    ac.remove_strokes([0, 1])                                        # a new list
     ac.history[3] = line_stroke((100, 100), 0.0, 30.0, 5)
-    low, high = ac._extents.of(ac.history)
-    expect_low = np.array([s.points.min(axis=0) for s in ac.history])
-    expect_high = np.array([s.points.max(axis=0) for s in ac.history])
-    np.testing.assert_array_equal(low, expect_low)
-    np.testing.assert_array_equal(high, expect_high)
+    assert_boxes_are_the_strokes()
+    ac.history[-1] = line_stroke((300, 200), 1.0, 40.0, 5)           # the newest redrawn
+    assert_boxes_are_the_strokes()
+    del ac.history[-3:], ac.autocompleted[-3:]                       # cut, then grown back
+    for k in range(4):
+        ac.add_existing(line_stroke((200 + 9 * k, 500), 0.3, 25.0, 5))
+    assert_boxes_are_the_strokes()
+    ac.history.insert(0, line_stroke((10, 10), 0.0, 8.0, 5))         # edited in front
+    ac.autocompleted.insert(0, True)
+    assert_boxes_are_the_strokes()
 
 
 @pytest.mark.parametrize("collecting", [True, False])
