@@ -17,6 +17,7 @@ from typing import NamedTuple, Sequence
 import cv2
 import numpy as np
 
+from .flow import dilate, erode
 from .reference import Reference
 from .spatial import mask_box
 from .stroke import Stroke
@@ -44,8 +45,11 @@ GRABCUT_ITERATIONS = 3
 def _resize_mask(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     if mask.shape == tuple(shape):
         return mask
-    up = cv2.resize(mask.astype(np.float32), (shape[1], shape[0]), interpolation=cv2.INTER_LINEAR)
-    return up >= 0.5
+    # bytes, not floats: the same pixels (the halfway value rounds up either way) for a
+    # sixth of the time at 4096 x 4096
+    up = cv2.resize(mask.astype(np.uint8) * np.uint8(255), (shape[1], shape[0]),
+                    interpolation=cv2.INTER_LINEAR)
+    return up >= 128
 
 
 NEAR_COLOUR = 8.0
@@ -742,13 +746,14 @@ def bound_by_label(colour: ColourRegion, label: np.ndarray, spacing: float) -> n
         return region
     rs, cs = mask_box(other)
     r = max(1, int(round(LABEL_DETAIL * spacing)))
-    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
-    # a margin of the kernel's reach round the parts, so the opening sees their edges
+    # a margin of the disk's reach round the parts, so the opening sees their edges
     y0, y1 = max(rs.start - r, 0), min(rs.stop + r, region.shape[0])
     x0, x1 = max(cs.start - r, 0), min(cs.stop + r, region.shape[1])
-    wide = cv2.morphologyEx(other[y0:y1, x0:x1].astype(np.uint8), cv2.MORPH_OPEN, kernel)
+    # an opening by a disk of radius r, as two distance transforms: their cost does not
+    # grow with r (an elliptic kernel's did: 0.83 s at 4096 x 4096 with 80 px spacing)
+    wide = dilate(erode(other[y0:y1, x0:x1], r), r)
     out = region.copy()
-    out[y0:y1, x0:x1] &= wide == 0
+    out[y0:y1, x0:x1] &= ~wide
     return out
 
 
@@ -774,15 +779,23 @@ def nearest_component(mask: np.ndarray, point) -> np.ndarray:
     mask = np.asarray(mask, bool)
     if not mask.any():
         return mask.copy()
-    n, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=8)
     h, w = mask.shape
     col = int(np.clip(np.floor(point[0]), 0, w - 1))
     row = int(np.clip(np.floor(point[1]), 0, h - 1))
-    if labels[row, col] > 0:
-        return labels == labels[row, col]
-    rows, cols = np.nonzero(mask)
-    nearest = np.argmin((rows - row) ** 2 + (cols - col) ** 2)
-    return labels == labels[rows[nearest], cols[nearest]]
+    # the components lie within the mask's box: labelled there, not over a big reference
+    rs, cs = mask_box(mask)
+    sub = mask[rs, cs]
+    n, labels = cv2.connectedComponents(sub.astype(np.uint8), connectivity=8)
+    row, col = row - rs.start, col - cs.start
+    if 0 <= row < sub.shape[0] and 0 <= col < sub.shape[1] and labels[row, col] > 0:
+        keep = labels == labels[row, col]
+    else:
+        rows, cols = np.nonzero(sub)
+        nearest = np.argmin((rows - row) ** 2 + (cols - col) ** 2)
+        keep = labels == labels[rows[nearest], cols[nearest]]
+    out = np.zeros((h, w), bool)
+    out[rs, cs] = keep
+    return out
 
 
 COVERED_FRACTION = 1.0
