@@ -211,6 +211,56 @@ def _as_float(values: np.ndarray) -> np.ndarray:
     return view
 
 
+class PixelWindow:
+    """A window of a reference's pixels read as float32 sRGB in [0, 1], shrunk.
+
+    The float copy of a whole 4096 x 4096 reference is 200 MB and took 1.3 s to make,
+    only to be shrunk to a few hundred pixels a side.  Area averaging is separable, so the
+    window is shrunk across in strips of rows, each converted to float on its own, then
+    down: the same averages in float as the whole float image's (to float rounding),
+    never the byte rounding a shrunk 8-bit copy would add.
+
+    Parameters
+    ----------
+    pixels : (H, W, 3) uint8 or float32 array, a view of the reference's pixels
+    """
+
+    STRIP_ROWS = 256
+
+    def __init__(self, pixels: np.ndarray):
+        if pixels.ndim != 3 or pixels.shape[2] != 3:
+            raise ValueError(f"A pixel window is (H, W, 3), got shape {pixels.shape}.")
+        self.pixels = pixels
+        self.shape = pixels.shape
+
+    def full(self) -> np.ndarray:
+        """(H, W, 3) float32: the whole window (see :func:`_as_float`)."""
+        return _as_float(self.pixels)
+
+    def shrunk(self, size: tuple[int, int]) -> np.ndarray:
+        """(h, w, 3) float32: the window averaged over areas down to ``size`` (w, h), as
+        OpenCV's ``INTER_AREA`` resize of :meth:`full` gives it.
+
+        Parameters
+        ----------
+        size : (w, h) int, at most the window's width and height
+        """
+        w, h = (int(v) for v in size)
+        height, width = self.shape[:2]
+        if not (1 <= w <= width and 1 <= h <= height):
+            raise ValueError(f"A window of {width} x {height} shrinks to at most its own "
+                             f"size, not {w} x {h}.")
+        if self.pixels.dtype != np.uint8:
+            return cv2.resize(np.ascontiguousarray(self.pixels), (w, h),
+                              interpolation=cv2.INTER_AREA)
+        across = np.empty((height, w, 3), np.float32)
+        for top in range(0, height, self.STRIP_ROWS):
+            strip = _as_float(self.pixels[top:top + self.STRIP_ROWS])
+            across[top:top + len(strip)] = cv2.resize(strip, (w, len(strip)),
+                                                      interpolation=cv2.INTER_AREA)
+        return cv2.resize(across, (w, h), interpolation=cv2.INTER_AREA)
+
+
 def _over_white_uint8(rgba: np.ndarray, rows: int = 512) -> np.ndarray:
     """(H, W, 3) uint8: (H, W, 4) uint8 ``rgba`` composited over white, rounded to the
     nearest level (within half a level of the float composite)."""
@@ -472,6 +522,11 @@ class Reference:
         """(h, w, 3) float32 sRGB in [0, 1] of the window ``pixels[rows, cols]``, made from
         that window alone and not kept (a read-only view of a float image's own pixels)."""
         return _as_float(self.pixels[rows, cols])
+
+    def rgb_window(self, rows: slice, cols: slice) -> "PixelWindow":
+        """The window ``pixels[rows, cols]``, to be read as float sRGB shrunk
+        (:class:`PixelWindow`): no float copy of the whole window is made."""
+        return PixelWindow(self.pixels[rows, cols])
 
     def rgb_at(self, points: np.ndarray) -> np.ndarray:
         """(M, 3) float32 sRGB in [0, 1] at the pixel under each point (M, 2) (x, y)."""

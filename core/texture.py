@@ -18,6 +18,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from .reference import PixelWindow
+
 __all__ = [
     "TextureFeatures",
     "texture_features",
@@ -199,12 +201,15 @@ def work_scale(shape: tuple[int, int], spacing: float) -> float:
     return float(max(f, min(1.0, MIN_WORK_SIDE / max(h, w))))
 
 
-def _resized(img: np.ndarray, scale: float, shape: tuple[int, int]) -> np.ndarray:
+def _resized(img, scale: float, shape: tuple[int, int]) -> np.ndarray:
+    """``img``, an (H, W, 3) float array or a :class:`core.reference.PixelWindow`, shrunk
+    by ``scale`` (at most 1) as a float array."""
     h, w = shape
+    window = isinstance(img, PixelWindow)
     if scale >= 1.0:
-        return img
+        return img.full() if window else img
     size = (max(2, round(w * scale)), max(2, round(h * scale)))
-    return cv2.resize(img, size, interpolation=cv2.INTER_AREA)
+    return img.shrunk(size) if window else cv2.resize(img, size, interpolation=cv2.INTER_AREA)
 
 
 def _fit(img: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -326,10 +331,10 @@ def texture_features(reference, spacing: float) -> TextureFeatures:
     """
     bucket = spacing_bucket(spacing)
     return _cached(reference, "_texture_cache", bucket,
-                   # a float copy made for this and dropped, not the reference's kept one:
-                   # resizing the bytes instead moved Lab by up to a unit, enough to flip
-                   # a region on the edge of a decision
-                   lambda: _compute(reference.rgb_crop(slice(None), slice(None)), bucket))
+                   # read as floats shrunk, not the reference's kept float copy: resizing
+                   # the bytes instead moved Lab by up to a unit, enough to flip a region
+                   # on the edge of a decision
+                   lambda: _compute(reference.rgb_window(slice(None), slice(None)), bucket))
 
 
 def crop_features(reference, box: tuple[int, int, int, int],
@@ -349,7 +354,7 @@ def crop_features(reference, box: tuple[int, int, int, int],
                          f"{w}.")
     bucket = spacing_bucket(spacing)
     return _cached(reference, "_crop_texture_cache", (y0, y1, x0, x1, bucket),
-                   lambda: _compute(reference.rgb_crop(slice(y0, y1), slice(x0, x1)),
+                   lambda: _compute(reference.rgb_window(slice(y0, y1), slice(x0, x1)),
                                     bucket))
 
 

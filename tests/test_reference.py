@@ -183,3 +183,26 @@ def test_an_8_bit_image_with_alpha_is_kept_in_8_bits():
     alpha = rgba[:, :, 3:] / 255.0
     composite = rgba[:, :, :3] / 255.0 * alpha + (1.0 - alpha)
     assert np.abs(ref.rgb - composite).max() <= 0.5 / 255 + 1e-6
+
+
+@pytest.mark.parametrize("scale", [0.93, 0.5, 0.31, 0.07])
+def test_a_window_shrunk_in_strips_is_the_float_images_area_resize(scale):
+    coffee = cv2.imread(str(DATA / "coffee.png"))[:, :, ::-1]
+    photo = Reference.from_array(cv2.resize(coffee, (760, 660), interpolation=cv2.INTER_CUBIC))
+    rows, cols = slice(37, 37 + 600), slice(11, 11 + 701)     # more rows than one strip
+    window = photo.rgb_window(rows, cols)
+    size = (max(2, round(701 * scale)), max(2, round(600 * scale)))
+    whole = cv2.resize(photo.rgb_crop(rows, cols), size, interpolation=cv2.INTER_AREA)
+    shrunk = window.shrunk(size)
+    assert shrunk.dtype == np.float32 and shrunk.shape == whole.shape
+    np.testing.assert_allclose(shrunk, whole, atol=2e-6)
+    # not merely near: byte rounding (what a shrunk 8-bit copy gives) is 100x further off
+    bytes_shrunk = cv2.resize(photo.pixels[rows, cols], size, interpolation=cv2.INTER_AREA)
+    assert np.abs(bytes_shrunk / np.float32(255) - whole).max() > 1e-3
+
+
+def test_a_window_does_not_grow():
+    window = Reference(np.full((40, 30, 3), 0.5, np.float32)).rgb_window(slice(None),
+                                                                          slice(None))
+    with pytest.raises(ValueError, match="shrinks to at most its own size"):
+        window.shrunk((31, 40))
