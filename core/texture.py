@@ -519,8 +519,16 @@ def _material_region(reference, label: int) -> np.ndarray:
     weights = np.sqrt(np.array([0.12, 0.44, 0.44], np.float32) / np.float32(0.44))
     mean = colour[small_inside].mean(axis=0)
     near = np.linalg.norm((colour - mean) * weights, axis=2) < MATERIAL_RIM_COLOUR
-    add = near & np.isin(small_labels, neighbours)
+    add = near & _member(small_labels, neighbours)
     if step > 1:
         add = cv2.resize(add.astype(np.uint8), (labels.shape[1], labels.shape[0]),
                          interpolation=cv2.INTER_NEAREST) > 0
-    return inside | (add[:labels.shape[0], :labels.shape[1]] & np.isin(labels, neighbours))
+    return inside | (add[:labels.shape[0], :labels.shape[1]] & _member(labels, neighbours))
+
+
+def _member(labels: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """``np.isin(labels, ids)`` for non-negative integer labels, through a lookup table:
+    isin sorts every pixel (0.26 s at 4096 x 4096), the table only reads one."""
+    table = np.zeros(max(int(labels.max()), int(ids.max())) + 1, bool)
+    table[ids] = True
+    return table[labels]
