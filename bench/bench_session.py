@@ -4,7 +4,9 @@ Run with ``python build.py bench session``.  Prints the figures and writes them 
 machine description to ``bench/results/session.json``.  Targets (not asserted): first
 analysis of a 2048 x 2048 reference <= 2 s; ``add_stroke`` when nothing repeats <= 10 ms;
 the stroke that triggers a suggestion of about 1,000 strokes on a 512 x 512 region
-<= 150 ms median, with the analysis cached.
+<= 150 ms median, with the analysis cached.  The same stroke on the same square in the
+corner of a 4096 x 4096 reference (the largest the add-on analyses at full size) shows what
+a big reference adds (``big_trigger_*``; no target in the issues).
 """
 
 from __future__ import annotations
@@ -39,9 +41,10 @@ def first_analysis() -> dict:
     return {"first_analysis_2048_s": total, "cached_lookup_2048_s": time.perf_counter() - t0}
 
 
-def square_scene(spacing: float):
-    """600 x 600 grey with a 512 x 512 uniform square, and a 6-stroke hatch inside it."""
-    img = np.full((600, 600, 3), 210, np.uint8)
+def square_scene(spacing: float, canvas: int = 600):
+    """``canvas`` x ``canvas`` grey with a 512 x 512 uniform square at (44, 44), and a
+    6-stroke hatch inside it."""
+    img = np.full((canvas, canvas, 3), 210, np.uint8)
     img[44:556, 44:556] = (70, 110, 170)
     ref = Reference.from_array(img).analyse()
     return ref, hatch_row((120, 90), np.pi / 4, 6, spacing, 1.6 * spacing)
@@ -71,21 +74,22 @@ def quiet_strokes() -> dict:
             "quiet_strokes_timed": len(times)}
 
 
-def triggering_stroke() -> dict:
+def triggering_stroke(canvas: int = 600, repeats: int = REPEATS) -> dict:
     spacing = 14.0
-    ref, hatch = square_scene(spacing)
-    totals, counts, stages = [], [], []
-    for r in range(REPEATS + 1):
+    ref, hatch = square_scene(spacing, canvas)
+    totals, cpu, counts, stages = [], [], [], []
+    for r in range(repeats + 1):
         ac = Autocompleter(ref, seed=r)
         for s in hatch[:-1]:
             ac.add_stroke(s)
         ac.reject()
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.thread_time()
         sug = ac.add_stroke(hatch[-1])
-        elapsed = time.perf_counter() - t0
+        elapsed, thread = time.perf_counter() - t0, time.thread_time() - c0
         if r == 0:
             continue                                     # warm-up
         totals.append(elapsed)
+        cpu.append(thread)
         counts.append(len(sug))
         stages.append(sug.timings)
     keys = ["grouping", "region", "inference", "synthesis"]
@@ -95,6 +99,7 @@ def triggering_stroke() -> dict:
     return {"trigger_strokes": int(np.median(counts)), "trigger_region_px": 512 * 512,
             "trigger_ms_median": 1e3 * float(np.median(totals)),
             "trigger_ms_min": 1e3 * float(np.min(totals)),
+            "trigger_main_thread_cpu_ms_median": 1e3 * float(np.median(cpu)),
             "trigger_stage_ms_median": per_stage, "trigger_synthesis_phase_ms": synth}
 
 
@@ -103,6 +108,9 @@ def main() -> None:
     results.update(first_analysis())
     results.update(quiet_strokes())
     results.update(triggering_stroke())
+    big = triggering_stroke(4096, 7)
+    results.update({"big_trigger_reference": "4096x4096", **{
+        f"big_{k}": v for k, v in big.items() if k != "trigger_synthesis_phase_ms"}})
     print(f"first analysis of 2048 x 2048: {results['first_analysis_2048_s']:.2f} s "
           f"(cached lookup {results['cached_lookup_2048_s'] * 1e3:.0f} ms)")
     print(f"add_stroke, nothing repeats: {results['quiet_add_stroke_ms_median']:.2f} ms median, "
@@ -111,6 +119,9 @@ def main() -> None:
     print(f"triggering stroke, {results['trigger_strokes']} strokes on 512 x 512: "
           f"{results['trigger_ms_median']:.1f} ms median (min {results['trigger_ms_min']:.1f});"
           f" {stages}")
+    stages = ", ".join(f"{k} {v:.1f}" for k, v in results["big_trigger_stage_ms_median"].items())
+    print(f"the same on a 4096 x 4096 reference: {results['big_trigger_ms_median']:.1f} ms "
+          f"median, {results['big_trigger_strokes']} strokes; {stages}")
     write_results("session", results)
 
 
