@@ -14,6 +14,7 @@ import numpy as np
 from scipy import special
 from scipy.spatial import cKDTree
 
+from . import analysis
 from .limits import MAX_GESTURE_SAMPLES, MIN_SPACING, check_real, max_spacing
 from .reference import Reference, sample_nearest
 from .stroke import Stroke, stroke_summaries
@@ -338,15 +339,19 @@ def radius_map(params: FillParams, reference: Reference, *, floor: float | None 
                              f"{reference.shape[1]} x {reference.shape[0]} reference "
                              f"(core.limits.MAX_SPACING_PER_SIDE), got {params.spacing:g}.")
         return float(params.spacing)
+    field = np.empty(reference.shape, np.float64)
+    lightness, gradient = reference.lightness, reference.gradient
+    # in strips of rows, so only the field is full size (whole-image temporaries made the
+    # peak three fields, 400 MB at the add-on's largest reference); the maps are float16:
+    # cast before the arithmetic, not after
+    rows = max(1, analysis.STRIP_PIXELS // max(1, reference.shape[1]))
     with np.errstate(over="ignore", invalid="ignore"):
-        # the maps are float16: cast before the arithmetic, not after
-        field = reference.lightness.astype(np.float64)
-        field *= params.lightness_coeff
-        field += params.spacing
-        grad = reference.gradient.astype(np.float64)
-        grad *= params.gradient_coeff
-        field += grad
-        del grad
+        for top in range(0, reference.shape[0], rows):
+            part = field[top:top + rows]
+            np.multiply(lightness[top:top + rows], params.lightness_coeff, out=part,
+                        dtype=np.float64)
+            part += params.spacing
+            part += gradient[top:top + rows].astype(np.float64) * params.gradient_coeff
     typical = float(np.median(field))
     if not np.isfinite(typical) or not typical > 0:
         raise ValueError("These density settings give no positive spacing; raise the "
@@ -356,7 +361,8 @@ def radius_map(params: FillParams, reference: Reference, *, floor: float | None 
     hi = 4.0 * typical if ceiling is None else ceiling
     lo = min(lo, largest)
     hi = min(max(hi, lo), largest)
-    return np.clip(np.nan_to_num(field, nan=hi, posinf=hi, neginf=lo), lo, hi)
+    np.nan_to_num(field, copy=False, nan=hi, posinf=hi, neginf=lo)
+    return np.clip(field, lo, hi, out=field)
 
 
 def bend_field(orientation, polyline: np.ndarray, radius: float, shape: tuple[int, int]

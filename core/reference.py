@@ -27,7 +27,8 @@ DIRECT_PATCHES = 64
 
 INTEGRAL_WINDOW_FRACTION = 0.25
 """Patch means whose boxes (with a margin) cover at most this fraction of the image read
-an integral image of that window only; past it, the whole image's is built and kept."""
+an integral image of that window only; past it, the whole image's is built (and kept only
+by a :class:`PatchMeans` reader, for as long as its caller keeps it)."""
 
 INTEGRAL_WINDOW_MARGIN = 64
 """Least margin, in pixels, around the boxes when a window's integral image is built."""
@@ -120,7 +121,7 @@ def cached_bytes() -> int:
 
 
 def _array_bytes(value) -> int:
-    if isinstance(value, (np.ndarray, BoxMap)):
+    if isinstance(value, (np.ndarray, BoxMap, PatchMeans)):
         return value.nbytes
     if isinstance(value, (tuple, list)):
         return sum(_array_bytes(v) for v in value)
@@ -209,6 +210,76 @@ def _as_float(values: np.ndarray) -> np.ndarray:
     view = values.view()
     view.flags.writeable = False
     return view
+
+
+class PatchMeans:
+    """Mean Lab of square patches of a reference (:meth:`Reference.patch_mean_lab`), read
+    from an integral image of a window round the patches, which this reader keeps.
+
+    The window (with a margin for the patches' next moves) is kept until patches leave
+    it; when the patches and margin cover more than :data:`INTEGRAL_WINDOW_FRACTION` of
+    the image, the whole image's integral is built instead (:attr:`whole`).  Up to
+    :data:`DIRECT_PATCHES` points without a whole-image integral are read from crops.
+    Float64, so box means stay exact on large images.  The window and its integral are
+    replaced as one tuple, so threads sharing a reader never read a mismatched pair.
+    """
+
+    def __init__(self, reference: "Reference"):
+        self.reference = reference
+        # ((r0, c0, r1, c1), integral image of those rows and columns, whole image?)
+        self._held: tuple[tuple[int, int, int, int], np.ndarray, bool] | None = None
+
+    @property
+    def whole(self) -> bool:
+        """Whether the integral image held is the whole image's."""
+        held = self._held
+        return held is not None and held[2]
+
+    @property
+    def nbytes(self) -> int:
+        held = self._held
+        return 0 if held is None else held[1].nbytes
+
+    def release(self) -> None:
+        """Drop the integral image."""
+        self._held = None
+
+    def __call__(self, points: np.ndarray, size) -> np.ndarray:
+        """(M, 3) float Lab (:data:`LAB_UNIT` units): see :meth:`Reference.patch_mean_lab`."""
+        ref = self.reference
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        if len(points) <= DIRECT_PATCHES and not self.whole:
+            return ref._patch_mean_direct(points, size)
+        # points off the image move onto the border; pixels whose centres fall in
+        # [x - size/2, x + size/2) x [y - size/2, y + size/2) count
+        r0, r1, c0, c1 = ref._box_bounds(points, size)
+        ii, (top, left) = self._integral_over(int(r0.min()), int(c0.min()), int(r1.max()),
+                                              int(c1.max()))
+        area = ((r1 - r0) * (c1 - c0))[:, None]
+        r0, r1, c0, c1 = r0 - top, r1 - top, c0 - left, c1 - left
+        total = ii[r1, c1] - ii[r0, c1] - ii[r1, c0] + ii[r0, c0]
+        return total / area
+
+    def _integral_over(self, top: int, left: int, bottom: int, right: int):
+        """The integral image covering rows [top, bottom) and columns [left, right), and
+        its origin (row, col)."""
+        held = self._held
+        if held is not None:
+            (r0, c0, r1, c1), ii, _ = held
+            if r0 <= top and c0 <= left and bottom <= r1 and right <= c1:
+                return ii, (r0, c0)
+        h, w = self.reference.shape
+        margin_r = max(INTEGRAL_WINDOW_MARGIN, (bottom - top) // 4)
+        margin_c = max(INTEGRAL_WINDOW_MARGIN, (right - left) // 4)
+        r0, r1 = max(0, top - margin_r), min(h, bottom + margin_r)
+        c0, c1 = max(0, left - margin_c), min(w, right + margin_c)
+        whole = (r1 - r0) * (c1 - c0) > INTEGRAL_WINDOW_FRACTION * h * w
+        if whole:
+            r0, c0, r1, c1 = 0, 0, h, w
+        self._held = None                       # the old one is not held while this is made
+        ii = cv2.integral(self.reference.lab_crop(r0, r1, c0, c1).astype(np.float64))
+        self._held = ((r0, c0, r1, c1), ii, whole)
+        return ii, (r0, c0)
 
 
 class PixelWindow:
@@ -703,39 +774,10 @@ class Reference:
             out[i] = crop.reshape(-1, 3).mean(axis=0, dtype=np.float64)
         return out
 
-    @cached_property
-    def _lab_integral(self) -> np.ndarray:
-        # float64 integral image so box means stay exact on large images.
-        h, w = self.shape
-        return cv2.integral(self.lab_crop(0, h, 0, w).astype(np.float64))
-
-    def _integral_over(self, top: int, left: int, bottom: int, right: int):
-        """An integral image of Lab covering rows [top, bottom) and columns [left, right),
-        and its origin (row, col).
-
-        The whole image's is 24 bytes a pixel (0.8 GB at 8192 x 4096) and is built only
-        when the boxes span more than :data:`INTEGRAL_WINDOW_FRACTION` of the image; a
-        fill's boxes usually lie in its region, so a window around them is built instead,
-        with a margin for the strokes' next moves, and kept until boxes leave it.
-        """
-        if "_lab_integral" in self.__dict__:
-            return self._lab_integral, (0, 0)
-        h, w = self.shape
-        window = self.__dict__.get("_lab_integral_window")
-        if window is not None:
-            (r0, c0, r1, c1), ii = window
-            if r0 <= top and c0 <= left and bottom <= r1 and right <= c1:
-                return ii, (r0, c0)
-        margin_r = max(INTEGRAL_WINDOW_MARGIN, (bottom - top) // 4)
-        margin_c = max(INTEGRAL_WINDOW_MARGIN, (right - left) // 4)
-        r0, r1 = max(0, top - margin_r), min(h, bottom + margin_r)
-        c0, c1 = max(0, left - margin_c), min(w, right + margin_c)
-        if (r1 - r0) * (c1 - c0) > INTEGRAL_WINDOW_FRACTION * h * w:
-            self.__dict__.pop("_lab_integral_window", None)
-            return self._lab_integral, (0, 0)
-        ii = cv2.integral(self.lab_crop(r0, r1, c0, c1).astype(np.float64))
-        self.__dict__["_lab_integral_window"] = ((r0, c0, r1, c1), ii)
-        return ii, (r0, c0)
+    def patch_means(self) -> "PatchMeans":
+        """A reader of patch means (:meth:`patch_mean_lab`) that keeps its integral image
+        for as long as the caller keeps the reader: a fill reads every iteration."""
+        return PatchMeans(self)
 
     def patch_mean_lab(self, points: np.ndarray, size) -> np.ndarray:
         """Mean Lab feature of a ``size`` x ``size`` patch centred at each point.
@@ -751,15 +793,13 @@ class Reference:
         -------
         (M, 3) float array, Lab in :data:`LAB_UNIT` units.
         """
-        points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-        if len(points) <= DIRECT_PATCHES and "_lab_integral" not in self.__dict__:
-            return self._patch_mean_direct(points, size)
-        # points off the image move onto the border; pixels whose centres fall in
-        # [x - size/2, x + size/2) x [y - size/2, y + size/2) count
-        r0, r1, c0, c1 = self._box_bounds(points, size)
-        ii, (top, left) = self._integral_over(int(r0.min()), int(c0.min()), int(r1.max()),
-                                              int(c1.max()))
-        area = ((r1 - r0) * (c1 - c0))[:, None]
-        r0, r1, c0, c1 = r0 - top, r1 - top, c0 - left, c1 - left
-        total = ii[r1, c1] - ii[r0, c1] - ii[r1, c0] + ii[r0, c0]
-        return total / area
+        # the reference keeps a window's integral image between calls, never the whole
+        # image's (24 bytes a pixel: 400 MB at the add-on's largest reference, held for
+        # good after one fill of a wide region); a fill keeps its own (patch_means)
+        reader = self.__dict__.get("_patch_means")
+        if reader is None:
+            reader = self.__dict__.setdefault("_patch_means", PatchMeans(self))
+        out = reader(points, size)
+        if reader.whole:
+            reader.release()
+        return out

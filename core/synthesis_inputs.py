@@ -93,7 +93,9 @@ def _check_field(value, shape, name: str, *, positive: bool, region: np.ndarray 
     if raw.dtype == bool or raw.dtype.kind not in "iuf":
         raise ValueError(f"{name} must be a real number or a float map, got "
                          f"{type(value).__name__} of {raw.dtype}.")
-    arr = raw.astype(np.float64)
+    # no copy of a float64 map (134 MB at the add-on's largest reference): synthesis
+    # only reads it
+    arr = raw.astype(np.float64, copy=False)
     if arr.ndim == 0:
         v = float(arr)
         if not np.isfinite(v):
@@ -108,17 +110,17 @@ def _check_field(value, shape, name: str, *, positive: bool, region: np.ndarray 
     if arr.shape != tuple(shape):
         raise ValueError(f"{name} map must have the reference image's shape {tuple(shape)}, "
                          f"got {arr.shape}.")
-    where = region if region is not None else np.ones(shape, bool)
-    if not np.all(np.isfinite(arr[where])):
+    inside = arr[region] if region is not None else arr.ravel()
+    if not np.all(np.isfinite(inside)):
         raise ValueError(f"{name} map contains NaN or infinite values inside the region.")
-    if positive and not np.all(arr[where] > 0):
+    if positive and not np.all(inside > 0):
         raise ValueError(f"{name} map must be positive everywhere in the region "
-                         f"(smallest value {arr[where].min():g}).")
-    if positive and where.any() and not (MIN_SPACING <= arr[where].min()
-                                         and arr[where].max() <= max_spacing(shape)):
+                         f"(smallest value {inside.min():g}).")
+    if positive and len(inside) and not (MIN_SPACING <= inside.min()
+                                         and inside.max() <= max_spacing(shape)):
         raise ValueError(f"{name} map must lie between {MIN_SPACING:g} and "
                          f"{max_spacing(shape):g} px in the region (core.limits), got "
-                         f"{arr[where].min():g} to {arr[where].max():g}.")
+                         f"{inside.min():g} to {inside.max():g}.")
     return arr
 
 

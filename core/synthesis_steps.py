@@ -329,7 +329,8 @@ def initialise(job: Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
         def feature_at(points, _size):
             return box.at(points)
     else:
-        feature_at = reference.patch_mean_lab
+        # a reader the fill keeps: its integral image lives as long as the fill
+        feature_at = reference.patch_means()
     feat_dist = _feature_distance(feature_at(pos, pos_r), model.features)
     if job.mu > 0:
         near_best = feat_dist <= feat_dist.min(axis=1, keepdims=True) + INITIAL_COPY_TOLERANCE

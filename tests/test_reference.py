@@ -107,23 +107,35 @@ def test_patch_means_in_a_small_area_read_a_window_of_the_integral_image():
     ref = Reference.from_array(cv2.resize(photo, (720, 480)))
     whole = Reference.from_array(cv2.resize(photo, (720, 480)), labels=np.zeros((480, 720),
                                                                                  int))
-    whole.__dict__["_lab_integral"] = cv2.integral(whole.lab.astype(np.float64))
+    full = whole.patch_means()
+    full._held = ((0, 0, 480, 720), cv2.integral(whole.lab.astype(np.float64)), True)
     rng = np.random.default_rng(5)
     near = rng.uniform((300, 200), (380, 260), (200, 2))
     sizes = rng.uniform(1, 12, 200)
-    np.testing.assert_allclose(ref.patch_mean_lab(near, sizes),
-                               whole.patch_mean_lab(near, sizes), rtol=0, atol=1e-9)
-    assert "_lab_integral" not in ref.__dict__
-    (r0, c0, r1, c1), window = ref.__dict__["_lab_integral_window"]
+    np.testing.assert_allclose(ref.patch_mean_lab(near, sizes), full(near, sizes), rtol=0,
+                               atol=1e-9)
+    reader = ref.__dict__["_patch_means"]
+    (r0, c0, r1, c1), window, kept_whole = reader._held
+    assert not kept_whole
     assert window.shape == (r1 - r0 + 1, c1 - c0 + 1, 3) and window.size < 0.15 * 480 * 720 * 3
     # a little further along, inside the margin: the same window is read
     ref.patch_mean_lab(near + 20, sizes)
-    assert ref.__dict__["_lab_integral_window"][1] is window
-    # points over the whole image: the whole image's integral, kept
+    assert reader._held[1] is window
+    counted = ref.nbytes                         # the reference's bytes count the window
+    reader.release()
+    assert counted - ref.nbytes == window.nbytes
+    # points over the whole image: the whole image's integral, not kept by the reference
     spread = rng.uniform((0, 0), (720, 480), (300, 2))
-    np.testing.assert_allclose(ref.patch_mean_lab(spread, 7.0),
-                               whole.patch_mean_lab(spread, 7.0), rtol=0, atol=1e-9)
-    assert "_lab_integral" in ref.__dict__ and "_lab_integral_window" not in ref.__dict__
+    np.testing.assert_allclose(ref.patch_mean_lab(spread, 7.0), full(spread, 7.0), rtol=0,
+                               atol=1e-9)
+    assert reader._held is None
+    # but by a reader its caller keeps, across calls
+    own = ref.patch_means()
+    np.testing.assert_allclose(own(spread, 7.0), full(spread, 7.0), rtol=0, atol=1e-9)
+    held = own._held[1]
+    assert own.whole and held.shape == (481, 721, 3)
+    own(spread[::-1], 5.0)
+    assert own._held[1] is held
     # and each is the plain mean of its box's pixels
     lab = ref.lab.astype(np.float64)
     x, y = near[0]
