@@ -10,6 +10,7 @@ import atexit
 import hashlib
 import os
 import threading
+import weakref
 from collections import OrderedDict
 from functools import cached_property
 from pathlib import Path
@@ -392,36 +393,75 @@ class BoxMap:
 
     A box mean is smooth at the scale of its box, so a grid half a box apart
     (:data:`BOX_GRID_FRACTION`) holds what the full-resolution map held, in float16 (Lab
-    units to within 0.005) at 6 / stride^2 bytes a pixel instead of 12.
+    units to within 0.005) at 6 / stride^2 bytes a pixel instead of 12.  The grid is made
+    in strips of rows as reads reach them: a fill of a small region of a big reference
+    blurs only the rows round the region (a quarter of a second per spacing at 4096 x
+    4096 for the whole image); each strip is what one blur of the whole image gives there.
 
     Attributes
     ----------
     grid : (h, w, 3) float16 array
         The box mean at pixels (``offset + i * stride``, ``offset + j * stride``), in
-        :data:`LAB_UNIT` units.
+        :data:`LAB_UNIT` units (every strip made first).
     size, stride, offset : int, pixels
     """
 
-    def __init__(self, grid: np.ndarray, size: int, stride: int, offset: int):
-        self.grid, self.size, self.stride, self.offset = grid, size, stride, offset
+    def __init__(self, grid: np.ndarray, size: int, stride: int, offset: int,
+                 make_strip=None, per_strip: int = 0):
+        self._grid, self.size, self.stride, self.offset = grid, size, stride, offset
+        # make_strip(g0, g1) fills grid rows [g0, g1); None when the grid is complete
+        self._make_strip = make_strip
+        self._per_strip = max(1, per_strip)
+        self._made = np.zeros(-(-grid.shape[0] // self._per_strip), bool)
+        if make_strip is None:
+            self._made[:] = True
+        self._lock = threading.Lock()
 
     @property
     def nbytes(self) -> int:
-        return self.grid.nbytes
+        return self._grid.nbytes
+
+    @property
+    def grid(self) -> np.ndarray:
+        self.make_rows(0, self._grid.shape[0])
+        return self._grid
+
+    def make_rows(self, first: int, stop: int) -> None:
+        """Make the strips holding grid rows [first, stop)."""
+        if self._made.all():
+            return
+        k0 = max(first, 0) // self._per_strip
+        k1 = -(-min(stop, self._grid.shape[0]) // self._per_strip)
+        with self._lock:
+            for k in np.flatnonzero(~self._made[k0:k1]) + k0:
+                g0 = int(k) * self._per_strip
+                self._make_strip(g0, min(g0 + self._per_strip, self._grid.shape[0]))
+                self._made[k] = True
+
+    def make_pixel_rows(self, top: float, bottom: float) -> "BoxMap":
+        """Make the strips that reads of points with y in [top, bottom] (pixels) reach;
+        returns the map."""
+        gh = self._grid.shape[0]
+        g0 = int(np.clip(np.floor((top - 0.5 - self.offset) / self.stride), 0, gh - 1))
+        g1 = int(np.clip(np.floor((bottom - 0.5 - self.offset) / self.stride), 0, gh - 1))
+        self.make_rows(g0, g1 + 2)
+        return self
 
     def at(self, points: np.ndarray) -> np.ndarray:
         """(M, 3) float64 box means at ``points`` (M, 2) pixels (x, y); points off the
         image read the border."""
         points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-        gh, gw = self.grid.shape[:2]
+        gh, gw = self._grid.shape[:2]
         # pixel (r, c) holds the box centred at (c + 0.5, r + 0.5)
         gx = np.clip((points[:, 0] - 0.5 - self.offset) / self.stride, 0.0, gw - 1)
         gy = np.clip((points[:, 1] - 0.5 - self.offset) / self.stride, 0.0, gh - 1)
         c0 = np.minimum(gx.astype(np.intp), max(gw - 2, 0))
         r0 = np.minimum(gy.astype(np.intp), max(gh - 2, 0))
         c1, r1 = np.minimum(c0 + 1, gw - 1), np.minimum(r0 + 1, gh - 1)
+        if len(points):
+            self.make_rows(int(r0.min()), int(r1.max()) + 1)
         fx, fy = (gx - c0)[:, None], (gy - r0)[:, None]
-        flat = self.grid.reshape(-1, 3)
+        flat = self._grid.reshape(-1, 3)
         top_l, top_r, bot_l, bot_r = (np.take(flat, r * gw + c, axis=0).astype(np.float64)
                                       for r, c in ((r0, c0), (r0, c1), (r1, c0), (r1, c1)))
         top = top_l + fx * (top_r - top_l)
@@ -697,7 +737,7 @@ class Reference:
         lab = analysis.lab_of(self.pixels[::step, ::step])
         return np.divide(lab, np.float32(LAB_UNIT), out=lab)
 
-    def box_mean_lab(self, size: int) -> BoxMap:
+    def box_mean_lab(self, size: int, rows: tuple[float, float] | None = None) -> BoxMap:
         """:class:`BoxMap` of the mean Lab over a ``size`` x ``size`` box at each pixel.
 
         ``size`` is the box's side in pixels (>= 1; the synthesis uses the spacing R).
@@ -705,15 +745,22 @@ class Reference:
         Cached per size, least recently used first out past :data:`BOX_CACHE_BYTES`;
         reading it at a pixel of its grid gives what :meth:`patch_mean_lab` gives for a
         point at that pixel's centre, except that boxes are clipped (not shifted) at the
-        border; between grid pixels it is interpolated bilinearly.
+        border; between grid pixels it is interpolated bilinearly.  ``rows`` (top, bottom),
+        pixels: only the strips that points in those rows read are made now, the others
+        when a read reaches them; default: all.
         """
         size = max(int(size), 1)
         cache = self.__dict__.setdefault("_box_cache", OrderedDict())
         with _BOX_LOCK:
-            hit = cache.get(size)
-            if hit is not None:
+            box = cache.get(size)
+            if box is not None:
                 cache.move_to_end(size)
-                return hit
+        if box is None:
+            box = self._new_box_map(size, cache)
+        return box.make_pixel_rows(*rows) if rows is not None \
+            else box.make_pixel_rows(0.0, float(self.shape[0]))
+
+    def _new_box_map(self, size: int, cache) -> BoxMap:
         h, w = self.shape
         stride = max(1, size // BOX_GRID_FRACTION)
         offset = (stride - 1) // 2
@@ -722,22 +769,30 @@ class Reference:
         with _BOX_LOCK:
             # make room first: the maps evicted for this one are not held while it is made
             _evict(cache, BOX_CACHE_BYTES - len(rows) * len(cols) * 6)
+        # untouched rows cost no memory until their strip is made
         grid = np.empty((len(rows), len(cols), 3), np.float16)
         # a strip of grid rows at a time, each blurred with the rows its boxes reach: the
         # same means as one blur of the whole image, without its full-size Lab and map
         halo = size // 2 + 1
         # quarter strips: this runs on the second core while a fill holds its own arrays
         per_strip = max(1, analysis.STRIP_PIXELS // (4 * max(w, 1) * stride))
-        for g0 in range(0, len(rows), per_strip):
-            g1 = min(len(rows), g0 + per_strip)
+        ref = weakref.ref(self)             # the map sits in this reference's cache
+
+        def make_strip(g0: int, g1: int) -> None:
+            me = ref()
+            if me is None:
+                raise RuntimeError("The reference of this box map is gone; read a map the "
+                                   "reference gives now (Reference.box_mean_lab).")
             y0, y1 = int(rows[g0]), int(rows[g1 - 1]) + 1
             a, b = max(0, y0 - halo), min(h, y1 + halo)
-            blurred = cv2.blur(self.lab_crop(a, b, 0, w), (size, size),
+            blurred = cv2.blur(me.lab_crop(a, b, 0, w), (size, size),
                                borderType=cv2.BORDER_REFLECT)
             grid[g0:g1] = blurred[rows[g0:g1] - a][:, cols]
-        box = BoxMap(grid, size, stride, offset)
+
+        box = BoxMap(grid, size, stride, offset, make_strip, per_strip)
         with _BOX_LOCK:
-            cache[size] = box
+            box = cache.setdefault(size, box)
+            cache.move_to_end(size)
             _evict(cache, BOX_CACHE_BYTES, keep=1)
         return box
 

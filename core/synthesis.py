@@ -279,8 +279,10 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     # while this thread places the strokes
     raster = second_core().submit(correction_raster, job.region, job.rfield) \
         if use_correction else None
-    # and so does the box-filtered Lab map a large fill at one spacing reads
-    box_map = second_core().submit(reference.box_mean_lab, int(round(float(job.rfield)))) \
+    # and so does the box-filtered Lab map a large fill at one spacing reads, in the rows
+    # the strokes can reach (they stay in the free area)
+    box_map = second_core().submit(reference.box_mean_lab, int(round(float(job.rfield))),
+                                   _row_span(free)) \
         if np.ndim(job.rfield) == 0 and estimated_strokes(free, job.rfield) > BOX_FEATURES \
         else None
     pos, source, feature_at = initialise(job, model, fixed, free, reference, box_map)
@@ -315,3 +317,9 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     timings["rebuild"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
     return SynthesisResult(strokes, source, pos, rotation, energy, timings, free)
+
+
+def _row_span(mask: np.ndarray) -> tuple[float, float]:
+    """(top, bottom) pixels: the rows a non-empty mask's pixels lie in."""
+    rows = np.flatnonzero(mask.any(axis=1))
+    return float(rows[0]), float(rows[-1] + 1)

@@ -71,8 +71,9 @@ def test_a_new_box_map_is_made_after_the_old_ones_are_evicted(monkeypatch):
     monkeypatch.setattr(reference_module.analysis, "STRIP_PIXELS", 1 << 24)   # one strip
     for size in (1, 2, 3):                  # kept at every pixel: the same bytes each
         ref.box_mean_lab(size)
-    # room for two maps: while the third is made only one older map is held
-    assert held == [[], [1], [2]]
+    # room for two maps: while the third is made (it is cached before its strips are
+    # blurred) only one older map is held
+    assert held == [[1], [1, 2], [2, 3]]
     assert list(ref.__dict__["_box_cache"]) == [2, 3]
 
 
@@ -233,3 +234,31 @@ def test_a_box_map_made_in_strips_is_the_whole_images_blur_on_its_grid(monkeypat
     between = centres[:-1] + [box.stride / 2, 0]
     exact = ref.patch_mean_lab(between, 11.0)
     assert np.median(np.abs(box.at(between) - exact)) < 0.05
+
+
+def test_a_box_map_makes_only_the_strips_its_reads_reach(monkeypatch):
+    import cv2
+    img = cv2.imread(str(reference_module.Path(__file__).parent / "data" / "chelsea.png"))
+    pixels = np.ascontiguousarray(img[:, :, ::-1])
+    pixels[0, 0] = (3, 1, 4)                          # a content the caches have not seen
+    ref = Reference.from_array(pixels)
+    monkeypatch.setattr(reference_module.analysis, "STRIP_PIXELS", 4 * ref.shape[1] * 5 * 9)
+    blurred_rows = []
+    real_blur = reference_module.cv2.blur
+
+    def recording_blur(src, ksize, **kwargs):
+        blurred_rows.append(len(src))
+        return real_blur(src, ksize, **kwargs)
+
+    monkeypatch.setattr(reference_module.cv2, "blur", recording_blur)
+    box = ref.box_mean_lab(11, rows=(20.0, 40.0))    # strips of 9 grid rows, 45 px
+    made = len(blurred_rows)
+    assert 1 <= made <= 2 and sum(blurred_rows) < ref.shape[0] / 2
+    # a read further down makes the strip it reaches, and only that one
+    low = np.array([[100.0, 200.0], [180.0, 205.0]])
+    values = box.at(low)
+    assert len(blurred_rows) == made + 1
+    monkeypatch.setattr(reference_module.cv2, "blur", real_blur)
+    whole = Reference.from_array(pixels, labels=np.zeros(ref.shape, int)).box_mean_lab(11)
+    np.testing.assert_array_equal(values, whole.at(low))
+    np.testing.assert_array_equal(box.grid, whole.grid)    # every strip made: the same map
