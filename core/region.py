@@ -116,6 +116,13 @@ SPLIT_MIN_SHARE = 0.08
 """...and when the smaller cluster holds at least this share of the colour region."""
 
 SPLIT_REFINE = 8
+
+SPLIT_RESTARTS = (-0.3, 0.3)
+"""After k-means's clusters are refined, the refinement starts again from the cut moved
+this far along their discriminant (in gaps between the two clusters' means), and the split
+furthest apart is kept.  Hard EM stops at the first stable cut: round a blob of gravel,
+k-means put the moon's rocky rims beside it with the gravel, a cut 6.4 deviations apart;
+moved towards the gravel, the refinement found the cut between the materials, 7.5 apart."""
 """Rounds of reassigning the two texture clusters by their discriminant after k-means."""
 
 SEEDED_SEPARATION = 4.2
@@ -406,8 +413,9 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     Notes
     -----
     The texture channels inside the region are clustered in two (k-means, then up to
-    :data:`SPLIT_REFINE` rounds of reassignment by the clusters' linear discriminant);
-    the discriminant projects every pixel onto one axis.  The same is tried from the
+    :data:`SPLIT_REFINE` rounds of reassignment by the clusters' linear discriminant,
+    started again from the cut moved either way, :data:`SPLIT_RESTARTS`); the
+    discriminant projects every pixel onto one axis.  The same is tried from the
     newest strokes' own pixels against the rest (:data:`SEEDED_SEPARATION`), and of the
     two the split further apart is kept.  When the clusters lie at
     least :data:`SPLIT_SEPARATION` pooled standard deviations apart, the smaller holds
@@ -438,20 +446,34 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     cv2.setRNGSeed(0)
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
     _, labels, _ = cv2.kmeans(samples, 2, None, criteria, 2, cv2.KMEANS_PP_CENTERS)
-    centred = _centred(samples)          # both starts refine the same samples
-    found = [_split_score(feats, region, colour, labels.ravel(), centred, SPLIT_SEPARATION)]
-    # the newest strokes start the second split and decide the side: an exemplar can reach
+    centred = _centred(samples)          # every start refines the same samples
+    tried = [(_refined_from(centred, labels.ravel()), SPLIT_SEPARATION)]
+    if tried[0][0] is not None:
+        # hard EM stops at the first stable cut, and k-means's cut can put a part of one
+        # material that wanders (the moon's rocky rims) with the other: the cut moved
+        # either way along the refined discriminant starts it again
+        lab, axis, mid = tried[0][0][:3]
+        proj = centred[0] @ axis + float(centred[2] @ axis)
+        gap = float(proj[lab == 1].mean() - proj[lab == 0].mean())
+        tried += [(_refined_from(centred, (proj > mid + shift * gap).astype(np.int32)),
+                   SPLIT_SEPARATION) for shift in SPLIT_RESTARTS]
+    # the newest strokes start another split and decide the side: an exemplar can reach
     # back over the previous material
     deciding = seeds if recent is None or not (recent > 0).any() else recent
     seeded = feats[(deciding > 0) & region]
     if len(seeded) >= 16:
-        found.append(_split_score(feats, region, colour, _seeded_labels(samples, seeded),
-                                  centred, SEEDED_SEPARATION))
-    found = [f for f in found if f is not None
-             and _interface_ratio(f[0] > 0, region) <= SPLIT_MAX_INTERFACE]
-    if not found:
+        tried.append((_refined_from(centred, _seeded_labels(samples, seeded)),
+                      SEEDED_SEPARATION))
+    score = None
+    # the split furthest apart that makes a few compact parts
+    for refined, needed in sorted((t for t in tried if t[0] is not None),
+                                  key=lambda t: -t[0][3]):
+        cut = _split_score(feats, region, colour, refined, needed)
+        if cut is not None and _interface_ratio(cut > 0, region) <= SPLIT_MAX_INTERFACE:
+            score = cut
+            break
+    if score is None:
         return region            # no split, or a patchwork: one material that wanders
-    score = max(found, key=lambda f: f[1])[0]
     moved = None if stroke_ids is None else _moved_to(score, stroke_ids, jumped)
     if moved is not None:
         above = 1.0 if moved else 0.0
@@ -465,32 +487,38 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     return keep | (region & (seeds > 0))
 
 
-def _split_score(feats: np.ndarray, region: np.ndarray, colour: np.ndarray,
-                 labels: np.ndarray, centred: tuple[np.ndarray, np.ndarray, np.ndarray],
-                 separation_needed: float) -> tuple[np.ndarray, float] | None:
-    """((h, w) signed distance of every pixel to the cut between two materials, the
-    clusters' separation in deviations), or None when the clusters started from
-    ``labels`` (N,) are not two materials.
-
-    ``centred`` is :func:`_centred` of the texture statistics of N region pixels and
-    ``colour`` (N, 3) their Lab at the strokes' scale; the clusters must hold :data:`SPLIT_MIN_SHARE`, lie
-    within :data:`SPLIT_MAX_COLOUR` of each other in colour, ``separation_needed``
-    deviations apart and one feature unit apart (whether the cut makes a few compact
-    parts is for the caller to check).
-    """
+def _refined_from(centred: tuple[np.ndarray, np.ndarray, np.ndarray], labels: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, float, float, np.ndarray] | None:
+    """:func:`_refined` of two clusters started from ``labels`` (N,), or None when the
+    start or the result is one cluster (its smaller side under :data:`SPLIT_MIN_SHARE`:
+    a flat colour seen from seeds)."""
     if min(labels.mean(), 1 - labels.mean()) < SPLIT_MIN_SHARE:
-        return None              # the start is one cluster (a flat colour seen from seeds)
-    labels, axis, mid, separation, diff = _refined(centred, labels)
-    share = min(labels.mean(), 1 - labels.mean())
-    if share < SPLIT_MIN_SHARE:
         return None
+    refined = _refined(centred, labels)
+    if min(refined[0].mean(), 1 - refined[0].mean()) < SPLIT_MIN_SHARE:
+        return None
+    return refined
+
+
+def _split_score(feats: np.ndarray, region: np.ndarray, colour: np.ndarray,
+                 refined: tuple[np.ndarray, np.ndarray, float, float, np.ndarray],
+                 separation_needed: float) -> np.ndarray | None:
+    """(h, w) signed distance of every pixel to the cut between two materials, or None
+    when the clusters ``refined`` (:func:`_refined_from`) are not two materials.
+
+    ``colour`` (N, 3) is the Lab at the strokes' scale of the N samples the clusters were
+    refined on; the clusters must lie within :data:`SPLIT_MAX_COLOUR` of each other in
+    colour, ``separation_needed`` deviations apart and one feature unit apart (whether the
+    cut makes a few compact parts is for the caller to check).
+    """
+    labels, axis, mid, separation, diff = refined
     colour_gap = (colour[labels == 0].mean(axis=0) - colour[labels == 1].mean(axis=0))
     if np.linalg.norm(colour_gap * np.sqrt(DISTANCE_WEIGHTS)) > SPLIT_MAX_COLOUR:
         return None
     if separation < separation_needed or np.abs(diff).max() < SPLIT_MIN_UNITS:
         return None
     score = feats.reshape(-1, feats.shape[-1]) @ axis.astype(np.float32)
-    return score.reshape(region.shape) - mid, separation
+    return score.reshape(region.shape) - mid
 
 
 def _seeded_labels(samples: np.ndarray, seeded: np.ndarray) -> np.ndarray:

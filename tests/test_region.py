@@ -286,6 +286,7 @@ def test_grass_in_gravel_of_one_colour_separates_after_the_clusters_are_refined(
     # k-means alone cuts within the materials: too few deviations apart, no split
     import core.region as region_module
     monkeypatch.setattr(region_module, "SPLIT_REFINE", 0)
+    monkeypatch.setattr(region_module, "SPLIT_RESTARTS", ())
     unrefined = colour_region(ref, ex)
     assert (unrefined & grass.mask).sum() / (unrefined | grass.mask).sum() < 0.5
 
@@ -324,8 +325,27 @@ def test_gravel_in_the_moon_is_cut_where_the_split_the_strokes_start_puts_it(mon
     # k-means's own split puts the moon's rocky rims with the gravel
     import core.region as region_module
     monkeypatch.setattr(region_module, "SEEDED_SEPARATION", np.inf)
+    monkeypatch.setattr(region_module, "SPLIT_RESTARTS", ())
     unseeded = colour_region(ref, ex)
     assert (unseeded & gravel.mask).sum() / unseeded.sum() < 0.88
+
+
+def test_the_moon_round_a_gravel_blob_keeps_its_rocky_rims(monkeypatch):
+    from fixtures.texture_scenes import collage_cases
+    case = next(c for c in collage_cases() if c.name == "blob gravel in moon")
+    ref = Reference.from_array((case.image * 255).astype(np.uint8))
+    gravel, moon = case.shapes
+    # hatched on the moon's plains, far from the blob; the craters that touch the blob
+    # are rough as the gravel is, but they are the moon's
+    for count in (2, 10):
+        region = colour_region(ref, middle_out_hatch(moon, ref, count))
+        assert (region & moon.mask).sum() / (region | moon.mask).sum() > 0.96, count
+        assert (region & moon.mask).sum() / region.sum() > 0.98, count
+    # k-means's cut, refined from where it starts, leaves the rims with the gravel
+    import core.region as region_module
+    monkeypatch.setattr(region_module, "SPLIT_RESTARTS", ())
+    first = colour_region(ref, middle_out_hatch(moon, ref, 10))
+    assert (first & moon.mask).sum() / (first | moon.mask).sum() < 0.94
 
 
 @pytest.mark.parametrize("name", ["brick", "grass", "gravel", "moon"])
