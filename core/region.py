@@ -118,9 +118,9 @@ SPLIT_MIN_SHARE = 0.08
 SPLIT_REFINE = 8
 
 SPLIT_RESTARTS = (-0.3, 0.3)
-"""After k-means's clusters are refined, the refinement starts again from the cut moved
-this far along their discriminant (in gaps between the two clusters' means), and the split
-furthest apart is kept.  Hard EM stops at the first stable cut: round a blob of gravel,
+"""When k-means's refined clusters lie :data:`SPLIT_SEPARATION` apart, the refinement
+starts again from the cut moved this far along their discriminant (in gaps between the two
+clusters' means), and the split furthest apart is kept.  Hard EM stops at the first stable cut: round a blob of gravel,
 k-means put the moon's rocky rims beside it with the gravel, a cut 6.4 deviations apart;
 moved towards the gravel, the refinement found the cut between the materials, 7.5 apart."""
 """Rounds of reassigning the two texture clusters by their discriminant after k-means."""
@@ -448,10 +448,12 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     _, labels, _ = cv2.kmeans(samples, 2, None, criteria, 2, cv2.KMEANS_PP_CENTERS)
     centred = _centred(samples)          # every start refines the same samples
     tried = [(_refined_from(centred, labels.ravel()), SPLIT_SEPARATION)]
-    if tried[0][0] is not None:
+    if tried[0][0] is not None and tried[0][0][3] >= SPLIT_SEPARATION:
         # hard EM stops at the first stable cut, and k-means's cut can put a part of one
         # material that wanders (the moon's rocky rims) with the other: the cut moved
-        # either way along the refined discriminant starts it again
+        # either way along the refined discriminant starts it again.  Only a cut that
+        # already parts two materials is moved: the restarts place it, they do not look
+        # for a split within one material
         lab, axis, mid = tried[0][0][:3]
         proj = centred[0] @ axis + float(centred[2] @ axis)
         gap = float(proj[lab == 1].mean() - proj[lab == 0].mean())
