@@ -414,10 +414,11 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     -----
     The texture channels inside the region are clustered in two (k-means, then up to
     :data:`SPLIT_REFINE` rounds of reassignment by the clusters' linear discriminant,
-    started again from the cut moved either way, :data:`SPLIT_RESTARTS`); the
-    discriminant projects every pixel onto one axis.  The same is tried from the
-    newest strokes' own pixels against the rest (:data:`SEEDED_SEPARATION`), and of the
-    two the split further apart is kept.  When the clusters lie at
+    started again from a cut between materials moved either way,
+    :data:`SPLIT_RESTARTS`); the discriminant projects every pixel onto one axis.  The
+    same is tried from the newest strokes' own pixels against the rest
+    (:data:`SEEDED_SEPARATION`), and of all these the split furthest apart that makes a
+    few compact parts is kept.  When the clusters lie at
     least :data:`SPLIT_SEPARATION` pooled standard deviations apart, the smaller holds
     :data:`SPLIT_MIN_SHARE` of the region, their mean colours lie within
     :data:`SPLIT_MAX_COLOUR`, and :data:`SEED_AGREEMENT` of the newest
