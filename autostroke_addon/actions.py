@@ -167,9 +167,11 @@ def watch_step(obj, frame: int, *, wait: bool = False) -> str:
         _evaluate()
     status = ctl.tick(obj, frame, reference_of(obj), wait=wait,
                       auto_colour=obj.autostroke.auto_colour)
+    # the panel's values first: writing them updates the object, which Blender reports
+    # as the drawing's geometry too, and the next action would then read the whole layer
+    show_values(obj, frame)
     if writes:
         _evaluate(own_write=ctl)
-    show_values(obj, frame)
     return status
 
 

@@ -4,14 +4,15 @@ Nothing else in the add-on reads or writes a drawing's strokes (``drawing.attrib
 ``add_strokes``, ``remove_strokes``); the live state (``live.py``), the carry (``carry.py``)
 and the views (``views.py``) create layers and keyframes, and come here for their strokes.
 Reads take every attribute with ``foreach_get``; writes append strokes with
-``add_strokes`` and fill every attribute with ``foreach_set``.  Traps handled here: new
-points get radius and opacity 0 unless written, ``remove_strokes(indices=[])`` removes
-everything, a missing ``.selection`` attribute means every stroke is selected, attribute
-references die when the drawing grows, and drawings go stale after undo (so no reference
-to a drawing is kept between calls).
+``add_strokes`` and fill every attribute with ``foreach_set`` (from a buffer, or straight
+from another drawing's attributes).  Traps handled here: new points get radius and opacity
+0 unless written, ``remove_strokes(indices=[])`` removes everything, a missing
+``.selection`` attribute means every stroke is selected, attribute references die when
+the drawing grows, and drawings go stale after undo (so no reference to a drawing is kept
+between calls).
 
-It is a little over the house's ~450 lines on purpose: keeping every Grease Pencil read
-and write (and every trap above) in one module is the point of it.
+It is over the house's ~450 lines on purpose: keeping every Grease Pencil read and write
+(and every trap above) in one module is the point of it.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ __all__ = [
     "StrokeBuffer",
     "read_drawing",
     "append_strokes",
+    "append_drawing",
     "remove_strokes",
     "move_strokes",
     "clear_drawing",
@@ -223,46 +225,133 @@ def append_strokes(drawing, buffer: StrokeBuffer) -> np.ndarray:
     when ``add_strokes`` already gave the new strokes the buffer's values (zeros, a poly
     curve type), and is grown after ``add_strokes`` (one read, one write).
     """
+    if buffer.count == 0:
+        return np.zeros(0, np.int64)
+    sources = {}
+    for domain, values in (("POINT", buffer.point), ("CURVE", buffer.curve)):
+        for name, (data_type, value) in values.items():
+            sources[name] = (domain, data_type, _array_fill(value))
+    return _append(drawing, buffer.sizes, sources)[0]
+
+
+def append_drawing(drawing, source, *, curve_values=None, leave_out=()) -> tuple:
+    """Add every stroke of the drawing ``source`` at the end of ``drawing``.
+
+    The result is that of ``append_strokes(drawing, read_drawing(source))`` with the
+    CURVE attributes in ``curve_values`` (name -> (data_type, value for every stroke))
+    set and the attributes named in ``leave_out`` not copied; but each attribute of
+    ``source`` is read straight into the end of the array written to ``drawing``, with no
+    buffer of the source's strokes in between (on a layer of 100,000 strokes, each fresh
+    array costs about as much as Blender's own copy).
+
+    Returns
+    -------
+    indices : (S,) int64 array, the new strokes' indices in ``drawing``
+    positions : (P, 3) float32 array, every point of ``drawing`` after the append
+        (layer-local, as :func:`read_positions` would read them)
+    """
+    count = stroke_count(source)
+    if count == 0:
+        return np.zeros(0, np.int64), read_positions(drawing)
+    curve_values = dict(curve_values or {})
+    sources = {}
+    for attr in source.attributes:
+        name = attr.name
+        if name == ".selection" or name in leave_out or name in curve_values \
+                or attr.data_type not in _TYPES or attr.domain not in ("POINT", "CURVE"):
+            continue
+        sources[name] = (attr.domain, attr.data_type, _attribute_fill(source, name))
+    if "position" not in sources:
+        sources["position"] = ("POINT", "FLOAT_VECTOR", _array_fill(0.0))
+    for name, (data_type, value) in curve_values.items():
+        sources[name] = ("CURVE", data_type, _array_fill(value))
+    return _append(drawing, np.diff(_offsets(source)), sources, keep_positions=True)
+
+
+def _array_fill(value):
+    """A fill (see :func:`_append`) writing ``value``, an array or one value for all."""
+    def fill(out, comps):
+        out.reshape(-1, comps)[:] = np.reshape(value, (-1, comps))
+    return fill
+
+
+def _attribute_fill(drawing, name: str):
+    """A fill (see :func:`_append`) reading the attribute ``name`` of ``drawing``."""
+    def fill(out, comps):
+        attr = drawing.attributes[name]
+        attr.data.foreach_get(_TYPES[attr.data_type][0], out)
+    return fill
+
+
+def _append(drawing, sizes: np.ndarray, sources: dict, *, keep_positions: bool = False):
+    """Add strokes of ``sizes`` points at the end of ``drawing`` and write their attributes.
+
+    ``sources`` maps name -> (domain, data_type, fill); ``fill(out, comps)`` writes the new
+    strokes' values into ``out``, a flat C-contiguous array of the attribute's dtype
+    (count x comps items).  It may run more than once.  With ``keep_positions`` the
+    positions of every point after the append are returned too.  Returns (new stroke
+    indices, (P, 3) float32 positions or None).
+    """
     n_old_pts = len(drawing.attributes["position"].data) if "position" in drawing.attributes \
         else 0
     n_old_curves = len(drawing.curve_offsets) - 1
-    if buffer.count == 0:
-        return np.zeros(0, np.int64)
-    n_pts, n_curves = n_old_pts + int(buffer.offsets[-1]), n_old_curves + buffer.count
-    sizes = {"POINT": (n_old_pts, n_pts), "CURVE": (n_old_curves, n_curves)}
+    n_pts, n_curves = n_old_pts + int(np.sum(sizes)), n_old_curves + len(sizes)
+    counts = {"POINT": (n_old_pts, n_pts), "CURVE": (n_old_curves, n_curves)}
     present = {}
     for attr in drawing.attributes:
         if attr.name != ".selection" and attr.data_type in _TYPES \
-                and attr.domain in sizes:
+                and attr.domain in counts:
             present[attr.name] = (attr.domain, attr.data_type)
-    writes = []                                    # (name, domain, data_type, new values)
-    for domain, values in (("POINT", buffer.point), ("CURVE", buffer.curve)):
-        for name, (data_type, value) in values.items():
-            have = present.get(name)
-            if have is not None and have != (domain, data_type):
-                raise TypeError(f"Attribute {name!r} is {have[0]}/{have[1]} in the "
-                                f"drawing but {domain}/{data_type} in the strokes.")
-            if have is not None and np.all(np.asarray(value) == _ADDED.get(name, 0)):
-                continue                           # add_strokes writes these values
-            writes.append((name, domain, data_type, value))
+    sources = dict(sources)
+    for name, (domain, data_type, _) in sources.items():
+        have = present.get(name)
+        if have is not None and have != (domain, data_type):
+            raise TypeError(f"Attribute {name!r} is {have[0]}/{have[1]} in the "
+                            f"drawing but {domain}/{data_type} in the strokes.")
     for name, (domain, data_type) in present.items():
-        if name in _DEFAULTS and name not in buffer.point and name not in buffer.curve \
+        if name in _DEFAULTS and name not in sources \
                 and np.any(np.asarray(_DEFAULTS[name]) != _ADDED.get(name, 0)):
-            writes.append((name, domain, data_type, _DEFAULTS[name]))
-    drawing.add_strokes(buffer.sizes.tolist())
-    for name, domain, data_type, value in writes:
+            sources[name] = (domain, data_type, _array_fill(_DEFAULTS[name]))
+    drawing.add_strokes(np.asarray(sizes).tolist())
+    if keep_positions and "position" in sources:   # last: its array is then kept
+        sources["position"] = sources.pop("position")
+    # one array serves every attribute in turn (each fresh array costs page faults);
+    # with keep_positions it ends up holding the positions, cut down to their size
+    shared = np.empty(_largest_write(sources, counts), np.uint8)
+    positions = None
+    for name, (domain, data_type, fill) in sources.items():
         prop, dtype, comps = _TYPES[data_type]
-        old_n, new_n = sizes[domain]
-        attr = _attribute(drawing, name, data_type, domain)
-        full = np.empty(new_n * comps, dtype)
-        if name not in present:                    # new to the drawing: old strokes get defaults
+        old_n, new_n = counts[domain]
+        keep = keep_positions and name == "position"
+        full = shared[:new_n * comps * np.dtype(dtype).itemsize].view(dtype)
+        tail = full[old_n * comps:]
+        if name in present:
+            fill(tail, comps)
+            if not keep and np.all(tail == _ADDED.get(name, 0)):
+                continue                           # add_strokes wrote these values
+            if old_n:
+                drawing.attributes[name].data.foreach_get(prop, full)
+                fill(tail, comps)                  # the read above filled it with zeros
+            attr = drawing.attributes[name]
+        else:                                      # new to the drawing: old strokes get defaults
+            attr = _attribute(drawing, name, data_type, domain)
             full.reshape(new_n, comps)[:old_n] = _DEFAULTS.get(name, 0)
-        elif old_n:
-            attr.data.foreach_get(prop, full)
-        full.reshape(new_n, comps)[old_n:] = np.reshape(value, (-1, comps))
+            fill(tail, comps)
         attr.data.foreach_set(prop, full)
+        if keep:
+            del full, tail                         # no view may outlive the resize
+            shared.resize(new_n * comps * np.dtype(dtype).itemsize, refcheck=False)
+            positions = shared.view(dtype).reshape(-1, 3)
     drawing.tag_positions_changed()
-    return np.arange(n_old_curves, n_curves)
+    if keep_positions and positions is None:
+        positions = read_positions(drawing)
+    return np.arange(n_old_curves, n_curves), positions
+
+
+def _largest_write(sources: dict, counts: dict) -> int:
+    """Bytes of the largest attribute array among ``sources`` (whole drawing)."""
+    return max(counts[domain][1] * _TYPES[t][2] * np.dtype(_TYPES[t][1]).itemsize
+               for domain, t, _ in sources.values()) if sources else 0
 
 
 def remove_strokes(drawing, indices) -> int:

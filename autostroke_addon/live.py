@@ -921,22 +921,38 @@ class Controller:
             raise ControllerError("No suggested stroke is selected; select some with lasso or "
                                   "box select in Edit mode, or accept all.")
         pending = record.pending
-        buf = gpa.read_drawing(preview)
-        preview_sigs = pending.signatures_of(buf) if pending is not None \
-            else gpa.stroke_signatures(buf)
-        if len(chosen) < count:
-            buf = buf.take(chosen)
-        moved_sigs = preview_sigs[chosen]
-        buf.curve[gpa.KIND_ATTRIBUTE] = ("INT", np.full(buf.count, gpa.KIND_AUTOCOMPLETED,
-                                                        np.int32))
-        indices = buf.curve.pop(gpa.INDEX_ATTRIBUTE, (None, np.full(buf.count, -1)))[1]
         drawing = kf.drawing
-        gpa.append_strokes(drawing, buf)
-        # the snapshot follows the write, so the next tick reads nothing
         base = int(record.offsets[-1])
-        record.offsets = np.concatenate([record.offsets, buf.offsets[1:] + base])
-        record.positions = np.concatenate([record.positions,
-                                           buf.positions().astype(np.float32, copy=False)])
+        if len(chosen) == count:
+            # straight from the preview into the drawing: a layer of 100,000 strokes
+            # would otherwise pay for a buffer of the preview and a copy of the snapshot
+            indices = gpa.stroke_indices(preview)
+            offsets = gpa.read_offsets(preview)
+            kind = ("INT", gpa.KIND_AUTOCOMPLETED)
+            _, positions = gpa.append_drawing(drawing, preview,
+                                              curve_values={gpa.KIND_ATTRIBUTE: kind},
+                                              leave_out=(gpa.INDEX_ATTRIBUTE,))
+            first_point = len(positions) - int(offsets[-1])
+            moved = gpa.StrokeBuffer(offsets, {"position": ("FLOAT_VECTOR",
+                                                            positions[first_point:])})
+            buf = None                             # read below only if needed
+        else:
+            moved = gpa.read_drawing(preview)
+        preview_sigs = pending.signatures_of(moved) if pending is not None \
+            else gpa.stroke_signatures(moved)
+        moved_sigs = preview_sigs[chosen]
+        if len(chosen) < count:
+            buf = moved.take(chosen)
+            buf.curve[gpa.KIND_ATTRIBUTE] = ("INT", np.full(buf.count,
+                                                            gpa.KIND_AUTOCOMPLETED, np.int32))
+            indices = buf.curve.pop(gpa.INDEX_ATTRIBUTE, (None, np.full(buf.count, -1)))[1]
+            gpa.append_strokes(drawing, buf)
+            positions = np.concatenate([record.positions,
+                                        buf.positions().astype(np.float32, copy=False)])
+            offsets = buf.offsets
+        # the snapshot follows the write, so the next tick reads nothing
+        record.offsets = np.concatenate([record.offsets, offsets[1:] + base])
+        record.positions = positions
         record.drawing_sigs = np.concatenate([record.drawing_sigs, moved_sigs])
         record.pointer = drawing.as_pointer()
         record.sigs = np.concatenate([record.sigs, moved_sigs])
@@ -949,6 +965,9 @@ class Controller:
         key, ref_key = record.key, record.ref_key
         sid = pending.id if pending is not None else None
         every = exact and np.array_equal(indices, np.arange(len(pending.suggestion)))
+        if not exact and buf is None:              # the artist edited the preview
+            buf = gpa.read_drawing(preview)
+            buf.curve.pop(gpa.INDEX_ATTRIBUTE, None)
 
         def remember():
             session = self._session(key, ref_key)
@@ -967,7 +986,7 @@ class Controller:
         self._submit(key, None, "", remember, defer=True)
         self._cancel_record(record)
         self._clear_preview(obj, record)
-        return buf.count
+        return len(chosen)
 
     def reject(self, obj, layer, kf, ref_obj) -> int:
         record, _, _ = self.sync(obj, layer, kf, ref_obj)

@@ -243,6 +243,55 @@ def test_appended_strokes_read_back_exactly_and_the_old_ones_stay(scene):
                                   [0] * 70 + [5, 6])
 
 
+def test_a_drawing_appended_to_another_is_as_if_read_and_appended(scene):
+    # append_drawing reads the source's attributes straight into the destination's
+    # arrays; the result must be what reading the source and appending it gives
+    obj, layer, *_ = scene
+    rng = np.random.default_rng(5)
+    source = obj.data.layers.new("Source").frames.new(1).drawing
+    targets = [obj.data.layers.new(name).frames.new(1).drawing for name in "AB"]
+    old = _buffer(rng, rng.integers(2, 9, 40), lacking=("delta_time",))
+    old.curve["my_flag"] = ("BOOLEAN", rng.random(40) < 0.5)
+    for target in targets:
+        gpa.append_strokes(target, old)
+    # zeros the targets already have (left to add_strokes), a marker to leave out, a
+    # target attribute the source lacks (radius), one the targets lack (delta_time)
+    new = _buffer(rng, rng.integers(2, 9, 30), zero=("vertex_color", "init_time"),
+                  lacking=("radius",))
+    new.curve[gpa.INDEX_ATTRIBUTE] = ("INT", np.arange(30, dtype=np.int32))
+    gpa.append_strokes(source, new)
+    bpy.context.view_layer.update()                # arrays shared with the evaluated copy
+    kind = ("INT", gpa.KIND_AUTOCOMPLETED)
+    indices, positions = gpa.append_drawing(targets[0], source,
+                                            curve_values={gpa.KIND_ATTRIBUTE: kind},
+                                            leave_out=(gpa.INDEX_ATTRIBUTE,))
+    np.testing.assert_array_equal(indices, np.arange(40, 70))
+    read = gpa.read_drawing(source)
+    read.curve.pop(gpa.INDEX_ATTRIBUTE)
+    read.curve[gpa.KIND_ATTRIBUTE] = ("INT", np.full(30, gpa.KIND_AUTOCOMPLETED, np.int32))
+    gpa.append_strokes(targets[1], read)
+    got, want = (gpa.read_drawing(t) for t in targets)
+    np.testing.assert_array_equal(positions, want.positions())
+    np.testing.assert_array_equal(got.offsets, want.offsets)
+    for domain in ("point", "curve"):
+        assert getattr(got, domain).keys() == getattr(want, domain).keys()
+        for name, (data_type, value) in getattr(want, domain).items():
+            assert getattr(got, domain)[name][0] == data_type
+            np.testing.assert_array_equal(getattr(got, domain)[name][1], value, err_msg=name)
+    assert gpa.INDEX_ATTRIBUTE not in got.curve
+    np.testing.assert_array_equal(got.take(range(40)).positions(), old.positions())
+    np.testing.assert_array_equal(got.take(range(40, 70)).point["radius"][1], 0.01)
+    np.testing.assert_array_equal(got.take(range(40)).point["delta_time"][1], 0.0)
+    np.testing.assert_array_equal(got.take(range(40, 70)).point["delta_time"][1],
+                                  new.point["delta_time"][1])
+    assert gpa.stroke_count(source) == 30              # the source is left as it was
+    # a source attribute of another type than the target's stops before any change
+    source.attributes.new("my_flag", "INT", "CURVE")
+    with pytest.raises(TypeError, match="my_flag"):
+        gpa.append_drawing(targets[0], source)
+    assert gpa.stroke_count(targets[0]) == 70
+
+
 def test_strokes_drawn_suggested_and_accepted_stay_poly_curves(scene):
     # a curve type written as zero is Catmull-Rom: Blender would smooth every such stroke
     # and evaluate it at many more points, so appends must leave Blender's poly type

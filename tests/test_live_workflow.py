@@ -494,6 +494,26 @@ def test_the_look_after_an_accept_reads_no_drawing_and_the_history_follows(artis
     _assert_record_true(artist)
 
 
+def test_an_accept_after_the_suggestion_was_redrawn_reads_none_of_the_artists_strokes(
+        artist, monkeypatch):
+    # the panel shows the suggestion's values; writing them updates the object, and the
+    # redraw that follows must not make the accept read the artist's whole layer again
+    suggested_on(artist)
+    bpy.context.view_layer.update()                 # Blender's redraw after the write
+    mine = drawing_of(artist).as_pointer()
+    reads = []
+    for name in ("read_positions", "read_offsets", "read_drawing", "read_tail"):
+        real = getattr(gpa, name)
+        monkeypatch.setattr(gpa, name, lambda d, *a, _real=real, _name=name, **k:
+                            (d.as_pointer() == mine and reads.append(_name))
+                            or _real(d, *a, **k))
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    assert reads == []
+    monkeypatch.undo()
+    artist.settle()
+    _assert_record_true(artist)
+
+
 def test_an_edit_waiting_for_evaluation_before_an_accept_is_seen(artist):
     # the artist moves one of their strokes and accepts before Blender evaluated the move:
     # the accept evaluates it first, so the move is not taken for the accept's own write
