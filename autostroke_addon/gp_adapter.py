@@ -288,7 +288,7 @@ def _append(drawing, sizes: np.ndarray, sources: dict, *, keep_positions: bool =
 
     ``sources`` maps name -> (domain, data_type, fill); ``fill(out, comps)`` writes the new
     strokes' values into ``out``, a flat C-contiguous array of the attribute's dtype
-    (count x comps items).  It may run more than once.  With ``keep_positions`` the
+    (count x comps items).  With ``keep_positions`` the
     positions of every point after the append are returned too.  Returns (new stroke
     indices, (P, 3) float32 positions or None).
     """
@@ -326,13 +326,12 @@ def _append(drawing, sizes: np.ndarray, sources: dict, *, keep_positions: bool =
         full = shared[:new_n * comps * np.dtype(dtype).itemsize].view(dtype)
         tail = full[old_n * comps:]
         if name in present:
+            attr = drawing.attributes[name]
+            if old_n:                              # the whole attribute, new strokes' zeros too
+                attr.data.foreach_get(prop, full)
             fill(tail, comps)
             if not keep and np.all(tail == _ADDED.get(name, 0)):
                 continue                           # add_strokes wrote these values
-            if old_n:
-                drawing.attributes[name].data.foreach_get(prop, full)
-                fill(tail, comps)                  # the read above filled it with zeros
-            attr = drawing.attributes[name]
         else:                                      # new to the drawing: old strokes get defaults
             attr = _attribute(drawing, name, data_type, domain)
             full.reshape(new_n, comps)[:old_n] = _DEFAULTS.get(name, 0)

@@ -16,7 +16,8 @@ Cases:
 The image of the large reference is loaded before timing, as it is once it shows in the
 viewport.  Writes ``bench/results/blender.json``; ``--only big_layer`` (or another
 case's name: big_reference, suggest, import_shot) runs that case alone and replaces its
-rows in the file, keeping the others.
+rows in the file, keeping the others; ``--processes 3`` with it runs the case in three
+fresh processes and keeps the median of each figure.
 """
 
 from __future__ import annotations
@@ -24,6 +25,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
+import subprocess
 import sys
 import tempfile
 import time
@@ -188,6 +191,12 @@ def case_accept(obj, artist: TimedArtist) -> dict:
     return out
 
 
+def minor_faults() -> int:
+    """Page faults of this thread so far: first touches of fresh memory, which on a
+    shared VM cost several microseconds each."""
+    return resource.getrusage(resource.RUSAGE_THREAD).ru_minflt
+
+
 def case_big_layer(tmp: Path, old: int = 100_000, target: int = 50_000) -> list[dict]:
     """A layer of ``old`` strokes: idle ticks, then ~``target`` suggested and accepted."""
     size = 1600
@@ -216,10 +225,11 @@ def case_big_layer(tmp: Path, old: int = 100_000, target: int = 50_000) -> list[
     suggest.update(summary(artist.ticks))
     bpy.context.view_layer.update()                # the redraw after the preview was written
     artist.ticks = []
-    t0, c0 = time.perf_counter(), time.thread_time()
+    t0, c0, f0 = time.perf_counter(), time.thread_time(), minor_faults()
     assert bpy.ops.autostroke.accept() == {"FINISHED"}     # Blender's update included
     accept_ms = 1e3 * (time.perf_counter() - t0)
     accept_cpu_ms = 1e3 * (time.thread_time() - c0)      # this thread's, on a shared VM
+    accept_faults = minor_faults() - f0
     artist.timed_tick()
     next_tick_ms = 1e3 * artist.ticks[-1]
     for _ in range(5):
@@ -228,7 +238,8 @@ def case_big_layer(tmp: Path, old: int = 100_000, target: int = 50_000) -> list[
     artist.wait_for_worker()
     accepted = {"case": f"accept ~{target:,} on a layer of {old:,}", "accepted_strokes": n,
                 "accept_operator_ms": accept_ms,
-                "accept_operator_cpu_ms": accept_cpu_ms, "next_tick_ms": next_tick_ms,
+                "accept_operator_cpu_ms": accept_cpu_ms,
+                "accept_operator_page_faults": accept_faults, "next_tick_ms": next_tick_ms,
                 "main_thread_ms": accept_ms + next_tick_ms}
     accepted.update(summary(artist.ticks))
     return [idle, suggest, accepted]
@@ -301,17 +312,60 @@ def previous_peak() -> float:
     return json.loads(path.read_text()).get("peak_rss_mb", 0.0) if path.is_file() else 0.0
 
 
+ROWS = "bench_blender rows: "
+"""How a case's process (``--rows``) prints its rows for the process that spawned it."""
+
+
+def rows_in_processes(only: str, processes: int) -> tuple[list[dict], float]:
+    """The cases run in ``processes`` fresh processes: each figure is the median over
+    them (so one row's figures may come from different runs), and the peak memory the
+    largest."""
+    runs = []
+    for _ in range(processes):
+        done = subprocess.run([sys.executable, __file__, "--only", only, "--rows"],
+                              capture_output=True, text=True, check=False)
+        lines = [line for line in done.stdout.splitlines() if line.startswith(ROWS)]
+        if done.returncode != 0 or not lines:
+            raise RuntimeError(f"bench_blender --only {only} failed:\n{done.stderr}")
+        runs.append(json.loads(lines[-1][len(ROWS):]))
+    cases = []
+    for rows in zip(*(run["cases"] for run in runs)):
+        row = dict(rows[0])
+        for key, value in rows[0].items():
+            if isinstance(value, (int, float)) and not isinstance(value, bool):
+                row[key] = float(np.median([r[key] for r in rows]))
+        row["processes"] = processes
+        cases.append(row)
+    return cases, max(run["peak_rss_mb"] for run in runs)
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--only", default="", choices=("",) + CASES,
                         help="run one case and replace its rows in blender.json")
+    parser.add_argument("--processes", type=int, default=1,
+                        help="with --only: run the case in this many fresh processes and "
+                             "keep the median of each figure")
+    parser.add_argument("--rows", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    autostroke_addon.register()
-    tmp = Path(tempfile.mkdtemp())
-    cases = run_cases(args.only, tmp)
+    if args.processes > 1:
+        if not args.only:
+            parser.error("--processes needs --only")
+        cases, peak = rows_in_processes(args.only, args.processes)
+    else:
+        autostroke_addon.register()
+        cases = run_cases(args.only, Path(tempfile.mkdtemp()))
+        peak = peak_rss_mb()
+        live.close_all()
+        autostroke_addon.unregister()
+        if args.rows:                   # a case's process: its rows go to its parent
+            print(ROWS + json.dumps({"cases": cases, "peak_rss_mb": peak}), flush=True)
+            if bpy.app.version < (5, 0, 0):
+                os._exit(0)             # bpy 4.5 can hang in Python's finalisation
+            return
     results = {"bpy": bpy.app.version_string, "tick_interval_s": TICK,
                "cases": merged(cases) if args.only else cases,
-               "peak_rss_mb": peak_rss_mb()}
+               "peak_rss_mb": peak}
     if args.only:                       # the peak of a whole run stays the file's figure
         results["peak_rss_mb"] = max(results["peak_rss_mb"], previous_peak())
     for c in cases:
@@ -324,8 +378,6 @@ def main(argv=None) -> None:
               f"over {c['ticks']} ticks; {extra}")
     print(f"peak memory {results['peak_rss_mb']:.0f} MiB")
     write_results("blender", results)
-    live.close_all()
-    autostroke_addon.unregister()
     if bpy.app.version < (5, 0, 0):
         os._exit(0)                  # bpy 4.5 can hang in Python's finalisation
 
