@@ -220,8 +220,8 @@ def append_strokes(drawing, buffer: StrokeBuffer) -> np.ndarray:
     new strokes (a poly ``curve_type``, not the zero that means Catmull-Rom).  Returns the
     indices of the new strokes.
 
-    Blender writes an attribute only whole, and touching one copies it once more when the
-    evaluated depsgraph shares it; so an attribute the drawing has is not touched at all
+    Blender writes an attribute only whole, and writing one copies it once more when the
+    evaluated depsgraph shares it; so an attribute the drawing has is not written at all
     when ``add_strokes`` already gave the new strokes the buffer's values (zeros, a poly
     curve type), and is grown after ``add_strokes`` (one read, one write).
     """
@@ -288,9 +288,8 @@ def _append(drawing, sizes: np.ndarray, sources: dict, *, keep_positions: bool =
 
     ``sources`` maps name -> (domain, data_type, fill); ``fill(out, comps)`` writes the new
     strokes' values into ``out``, a flat C-contiguous array of the attribute's dtype
-    (count x comps items).  With ``keep_positions`` the
-    positions of every point after the append are returned too.  Returns (new stroke
-    indices, (P, 3) float32 positions or None).
+    (count x comps items).  Returns the new strokes' indices and, with ``keep_positions``,
+    the (P, 3) float32 positions of every point after the append (else None).
     """
     n_old_pts = len(drawing.attributes["position"].data) if "position" in drawing.attributes \
         else 0
