@@ -240,7 +240,8 @@ def case_big_layer(tmp: Path, old: int = 100_000, target: int = 50_000) -> list[
                 "accept_operator_ms": accept_ms,
                 "accept_operator_cpu_ms": accept_cpu_ms,
                 "accept_operator_page_faults": accept_faults, "next_tick_ms": next_tick_ms,
-                "main_thread_ms": accept_ms + next_tick_ms}
+                "main_thread_ms": accept_ms + next_tick_ms,
+                "load_average_1min": os.getloadavg()[0]}      # of the VM, shared
     accepted.update(summary(artist.ticks))
     return [idle, suggest, accepted]
 
