@@ -232,9 +232,11 @@ def _evaluate(own_write=None) -> None:
     if view_layer is None:
         return
     dirty = own_write.dirty if own_write is not None else None
+    as_written = set(own_write.previews_as_written) if own_write is not None else None
     view_layer.update()
     if own_write is not None:
         own_write.dirty = dirty
+        own_write.previews_as_written = as_written
 
 
 def _edit(obj, frame: int, change, what: str, wait, *, need_pending=True) -> int:

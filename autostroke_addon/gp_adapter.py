@@ -235,14 +235,16 @@ def append_strokes(drawing, buffer: StrokeBuffer) -> np.ndarray:
 
 
 def append_drawing(drawing, source, *, curve_values=None, leave_out=()) -> tuple:
-    """Add every stroke of the drawing ``source`` at the end of ``drawing``.
+    """Add every stroke of ``source`` (a drawing, or a StrokeBuffer) at the end of
+    ``drawing``.
 
     The result is that of ``append_strokes(drawing, read_drawing(source))`` with the
     CURVE attributes in ``curve_values`` (name -> (data_type, value for every stroke))
     set and the attributes named in ``leave_out`` not copied; but each attribute of
     ``source`` is read straight into the end of the array written to ``drawing``, with no
     buffer of the source's strokes in between (on a layer of 100,000 strokes, each fresh
-    array costs about as much as Blender's own copy).
+    array costs about as much as Blender's own copy), and the positions written are
+    returned, so nothing reads them back.
 
     Returns
     -------
@@ -250,22 +252,31 @@ def append_drawing(drawing, source, *, curve_values=None, leave_out=()) -> tuple
     positions : (P, 3) float32 array, every point of ``drawing`` after the append
         (layer-local, as :func:`read_positions` would read them)
     """
-    count = stroke_count(source)
+    is_buffer = isinstance(source, StrokeBuffer)
+    count = source.count if is_buffer else stroke_count(source)
     if count == 0:
         return np.zeros(0, np.int64), read_positions(drawing)
     curve_values = dict(curve_values or {})
     sources = {}
-    for attr in source.attributes:
-        name = attr.name
-        if name == ".selection" or name in leave_out or name in curve_values \
-                or attr.data_type not in _TYPES or attr.domain not in ("POINT", "CURVE"):
-            continue
-        sources[name] = (attr.domain, attr.data_type, _attribute_fill(source, name))
+    if is_buffer:
+        for domain, values in (("POINT", source.point), ("CURVE", source.curve)):
+            for name, (data_type, value) in values.items():
+                if name not in leave_out and name not in curve_values:
+                    sources[name] = (domain, data_type, _array_fill(value))
+        sizes = source.sizes
+    else:
+        for attr in source.attributes:
+            name = attr.name
+            if name == ".selection" or name in leave_out or name in curve_values \
+                    or attr.data_type not in _TYPES or attr.domain not in ("POINT", "CURVE"):
+                continue
+            sources[name] = (attr.domain, attr.data_type, _attribute_fill(source, name))
+        sizes = np.diff(_offsets(source))
     if "position" not in sources:
         sources["position"] = ("POINT", "FLOAT_VECTOR", _array_fill(0.0))
     for name, (data_type, value) in curve_values.items():
         sources[name] = ("CURVE", data_type, _array_fill(value))
-    return _append(drawing, np.diff(_offsets(source)), sources, keep_positions=True)
+    return _append(drawing, sizes, sources, keep_positions=True)
 
 
 def _array_fill(value):

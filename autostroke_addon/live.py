@@ -122,12 +122,14 @@ def mark_dirty(data_names) -> None:
     for ctl in _CONTROLLERS.values():
         if ctl.data_name in names:
             ctl.dirty = True
+            ctl.previews_as_written.clear()
 
 
 def mark_all_stale() -> None:
     """After undo or redo: every record re-reads its drawing and its saved suggestion."""
     for ctl in _CONTROLLERS.values():
         ctl.dirty = True
+        ctl.previews_as_written.clear()
         for record in ctl.records.values():
             record.stale = True
 
@@ -148,6 +150,9 @@ class Pending:
     written_offsets, written_positions : (M + 1,) int and (P, 3) float32 arrays, the
         preview's strokes as written (None if unknown): while the preview still holds
         them, its signatures are ``written_sigs`` without hashing them again
+    written_buffer : StrokeBuffer or None, every attribute of the preview's strokes as
+        written; kept while this is the record's newest suggestion, so an accept of an
+        untouched preview need not read it back
     """
 
     id: str
@@ -158,6 +163,7 @@ class Pending:
     outline_world: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     written_offsets: np.ndarray | None = None
     written_positions: np.ndarray | None = None
+    written_buffer: object | None = None
 
     def signatures_of(self, buf) -> np.ndarray:
         """(S,) signatures of ``buf``, the preview's strokes as read now."""
@@ -205,6 +211,8 @@ class Record:
         return len(self.drawing_sigs)
 
     def remember(self, pending: Pending) -> None:
+        for older in self.recent.values():      # only the newest keeps its strokes' buffer
+            older.written_buffer = None
         self.recent[pending.id] = pending
         self.recent.move_to_end(pending.id)
         while len(self.recent) > RECENT_SUGGESTIONS:
@@ -246,6 +254,9 @@ class Controller:
         self.jobs: list[Job] = []
         self._deferred: list[tuple] = []     # (placeholder future, token, fn), in order
         self.dirty = True
+        # keys of records whose preview holds its pending suggestion's strokes exactly as
+        # written: no geometry update of the data came since but the write's own
+        self.previews_as_written: set[tuple[str, int]] = set()
         self.sight = None
         self._image_key = None
         self._refs: OrderedDict[tuple, RefSlot] = OrderedDict()
@@ -380,6 +391,7 @@ class Controller:
             if job.token is not None and job.key is not None:
                 job.token.cancel()
         self.records.clear()
+        self.previews_as_written.clear()
         keys = list(self.worker_sessions)
         self._submit(None, 0, "", lambda: [self.worker_sessions.pop(k, None) for k in keys])
 
@@ -598,6 +610,7 @@ class Controller:
     def _drop_record(self, key) -> None:
         """Forget one record; its drawing is read again on the next look."""
         self.records.pop(key, None)
+        self.previews_as_written.discard(key)
         self._submit(None, 0, "", lambda: self.worker_sessions.pop(key, None))
 
     def _empty_result(self, note: str) -> SuggestionResult:
@@ -765,7 +778,7 @@ class Controller:
             gpa.signatures(result.buffer.positions(), result.buffer.offsets)
         pending = Pending(result.sid, result.suggestion, result.exemplar_sigs, written,
                           result.exemplar_world, result.outline_world,
-                          result.buffer.offsets, result.buffer.positions())
+                          result.buffer.offsets, result.buffer.positions(), result.buffer)
         self._write_preview(obj, layer, record, result.buffer)
         saved_state.write_saved(obj.data, result.saved)
         record.pending = pending
@@ -814,9 +827,11 @@ class Controller:
         gpa.clear_drawing(drawing)
         gpa.append_strokes(drawing, buf)
         gpa.select_strokes(drawing, np.zeros(buf.count, bool))
+        self.previews_as_written.add(record.key)
 
     def _clear_preview(self, obj, record: Record) -> int:
         record.pending = None
+        self.previews_as_written.discard(record.key)
         saved_state.remove_saved(obj.data, record.layer, record.frame)
         preview = obj.data.layers.get(preview_layer_name(record.layer))
         if preview is None:
@@ -924,12 +939,22 @@ class Controller:
         drawing = kf.drawing
         base = int(record.offsets[-1])
         if len(chosen) == count:
-            # straight from the preview into the drawing: a layer of 100,000 strokes
-            # would otherwise pay for a buffer of the preview and a copy of the snapshot
-            indices = gpa.stroke_indices(preview)
-            offsets = gpa.read_offsets(preview)
+            # straight from the preview (or, untouched since written, from its strokes as
+            # written: a read un-shares each attribute, a copy) into the drawing; a layer
+            # of 100,000 strokes would otherwise pay for a buffer of the preview and a
+            # copy of the snapshot
+            written = pending.written_buffer if pending is not None else None
+            if written is None or written.count != count \
+                    or record.key not in self.previews_as_written:
+                written = None
+            source = written if written is not None else preview
+            if written is not None and gpa.INDEX_ATTRIBUTE in written.curve:
+                indices = written.curve[gpa.INDEX_ATTRIBUTE][1]
+            else:
+                indices = gpa.stroke_indices(preview)
+            offsets = written.offsets if written is not None else gpa.read_offsets(preview)
             kind = ("INT", gpa.KIND_AUTOCOMPLETED)
-            _, positions = gpa.append_drawing(drawing, preview,
+            _, positions = gpa.append_drawing(drawing, source,
                                               curve_values={gpa.KIND_ATTRIBUTE: kind},
                                               leave_out=(gpa.INDEX_ATTRIBUTE,))
             first_point = len(positions) - int(offsets[-1])

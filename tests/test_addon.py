@@ -249,7 +249,7 @@ def test_a_drawing_appended_to_another_is_as_if_read_and_appended(scene):
     obj, layer, *_ = scene
     rng = np.random.default_rng(5)
     source = obj.data.layers.new("Source").frames.new(1).drawing
-    targets = [obj.data.layers.new(name).frames.new(1).drawing for name in "AB"]
+    targets = [obj.data.layers.new(name).frames.new(1).drawing for name in "ABC"]
     old = _buffer(rng, rng.integers(2, 9, 40), lacking=("delta_time",))
     old.curve["my_flag"] = ("BOOLEAN", rng.random(40) < 0.5)
     for target in targets:
@@ -270,14 +270,21 @@ def test_a_drawing_appended_to_another_is_as_if_read_and_appended(scene):
     read.curve.pop(gpa.INDEX_ATTRIBUTE)
     read.curve[gpa.KIND_ATTRIBUTE] = ("INT", np.full(30, gpa.KIND_AUTOCOMPLETED, np.int32))
     gpa.append_strokes(targets[1], read)
-    got, want = (gpa.read_drawing(t) for t in targets)
+    # from the buffer the source was written from, the same
+    _, from_buffer = gpa.append_drawing(targets[2], new,
+                                        curve_values={gpa.KIND_ATTRIBUTE: kind},
+                                        leave_out=(gpa.INDEX_ATTRIBUTE,))
+    got, want, got_buffered = (gpa.read_drawing(t) for t in targets)
     np.testing.assert_array_equal(positions, want.positions())
-    np.testing.assert_array_equal(got.offsets, want.offsets)
-    for domain in ("point", "curve"):
-        assert getattr(got, domain).keys() == getattr(want, domain).keys()
-        for name, (data_type, value) in getattr(want, domain).items():
-            assert getattr(got, domain)[name][0] == data_type
-            np.testing.assert_array_equal(getattr(got, domain)[name][1], value, err_msg=name)
+    np.testing.assert_array_equal(from_buffer, want.positions())
+    for other in (got, got_buffered):
+        np.testing.assert_array_equal(other.offsets, want.offsets)
+        for domain in ("point", "curve"):
+            assert getattr(other, domain).keys() == getattr(want, domain).keys()
+            for name, (data_type, value) in getattr(want, domain).items():
+                assert getattr(other, domain)[name][0] == data_type
+                np.testing.assert_array_equal(getattr(other, domain)[name][1], value,
+                                              err_msg=name)
     assert gpa.INDEX_ATTRIBUTE not in got.curve
     np.testing.assert_array_equal(got.take(range(40)).positions(), old.positions())
     np.testing.assert_array_equal(got.take(range(40, 70)).point["radius"][1], 0.01)

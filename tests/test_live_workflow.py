@@ -514,6 +514,39 @@ def test_an_accept_after_the_suggestion_was_redrawn_reads_none_of_the_artists_st
     _assert_record_true(artist)
 
 
+@pytest.mark.parametrize("edit", [False, True])
+def test_an_accept_of_an_untouched_preview_reads_none_of_it_and_an_edited_one_is_read(
+        artist, monkeypatch, edit):
+    # untouched since written, the preview's strokes come from the buffer they were
+    # written from (a read would copy each attribute); once the data changed (here the
+    # preview's radius, edited before the accept), from the preview itself
+    n = suggested_on(artist)
+    preview = artist.preview()
+    radius = gpa.read_drawing(preview).point["radius"][1].copy()
+    if edit:
+        radius *= 1.5
+        preview.attributes["radius"].data.foreach_set("value", radius)
+    bpy.context.view_layer.update()
+    seen = preview.as_pointer()
+    reads = []
+    fill, indices, offsets = gpa._attribute_fill, gpa.stroke_indices, gpa.read_offsets
+    monkeypatch.setattr(gpa, "_attribute_fill", lambda d, name: (
+        d.as_pointer() == seen and reads.append(name)) or fill(d, name))
+    monkeypatch.setattr(gpa, "stroke_indices", lambda d: (
+        d.as_pointer() == seen and reads.append("indices")) or indices(d))
+    monkeypatch.setattr(gpa, "read_offsets", lambda d: (
+        d.as_pointer() == seen and reads.append("offsets")) or offsets(d))
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    monkeypatch.undo()
+    assert ("radius" in reads) if edit else reads == []
+    drawing = drawing_of(artist)
+    got = gpa.read_drawing(drawing).take(range(6, 6 + n))
+    np.testing.assert_array_equal(got.point["radius"][1], radius)
+    assert (gpa.stroke_kinds(drawing)[6:] == gpa.KIND_AUTOCOMPLETED).all()
+    artist.settle()
+    _assert_record_true(artist)
+
+
 def test_an_edit_waiting_for_evaluation_before_an_accept_is_seen(artist):
     # the artist moves one of their strokes and accepts before Blender evaluated the move:
     # the accept evaluates it first, so the move is not taken for the accept's own write
