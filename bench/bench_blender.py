@@ -334,7 +334,8 @@ def rows_in_processes(only: str, processes: int) -> tuple[list[dict], float]:
         row = dict(rows[0])
         for key, value in rows[0].items():
             if isinstance(value, (int, float)) and not isinstance(value, bool):
-                row[key] = float(np.median([r[key] for r in rows]))
+                median = float(np.median([r[key] for r in rows]))
+                row[key] = round(median) if isinstance(value, int) else median
         row["processes"] = processes
         cases.append(row)
     return cases, max(run["peak_rss_mb"] for run in runs)
