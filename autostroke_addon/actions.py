@@ -167,9 +167,11 @@ def watch_step(obj, frame: int, *, wait: bool = False) -> str:
         _evaluate()
     status = ctl.tick(obj, frame, reference_of(obj), wait=wait,
                       auto_colour=obj.autostroke.auto_colour)
+    # the panel's values first: writing them updates the object, which Blender reports
+    # as the drawing's geometry too, and the next action would then read the whole layer
+    show_values(obj, frame)
     if writes:
         _evaluate(own_write=ctl)
-    show_values(obj, frame)
     return status
 
 
@@ -230,9 +232,11 @@ def _evaluate(own_write=None) -> None:
     if view_layer is None:
         return
     dirty = own_write.dirty if own_write is not None else None
+    as_written = set(own_write.previews_as_written) if own_write is not None else None
     view_layer.update()
     if own_write is not None:
         own_write.dirty = dirty
+        own_write.previews_as_written = as_written
 
 
 def _edit(obj, frame: int, change, what: str, wait, *, need_pending=True) -> int:
