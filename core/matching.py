@@ -161,23 +161,27 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     # block by block of outputs (each output's choice is its own): a block's bracket stays
     # in the cache from the product that writes it to the minima that read it
     step = max(_BLOCK_BYTES // (4 * ex_valid.size * max(j, 1)), 16)
-    clashing = []
+    clashing, waiting = [], 0
     for start in range(0, n, step):
-        block = slice(start, min(start + step, n))
+        stop = min(start + step, n)
+        block = slice(start, stop)
         best[block], cost[block], match[block], clash = _best_in_block(
             out_u[block], out_valid[block], ex_u, ex_valid, right,
             None if extra is None else extra[block])
         if clash is not None:
             clashing.append((start + clash[0],) + clash[1:])
-    if clashing:
-        # the few colliding choices of every block, settled together: the work per row
-        # is the same, the calls per block are not
-        rows, part, out_norm, out_valid_rows, miss, bound = (
-            np.concatenate(parts, axis=1 if i == 1 else 0)
-            for i, parts in enumerate(zip(*clashing)))
-        best[rows], cost[rows], match[rows] = _settle_clashes(
-            part, out_norm, out_valid_rows, miss, bound, best[rows],
-            None if extra is None else extra[rows])
+            waiting += len(clash[0])
+        if clashing and (waiting >= _SETTLE_ROWS or stop == n):
+            # the colliding choices of a few blocks, settled together: the work per row is
+            # the same, the calls per block are not, and a few thousand rows' arrays stay
+            # in the cache
+            rows, part, out_norm, out_valid_rows, miss, bound = (
+                np.concatenate(parts, axis=1 if i == 1 else 0)
+                for i, parts in enumerate(zip(*clashing)))
+            best[rows], cost[rows], match[rows] = _settle_clashes(
+                part, out_norm, out_valid_rows, miss, bound, best[rows],
+                None if extra is None else extra[rows])
+            clashing, waiting = [], 0
     return best, cost, match
 
 
@@ -286,24 +290,33 @@ def _collision_bound(part: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarr
     (P, K) float array
     """
     n_slots = part.shape[0]
-    sq = part + out_norm[:, :, None]
-    first = sq[0].copy()                                                     # (P, J, K)
-    second = np.full_like(first, np.inf)
+    norm = out_norm[:, :, None]
+    # the cheapest and second cheapest slot, one slot at a time into reused arrays: of a
+    # slot's cost and the cheapest so far, the larger is a runner-up and the smaller the
+    # new cheapest (ties keep the earlier slot)
+    first = part[0] + norm                                                   # (P, J, K)
+    second = np.full_like(first, np.inf) if n_slots == 1 else None
     slot = np.zeros(first.shape, np.int8)
+    value = np.empty_like(first)
+    better = np.empty(first.shape, bool)
     for col in range(1, n_slots):
-        value = sq[col]
-        better = value < first
-        np.minimum(second, np.where(better, first, value), out=second)
-        np.copyto(first, value, where=better)
-        slot[better] = col
+        np.add(part[col], norm, out=value)
+        np.less(value, first, out=better)
+        if second is None:
+            second = np.maximum(first, value)
+        else:
+            np.minimum(second, np.maximum(first, value), out=second)
+        np.minimum(first, value, out=first)
+        np.copyto(slot, col, where=better)
     cap = miss[:, :, None]
     matched = ~(first > cap) & out_valid[:, :, None]
     gain = np.where(matched, np.minimum(second, cap) - np.maximum(first, 0.0), 0.0)
     raised = bound + gain.sum(axis=1)
     # the largest gain per slot, as J - 1 elementwise maxima of contiguous (P, K) slices
-    # (a reduction over the middle axis cost about a fifth more)
+    # (a reduction over the middle axis cost about a fifth more); an unmatched
+    # neighbour's gain is zero, so it cannot raise a slot's largest
     for col in range(n_slots):
-        held = np.where(matched & (slot == col), gain, np.float32(0.0))
+        held = np.where(slot == col, gain, np.float32(0.0))
         largest = held[:, 0].copy()
         for j in range(1, held.shape[1]):
             np.maximum(largest, held[:, j], out=largest)
@@ -358,6 +371,12 @@ def _cheapest_slots(block: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarr
 # wakes a second thread that would compete with the correction term's worker for the
 # second core, so the products are split into blocks below it.
 _SINGLE_THREAD_PRODUCT = 65536 * 4
+
+
+# Colliding rows best_matches settles at once: (L, P, J, K) float32 brackets of about 1 MB
+# for the exemplars a fill has (L = 3, K = 12), and the settling's temporaries of the same
+# order, stay in the L2 cache.
+_SETTLE_ROWS = 2048
 
 
 # Bytes of the float32 bracket of one block of best_matches: a few blocks fit in the L2
