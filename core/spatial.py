@@ -8,7 +8,8 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 __all__ = ["REACH_GROUP_FACTOR", "SPLIT_PAIRS_POINTS", "fast_tree", "grouped_pairs",
-           "mask_box", "pairs_within", "pairs_within_reach", "spatial_order"]
+           "mask_box", "pairs_within", "pairs_within_reach", "shared_pairs_within_reach",
+           "spatial_order"]
 
 # Reaches that differ by up to this factor share one k-d tree query at the largest of them.
 # A query costs about (query reach / own reach)^2 pairs per point, so a radius map that
@@ -165,3 +166,85 @@ def pairs_within_reach(sites: np.ndarray, count: int, reach: np.ndarray
     first = np.concatenate([pairs[:, 0], cross["i"]])
     second = np.concatenate([pairs[:, 1], cross["j"].astype(np.int64) + count])
     return first, second, len(pairs)
+
+
+def shared_pairs_within_reach(sites: np.ndarray, count: int, reach: np.ndarray, cut: int,
+                              submit):
+    """:func:`pairs_within_reach` made on two threads: the pairs among centres ``0 .. cut -
+    1`` on the calling thread, the rest through ``submit``, which runs a call on another.
+
+    Meant for centres in bands along y (:func:`spatial_order`): the first ``cut`` then
+    lie above the others, and the pairs across them come from the thin strip where the
+    two parts meet.  Any order gives the same pairs (in another order), only more slowly;
+    so does a reach that varies more than :data:`REACH_GROUP_FACTOR` (all of it is then
+    made through ``submit``).
+
+    Parameters
+    ----------
+    sites, count, reach : as :func:`pairs_within_reach`
+    cut : int, 0 < cut < count
+    submit : callable (fn, *args) -> Future
+        For example :meth:`core.worker.DaemonWorker.submit`.
+
+    Returns
+    -------
+    callable () -> tuple
+        Called later, it makes this thread's share and returns what
+        :func:`pairs_within_reach` returns: the caller does other work in between, while
+        the other thread makes its share.
+    """
+    r_min, r_max = float(reach[reach > 0].min()), float(reach.max())
+    if r_max > REACH_GROUP_FACTOR * r_min or not 0 < cut < count:
+        pending = submit(pairs_within_reach, sites, count, reach)
+        return pending.result
+    pending = submit(_pairs_below_cut, sites, count, cut, r_max)
+
+    def joined() -> tuple:
+        tree = fast_tree(sites[:cut])
+        own = tree.query_pairs(r_max, output_type="ndarray")
+        own_site = _pairs_with_sites(tree, sites[count:], r_max)
+        rest, across_first, across_second, rest_site = pending.result()
+        first = np.concatenate([own[:, 0], rest[:, 0] + cut, across_first,
+                                own_site[0], rest_site[0] + cut])
+        second = np.concatenate([own[:, 1], rest[:, 1] + cut, across_second,
+                                 own_site[1] + count, rest_site[1] + count])
+        return first, second, len(own) + len(rest) + len(across_first)
+
+    return joined
+
+
+def _pairs_with_sites(centres: cKDTree, sites: np.ndarray, reach: float
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """(centre, site) index pairs at most ``reach`` apart, from a tree over the centres."""
+    if len(sites) == 0:
+        empty = np.zeros(0, np.int64)
+        return empty, empty
+    near = centres.sparse_distance_matrix(fast_tree(sites), reach, output_type="ndarray")
+    return near["i"].astype(np.int64), near["j"].astype(np.int64)
+
+
+def _pairs_below_cut(sites: np.ndarray, count: int, cut: int, reach: float) -> tuple:
+    """The share of :func:`shared_pairs_within_reach` made on the other thread.
+
+    Returns
+    -------
+    rest : (P, 2) int array, pairs among centres ``cut ..`` (indices from ``cut``)
+    across_first, across_second : (Q,) int arrays, pairs of a centre before ``cut`` and
+        one from it
+    rest_site : two (R,) int arrays, (centre from ``cut``, site from ``count``) pairs
+    """
+    above, below = sites[:cut], sites[cut:count]
+    tree = fast_tree(below)
+    rest = tree.query_pairs(reach, output_type="ndarray")
+    # a pair across the cut is at most ``reach`` apart in y; the margin covers the
+    # rounding of the bounds (more candidates only cost time)
+    margin = reach * (1.0 + 1e-9) + 1e-9
+    near_below = np.flatnonzero(below[:, 1] <= above[:, 1].max() + margin)
+    near_above = np.flatnonzero(above[:, 1] >= below[:, 1].min() - margin)
+    if len(near_above) and len(near_below):
+        across = fast_tree(above[near_above]).sparse_distance_matrix(
+            fast_tree(below[near_below]), reach, output_type="ndarray")
+        across_first, across_second = near_above[across["i"]], cut + near_below[across["j"]]
+    else:
+        across_first = across_second = np.zeros(0, np.int64)
+    return rest, across_first, across_second, _pairs_with_sites(tree, sites[count:], reach)

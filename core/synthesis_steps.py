@@ -25,7 +25,8 @@ from .limits import MAX_STROKES, MAX_VORONOI_GRID_PIXELS, MIN_SPACING, max_spaci
 from .poisson import PACKING, expected_samples, poisson_disk
 from .reference import Reference, sample_nearest
 from .region import covered_area
-from .spatial import mask_box, pairs_within_reach, spatial_order
+from .spatial import (mask_box, pairs_within_reach, shared_pairs_within_reach,
+                      spatial_order)
 from .stroke import Stroke, stroke_summaries
 from .voronoi import VoronoiRaster
 from .worker import DaemonWorker
@@ -38,7 +39,8 @@ __all__ = ["IMAGE_WEIGHT", "POISSON_FACTOR",
            "BOX_FEATURES", "VORONOI_REGION_CELLS",
            "estimated_strokes", "exemplar_model",
            "fixed_strokes", "free_area", "initialise", "correction_raster", "Solver", "em_step",
-           "second_core", "sample_field", "SOLVE_IN_BANDS_STROKES", "solving_order"]
+           "second_core", "sample_field", "SOLVE_IN_BANDS_STROKES", "SHARED_PAIRS_SHARE",
+           "solving_order"]
 
 IMAGE_WEIGHT = 0.1
 """mu, the weight of the image term against the neighbourhood term (the paper's value)."""
@@ -90,6 +92,14 @@ the iterations' neighbourhoods, matching and update took about 0.6-0.75 of their
 Below it the arrays fit the cache anyway.  The order changes nothing but the rounding of
 sums taken in index order (the neighbours' predictions of a stroke): positions move by
 1e-12 px, the matches not at all."""
+
+
+SHARED_PAIRS_SHARE = 0.3
+"""Fraction of the strokes whose neighbourhood pairs the calling thread makes itself when
+the strokes are held in bands (:data:`SOLVE_IN_BANDS_STROKES`), while the second core
+makes the rest's: the image term and this share take about as long as the rest, so the
+search starts when both are done rather than after all the pairs (at 100,000 strokes the
+pairs took about 38 ms of the second core, the image term 14 ms here)."""
 
 
 VORONOI_REGION_CELLS = 3e6
@@ -434,8 +444,16 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
     # are now, and their k-d tree and OpenCV work, most of their cost, releases the GIL:
     # the second core makes them (the pairs first, as the search needs them first) while
     # this thread computes the image term.
-    pending_pairs = second_core().submit(pairs_within_reach, sites, n, reach) \
-        if len(sites) > 1 else None
+    if len(sites) < 2:
+        pairs = None
+    elif n >= SOLVE_IN_BANDS_STROKES and not len(solver.start_centroids):
+        # strokes in bands (solving_order; starting strokes would come first, anywhere):
+        # this thread makes the pairs of the upper part of the fill after the image term,
+        # the second core those of the rest first
+        pairs = shared_pairs_within_reach(sites, n, reach, int(SHARED_PAIRS_SHARE * n),
+                                          second_core().submit)
+    else:
+        pairs = second_core().submit(pairs_within_reach, sites, n, reach).result
     pending = second_core().submit(solver.voronoi.centroids, sites) if w > 0 else None
     site_v = np.concatenate([pos_v, fixed.directions])
     t1 = time.perf_counter()
@@ -446,7 +464,7 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
     timings["matching"] += time.perf_counter() - t1
     # E-step: every output's neighbourhood, and the exemplar stroke matching it best
     nb, nb_valid, out_u, source, chosen_cost, slots = _search(
-        ex, sites, site_v, pos_v, pos_o, pos_r, reach, pending_pairs, extra, timings)
+        ex, sites, site_v, pos_v, pos_o, pos_r, reach, pairs, extra, timings)
     t2 = time.perf_counter()
 
     # M-step: neighbour predictions with the newly matched exemplar strokes
@@ -487,7 +505,7 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
     return pos, source, energy
 
 
-def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, pending_pairs,
+def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, pairs,
             extra, timings: dict) -> tuple:
     """Neighbourhoods of the outputs and their best exemplar matches (E-step).
 
@@ -495,8 +513,9 @@ def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, pendi
     ----------
     sites, site_v : (S, 2) float arrays, pixels: the outputs, then the fixed strokes
     pos_v, pos_r, reach : (N, ...) arrays of every output; pos_o : float or (N,) radians
-    pending_pairs : Future of :func:`core.spatial.pairs_within_reach` of these sites, or
-        None for fewer than two sites
+    pairs : callable () -> what :func:`core.spatial.pairs_within_reach` returns for these
+        sites (made on the second core, or shared with it), or None for fewer than two
+        sites
     extra : (N, K) float array or None, the weighted image term
     timings : dict, ``neighbourhoods`` and ``matching`` seconds, added to
 
@@ -509,7 +528,7 @@ def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, pendi
     t0 = time.perf_counter()
     n = len(pos_r)
     nb, nb_valid = nearest_in_quadrants(
-        sites, n, pos_o, reach, None if pending_pairs is None else pending_pairs.result())
+        sites, n, pos_o, reach, None if pairs is None else pairs())
     out_u = neighbour_offsets(sites[:n], pos_v, pos_o, pos_r, sites, site_v, nb, nb_valid)
     t1 = time.perf_counter()
     timings["neighbourhoods"] += t1 - t0

@@ -42,3 +42,57 @@ def test_pairs_within_split_on_two_threads_finds_the_pairs_of_one_query(monkeypa
     assert np.all(a < b)
     assert sorted(zip(a.tolist(), b.tolist())) == sorted(map(tuple, expected.tolist()))
     assert len(expected) > 3000 * 0.5               # many pairs, some across the halves
+
+
+def _pair_sets(first, second, both_ways):
+    both = set(zip(first[:both_ways].tolist(), second[:both_ways].tolist()))
+    one_way = set(zip(first[both_ways:].tolist(), second[both_ways:].tolist()))
+    return both, one_way
+
+
+@pytest.mark.parametrize("order", ["bands", "shuffled"])
+@pytest.mark.parametrize("fixed", [0, 40])
+def test_pairs_shared_between_two_threads_are_the_pairs_of_one_thread(order, fixed):
+    from core.spatial import pairs_within_reach, shared_pairs_within_reach, spatial_order
+    from core.worker import DaemonWorker
+    rng = np.random.default_rng(11)
+    count = 4000
+    centres = rng.uniform(0, 200, (count, 2))
+    centres[7] = centres[3000]                    # coincident, across the cut when banded
+    centres[9] = centres[2500] + [0.0, 5.0]       # exactly at the reach
+    if order == "bands":
+        centres = centres[spatial_order(centres, 10.0)]
+    sites = np.concatenate([centres, rng.uniform(-10, 210, (fixed, 2))])
+    reach = np.full(count, 5.0)
+    expected = _pair_sets(*pairs_within_reach(sites, count, reach))
+    worker = DaemonWorker("test-pairs")
+    try:
+        for cut in (1, 1200, count - 1):
+            joined = shared_pairs_within_reach(sites, count, reach, cut, worker.submit)
+            first, second, both_ways = joined()
+            assert np.all(first[:both_ways] < second[:both_ways])
+            assert _pair_sets(first, second, both_ways) == expected
+    finally:
+        worker.shutdown()
+    assert len(expected[0]) > count and (len(expected[1]) > 0) == (fixed > 0)
+
+
+def test_pairs_shared_with_a_reach_that_varies_much_are_made_on_the_other_thread():
+    from core.spatial import pairs_within_reach, shared_pairs_within_reach
+    rng = np.random.default_rng(12)
+    sites = rng.uniform(0, 100, (900, 2))
+    reach = rng.uniform(1.0, 8.0, 900)
+    calls = []
+
+    def submit(fn, *args):
+        from concurrent.futures import Future
+        calls.append(fn)
+        done = Future()
+        done.set_result(fn(*args))
+        return done
+
+    first, second, both_ways = shared_pairs_within_reach(sites, 900, reach, 300, submit)()
+    assert calls == [pairs_within_reach]
+    expected = pairs_within_reach(sites, 900, reach)
+    assert both_ways == expected[2]
+    assert np.array_equal(first, expected[0]) and np.array_equal(second, expected[1])

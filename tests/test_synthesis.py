@@ -305,3 +305,20 @@ def test_a_large_fill_solved_in_bands_gives_the_fill_of_the_darts_order(monkeypa
     np.testing.assert_allclose(bands.rotation, darts.rotation, rtol=0, atol=1e-12)
     assert [s.points.tolist() for s in bands.strokes[:2]] == \
         [s.points.tolist() for s in darts.strokes[:2]]
+
+
+def test_pairs_shared_between_the_two_cores_give_the_same_fill(monkeypatch):
+    """From SOLVE_IN_BANDS_STROKES on the calling thread makes a share of the neighbourhood
+    pairs (core.synthesis_steps.SHARED_PAIRS_SHARE); the fill is bitwise the one whose
+    pairs the second core makes alone (a share of 0)."""
+    import core.synthesis_steps
+
+    ex = hatch_exemplar()
+    kwargs = dict(radius=SPACING, existing=ex, seed=5)
+    monkeypatch.setattr(core.synthesis_steps, "SOLVE_IN_BANDS_STROKES", 50)
+    shared = synthesize_detailed(ex, WHITE, DISK, **kwargs)
+    monkeypatch.setattr(core.synthesis_steps, "SHARED_PAIRS_SHARE", 0.0)
+    alone = synthesize_detailed(ex, WHITE, DISK, **kwargs)
+    assert len(shared.strokes) > 200
+    np.testing.assert_array_equal(shared.source, alone.source)
+    np.testing.assert_array_equal(shared.centroids, alone.centroids)
