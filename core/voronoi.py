@@ -56,15 +56,18 @@ class VoronoiRaster:
         ic = np.clip(np.floor(gx).astype(np.int64), 0, region.shape[1] - 1)
         ir = np.clip(np.floor(gy).astype(np.int64), 0, region.shape[0] - 1)
         inside = region[np.ix_(ir, ic)]
-        dens = np.broadcast_to(np.asarray(density, dtype=np.float64), region.shape)[np.ix_(ir, ic)]
+        # one density everywhere needs no per-pixel gather of it
+        dens = float(density) if np.ndim(density) == 0 else \
+            np.broadcast_to(np.asarray(density, dtype=np.float64), region.shape)[np.ix_(ir, ic)]
         # the weighted grid pixels: those inside the region with a positive density; the
         # sums per cell run over these alone
         weight = np.where(inside, dens, 0.0).ravel()
         self._pixels = np.flatnonzero(weight > 0)
-        gxx, gyy = np.meshgrid(gx, gy)
         self._weight = weight[self._pixels]
-        self._wx = self._weight * gxx.ravel()[self._pixels]
-        self._wy = self._weight * gyy.ravel()[self._pixels]
+        # each weighted pixel's centre from its row and column (no full-grid mesh)
+        rows, cols = np.divmod(self._pixels, width)
+        self._wx = self._weight * gx[cols]
+        self._wy = self._weight * gy[rows]
 
     def grid_index(self, points: np.ndarray) -> np.ndarray:
         """Flat grid index of the grid pixel under each point, clamped to the grid."""
