@@ -303,21 +303,31 @@ def rebuild_strokes(exemplar, source: np.ndarray, angle: np.ndarray,
             members = np.flatnonzero(source == i)
             local = ex.points - ex.centroid                               # (P, 2)
             c, s = np.cos(angle[members]), np.sin(angle[members])        # (M_i,)
-            x = c[:, None] * local[None, :, 0] - s[:, None] * local[None, :, 1]
-            y = s[:, None] * local[None, :, 0] + c[:, None] * local[None, :, 1]
-            pts = np.stack([x, y], axis=2) + centroid[members, None, :]   # (M_i, P, 2)
-            # Stroke._trusted inlined, the arrays shared by every copy put in with one
-            # update: 0.13 -> 0.09 s for 100,000 strokes
-            shared = dict(times=ex.times, radius=ex.radius, opacity=ex.opacity,
-                          color=ex.color)
+            # rotated then moved, each coordinate written in place into the strokes'
+            # (M_i, P, 2) points (no stacked copy, no second array for the move)
+            pts = np.empty((len(members), len(local), 2))
+            x, y = pts[:, :, 0], pts[:, :, 1]
+            np.multiply(c[:, None], local[None, :, 0], out=x)
+            x -= s[:, None] * local[None, :, 1]
+            x += centroid[members, 0, None]
+            np.multiply(s[:, None], local[None, :, 0], out=y)
+            y += c[:, None] * local[None, :, 1]
+            y += centroid[members, 1, None]
+            # Stroke._trusted inlined, each field stored in the instance's dict in the
+            # order the dataclass declares them (a store per field costs less than an
+            # update from a shared dict): 100,000 strokes' loop 62 -> 53 ms
+            times, radius, opacity, color = ex.times, ex.radius, ex.opacity, ex.color
             extra, meta = ex.extra, ex.meta
             for m, p in zip(members.tolist(), pts):
                 stroke = new_stroke(Stroke)
                 fields = stroke.__dict__
                 fields["points"] = p
-                fields.update(shared)
-                fields["extra"] = dict(extra)
-                fields["meta"] = dict(meta)
+                fields["times"] = times
+                fields["radius"] = radius
+                fields["opacity"] = opacity
+                fields["color"] = color
+                fields["extra"] = {**extra}
+                fields["meta"] = {**meta}
                 out[m] = stroke
     finally:
         if collecting:
