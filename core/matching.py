@@ -8,6 +8,8 @@ output stroke, the exemplar stroke whose neighbourhood it matches best, and
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 __all__ = [
@@ -120,7 +122,7 @@ def _settle(part, out_norm, out_valid, miss, outs: np.ndarray, exs: np.ndarray
 
 
 def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
-                 ex_valid: np.ndarray, extra: np.ndarray | None = None
+                 ex_valid: np.ndarray, extra: np.ndarray | None = None, *, helper=None
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each output, the exemplar stroke with the lowest matching cost plus ``extra``.
 
@@ -132,6 +134,11 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     out_u, out_valid, ex_u, ex_valid : as for :func:`match_costs`
     extra : (N, K) float array, optional
         Added to the matching cost before choosing (the image term).
+    helper : callable (fn, *args) -> object, optional
+        Runs ``fn(*args)`` on another thread, whenever that thread is free (for example
+        :meth:`core.worker.DaemonWorker.submit`).  The other thread then searches blocks
+        of outputs from the last one back while this one searches from the first: the
+        same answer, on two cores when the other has time.
 
     Returns
     -------
@@ -161,28 +168,105 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     # block by block of outputs (each output's choice is its own): a block's bracket stays
     # in the cache from the product that writes it to the minima that read it
     step = max(_BLOCK_BYTES // (4 * ex_valid.size * max(j, 1)), 16)
-    clashing, waiting = [], 0
-    for start in range(0, n, step):
-        stop = min(start + step, n)
-        block = slice(start, stop)
-        best[block], cost[block], match[block], clash = _best_in_block(
-            out_u[block], out_valid[block], ex_u, ex_valid, right,
-            None if extra is None else extra[block])
-        if clash is not None:
-            clashing.append((start + clash[0],) + clash[1:])
-            waiting += len(clash[0])
-        if clashing and (waiting >= _SETTLE_ROWS or stop == n):
-            # the colliding choices of a few blocks, settled together: the work per row is
-            # the same, the calls per block are not, and a few thousand rows' arrays stay
-            # in the cache
-            rows, part, out_norm, out_valid_rows, miss, bound = (
-                np.concatenate(parts, axis=1 if i == 1 else 0)
-                for i, parts in enumerate(zip(*clashing)))
-            best[rows], cost[rows], match[rows] = _settle_clashes(
-                part, out_norm, out_valid_rows, miss, bound, best[rows],
-                None if extra is None else extra[rows])
-            clashing, waiting = [], 0
+    blocks = _Blocks(range(0, n, step))
+
+    def search(take) -> None:
+        """Search the blocks ``take`` hands out until none is left, settling as it goes."""
+        clashing, waiting = [], 0
+        while True:
+            start = take()
+            if start is None:
+                break
+            block = slice(start, min(start + step, n))
+            best[block], cost[block], match[block], clash = _best_in_block(
+                out_u[block], out_valid[block], ex_u, ex_valid, right,
+                None if extra is None else extra[block])
+            if clash is not None:
+                clashing.append((start + clash[0],) + clash[1:])
+                waiting += len(clash[0])
+            if waiting >= _SETTLE_ROWS:
+                _settle_gathered(clashing, best, cost, match, extra)
+                clashing, waiting = [], 0
+        if clashing:
+            _settle_gathered(clashing, best, cost, match, extra)
+
+    if helper is not None and len(blocks) > 1:
+        helper(blocks.helped, search)
+    search(blocks.first)
+    blocks.finish()
     return best, cost, match
+
+
+class _Blocks:
+    """The blocks of :func:`best_matches`, handed out from the front to the calling thread
+    and from the back to a helper thread, each once.
+
+    The helper may start late (its thread busy with other work) or never before the
+    caller is done: :meth:`finish` then closes the queue, and waits only for blocks the
+    helper took.
+    """
+
+    def __init__(self, starts: range):
+        self._starts = starts
+        self._front, self._back = 0, len(starts)
+        self._lock = threading.Lock()
+        self._closed = False
+        self._helping = False
+        self._helped = threading.Event()
+        self._error: BaseException | None = None
+
+    def __len__(self) -> int:
+        return len(self._starts)
+
+    def first(self) -> int | None:
+        with self._lock:
+            if self._front == self._back:
+                return None
+            self._front += 1
+            return self._starts[self._front - 1]
+
+    def _last(self) -> int | None:
+        with self._lock:
+            if self._front == self._back:
+                return None
+            self._back -= 1
+            return self._starts[self._back]
+
+    def helped(self, search) -> None:
+        """Run on the helper thread: ``search`` the blocks left at the back."""
+        with self._lock:
+            if self._closed:
+                return
+            self._helping = True
+        try:
+            search(self._last)
+        except BaseException as error:       # handed to the caller by finish()
+            self._error = error
+            with self._lock:                 # and the caller searches no more blocks
+                self._front = self._back
+        finally:
+            self._helped.set()
+
+    def finish(self) -> None:
+        """Close the queue, wait for the helper's blocks if it took any, raise its error."""
+        with self._lock:
+            self._closed = True
+            helping = self._helping
+        if helping:
+            self._helped.wait()
+        if self._error is not None:
+            raise self._error
+
+
+def _settle_gathered(clashing: list, best, cost, match, extra) -> None:
+    """Settle the colliding choices of a few blocks together, in place: the work per row
+    is the same, the calls per block are not, and a few thousand rows' arrays stay in the
+    cache."""
+    rows, part, out_norm, out_valid, miss, bound = (
+        np.concatenate(parts, axis=1 if i == 1 else 0) for i, parts in enumerate(zip(*clashing)))
+    best[rows], cost[rows], match[rows] = _settle_clashes(
+        part, out_norm, out_valid, miss, bound, best[rows],
+        None if extra is None else extra[rows])
 
 
 def _best_in_block(out_u, out_valid, ex_u, ex_valid, right, extra):

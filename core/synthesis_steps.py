@@ -40,7 +40,7 @@ __all__ = ["IMAGE_WEIGHT", "POISSON_FACTOR",
            "estimated_strokes", "exemplar_model",
            "fixed_strokes", "free_area", "initialise", "correction_raster", "Solver", "em_step",
            "second_core", "sample_field", "SOLVE_IN_BANDS_STROKES", "SHARED_PAIRS_SHARE",
-           "solving_order"]
+           "SHARED_MATCHING_STROKES", "solving_order"]
 
 IMAGE_WEIGHT = 0.1
 """mu, the weight of the image term against the neighbourhood term (the paper's value)."""
@@ -100,6 +100,15 @@ the strokes are held in bands (:data:`SOLVE_IN_BANDS_STROKES`), while the second
 makes the rest's: the image term and this share take about as long as the rest, so the
 search starts when both are done rather than after all the pairs (at 100,000 strokes the
 pairs took about 38 ms of the second core, the image term 14 ms here)."""
+
+
+SHARED_MATCHING_STROKES = 20_000
+"""From this many strokes on, the second core joins each iteration's matching
+(:func:`core.matching.best_matches`' helper) between labelling the correction term's
+cells and summing them: it searches blocks of outputs from the last back while the
+calling thread searches from the first, and the sums, needed only after the
+predictions, come last.  At 100,000 strokes the cells took about 100 ms of the second
+core, half of it the labels, and the matching 65-110 ms of this thread."""
 
 
 VORONOI_REGION_CELLS = 3e6
@@ -454,7 +463,14 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
                                           second_core().submit)
     else:
         pairs = second_core().submit(pairs_within_reach, sites, n, reach).result
-    pending = second_core().submit(solver.voronoi.centroids, sites) if w > 0 else None
+    if n < SHARED_MATCHING_STROKES:
+        pending = second_core().submit(solver.voronoi.centroids, sites) if w > 0 else None
+        helper = None
+    elif w > 0:
+        pending = _LateCells(solver.voronoi, sites)
+        helper = pending.helper
+    else:
+        pending, helper = None, second_core().submit
     site_v = np.concatenate([pos_v, fixed.directions])
     t1 = time.perf_counter()
     timings["neighbourhoods"] += t1 - t0
@@ -464,7 +480,7 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
     timings["matching"] += time.perf_counter() - t1
     # E-step: every output's neighbourhood, and the exemplar stroke matching it best
     nb, nb_valid, out_u, source, chosen_cost, slots = _search(
-        ex, sites, site_v, pos_v, pos_o, pos_r, reach, pairs, extra, timings)
+        ex, sites, site_v, pos_v, pos_o, pos_r, reach, pairs, extra, helper, timings)
     t2 = time.perf_counter()
 
     # M-step: neighbour predictions with the newly matched exemplar strokes
@@ -506,7 +522,7 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
 
 
 def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, pairs,
-            extra, timings: dict) -> tuple:
+            extra, helper, timings: dict) -> tuple:
     """Neighbourhoods of the outputs and their best exemplar matches (E-step).
 
     Parameters
@@ -517,6 +533,7 @@ def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, pairs
         sites (made on the second core, or shared with it), or None for fewer than two
         sites
     extra : (N, K) float array or None, the weighted image term
+    helper : :func:`core.matching.best_matches`' helper, or None
     timings : dict, ``neighbourhoods`` and ``matching`` seconds, added to
 
     Returns
@@ -532,9 +549,41 @@ def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, pairs
     out_u = neighbour_offsets(sites[:n], pos_v, pos_o, pos_r, sites, site_v, nb, nb_valid)
     t1 = time.perf_counter()
     timings["neighbourhoods"] += t1 - t0
-    source, cost, slots = best_matches(out_u, nb_valid, ex.offsets, ex.valid, extra)
+    source, cost, slots = best_matches(out_u, nb_valid, ex.offsets, ex.valid, extra,
+                                       helper=helper)
     timings["matching"] += time.perf_counter() - t1
     return nb, nb_valid, out_u, source, cost, slots
+
+
+class _LateCells:
+    """The correction term's cells of a large fill, made on the second core around its
+    share of the matching: labelled first (the distance transform), summed after it (the
+    update needs the centroids only after the predictions).
+
+    ``result()`` gives what :meth:`core.voronoi.VoronoiRaster.centroids` returns.
+    """
+
+    def __init__(self, voronoi: VoronoiRaster, sites: np.ndarray):
+        self._voronoi, self._sites = voronoi, sites
+        self._labels = second_core().submit(voronoi.tessellate, sites)
+        self._sums = None
+
+    def helper(self, fn, *args):
+        """:func:`core.matching.best_matches`' helper: its share, then the sums."""
+        share = second_core().submit(fn, *args)
+        self._submit_sums()
+        return share
+
+    def _submit_sums(self) -> None:
+        if self._sums is None:
+            self._sums = second_core().submit(self._summed)
+
+    def _summed(self):
+        return self._voronoi.centroids(self._sites, self._labels.result())
+
+    def result(self):
+        self._submit_sums()
+        return self._sums.result()
 
 
 _SECOND_CORE: DaemonWorker | None = None

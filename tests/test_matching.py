@@ -145,3 +145,92 @@ def test_the_collision_bound_lies_between_the_blind_bound_and_every_assignment()
         colliding = greedy > blind + 1e-4
         assert colliding.any()
         assert np.median((raised - blind)[colliding] / (greedy - blind)[colliding]) > 0.5
+
+
+@pytest.mark.parametrize("helper_start", ["at_once", "late", "never"])
+def test_blocks_shared_with_a_helper_thread_choose_what_one_thread_chooses(monkeypatch,
+                                                                           helper_start):
+    import threading
+    import time
+
+    import core.matching
+    from core.worker import DaemonWorker
+    rng = np.random.default_rng(4)
+    # small blocks and settling chunks: both threads take several, and settle several
+    monkeypatch.setattr(core.matching, "_BLOCK_BYTES", 1)
+    monkeypatch.setattr(core.matching, "_SETTLE_ROWS", 8)
+    worker = DaemonWorker("test-matching")
+    gates = []
+    taken = []
+    if helper_start == "at_once":
+        # the calling thread searches slowly: the helper surely takes blocks
+        caller = threading.current_thread()
+        search = core.matching._best_in_block
+
+        def slow(*args):
+            if threading.current_thread() is caller:
+                time.sleep(0.002)
+            return search(*args)
+        monkeypatch.setattr(core.matching, "_best_in_block", slow)
+
+    def helper(fn, *args):
+        def counted(take):
+            def counting():
+                start = take()
+                if start is not None:
+                    taken.append(start)
+                return start
+            return args[0](counting)
+        if helper_start == "late":
+            worker.submit(time.sleep, 0.02)
+        if helper_start == "never":              # busy until the caller is done
+            gates.append(threading.Event())
+            worker.submit(gates[-1].wait)
+        return worker.submit(fn, counted)
+
+    try:
+        for out_u, ok, ex_u, ex_ok in _suite_neighbourhoods():
+            extra = rng.uniform(0, 0.3, (len(out_u), len(ex_u)))
+            alone = best_matches(out_u, ok, ex_u, ex_ok, extra)
+            shared = best_matches(out_u, ok, ex_u, ex_ok, extra, helper=helper)
+            for gate in gates:
+                gate.set()
+            for a, b in zip(alone, shared):
+                np.testing.assert_array_equal(a, b)
+        worker.submit(lambda: None).result()      # the helper's calls have all run
+    finally:
+        for gate in gates:
+            gate.set()
+        worker.shutdown()
+    # a helper that starts after the caller finished takes no block
+    if helper_start == "never":
+        assert taken == []
+    if helper_start == "at_once":
+        assert taken
+
+
+def test_an_error_on_the_helper_thread_reaches_the_caller(monkeypatch):
+    import time
+
+    import core.matching
+    from core.worker import DaemonWorker
+    monkeypatch.setattr(core.matching, "_BLOCK_BYTES", 1)
+    search = core.matching._best_in_block
+
+    def slow(*args):                      # the caller is still busy when the helper starts
+        time.sleep(0.005)
+        return search(*args)
+    monkeypatch.setattr(core.matching, "_best_in_block", slow)
+    out_u, ok, ex_u, ex_ok = next(_suite_neighbourhoods())
+    worker = DaemonWorker("test-matching-error")
+
+    def failing(take):
+        take()
+        raise RuntimeError("helper failed")
+
+    try:
+        with pytest.raises(RuntimeError, match="helper failed"):
+            best_matches(out_u, ok, ex_u, ex_ok,
+                         helper=lambda fn, search: worker.submit(fn, failing))
+    finally:
+        worker.shutdown()

@@ -307,18 +307,25 @@ def test_a_large_fill_solved_in_bands_gives_the_fill_of_the_darts_order(monkeypa
         [s.points.tolist() for s in darts.strokes[:2]]
 
 
-def test_pairs_shared_between_the_two_cores_give_the_same_fill(monkeypatch):
+@pytest.mark.parametrize("use_correction", [True, False])
+def test_work_shared_between_the_two_cores_gives_the_same_fill(monkeypatch, use_correction):
     """From SOLVE_IN_BANDS_STROKES on the calling thread makes a share of the neighbourhood
-    pairs (core.synthesis_steps.SHARED_PAIRS_SHARE); the fill is bitwise the one whose
-    pairs the second core makes alone (a share of 0)."""
+    pairs (core.synthesis_steps.SHARED_PAIRS_SHARE), and from SHARED_MATCHING_STROKES on
+    the second core takes a share of the matching between labelling and summing the
+    correction term's cells: the fill is bitwise the one made without either."""
     import core.synthesis_steps
 
     ex = hatch_exemplar()
-    kwargs = dict(radius=SPACING, existing=ex, seed=5)
+    kwargs = dict(radius=SPACING, existing=ex, seed=5, use_correction=use_correction)
     monkeypatch.setattr(core.synthesis_steps, "SOLVE_IN_BANDS_STROKES", 50)
+    pairs_only = synthesize_detailed(ex, WHITE, DISK, **kwargs)
+    monkeypatch.setattr(core.synthesis_steps, "SHARED_MATCHING_STROKES", 50)
     shared = synthesize_detailed(ex, WHITE, DISK, **kwargs)
     monkeypatch.setattr(core.synthesis_steps, "SHARED_PAIRS_SHARE", 0.0)
-    alone = synthesize_detailed(ex, WHITE, DISK, **kwargs)
-    assert len(shared.strokes) > 200
-    np.testing.assert_array_equal(shared.source, alone.source)
-    np.testing.assert_array_equal(shared.centroids, alone.centroids)
+    matching_only = synthesize_detailed(ex, WHITE, DISK, **kwargs)
+    monkeypatch.setattr(core.synthesis_steps, "SHARED_MATCHING_STROKES", 10 ** 9)
+    neither = synthesize_detailed(ex, WHITE, DISK, **kwargs)
+    assert len(pairs_only.strokes) > 200
+    for other in (pairs_only, shared, matching_only):
+        np.testing.assert_array_equal(other.source, neither.source)
+        np.testing.assert_array_equal(other.centroids, neither.centroids)
