@@ -122,8 +122,8 @@ def _settle(part, out_norm, out_valid, miss, outs: np.ndarray, exs: np.ndarray
 
 
 def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
-                 ex_valid: np.ndarray, extra: np.ndarray | None = None, *, helper=None
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 ex_valid: np.ndarray, extra: np.ndarray | None = None, *, helper=None,
+                 helper_leaves: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each output, the exemplar stroke with the lowest matching cost plus ``extra``.
 
     The same answer as the argmin of :func:`match_costs` + ``extra`` over exemplar strokes,
@@ -139,6 +139,9 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
         :meth:`core.worker.DaemonWorker.submit`).  The other thread then searches blocks
         of outputs from the last one back while this one searches from the first: the
         same answer, on two cores when the other has time.
+    helper_leaves : int
+        Blocks the helper leaves to the caller: it stops when no more are left, so that
+        work it has queued after its share starts while the caller finishes.
 
     Returns
     -------
@@ -168,7 +171,7 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     # block by block of outputs (each output's choice is its own): a block's bracket stays
     # in the cache from the product that writes it to the minima that read it
     step = max(_BLOCK_BYTES // (4 * ex_valid.size * max(j, 1)), 16)
-    blocks = _Blocks(range(0, n, step))
+    blocks = _Blocks(range(0, n, step), helper_leaves)
 
     def search(take) -> None:
         """Search the blocks ``take`` hands out until none is left, settling as it goes."""
@@ -203,12 +206,13 @@ class _Blocks:
 
     The helper may start late (its thread busy with other work) or never before the
     caller is done: :meth:`finish` then closes the queue, and waits only for blocks the
-    helper took.
+    helper took.  The helper leaves the last ``helper_leaves`` blocks to the caller.
     """
 
-    def __init__(self, starts: range):
+    def __init__(self, starts: range, helper_leaves: int = 0):
         self._starts = starts
         self._front, self._back = 0, len(starts)
+        self._leaves = helper_leaves
         self._lock = threading.Lock()
         self._closed = False
         self._helping = False
@@ -227,7 +231,7 @@ class _Blocks:
 
     def _last(self) -> int | None:
         with self._lock:
-            if self._front == self._back:
+            if self._back - self._front <= self._leaves:
                 return None
             self._back -= 1
             return self._starts[self._back]

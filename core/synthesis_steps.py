@@ -111,6 +111,12 @@ predictions, come last.  At 100,000 strokes the cells took about 100 ms of the s
 core, half of it the labels, and the matching 65-110 ms of this thread."""
 
 
+HELPER_LEAVES_BLOCKS = 8
+"""Blocks of the matching the second core leaves to the calling thread, so that it sums
+the correction term's cells (about 40 ms at 100,000 strokes) while this thread finishes
+those (about 1-2 ms each) and predicts the moves (about 25 ms), rather than after."""
+
+
 VORONOI_REGION_CELLS = 3e6
 """Most grid pixels of the region on that raster; past it the step grows.  At 3 million a
 fill within core.limits.MAX_STROKES keeps R / 6; 100,000 strokes get R / 4.8."""
@@ -468,9 +474,9 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
         helper = None
     elif w > 0:
         pending = _LateCells(solver.voronoi, sites)
-        helper = pending.helper
+        helper = (pending.helper, HELPER_LEAVES_BLOCKS)
     else:
-        pending, helper = None, second_core().submit
+        pending, helper = None, (second_core().submit, 0)
     site_v = np.concatenate([pos_v, fixed.directions])
     t1 = time.perf_counter()
     timings["neighbourhoods"] += t1 - t0
@@ -533,7 +539,7 @@ def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, pairs
         sites (made on the second core, or shared with it), or None for fewer than two
         sites
     extra : (N, K) float array or None, the weighted image term
-    helper : :func:`core.matching.best_matches`' helper, or None
+    helper : None, or :func:`core.matching.best_matches`' helper and the blocks it leaves
     timings : dict, ``neighbourhoods`` and ``matching`` seconds, added to
 
     Returns
@@ -549,8 +555,10 @@ def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, pairs
     out_u = neighbour_offsets(sites[:n], pos_v, pos_o, pos_r, sites, site_v, nb, nb_valid)
     t1 = time.perf_counter()
     timings["neighbourhoods"] += t1 - t0
-    source, cost, slots = best_matches(out_u, nb_valid, ex.offsets, ex.valid, extra,
-                                       helper=helper)
+    source, cost, slots = best_matches(
+        out_u, nb_valid, ex.offsets, ex.valid, extra,
+        helper=None if helper is None else helper[0],
+        helper_leaves=0 if helper is None else helper[1])
     timings["matching"] += time.perf_counter() - t1
     return nb, nb_valid, out_u, source, cost, slots
 

@@ -234,3 +234,41 @@ def test_an_error_on_the_helper_thread_reaches_the_caller(monkeypatch):
                          helper=lambda fn, search: worker.submit(fn, failing))
     finally:
         worker.shutdown()
+
+
+def test_a_helper_leaves_the_blocks_it_is_told_to_the_caller(monkeypatch):
+    import time
+
+    import core.matching
+    from core.worker import DaemonWorker
+    monkeypatch.setattr(core.matching, "_BLOCK_BYTES", 1)       # 16 outputs a block
+    search = core.matching._best_in_block
+
+    def slow(*args):                      # the caller is still busy when the helper starts
+        time.sleep(0.002)
+        return search(*args)
+    monkeypatch.setattr(core.matching, "_best_in_block", slow)
+    out_u, ok, ex_u, ex_ok = next(_suite_neighbourhoods())   # 150 outputs: 10 blocks
+    alone = best_matches(out_u, ok, ex_u, ex_ok)
+    worker = DaemonWorker("test-matching-leaves")
+    taken = []
+
+    def helper(fn, search_blocks):
+        def counted(take):
+            def counting():
+                start = take()
+                if start is not None:
+                    taken.append(start)
+                return start
+            return search_blocks(counting)
+        return worker.submit(fn, counted)
+
+    try:
+        shared = best_matches(out_u, ok, ex_u, ex_ok, helper=helper, helper_leaves=6)
+        worker.submit(lambda: None).result()
+    finally:
+        worker.shutdown()
+    for a, b in zip(alone, shared):
+        np.testing.assert_array_equal(a, b)
+    # the helper took blocks from the back, never one of the caller's first six
+    assert taken and min(taken) >= 6 * 16 and len(taken) <= 4
