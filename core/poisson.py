@@ -205,17 +205,28 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
             # len(accepted) reads the padding)
             k = 1 if uniform else min(4, len(accepted))
             reach = 0.5 * (float(cand_d.max()) + float(accepted_d.max()))
+            # only candidates within reach of the accepted samples' box can conflict with
+            # one (the first round's are the few fixed points: a query for every
+            # candidate cost tens of ms); the others read infinitely far, as the tree's
+            # bound makes them
+            margin = reach * (1.0 + 1e-9) + 1e-9
+            lo, hi = accepted.min(axis=0) - margin, accepted.max(axis=0) + margin
+            ordered = cand[order]
+            boxed = np.flatnonzero((ordered[:, 0] >= lo[0]) & (ordered[:, 0] <= hi[0])
+                                   & (ordered[:, 1] >= lo[1]) & (ordered[:, 1] <= hi[1]))
             # on both cores: the second one's synthesis work (the correction raster, the
             # box-filtered Lab map) is done or nearly by then
-            gap, idx = fast_tree(accepted).query(cand[order], k=k, distance_upper_bound=reach,
-                                                 workers=2)
+            gap, idx = fast_tree(accepted).query(ordered[boxed], k=k,
+                                                 distance_upper_bound=reach, workers=2)
+            near = np.ones(n_cand, bool)
             if uniform:
                 # every conflict distance is d itself, the mean of d and d
-                near = gap >= d_pix[0]
+                near[boxed] = gap >= d_pix[0]
             else:
-                gap, idx = gap.reshape(n_cand, k), idx.reshape(n_cand, k)
+                gap, idx = gap.reshape(len(boxed), k), idx.reshape(len(boxed), k)
                 padded_d = np.append(accepted_d, 0.0)
-                near = np.all(gap >= 0.5 * (cand_d[order][:, None] + padded_d[idx]), axis=1)
+                near[boxed] = np.all(
+                    gap >= 0.5 * (cand_d[order][boxed][:, None] + padded_d[idx]), axis=1)
             order = order[near]
         # each candidate left keeps the priority it has in the random order
         left = np.zeros(n_cand, bool)

@@ -72,3 +72,24 @@ def test_conflicting_pairs_are_found_once_whatever_the_spread_of_distances():
         close = gap < 0.5 * (dist[:, None] + dist[None, :])
         want = {(i, j) for i, j in zip(*np.nonzero(np.triu(close, 1)))}
         assert found == want
+
+
+@pytest.mark.parametrize("distance", ["uniform", "varying"])
+def test_fixed_points_out_of_reach_change_nothing_and_near_ones_are_kept_away(distance):
+    """Only candidates within reach of the fixed points' box are checked against them."""
+    region = disk((120, 160), (80, 60), 50)
+    yy, xx = np.mgrid[:120, :160]
+    d = 4.0 if distance == "uniform" else 3.0 + 3.0 * xx / 160.0
+    alone = poisson_disk(region, d, np.random.default_rng(2))
+    far = poisson_disk(region, d, np.random.default_rng(2),
+                       fixed=np.array([[400.0, 300.0], [-90.0, 20.0]]))
+    np.testing.assert_array_equal(alone, far)
+    # fixed points in one corner of the region: the samples there keep their distance
+    fixed = np.array([[45.0, 40.0], [50.0, 44.0], [41.0, 47.0]])
+    near = poisson_disk(region, d, np.random.default_rng(2), fixed=fixed)
+    d_at = np.broadcast_to(d, region.shape)
+    gap, idx = cKDTree(fixed).query(near)
+    own = d_at[near[:, 1].astype(int), near[:, 0].astype(int)]
+    other = d_at[fixed[idx, 1].astype(int), fixed[idx, 0].astype(int)]
+    assert np.all(gap >= 0.5 * (own + other) - 1e-9)
+    assert not np.array_equal(near, alone)
