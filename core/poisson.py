@@ -189,7 +189,9 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
             pick = rng.integers(0, len(pixels), n_cand)
         else:
             pick = np.minimum(np.searchsorted(cdf, rng.random(n_cand)), len(pixels) - 1)
-        rows, cols = np.divmod(pixels[pick], region.shape[1])
+        picked = pixels[pick]
+        rows = picked // region.shape[1]               # faster than np.divmod
+        cols = picked - rows * region.shape[1]
         cand = np.column_stack([cols, rows]) + rng.random((n_cand, 2))
         cand_d = np.full(n_cand, d_pix[0]) if uniform else d_pix[pick]
         # the tree work runs on the candidates in bands of 8 rows, left to right: a query
@@ -211,14 +213,13 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
             # bound makes them
             margin = reach * (1.0 + 1e-9) + 1e-9
             lo, hi = accepted.min(axis=0) - margin, accepted.max(axis=0) + margin
-            ordered = cand[order]
+            ordered = np.take(cand, order, axis=0)        # np.take: a fast row gather
             boxed = np.flatnonzero((ordered[:, 0] >= lo[0]) & (ordered[:, 0] <= hi[0])
                                    & (ordered[:, 1] >= lo[1]) & (ordered[:, 1] <= hi[1]))
             # on both cores: the second one's synthesis work (the correction raster, the
             # box-filtered Lab map) is done or nearly by then
-            gap, idx = fast_tree(accepted).query(ordered[boxed], k=k,
+            gap, idx = fast_tree(accepted).query(np.take(ordered, boxed, axis=0), k=k,
                                                  distance_upper_bound=reach, workers=2)
-            near = np.ones(n_cand, bool)
             if uniform:
                 # every conflict distance is d itself, the mean of d and d
                 near[boxed] = gap >= d_pix[0]
@@ -233,7 +234,8 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
         left[order] = True
         rank = np.cumsum(left) - 1
         priority = rng.permutation(len(order)).astype(float)[rank[order]]
-        keep = _greedy_independent_set(cand[order], np.full(len(order), d_pix[0]) if uniform
+        keep = _greedy_independent_set(np.take(cand, order, axis=0),
+                                       np.full(len(order), d_pix[0]) if uniform
                                        else cand_d[order], priority)
         kept = np.zeros(n_cand, bool)
         kept[order[keep]] = True
