@@ -8,6 +8,8 @@ output stroke, the exemplar stroke whose neighbourhood it matches best, and
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 
 __all__ = [
@@ -120,8 +122,8 @@ def _settle(part, out_norm, out_valid, miss, outs: np.ndarray, exs: np.ndarray
 
 
 def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
-                 ex_valid: np.ndarray, extra: np.ndarray | None = None
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                 ex_valid: np.ndarray, extra: np.ndarray | None = None, *, helper=None,
+                 helper_leaves: int = 0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For each output, the exemplar stroke with the lowest matching cost plus ``extra``.
 
     The same answer as the argmin of :func:`match_costs` + ``extra`` over exemplar strokes,
@@ -132,6 +134,14 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     out_u, out_valid, ex_u, ex_valid : as for :func:`match_costs`
     extra : (N, K) float array, optional
         Added to the matching cost before choosing (the image term).
+    helper : callable (fn, *args) -> object, optional
+        Runs ``fn(*args)`` on another thread, whenever that thread is free (for example
+        :meth:`core.worker.DaemonWorker.submit`).  The other thread then searches blocks
+        of outputs from the last one back while this one searches from the first: the
+        same answer, on two cores when the other has time.
+    helper_leaves : int
+        Blocks the helper leaves to the caller: it stops when no more are left, so that
+        work it has queued after its share starts while the caller finishes.
 
     Returns
     -------
@@ -161,24 +171,106 @@ def best_matches(out_u: np.ndarray, out_valid: np.ndarray, ex_u: np.ndarray,
     # block by block of outputs (each output's choice is its own): a block's bracket stays
     # in the cache from the product that writes it to the minima that read it
     step = max(_BLOCK_BYTES // (4 * ex_valid.size * max(j, 1)), 16)
-    clashing = []
-    for start in range(0, n, step):
-        block = slice(start, min(start + step, n))
-        best[block], cost[block], match[block], clash = _best_in_block(
-            out_u[block], out_valid[block], ex_u, ex_valid, right,
-            None if extra is None else extra[block])
-        if clash is not None:
-            clashing.append((start + clash[0],) + clash[1:])
-    if clashing:
-        # the few colliding choices of every block, settled together: the work per row
-        # is the same, the calls per block are not
-        rows, part, out_norm, out_valid_rows, miss, bound = (
-            np.concatenate(parts, axis=1 if i == 1 else 0)
-            for i, parts in enumerate(zip(*clashing)))
-        best[rows], cost[rows], match[rows] = _settle_clashes(
-            part, out_norm, out_valid_rows, miss, bound, best[rows],
-            None if extra is None else extra[rows])
+    blocks = _Blocks(range(0, n, step), helper_leaves)
+
+    def search(take) -> None:
+        """Search the blocks ``take`` hands out until none is left, settling as it goes."""
+        clashing, waiting = [], 0
+        while True:
+            start = take()
+            if start is None:
+                break
+            block = slice(start, min(start + step, n))
+            best[block], cost[block], match[block], clash = _best_in_block(
+                out_u[block], out_valid[block], ex_u, ex_valid, right,
+                None if extra is None else extra[block])
+            if clash is not None:
+                clashing.append((start + clash[0],) + clash[1:])
+                waiting += len(clash[0])
+            if waiting >= _SETTLE_ROWS:
+                _settle_gathered(clashing, best, cost, match, extra)
+                clashing, waiting = [], 0
+        if clashing:
+            _settle_gathered(clashing, best, cost, match, extra)
+
+    if helper is not None and len(blocks) > 1:
+        helper(blocks.helped, search)
+    search(blocks.first)
+    blocks.finish()
     return best, cost, match
+
+
+class _Blocks:
+    """The blocks of :func:`best_matches`, handed out from the front to the calling thread
+    and from the back to a helper thread, each once.
+
+    The helper may start late (its thread busy with other work) or never before the
+    caller is done: :meth:`finish` then closes the queue, and waits only for blocks the
+    helper took.  The helper leaves the last ``helper_leaves`` blocks to the caller.
+    """
+
+    def __init__(self, starts: range, helper_leaves: int = 0):
+        self._starts = starts
+        self._front, self._back = 0, len(starts)
+        self._leaves = helper_leaves
+        self._lock = threading.Lock()
+        self._closed = False
+        self._helping = False
+        self._helped = threading.Event()
+        self._error: BaseException | None = None
+
+    def __len__(self) -> int:
+        return len(self._starts)
+
+    def first(self) -> int | None:
+        with self._lock:
+            if self._front == self._back:
+                return None
+            self._front += 1
+            return self._starts[self._front - 1]
+
+    def _last(self) -> int | None:
+        with self._lock:
+            if self._back - self._front <= self._leaves:
+                return None
+            self._back -= 1
+            return self._starts[self._back]
+
+    def helped(self, search) -> None:
+        """Run on the helper thread: ``search`` the blocks left at the back."""
+        with self._lock:
+            if self._closed:
+                return
+            self._helping = True
+        try:
+            search(self._last)
+        except BaseException as error:       # handed to the caller by finish()
+            self._error = error
+            with self._lock:                 # and the caller searches no more blocks
+                self._front = self._back
+        finally:
+            self._helped.set()
+
+    def finish(self) -> None:
+        """Close the queue, wait for the helper's blocks if it took any, raise its error."""
+        with self._lock:
+            self._closed = True
+            helping = self._helping
+        if helping:
+            self._helped.wait()
+        if self._error is not None:
+            raise self._error
+
+
+def _settle_gathered(clashing: list, best, cost, match, extra) -> None:
+    """Settle the colliding choices of a few blocks together, in place: the work per row
+    is the same, the calls per block are not, and a few thousand rows' arrays stay in the
+    cache."""
+    rows, part, out_norm, out_valid, miss, bound = (
+        np.concatenate(parts, axis=1 if i == 1 else 0) for i, parts in enumerate(zip(*clashing)))
+    best[rows], cost[rows], match[rows] = _settle_clashes(
+        part, out_norm, out_valid, miss, bound, best[rows],
+        None if extra is None else extra[rows])
 
 
 def _best_in_block(out_u, out_valid, ex_u, ex_valid, right, extra):
@@ -286,24 +378,33 @@ def _collision_bound(part: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarr
     (P, K) float array
     """
     n_slots = part.shape[0]
-    sq = part + out_norm[:, :, None]
-    first = sq[0].copy()                                                     # (P, J, K)
-    second = np.full_like(first, np.inf)
+    norm = out_norm[:, :, None]
+    # the cheapest and second cheapest slot, one slot at a time into reused arrays: of a
+    # slot's cost and the cheapest so far, the larger is a runner-up and the smaller the
+    # new cheapest (ties keep the earlier slot)
+    first = part[0] + norm                                                   # (P, J, K)
+    second = np.full_like(first, np.inf) if n_slots == 1 else None
     slot = np.zeros(first.shape, np.int8)
+    value = np.empty_like(first)
+    better = np.empty(first.shape, bool)
     for col in range(1, n_slots):
-        value = sq[col]
-        better = value < first
-        np.minimum(second, np.where(better, first, value), out=second)
-        np.copyto(first, value, where=better)
-        slot[better] = col
+        np.add(part[col], norm, out=value)
+        np.less(value, first, out=better)
+        if second is None:
+            second = np.maximum(first, value)
+        else:
+            np.minimum(second, np.maximum(first, value), out=second)
+        np.minimum(first, value, out=first)
+        np.copyto(slot, col, where=better)
     cap = miss[:, :, None]
     matched = ~(first > cap) & out_valid[:, :, None]
     gain = np.where(matched, np.minimum(second, cap) - np.maximum(first, 0.0), 0.0)
     raised = bound + gain.sum(axis=1)
     # the largest gain per slot, as J - 1 elementwise maxima of contiguous (P, K) slices
-    # (a reduction over the middle axis cost about a fifth more)
+    # (a reduction over the middle axis cost about a fifth more); an unmatched
+    # neighbour's gain is zero, so it cannot raise a slot's largest
     for col in range(n_slots):
-        held = np.where(matched & (slot == col), gain, np.float32(0.0))
+        held = np.where(slot == col, gain, np.float32(0.0))
         largest = held[:, 0].copy()
         for j in range(1, held.shape[1]):
             np.maximum(largest, held[:, j], out=largest)
@@ -358,6 +459,12 @@ def _cheapest_slots(block: np.ndarray, out_norm: np.ndarray, out_valid: np.ndarr
 # wakes a second thread that would compete with the correction term's worker for the
 # second core, so the products are split into blocks below it.
 _SINGLE_THREAD_PRODUCT = 65536 * 4
+
+
+# Colliding rows best_matches settles at once: (L, P, J, K) float32 brackets of about 1 MB
+# for the exemplars a fill has (L = 3, K = 12), and the settling's temporaries of the same
+# order, stay in the L2 cache.
+_SETTLE_ROWS = 2048
 
 
 # Bytes of the float32 bracket of one block of best_matches: a few blocks fit in the L2

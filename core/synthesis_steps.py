@@ -25,7 +25,8 @@ from .limits import MAX_STROKES, MAX_VORONOI_GRID_PIXELS, MIN_SPACING, max_spaci
 from .poisson import PACKING, expected_samples, poisson_disk
 from .reference import Reference, sample_nearest
 from .region import covered_area
-from .spatial import mask_box, pairs_within_reach, spatial_order
+from .spatial import (mask_box, pairs_within_reach, shared_pairs_within_reach,
+                      spatial_order)
 from .stroke import Stroke, stroke_summaries
 from .voronoi import VoronoiRaster
 from .worker import DaemonWorker
@@ -38,7 +39,8 @@ __all__ = ["IMAGE_WEIGHT", "POISSON_FACTOR",
            "BOX_FEATURES", "VORONOI_REGION_CELLS",
            "estimated_strokes", "exemplar_model",
            "fixed_strokes", "free_area", "initialise", "correction_raster", "Solver", "em_step",
-           "second_core", "sample_field", "SOLVE_IN_BANDS_STROKES", "solving_order"]
+           "second_core", "sample_field", "SOLVE_IN_BANDS_STROKES", "SHARED_PAIRS_SHARE",
+           "SHARED_MATCHING_STROKES", "solving_order"]
 
 IMAGE_WEIGHT = 0.1
 """mu, the weight of the image term against the neighbourhood term (the paper's value)."""
@@ -90,6 +92,29 @@ the iterations' neighbourhoods, matching and update took about 0.6-0.75 of their
 Below it the arrays fit the cache anyway.  The order changes nothing but the rounding of
 sums taken in index order (the neighbours' predictions of a stroke): positions move by
 1e-12 px, the matches not at all."""
+
+
+SHARED_PAIRS_SHARE = 0.3
+"""Fraction of the strokes whose neighbourhood pairs the calling thread makes itself when
+the strokes are held in bands (:data:`SOLVE_IN_BANDS_STROKES`), while the second core
+makes the rest's: the image term and this share take about as long as the rest, so the
+search starts when both are done rather than after all the pairs (at 100,000 strokes the
+pairs took about 38 ms of the second core, the image term 14 ms here)."""
+
+
+SHARED_MATCHING_STROKES = 20_000
+"""From this many strokes on, the second core joins each iteration's matching
+(:func:`core.matching.best_matches`' helper) between labelling the correction term's
+cells and summing them: it searches blocks of outputs from the last back while the
+calling thread searches from the first, and the sums, needed only after the
+predictions, come last.  At 100,000 strokes the cells took about 100 ms of the second
+core, half of it the labels, and the matching 65-110 ms of this thread."""
+
+
+HELPER_LEAVES_BLOCKS = 8
+"""Blocks of the matching the second core leaves to the calling thread, so that it sums
+the correction term's cells (about 40 ms at 100,000 strokes) while this thread finishes
+those (about 1-2 ms each) and predicts the moves (about 25 ms), rather than after."""
 
 
 VORONOI_REGION_CELLS = 3e6
@@ -435,9 +460,24 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
     # are now, and their k-d tree and OpenCV work, most of their cost, releases the GIL:
     # the second core makes them (the pairs first, as the search needs them first) while
     # this thread computes the image term.
-    pending_pairs = second_core().submit(pairs_within_reach, sites, n, reach) \
-        if len(sites) > 1 else None
-    pending = second_core().submit(solver.voronoi.centroids, sites) if w > 0 else None
+    if len(sites) < 2:
+        pairs = None
+    elif n >= SOLVE_IN_BANDS_STROKES and not len(solver.start_centroids):
+        # strokes in bands (solving_order; starting strokes would come first, anywhere):
+        # this thread makes the pairs of the upper part of the fill after the image term,
+        # the second core those of the rest first
+        pairs = shared_pairs_within_reach(sites, n, reach, int(SHARED_PAIRS_SHARE * n),
+                                          second_core().submit)
+    else:
+        pairs = second_core().submit(pairs_within_reach, sites, n, reach).result
+    if n < SHARED_MATCHING_STROKES:
+        pending = second_core().submit(solver.voronoi.centroids, sites) if w > 0 else None
+        helper = None
+    elif w > 0:
+        pending = _LateCells(solver.voronoi, sites)
+        helper = (pending.helper, HELPER_LEAVES_BLOCKS)
+    else:
+        pending, helper = None, (second_core().submit, 0)
     site_v = np.concatenate([pos_v, fixed.directions])
     t1 = time.perf_counter()
     timings["neighbourhoods"] += t1 - t0
@@ -447,7 +487,7 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
     timings["matching"] += time.perf_counter() - t1
     # E-step: every output's neighbourhood, and the exemplar stroke matching it best
     nb, nb_valid, out_u, source, chosen_cost, slots = _search(
-        ex, sites, site_v, pos_v, pos_o, pos_r, reach, pending_pairs, extra, timings)
+        ex, sites, site_v, pos_v, pos_o, pos_r, reach, pairs, extra, helper, timings)
     t2 = time.perf_counter()
 
     # M-step: neighbour predictions with the newly matched exemplar strokes
@@ -488,17 +528,19 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
     return pos, source, energy
 
 
-def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, pending_pairs,
-            extra, timings: dict) -> tuple:
+def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, pairs,
+            extra, helper, timings: dict) -> tuple:
     """Neighbourhoods of the outputs and their best exemplar matches (E-step).
 
     Parameters
     ----------
     sites, site_v : (S, 2) float arrays, pixels: the outputs, then the fixed strokes
     pos_v, pos_r, reach : (N, ...) arrays of every output; pos_o : float or (N,) radians
-    pending_pairs : Future of :func:`core.spatial.pairs_within_reach` of these sites, or
-        None for fewer than two sites
+    pairs : callable () -> what :func:`core.spatial.pairs_within_reach` returns for these
+        sites (made on the second core, or shared with it), or None for fewer than two
+        sites
     extra : (N, K) float array or None, the weighted image term
+    helper : None, or :func:`core.matching.best_matches`' helper and the blocks it leaves
     timings : dict, ``neighbourhoods`` and ``matching`` seconds, added to
 
     Returns
@@ -510,13 +552,47 @@ def _search(ex: _ExemplarModel, sites, site_v, pos_v, pos_o, pos_r, reach, pendi
     t0 = time.perf_counter()
     n = len(pos_r)
     nb, nb_valid = nearest_in_quadrants(
-        sites, n, pos_o, reach, None if pending_pairs is None else pending_pairs.result())
+        sites, n, pos_o, reach, None if pairs is None else pairs())
     out_u = neighbour_offsets(sites[:n], pos_v, pos_o, pos_r, sites, site_v, nb, nb_valid)
     t1 = time.perf_counter()
     timings["neighbourhoods"] += t1 - t0
-    source, cost, slots = best_matches(out_u, nb_valid, ex.offsets, ex.valid, extra)
+    source, cost, slots = best_matches(
+        out_u, nb_valid, ex.offsets, ex.valid, extra,
+        helper=None if helper is None else helper[0],
+        helper_leaves=0 if helper is None else helper[1])
     timings["matching"] += time.perf_counter() - t1
     return nb, nb_valid, out_u, source, cost, slots
+
+
+class _LateCells:
+    """The correction term's cells of a large fill, made on the second core around its
+    share of the matching: labelled first (the distance transform), summed after it (the
+    update needs the centroids only after the predictions).
+
+    ``result()`` gives what :meth:`core.voronoi.VoronoiRaster.centroids` returns.
+    """
+
+    def __init__(self, voronoi: VoronoiRaster, sites: np.ndarray):
+        self._voronoi, self._sites = voronoi, sites
+        self._labels = second_core().submit(voronoi.tessellate, sites)
+        self._sums = None
+
+    def helper(self, fn, *args):
+        """:func:`core.matching.best_matches`' helper: its share, then the sums."""
+        share = second_core().submit(fn, *args)
+        self._submit_sums()
+        return share
+
+    def _submit_sums(self) -> None:
+        if self._sums is None:
+            self._sums = second_core().submit(self._summed)
+
+    def _summed(self):
+        return self._voronoi.centroids(self._sites, self._labels.result())
+
+    def result(self):
+        self._submit_sums()
+        return self._sums.result()
 
 
 _SECOND_CORE: DaemonWorker | None = None

@@ -305,3 +305,27 @@ def test_a_large_fill_solved_in_bands_gives_the_fill_of_the_darts_order(monkeypa
     np.testing.assert_allclose(bands.rotation, darts.rotation, rtol=0, atol=1e-12)
     assert [s.points.tolist() for s in bands.strokes[:2]] == \
         [s.points.tolist() for s in darts.strokes[:2]]
+
+
+@pytest.mark.parametrize("use_correction", [True, False])
+def test_work_shared_between_the_two_cores_gives_the_same_fill(monkeypatch, use_correction):
+    """From SOLVE_IN_BANDS_STROKES on the calling thread makes a share of the neighbourhood
+    pairs (core.synthesis_steps.SHARED_PAIRS_SHARE), and from SHARED_MATCHING_STROKES on
+    the second core takes a share of the matching between labelling and summing the
+    correction term's cells: the fill is bitwise the one made without either."""
+    import core.synthesis_steps
+
+    ex = hatch_exemplar()
+    kwargs = dict(radius=SPACING, existing=ex, seed=5, use_correction=use_correction)
+    monkeypatch.setattr(core.synthesis_steps, "SOLVE_IN_BANDS_STROKES", 50)
+    pairs_only = synthesize_detailed(ex, WHITE, DISK, **kwargs)
+    monkeypatch.setattr(core.synthesis_steps, "SHARED_MATCHING_STROKES", 50)
+    shared = synthesize_detailed(ex, WHITE, DISK, **kwargs)
+    monkeypatch.setattr(core.synthesis_steps, "SHARED_PAIRS_SHARE", 0.0)
+    matching_only = synthesize_detailed(ex, WHITE, DISK, **kwargs)
+    monkeypatch.setattr(core.synthesis_steps, "SHARED_MATCHING_STROKES", 10 ** 9)
+    neither = synthesize_detailed(ex, WHITE, DISK, **kwargs)
+    assert len(pairs_only.strokes) > 200
+    for other in (pairs_only, shared, matching_only):
+        np.testing.assert_array_equal(other.source, neither.source)
+        np.testing.assert_array_equal(other.centroids, neither.centroids)
