@@ -174,13 +174,7 @@ def test_blocks_shared_with_a_helper_thread_choose_what_one_thread_chooses(monke
         monkeypatch.setattr(core.matching, "_best_in_block", slow)
 
     def helper(fn, *args):
-        def counted(take):
-            def counting():
-                start = take()
-                if start is not None:
-                    taken.append(start)
-                return start
-            return args[0](counting)
+        counted = _counting_blocks(args[0], taken)
         if helper_start == "late":
             worker.submit(time.sleep, 0.02)
         if helper_start == "never":              # busy until the caller is done
@@ -254,14 +248,7 @@ def test_a_helper_leaves_the_blocks_it_is_told_to_the_caller(monkeypatch):
     taken = []
 
     def helper(fn, search_blocks):
-        def counted(take):
-            def counting():
-                start = take()
-                if start is not None:
-                    taken.append(start)
-                return start
-            return search_blocks(counting)
-        return worker.submit(fn, counted)
+        return worker.submit(fn, _counting_blocks(search_blocks, taken))
 
     try:
         shared = best_matches(out_u, ok, ex_u, ex_ok, helper=helper, helper_leaves=6)
@@ -272,3 +259,15 @@ def test_a_helper_leaves_the_blocks_it_is_told_to_the_caller(monkeypatch):
         np.testing.assert_array_equal(a, b)
     # the helper took blocks from the back, never one of the caller's first six
     assert taken and min(taken) >= 6 * 16 and len(taken) <= 4
+
+
+def _counting_blocks(search_blocks, taken: list):
+    """``search_blocks`` as the helper runs it, noting in ``taken`` each block it takes."""
+    def counted(take):
+        def counting():
+            start = take()
+            if start is not None:
+                taken.append(start)
+            return start
+        return search_blocks(counting)
+    return counted
