@@ -33,6 +33,7 @@ from typing import Sequence
 import numpy as np
 
 from .reference import Reference
+from .spatial import mask_box
 from .stroke import Stroke, rebuild_strokes
 from .synthesis_steps import (BOX_FEATURES, IMAGE_WEIGHT,
                               INITIAL_COPY_TOLERANCE, NEIGHBOUR_REACH, POISSON_FACTOR, Solver,
@@ -321,5 +322,5 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
 
 def _row_span(mask: np.ndarray) -> tuple[float, float]:
     """(top, bottom) pixels: the rows a non-empty mask's pixels lie in."""
-    rows = np.flatnonzero(mask.any(axis=1))
-    return float(rows[0]), float(rows[-1] + 1)
+    rows, _ = mask_box(mask)
+    return float(rows.start), float(rows.stop)
