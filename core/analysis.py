@@ -6,6 +6,9 @@ and caches the results per image content.
 
 from __future__ import annotations
 
+import atexit
+import os
+import threading
 from pathlib import Path
 
 import cv2
@@ -35,6 +38,23 @@ TENSOR_MAX_SIDE = 1024
 STRIP_PIXELS = 1 << 20
 """Pixels processed at once where a full-size float temporary of a large reference would
 otherwise be made (the upsampled tensor field, the quantised copy for segmentation)."""
+
+
+def _build_lab_tables() -> None:
+    cv2.cvtColor(np.zeros((1, 1, 3), np.float32), cv2.COLOR_RGB2Lab)
+
+
+# OpenCV builds its tables for Lab conversion at the first one a process makes, which costs
+# as much as converting a large image.  A thread started at import builds them while the
+# rest of core (scipy above all) is imported: cv2 lets go of the GIL, and this is the
+# first module core imports.  A fork first waits for it, so no child inherits tables half
+# built; so does the interpreter's exit, since a thread killed inside OpenCV's C++ aborts
+# the process.
+_LAB_TABLES = threading.Thread(target=_build_lab_tables, name="autostroke-lab-tables",
+                               daemon=True)
+_LAB_TABLES.start()
+os.register_at_fork(before=_LAB_TABLES.join)
+atexit.register(_LAB_TABLES.join)
 
 
 def gradient_magnitude(lightness: np.ndarray, sigma: float = GRADIENT_SIGMA) -> np.ndarray:

@@ -6,9 +6,7 @@ reference, bounded by bytes), so the code that fills and evicts them stays toget
 
 from __future__ import annotations
 
-import atexit
 import hashlib
-import os
 import threading
 import weakref
 from collections import OrderedDict
@@ -54,20 +52,6 @@ reference keeps; the least recently used go first, the newest always stays.  64 
 five maps of 8 px on 8192 x 4096, ten on 4096 x 4096."""
 
 
-def _build_lab_tables() -> None:
-    cv2.cvtColor(np.zeros((1, 1, 3), np.float32), cv2.COLOR_RGB2Lab)
-
-
-# OpenCV builds its tables for Lab conversion at the first one a process makes, which costs
-# as much as converting a large image.  A thread started at import builds them while the
-# rest of core is imported (cv2 lets go of the GIL).  A fork first waits for it, so no child
-# inherits tables half built; so does the interpreter's exit, since a thread killed inside
-# OpenCV's C++ aborts the process.
-_LAB_TABLES = threading.Thread(target=_build_lab_tables, name="autostroke-lab-tables",
-                               daemon=True)
-_LAB_TABLES.start()
-os.register_at_fork(before=_LAB_TABLES.join)
-atexit.register(_LAB_TABLES.join)
 
 
 def _digest(*arrays) -> bytes:
