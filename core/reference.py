@@ -262,7 +262,9 @@ class PatchMeans:
         if whole:
             r0, c0, r1, c1 = 0, 0, h, w
         self._held = None                       # the old one is not held while this is made
-        ii = cv2.integral(self.reference.lab_crop(r0, r1, c0, c1).astype(np.float64))
+        # summed in float64 straight from the float32 Lab (the same sums as converting
+        # first, without a float64 copy of the window: 400 MB at 5792 x 2896)
+        ii = cv2.integral(self.reference.lab_crop(r0, r1, c0, c1), sdepth=cv2.CV_64F)
         self._held = ((r0, c0, r1, c1), ii, whole)
         return ii, (r0, c0)
 
