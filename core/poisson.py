@@ -152,10 +152,13 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
     pixels = np.flatnonzero(region)
     if len(pixels) == 0:
         return np.zeros((0, 2))
-    dmap = np.broadcast_to(np.asarray(distance, dtype=np.float64), region.shape)
+    # the field as given (float32 from the density model): a float64 copy of it was
+    # 134 MB at 5792 x 2896, and only its region's pixels are needed in float64
+    dmap = np.broadcast_to(np.asarray(distance), region.shape)
     uniform = np.ndim(distance) == 0
     # one distance everywhere needs no per-pixel copy of it
-    d_pix = np.full(1, float(distance)) if uniform else np.ravel(dmap)[pixels]
+    d_pix = np.full(1, float(distance)) if uniform else \
+        np.ravel(dmap)[pixels].astype(np.float64, copy=False)
     if not np.all(d_pix > 0):
         raise ValueError("Poisson-disk distance must be positive everywhere in the region.")
     # the cost is known before it is paid: candidates are a few times the samples
@@ -163,15 +166,17 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
         if uniform:
             expected = float(len(pixels) / d_pix[0] ** 2)          # numpy: inf, not raise
         else:
-            weight = 1.0 / d_pix ** 2
+            weight = np.square(d_pix)                # 1 / d^2 without a second temporary
+            np.divide(1.0, weight, out=weight)
             expected = float(weight.sum())
+            cdf = np.cumsum(weight, out=weight)   # in place: one array of the region's size
+            del weight
     if not PACKING * expected <= MAX_STROKES:
         raise ValueError(f"Poisson-disk sampling at this distance would place about "
                          f"{PACKING * expected:,.0f} samples, more than the limit of "
                          f"{MAX_STROKES:,} (core.limits.MAX_STROKES); use a larger distance "
                          "or a smaller region.")
     if not uniform:
-        cdf = np.cumsum(weight)
         cdf /= cdf[-1]
 
     accepted = np.zeros((0, 2))
@@ -181,7 +186,7 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
         h, w = region.shape
         fr = np.clip(np.floor(fixed[:, 1]).astype(np.int64), 0, h - 1)
         fc = np.clip(np.floor(fixed[:, 0]).astype(np.int64), 0, w - 1)
-        accepted, accepted_d = fixed, dmap[fr, fc]
+        accepted, accepted_d = fixed, dmap[fr, fc].astype(np.float64)
     n_fixed = len(accepted)
     for _ in range(rounds):
         n_cand = max(int(np.ceil(oversample * expected)), 8)

@@ -262,11 +262,24 @@ class PatchMeans:
         if whole:
             r0, c0, r1, c1 = 0, 0, h, w
         self._held = None                       # the old one is not held while this is made
-        # summed in float64 straight from the float32 Lab (the same sums as converting
-        # first, without a float64 copy of the window: 400 MB at 5792 x 2896)
-        ii = cv2.integral(self.reference.lab_crop(r0, r1, c0, c1), sdepth=cv2.CV_64F)
+        ii = self._integral(r0, r1, c0, c1)
         self._held = ((r0, c0, r1, c1), ii, whole)
         return ii, (r0, c0)
+
+
+    def _integral(self, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
+        """(r1 - r0 + 1, c1 - c0 + 1, 3) float64 integral image of the Lab of rows
+        [r0, r1) and columns [c0, c1), converted a strip of rows at a time (a float Lab copy
+        of a whole 5792 x 2896 window is 200 MB), each strip's sums in float64 straight from
+        its float32 Lab, carried on from the strip above."""
+        ref = self.reference
+        ii = np.zeros((r1 - r0 + 1, c1 - c0 + 1, 3), np.float64)
+        step = max(1, analysis.STRIP_PIXELS // max(c1 - c0, 1))
+        for a in range(r0, r1, step):
+            b = min(r1, a + step)
+            strip = cv2.integral(ref.lab_crop(a, b, c0, c1), sdepth=cv2.CV_64F)
+            np.add(strip[1:], ii[a - r0], out=ii[a - r0 + 1:b - r0 + 1])
+        return ii
 
 
 class PixelWindow:

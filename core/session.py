@@ -630,6 +630,7 @@ class Autocompleter:
             params = FillParams(spacing, 0.0, 0.0, follow_flow)
             radius = spacing
         count = estimated_strokes(region, radius)
+        radius = None                  # a full-size field: not held while another is made
         if count > MAX_STROKES and not params.uniform:
             scale = float(np.sqrt(count / MAX_STROKES)) * 1.01
             scaled = FillParams(params.spacing * scale, params.lightness_coeff * scale,
