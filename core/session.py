@@ -24,15 +24,13 @@ from .inference import (DensityChoice, FillParams, axial_difference, bend_field,
                         orientation_field, radius_map)
 from .limits import (MAX_ITERATIONS, MAX_STROKES, MIN_SPACING,
                      check_integer, check_reach, check_real, max_spacing)
-from .poisson import PACKING
 from .reference import Reference, sample_nearest
 from .region import (bound_by_label, colour_region_parts, complete_object, exemplar_spacing,
                      label_region, nearest_component)
 from .region_edit import check_mask, combine_regions, expand_region, scissors_region
 from .spatial import mask_box
 from .stroke import Stroke, stroke_extents, transform_stroke
-from .synthesis import (NEIGHBOUR_REACH, POISSON_FACTOR, estimated_strokes,
-                        synthesize_detailed)
+from .synthesis import NEIGHBOUR_REACH, synthesize_detailed
 
 __all__ = ["Autocompleter", "Suggestion", "auto_colour", "srgb_to_linear"]
 
@@ -72,8 +70,12 @@ class Suggestion:
     notes : list of str
         Sentences saying where an automatic suggestion departed from what inference
         found, to stay within :mod:`core.limits` (a spacing raised to the smallest
-        allowed, a density model that gave no usable spacing, a fill that would have been
-        too large).  Empty when inference was used as it came.
+        allowed, a density model that gave no usable spacing, a fill cut to the part
+        nearest the strokes).  Empty when inference was used as it came.
+    limited_from : float or None
+        When the region would have taken more than :data:`core.limits.MAX_STROKES` strokes
+        at the inferred spacing, about how many (``region`` is then the part nearest the
+        exemplar that fits); None otherwise.
     """
 
     exemplar: list[int]
@@ -89,9 +91,17 @@ class Suggestion:
     sources: np.ndarray | None = None
     density: DensityChoice | None = None
     notes: list = field(default_factory=list)
+    limited_from: float | None = None
 
     def __len__(self) -> int:
         return len(self.strokes)
+
+
+def _limit_note(estimate: float) -> str:
+    """The sentence a suggestion cut to the stroke limit carries."""
+    return (f"At the spacing drawn the region would take about {estimate:,.0f} strokes, "
+            f"more than the limit of {MAX_STROKES:,} (core.limits.MAX_STROKES); the part "
+            "nearest the strokes is filled: accept it and draw on to fill the rest.")
 
 
 def srgb_to_linear(c: np.ndarray) -> np.ndarray:
@@ -329,7 +339,10 @@ class Autocompleter:
             density.gradient_coeff, infer_orientation(exemplar, self.reference))
         orientation = orientation_field(exemplar, self.reference, params.follow_flow)
         t_infer = time.perf_counter() - t2
-        suggestion = self._fill(grouping.indices, region, params, orientation, self.seed)
+        suggestion = self._fill(grouping.indices, region, params, orientation, self.seed,
+                                over_limit="nearest")
+        if suggestion.limited_from is not None:
+            notes.append(_limit_note(suggestion.limited_from))
         suggestion.colour_shared = grouping.colour_shared
         suggestion.label_shared = grouping.label_shared
         suggestion.density_r2 = density.r2
@@ -433,9 +446,15 @@ class Autocompleter:
         if params.follow_flow != sug.params.follow_flow:
             orientation = orientation_field(self._exemplar_strokes(sug), self.reference,
                                             params.follow_flow)
-        new = self._fill(sug.exemplar, region, params, orientation, new_seed)
+        # a suggestion already cut to the part nearest the strokes is cut again at the new
+        # settings, rather than refused; a region the artist drew is filled whole or refused
+        cut = region is sug.inferred_region and sug.limited_from is not None
+        new = self._fill(sug.exemplar, region, params, orientation, new_seed,
+                         over_limit="nearest" if cut else "refuse")
         new.colour_shared, new.label_shared = sug.colour_shared, sug.label_shared
         new.density_r2, new.density = sug.density_r2, sug.density
+        if new.limited_from is not None:
+            new.notes.append(_limit_note(new.limited_from))
         # only once the fill succeeded: a refused request changes nothing
         self.seed = new_seed
         self.suggestion = new
@@ -576,20 +595,21 @@ class Autocompleter:
 
     # ---- internals -----------------------------------------------------------------------
     def _fill(self, exemplar_idx: Sequence[int], region: np.ndarray, params: FillParams,
-              orientation, seed: int) -> Suggestion:
+              orientation, seed: int, *, over_limit: str = "refuse") -> Suggestion:
         t0 = time.perf_counter()
         exemplar = [self.history[i] for i in exemplar_idx]
         radius = radius_map(params, self.reference)
         res = synthesize_detailed(exemplar, self.reference, region, orientation=orientation,
                                   radius=radius, existing=self._existing_near(region, radius),
                                   iterations=self.iterations, seed=seed,
-                                  axial=np.ndim(orientation) > 0)
+                                  axial=np.ndim(orientation) > 0, over_limit=over_limit)
         strokes = auto_colour(res.strokes, self.reference) if self.auto_colour else res.strokes
         shown = res.free_region if res.free_region is not None else region
         timings = {f"synthesis_{k}": v for k, v in res.timings.items()}
         timings["synthesis"] = time.perf_counter() - t0
         return Suggestion(list(exemplar_idx), shown, strokes, params, orientation,
-                          inferred_region=region, timings=timings, sources=res.source)
+                          inferred_region=region, timings=timings, sources=res.source,
+                          limited_from=res.limited_from)
 
     def _automatic_params(self, exemplar: Sequence[Stroke], region: np.ndarray,
                           spacing: float, lightness_coeff: float, gradient_coeff: float,
@@ -603,24 +623,24 @@ class Autocompleter:
           nearest-neighbour distance;
         - a uniform spacing is kept within [MIN_SPACING, max_spacing] (the same stroke drawn
           twice has a spacing near zero);
-        - a fill estimated at more than MAX_STROKES strokes over the whole region (its
-          covered part included, so the estimate is an upper bound) is spaced out until it
-          is not: the model's coefficients are scaled, or, if that is not enough, one
-          uniform spacing is used.
+        - a fill of more than MAX_STROKES strokes is not spaced out here: the fill keeps
+          the part of the region nearest the exemplar that fits (``over_limit="nearest"``
+          of :func:`core.synthesis.synthesize_detailed`), at the spacing inferred.
         """
         shape = self.reference.shape
         largest = max_spacing(shape)
         notes: list[str] = []
-        radius = None
+        usable_model = False
         if lightness_coeff != 0 or gradient_coeff != 0:
             try:
                 params = FillParams(spacing, lightness_coeff, gradient_coeff, follow_flow)
-                radius = radius_map(params, self.reference)
+                radius_map(params, self.reference)      # raises when it gives no spacing
+                usable_model = True
             except ValueError as exc:
                 notes.append(f"The density model fitted to the exemplar gives no usable "
                              f"spacing here ({exc}); its typical spacing is used instead.")
                 spacing = float(np.median(nearest_spacings(exemplar)))
-        if radius is None:
+        if not usable_model:
             typical = spacing if np.isfinite(spacing) else MIN_SPACING
             spacing = min(max(typical, MIN_SPACING), largest)
             if spacing != typical:
@@ -628,27 +648,6 @@ class Autocompleter:
                              f"[{MIN_SPACING:g}, {largest:g}] px (core.limits); "
                              f"{spacing:g} px is used.")
             params = FillParams(spacing, 0.0, 0.0, follow_flow)
-            radius = spacing
-        count = estimated_strokes(region, radius)
-        radius = None                  # a full-size field: not held while another is made
-        if count > MAX_STROKES and not params.uniform:
-            scale = float(np.sqrt(count / MAX_STROKES)) * 1.01
-            scaled = FillParams(params.spacing * scale, params.lightness_coeff * scale,
-                                params.gradient_coeff * scale, follow_flow)
-            scaled_radius = radius_map(scaled, self.reference)
-            if estimated_strokes(region, scaled_radius) <= MAX_STROKES:
-                notes.append(f"The inferred density would make about {count:,.0f} strokes, "
-                             f"more than the limit of {MAX_STROKES:,} (core.limits."
-                             f"MAX_STROKES); the spacing model is scaled by {scale:.3g}.")
-                return scaled, notes
-        if count > MAX_STROKES:
-            area = float(np.count_nonzero(region))
-            needed = float(np.sqrt(PACKING * area / MAX_STROKES) / POISSON_FACTOR) * 1.01
-            uniform = min(max(needed, params.spacing if params.uniform else needed), largest)
-            notes.append(f"The inferred density would make about {count:,.0f} strokes, "
-                         f"more than the limit of {MAX_STROKES:,} (core.limits.MAX_STROKES); "
-                         f"a spacing of {uniform:.3g} px is used.")
-            params = FillParams(uniform, 0.0, 0.0, follow_flow)
         return params, notes
 
     def _infer_region(self, exemplar: Sequence[Stroke], grouping) -> np.ndarray:

@@ -71,6 +71,9 @@ class SynthesisResult:
         ``matching``, ``correction``, ``update``, ``rebuild`` and ``total``.
     free_region : (H, W) bool array or None
         The region without the area existing strokes cover (where strokes were placed).
+    limited_from : float or None
+        With ``over_limit="nearest"``, the estimated strokes of the whole free area when
+        it was cut to the stroke limit; None otherwise.
     """
 
     strokes: list[Stroke]
@@ -80,6 +83,7 @@ class SynthesisResult:
     energy: list[dict] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
     free_region: np.ndarray | None = None
+    limited_from: float | None = None
 
 
 def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndarray, *,
@@ -202,7 +206,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
                         use_image: bool = True, axial: bool = False,
                         start: StartingStrokes | None = None,
                         exemplar_context: ExemplarContext | None = None,
-                        before_iteration=None) -> SynthesisResult:
+                        before_iteration=None, over_limit: str = "refuse") -> SynthesisResult:
     """:func:`synthesize`, returning the matches, energies and timings too.
 
     The function reads as the method of [1]_: check the inputs, summarise the exemplar,
@@ -230,6 +234,11 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     before_iteration : callable (int) -> None, optional
         Called before EM iteration i (1-based); an exception it raises stops the synthesis
         there (a cooperative cancel).
+    over_limit : {"refuse", "nearest"}
+        A fill of more than :data:`core.limits.MAX_STROKES` strokes raises ValueError
+        (``"refuse"``, the default), or fills only the part of the free area nearest the
+        exemplar that stays within it (``"nearest"``: ``free_region`` is that part and
+        ``limited_from`` says how many the whole would have taken).
 
     Returns
     -------
@@ -275,7 +284,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     fixed = fixed_strokes(job.existing, job.existing_extents, job.region, job.rfield)
 
     t0 = time.perf_counter()
-    free = free_area(job, fixed)
+    free, cut_from = free_area(job, fixed, over_limit=over_limit)
     # the correction term's raster depends on the region alone: the second core builds it
     # while this thread places the strokes
     raster = second_core().submit(correction_raster, job.region, job.rfield) \
@@ -291,7 +300,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     if len(pos) == 0:
         timings["total"] = time.perf_counter() - t_start
         return SynthesisResult([], np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros(0),
-                               [], timings, free)
+                               [], timings, free, cut_from)
 
     solver = Solver(model, fixed, feature_at, job.rfield, job.ofield, free,
                      None if raster is None else raster.result(), job.mu, axial,
@@ -317,7 +326,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     strokes = rebuild_strokes(job.exemplar, source, rotation, pos)
     timings["rebuild"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
-    return SynthesisResult(strokes, source, pos, rotation, energy, timings, free)
+    return SynthesisResult(strokes, source, pos, rotation, energy, timings, free, cut_from)
 
 
 def _row_span(mask: np.ndarray) -> tuple[float, float]:

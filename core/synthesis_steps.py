@@ -17,6 +17,7 @@ import time
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
+import cv2
 import numpy as np
 
 from .matching import best_matches, pack_exemplar
@@ -38,7 +39,7 @@ __all__ = ["IMAGE_WEIGHT", "POISSON_FACTOR",
            "INITIAL_COPY_TOLERANCE", "NEIGHBOUR_REACH", "VORONOI_STEPS_PER_SPACING",
            "BOX_FEATURES", "VORONOI_REGION_CELLS",
            "estimated_strokes", "exemplar_model",
-           "fixed_strokes", "free_area", "initialise", "correction_raster", "Solver", "em_step",
+           "fixed_strokes", "free_area", "nearest_within_limit", "initialise", "correction_raster", "Solver", "em_step",
            "second_core", "sample_field", "SOLVE_IN_BANDS_STROKES", "SHARED_PAIRS_SHARE",
            "SHARED_MATCHING_STROKES", "solving_order"]
 
@@ -306,14 +307,83 @@ def fixed_strokes(existing: list[Stroke], extents, region: np.ndarray,
     return _FixedStrokes(covering, fx_p[near], fx_v[near])
 
 
-def free_area(job: Inputs, fixed: _FixedStrokes) -> np.ndarray:
-    """(H, W) bool array: the region less the area existing strokes cover.
+LIMIT_MARGIN = 0.97
+"""A fill cut down to the stroke limit (:func:`nearest_within_limit`) aims at this share of
+:data:`core.limits.MAX_STROKES`: the estimate is within a few percent of what Poisson-disk
+sampling places."""
 
-    Raises the ValueError of :func:`_refuse_costly` for a fill too large to make.
+
+def free_area(job: Inputs, fixed: _FixedStrokes, *, over_limit: str = "refuse"
+              ) -> tuple[np.ndarray, float | None]:
+    """The region less the area existing strokes cover, and what was cut off it.
+
+    With ``over_limit="refuse"`` a fill too large to make raises the ValueError of
+    :func:`_refuse_costly`; with ``"nearest"`` it keeps the part nearest the exemplar
+    (:func:`nearest_within_limit`).
+
+    Returns
+    -------
+    free : (H, W) bool array
+    estimate : float or None
+        The strokes the whole free area would have taken, when it was cut; else None.
     """
+    if over_limit not in ("refuse", "nearest"):
+        raise ValueError(f"over_limit must be 'refuse' or 'nearest', got {over_limit!r}.")
     free = job.region & ~covered_area(fixed.covering, job.region, job.rfield)
+    if over_limit == "nearest":
+        anchors = np.concatenate([s.points for s in job.exemplar])
+        return nearest_within_limit(free, job.rfield, anchors)
     _refuse_costly(free, job.rfield)
-    return free
+    return free, None
+
+
+def nearest_within_limit(free: np.ndarray, rfield, anchors: np.ndarray
+                         ) -> tuple[np.ndarray, float | None]:
+    """The part of ``free`` nearest ``anchors`` that a fill within the stroke limit covers.
+
+    An artist hatching a wide area at their own spacing gets that spacing on the part
+    next to their strokes, and the rest once they accept it and draw on; spacing the
+    whole area out to fit the limit gave a suggestion in a style they had not drawn.
+
+    Parameters
+    ----------
+    free : (H, W) bool array
+    rfield : float or (H, W) float array, pixels, the spacing R
+    anchors : (K, 2) float array, pixels (x, y): the exemplar's points
+
+    Returns
+    -------
+    free : (H, W) bool array, ``free`` itself when its fill is within the limit, else the
+        pixels of ``free`` within some distance of the anchors
+    estimate : float or None
+        :func:`estimated_strokes` of the whole of ``free`` when it was cut, else None.
+    """
+    count = estimated_strokes(free, rfield)
+    if count <= MAX_STROKES:
+        return free, None
+    h, w = free.shape
+    anchors = np.asarray(anchors, np.float64).reshape(-1, 2)
+    if not len(anchors):
+        raise ValueError("A fill cut to the stroke limit needs the exemplar's points.")
+    seeds = np.full((h, w), 255, np.uint8)
+    cols = np.clip(np.round(anchors[:, 0]).astype(np.int64), 0, w - 1)
+    rows = np.clip(np.round(anchors[:, 1]).astype(np.int64), 0, h - 1)
+    seeds[rows, cols] = 0
+    distance = cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    del seeds
+    reach = distance[free]
+    bins = reach.astype(np.int64)                    # whole pixels of distance
+    if np.ndim(rfield) == 0:
+        per_pixel = PACKING / (POISSON_FACTOR * float(rfield)) ** 2
+        strokes = np.bincount(bins) * per_pixel
+    else:
+        spacing = np.asarray(rfield)[free].astype(np.float64)
+        strokes = np.bincount(bins, weights=PACKING / (POISSON_FACTOR * spacing) ** 2)
+    within = np.cumsum(strokes) <= LIMIT_MARGIN * MAX_STROKES
+    last = int(np.argmin(within)) if not within.all() else len(within)
+    cut = free.copy()
+    cut[free] = bins < last
+    return cut, count
 
 
 def initialise(job: Inputs, model: _ExemplarModel, fixed: _FixedStrokes,

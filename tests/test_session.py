@@ -4,6 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from core import Autocompleter, FillParams, Reference, Stroke
 from core.inference import axial_difference
@@ -385,3 +386,44 @@ def test_the_artists_own_strokes_are_tracked_through_accepts_erases_and_rollback
     assert ac.manual_indices == scanned() == [0, 1, 2, 4]
     ac.manual_indices.append(99)                  # a copy: the session's own list is safe
     assert ac.manual_indices == [0, 1, 2, 4]
+
+
+def test_a_region_over_the_stroke_limit_is_filled_nearest_the_strokes_at_their_spacing(
+        monkeypatch):
+    # the whole 400 x 400 square at 6 px would take ~3,500 strokes; with a limit of 600
+    # the suggestion keeps the drawn spacing on the part next to the strokes
+    import core.session
+    import core.synthesis_steps
+    monkeypatch.setattr(core.synthesis_steps, "MAX_STROKES", 600)
+    monkeypatch.setattr(core.session, "MAX_STROKES", 600)
+    ref = Reference.from_array(np.full((400, 400, 3), 190, np.uint8))
+    ac = Autocompleter(ref)
+    hatch = hatch_row((190, 170), np.pi / 3, 6, 6.0, 10.0)
+    sug = None
+    for s in hatch:
+        sug = ac.add_stroke(s)
+    assert sug is not None
+    assert sug.limited_from is not None and sug.limited_from > 3000
+    assert any("nearest the strokes" in note and "600" in note for note in sug.notes)
+    assert 0.8 * 600 <= len(sug) <= 600
+    assert sug.params.spacing == pytest.approx(6.0, rel=0.1)      # not spaced out
+    cents = np.array([s.centroid for s in sug.strokes])
+    gaps, _ = cKDTree(cents).query(cents, k=2)
+    assert np.median(gaps[:, 1]) == pytest.approx(6.0, rel=0.15)
+    # the part filled is the one round the strokes: a disk-like area about them
+    middle = np.mean([s.centroid for s in hatch], axis=0)
+    reach = np.linalg.norm(cents - middle, axis=1)
+    assert reach.max() < 0.5 * 400
+    assert sug.region.sum() < 0.3 * sug.inferred_region.sum()
+    # a new spacing on the same suggestion is cut again, not refused
+    wider = ac.regenerate(spacing=7.0)
+    assert wider.limited_from is not None and len(wider) <= 600
+    # accepted, and drawn on: the next suggestion fills on outwards at the same spacing
+    ac.accept()
+    taken = np.array([s.centroid for s in ac.history[len(hatch):]])
+    more = ac.add_stroke(hatch_row((190, 170), np.pi / 3, 7, 6.0, 10.0)[-1])
+    assert more is not None and more.params.spacing == pytest.approx(6.0, rel=0.1)
+    new = np.array([s.centroid for s in more.strokes])
+    nearest, _ = cKDTree(taken).query(new)
+    assert np.median(nearest) > 3.0                  # beside the accepted ones, not on them
+    assert np.linalg.norm(new - middle, axis=1).mean() > reach.mean()
