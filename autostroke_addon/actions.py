@@ -443,7 +443,7 @@ def panel_status(obj, frame: int) -> dict:
     """What the panel shows, always from the state in memory or in the file (never a
     number stored in the file that could be stale)."""
     out = {"exemplar": 0, "region_pixels": 0, "suggested": 0, "ms": 0.0, "status": "",
-           "running": obj.name in WATCHING}
+           "notes": [], "running": obj.name in WATCHING}
     layer = obj.data.layers.active
     ctl, record = _active_record(obj, frame)
     if ctl is not None:
@@ -463,6 +463,7 @@ def panel_status(obj, frame: int) -> dict:
         out["exemplar"] = len(sug.exemplar)
         out["region_pixels"] = int(np.count_nonzero(sug.region))
         out["ms"] = 1e3 * sug.timings.get("total", sug.timings.get("synthesis", 0.0))
+        out["notes"] = list(sug.notes)         # where the suggestion left inference's values
     elif out["suggested"]:
         saved = saved_state.read_saved(obj.data, layer.name, kf.frame_number)
         if saved is not None:

@@ -546,7 +546,11 @@ class Controller:
         if record is None:
             return ""
         if record.pending is not None:
-            return f"{len(record.pending.suggestion)} strokes suggested"
+            sug = record.pending.suggestion
+            if sug.limited_from is not None:
+                return (f"{len(sug)} strokes suggested nearest your strokes "
+                        f"(of ~{sug.limited_from:,.0f})")
+            return f"{len(sug)} strokes suggested"
         return record.message
 
     def request_suggestion(self, obj, layer, record: Record, ref_obj, *,

@@ -2,12 +2,19 @@
 
 from __future__ import annotations
 
+import textwrap
+
 import bpy
 import numpy as np
 
 from . import actions
 from . import gp_adapter as gpa
 from .live import is_helper_layer
+
+
+NOTE_WIDTH = 44
+"""Characters per line of a suggestion's note in the panel (about the sidebar's default
+width at the default UI scale)."""
 
 
 def layer_counts(obj, frame: int):
@@ -59,6 +66,11 @@ class AUTOSTROKE_PT_panel(bpy.types.Panel):
             row = box.row()
             row.label(text=info["status"], icon="INFO")
             row.operator("autostroke.cancel", text="", icon="CANCEL")
+        for note in info["notes"]:
+            # a panel label does not wrap: the sentence goes on lines of its own
+            col = box.column(align=True)
+            for k, line in enumerate(textwrap.wrap(note, NOTE_WIDTH)):
+                col.label(text=line, icon="ERROR" if k == 0 else "BLANK1")
         col = layout.column(align=True)
         col.label(text="Filling")
         col.prop(s, "spacing")

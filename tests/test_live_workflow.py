@@ -639,3 +639,29 @@ def test_an_image_sequence_reference_follows_the_frame(bpy_clean, tmp_path):
     assert inside(9, centres[9]) > 0.97 and inside(9, centres[1]) < 0.6
     status = artist.status()
     assert status["exemplar"] == 6
+
+
+# ---- 15. a region over the stroke limit -------------------------------------------------------
+
+def test_15_a_region_over_the_stroke_limit_is_filled_nearest_and_the_panel_says_so(
+        artist, monkeypatch):
+    import core.session
+    import core.synthesis_steps
+    monkeypatch.setattr(core.synthesis_steps, "MAX_STROKES", 120)
+    monkeypatch.setattr(core.session, "MAX_STROKES", 120)
+    hatch(artist, square_hatch())
+    n = artist.suggested()
+    # the limit holds on the estimate made before placing, as for every fill: what Poisson
+    # sampling places is within a few percent of it
+    assert 0.7 * 120 <= n <= 1.1 * 120
+    info = artist.status()
+    assert "nearest your strokes" in info["status"], info
+    assert any("draw on to fill the rest" in note for note in info["notes"]), info
+    sug = live.existing_controller(artist.obj).records[("Lines", 1)].pending.suggestion
+    assert sug.params.spacing == pytest.approx(6.0, rel=0.15)      # the spacing drawn
+    # the slider regenerates the cut suggestion, cut again rather than refused
+    artist.obj.autostroke.spacing = 7.0
+    assert artist.tick().startswith("Regenerating")
+    artist.settle()
+    assert 0 < artist.suggested() <= 1.1 * 120
+    assert "nearest your strokes" in artist.status()["status"]
