@@ -109,7 +109,8 @@ def case_big_reference(tmp: Path) -> dict:
     for stroke in row:
         artist.stroke(stroke)
         time.sleep(TICK)
-    wall = artist.wait_for_worker() + (time.perf_counter() - t0)
+    artist.wait_for_worker()
+    wall = time.perf_counter() - t0            # from the first stroke to the worker idle
     record = live.existing_controller(obj).records[("Lines", 1)]
     out = {"case": "first stroke, 6000 x 4000 reference", "wall_s": wall,
            "suggested_strokes": len(record.pending.suggestion) if record.pending else 0}
