@@ -641,7 +641,7 @@ class Controller:
             saved_state.encode_mask(sug.region),
             saved_state.encode_mask(sug.inferred_region if sug.inferred_region is not None
                                     else sug.region), tuple(sug.region.shape),
-            int(np.count_nonzero(sug.region)))
+            int(np.count_nonzero(sug.region)), list(sug.notes), sug.limited_from)
         return SuggestionResult(sid, sug, sigs, buf, saved,
                                 segments([placement.world(session.ac.history[i].points)
                                            for i in sug.exemplar]),
@@ -891,7 +891,8 @@ class Controller:
             sug = Suggestion(exemplar, saved_state.decode_mask(saved.region, ref.shape),
                                   strokes, params, orientation,
                                   inferred_region=saved_state.decode_mask(
-                                      saved.inferred_region, ref.shape))
+                                      saved.inferred_region, ref.shape),
+                                  notes=list(saved.notes), limited_from=saved.limited_from)
             session.suggestions[saved.id] = (sug, sigs)
             return SuggestionResult(saved.id, sug, sigs, None, None,
                                     segments([placement.world(session.ac.history[i].points)

@@ -11,7 +11,7 @@ thread; only reading and writing the property touches Blender.
 from __future__ import annotations
 
 import base64
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import cv2
 import numpy as np
@@ -56,6 +56,8 @@ class SavedSuggestion:
     region, inferred_region : str, base64 PNG masks
     shape : (H, W) of the reference the masks belong to
     region_pixels : int, the region's area (for the panel)
+    notes : list of str, the suggestion's notes (``core.Suggestion.notes``)
+    limited_from : float or None, ``core.Suggestion.limited_from``
     """
 
     layer: str
@@ -68,6 +70,8 @@ class SavedSuggestion:
     inferred_region: str
     shape: tuple
     region_pixels: int = 0
+    notes: list = field(default_factory=list)
+    limited_from: float | None = None
 
     def to_property(self) -> dict:
         return {"layer": self.layer, "frame": int(self.frame), "id": self.id,
@@ -78,7 +82,11 @@ class SavedSuggestion:
                 "orientation": "" if self.orientation is None else repr(float(self.orientation)),
                 "region": self.region, "inferred_region": self.inferred_region,
                 "shape": [int(self.shape[0]), int(self.shape[1])],
-                "region_pixels": int(self.region_pixels)}
+                "region_pixels": int(self.region_pixels),
+                "notes": [str(n) for n in self.notes],
+                # "" for none: an ID property holds no None
+                "limited_from": "" if self.limited_from is None
+                else repr(float(self.limited_from))}
 
     @classmethod
     def from_property(cls, prop) -> "SavedSuggestion":
@@ -88,12 +96,15 @@ class SavedSuggestion:
 
         p = list(prop["params"])
         orientation = str(prop.get("orientation", ""))
+        limited = str(prop.get("limited_from", ""))      # files from before it: none
         return cls(str(prop["layer"]), int(prop["frame"]), str(prop["id"]),
                    [sig(str(t)) for t in prop["exemplar"]],
                    (float(p[0]), float(p[1]), float(p[2]), bool(p[3])),
                    float(orientation) if orientation else None, str(prop["region"]),
                    str(prop["inferred_region"]), tuple(int(v) for v in prop["shape"]),
-                   int(prop.get("region_pixels", 0)))
+                   int(prop.get("region_pixels", 0)),
+                   [str(n) for n in prop.get("notes", [])],
+                   float(limited) if limited else None)
 
 
 def _entries(gp) -> list:

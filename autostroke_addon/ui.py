@@ -70,7 +70,7 @@ class AUTOSTROKE_PT_panel(bpy.types.Panel):
             # a panel label does not wrap: the sentence goes on lines of its own
             col = box.column(align=True)
             for k, line in enumerate(textwrap.wrap(note, NOTE_WIDTH)):
-                col.label(text=line, icon="ERROR" if k == 0 else "BLANK1")
+                col.label(text=line, icon="INFO" if k == 0 else "BLANK1")
         col = layout.column(align=True)
         col.label(text="Filling")
         col.prop(s, "spacing")

@@ -240,6 +240,35 @@ def case_history(history: int, repeats: int) -> dict:
             "strokes_empty": counts[0], "strokes_history": counts[history]}
 
 
+def case_wide_fills(width: int = 5792, height: int = 2896) -> dict:
+    """Three hatches at 8, 10 and 12 px across the photograph at the add-on's largest
+    analysed size, each drawn stroke by stroke through a session (the fills of the last
+    two reach the stroke limit): peak RSS, strokes and seconds."""
+    import numpy as np
+    from bench.machine import peak_rss_mb
+    from core import Autocompleter, Reference
+    from fixtures.scenes import hatch_row
+
+    ref = Reference.from_array(_photo(width, height)).analyse()
+    rss_analysis = peak_rss_mb()
+    ac = Autocompleter(ref)
+    fills = []
+    for k, spacing in enumerate((8.0, 10.0, 12.0)):
+        t0, sug = time.perf_counter(), None
+        for stroke in hatch_row((width * (0.25 + 0.25 * k), height / 2), np.pi / 4, 6,
+                                spacing, 1.6 * spacing):
+            sug = ac.add_stroke(stroke)
+        fills.append({"spacing": spacing, "seconds": time.perf_counter() - t0,
+                      "strokes": 0 if sug is None else len(sug.strokes),
+                      "fill_spacing": 0.0 if sug is None else sug.params.spacing,
+                      "cut_to_limit": sug is not None and sug.limited_from is not None})
+        if ac.suggestion is not None:
+            ac.reject()
+    return {"size": f"{width}x{height}", "peak_rss_after_analysis_mb": rss_analysis,
+            "peak_rss_after_3_fills_mb": peak_rss_mb(), "fills": fills,
+            "strokes_largest_fill": max(f["strokes"] for f in fills)}
+
+
 def case_cold_start() -> dict:
     """Fresh process: import core, a 600 x 600 reference, three strokes, a suggestion.
 
@@ -289,6 +318,7 @@ CASES = {
     "synthesis_1000": lambda: case_synthesis(1000, 9),
     "synthesis_100000": lambda: case_synthesis(100_000, 1),
     "history_50000": lambda: case_history(50_000, 31),
+    "wide_fills_5792x2896": case_wide_fills,
     "cold_start": case_cold_start,
     "cold_start_no_bytecode": case_cold_start,
 }
@@ -366,6 +396,8 @@ def main() -> None:
             results["analysis_8192x4096_fitted"]["first_analysis_s"],
         "peak_rss_8192x4096_fitted_3_regenerates_mb":
             results["analysis_8192x4096_fitted"]["peak_rss_after_3_fills_mb"],
+        "peak_rss_5792x2896_3_wide_fills_mb":
+            results["wide_fills_5792x2896"]["peak_rss_after_3_fills_mb"],
         "import_to_first_suggestion_s": results["cold_start"]["import_to_first_suggestion_s"],
         "import_to_first_suggestion_no_bytecode_s":
             results["cold_start_no_bytecode"]["import_to_first_suggestion_s"],

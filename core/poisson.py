@@ -114,7 +114,7 @@ def _greedy_independent_set(points: np.ndarray, dist: np.ndarray,
 
 def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
                  fixed: np.ndarray | None = None, oversample: float = 3.0,
-                 rounds: int = 2) -> np.ndarray:
+                 rounds: int = 2, scale: float = 1.0) -> np.ndarray:
     """Sample points in ``region`` no closer to each other than the local ``distance``.
 
     Parameters
@@ -132,6 +132,9 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
         Candidates per round, as a multiple of the region's area in units of distance**2.
     rounds : int
         Candidate rounds; later rounds fill gaps left by earlier ones.
+    scale : float
+        The minimum distance is ``scale * distance``: a spacing field is read at the
+        region's pixels and scaled there, not multiplied whole first.
 
     Returns
     -------
@@ -152,13 +155,14 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
     pixels = np.flatnonzero(region)
     if len(pixels) == 0:
         return np.zeros((0, 2))
-    # the field as given (float32 from the density model): a float64 copy of it was
-    # 134 MB at 5792 x 2896, and only its region's pixels are needed in float64
+    # the field as given, read (and scaled) at the region's pixels only: a scaled or
+    # float64 copy of a whole field is 134 MB at 5792 x 2896
     dmap = np.broadcast_to(np.asarray(distance), region.shape)
     uniform = np.ndim(distance) == 0
+    scale = float(scale)
     # one distance everywhere needs no per-pixel copy of it
-    d_pix = np.full(1, float(distance)) if uniform else \
-        np.ravel(dmap)[pixels].astype(np.float64, copy=False)
+    d_pix = np.full(1, scale * float(distance)) if uniform else \
+        scale * np.ravel(dmap)[pixels].astype(np.float64, copy=False)
     if not np.all(d_pix > 0):
         raise ValueError("Poisson-disk distance must be positive everywhere in the region.")
     # the cost is known before it is paid: candidates are a few times the samples
@@ -186,7 +190,7 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
         h, w = region.shape
         fr = np.clip(np.floor(fixed[:, 1]).astype(np.int64), 0, h - 1)
         fc = np.clip(np.floor(fixed[:, 0]).astype(np.int64), 0, w - 1)
-        accepted, accepted_d = fixed, dmap[fr, fc].astype(np.float64)
+        accepted, accepted_d = fixed, scale * dmap[fr, fc].astype(np.float64)
     n_fixed = len(accepted)
     for _ in range(rounds):
         n_cand = max(int(np.ceil(oversample * expected)), 8)

@@ -52,8 +52,6 @@ reference keeps; the least recently used go first, the newest always stays.  64 
 five maps of 8 px on 8192 x 4096, ten on 4096 x 4096."""
 
 
-
-
 def _digest(*arrays) -> bytes:
     h = hashlib.blake2b(digest_size=20)
     for a in arrays:
@@ -266,12 +264,12 @@ class PatchMeans:
         self._held = ((r0, c0, r1, c1), ii, whole)
         return ii, (r0, c0)
 
-
     def _integral(self, r0: int, r1: int, c0: int, c1: int) -> np.ndarray:
         """(r1 - r0 + 1, c1 - c0 + 1, 3) float64 integral image of the Lab of rows
         [r0, r1) and columns [c0, c1), converted a strip of rows at a time (a float Lab copy
         of a whole 5792 x 2896 window is 200 MB), each strip's sums in float64 straight from
-        its float32 Lab, carried on from the strip above."""
+        its float32 Lab, carried on from the strip above (equal to the one-pass integral
+        to ~1e-16 relative: the strips only regroup the sums)."""
         ref = self.reference
         ii = np.zeros((r1 - r0 + 1, c1 - c0 + 1, 3), np.float64)
         step = max(1, analysis.STRIP_PIXELS // max(c1 - c0, 1))

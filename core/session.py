@@ -50,7 +50,8 @@ class Suggestion:
     region : (H, W) bool array
         The region being filled, without the area existing strokes already cover.
     inferred_region : (H, W) bool array
-        The whole region (what inference or the artist chose), covered area included.
+        The whole region (what inference or the artist chose), covered area included;
+        for a suggestion cut to the stroke limit, the part kept.
     strokes : list of Stroke
         The suggested strokes (never the artist's own).
     params : FillParams
@@ -99,7 +100,7 @@ class Suggestion:
 
 def _limit_note(estimate: float) -> str:
     """The sentence a suggestion cut to the stroke limit carries."""
-    return (f"At the spacing drawn the region would take about {estimate:,.0f} strokes, "
+    return (f"At the inferred spacing the region would take about {estimate:,.0f} strokes, "
             f"more than the limit of {MAX_STROKES:,} (core.limits.MAX_STROKES); the part "
             "nearest the strokes is filled: accept it and draw on to fill the rest.")
 
@@ -334,13 +335,13 @@ class Autocompleter:
             return None
         t2 = time.perf_counter()
         density = choose_density(exemplar, self.reference, region)
-        params, notes = self._automatic_params(
-            exemplar, region, density.spacing, density.lightness_coeff,
-            density.gradient_coeff, infer_orientation(exemplar, self.reference))
+        params, notes, radius = self._automatic_params(
+            exemplar, density.spacing, density.lightness_coeff, density.gradient_coeff,
+            infer_orientation(exemplar, self.reference))
         orientation = orientation_field(exemplar, self.reference, params.follow_flow)
         t_infer = time.perf_counter() - t2
         suggestion = self._fill(grouping.indices, region, params, orientation, self.seed,
-                                over_limit="nearest")
+                                over_limit="nearest", radius=radius)
         if suggestion.limited_from is not None:
             notes.append(_limit_note(suggestion.limited_from))
         suggestion.colour_shared = grouping.colour_shared
@@ -446,15 +447,13 @@ class Autocompleter:
         if params.follow_flow != sug.params.follow_flow:
             orientation = orientation_field(self._exemplar_strokes(sug), self.reference,
                                             params.follow_flow)
-        # a suggestion already cut to the part nearest the strokes is cut again at the new
-        # settings, rather than refused; a region the artist drew is filled whole or refused
-        cut = region is sug.inferred_region and sug.limited_from is not None
-        new = self._fill(sug.exemplar, region, params, orientation, new_seed,
-                         over_limit="nearest" if cut else "refuse")
+        new = self._fill(sug.exemplar, region, params, orientation, new_seed)
         new.colour_shared, new.label_shared = sug.colour_shared, sug.label_shared
         new.density_r2, new.density = sug.density_r2, sug.density
-        if new.limited_from is not None:
-            new.notes.append(_limit_note(new.limited_from))
+        if region is sug.inferred_region:
+            # the same region (for a suggestion cut to the stroke limit, the part kept):
+            # what was said about it still holds
+            new.notes, new.limited_from = list(sug.notes), sug.limited_from
         # only once the fill succeeded: a refused request changes nothing
         self.seed = new_seed
         self.suggestion = new
@@ -595,26 +594,35 @@ class Autocompleter:
 
     # ---- internals -----------------------------------------------------------------------
     def _fill(self, exemplar_idx: Sequence[int], region: np.ndarray, params: FillParams,
-              orientation, seed: int, *, over_limit: str = "refuse") -> Suggestion:
+              orientation, seed: int, *, over_limit: str = "refuse",
+              radius=None) -> Suggestion:
+        """Synthesise a suggestion; ``radius`` is ``radius_map(params, ...)`` when the
+        caller has it already."""
         t0 = time.perf_counter()
         exemplar = [self.history[i] for i in exemplar_idx]
-        radius = radius_map(params, self.reference)
+        if radius is None:
+            radius = radius_map(params, self.reference)
         res = synthesize_detailed(exemplar, self.reference, region, orientation=orientation,
                                   radius=radius, existing=self._existing_near(region, radius),
                                   iterations=self.iterations, seed=seed,
                                   axial=np.ndim(orientation) > 0, over_limit=over_limit)
         strokes = auto_colour(res.strokes, self.reference) if self.auto_colour else res.strokes
         shown = res.free_region if res.free_region is not None else region
+        if res.cut_off is not None:
+            # cut to the stroke limit: the region is the part kept, so a regeneration or a
+            # carry to other frames fills that part, not the whole
+            region = region & ~res.cut_off
         timings = {f"synthesis_{k}": v for k, v in res.timings.items()}
         timings["synthesis"] = time.perf_counter() - t0
         return Suggestion(list(exemplar_idx), shown, strokes, params, orientation,
                           inferred_region=region, timings=timings, sources=res.source,
                           limited_from=res.limited_from)
 
-    def _automatic_params(self, exemplar: Sequence[Stroke], region: np.ndarray,
-                          spacing: float, lightness_coeff: float, gradient_coeff: float,
-                          follow_flow: bool) -> tuple[FillParams, list[str]]:
-        """Inferred properties made safe to fill with, and sentences saying what changed.
+    def _automatic_params(self, exemplar: Sequence[Stroke], spacing: float,
+                          lightness_coeff: float, gradient_coeff: float, follow_flow: bool
+                          ) -> tuple[FillParams, list[str], object]:
+        """Inferred properties made safe to fill with, sentences saying what changed, and
+        the spacing field of a density model kept (None for a uniform spacing).
 
         An automatic step must never raise because of what inference found, so:
 
@@ -630,17 +638,16 @@ class Autocompleter:
         shape = self.reference.shape
         largest = max_spacing(shape)
         notes: list[str] = []
-        usable_model = False
+        field = None
         if lightness_coeff != 0 or gradient_coeff != 0:
             try:
                 params = FillParams(spacing, lightness_coeff, gradient_coeff, follow_flow)
-                radius_map(params, self.reference)      # raises when it gives no spacing
-                usable_model = True
+                field = radius_map(params, self.reference)    # raises: no usable spacing
             except ValueError as exc:
                 notes.append(f"The density model fitted to the exemplar gives no usable "
                              f"spacing here ({exc}); its typical spacing is used instead.")
                 spacing = float(np.median(nearest_spacings(exemplar)))
-        if not usable_model:
+        if field is None:
             typical = spacing if np.isfinite(spacing) else MIN_SPACING
             spacing = min(max(typical, MIN_SPACING), largest)
             if spacing != typical:
@@ -648,7 +655,7 @@ class Autocompleter:
                              f"[{MIN_SPACING:g}, {largest:g}] px (core.limits); "
                              f"{spacing:g} px is used.")
             params = FillParams(spacing, 0.0, 0.0, follow_flow)
-        return params, notes
+        return params, notes, field
 
     def _infer_region(self, exemplar: Sequence[Stroke], grouping) -> np.ndarray:
         if grouping.colour_shared and grouping.label_shared:

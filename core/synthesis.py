@@ -74,6 +74,8 @@ class SynthesisResult:
     limited_from : float or None
         With ``over_limit="nearest"``, the estimated strokes of the whole free area when
         it was cut to the stroke limit; None otherwise.
+    cut_off : (H, W) bool array or None
+        The free pixels left out by that cut (None when nothing was cut).
     """
 
     strokes: list[Stroke]
@@ -84,6 +86,7 @@ class SynthesisResult:
     timings: dict[str, float] = field(default_factory=dict)
     free_region: np.ndarray | None = None
     limited_from: float | None = None
+    cut_off: np.ndarray | None = None
 
 
 def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndarray, *,
@@ -278,16 +281,23 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     t_start = time.perf_counter()
     timings = dict.fromkeys(("placement", "neighbourhoods", "matching", "correction",
                              "update", "rebuild"), 0.0)
+    if over_limit == "nearest" and exemplar_context is not None:
+        raise ValueError("over_limit='nearest' cuts the fill round the exemplar's strokes, "
+                         "which an exemplar_context places on another frame; use "
+                         "over_limit='refuse' there.")
     job = checked_inputs(exemplar, reference, region, orientation, radius, existing,
                           iterations, seed, image_weight, use_image, start, exemplar_context)
     model = exemplar_model(job.exemplar, *job.exemplar_fields)
     fixed = fixed_strokes(job.existing, job.existing_extents, job.region, job.rfield)
 
     t0 = time.perf_counter()
-    free, cut_from = free_area(job, fixed, over_limit=over_limit)
+    free, cut_off, cut_from = free_area(job, fixed, over_limit=over_limit)
     # the correction term's raster depends on the region alone: the second core builds it
-    # while this thread places the strokes
-    raster = second_core().submit(correction_raster, job.region, job.rfield) \
+    # while this thread places the strokes.  Of a region cut to the stroke limit, the part
+    # kept: the outermost strokes' cells would otherwise reach over the part left out and
+    # pull them to the cut's edge (measured: 2.5 times the density in its outer 3 px)
+    filled = job.region if cut_off is None else job.region & ~cut_off
+    raster = second_core().submit(correction_raster, filled, job.rfield) \
         if use_correction else None
     # and so does the box-filtered Lab map a large fill at one spacing reads, in the rows
     # the strokes can reach (they stay in the free area)
@@ -300,7 +310,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     if len(pos) == 0:
         timings["total"] = time.perf_counter() - t_start
         return SynthesisResult([], np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros(0),
-                               [], timings, free, cut_from)
+                               [], timings, free, cut_from, cut_off)
 
     solver = Solver(model, fixed, feature_at, job.rfield, job.ofield, free,
                      None if raster is None else raster.result(), job.mu, axial,
@@ -326,7 +336,8 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     strokes = rebuild_strokes(job.exemplar, source, rotation, pos)
     timings["rebuild"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
-    return SynthesisResult(strokes, source, pos, rotation, energy, timings, free, cut_from)
+    return SynthesisResult(strokes, source, pos, rotation, energy, timings, free, cut_from,
+                           cut_off)
 
 
 def _row_span(mask: np.ndarray) -> tuple[float, float]:

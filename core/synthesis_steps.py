@@ -39,7 +39,8 @@ __all__ = ["IMAGE_WEIGHT", "POISSON_FACTOR",
            "INITIAL_COPY_TOLERANCE", "NEIGHBOUR_REACH", "VORONOI_STEPS_PER_SPACING",
            "BOX_FEATURES", "VORONOI_REGION_CELLS",
            "estimated_strokes", "exemplar_model",
-           "fixed_strokes", "free_area", "nearest_within_limit", "initialise", "correction_raster", "Solver", "em_step",
+           "fixed_strokes", "free_area", "nearest_within_limit", "initialise",
+           "correction_raster", "Solver", "em_step",
            "second_core", "sample_field", "SOLVE_IN_BANDS_STROKES", "SHARED_PAIRS_SHARE",
            "SHARED_MATCHING_STROKES", "solving_order"]
 
@@ -314,27 +315,33 @@ sampling places."""
 
 
 def free_area(job: Inputs, fixed: _FixedStrokes, *, over_limit: str = "refuse"
-              ) -> tuple[np.ndarray, float | None]:
+              ) -> tuple[np.ndarray, np.ndarray | None, float | None]:
     """The region less the area existing strokes cover, and what was cut off it.
 
     With ``over_limit="refuse"`` a fill too large to make raises the ValueError of
     :func:`_refuse_costly`; with ``"nearest"`` it keeps the part nearest the exemplar
-    (:func:`nearest_within_limit`).
+    (:func:`nearest_within_limit`).  A fill that places no new strokes
+    (``seed_new=False``: only carried ones) is never refused, whatever the area.
 
     Returns
     -------
     free : (H, W) bool array
+    cut_off : (H, W) bool array or None
+        The free pixels left out to stay within the stroke limit; None when none were.
     estimate : float or None
         The strokes the whole free area would have taken, when it was cut; else None.
     """
     if over_limit not in ("refuse", "nearest"):
         raise ValueError(f"over_limit must be 'refuse' or 'nearest', got {over_limit!r}.")
     free = job.region & ~covered_area(fixed.covering, job.region, job.rfield)
+    if not job.seed_new:
+        return free, None, None
     if over_limit == "nearest":
         anchors = np.concatenate([s.points for s in job.exemplar])
-        return nearest_within_limit(free, job.rfield, anchors)
+        cut, estimate = nearest_within_limit(free, job.rfield, anchors)
+        return cut, (None if estimate is None else free & ~cut), estimate
     _refuse_costly(free, job.rfield)
-    return free, None
+    return free, None, None
 
 
 def nearest_within_limit(free: np.ndarray, rfield, anchors: np.ndarray
@@ -365,24 +372,29 @@ def nearest_within_limit(free: np.ndarray, rfield, anchors: np.ndarray
     anchors = np.asarray(anchors, np.float64).reshape(-1, 2)
     if not len(anchors):
         raise ValueError("A fill cut to the stroke limit needs the exemplar's points.")
-    seeds = np.full((h, w), 255, np.uint8)
     cols = np.clip(np.round(anchors[:, 0]).astype(np.int64), 0, w - 1)
     rows = np.clip(np.round(anchors[:, 1]).astype(np.int64), 0, h - 1)
-    seeds[rows, cols] = 0
+    # distances within the box of the free area and the anchors: the same as on the
+    # whole image, without a full-size float map
+    rs, cs = mask_box(free)
+    r0, r1 = min(rs.start, int(rows.min())), max(rs.stop, int(rows.max()) + 1)
+    c0, c1 = min(cs.start, int(cols.min())), max(cs.stop, int(cols.max()) + 1)
+    seeds = np.full((r1 - r0, c1 - c0), 255, np.uint8)
+    seeds[rows - r0, cols - c0] = 0
     distance = cv2.distanceTransform(seeds, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
     del seeds
-    reach = distance[free]
-    bins = reach.astype(np.int64)                    # whole pixels of distance
+    inside = free[r0:r1, c0:c1]
+    bins = distance[inside].astype(np.int32)         # whole pixels of distance
     if np.ndim(rfield) == 0:
         per_pixel = PACKING / (POISSON_FACTOR * float(rfield)) ** 2
         strokes = np.bincount(bins) * per_pixel
     else:
-        spacing = np.asarray(rfield)[free].astype(np.float64)
+        spacing = np.asarray(rfield)[r0:r1, c0:c1][inside].astype(np.float64)
         strokes = np.bincount(bins, weights=PACKING / (POISSON_FACTOR * spacing) ** 2)
     within = np.cumsum(strokes) <= LIMIT_MARGIN * MAX_STROKES
     last = int(np.argmin(within)) if not within.all() else len(within)
-    cut = free.copy()
-    cut[free] = bins < last
+    cut = np.zeros_like(free)
+    cut[r0:r1, c0:c1][inside] = bins < last
     return cut, count
 
 
@@ -406,8 +418,8 @@ def initialise(job: Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
         # the starting strokes count as darts already thrown, like the fixed ones
         darts = np.concatenate([fixed.centroids, job.start_centroids]) if n_start \
             else fixed.centroids
-        pos = poisson_disk(free, POISSON_FACTOR * (rfield if np.ndim(rfield) else
-                                                   float(rfield)), rng, fixed=darts)
+        pos = poisson_disk(free, rfield if np.ndim(rfield) else float(rfield), rng,
+                           fixed=darts, scale=POISSON_FACTOR)
     else:
         pos = np.zeros((0, 2))
     if n_start:

@@ -644,7 +644,7 @@ def test_an_image_sequence_reference_follows_the_frame(bpy_clean, tmp_path):
 # ---- 15. a region over the stroke limit -------------------------------------------------------
 
 def test_15_a_region_over_the_stroke_limit_is_filled_nearest_and_the_panel_says_so(
-        artist, monkeypatch):
+        artist, monkeypatch, tmp_path):
     import core.session
     import core.synthesis_steps
     monkeypatch.setattr(core.synthesis_steps, "MAX_STROKES", 120)
@@ -665,3 +665,14 @@ def test_15_a_region_over_the_stroke_limit_is_filled_nearest_and_the_panel_says_
     artist.settle()
     assert 0 < artist.suggested() <= 1.1 * 120
     assert "nearest your strokes" in artist.status()["status"]
+    # reopened, the suggestion says the same, and the slider back at 6 px fills the part
+    # kept again instead of refusing the whole region
+    notes = artist.status()["notes"]
+    obj = reopen(bpy, tmp_path / "cut.blend")
+    artist = Artist(bpy, obj).start()
+    artist.settle()
+    assert "nearest your strokes" in artist.status()["status"]
+    assert artist.status()["notes"] == notes
+    obj.autostroke.spacing = 6.0
+    artist.settle()
+    assert 0.7 * 120 <= artist.suggested() <= 1.1 * 120

@@ -102,6 +102,20 @@ def test_sample_nearest_reads_the_pixel_under_each_point_clamped_to_the_border()
                                   view[[0, 6, 3], [0, 4, 4]])
 
 
+def test_patch_means_integral_made_in_strips_equals_the_one_pass_integral(monkeypatch):
+    # the integral image is made a strip of rows at a time, each carried on from the one
+    # above; strips of 37 rows here (one strip holds every row of a small image otherwise)
+    import core.analysis
+    from core.reference import PatchMeans
+    photo = cv2.imread(str(DATA / "chelsea.png"))[:, :, ::-1]
+    ref = Reference.from_array(cv2.resize(photo, (720, 480)))
+    monkeypatch.setattr(core.analysis, "STRIP_PIXELS", 37 * 500)
+    window = PatchMeans(ref)._integral(11, 470, 13, 513)
+    one_pass = cv2.integral(ref.lab_crop(11, 470, 13, 513).astype(np.float64))
+    assert window.shape == one_pass.shape == (460, 501, 3)
+    np.testing.assert_allclose(window, one_pass, rtol=1e-13, atol=1e-9)
+
+
 def test_patch_means_in_a_small_area_read_a_window_of_the_integral_image():
     photo = cv2.imread(str(DATA / "chelsea.png"))[:, :, ::-1]
     ref = Reference.from_array(cv2.resize(photo, (720, 480)))

@@ -96,7 +96,7 @@ def test_the_same_stroke_drawn_twice_asks_for_no_micro_spacing(ref, offset):
         tracemalloc.stop()
     assert sug is not None and sug.params.spacing >= MIN_SPACING
     assert len(sug) <= MAX_STROKES
-    assert any("spacing" in note for note in sug.notes)
+    assert any("outside" in note and "spacing" in note for note in sug.notes)
     assert peak < 1.5e9                          # the fill is bounded, not the image
 
 

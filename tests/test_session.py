@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -414,10 +415,32 @@ def test_a_region_over_the_stroke_limit_is_filled_nearest_the_strokes_at_their_s
     middle = np.mean([s.centroid for s in hatch], axis=0)
     reach = np.linalg.norm(cents - middle, axis=1)
     assert reach.max() < 0.5 * 400
-    assert sug.region.sum() < 0.3 * sug.inferred_region.sum()
-    # a new spacing on the same suggestion is cut again, not refused
-    wider = ac.regenerate(spacing=7.0)
-    assert wider.limited_from is not None and len(wider) <= 600
+    # the suggestion's region is the part kept (its fill within the limit), strokes' own
+    # covered area included
+    assert sug.inferred_region.sum() < 0.3 * 400 * 400
+    assert not (sug.region & ~sug.inferred_region).any()
+    # the region is now the part kept: a wider spacing fills it, and back at the spacing
+    # drawn it fits again (not refused for the whole region)
+    wider = ac.regenerate(spacing=16.0)
+    assert wider.limited_from is not None and 0 < len(wider) < 0.3 * 600
+    again = ac.regenerate(spacing=6.0)
+    assert 0.8 * 600 <= len(again) <= 1.1 * 600
+    assert again.notes == sug.notes
+    # the strokes at the edge of the part kept are no denser than inside it
+    kept = again.inferred_region
+    inner = cv2.distanceTransform(kept.astype(np.uint8), cv2.DIST_L2, 3)
+    c = np.array([s.centroid for s in again.strokes])
+    depth = inner[np.clip(c[:, 1].astype(int), 0, 399), np.clip(c[:, 0].astype(int), 0, 399)]
+    edge = np.count_nonzero(depth < 3) / max(np.count_nonzero(kept & (inner < 3)), 1)
+    middle = np.count_nonzero(depth >= 6) / max(np.count_nonzero(kept & (inner >= 6)), 1)
+    assert edge < 1.5 * middle, (edge, middle)
+    # carried to other frames, the part kept is filled on each (the whole would be refused)
+    from core.animation import Style, carry_to_frames
+    style = Style.from_suggestion(again, ac.history, 1)
+    frames = carry_to_frames(style, lambda f: np.full((400, 400, 3), 190, np.uint8), [1, 2, 3])
+    assert [len(r.strokes) for r in frames][1:] and \
+        all(0.8 * 600 <= len(r.strokes) <= 1.1 * 600 for r in frames)
+    ac.regenerate(spacing=6.0)
     # accepted, and drawn on: the next suggestion fills on outwards at the same spacing
     ac.accept()
     taken = np.array([s.centroid for s in ac.history[len(hatch):]])
