@@ -648,10 +648,14 @@ spacings do not count: the segmentation's boundary is ragged at the pixel level 
 material's rim, and a sliver of a stroke's width is no evidence of another object."""
 
 
-OBJECT_SPREAD = NEAR_COLOUR
+OBJECT_SPREAD = FAR_COLOUR / 2
 """Strokes whose own colours at their scale spread this far or more (the root of the summed
 lightness-weighted Lab variances) cross parts of clearly different colours: the artist is
-hatching an object of several colours, not one material."""
+hatching an object of several colours, not one material.  Strokes split between two
+colours :data:`FAR_COLOUR` apart spread half that.  At :data:`NEAR_COLOUR` the light and
+the shade of one red saucer (spread 9.5) counted as an object's parts, and the cup's white
+rim, its crema and the spoon beside it were added to the saucer; the objects of
+``bench/bench_regions.py`` spread 13-16 when completing them matters."""
 
 OBJECT_REACH = 0.5
 """How far round the colour region the object's parts of other colours are looked for, in

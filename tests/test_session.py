@@ -450,3 +450,19 @@ def test_a_region_over_the_stroke_limit_is_filled_nearest_the_strokes_at_their_s
     nearest, _ = cKDTree(taken).query(new)
     assert np.median(nearest) > 3.0                  # beside the accepted ones, not on them
     assert np.linalg.norm(new - middle, axis=1).mean() > reach.mean()
+
+
+def test_strokes_over_the_light_and_shade_of_one_saucer_do_not_take_the_cup_beside_it():
+    # coffee.png: a red saucer, lit and in shade, round a cup with a white rim.  Object
+    # completion (the strokes crossing parts of clearly different colours) once took the
+    # shade for another part and added the rim, the crema and the spoon to the saucer
+    img = np.ascontiguousarray(cv2.imread(str(DATA / "coffee.png"))[:, :, ::-1])
+    ac = Autocompleter(Reference.from_array(img))
+    sug = None
+    for stroke in hatch_row((262, 120), 1.2, 7, 5.5, 10):
+        sug = ac.add_stroke(stroke)
+    assert sug is not None and len(sug) > 50
+    lab = cv2.cvtColor(img, cv2.COLOR_RGB2Lab).astype(float)
+    white = (lab[..., 0] > 200) & (np.abs(lab[..., 1] - 128) < 20)       # the rim
+    assert white.sum() > 4000
+    assert (sug.inferred_region & white).sum() < 0.1 * white.sum()
