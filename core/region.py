@@ -480,7 +480,12 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
             score = cut
             break
     if score is None:
-        return region            # no split, or a patchwork: one material that wanders
+        # no split of the whole region: a thin shape of another material (a band a few
+        # spacings wide) is too small a share of it for k-means, and the hard EM drifts
+        # off it even started from the true masks; grown from the strokes with the
+        # strokes' side kept connected to them, the split finds it
+        grown = _grown_from_seeds(tex, feats, region, seeds, samples, pick, centred)
+        return region if grown is None else grown | (region & (seeds > 0))
     moved = None if stroke_ids is None else _moved_to(score, stroke_ids, jumped)
     if moved is not None:
         above = 1.0 if moved else 0.0
@@ -492,6 +497,101 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
             return region            # the strokes cover both textures: to the artist, one
     keep = region & ((score > 0) if above >= 0.5 else (score <= 0))
     return keep | (region & (seeds > 0))
+
+
+GROWN_ROUNDS = 8
+"""Rounds of the split grown from the strokes (:func:`_grown_from_seeds`)."""
+
+GROWN_START = 1.0
+"""The grown split starts only when the strokes' mean statistics lie this many of the
+region's deviations from its mean (on a flat colour they do not)."""
+
+GROWN_SEPARATION = 3.8
+"""The grown side counts as another material when, leaving out a window's width either
+side of its edge, it lies this many pooled deviations from the rest..."""
+
+GROWN_MAX_COLOUR = 2.0
+"""...their mean colours at the strokes' scale lie within this distance (half
+:data:`SPLIT_MAX_COLOUR`: a thin shape's texture difference is weak, and a part of one
+material that wanders in texture, the moon's craters, the fur by a horse's legs, also
+differs a little in colour)..."""
+
+GROWN_MAX_SHARE = 0.5
+"""...and it holds at most this share of the region."""
+
+
+def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarray,
+                      seeds: np.ndarray, samples: np.ndarray, pick: np.ndarray,
+                      centred: tuple[np.ndarray, np.ndarray, np.ndarray]
+                      ) -> np.ndarray | None:
+    """(h, w) bool: the part of ``region`` of the strokes' material, grown from the strokes
+    ``seeds`` on the split's statistics ``feats`` (h, w, C); None when it is not another
+    material than the rest (:data:`GROWN_SEPARATION`, :data:`GROWN_MAX_COLOUR`,
+    :data:`GROWN_MAX_SHARE`, and :data:`SEED_AGREEMENT` of the strokes' pixels on it).
+
+    ``samples`` (N, C) are the split's samples of the region, ``pick`` (N,) their indices
+    among the region's pixels (in ``feats[region]`` order) and ``centred`` their
+    :func:`_centred`.  Started from the discriminant between the strokes' statistics and
+    all of the region, each round smooths the side of the strokes over a window, keeps
+    its parts that hold a stroke, and fits the discriminant again between that side and
+    the rest.
+    """
+    seeded = feats[(seeds > 0) & region]
+    if len(seeded) < 16 or len(samples) < 64:
+        return None
+    x, gram, centre = centred
+    # the strokes' mean against the region's spread: on a flat colour nothing stands out,
+    # and nothing more is computed
+    spread = gram / max(len(x) - 1, 1) + SPREAD_FLOOR ** 2 * np.eye(len(centre))
+    offset = seeded.mean(axis=0, dtype=np.float64) - centre
+    if float(offset @ np.linalg.solve(spread, offset)) < GROWN_START ** 2:
+        return None
+    labels = _seeded_labels(samples, seeded)
+    flat = feats.reshape(-1, feats.shape[-1])
+    side = None
+    for _ in range(GROWN_ROUNDS):
+        if min(labels.mean(), 1 - labels.mean()) < 0.02:
+            return None
+        axis, mid, _, _ = _discriminant(x, gram, labels)
+        above = ((flat @ axis.astype(np.float32)).reshape(region.shape)
+                 > mid + float(centre @ axis)) & region
+        above = above.astype(np.float32)
+        smooth = (cv2.GaussianBlur(above, (0, 0), tex.window) > 0.5) & region
+        n, parts = cv2.connectedComponents(smooth.astype(np.uint8), connectivity=8)
+        held = np.zeros(n, bool)
+        held[parts[(seeds > 0) & smooth]] = True
+        held[0] = False
+        grown = held[parts]
+        if side is not None and (grown == side).all():
+            break
+        side = grown
+        labels = side[region][pick].astype(np.int32)
+    if side is None or not side.any() or side.sum() > GROWN_MAX_SHARE * region.sum():
+        return None
+    # as for the other splits: strokes that straddle the cut mean one material to the
+    # artist (on one photographed brick wall, half of them fell outside a side grown
+    # 4.0 deviations from the rest)
+    if np.count_nonzero(side & (seeds > 0)) < SEED_AGREEMENT * np.count_nonzero(
+            (seeds > 0) & region):
+        return None
+    colour = tex.features[..., :3] * 10.0
+    gap = colour[side].mean(axis=0) - colour[region & ~side].mean(axis=0)
+    if np.linalg.norm(gap * np.sqrt(DISTANCE_WEIGHTS)) > GROWN_MAX_COLOUR:
+        return None
+    # the edge's own pixels mix the two sides' windows: left out of the comparison
+    inner = cv2.distanceTransform(side.astype(np.uint8), cv2.DIST_L2, 3) > tex.window
+    outer = cv2.distanceTransform((~side).astype(np.uint8), cv2.DIST_L2, 3) > tex.window
+    use = (inner | outer) & region
+    if np.count_nonzero(inner & region) < 16 or np.count_nonzero(outer & region) < 16:
+        return None
+    use_px = np.flatnonzero(use)
+    use_px = use_px[np.linspace(0, len(use_px) - 1, min(len(use_px), SPLIT_SAMPLES)).astype(int)]
+    kept = _centred(feats.reshape(-1, feats.shape[-1])[use_px])
+    _, _, separation, diff = _discriminant(kept[0], kept[1],
+                                           inner.ravel()[use_px].astype(np.int32))
+    if separation < GROWN_SEPARATION or np.abs(diff).max() < SPLIT_MIN_UNITS:
+        return None
+    return side
 
 
 def _refined_from(centred: tuple[np.ndarray, np.ndarray, np.ndarray], labels: np.ndarray

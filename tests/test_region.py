@@ -287,6 +287,7 @@ def test_grass_in_gravel_of_one_colour_separates_after_the_clusters_are_refined(
     import core.region as region_module
     monkeypatch.setattr(region_module, "SPLIT_REFINE", 0)
     monkeypatch.setattr(region_module, "SPLIT_RESTARTS", ())
+    monkeypatch.setattr(region_module, "GROWN_SEPARATION", np.inf)
     unrefined = colour_region(ref, ex)
     assert (unrefined & grass.mask).sum() / (unrefined | grass.mask).sum() < 0.5
 
@@ -446,3 +447,25 @@ def test_an_objects_parts_of_other_colours_join_its_region():
     ex = middle_out_hatch(case.shapes[0], ref, 20)
     colour = colour_region_parts(ref, ex)
     np.testing.assert_array_equal(complete_object(ref, ex, colour), colour.region)
+
+
+@pytest.mark.parametrize("transpose", [False, True])
+def test_a_thin_band_of_gravel_across_grass_of_one_colour_separates(monkeypatch, transpose):
+    from fixtures.texture_scenes import collage_cases
+    case = next(c for c in collage_cases() if c.name == "sliver gravel across grass")
+    image, band = case.image, case.shapes[0].mask
+    if transpose:                  # the same band running steeply down the picture
+        image, band = image.transpose(1, 0, 2).copy(), band.T.copy()
+    ref = Reference.from_array((image * 255).astype(np.uint8))
+    from fixtures.texture_scenes import Shape
+    sliver = Shape("sliver", band, np.pi / 10 if transpose else np.pi / 2.5, 6.0)
+    ex = middle_out_hatch(sliver, ref, 12)
+    region = colour_region(ref, ex)
+    # six spacings across, 12% of the picture: grown from the strokes, the band
+    assert (region & band).sum() / (region | band).sum() > 0.7
+    assert (region & band).sum() / region.sum() > 0.75
+    # the split of the whole region finds no second material: the band took it all
+    import core.region as region_module
+    monkeypatch.setattr(region_module, "GROWN_SEPARATION", np.inf)
+    whole = colour_region(ref, ex)
+    assert (whole & band).sum() / whole.sum() < 0.3
