@@ -429,7 +429,9 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     strokes' pixels lie on one side, the region keeps the pixels on the seeds' side
     of the midpoint between the two means.  The statistics are blurred over about a
     spacing, and the midpoint of a blurred step is where the step was, so the cut lands on
-    the boundary.
+    the boundary.  When none of these splits holds, one is grown from the strokes
+    (:func:`_grown_from_seeds`): a thin shape of another material is too small a share of
+    the region for the clusters to find it.
     """
     region = np.asarray(region, bool)
     feats = tex.features_within(region)[..., TEXTURE_CHANNELS]
