@@ -519,7 +519,12 @@ material that wanders in texture, the moon's craters, the fur by a horse's legs,
 differs a little in colour)..."""
 
 GROWN_MAX_SHARE = 0.5
-"""...and it holds at most this share of the region."""
+"""...it holds at most this share of the region (and at least :data:`SPLIT_MIN_SHARE`)..."""
+
+GROWN_MAX_HALF_WIDTH = 6.0
+"""...and it is thin: no pixel of it lies more than this many spacings from its edge (the
+side grown on the gravel sliver, six spacings across, reaches 4.9 with a patch of the grass
+beside it; the wander a brick wall grew, 11)."""
 
 
 def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarray,
@@ -529,7 +534,8 @@ def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarra
     """(h, w) bool: the part of ``region`` of the strokes' material, grown from the strokes
     ``seeds`` on the split's statistics ``feats`` (h, w, C); None when it is not another
     material than the rest (:data:`GROWN_SEPARATION`, :data:`GROWN_MAX_COLOUR`,
-    :data:`GROWN_MAX_SHARE`, and :data:`SEED_AGREEMENT` of the strokes' pixels on it).
+    :data:`GROWN_MAX_SHARE`, :data:`GROWN_MAX_HALF_WIDTH`, and :data:`SEED_AGREEMENT` of
+    the strokes' pixels on it).
 
     ``samples`` (N, C) are the split's samples of the region, ``pick`` (N,) their indices
     among the region's pixels (in ``feats[region]`` order) and ``centred`` their
@@ -568,7 +574,15 @@ def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarra
             break
         side = grown
         labels = side[region][pick].astype(np.int32)
-    if side is None or not side.any() or side.sum() > GROWN_MAX_SHARE * region.sum():
+    area = np.count_nonzero(region)
+    if side is None or not SPLIT_MIN_SHARE * area <= np.count_nonzero(side) <= \
+            GROWN_MAX_SHARE * area:
+        return None
+    # the grown split is for thin shapes, which the clusters miss; a thick part that
+    # stands out from one material where the strokes are is that material's own wander
+    # (a photographed brick wall grew a side 27% of it, 4.0 deviations apart)
+    half_width = cv2.distanceTransform(side.astype(np.uint8), cv2.DIST_L2, 3).max()
+    if half_width > GROWN_MAX_HALF_WIDTH * tex.spacing * tex.scale:
         return None
     # as for the other splits: strokes that straddle the cut mean one material to the
     # artist (on one photographed brick wall, half of them fell outside a side grown

@@ -469,3 +469,19 @@ def test_a_thin_band_of_gravel_across_grass_of_one_colour_separates(monkeypatch,
     monkeypatch.setattr(region_module, "GROWN_SEPARATION", np.inf)
     whole = colour_region(ref, ex)
     assert (whole & band).sum() / whole.sum() < 0.3
+
+
+@pytest.mark.parametrize("name, centre, count", [("brick", (250, 160), 15),
+                                                 ("moon", (160, 70), 30)])
+def test_one_photographed_material_is_not_cut_by_a_split_grown_from_the_strokes(
+        name, centre, count):
+    from fixtures.texture_scenes import HUES, Shape, blob, recolour, texture
+    image = recolour(texture(name), HUES["red"])
+    ref = Reference.from_array((image * 255).astype(np.uint8))
+    patch = Shape("patch", blob((320, 320), centre, 50, phase=sum(centre)),
+                  0.3 + centre[0] / 300, 6.0)
+    # grown from these strokes, the brick wall's side is thick (11 spacings from its edge,
+    # 4.0 deviations apart) and the moon's a crater of 3.5% (8 deviations): neither is
+    # a thin shape of another material
+    region = colour_region(ref, middle_out_hatch(patch, ref, count))
+    assert region.mean() > 0.95
