@@ -581,8 +581,8 @@ def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarra
     # the grown split is for thin shapes, which the clusters miss; a thick part that
     # stands out from one material where the strokes are is that material's own wander
     # (a photographed brick wall grew a side 27% of it, 4.0 deviations apart)
-    half_width = cv2.distanceTransform(side.astype(np.uint8), cv2.DIST_L2, 3).max()
-    if half_width > GROWN_MAX_HALF_WIDTH * tex.spacing * tex.scale:
+    depth = cv2.distanceTransform(side.astype(np.uint8), cv2.DIST_L2, 3)
+    if depth.max() > GROWN_MAX_HALF_WIDTH * tex.spacing * tex.scale:
         return None
     # as for the other splits: strokes that straddle the cut mean one material to the
     # artist (on one photographed brick wall, half of them fell outside a side grown
@@ -595,16 +595,16 @@ def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarra
     if np.linalg.norm(gap * np.sqrt(DISTANCE_WEIGHTS)) > GROWN_MAX_COLOUR:
         return None
     # the edge's own pixels mix the two sides' windows: left out of the comparison
-    inner = cv2.distanceTransform(side.astype(np.uint8), cv2.DIST_L2, 3) > tex.window
+    inner = depth > tex.window
     outer = cv2.distanceTransform((~side).astype(np.uint8), cv2.DIST_L2, 3) > tex.window
     use = (inner | outer) & region
     if np.count_nonzero(inner & region) < 16 or np.count_nonzero(outer & region) < 16:
         return None
-    use_px = np.flatnonzero(use)
-    use_px = use_px[np.linspace(0, len(use_px) - 1, min(len(use_px), SPLIT_SAMPLES)).astype(int)]
-    kept = _centred(feats.reshape(-1, feats.shape[-1])[use_px])
+    used = np.flatnonzero(use)
+    used = used[np.linspace(0, len(used) - 1, min(len(used), SPLIT_SAMPLES)).astype(int)]
+    kept = _centred(flat[used])
     _, _, separation, diff = _discriminant(kept[0], kept[1],
-                                           inner.ravel()[use_px].astype(np.int32))
+                                           inner.ravel()[used].astype(np.int32))
     if separation < GROWN_SEPARATION or np.abs(diff).max() < SPLIT_MIN_UNITS:
         return None
     return side
