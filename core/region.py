@@ -78,8 +78,13 @@ def colour_distance(lab: np.ndarray, colours: np.ndarray) -> np.ndarray:
     w = np.sqrt(DISTANCE_WEIGHTS).astype(np.float32)
     flat = lab.reshape(-1, 3).astype(np.float32) * w
     c = colours.astype(np.float32) * w
-    d2 = (flat ** 2).sum(1)[:, None] + (c ** 2).sum(1)[None, :] - 2 * flat @ c.T
-    return np.sqrt(np.maximum(d2.min(axis=1), 0)).reshape(lab.shape[:-1])
+    # |p - c|^2 = |p|^2 + (|c|^2 - 2 p.c): the pixel's own term added after the minimum,
+    # and one (N, K) array written in place (three temporaries took 4x as long)
+    d2 = flat @ (np.float32(-2.0) * c.T)
+    d2 += (c ** 2).sum(1)[None, :]
+    nearest = d2.min(axis=1)
+    nearest += (flat ** 2).sum(1)
+    return np.sqrt(np.maximum(nearest, 0)).reshape(lab.shape[:-1])
 
 
 MAX_SEED_COLOURS = 256
@@ -316,9 +321,8 @@ def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin,
     # the colour at the strokes' scale keeps a textured material whole; the pixel's own
     # colour keeps a sharp edge sharp (the scale's blur would put a band of the shape's
     # own colour into the background's model)
-    dist = np.minimum(colour_distance(colour_at_scale, colours),
-                      colour_distance(tex.lab, colours)) if split else \
-        colour_distance(tex.lab, colours)
+    own = colour_distance(tex.lab, colours)
+    dist = np.minimum(colour_distance(colour_at_scale, colours), own) if split else own
     mask = np.full((h, w), cv2.GC_PR_BGD, np.uint8)
     mask[dist < NEAR_COLOUR] = cv2.GC_PR_FGD
     mask[dist > FAR_COLOUR] = cv2.GC_BGD
