@@ -313,7 +313,7 @@ def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin,
     seeds = _seed_pixels(shifted, tex.scale, (h, w))
     if not seeds.any():
         return None
-    colour_at_scale = tex.features[..., :3] * 10.0          # L*, a*, b* over a spacing
+    colour_at_scale = tex.colour * 10.0          # L*, a*, b* over a spacing
     rows, cols = np.nonzero(seeds)
     colours = colour_at_scale[rows, cols]
     if len(colours) > MAX_SEED_COLOURS:
@@ -345,7 +345,9 @@ def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin,
             fg = (dist < NEAR_COLOUR) | (seeds > 0)
     fg = _tidy(fg, seeds, tex.spacing * tex.scale)
     near = dist < NEAR_COLOUR
-    if not split:
+    # a region with no texture in it (one flat colour, smooth shading) has nothing for the
+    # split to part: its statistics are then never made (about 100 ms a spacing on 600 x 600)
+    if not split or tex.textureless(fg):
         return fg, near, np.zeros((h, w), bool)
     newest = shifted[-max(2, len(shifted) // 3):]
     kept = split_by_texture(tex, fg, seeds, _seed_pixels(newest, tex.scale, (h, w)),
@@ -453,7 +455,7 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
         pick = np.linspace(0, len(samples) - 1, SPLIT_SAMPLES).astype(int)
         samples = samples[pick]
     samples = np.ascontiguousarray(samples, np.float32)
-    colour = tex.features[..., :3][region][pick] * 10.0
+    colour = tex.colour[region][pick] * 10.0
     cv2.setRNGSeed(0)
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
     _, labels, _ = cv2.kmeans(samples, 2, None, criteria, 2, cv2.KMEANS_PP_CENTERS)
@@ -594,7 +596,7 @@ def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarra
     if np.count_nonzero(side & (seeds > 0)) < SEED_AGREEMENT * np.count_nonzero(
             (seeds > 0) & region):
         return None
-    colour = tex.features[..., :3] * 10.0
+    colour = tex.colour * 10.0
     gap = colour[side].mean(axis=0) - colour[region & ~side].mean(axis=0)
     if np.linalg.norm(gap * np.sqrt(DISTANCE_WEIGHTS)) > GROWN_MAX_COLOUR:
         return None
@@ -819,7 +821,7 @@ def complete_object(reference: Reference, exemplar: Sequence[Stroke],
     h, w = tex.shape
     seeds = _seed_pixels(exemplar, tex.scale, (h, w))
     weights = np.sqrt(DISTANCE_WEIGHTS).astype(np.float32)
-    own = tex.features[..., :3][seeds > 0] * np.float32(10.0) * weights
+    own = tex.colour[seeds > 0] * np.float32(10.0) * weights
     if len(own) < 2 or float(np.sqrt(own.var(axis=0).sum())) < OBJECT_SPREAD:
         return region
     inside = cv2.resize(region.astype(np.uint8), (w, h), interpolation=cv2.INTER_AREA) > 0

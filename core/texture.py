@@ -58,6 +58,14 @@ grains or a brick and its mortar, narrow enough not to straddle a boundary by mu
 FILTER_REACH = 1.5
 """How far, in spacings, the per-pixel filters reach (three deviations of the widest)."""
 
+FLAT_DETAIL = 1.0
+"""L* of detail (finer than half a spacing) under which a pixel has no texture: photographed
+materials show several units, a flat colour rounding noise (:meth:`TextureFeatures.textureless`)."""
+
+SPLIT_FLAT_SHARE = 0.04
+"""A region counts as textureless when no more than this share of its inner pixels has
+detail: half the least share a texture split keeps (``core.region.SPLIT_MIN_SHARE``)."""
+
 FLAT_ENERGY = 0.5
 """Squared detail gradient, (L* per pixel)^2, below which an area counts as flat: its
 coherence and orientation fade to zero instead of following rounding noise."""
@@ -112,6 +120,11 @@ _LOCK = threading.Lock()
 class TextureFeatures:
     """Colour and texture of a reference at one stroke scale, on a working copy.
 
+    The colour at the strokes' scale is made at once; the texture statistics (most of the
+    cost: Laplacians, structure tensor, local binary patterns) the first time
+    :attr:`features` or :attr:`raw` is read, so a region of one flat colour, which no
+    texture split can part (:meth:`textureless`), never pays for them.
+
     Attributes
     ----------
     scale : float
@@ -122,10 +135,16 @@ class TextureFeatures:
         The working copy in OpenCV's channel order (what GrabCut takes).
     lab : (h, w, 3) float32 array
         CIELAB of the working copy, L* in [0, 100].
-    features : (h, w, F) float32 array
-        :data:`FEATURE_NAMES`, each divided by its unit (so one unit is a clear difference).
+    colour : (h, w, 3) float32 array
+        The first three :data:`FEATURE_NAMES` (mean L*, a*, b* over the window, each over
+        its unit): ``features[..., :3]``, the same values.
+    detail : (h, w) float32 array
+        The squared detail of L* finer than half a spacing, per working pixel, (L*)^2
+        (``raw[..., 1]``).
     window : float, working pixels
         The Gaussian window of the statistics.
+    features : (h, w, F) float32 array
+        :data:`FEATURE_NAMES`, each divided by its unit (so one unit is a clear difference).
     raw : (h, w, F + 1) float32 array
         The per-pixel maps the statistics average (L*, the squared detail of L* finer
         than half a spacing, a*, b*, three Laplacian magnitudes, local coherence, three
@@ -137,9 +156,31 @@ class TextureFeatures:
     spacing: float
     bgr: np.ndarray
     lab: np.ndarray
-    features: np.ndarray
+    colour: np.ndarray
+    detail: np.ndarray
     window: float
-    raw: np.ndarray
+    _texture: "_LazyTexture"
+
+    @property
+    def features(self) -> np.ndarray:
+        return self._texture.get()[0]
+
+    @property
+    def raw(self) -> np.ndarray:
+        return self._texture.get()[1]
+
+    def textureless(self, mask: np.ndarray) -> bool:
+        """Whether ``mask`` (h, w) holds no texture a split could part: away from its
+        edge (where the filters straddle it), all but :data:`SPLIT_FLAT_SHARE` of its
+        pixels have detail under :data:`FLAT_DETAIL` L*.  Read from :attr:`detail`
+        alone, so the texture statistics are not made for it."""
+        mask = np.asarray(mask, bool)
+        inner = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 3)
+        core_px = inner > FILTER_REACH * self.spacing * self.scale
+        if np.count_nonzero(core_px) < 0.25 * np.count_nonzero(mask):
+            return False                   # mostly edge: the filters straddle it
+        power = self.detail[core_px]
+        return bool(np.quantile(power, 1.0 - SPLIT_FLAT_SHARE) < FLAT_DETAIL ** 2)
 
     def features_within(self, mask: np.ndarray) -> np.ndarray:
         """(h, w, F) features whose windows count only the pixels of ``mask`` (h, w).
@@ -219,6 +260,27 @@ def _fit(img: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
                       interpolation=cv2.INTER_AREA)
 
 
+class _LazyTexture:
+    """The texture statistics of a :class:`TextureFeatures`, made once on first use (by
+    whichever thread asks first; the others wait) from the maps its colour was made from,
+    which it then lets go."""
+
+    def __init__(self, make):
+        self._make = make
+        self._lock = threading.Lock()
+        self._done = None
+
+    def get(self) -> tuple[np.ndarray, np.ndarray]:
+        done = self._done
+        if done is None:
+            with self._lock:
+                if self._done is None:
+                    self._done = self._make()
+                    self._make = None
+                done = self._done
+        return done
+
+
 def _compute(rgb: np.ndarray, spacing: float) -> TextureFeatures:
     shape = rgb.shape[:2]
     scale = work_scale(shape, spacing)
@@ -236,31 +298,43 @@ def _compute(rgb: np.ndarray, spacing: float) -> TextureFeatures:
     # texture is what varies within half a spacing; shading varies slower, and a lit
     # ball must not look like a texture changing from its middle to its rim
     detail_l = light - cv2.GaussianBlur(light, (0, 0), max(0.7, 0.5 * per_spacing))
-    maps = [light, detail_l * detail_l, dlab[:, :, 1], dlab[:, :, 2]]
-    for frac in (0.1, 0.2, 0.4):
-        sig = max(0.5, frac * per_spacing)
-        blurred = cv2.GaussianBlur(light, (0, 0), sig)
-        # scale-normalised (sigma^2) Laplacian, so the three bands are comparable
-        maps.append(np.abs(cv2.Laplacian(blurred, cv2.CV_32F)) * np.float32(sig * sig))
-    smooth = cv2.GaussianBlur(detail_l, (0, 0), max(0.5, 0.1 * per_spacing))
-    gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
-    gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
-    jxx, jxy, jyy = gx * gx, gx * gy, gy * gy
-    local = [cv2.GaussianBlur(j, (0, 0), max(0.7, 0.2 * per_spacing)) for j in (jxx, jxy, jyy)]
-    local_coh = (np.sqrt((local[0] - local[2]) ** 2 + 4 * local[1] ** 2)
-                 / (local[0] + local[2] + np.float32(FLAT_ENERGY)))
-    maps += [local_coh, jxx, jxy, jyy]
-    spread = np.sqrt(cv2.GaussianBlur(detail_l * detail_l, (0, 0), max(0.7, per_spacing)))
-    for radius in LBP_RADII:
-        maps += _pattern_shares(light, radius,
-                                np.maximum(LBP_TOLERANCE * spread, LBP_MIN_TOLERANCE))
-    # OpenCV resizes at most four channels at a time: each group of maps is stacked on its
-    # own, so every map is copied once
-    raw = np.dstack([_fit(np.dstack(maps[k:k + 4]), (h, w)) for k in range(0, len(maps), 4)])
     sigma = max(0.8, WINDOW_SPACINGS * spacing * scale)
-    feats = _features(_blur(raw, sigma))
-    return TextureFeatures(scale=scale, spacing=spacing, bgr=bgr, lab=lab, features=feats,
-                           window=sigma, raw=raw)
+    # the colour group on its own: OpenCV resizes and blurs each channel alike whatever
+    # the number of channels, so these are the values the whole stack gives
+    first = _fit(np.dstack([light, detail_l * detail_l, dlab[:, :, 1], dlab[:, :, 2]]),
+                 (h, w))
+    blurred = _blur(first, sigma)
+    colour = np.ascontiguousarray(blurred[..., [0, 2, 3]] / _UNITS[:3])
+
+    def texture() -> tuple[np.ndarray, np.ndarray]:
+        maps = []
+        for frac in (0.1, 0.2, 0.4):
+            sig = max(0.5, frac * per_spacing)
+            smoothed = cv2.GaussianBlur(light, (0, 0), sig)
+            # scale-normalised (sigma^2) Laplacian, so the three bands are comparable
+            maps.append(np.abs(cv2.Laplacian(smoothed, cv2.CV_32F)) * np.float32(sig * sig))
+        smooth = cv2.GaussianBlur(detail_l, (0, 0), max(0.5, 0.1 * per_spacing))
+        gx = cv2.Sobel(smooth, cv2.CV_32F, 1, 0, ksize=3, scale=1 / 8)
+        gy = cv2.Sobel(smooth, cv2.CV_32F, 0, 1, ksize=3, scale=1 / 8)
+        jxx, jxy, jyy = gx * gx, gx * gy, gy * gy
+        local = [cv2.GaussianBlur(j, (0, 0), max(0.7, 0.2 * per_spacing))
+                 for j in (jxx, jxy, jyy)]
+        local_coh = (np.sqrt((local[0] - local[2]) ** 2 + 4 * local[1] ** 2)
+                     / (local[0] + local[2] + np.float32(FLAT_ENERGY)))
+        maps += [local_coh, jxx, jxy, jyy]
+        spread = np.sqrt(cv2.GaussianBlur(detail_l * detail_l, (0, 0), max(0.7, per_spacing)))
+        for radius in LBP_RADII:
+            maps += _pattern_shares(light, radius,
+                                    np.maximum(LBP_TOLERANCE * spread, LBP_MIN_TOLERANCE))
+        # OpenCV resizes at most four channels at a time: each group of maps is stacked
+        # on its own, so every map is copied once
+        raw = np.dstack([first] + [_fit(np.dstack(maps[k:k + 4]), (h, w))
+                                   for k in range(0, len(maps), 4)])
+        return _features(_blur(raw, sigma)), raw
+
+    return TextureFeatures(scale=scale, spacing=spacing, bgr=bgr, lab=lab, colour=colour,
+                           detail=np.ascontiguousarray(first[..., 1]), window=sigma,
+                           _texture=_LazyTexture(texture))
 
 
 def _pattern_shares(light: np.ndarray, radius: float,

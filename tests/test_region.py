@@ -485,3 +485,26 @@ def test_one_photographed_material_is_not_cut_by_a_split_grown_from_the_strokes(
     # a thin shape of another material
     region = colour_region(ref, middle_out_hatch(patch, ref, count))
     assert region.mean() > 0.95
+
+
+def test_a_flat_colour_region_never_pays_for_texture_statistics():
+    # a square of one colour on another: nothing for a texture split to part, so the
+    # statistics (most of the region step's first run at a spacing) are never made; the
+    # same strokes over a photographed texture make them
+    from pathlib import Path
+
+    from core.texture import texture_features
+    flat = np.full((400, 400, 3), 210, np.uint8)
+    flat[60:340, 60:340] = (70, 110, 170)
+    strokes = hatch_row((150, 150), np.pi / 4, 5, 10.0, 16.0)
+    ref = Reference.from_array(flat)
+    region = colour_region(ref, strokes)
+    square = np.zeros((400, 400), bool)
+    square[60:340, 60:340] = True
+    assert (region & square).sum() / (region | square).sum() > 0.95
+    tex = texture_features(ref, 10.0)
+    assert tex._texture._done is None
+    gravel = cv2.imread(str(Path(__file__).parent / "data" / "gravel.png"))[:, :, ::-1]
+    photo = Reference.from_array(np.ascontiguousarray(cv2.resize(gravel, (400, 400))))
+    assert colour_region(photo, strokes).any()
+    assert texture_features(photo, 10.0)._texture._done is not None
