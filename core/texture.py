@@ -177,7 +177,7 @@ class TextureFeatures:
         mask = np.asarray(mask, bool)
         inner = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 3)
         core_px = inner > FILTER_REACH * self.spacing * self.scale
-        if np.count_nonzero(core_px) < 0.25 * np.count_nonzero(mask):
+        if not core_px.any() or np.count_nonzero(core_px) < 0.25 * np.count_nonzero(mask):
             return False                   # mostly edge: the filters straddle it
         power = self.detail[core_px]
         return bool(np.quantile(power, 1.0 - SPLIT_FLAT_SHARE) < FLAT_DETAIL ** 2)
