@@ -60,7 +60,8 @@ FILTER_REACH = 1.5
 
 FLAT_DETAIL = 1.0
 """L* of detail (finer than half a spacing) under which a pixel has no texture: photographed
-materials show several units, a flat colour rounding noise (:meth:`TextureFeatures.textureless`)."""
+materials show several units, a flat colour only rounding noise
+(:meth:`TextureFeatures.textureless`)."""
 
 SPLIT_FLAT_SHARE = 0.04
 """A region counts as textureless when no more than this share of its inner pixels has
@@ -175,8 +176,7 @@ class TextureFeatures:
         pixels have detail under :data:`FLAT_DETAIL` L*.  Read from :attr:`detail`
         alone, so the texture statistics are not made for it."""
         mask = np.asarray(mask, bool)
-        inner = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 3)
-        core_px = inner > FILTER_REACH * self.spacing * self.scale
+        core_px = self._inside(mask) > self._reach
         if not core_px.any() or np.count_nonzero(core_px) < 0.25 * np.count_nonzero(mask):
             return False                   # mostly edge: the filters straddle it
         power = self.detail[core_px]
@@ -192,8 +192,7 @@ class TextureFeatures:
         them); they, and the pixels outside, take those of the nearest part of the region.
         """
         mask = np.asarray(mask, bool)
-        inner = cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 3)
-        reach = FILTER_REACH * self.spacing * self.scale
+        inner, reach = self._inside(mask), self._reach
         core_px = inner > reach
         if core_px.sum() < 0.25 * mask.sum():
             core_px = inner > 0.5 * reach
@@ -203,6 +202,17 @@ class TextureFeatures:
         num = _blur(self.raw * weight[..., None], self.window)
         den = cv2.GaussianBlur(weight, (0, 0), self.window, borderType=cv2.BORDER_REFLECT)
         return _features(num / np.maximum(den, np.float32(1e-6))[..., None])
+
+    @staticmethod
+    def _inside(mask: np.ndarray) -> np.ndarray:
+        """(h, w) float32: each pixel's distance inside ``mask`` (h, w bool) from its
+        edge, working pixels."""
+        return cv2.distanceTransform(mask.astype(np.uint8), cv2.DIST_L2, 3)
+
+    @property
+    def _reach(self) -> float:
+        """How far the per-pixel filters reach, working pixels (:data:`FILTER_REACH`)."""
+        return FILTER_REACH * self.spacing * self.scale
 
     @property
     def shape(self) -> tuple[int, int]:

@@ -641,7 +641,7 @@ def test_an_image_sequence_reference_follows_the_frame(bpy_clean, tmp_path):
     assert status["exemplar"] == 6
 
 
-# ---- 15. a region over the stroke limit -------------------------------------------------------
+# ---- 15. a region over the stroke limit ----------------------------------------------
 
 def test_15_a_region_over_the_stroke_limit_is_filled_nearest_and_the_panel_says_so(
         artist, monkeypatch, tmp_path):
@@ -659,7 +659,7 @@ def test_15_a_region_over_the_stroke_limit_is_filled_nearest_and_the_panel_says_
     assert any("draw on to fill the rest" in note for note in info["notes"]), info
     sug = live.existing_controller(artist.obj).records[("Lines", 1)].pending.suggestion
     assert sug.params.spacing == pytest.approx(6.0, rel=0.15)      # the spacing drawn
-    # the slider regenerates the cut suggestion, cut again rather than refused
+    # the slider regenerates the cut suggestion on the part kept, rather than refusing
     artist.obj.autostroke.spacing = 7.0
     assert artist.tick().startswith("Regenerating")
     artist.settle()
