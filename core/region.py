@@ -492,8 +492,15 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
         # spacings wide) is too small a share of it for k-means, and the hard EM drifts
         # off it even started from the true masks; grown from the strokes with the
         # strokes' side kept connected to them, the split finds it
-        grown = _grown_from_seeds(tex, feats, region, seeds, samples, pick, centred)
-        return region if grown is None else grown | (region & (seeds > 0))
+        grown = _grown_from_seeds(tex, feats, region, seeds, samples, pick, centred,
+                                  stroke_ids, jumped)
+        if grown is None:
+            return region
+        if stroke_ids is not None and _moved_to(np.where(grown, 1.0, -1.0), stroke_ids,
+                                                jumped) is False:
+            # the artist hatched the thin shape and moved off it: the rest is theirs now
+            return region & ~grown
+        return grown | (region & (seeds > 0))
     moved = None if stroke_ids is None else _moved_to(score, stroke_ids, jumped)
     if moved is not None:
         above = 1.0 if moved else 0.0
@@ -535,13 +542,16 @@ beside it; the wander a brick wall grew, 11)."""
 
 def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarray,
                       seeds: np.ndarray, samples: np.ndarray, pick: np.ndarray,
-                      centred: tuple[np.ndarray, np.ndarray, np.ndarray]
-                      ) -> np.ndarray | None:
+                      centred: tuple[np.ndarray, np.ndarray, np.ndarray],
+                      stroke_ids: np.ndarray | None = None,
+                      jumped: np.ndarray | None = None) -> np.ndarray | None:
     """(h, w) bool: the part of ``region`` of the strokes' material, grown from the strokes
     ``seeds`` on the split's statistics ``feats`` (h, w, C); None when it is not another
     material than the rest (:data:`GROWN_SEPARATION`, :data:`GROWN_MAX_COLOUR`,
     :data:`GROWN_MAX_SHARE`, :data:`GROWN_MAX_HALF_WIDTH`, and :data:`SEED_AGREEMENT` of
-    the strokes' pixels on it).
+    the strokes' pixels on it, unless the strokes in drawing order moved between it and
+    the rest: ``stroke_ids`` and ``jumped`` as in :func:`split_by_texture`, read by
+    :func:`_moved_to`).
 
     ``samples`` (N, C) are the split's samples of the region, ``pick`` (N,) their indices
     among the region's pixels (in ``feats[region]`` order) and ``centred`` their
@@ -592,9 +602,11 @@ def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarra
         return None
     # as for the other splits: strokes that straddle the cut mean one material to the
     # artist (on one photographed brick wall, half of them fell outside a side grown
-    # 4.0 deviations from the rest)
+    # 4.0 deviations from the rest), unless they lie, in drawing order, first on one side
+    # and then on the other: the artist moved between the materials (:func:`_moved_to`)
     if np.count_nonzero(side & (seeds > 0)) < SEED_AGREEMENT * np.count_nonzero(
-            (seeds > 0) & region):
+            (seeds > 0) & region) and (stroke_ids is None or _moved_to(
+                np.where(side, 1.0, -1.0), stroke_ids, jumped) is None):
         return None
     colour = tex.colour * 10.0
     gap = colour[side].mean(axis=0) - colour[region & ~side].mean(axis=0)
@@ -738,7 +750,9 @@ def _moved_to(score: np.ndarray, stroke_ids: np.ndarray,
     order do not go from all on one side to all on the other.
 
     Each stroke counts on a side when :data:`SEED_AGREEMENT` of its pixels are; a stroke
-    that is not clearly on one side leaves the decision to the newest strokes' majority.
+    that is not clearly on one side leaves the decision to the newest strokes' majority
+    when it is the newest, and is passed over before the move as long as
+    :data:`SEED_AGREEMENT` of the strokes before it are clearly on the other side.
     """
     ids = stroke_ids.ravel()
     on = ids > 0
@@ -758,8 +772,12 @@ def _moved_to(score: np.ndarray, stroke_ids: np.ndarray,
     run = int(np.flatnonzero(np.append(side[::-1] != side[-1], True))[0])
     before = side[:len(side) - run]
     # within one material a stroke by the last ones can fall on a patch of the other
-    # side; moving to another material is starting somewhere new
-    if len(before) and (before == -side[-1]).all() and starts[len(side) - run]:
+    # side; moving to another material is starting somewhere new.  A stroke before the
+    # move that straddles the edge (one of 50 on the gravel sliver had 79% of its pixels
+    # on the sliver's side) does not undo it; one on the new side does
+    if (len(before) and not (before == side[-1]).any()
+            and (before == -side[-1]).mean() >= SEED_AGREEMENT
+            and starts[len(side) - run]):
         return bool(side[-1] > 0)
     return None
 

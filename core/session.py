@@ -34,6 +34,10 @@ from .synthesis import NEIGHBOUR_REACH, synthesize_detailed
 
 __all__ = ["Autocompleter", "Suggestion", "auto_colour", "srgb_to_linear"]
 
+IN_REGION_SHARE = 0.5
+"""Share of a stroke's points inside the inferred region for it to stay in the exemplar
+(:meth:`Autocompleter._exemplar_in_region`)."""
+
 ACCEPT_REACH = 3.0
 """After an accept, a new stroke continues the earlier strokes' repetition only within
 this many of their spacings (nearest-neighbour distance) of one of them."""
@@ -46,7 +50,8 @@ class Suggestion:
     Attributes
     ----------
     exemplar : list of int
-        Indices into the session's history of the exemplar strokes, oldest first.
+        Indices into the session's history of the exemplar strokes, oldest first: of the
+        recent strokes that repeat, those inside the inferred region when two or more are.
     region : (H, W) bool array
         The region being filled, without the area existing strokes already cover.
     inferred_region : (H, W) bool array
@@ -333,6 +338,8 @@ class Autocompleter:
         t_region = time.perf_counter() - t1
         if not region.any():
             return None
+        indices = self._exemplar_in_region(grouping.indices, region)
+        exemplar = [self.history[i] for i in indices]
         t2 = time.perf_counter()
         density = choose_density(exemplar, self.reference, region)
         params, notes, radius = self._automatic_params(
@@ -340,7 +347,7 @@ class Autocompleter:
             infer_orientation(exemplar, self.reference))
         orientation = orientation_field(exemplar, self.reference, params.follow_flow)
         t_infer = time.perf_counter() - t2
-        suggestion = self._fill(grouping.indices, region, params, orientation, self.seed,
+        suggestion = self._fill(indices, region, params, orientation, self.seed,
                                 over_limit="nearest", radius=radius)
         if suggestion.limited_from is not None:
             notes.append(_limit_note(suggestion.limited_from))
@@ -739,6 +746,28 @@ class Autocompleter:
 
     def _exemplar_strokes(self, sug: Suggestion) -> list[Stroke]:
         return [self.history[i] for i in sug.exemplar]
+
+    def _exemplar_in_region(self, indices: Sequence[int], region: np.ndarray) -> list[int]:
+        """The exemplar strokes (history indices, oldest first) that lie in ``region``
+        (H, W) bool, when at least two do; else all of ``indices``.
+
+        A stroke lies in the region when :data:`IN_REGION_SHARE` of its points do.  The
+        grouping takes the recent strokes that repeat, and an artist who hatched one
+        material and moved on to the next of the same colour brings the last material's
+        strokes along; once the region has parted the two, those strokes would set the
+        new fill's spacing and shapes (a gravel sliver hatched at 6 px gave the grass
+        beside it, hatched at 7 px, a 5.7 px fill).
+        """
+        h, w = region.shape
+        inside = []
+        for i in indices:
+            pts = self.history[i].points
+            cols = np.clip(pts[:, 0].astype(np.int64), 0, w - 1)
+            rows = np.clip(pts[:, 1].astype(np.int64), 0, h - 1)
+            on = (pts[:, 0] >= 0) & (pts[:, 0] < w) & (pts[:, 1] >= 0) & (pts[:, 1] < h)
+            if np.mean(on & region[rows, cols]) >= IN_REGION_SHARE:
+                inside.append(i)
+        return inside if len(inside) >= 2 else list(indices)
 
     def _on_image(self, stroke: Stroke) -> bool:
         h, w = self.reference.shape

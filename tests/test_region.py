@@ -471,6 +471,25 @@ def test_a_thin_band_of_gravel_across_grass_of_one_colour_separates(monkeypatch,
     assert (whole & band).sum() / whole.sum() < 0.3
 
 
+def test_strokes_that_move_off_a_thin_band_onto_the_material_round_it_take_that_material():
+    from fixtures.texture_scenes import collage_cases
+    case = next(c for c in collage_cases() if c.name == "sliver gravel across grass")
+    ref = Reference.from_array((case.image * 255).astype(np.uint8))
+    band, above, below = case.shapes
+    # 30 strokes on the gravel band, then the first one on the grass above it: the band is
+    # found grown from the strokes (too thin for the clusters), and the artist left it
+    ex = middle_out_hatch(band, ref, 30) + middle_out_hatch(above, ref, 1)
+    region = colour_region(ref, ex)
+    assert (region & band.mask).sum() < 0.25 * band.mask.sum()
+    assert (region & above.mask).sum() > 0.9 * above.mask.sum()
+    # the grass below, parted from the strokes by the band, is left to its own strokes
+    # by the session (core.region.nearest_component); the region holds both sides
+    assert (region & below.mask).sum() > 0.9 * below.mask.sum()
+    # without the last stroke the artist is still on the band
+    on_band = colour_region(ref, ex[:-1])
+    assert (on_band & band.mask).sum() / on_band.sum() > 0.75
+
+
 @pytest.mark.parametrize("name, centre, count", [("brick", (250, 160), 15),
                                                  ("moon", (160, 70), 30)])
 def test_one_photographed_material_is_not_cut_by_a_split_grown_from_the_strokes(

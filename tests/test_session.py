@@ -466,3 +466,29 @@ def test_strokes_over_the_light_and_shade_of_one_saucer_do_not_take_the_cup_besi
     white = (lab[..., 0] > 200) & (np.abs(lab[..., 1] - 128) < 20)       # the rim
     assert white.sum() > 4000
     assert (sug.inferred_region & white).sum() < 0.1 * white.sum()
+
+
+def test_strokes_moved_onto_the_next_material_set_its_spacing_without_the_last_ones():
+    # a gravel band across grass of the same colour, hatched at 6 px; the artist moves on
+    # to the grass above and hatches it at 7 px.  The grouping brings the band's strokes
+    # along (they repeat the new ones); once the region has parted the materials, only
+    # the strokes on the grass set the fill
+    from fixtures.texture_scenes import collage_cases, hatch_strokes
+    case = next(c for c in collage_cases() if c.name == "sliver gravel across grass")
+    ref = Reference.from_array((case.image * 255).astype(np.uint8))
+    band, above, below = case.shapes
+    ac = Autocompleter(ref, seed=0)
+    for stroke in hatch_strokes(band, ref.lightness):
+        ac.add_existing(stroke)
+    first = len(ac.history)
+    grass = hatch_strokes(above, ref.lightness)[:2]
+    ac.add_stroke(grass[0])
+    sug = ac.add_stroke(grass[1])
+    assert sug is not None
+    assert sug.exemplar == [first, first + 1]
+    # the spacing the two grass strokes give alone, not the band's
+    alone = Autocompleter(ref, seed=0)
+    alone.add_stroke(grass[0])
+    assert sug.params.spacing == pytest.approx(alone.add_stroke(grass[1]).params.spacing)
+    assert iou(sug.inferred_region, above.mask) > 0.9
+    assert inside(above.mask | ~(band.mask | below.mask), sug.strokes).mean() > 0.98
