@@ -18,7 +18,8 @@ import cv2
 import numpy as np
 
 from .flow import dilate, erode
-from .reference import Reference
+from .analysis import lab_of as _lab_of
+from .reference import LAB_UNIT, Reference
 from .spatial import mask_box
 from .stroke import Stroke
 from .texture import (TEXTURE_CHANNELS, TextureFeatures, material_region,
@@ -35,6 +36,7 @@ __all__ = [
     "split_by_texture",
     "label_region",
     "nearest_component",
+    "snapped_to_colour_edges",
     "covered_area",
     "COVERED_FRACTION",
 ]
@@ -228,6 +230,9 @@ def colour_region_parts(reference: Reference, exemplar: Sequence[Stroke], *,
     Then texture: when the colour region holds two clusters of texture statistics far
     apart (:data:`SPLIT_SEPARATION`), the region keeps the side of the discriminant that
     holds the strokes.  That is the boundary between two materials of one colour.
+
+    The session then places the edge finer than the working copy can, onto the colour
+    edge within a spacing of it (:func:`snapped_to_colour_edges`).
 
     Parameters
     ----------
@@ -881,6 +886,112 @@ def complete_object(reference: Reference, exemplar: Sequence[Stroke],
     if not parts.any():
         return region
     return _tidy(region | _resize_mask(parts, region.shape), region, spacing)
+
+
+EDGE_BAND = 1.0
+"""The region's edge is moved onto a colour edge (:func:`snapped_to_colour_edges`) at most
+this many spacings either way; the colours of each side are learnt from the next
+:data:`EDGE_BAND` spacings beyond."""
+
+EDGE_COLOURS = 6
+"""Colours (k-means centres) learnt for each side of the edge."""
+
+EDGE_MARGIN = NEAR_COLOUR / 2
+"""A pixel of the band changes side only when its colour lies this much closer (in the
+lightness-weighted Lab distance) to one side's colours than to the other's; elsewhere,
+where two materials of one colour meet, the edge stays where the texture put it."""
+
+EDGE_SMOOTHING = 0.25
+"""The sides chosen pixel by pixel are blurred over this many spacings before the cut."""
+
+EDGE_PX_PER_SPACING = 12.0
+"""The edge is placed to a twelfth of a spacing: references are read at most at this many
+pixels per spacing (full resolution when it is coarser)..."""
+
+EDGE_MAX_PIXELS = 1_500_000
+"""...and the region's box at most at this many pixels."""
+
+
+def snapped_to_colour_edges(reference: Reference, region: np.ndarray, spacing: float,
+                            working_scale: float = 0.0) -> np.ndarray:
+    """(H, W) bool: ``region`` with its edge moved, within :data:`EDGE_BAND` spacings, onto
+    the colour edge between the region and what lies round it.
+
+    Regions are found on a working copy of about four pixels per spacing
+    (:func:`core.texture.texture_features`), so their edge is placed to a quarter of a
+    spacing, thin parts (a horse's tail and legs) are shaved and narrow notches bridged.
+    Only the edge moves: a gap bridged deeper than :data:`EDGE_BAND` spacings into the
+    region stays bridged.  Here the band along the
+    edge is read again at up to :data:`EDGE_PX_PER_SPACING` pixels per spacing: each side's
+    colours are learnt from a ring just beyond the band (:data:`EDGE_COLOURS` k-means
+    centres each), every band pixel clearly nearer one side's colours
+    (:data:`EDGE_MARGIN`) takes that side, the others keep theirs, and the choice is
+    smoothed (:data:`EDGE_SMOOTHING`).
+
+    Parameters
+    ----------
+    reference : Reference
+    region : (H, W) bool array
+    spacing : float, pixels
+    working_scale : float, optional
+        The scale the region was found at; nothing is done when the band could not be
+        read at least 1.25 times finer (default: always done).
+
+    Returns
+    -------
+    (H, W) bool array (``region`` itself when nothing is done).
+    """
+    region = np.asarray(region, bool)
+    if not region.any() or not (np.isfinite(spacing) and spacing > 0):
+        return region
+    reach = int(np.ceil(2 * EDGE_BAND * spacing)) + 2
+    rs, cs = mask_box(region, reach)
+    box_pixels = (rs.stop - rs.start) * (cs.stop - cs.start)
+    scale = min(1.0, EDGE_PX_PER_SPACING / spacing, np.sqrt(EDGE_MAX_PIXELS / box_pixels))
+    if scale < 1.25 * working_scale:
+        return region
+    size = (max(1, int(round((cs.stop - cs.start) * scale))),
+            max(1, int(round((rs.stop - rs.start) * scale))))
+    if scale == 1.0:
+        lab = reference.lab_crop(rs.start, rs.stop, cs.start, cs.stop) * np.float32(LAB_UNIT)
+    else:
+        # shrunk first: converting the whole box took 0.6 s at 8192 x 4096
+        lab = _lab_of(cv2.resize(reference.pixels[rs, cs], size,
+                                 interpolation=cv2.INTER_AREA))
+    inside = _resize_mask(region[rs, cs], (size[1], size[0]))
+    band = EDGE_BAND * spacing * scale
+    # distances to the other side: the band and the rings beyond it, one pass each
+    depth = cv2.distanceTransform(inside.astype(np.uint8), cv2.DIST_L2, 3)
+    away = cv2.distanceTransform((~inside).astype(np.uint8), cv2.DIST_L2, 3)
+    in_band = (inside & (depth <= band)) | (~inside & (away <= band))
+    inner_ring = inside & (depth > band) & (depth <= 2 * band)
+    outer_ring = ~inside & (away > band) & (away <= 2 * band)
+    if min(np.count_nonzero(inner_ring), np.count_nonzero(outer_ring)) < 4 * EDGE_COLOURS:
+        return region                      # no room round the region to learn its colours
+    near_in = colour_distance(lab[in_band], _ring_colours(lab[inner_ring]))
+    near_out = colour_distance(lab[in_band], _ring_colours(lab[outer_ring]))
+    side = inside.astype(np.float32)
+    chosen = side[in_band]
+    chosen[near_in + EDGE_MARGIN < near_out] = 1.0
+    chosen[near_out + EDGE_MARGIN < near_in] = 0.0
+    side[in_band] = chosen
+    sigma = max(0.5, EDGE_SMOOTHING * spacing * scale)
+    side = cv2.GaussianBlur(side, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+    snapped = np.where(in_band, side > 0.5, inside)
+    out = region.copy()
+    out[rs, cs] = _resize_mask(snapped, (rs.stop - rs.start, cs.stop - cs.start))
+    return out
+
+
+def _ring_colours(lab: np.ndarray) -> np.ndarray:
+    """(K, 3) k-means centres of a ring's colours ``lab`` (N, 3) float32 L*a*b*."""
+    sample = lab[np.linspace(0, len(lab) - 1, min(len(lab), 4000)).astype(int)]
+    cv2.setRNGSeed(0)
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.5)
+    _, _, centres = cv2.kmeans(np.ascontiguousarray(sample, np.float32),
+                               min(EDGE_COLOURS, len(sample)), None, criteria, 1,
+                               cv2.KMEANS_PP_CENTERS)
+    return centres
 
 
 LABEL_MAX_SPILL = 1.0

@@ -26,7 +26,7 @@ from .limits import (MAX_ITERATIONS, MAX_STROKES, MIN_SPACING,
                      check_integer, check_reach, check_real, max_spacing)
 from .reference import Reference, sample_nearest
 from .region import (bound_by_label, colour_region_parts, complete_object, exemplar_spacing,
-                     label_region, nearest_component)
+                     label_region, nearest_component, snapped_to_colour_edges)
 from .region_edit import check_mask, combine_regions, expand_region, scissors_region
 from .spatial import mask_box
 from .stroke import Stroke, stroke_extents, transform_stroke
@@ -680,9 +680,14 @@ class Autocompleter:
             region = complete_object(self.reference, exemplar,
                                      colour_region_parts(self.reference, exemplar))
         elif grouping.label_shared:
-            region = label_region(self.reference, grouping.label)
+            return nearest_component(label_region(self.reference, grouping.label),
+                                     exemplar[-1].centroid)
         else:
             return np.zeros(self.reference.shape, bool)
+        # found on a working copy of about four pixels a spacing: the edge is placed
+        # finer, once the object's parts are in (snapped before them, a photographed
+        # face on a cup of coffee was completed with the cup and the table)
+        region = snapped_to_colour_edges(self.reference, region, exemplar_spacing(exemplar))
         return nearest_component(region, exemplar[-1].centroid)
 
     @property

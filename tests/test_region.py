@@ -527,3 +527,58 @@ def test_a_flat_colour_region_never_pays_for_texture_statistics():
     photo = Reference.from_array(np.ascontiguousarray(cv2.resize(gravel, (400, 400))))
     assert colour_region(photo, strokes).any()
     assert texture_features(photo, 10.0)._texture._done is not None
+
+
+# ---- the edge placed finer than the working copy ----------------------------------------
+
+def _two_colour_image(mask, inside=(170, 60, 50), outside=(60, 90, 160), noise=12, seed=3):
+    rng = np.random.default_rng(seed)
+    img = np.where(mask[..., None], np.array(inside, float), np.array(outside, float))
+    img += rng.normal(0, noise, img.shape)
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def test_an_edge_found_a_little_off_is_moved_onto_the_colour_edge():
+    from core.region import snapped_to_colour_edges
+    yy, xx = np.mgrid[:300, :300]
+    truth = (yy - 150) ** 2 + (xx - 150) ** 2 < 90 ** 2
+    ref = Reference.from_array(_two_colour_image(truth))
+    spacing = 8.0
+    for radius in (84, 96):                 # three quarters of a spacing in, then out
+        off = (yy - 150) ** 2 + (xx - 150) ** 2 < radius ** 2
+        snapped = snapped_to_colour_edges(ref, off, spacing)
+        assert (snapped & truth).sum() / (snapped | truth).sum() > 0.98
+        assert (off & truth).sum() / (off | truth).sum() < 0.93
+    # an edge two spacings off is beyond the band: it moves by at most the band
+    far = (yy - 150) ** 2 + (xx - 150) ** 2 < 70 ** 2
+    moved = snapped_to_colour_edges(ref, far, spacing)
+    assert not (moved & ((yy - 150) ** 2 + (xx - 150) ** 2 > (70 + spacing + 2) ** 2)).any()
+
+
+def test_a_thin_part_the_working_copy_shaved_gets_its_width_back_and_a_notch_opens():
+    from core.region import snapped_to_colour_edges
+    truth = np.zeros((240, 240), bool)
+    truth[40:120, 40:200] = True            # a body
+    truth[120:200, 60:66] = True            # a tail three quarters of a spacing wide
+    truth[113:120, 116:136] = False         # a notch 2.5 spacings wide, under one deep
+    ref = Reference.from_array(_two_colour_image(truth))
+    coarse = np.zeros_like(truth)
+    coarse[40:120, 40:200] = True           # the notch bridged...
+    coarse[120:196, 62:64] = True           # ...and the tail shaved to two pixels
+    snapped = snapped_to_colour_edges(ref, coarse, 8.0)
+    assert (snapped & truth).sum() / (snapped | truth).sum() > 0.97
+    assert (snapped[130:190, 58:68] == truth[130:190, 58:68]).mean() > 0.95
+    assert not snapped[114:120, 118:134].any()
+
+
+def test_where_two_materials_of_one_colour_meet_the_edge_stays():
+    from core.region import snapped_to_colour_edges
+    from fixtures.texture_scenes import collage_cases
+    case = next(c for c in collage_cases() if c.name == "split gravel | brick")
+    ref = Reference.from_array((case.image * 255).astype(np.uint8))
+    left = case.shapes[0].mask
+    # an edge a little off the true one: colour cannot tell the two apart, so nothing
+    # moves by more than a few stray pixels
+    off = np.roll(left, 5, axis=1)
+    snapped = snapped_to_colour_edges(ref, off, 7.0)
+    assert (snapped ^ off).sum() < 0.02 * off.sum()
