@@ -901,6 +901,9 @@ EDGE_MARGIN = NEAR_COLOUR / 2
 lightness-weighted Lab distance) to one side's colours than to the other's; elsewhere,
 where two materials of one colour meet, the edge stays where the texture put it."""
 
+EDGE_SAMPLES = 1500
+"""Pixels of each ring (evenly spread) its colours are learnt from."""
+
 EDGE_SMOOTHING = 0.25
 """The sides chosen pixel by pixel are blurred over this many spacings before the cut."""
 
@@ -960,16 +963,31 @@ def snapped_to_colour_edges(reference: Reference, region: np.ndarray, spacing: f
                                  interpolation=cv2.INTER_AREA))
     inside = _resize_mask(region[rs, cs], (size[1], size[0]))
     band = EDGE_BAND * spacing * scale
-    # distances to the other side: the band and the rings beyond it, one pass each
-    depth = cv2.distanceTransform(inside.astype(np.uint8), cv2.DIST_L2, 3)
-    away = cv2.distanceTransform((~inside).astype(np.uint8), cv2.DIST_L2, 3)
-    in_band = (inside & (depth <= band)) | (~inside & (away <= band))
-    inner_ring = inside & (depth > band) & (depth <= 2 * band)
-    outer_ring = ~inside & (away > band) & (away <= 2 * band)
+    # the distance to the other side, inside and out (each transform is 0 on the other
+    # side, so their sum is both): the band and the rings beyond it
+    inside_u8 = inside.view(np.uint8)
+    to_edge = cv2.distanceTransform(inside_u8, cv2.DIST_L2, 3)
+    to_edge += cv2.distanceTransform(1 - inside_u8, cv2.DIST_L2, 3)
+    in_band = to_edge <= band
+    ring = ~in_band & (to_edge <= 2 * band)
+    inner_ring = ring & inside
+    outer_ring = ring & ~inside
     if min(np.count_nonzero(inner_ring), np.count_nonzero(outer_ring)) < 4 * EDGE_COLOURS:
         return region                      # no room round the region to learn its colours
-    near_in = colour_distance(lab[in_band], _ring_colours(lab[inner_ring]))
-    near_out = colour_distance(lab[in_band], _ring_colours(lab[outer_ring]))
+    # both sides' colours in one product: the band's pixels are read once
+    own = _ring_colours(lab[inner_ring])
+    colours = np.concatenate([own, _ring_colours(lab[outer_ring])])
+    # (centres, pixels): the reductions then run along rows (numpy's minimum over a
+    # last axis of six took 1 ms per 40,000 pixels)
+    weights = np.sqrt(DISTANCE_WEIGHTS).astype(np.float32)
+    pixels = np.ascontiguousarray((lab[in_band] * weights).T)
+    centres = colours * weights
+    d2 = (np.float32(-2.0) * centres) @ pixels
+    d2 += (centres ** 2).sum(1)[:, None]
+    d2 += pixels[0] ** 2 + pixels[1] ** 2 + pixels[2] ** 2
+    k = len(own)
+    near_in = np.sqrt(np.maximum(d2[:k].min(axis=0), 0))
+    near_out = np.sqrt(np.maximum(d2[k:].min(axis=0), 0))
     side = inside.astype(np.float32)
     chosen = side[in_band]
     chosen[near_in + EDGE_MARGIN < near_out] = 1.0
@@ -985,9 +1003,9 @@ def snapped_to_colour_edges(reference: Reference, region: np.ndarray, spacing: f
 
 def _ring_colours(lab: np.ndarray) -> np.ndarray:
     """(K, 3) k-means centres of a ring's colours ``lab`` (N, 3) float32 L*a*b*."""
-    sample = lab[np.linspace(0, len(lab) - 1, min(len(lab), 4000)).astype(int)]
+    sample = lab[np.linspace(0, len(lab) - 1, min(len(lab), EDGE_SAMPLES)).astype(int)]
     cv2.setRNGSeed(0)
-    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 20, 0.5)
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 10, 0.5)
     _, _, centres = cv2.kmeans(np.ascontiguousarray(sample, np.float32),
                                min(EDGE_COLOURS, len(sample)), None, criteria, 1,
                                cv2.KMEANS_PP_CENTERS)
