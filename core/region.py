@@ -36,6 +36,8 @@ __all__ = [
     "split_by_texture",
     "label_region",
     "nearest_component",
+    "crosses_colours",
+    "enclosed_by",
     "snapped_to_colour_edges",
     "covered_area",
     "COVERED_FRACTION",
@@ -806,6 +808,20 @@ OBJECT_REACH = 0.5
 """How far round the colour region the object's parts of other colours are looked for, in
 square roots of the region's area."""
 
+def crosses_colours(reference: Reference, exemplar: Sequence[Stroke]) -> bool:
+    """Whether the strokes' own colours at their scale spread :data:`OBJECT_SPREAD` or
+    more: they are drawn across parts of clearly different colours (an object of several
+    colours), not over one material."""
+    exemplar = list(exemplar)
+    if len(exemplar) < 2:
+        return False
+    tex = texture_features(reference, exemplar_spacing(exemplar))
+    seeds = _seed_pixels(exemplar, tex.scale, tex.shape)
+    weights = np.sqrt(DISTANCE_WEIGHTS).astype(np.float32)
+    own = tex.colour[seeds > 0] * np.float32(10.0) * weights
+    return len(own) >= 2 and float(np.sqrt(own.var(axis=0).sum())) >= OBJECT_SPREAD
+
+
 def complete_object(reference: Reference, exemplar: Sequence[Stroke],
                     colour: ColourRegion) -> np.ndarray:
     """(H, W) bool: the colour region with the parts of other colours of the object the
@@ -839,14 +855,11 @@ def complete_object(reference: Reference, exemplar: Sequence[Stroke],
     exemplar = list(exemplar)
     if not region.any() or len(exemplar) < 2:
         return region
+    if not crosses_colours(reference, exemplar):
+        return region
     spacing = exemplar_spacing(exemplar)
     tex = texture_features(reference, spacing)
     h, w = tex.shape
-    seeds = _seed_pixels(exemplar, tex.scale, (h, w))
-    weights = np.sqrt(DISTANCE_WEIGHTS).astype(np.float32)
-    own = tex.colour[seeds > 0] * np.float32(10.0) * weights
-    if len(own) < 2 or float(np.sqrt(own.var(axis=0).sum())) < OBJECT_SPREAD:
-        return region
     inside = cv2.resize(region.astype(np.uint8), (w, h), interpolation=cv2.INTER_AREA) > 0
     if not inside.any():
         return region
@@ -896,7 +909,7 @@ this many spacings either way; the colours of each side are learnt from the next
 EDGE_COLOURS = 6
 """Colours (k-means centres) learnt for each side of the edge."""
 
-EDGE_MARGIN = NEAR_COLOUR / 2
+EDGE_MARGIN = 0.75 * NEAR_COLOUR
 """A pixel of the band changes side only when its colour lies this much closer (in the
 lightness-weighted Lab distance) to one side's colours than to the other's; elsewhere,
 where two materials of one colour meet, the edge stays where the texture put it."""
@@ -1100,6 +1113,22 @@ def nearest_component(mask: np.ndarray, point) -> np.ndarray:
     out = np.zeros((h, w), bool)
     out[rs, cs] = keep
     return out
+
+
+def enclosed_by(mask: np.ndarray) -> np.ndarray:
+    """(H, W) bool: the pixels outside ``mask`` (H, W) bool that it wholly encloses (its
+    holes), found in its box."""
+    mask = np.asarray(mask, bool)
+    holes = np.zeros(mask.shape, bool)
+    if not mask.any():
+        return holes
+    rs, cs = mask_box(mask)
+    # a ring of outside round the box joins every part of the outside that reaches it
+    outside = np.ones((rs.stop - rs.start + 2, cs.stop - cs.start + 2), np.uint8)
+    outside[1:-1, 1:-1] = ~mask[rs, cs]
+    _, labels = cv2.connectedComponents(outside, connectivity=4)
+    holes[rs, cs] = (outside[1:-1, 1:-1] > 0) & (labels[1:-1, 1:-1] != labels[0, 0])
+    return holes
 
 
 COVERED_FRACTION = 1.0

@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass, field, replace
 from typing import Sequence
 
+import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
@@ -25,8 +26,9 @@ from .inference import (DensityChoice, FillParams, axial_difference, bend_field,
 from .limits import (MAX_ITERATIONS, MAX_STROKES, MIN_SPACING,
                      check_integer, check_reach, check_real, max_spacing)
 from .reference import Reference, sample_nearest
-from .region import (bound_by_label, colour_region_parts, complete_object, exemplar_spacing,
-                     label_region, nearest_component, snapped_to_colour_edges)
+from .region import (COVERED_FRACTION, bound_by_label, colour_region_parts, complete_object,
+                     crosses_colours, enclosed_by, exemplar_spacing, label_region,
+                     nearest_component, snapped_to_colour_edges)
 from .region_edit import check_mask, combine_regions, expand_region, scissors_region
 from .spatial import mask_box
 from .stroke import Stroke, stroke_extents, transform_stroke
@@ -37,6 +39,11 @@ __all__ = ["Autocompleter", "Suggestion", "auto_colour", "srgb_to_linear"]
 IN_REGION_SHARE = 0.5
 """Share of a stroke's points inside the inferred region for it to stay in the exemplar
 (:meth:`Autocompleter._exemplar_in_region`)."""
+
+OTHER_HATCH_LENGTH = 2.0
+"""Strokes outside the exemplar up to this many times its typical length (bounding box
+diagonal) count as hatching that bounds an inferred region
+(:meth:`Autocompleter._without_hatching_elsewhere`); longer ones are line art."""
 
 ACCEPT_REACH = 3.0
 """After an accept, a new stroke continues the earlier strokes' repetition only within
@@ -338,6 +345,7 @@ class Autocompleter:
         t_region = time.perf_counter() - t1
         if not region.any():
             return None
+        region = self._without_hatching_elsewhere(region, grouping.indices)
         indices = self._exemplar_in_region(grouping.indices, region)
         exemplar = [self.history[i] for i in indices]
         t2 = time.perf_counter()
@@ -684,10 +692,13 @@ class Autocompleter:
                                      exemplar[-1].centroid)
         else:
             return np.zeros(self.reference.shape, bool)
-        # found on a working copy of about four pixels a spacing: the edge is placed
-        # finer, once the object's parts are in (snapped before them, a photographed
-        # face on a cup of coffee was completed with the cup and the table)
-        region = snapped_to_colour_edges(self.reference, region, exemplar_spacing(exemplar))
+        # found on a working copy of about four pixels a spacing: the edge of a material
+        # is placed finer.  Not an object's of several colours: the band then holds
+        # colours of both sides on both sides (the coffee cup pasted on the cat
+        # photograph: IoU 0.99 unsnapped, 0.97 snapped)
+        if not crosses_colours(self.reference, exemplar):
+            region = snapped_to_colour_edges(self.reference, region,
+                                             exemplar_spacing(exemplar))
         return nearest_component(region, exemplar[-1].centroid)
 
     @property
@@ -748,6 +759,43 @@ class Autocompleter:
                 & (high[:, 1] >= rows.start - reach) & (low[:, 1] < rows.stop + reach))
         history = self.history
         return [history[i] for i in np.flatnonzero(keep)]
+
+    def _without_hatching_elsewhere(self, region: np.ndarray, indices: Sequence[int]
+                                    ) -> np.ndarray:
+        """(H, W) bool: ``region`` cut where strokes outside the exemplar (history indices
+        ``indices``) already cover it, the part holding the newest exemplar stroke kept.
+
+        The region is found from colour and texture, and a neighbour of one colour and
+        texture with the strokes' material is part of it, however the artist has
+        treated it.  Where the artist (or an accepted suggestion) has hatched a part of the
+        region with strokes no longer than :data:`OTHER_HATCH_LENGTH` times the
+        exemplar's (hatching, not line art), that part is done: the region stops there,
+        and what lies beyond it only through it is left for strokes drawn there (grass
+        either side of a hatched band of gravel of its colour were one region; the fill
+        of one reached into the gaps of the other's hatching).  Covered parts wholly
+        enclosed by what is kept stay in the region (the middle of a shape hatched before
+        the exemplar's strokes).  Only strokes older than the exemplar's count, and
+        nothing is cut when the newest stroke lies on covered pixels (it is drawn over
+        earlier hatching).
+        """
+        exemplar = [self.history[i] for i in indices]
+        low, high = self._extents.of(self.history)
+        if len(low) <= len(indices):
+            return region
+        spacing = exemplar_spacing(exemplar)
+        size = np.hypot(*(high - low).T)
+        rows, cols = mask_box(region)
+        reach = np.ceil(COVERED_FRACTION * spacing) + 2
+        other = ((high[:, 0] >= cols.start - reach) & (low[:, 0] < cols.stop + reach)
+                 & (high[:, 1] >= rows.start - reach) & (low[:, 1] < rows.stop + reach)
+                 & (size <= OTHER_HATCH_LENGTH * max(float(np.median(size[indices])), 1.0)))
+        # only strokes from before the repetition began: the artist's strokes the grouping
+        # left out (over another colour of the same object) lie among the exemplar's
+        other[int(min(indices)):] = False
+        if not other.any():
+            return region
+        return _cut_at_hatching(region, low[other], high[other], exemplar[-1].centroid,
+                                spacing)
 
     def _exemplar_strokes(self, sug: Suggestion) -> list[Stroke]:
         return [self.history[i] for i in sug.exemplar]
@@ -832,6 +880,63 @@ class _HistoryExtents:
         self.history, self.known = history, len(history)
         self.last = history[-1] if history else None
         return self.low, self.high
+
+
+CUT_PX_PER_SPACING = 4.0
+"""The cut at earlier hatching (:func:`_cut_at_hatching`) is found at this many pixels per
+spacing: the covered area is fuzzy by a spacing anyway, and at full size the 50,000
+strokes of a filled layer took 0.3 s to draw over 2048 x 2048."""
+
+
+def _cut_at_hatching(region: np.ndarray, low: np.ndarray, high: np.ndarray, newest,
+                     spacing: float) -> np.ndarray:
+    """(H, W) bool: ``region`` less the parts that short strokes cover and what lies beyond
+    them, seen from the point ``newest`` (x, y).
+
+    The strokes are given by their bounding boxes, ``low`` and ``high`` (K, 2) corners
+    (x, y): a stroke up to twice the exemplar's length covers, within
+    :data:`~core.region.COVERED_FRACTION` spacings, about what its box's corners and
+    centre do, and the boxes are kept as strokes are added (drawing the points of the
+    50,000 strokes of a filled layer took 0.1 s).  The covered parts the rest wholly
+    encloses stay, and a spacing along the cut is given back (the cover reaches that far
+    past the hatching's outer strokes).  ``region`` itself when ``newest`` is covered or
+    nothing is."""
+    h, w = region.shape
+    rs, cs = mask_box(region)
+    scale = min(1.0, CUT_PX_PER_SPACING / spacing)
+    reach = COVERED_FRACTION * spacing * scale
+    size = (max(1, int(np.ceil((cs.stop - cs.start) * scale))),
+            max(1, int(np.ceil((rs.stop - rs.start) * scale))))
+    inside = cv2.resize(region[rs, cs].view(np.uint8) * np.uint8(255), size,
+                        interpolation=cv2.INTER_AREA) >= 128
+    # the four corners and the centre: no two further apart along a stroke than 1.6
+    # spacings, so the disks of a spacing round them leave no gap on it
+    pts = np.concatenate([low, high, np.column_stack([low[:, 0], high[:, 1]]),
+                          np.column_stack([high[:, 0], low[:, 1]]), 0.5 * (low + high)])
+    pix = np.floor((pts - (cs.start, rs.start)) * scale).astype(np.int64)
+    # a stroke just off the box still covers pixels inside it: the canvas reaches past it
+    pad = int(np.ceil(reach)) + 1
+    near = ((pix[:, 0] >= -pad) & (pix[:, 0] < size[0] + pad)
+            & (pix[:, 1] >= -pad) & (pix[:, 1] < size[1] + pad))
+    if not near.any():
+        return region
+    ink = np.ones((size[1] + 2 * pad, size[0] + 2 * pad), np.uint8)
+    ink[pix[near, 1] + pad, pix[near, 0] + pad] = 0
+    covered = (cv2.distanceTransform(ink, cv2.DIST_L2, 3) < reach)[pad:-pad, pad:-pad]
+    covered &= inside
+    col = int(np.clip((newest[0] - cs.start) * scale, 0, size[0] - 1))
+    row = int(np.clip((newest[1] - rs.start) * scale, 0, size[1] - 1))
+    if not covered.any() or covered[row, col]:
+        return region
+    kept = nearest_component(inside & ~covered, ((col + 0.5), (row + 0.5)))
+    gap = cv2.distanceTransform((~kept).view(np.uint8), cv2.DIST_L2, 3)
+    kept |= (gap <= reach) & inside
+    kept |= covered & enclosed_by(kept)
+    out = np.zeros((h, w), bool)
+    up = cv2.resize(kept.view(np.uint8) * np.uint8(255), (cs.stop - cs.start, rs.stop - rs.start),
+                    interpolation=cv2.INTER_LINEAR) >= 128
+    out[rs, cs] = up & region[rs, cs]
+    return out
 
 
 def _region_mask(mask, shape) -> np.ndarray:

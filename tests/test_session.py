@@ -492,3 +492,62 @@ def test_strokes_moved_onto_the_next_material_set_its_spacing_without_the_last_o
     assert sug.params.spacing == pytest.approx(alone.add_stroke(grass[1]).params.spacing)
     assert iou(sug.inferred_region, above.mask) > 0.9
     assert inside(above.mask | ~(band.mask | below.mask), sug.strokes).mean() > 0.98
+
+
+def _square_reference():
+    img = np.full((300, 300, 3), 200, np.uint8)
+    img[30:270, 30:270] = (40, 60, 200)
+    return Reference.from_array(img)
+
+
+def _hatched_band(x0, x1, spacing=8.0):
+    """Short strokes at 45 degrees filling x in [x0, x1) across the square."""
+    return [line_stroke((x, y), np.pi / 4, 10.0) for y in np.arange(36.0, 266.0, spacing)
+            for x in np.arange(x0, x1, spacing)]
+
+
+def _left_hatch():
+    return hatch_row((70, 140), np.pi / 4, 6, 8.0, 12.0)
+
+
+@pytest.mark.parametrize("band", ["none", "accepted hatching", "line art", "under the strokes"])
+def test_a_region_stops_where_earlier_hatching_covers_it_but_not_at_line_art(band):
+    ref = _square_reference()
+    ac = Autocompleter(ref, seed=0)
+    if band == "accepted hatching":           # a band already filled across the square
+        for s in _hatched_band(140, 172):
+            ac.add_existing(s, autocompleted=True)
+    elif band == "line art":                  # one long stroke across it
+        ac.add_existing(line_stroke((155, 150), np.pi / 2, 236.0, n_points=40))
+    elif band == "under the strokes":         # the new strokes drawn over the band
+        for s in _hatched_band(40, 120):
+            ac.add_existing(s, autocompleted=True)
+    sug = None
+    for s in _left_hatch():
+        sug = ac.add_stroke(s)
+    region = sug.inferred_region
+    assert region[40:260, 40:130].mean() > 0.95          # the strokes' side, always
+    right = region[40:260, 190:260].mean()
+    if band == "accepted hatching":
+        assert right < 0.01                              # beyond the band: not reached
+        assert region[40:260, 150:165].mean() < 0.05     # nor the band itself
+    else:
+        assert right > 0.95
+
+
+def test_earlier_hatching_wholly_inside_the_region_stays_in_it():
+    ref = _square_reference()
+    ac = Autocompleter(ref, seed=0)
+    # a stippled patch in the middle of the square, then hatching beside it
+    for x in np.arange(130.0, 180.0, 6.0):
+        for y in np.arange(120.0, 180.0, 6.0):
+            ac.add_existing(Stroke([[x, y], [x + 1.0, y + 1.0]]))
+    sug = None
+    for s in _left_hatch():
+        sug = ac.add_stroke(s)
+    region = sug.inferred_region
+    assert region[125:175, 125:175].all()
+    assert region[40:260, 40:260].mean() > 0.97
+    # the patch is covered: no suggestion lands on it
+    assert not inside(np.pad(np.ones((40, 40), bool), ((130, 130), (135, 125))),
+                      sug.strokes).any()
