@@ -778,24 +778,29 @@ class Autocompleter:
         nothing is cut when the newest stroke lies on covered pixels (it is drawn over
         earlier hatching).
         """
-        exemplar = [self.history[i] for i in indices]
-        low, high = self._extents.of(self.history)
-        if len(low) <= len(indices):
-            return region
-        spacing = exemplar_spacing(exemplar)
-        size = np.hypot(*(high - low).T)
-        rows, cols = mask_box(region)
-        reach = np.ceil(COVERED_FRACTION * spacing) + 2
-        other = ((high[:, 0] >= cols.start - reach) & (low[:, 0] < cols.stop + reach)
-                 & (high[:, 1] >= rows.start - reach) & (low[:, 1] < rows.stop + reach)
-                 & (size <= OTHER_HATCH_LENGTH * max(float(np.median(size[indices])), 1.0)))
         # only strokes from before the repetition began: the artist's strokes the grouping
         # left out (over another colour of the same object) lie among the exemplar's
-        other[int(min(indices)):] = False
-        if not other.any():
+        first = int(min(indices))
+        if first == 0:
             return region
-        return _cut_at_hatching(region, low[other], high[other], exemplar[-1].centroid,
-                                spacing)
+        exemplar = [self.history[i] for i in indices]
+        low, high = self._extents.of(self.history)
+        spacing = exemplar_spacing(exemplar)
+        rows, cols = mask_box(region)
+        reach = np.ceil(COVERED_FRACTION * spacing) + 2
+        before_low, before_high = low[:first], high[:first]
+        near = np.flatnonzero(
+            (before_high[:, 0] >= cols.start - reach) & (before_low[:, 0] < cols.stop + reach)
+            & (before_high[:, 1] >= rows.start - reach) & (before_low[:, 1] < rows.stop + reach))
+        if not len(near):
+            return region
+        ex = np.asarray(indices, np.intp)
+        longest = OTHER_HATCH_LENGTH * max(float(np.median(np.hypot(*(high[ex] - low[ex]).T))),
+                                           1.0)
+        near = near[np.hypot(*(high[near] - low[near]).T) <= longest]
+        if not len(near):
+            return region
+        return _cut_at_hatching(region, low[near], high[near], exemplar[-1].centroid, spacing)
 
     def _exemplar_strokes(self, sug: Suggestion) -> list[Stroke]:
         return [self.history[i] for i in sug.exemplar]
