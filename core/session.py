@@ -934,6 +934,8 @@ def _cut_at_hatching(region: np.ndarray, low: np.ndarray, high: np.ndarray, newe
     if not covered.any() or covered[row, col]:
         return region
     kept = nearest_component(inside & ~covered, ((col + 0.5), (row + 0.5)))
+    if not kept.any():
+        return region
     gap = cv2.distanceTransform((~kept).view(np.uint8), cv2.DIST_L2, 3)
     kept |= (gap <= reach) & inside
     kept |= covered & enclosed_by(kept)
@@ -941,7 +943,7 @@ def _cut_at_hatching(region: np.ndarray, low: np.ndarray, high: np.ndarray, newe
     up = cv2.resize(kept.view(np.uint8) * np.uint8(255), (cs.stop - cs.start, rs.stop - rs.start),
                     interpolation=cv2.INTER_LINEAR) >= 128
     out[rs, cs] = up & region[rs, cs]
-    return out
+    return out if out.any() else region
 
 
 def _region_mask(mask, shape) -> np.ndarray:

@@ -551,3 +551,28 @@ def test_earlier_hatching_wholly_inside_the_region_stays_in_it():
     # the patch is covered: no suggestion lands on it
     assert not inside(np.pad(np.ones((40, 40), bool), ((130, 130), (135, 125))),
                       sug.strokes).any()
+
+
+@pytest.mark.parametrize("case", ["all covered", "newest off the region", "tiny region",
+                                  "ring covered, newest inside it"])
+def test_the_cut_at_earlier_hatching_never_empties_a_region(case):
+    from core.session import _cut_at_hatching
+    from core.stroke import stroke_extents
+    region = np.zeros((200, 200), bool)
+    region[40:160, 40:160] = True
+    newest = (100.0, 100.0)
+    strokes = [line_stroke((x, y), 0.3, 6.0) for x in range(30, 171, 5) for y in range(30, 171, 5)
+               if not (90 <= x <= 110 and 90 <= y <= 110)]
+    if case == "newest off the region":
+        newest = (5.0, 195.0)
+    elif case == "tiny region":
+        region[:] = False
+        region[99:101, 99:101] = True
+    elif case == "ring covered, newest inside it":
+        yy, xx = np.mgrid[:200, :200]
+        r = np.hypot(xx - 100, yy - 100)
+        region = (r > 40) & (r < 60)
+        strokes = [s for s in strokes if 35 < np.hypot(*(s.centroid - 100)) < 65]
+    low, high = stroke_extents(strokes)
+    out = _cut_at_hatching(region, low, high, newest, 8.0)
+    assert out.any() and not (out & ~region).any()
