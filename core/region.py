@@ -36,6 +36,7 @@ __all__ = [
     "split_by_texture",
     "label_region",
     "nearest_component",
+    "resize_mask",
     "crosses_colours",
     "enclosed_by",
     "snapped_to_colour_edges",
@@ -46,7 +47,8 @@ __all__ = [
 GRABCUT_ITERATIONS = 3
 
 
-def _resize_mask(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+def resize_mask(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """(H, W) bool: ``mask`` (h, w) bool resized to ``shape`` (H, W) (linear, at half)."""
     if mask.shape == tuple(shape):
         return mask
     # bytes, not floats: the same pixels (the halfway value rounds up either way) for a
@@ -262,9 +264,9 @@ def colour_region_parts(reference: Reference, exemplar: Sequence[Stroke], *,
         nothing = np.zeros(reference.shape, bool)
         return ColourRegion(nothing, nothing.copy(), nothing.copy())
     fg, near, cut = found
-    region = _resize_mask(fg, reference.shape)
-    like = _resize_mask(near, reference.shape)
-    cut = _resize_mask(cut, reference.shape) & ~region
+    region = resize_mask(fg, reference.shape)
+    like = resize_mask(near, reference.shape)
+    cut = resize_mask(cut, reference.shape) & ~region
     # a region small on a big reference: find it again on a crop around it, at the
     # strokes' own resolution (the whole picture was reduced to fit the pixel budget)
     box = _crop_box(region, spacing, reference.shape)
@@ -278,9 +280,9 @@ def colour_region_parts(reference: Reference, exemplar: Sequence[Stroke], *,
     if fine is None:
         return ColourRegion(region, like, cut)
     out = np.zeros(reference.shape, bool)
-    out[y0:y1, x0:x1] = _resize_mask(fine[0], (y1 - y0, x1 - x0))
-    like[y0:y1, x0:x1] = _resize_mask(fine[1], (y1 - y0, x1 - x0))
-    cut[y0:y1, x0:x1] = _resize_mask(fine[2], (y1 - y0, x1 - x0))
+    out[y0:y1, x0:x1] = resize_mask(fine[0], (y1 - y0, x1 - x0))
+    like[y0:y1, x0:x1] = resize_mask(fine[1], (y1 - y0, x1 - x0))
+    cut[y0:y1, x0:x1] = resize_mask(fine[2], (y1 - y0, x1 - x0))
     return ColourRegion(out, like, cut & ~out)
 
 
@@ -898,7 +900,7 @@ def complete_object(reference: Reference, exemplar: Sequence[Stroke],
     parts[y0:y1, x0:x1] = (mask == cv2.GC_PR_FGD) & candidate[y0:y1, x0:x1]
     if not parts.any():
         return region
-    return _tidy(region | _resize_mask(parts, region.shape), region, spacing)
+    return _tidy(region | resize_mask(parts, region.shape), region, spacing)
 
 
 EDGE_BAND = 1.0
@@ -974,7 +976,7 @@ def snapped_to_colour_edges(reference: Reference, region: np.ndarray, spacing: f
         # shrunk first: converting the whole box took 0.6 s at 8192 x 4096
         lab = _lab_of(cv2.resize(reference.pixels[rs, cs], size,
                                  interpolation=cv2.INTER_AREA))
-    inside = _resize_mask(region[rs, cs], (size[1], size[0]))
+    inside = resize_mask(region[rs, cs], (size[1], size[0]))
     band = EDGE_BAND * spacing * scale
     # the distance to the other side, inside and out (each transform is 0 on the other
     # side, so their sum is both): the band and the rings beyond it
@@ -1010,7 +1012,7 @@ def snapped_to_colour_edges(reference: Reference, region: np.ndarray, spacing: f
     side = cv2.GaussianBlur(side, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
     snapped = np.where(in_band, side > 0.5, inside)
     out = region.copy()
-    out[rs, cs] = _resize_mask(snapped, (rs.stop - rs.start, cs.stop - cs.start))
+    out[rs, cs] = resize_mask(snapped, (rs.stop - rs.start, cs.stop - cs.start))
     return out
 
 

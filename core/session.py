@@ -28,7 +28,7 @@ from .limits import (MAX_ITERATIONS, MAX_STROKES, MIN_SPACING,
 from .reference import Reference, sample_nearest
 from .region import (COVERED_FRACTION, bound_by_label, colour_region_parts, complete_object,
                      crosses_colours, enclosed_by, exemplar_spacing, label_region,
-                     nearest_component, snapped_to_colour_edges)
+                     nearest_component, resize_mask, snapped_to_colour_edges)
 from .region_edit import check_mask, combine_regions, expand_region, scissors_region
 from .spatial import mask_box
 from .stroke import Stroke, stroke_extents, transform_stroke
@@ -342,10 +342,11 @@ class Autocompleter:
             return None
         t1 = time.perf_counter()
         region = self._infer_region(exemplar, grouping)
+        if region.any():
+            region = self._without_hatching_elsewhere(region, grouping.indices)
         t_region = time.perf_counter() - t1
         if not region.any():
             return None
-        region = self._without_hatching_elsewhere(region, grouping.indices)
         indices = self._exemplar_in_region(grouping.indices, region)
         exemplar = [self.history[i] for i in indices]
         t2 = time.perf_counter()
@@ -940,9 +941,7 @@ def _cut_at_hatching(region: np.ndarray, low: np.ndarray, high: np.ndarray, newe
     kept |= (gap <= reach) & inside
     kept |= covered & enclosed_by(kept)
     out = np.zeros((h, w), bool)
-    up = cv2.resize(kept.view(np.uint8) * np.uint8(255), (cs.stop - cs.start, rs.stop - rs.start),
-                    interpolation=cv2.INTER_LINEAR) >= 128
-    out[rs, cs] = up & region[rs, cs]
+    out[rs, cs] = resize_mask(kept, (rs.stop - rs.start, cs.stop - cs.start)) & region[rs, cs]
     return out if out.any() else region
 
 
