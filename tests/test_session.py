@@ -510,13 +510,18 @@ def _left_hatch():
     return hatch_row((70, 140), np.pi / 4, 6, 8.0, 12.0)
 
 
-@pytest.mark.parametrize("band", ["none", "accepted hatching", "line art", "under the strokes"])
+@pytest.mark.parametrize("band", ["none", "accepted hatching", "the artist's stippling",
+                                  "line art", "under the strokes"])
 def test_a_region_stops_where_earlier_hatching_covers_it_but_not_at_line_art(band):
     ref = _square_reference()
     ac = Autocompleter(ref, seed=0)
     if band == "accepted hatching":           # a band already filled across the square
         for s in _hatched_band(140, 172):
             ac.add_existing(s, autocompleted=True)
+    elif band == "the artist's stippling":    # dots by hand across it
+        for x in np.arange(140.0, 172.0, 6.0):
+            for y in np.arange(34.0, 268.0, 6.0):
+                ac.add_existing(Stroke([[x, y], [x + 1.0, y + 1.0]]))
     elif band == "line art":                  # one long stroke across it
         ac.add_existing(line_stroke((155, 150), np.pi / 2, 236.0, n_points=40))
     elif band == "under the strokes":         # the new strokes drawn over the band
@@ -528,7 +533,7 @@ def test_a_region_stops_where_earlier_hatching_covers_it_but_not_at_line_art(ban
     region = sug.inferred_region
     assert region[40:260, 40:130].mean() > 0.95          # the strokes' side, always
     right = region[40:260, 190:260].mean()
-    if band == "accepted hatching":
+    if band in ("accepted hatching", "the artist's stippling"):
         assert right < 0.01                              # beyond the band: not reached
         assert region[40:260, 150:165].mean() < 0.05     # nor the band itself
     else:
