@@ -825,7 +825,7 @@ def crosses_colours(reference: Reference, exemplar: Sequence[Stroke]) -> bool:
 
 
 def complete_object(reference: Reference, exemplar: Sequence[Stroke],
-                    colour: ColourRegion) -> np.ndarray:
+                    colour: ColourRegion, crosses: bool | None = None) -> np.ndarray:
     """(H, W) bool: the colour region with the parts of other colours of the object the
     strokes are drawn across.
 
@@ -848,6 +848,8 @@ def complete_object(reference: Reference, exemplar: Sequence[Stroke],
     reference : Reference
     exemplar : sequence of Stroke, reference pixels
     colour : ColourRegion, from :func:`colour_region_parts` (its region possibly bounded)
+    crosses : bool, optional
+        :func:`crosses_colours` of the exemplar, when the caller has it (default: found).
 
     Returns
     -------
@@ -857,7 +859,7 @@ def complete_object(reference: Reference, exemplar: Sequence[Stroke],
     exemplar = list(exemplar)
     if not region.any() or len(exemplar) < 2:
         return region
-    if not crosses_colours(reference, exemplar):
+    if not (crosses_colours(reference, exemplar) if crosses is None else crosses):
         return region
     spacing = exemplar_spacing(exemplar)
     tex = texture_features(reference, spacing)

@@ -674,6 +674,7 @@ class Autocompleter:
         return params, notes, field
 
     def _infer_region(self, exemplar: Sequence[Stroke], grouping) -> np.ndarray:
+        crosses = grouping.colour_shared and crosses_colours(self.reference, exemplar)
         if grouping.colour_shared and grouping.label_shared:
             # the label bounds the colour region between parts of the exemplar's colour
             # only (core.region.bound_by_label); a plain intersection cut objects of
@@ -684,10 +685,11 @@ class Autocompleter:
             # what the label took off is a neighbour, as what the texture split took off
             region = complete_object(self.reference, exemplar, colour._replace(
                 region=bounded, other_material=colour.other_material | (colour.region
-                                                                        & ~bounded)))
+                                                                        & ~bounded)),
+                crosses)
         elif grouping.colour_shared:
             region = complete_object(self.reference, exemplar,
-                                     colour_region_parts(self.reference, exemplar))
+                                     colour_region_parts(self.reference, exemplar), crosses)
         elif grouping.label_shared:
             return nearest_component(label_region(self.reference, grouping.label),
                                      exemplar[-1].centroid)
@@ -697,7 +699,7 @@ class Autocompleter:
         # is placed finer.  Not an object's of several colours: the band then holds
         # colours of both sides on both sides (the coffee cup pasted on the cat
         # photograph: IoU 0.99 unsnapped, 0.97 snapped)
-        if not crosses_colours(self.reference, exemplar):
+        if not crosses:
             region = snapped_to_colour_edges(self.reference, region,
                                              exemplar_spacing(exemplar))
         return nearest_component(region, exemplar[-1].centroid)
