@@ -135,9 +135,10 @@ SPLIT_REFINE = 8
 SPLIT_RESTARTS = (-0.3, 0.3)
 """When k-means's refined clusters lie :data:`SPLIT_SEPARATION` apart, the refinement
 starts again from the cut moved this far along their discriminant (in gaps between the two
-clusters' means), and the split furthest apart is kept.  Hard EM stops at the first stable cut: round a blob of gravel,
-k-means put the moon's rocky rims beside it with the gravel, a cut 6.4 deviations apart;
-moved towards the gravel, the refinement found the cut between the materials, 7.5 apart."""
+clusters' means), and the split furthest apart is kept.  Hard EM stops at the first stable
+cut: round a blob of gravel, k-means put the moon's rocky rims beside it with the gravel, a
+cut 6.4 deviations apart; moved towards the gravel, the refinement found the cut between
+the materials, 7.5 apart."""
 """Rounds of reassigning the two texture clusters by their discriminant after k-means."""
 
 SEEDED_SEPARATION = 4.2
@@ -359,10 +360,48 @@ def _region_on(tex: TextureFeatures, exemplar: Sequence[Stroke], origin,
     if not split or tex.textureless(fg):
         return fg, near, np.zeros((h, w), bool)
     newest = shifted[-max(2, len(shifted) // 3):]
+    island = _colour_island(fg, dist, tex.spacing * tex.scale)
     kept = split_by_texture(tex, fg, seeds, _seed_pixels(newest, tex.scale, (h, w)),
                             stroke_ids=_stroke_ids(shifted, tex.scale, (h, w)),
-                            jumped=_jumped(shifted, tex.spacing))
+                            jumped=_jumped(shifted, tex.spacing),
+                            at_least=ISLAND_SEPARATION if island else 0.0)
     return kept, near, fg & ~kept
+
+
+ISLAND_RING = 1.0
+"""The ring round a region that :func:`_colour_island` looks at, in spacings..."""
+
+ISLAND_SHARE = 0.9
+"""...and the share of its pixels that must be of clearly other colours
+(:data:`FAR_COLOUR`) for the region to be an island of its colour."""
+
+ISLAND_SEPARATION = 6.0
+"""Pooled deviations a texture split of an island of one colour must reach.  Measured on
+photographed textures: inside an island of its colour one material's own variations split
+3.7-4.3 deviations apart (a veneer's figure from its straight grain, a rubble wall's smooth
+stones from its joints, tiles from their grout); two materials of one colour touching
+split 4.2-10 apart (grass and gravel 4.2-5.0, brick and gravel 6-10), so in an island only
+the clearest of those still part."""
+
+
+def _colour_island(region: np.ndarray, dist: np.ndarray, spacing_px: float) -> bool:
+    """Whether ``region`` (h, w bool) is ringed by clearly other colours: ``dist`` (h, w)
+    is each pixel's colour distance from the exemplar's colours, ``spacing_px`` the
+    spacing in working pixels.  The ring is read within the picture only; a region that
+    fills it has none and is no island.
+
+    A texture split is for two materials of one colour that touch, most often side by
+    side across the picture; inside an island of one colour a split more often parts one
+    material's own variations (a veneer's figure from its straight grain, tiles from their
+    grout), which the strokes' scale sees as two textures: there a split must be clearer
+    (:data:`ISLAND_SEPARATION`)."""
+    r = max(1, int(round(ISLAND_RING * spacing_px)))
+    kernel = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * r + 1, 2 * r + 1))
+    ring = (cv2.dilate(region.astype(np.uint8), kernel) > 0) & ~region
+    count = np.count_nonzero(ring)
+    if count < 4 * r:
+        return False
+    return np.count_nonzero(ring & (dist > FAR_COLOUR)) >= ISLAND_SHARE * count
 
 
 MOVE_REACH = 2.0
@@ -406,7 +445,8 @@ def _tidy(fg: np.ndarray, seeds: np.ndarray, spacing_px: float) -> np.ndarray:
 def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray,
                      recent: np.ndarray | None = None, *,
                      stroke_ids: np.ndarray | None = None,
-                     jumped: np.ndarray | None = None) -> np.ndarray:
+                     jumped: np.ndarray | None = None,
+                     at_least: float = 0.0) -> np.ndarray:
     """Keep the material of the seeds when ``region`` holds two textures.
 
     Parameters
@@ -424,6 +464,9 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
         it yet, provided the first stroke on it started somewhere new (``jumped``).
     jumped : (K,) bool array, optional
         Per stroke, whether it lies away from all earlier ones; default: all True.
+    at_least : float, optional
+        Pooled deviations every split must lie apart, over its own threshold
+        (:data:`ISLAND_SEPARATION` for a region ringed by other colours).
 
     Returns
     -------
@@ -469,7 +512,8 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
     _, labels, _ = cv2.kmeans(samples, 2, None, criteria, 2, cv2.KMEANS_PP_CENTERS)
     centred = _centred(samples)          # every start refines the same samples
-    tried = [(_refined_from(centred, labels.ravel()), SPLIT_SEPARATION)]
+    needed = max(SPLIT_SEPARATION, at_least)
+    tried = [(_refined_from(centred, labels.ravel()), needed)]
     if tried[0][0] is not None and tried[0][0][3] >= SPLIT_SEPARATION:
         # hard EM stops at the first stable cut, and k-means's cut can put a part of one
         # material that wanders (the moon's rocky rims) with the other: the cut moved
@@ -480,14 +524,14 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
         proj = centred[0] @ axis + float(centred[2] @ axis)
         gap = float(proj[lab == 1].mean() - proj[lab == 0].mean())
         tried += [(_refined_from(centred, (proj > mid + shift * gap).astype(np.int32)),
-                   SPLIT_SEPARATION) for shift in SPLIT_RESTARTS]
+                   needed) for shift in SPLIT_RESTARTS]
     # the newest strokes start another split and decide the side: an exemplar can reach
     # back over the previous material
     deciding = seeds if recent is None or not (recent > 0).any() else recent
     seeded = feats[(deciding > 0) & region]
     if len(seeded) >= 16:
         tried.append((_refined_from(centred, _seeded_labels(samples, seeded)),
-                      SEEDED_SEPARATION))
+                      max(SEEDED_SEPARATION, at_least)))
     score = None
     # the split furthest apart that makes a few compact parts
     for refined, needed in sorted((t for t in tried if t[0] is not None),
@@ -502,7 +546,7 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
         # off it even started from the true masks; grown from the strokes with the
         # strokes' side kept connected to them, the split finds it
         grown = _grown_from_seeds(tex, feats, region, seeds, samples, pick, centred,
-                                  stroke_ids, jumped)
+                                  stroke_ids, jumped, at_least)
         if grown is None:
             return region
         if stroke_ids is not None and _moved_to(np.where(grown, 1.0, -1.0), stroke_ids,
@@ -553,14 +597,15 @@ def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarra
                       seeds: np.ndarray, samples: np.ndarray, pick: np.ndarray,
                       centred: tuple[np.ndarray, np.ndarray, np.ndarray],
                       stroke_ids: np.ndarray | None = None,
-                      jumped: np.ndarray | None = None) -> np.ndarray | None:
+                      jumped: np.ndarray | None = None,
+                      at_least: float = 0.0) -> np.ndarray | None:
     """(h, w) bool: the part of ``region`` of the strokes' material, grown from the strokes
     ``seeds`` on the split's statistics ``feats`` (h, w, C); None when it is not another
     material than the rest (:data:`GROWN_SEPARATION`, :data:`GROWN_MAX_COLOUR`,
     :data:`GROWN_MAX_SHARE`, :data:`GROWN_MAX_HALF_WIDTH`, and :data:`SEED_AGREEMENT` of
     the strokes' pixels on it, unless the strokes in drawing order moved between it and
     the rest: ``stroke_ids`` and ``jumped`` as in :func:`split_by_texture`, read by
-    :func:`_moved_to`).
+    :func:`_moved_to`; and at least ``at_least`` deviations apart).
 
     ``samples`` (N, C) are the split's samples of the region, ``pick`` (N,) their indices
     among the region's pixels (in ``feats[region]`` order) and ``centred`` their
@@ -632,7 +677,7 @@ def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarra
     kept = _centred(flat[used])
     _, _, separation, diff = _discriminant(kept[0], kept[1],
                                            inner.ravel()[used].astype(np.int32))
-    if separation < GROWN_SEPARATION or np.abs(diff).max() < SPLIT_MIN_UNITS:
+    if separation < max(GROWN_SEPARATION, at_least) or np.abs(diff).max() < SPLIT_MIN_UNITS:
         return None
     return side
 

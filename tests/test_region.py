@@ -582,3 +582,51 @@ def test_where_two_materials_of_one_colour_meet_the_edge_stays():
     off = np.roll(left, 5, axis=1)
     snapped = snapped_to_colour_edges(ref, off, 7.0)
     assert (snapped ^ off).sum() < 0.02 * off.sum()
+
+
+def _blob_on(name, around, inside_hue, around_hue, phase, size=320):
+    """A blob of texture ``name`` on texture ``around``, each recoloured; and its shape."""
+    from fixtures.texture_scenes import HUES, Shape, blob, recolour, texture
+    mask = blob((size, size), (size * 0.5, size * 0.5), 0.27 * size, phase=phase)
+    img = np.where(mask[..., None], recolour(texture(name, size), HUES[inside_hue]),
+                   recolour(texture(around, size), HUES[around_hue]))
+    return Reference.from_array((img * 255).astype(np.uint8)), Shape(name, mask, np.pi / 4,
+                                                                      7.0)
+
+
+def _iou(region, mask):
+    return (region & mask).sum() / (region | mask).sum()
+
+
+@pytest.mark.parametrize("name, around, phase", [("veneer", "moon", 0), ("tiles", "gravel", 1)])
+def test_one_material_ringed_by_other_colours_keeps_its_own_variations(monkeypatch, name,
+                                                                      around, phase):
+    # a veneer's figure beside its straight grain, tiles beside their grout: two textures
+    # at the strokes' scale, one material in an island of its colour
+    ref, shape = _blob_on(name, around, "green", "red", phase)
+    ex = middle_out_hatch(shape, ref, 8)
+    assert _iou(colour_region(ref, ex), shape.mask) > 0.95
+    import core.region as region_module
+    monkeypatch.setattr(region_module, "ISLAND_SEPARATION", 0.0)
+    assert _iou(colour_region(ref, ex), shape.mask) < 0.8
+
+
+def test_two_materials_of_one_colour_still_part_inside_an_island_of_that_colour(
+        monkeypatch):
+    # brick inside gravel, both red, the two on the blue moon: the island is both
+    # materials, and the clear split between them still holds
+    from fixtures.texture_scenes import HUES, Shape, blob, recolour, texture
+    size = 320
+    island = blob((size, size), (size * 0.5, size * 0.5), 0.42 * size, wobble=0.05)
+    brick = blob((size, size), (size * 0.5, size * 0.5), 0.2 * size)
+    img = np.where(brick[..., None], recolour(texture("brick", size), HUES["red"]),
+                   np.where(island[..., None], recolour(texture("gravel", size), HUES["red"]),
+                            recolour(texture("moon", size), HUES["blue"])))
+    ref = Reference.from_array((img * 255).astype(np.uint8))
+    for mask in (brick, island & ~brick):
+        ex = middle_out_hatch(Shape("part", mask, np.pi / 4, 7.0), ref, 8)
+        assert _iou(colour_region(ref, ex), mask) > 0.9
+    import core.region as region_module
+    monkeypatch.setattr(region_module, "ISLAND_SEPARATION", np.inf)
+    ex = middle_out_hatch(Shape("brick", brick, np.pi / 4, 7.0), ref, 8)
+    assert _iou(colour_region(ref, ex), brick) < 0.5
