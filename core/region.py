@@ -554,6 +554,7 @@ def split_by_texture(tex: TextureFeatures, region: np.ndarray, seeds: np.ndarray
             # the artist hatched the thin shape and moved off it: the rest is theirs now
             return region & ~grown
         return grown | (region & (seeds > 0))
+    score = _rescored_on_cores(tex, feats, region, score)
     moved = None if stroke_ids is None else _moved_to(score, stroke_ids, jumped)
     if moved is not None:
         above = 1.0 if moved else 0.0
@@ -680,6 +681,38 @@ def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarra
     if separation < max(GROWN_SEPARATION, at_least) or np.abs(diff).max() < SPLIT_MIN_UNITS:
         return None
     return side
+
+
+def _rescored_on_cores(tex: TextureFeatures, feats: np.ndarray, region: np.ndarray,
+                       score: np.ndarray) -> np.ndarray:
+    """``score`` (h, w) of a cluster split of ``region`` whose one side is thin (no pixel
+    over :data:`GROWN_MAX_HALF_WIDTH` spacings inside it), fitted again on the pixels a
+    window inside either side; other splits' ``score`` as it is.
+
+    The clusters' means count the pixels by the cut, whose windows straddle it; a thin
+    band has many such pixels for its area, so its mean slides towards the other side's
+    and the midpoint between the two with it: the band came out about a spacing too wide
+    on either edge.  Between the means of the two sides' inner pixels the midpoint of the
+    blurred step is where the step is.  On thick sides (a blob, half the picture) the
+    refit measured no better (brick blobs 0.951 -> 0.938), so they keep their cut.
+    ``feats`` (h, w, C) are the statistics the split was found on.
+    """
+    win = tex.window
+    pos = (score > 0) & region
+    depth_in = cv2.distanceTransform(pos.astype(np.uint8), cv2.DIST_L2, 3)
+    depth_out = cv2.distanceTransform((region & ~pos).astype(np.uint8), cv2.DIST_L2, 3)
+    thin = GROWN_MAX_HALF_WIDTH * tex.spacing * tex.scale
+    if min(depth_in.max(), depth_out.max()) > thin:
+        return score
+    din, dout = depth_in > win, depth_out > win
+    if np.count_nonzero(din) < 16 or np.count_nonzero(dout) < 16:
+        return score
+    flat = feats.reshape(-1, feats.shape[-1])
+    used = np.flatnonzero((din | dout).ravel())
+    used = used[np.linspace(0, len(used) - 1, min(len(used), SPLIT_SAMPLES)).astype(int)]
+    x, gram, centre = _centred(flat[used])
+    axis, mid, _, _ = _discriminant(x, gram, din.ravel()[used].astype(np.int32))
+    return (flat @ axis.astype(np.float32)).reshape(region.shape) - (mid + float(centre @ axis))
 
 
 def _refined_from(centred: tuple[np.ndarray, np.ndarray, np.ndarray], labels: np.ndarray

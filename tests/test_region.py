@@ -630,3 +630,21 @@ def test_two_materials_of_one_colour_still_part_inside_an_island_of_that_colour(
     monkeypatch.setattr(region_module, "ISLAND_SEPARATION", np.inf)
     ex = middle_out_hatch(Shape("brick", brick, np.pi / 4, 7.0), ref, 8)
     assert _iou(colour_region(ref, ex), brick) < 0.5
+
+
+def test_a_thin_bands_cut_lies_on_its_edges(monkeypatch):
+    # a brick band across gravel of one colour: the clusters' means count the pixels whose
+    # windows straddle the band's edges, and the cut between them ran past both edges
+    from fixtures.texture_scenes import collage_cases
+    case = next(c for c in collage_cases() if c.name == "sliver brick across gravel")
+    ref = Reference.from_array((case.image * 255).astype(np.uint8))
+    band = case.shapes[0]
+    ex = middle_out_hatch(band, ref, 5)
+    region = colour_region(ref, ex)
+    assert (region & band.mask).sum() / region.sum() > 0.95
+    assert _iou(region, band.mask) > 0.92
+    import core.region as region_module
+    monkeypatch.setattr(region_module, "_rescored_on_cores",
+                        lambda tex, feats, region, score: score)
+    wide = colour_region(ref, ex)
+    assert (wide & band.mask).sum() / wide.sum() < 0.93
