@@ -372,8 +372,11 @@ ISLAND_RING = 1.0
 """The ring round a region that :func:`_colour_island` looks at, in spacings..."""
 
 ISLAND_SHARE = 0.9
-"""...and the share of its pixels that must be of clearly other colours
-(:data:`FAR_COLOUR`) for the region to be an island of its colour."""
+"""...and the share of its pixels that must be of other colours than the exemplar's
+(beyond :data:`NEAR_COLOUR`: GrabCut's probable or sure background) for the region to be
+an island of its colour.  Beyond :data:`FAR_COLOUR` was tried first: a red rubble wall on
+ochre worn wood, parted from it by GrabCut, had only 20% of its ring that far (97%
+beyond :data:`NEAR_COLOUR`), and its stones were cut off (IoU 0.78)."""
 
 ISLAND_SEPARATION = 6.0
 """Pooled deviations a texture split of an island of one colour must reach.  Measured on
@@ -385,7 +388,7 @@ the clearest of those still part."""
 
 
 def _colour_island(region: np.ndarray, dist: np.ndarray, spacing_px: float) -> bool:
-    """Whether ``region`` (h, w bool) is ringed by clearly other colours: ``dist`` (h, w)
+    """Whether ``region`` (h, w bool) is ringed by other colours: ``dist`` (h, w)
     is each pixel's colour distance from the exemplar's colours, ``spacing_px`` the
     spacing in working pixels.  The ring is read within the picture only; a region that
     fills it has none and is no island.
@@ -401,7 +404,7 @@ def _colour_island(region: np.ndarray, dist: np.ndarray, spacing_px: float) -> b
     count = np.count_nonzero(ring)
     if count < 4 * r:
         return False
-    return np.count_nonzero(ring & (dist > FAR_COLOUR)) >= ISLAND_SHARE * count
+    return np.count_nonzero(ring & (dist > NEAR_COLOUR)) >= ISLAND_SHARE * count
 
 
 MOVE_REACH = 2.0

@@ -238,9 +238,12 @@ def test_an_object_of_several_colours_is_not_split_by_texture(monkeypatch):
     # strokes on the fur; the eyes and the nose differ from it in colour and in texture
     region = colour_region(ref, middle_out_hatch(face, ref, 20))
     assert (region & face.mask).sum() / (region | face.mask).sum() > 0.95
-    # without the colour check the texture split cuts the face at its eyes
+    # without the colour check the texture split cuts the face at its eyes (the face is
+    # also an island of its colours on the grass, whose higher bar for a split protects
+    # it too: both are lifted)
     import core.region as region_module
     monkeypatch.setattr(region_module, "SPLIT_MAX_COLOUR", np.inf)
+    monkeypatch.setattr(region_module, "ISLAND_SEPARATION", 0.0)
     cut = colour_region(ref, middle_out_hatch(face, ref, 20))
     assert (cut & face.mask).sum() / (cut | face.mask).sum() < 0.8
 
