@@ -317,11 +317,15 @@ def test_a_thin_shape_of_one_material_is_not_split_at_its_thin_parts():
     assert (region & horse.mask).sum() / (region | horse.mask).sum() > 0.8
 
 
-def test_gravel_in_the_moon_is_cut_where_the_split_the_strokes_start_puts_it(monkeypatch):
+def collage(name):
+    """The reference of the benchmark's collage ``name`` and its shapes."""
     from fixtures.texture_scenes import collage_cases
-    case = next(c for c in collage_cases() if c.name == "blob gravel in moon")
-    ref = Reference.from_array((case.image * 255).astype(np.uint8))
-    gravel = case.shapes[0]
+    case = next(c for c in collage_cases() if c.name == name)
+    return Reference.from_array((case.image * 255).astype(np.uint8)), case.shapes
+
+
+def test_gravel_in_the_moon_is_cut_where_the_split_the_strokes_start_puts_it(monkeypatch):
+    ref, (gravel, _) = collage("blob gravel in moon")
     ex = middle_out_hatch(gravel, ref, 20)
     region = colour_region(ref, ex)
     assert (region & gravel.mask).sum() / (region | gravel.mask).sum() > 0.9
@@ -638,10 +642,7 @@ def test_two_materials_of_one_colour_still_part_inside_an_island_of_that_colour(
 def test_a_thin_bands_cut_lies_on_its_edges(monkeypatch):
     # a brick band across gravel of one colour: the clusters' means count the pixels whose
     # windows straddle the band's edges, and the cut between them ran past both edges
-    from fixtures.texture_scenes import collage_cases
-    case = next(c for c in collage_cases() if c.name == "sliver brick across gravel")
-    ref = Reference.from_array((case.image * 255).astype(np.uint8))
-    band = case.shapes[0]
+    ref, (band, *_) = collage("sliver brick across gravel")
     ex = middle_out_hatch(band, ref, 5)
     region = colour_region(ref, ex)
     assert (region & band.mask).sum() / region.sum() > 0.95
