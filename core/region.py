@@ -131,6 +131,7 @@ SPLIT_MIN_SHARE = 0.08
 """...and when the smaller cluster holds at least this share of the colour region."""
 
 SPLIT_REFINE = 8
+"""Rounds of reassigning the two texture clusters by their discriminant after k-means."""
 
 SPLIT_RESTARTS = (-0.3, 0.3)
 """When k-means's refined clusters lie :data:`SPLIT_SEPARATION` apart, the refinement
@@ -139,7 +140,6 @@ clusters' means), and the split furthest apart is kept.  Hard EM stops at the fi
 cut: round a blob of gravel, k-means put the moon's rocky rims beside it with the gravel, a
 cut 6.4 deviations apart; moved towards the gravel, the refinement found the cut between
 the materials, 7.5 apart."""
-"""Rounds of reassigning the two texture clusters by their discriminant after k-means."""
 
 SEEDED_SEPARATION = 4.2
 """Besides the k-means split, a split started from the newest strokes' own statistics
