@@ -673,17 +673,29 @@ def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarra
     # the edge's own pixels mix the two sides' windows: left out of the comparison
     inner = depth > tex.window
     outer = cv2.distanceTransform((~side).astype(np.uint8), cv2.DIST_L2, 3) > tex.window
-    use = (inner | outer) & region
-    if np.count_nonzero(inner & region) < 16 or np.count_nonzero(outer & region) < 16:
+    cores = _core_discriminant(flat, inner & region, outer & region)
+    if cores is None:
         return None
-    used = np.flatnonzero(use)
-    used = used[np.linspace(0, len(used) - 1, min(len(used), SPLIT_SAMPLES)).astype(int)]
-    kept = _centred(flat[used])
-    _, _, separation, diff = _discriminant(kept[0], kept[1],
-                                           inner.ravel()[used].astype(np.int32))
+    _, _, separation, diff = cores
     if separation < max(GROWN_SEPARATION, at_least) or np.abs(diff).max() < SPLIT_MIN_UNITS:
         return None
     return side
+
+
+def _core_discriminant(flat: np.ndarray, inner: np.ndarray, outer: np.ndarray
+                       ) -> tuple[np.ndarray, float, float, np.ndarray] | None:
+    """:func:`_discriminant` of the two sides' inner pixels: ``inner`` and ``outer`` (h, w
+    bool, disjoint) are each side's pixels away from the cut, ``flat`` (h * w, C) the
+    statistics; at most :data:`SPLIT_SAMPLES` pixels, evenly spread, are used.  Returns
+    (axis (C,), midpoint on the statistics as they are, separation, difference of the
+    means (C,), ``inner`` minus ``outer``), or None when either side has under 16 pixels."""
+    if np.count_nonzero(inner) < 16 or np.count_nonzero(outer) < 16:
+        return None
+    used = np.flatnonzero((inner | outer).ravel())
+    used = used[np.linspace(0, len(used) - 1, min(len(used), SPLIT_SAMPLES)).astype(int)]
+    x, gram, centre = _centred(flat[used])
+    axis, mid, separation, diff = _discriminant(x, gram, inner.ravel()[used].astype(np.int32))
+    return axis, mid + float(centre @ axis), separation, diff
 
 
 def _rescored_on_cores(tex: TextureFeatures, feats: np.ndarray, region: np.ndarray,
@@ -707,15 +719,12 @@ def _rescored_on_cores(tex: TextureFeatures, feats: np.ndarray, region: np.ndarr
     thin = GROWN_MAX_HALF_WIDTH * tex.spacing * tex.scale
     if min(depth_in.max(), depth_out.max()) > thin:
         return score
-    din, dout = depth_in > win, depth_out > win
-    if np.count_nonzero(din) < 16 or np.count_nonzero(dout) < 16:
-        return score
     flat = feats.reshape(-1, feats.shape[-1])
-    used = np.flatnonzero((din | dout).ravel())
-    used = used[np.linspace(0, len(used) - 1, min(len(used), SPLIT_SAMPLES)).astype(int)]
-    x, gram, centre = _centred(flat[used])
-    axis, mid, _, _ = _discriminant(x, gram, din.ravel()[used].astype(np.int32))
-    return (flat @ axis.astype(np.float32)).reshape(region.shape) - (mid + float(centre @ axis))
+    cores = _core_discriminant(flat, depth_in > win, depth_out > win)
+    if cores is None:
+        return score
+    axis, mid = cores[:2]
+    return (flat @ axis.astype(np.float32)).reshape(region.shape) - mid
 
 
 def _refined_from(centred: tuple[np.ndarray, np.ndarray, np.ndarray], labels: np.ndarray
