@@ -108,12 +108,29 @@ def all_controllers() -> list:
     return list(_CONTROLLERS.values())
 
 
-def close_all() -> None:
-    """Forget every controller (a new file, or the add-on disabled)."""
+def close_all(wait: float = 0.0) -> bool:
+    """Forget every controller (a new file, or the add-on disabled); wait up to ``wait``
+    seconds in all for their workers to stop.  True if they all have."""
+    deadline = time.monotonic() + wait
+    stopped = True
     for ctl in _CONTROLLERS.values():
-        ctl.close()
+        stopped &= ctl.close(max(deadline - time.monotonic(), 1e-3) if wait > 0 else 0.0)
     _CONTROLLERS.clear()
     WATCHING.clear()
+    return stopped
+
+
+EXIT_WAIT = 10.0
+"""Seconds the interpreter's exit waits for a worker's cancelled computation to stop.  A
+script that exits right after an operator (a farm job accepting a suggestion) would
+otherwise end the process while the worker is inside OpenCV, which aborts it ("terminate
+called without an active exception", about one exit in three on bpy 5.0); cancelled, a
+reference analysis or a fill stops at its next check, well within this."""
+
+
+def close_at_exit() -> None:
+    """The add-on's exit hook (``atexit``): cancel and wait for every worker."""
+    close_all(wait=EXIT_WAIT)
 
 
 def mark_dirty(data_names) -> None:
@@ -1029,10 +1046,13 @@ class Controller:
             if job.key == record.key and job.token is not None:
                 job.token.cancel()
 
-    def close(self) -> None:
+    def close(self, wait: float = 0.0) -> bool:
+        """Cancel what is computing and stop the worker; wait up to ``wait`` seconds for
+        its thread to end.  True if it has (or ``wait`` is 0)."""
         self.cancel()
         self._deferred = []
         self._worker.shutdown()
+        return self._worker.join(wait) if wait > 0 else True
 
 
 def bpy_abspath(image) -> str:

@@ -109,6 +109,14 @@ class DaemonWorker:
         """Stop after the calls already submitted (does not wait for them)."""
         self._queue.put(None)
 
+    def join(self, timeout: float) -> bool:
+        """Wait up to ``timeout`` seconds for the thread to end (after :meth:`shutdown`);
+        True if it has.  A thread of another process (before a fork) counts as ended."""
+        if os.getpid() != self._pid:
+            return True
+        self._thread.join(timeout)
+        return not self._thread.is_alive()
+
     @staticmethod
     def _loop(jobs: queue.SimpleQueue) -> None:
         while True:
