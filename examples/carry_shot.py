@@ -1,14 +1,15 @@
 """Texture a shot headless: carry one keyframe's fill to a frame range, then save.
 
     blender -b shot.blend --python examples/carry_shot.py -- --start 1 --end 48 [--boil TWOS]
-    python examples/carry_shot.py shot.blend --start 1 --end 48      # bpy from PyPI
+    .venv/bin/python examples/carry_shot.py shot.blend --start 1 --end 48   # bpy from PyPI
 
 The file's active Grease Pencil object must have a reference (a still, an image sequence
 or a movie) and, on the active layer's keyframe at ``--source`` (default: the scene's
 current frame), a pending or accepted suggestion: its style is carried.  The frames become
 keyframes of that layer, marked autocompleted; the file is saved in place (or to --out).
 With ``--import-shot DIR`` the frames come instead from a farm's result files
-(``python -m autostroke_farm``).
+(``python -m autostroke_farm``).  Like examples/headless_autocomplete.py it uses the
+installed extension if there is one, else this checkout's add-on (examples/_autostroke.py).
 """
 
 import argparse
@@ -32,12 +33,11 @@ parser.add_argument("--import-shot", dest="shot", help="a folder of farm frame f
 parser.add_argument("--out", help="save here instead of in place")
 args = parser.parse_args(argv)
 
-try:
-    addon = importlib.import_module("bl_ext.user_default.autostroke")
-except ImportError:
-    sys.path.insert(0, str(ROOT))
-    addon = importlib.import_module("autostroke_addon")
-    addon.register()
+sys.path.insert(0, str(ROOT / "examples"))
+from _autostroke import load_autostroke  # noqa: E402
+
+addon = load_autostroke()              # the installed extension, else this checkout's
+print(f"autostroke: using {addon.__name__}", flush=True)
 actions = importlib.import_module(addon.__name__ + ".actions")
 
 if "--" not in sys.argv:

@@ -1,9 +1,13 @@
 """Autocomplete in a headless Blender: a pipeline's minimal script.
 
-Run either way (from the repository root, or with Autostroke installed as an extension):
+Run either way:
 
     blender -b --python examples/headless_autocomplete.py -- OUT.blend
-    python examples/headless_autocomplete.py OUT.blend        # bpy from PyPI
+    .venv/bin/python examples/headless_autocomplete.py OUT.blend      # bpy from PyPI
+
+It uses the installed Autostroke extension if there is one (enabling it: Blender as a
+module starts with factory preferences), else the add-on of this checkout, which needs the
+checkout's venv (a stock Blender lacks OpenCV and SciPy; install the extension there).
 
 It hatches a few strokes on the table of tests/data/coffee.png, asks for a suggestion,
 accepts it and saves the file.
@@ -21,18 +25,17 @@ ROOT = Path(__file__).resolve().parents[1]
 args = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
 out = Path(args[0] if args else "autocomplete.blend").resolve()
 
-# the installed extension if there is one, else the add-on of this checkout
-try:
-    addon = importlib.import_module("bl_ext.user_default.autostroke")
-except ImportError:
-    sys.path.insert(0, str(ROOT))
-    addon = importlib.import_module("autostroke_addon")
-    addon.register()
+# an empty file first: reading the factory settings disables every add-on
+bpy.ops.wm.read_factory_settings(use_empty=True)
+sys.path.insert(0, str(ROOT / "examples"))
+from _autostroke import load_autostroke  # noqa: E402
+
+addon = load_autostroke()
+print(f"autostroke: using {addon.__name__}", flush=True)
 gpa = importlib.import_module(addon.__name__ + ".gp_adapter")
 refmap = importlib.import_module(addon.__name__ + ".reference_map")
 actions = importlib.import_module(addon.__name__ + ".actions")
 
-bpy.ops.wm.read_factory_settings(use_empty=True)
 gp = gpa.grease_pencil_data().new("Drawing")
 obj = bpy.data.objects.new("Drawing", gp)
 bpy.context.scene.collection.objects.link(obj)

@@ -7,6 +7,7 @@ The reference is big enough (2400 x 2400 of noise) that reopening the file and a
 leaves its analysis running on the worker when the script ends.
 """
 
+import os
 import sys
 from pathlib import Path
 
@@ -34,6 +35,8 @@ if mode == "make":
     assert bpy.ops.autostroke.suggest() == {"FINISHED"}
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     print("MADE", flush=True)
+    if bpy.app.version < (5, 0, 0):
+        os._exit(0)       # bpy 4.5 hangs in Python's finalisation (tests/conftest.py)
 else:
     bpy.ops.wm.open_mainfile(filepath=str(blend))
     print("ACCEPT", sorted(bpy.ops.autostroke.accept()), flush=True)

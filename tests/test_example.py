@@ -19,7 +19,8 @@ def test_headless_example_autocompletes_and_saves(tmp_path):
                            str(out)], capture_output=True, text=True, timeout=300,
                           env={"BLENDER_USER_RESOURCES": str(tmp_path / "user"),
                                "PATH": "/usr/bin:/bin"}, cwd=tmp_path)
-    line = [l for l in done.stdout.splitlines() if l.startswith("autostroke:")]
+    line = [l for l in done.stdout.splitlines()
+            if l.startswith("autostroke:") and "strokes drawn" in l]
     assert done.returncode == 0 and line, done.stdout[-2000:] + done.stderr[-2000:]
     suggested = int(line[0].split(", ")[1].split()[0])
     assert suggested > 50 and out.is_file()

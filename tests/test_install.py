@@ -48,3 +48,38 @@ def test_the_linux_zip_installs_enables_and_runs_a_round(linux_zip, tmp_path):
     assert found["accept"] == ["FINISHED"]
     assert found["strokes_after_accept"] == 6 + found["suggested"]
     assert found["autocompleted"] == found["suggested"]
+
+
+def test_the_example_scripts_use_the_installed_extension(linux_zip, tmp_path):
+    """README: the pipeline examples run with the extension installed; Blender as a module
+    starts with factory preferences, where the installed extension is not enabled."""
+    user = tmp_path / "user"
+    work = tmp_path / "work"
+    work.mkdir()
+    installed = subprocess.run([sys.executable, str(ROOT / "tests" / "install_round.py"),
+                                str(linux_zip), str(user), str(work)],
+                               capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    assert installed.returncode == 0, installed.stderr[-3000:]
+    env = {"BLENDER_USER_RESOURCES": str(user),
+           "BLENDER_USER_EXTENSIONS": str(user / "extensions"), "PATH": "/usr/bin:/bin"}
+    out = tmp_path / "example.blend"
+    done = subprocess.run([sys.executable, str(ROOT / "examples" / "headless_autocomplete.py"),
+                           str(out)], capture_output=True, text=True, timeout=300, env=env,
+                          cwd=tmp_path)
+    said = [l for l in done.stdout.splitlines() if l.startswith("autostroke:")]
+    assert done.returncode == 0 and len(said) == 2, done.stdout[-2000:] + done.stderr[-2000:]
+    assert said[0] == "autostroke: using bl_ext.user_default.autostroke"
+    assert int(said[1].split(", ")[1].split()[0]) > 50 and out.is_file()
+    # the carry example, through the extension too, on a file with a pending suggestion
+    shot = tmp_path / "shot.blend"
+    made = subprocess.run([sys.executable, str(ROOT / "tests" / "exit_round.py"), "make",
+                           str(shot)], capture_output=True, text=True, timeout=300,
+                          cwd=tmp_path)
+    assert made.returncode == 0, made.stdout[-2000:] + made.stderr[-2000:]
+    carried = subprocess.run([sys.executable, str(ROOT / "examples" / "carry_shot.py"),
+                              str(shot), "--start", "1", "--end", "3"], capture_output=True,
+                             text=True, timeout=300, env=env, cwd=tmp_path)
+    said = [l for l in carried.stdout.splitlines() if l.startswith("autostroke:")]
+    assert carried.returncode == 0, carried.stdout[-2000:] + carried.stderr[-2000:]
+    assert said[0] == "autostroke: using bl_ext.user_default.autostroke"
+    assert said[-1].startswith("autostroke: 2 frames written")     # 2 and 3, not the source
