@@ -16,8 +16,11 @@ parameterDefinitions:
     dataFlow: IN
     description: The source frame's style (core.shotfiles.save_style).
   - name: Sequence
-    type: STRING
-    description: The reference sequence, a frame_####.png pattern, a folder or a movie.
+    type: PATH
+    dataFlow: IN
+    description: The reference sequence, a frame_####.png pattern, a folder or a movie
+      (a path, so a relative one is made absolute where the job is submitted, as the
+      style file and the output folder are; a task runs in a session folder of its own).
   - name: OutputDir
     type: PATH
     objectType: DIRECTORY
@@ -35,7 +38,8 @@ parameterDefinitions:
   - name: Boil
     type: STRING
     default: hold
-    allowedValues: [hold, every frame, every 2, every 3, every 4]
+    allowedValues: [hold, every frame, on twos, on threes, on fours, every 2, every 3,
+                    every 4]
   - name: Python
     type: STRING
     default: python

@@ -139,12 +139,16 @@ def test_the_open_job_template_validates_and_runs_one_chunk(shot, tmp_path):
     check = subprocess.run(openjd + ["check", str(template)], capture_output=True, text=True)
     assert check.returncode == 0, check.stdout + check.stderr
     env = dict(os.environ, PYTHONPATH=str(ROOT))
+    # the README's form: paths relative to where the job is run from (each task runs in a
+    # session folder of its own, so a relative sequence kept as text found no frames)
+    out = os.path.relpath(tmp_path, shot["root"])
     run = subprocess.run(openjd + [
         "run", str(template), "--step", "TextureChunks",
-        "-p", f"StyleFile={shot['style']}", "-p", f"Sequence={shot['pattern']}",
-        "-p", f"OutputDir={tmp_path}", "-p", "FirstFrame=1", "-p", f"LastFrame={FRAMES}",
-        "-p", "ChunkSize=6", "-p", f"Python={sys.executable}", "--task-param",
-        "ChunkStart=13"], capture_output=True, text=True, env=env, timeout=300)
+        "-p", "StyleFile=style.npz", "-p", "Sequence=frames/frame_####.png",
+        "-p", f"OutputDir={out}", "-p", "FirstFrame=1", "-p", f"LastFrame={FRAMES}",
+        "-p", "ChunkSize=6", "-p", "Boil=hold", "-p", f"Python={sys.executable}",
+        "--task-param", "ChunkStart=13"], capture_output=True, text=True, env=env,
+        timeout=300, cwd=shot["root"])
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     assert frames_in(tmp_path) == list(range(13, 19))
     assert same_files(tmp_path, shot["one"], range(13, 19)) == []
