@@ -552,6 +552,12 @@ class Controller:
         first_look = len(record.sigs) == len(fresh) and not withdrawn
         if (new_manual and not first_look) or withdrawn:
             self.request_suggestion(obj, layer, record, ref_obj, auto_colour=auto_colour)
+        elif new_manual and record.pending is None and not record.message:
+            # strokes already there when watching starts are the history, as in the modal:
+            # a script calling the step once after drawing them all would see nothing
+            record.message = (f"Watching: the {len(fresh)} strokes already here are the "
+                              "history; the next stroke drawn asks for a suggestion "
+                              "(Suggest looks at these now).")
         return record
 
     def describe(self, record: Record | None) -> str:

@@ -478,8 +478,13 @@ class AUTOSTROKE_OT_autocomplete(_GPOperator, bpy.types.Operator):
         # without a window (headless) one watch step, results written, is all a call can do
         def one_watch_step():
             obj = actions.gp_object(context)
-            return actions.watch_step(obj, _frame(context), wait=True) or True
-        return {"CANCELLED"} if self.run(one_watch_step) is None else {"FINISHED"}
+            return actions.watch_step(obj, _frame(context), wait=True)
+        status = self.run(one_watch_step)
+        if status is None:
+            return {"CANCELLED"}
+        if status:
+            self.report({"INFO"}, status)
+        return {"FINISHED"}
 
     def invoke(self, context, event):
         obj = context.active_object

@@ -491,6 +491,17 @@ def test_the_autocomplete_operator_steps_headless(scene):
     assert count(preview(obj)) > 50
 
 
+def test_a_first_watch_step_over_strokes_already_drawn_says_they_are_the_history(scene):
+    obj, layer, *_ = scene
+    draw_strokes(obj, layer, hatch_disk(6)[:5])
+    status = actions.watch_step(obj, 1, wait=True)        # what autocomplete() reports
+    assert "5 strokes already here are the history" in status and preview(obj) is None
+    assert "already here" in actions.watch_step(obj, 1, wait=True)    # nothing new
+    draw_strokes(obj, layer, hatch_disk(6)[5:])
+    assert bpy.ops.autostroke.autocomplete() == {"FINISHED"}
+    assert count(preview(obj)) > 50
+
+
 def test_the_watcher_thinks_off_the_main_thread_and_the_newest_stroke_wins(scene):
     obj, layer, *_ = scene
     artist = Artist(bpy, obj).start()
