@@ -108,17 +108,26 @@ def command_bench(args: argparse.Namespace) -> None:
 
 # Blender 4.5 and 5.0 bundle CPython 3.11 and numpy; the extension brings the rest.
 WHEEL_REQUIREMENTS = ("scipy==1.15.3", "opencv-contrib-python-headless==4.11.0.86")
-# Blender platform -> pip platform tags accepted for it (newest first)
+# Blender platform -> pip platform tags accepted for it, oldest system first: pip takes the
+# first tag a wheel has, so the zip gets the wheel that runs on the oldest system (newest
+# first took scipy's macOS 14 wheel, though one for macOS 12 exists; OpenCV 4.11's wheels
+# need macOS 13, so the macOS zips need macOS 13 or later)
 PLATFORMS = {
-    "linux-x64": ["manylinux_2_28_x86_64", "manylinux_2_17_x86_64", "manylinux2014_x86_64"],
+    "linux-x64": ["manylinux2014_x86_64", "manylinux_2_17_x86_64", "manylinux_2_28_x86_64"],
     "windows-x64": ["win_amd64"],
-    "macos-arm64": ["macosx_14_0_arm64", "macosx_13_0_arm64", "macosx_12_0_arm64",
-                    "macosx_11_0_arm64"],
+    "macos-arm64": ["macosx_11_0_arm64", "macosx_12_0_arm64", "macosx_13_0_arm64",
+                    "macosx_14_0_arm64"],
     # Blender 4.5 LTS still ships for Intel Macs; 5.0 no longer does
-    "macos-x64": ["macosx_14_0_x86_64", "macosx_13_0_x86_64", "macosx_12_0_x86_64",
-                  "macosx_10_15_x86_64", "macosx_10_14_x86_64", "macosx_10_13_x86_64",
-                  "macosx_10_9_x86_64"],
+    "macos-x64": ["macosx_10_9_x86_64", "macosx_10_13_x86_64", "macosx_10_14_x86_64",
+                  "macosx_10_15_x86_64", "macosx_12_0_x86_64", "macosx_13_0_x86_64",
+                  "macosx_14_0_x86_64"],
 }
+
+
+def tag_rank(wheel: Path, tags: list[str]) -> int:
+    """Where the first of ``wheel``'s platform tags comes in ``tags`` (len(tags): none)."""
+    platform_tags = wheel.name[:-len(".whl")].split("-")[-1].split(".")
+    return min((tags.index(t) for t in platform_tags if t in tags), default=len(tags))
 BUILD = ROOT / "build"
 DIST = ROOT / "dist"
 
@@ -161,7 +170,8 @@ def download_wheels(python: Path, platform: str) -> list[Path]:
             if done.returncode != 0 or not found:
                 fail(f"downloading {requirement} for {platform} failed; check the network "
                      f"and that PyPI has a cp311 wheel for it:\n{done.stderr.strip()}")
-        wheels.append(found[0])
+        # of wheels cached by older builds, the one for the oldest system
+        wheels.append(min(found, key=lambda w: tag_rank(w, PLATFORMS[platform])))
     return wheels
 
 
