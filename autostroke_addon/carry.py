@@ -26,7 +26,8 @@ from pathlib import Path
 import numpy as np
 
 from . import gp_adapter as gpa
-from ._core import CancelToken, Cancelled, animation, shotfiles
+from . import pending as saved_state
+from ._core import CancelToken, Cancelled, FillParams, animation, orientation_field, shotfiles
 from .live import ControllerError
 from .worker_session import Placement
 from .reference_map import (fitted, frame_path, image_file, image_of, image_user_of,
@@ -151,7 +152,7 @@ def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> Car
         run.exemplar_sigs = pending.exemplar_sigs.copy()
     types = record.attr_types
     boil = animation.parse_boil(boil)
-    make_style = _style_job(ctl, record, kf.frame_number)
+    make_style = _style_job(ctl, obj, record, kf.frame_number)
 
     def job():
         style = make_style()
@@ -172,11 +173,14 @@ def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> Car
     return run
 
 
-def _style_job(ctl, record, frame: int):
-    """A worker call returning the record's style (its pending or last accepted fill)."""
+def _style_job(ctl, obj, record, frame: int):
+    """A worker call returning the record's style: its pending fill, else the one accepted
+    last (in this session, else as the file keeps it: :data:`pending.ACCEPTED`)."""
     pending = record.pending
     sid = pending.id if pending is not None else None
     key, ref_key = record.key, record.ref_key
+    accepted = saved_state.read_saved(obj.data, record.layer, record.frame,
+                                      saved_state.ACCEPTED)
 
     def style():
         session = ctl._session(key, ref_key)
@@ -185,15 +189,42 @@ def _style_job(ctl, record, frame: int):
                                                    frame, seed=session.ac.seed)
         if session.last_style is not None:
             return session.last_style
+        if accepted is not None:
+            return _accepted_style(session, accepted, frame)
         raise ControllerError("There is no fill on this frame to carry: get a suggestion "
                               "(pending or accepted) first.")
     return style
 
 
+def _accepted_style(session, saved, frame: int):
+    """The :class:`core.animation.Style` of an accepted suggestion as the file keeps it
+    (``saved``, a :class:`pending.SavedSuggestion` with its ``fill``), read against the
+    strokes the drawing holds now (``session``'s history and signatures)."""
+    ref = session.ac.reference
+    if tuple(saved.shape) != tuple(ref.shape):
+        raise ControllerError("The accepted fill belongs to another reference image; get a "
+                              "suggestion on this one to carry.")
+    where = {int(s): i for i, s in enumerate(session.sigs)}
+    if not all(int(s) in where for s in saved.exemplar):
+        raise ControllerError("The accepted fill's exemplar strokes were erased or changed; "
+                              "get a new suggestion to carry.")
+    exemplar = [session.ac.history[where[int(s)]] for s in saved.exemplar]
+    kept = [k for k, s in enumerate(saved.fill) if int(s) in where]
+    strokes = [session.ac.history[where[int(saved.fill[k])]] for k in kept]
+    sources = np.asarray(saved.sources, np.int64)[kept] if len(saved.sources) == \
+        len(saved.fill) else np.zeros(len(kept), np.int64)
+    params = FillParams(*saved.params)
+    orientation = saved.orientation if saved.orientation is not None else \
+        orientation_field(exemplar, ref, params.follow_flow)
+    return animation.Style(frame, exemplar, params,
+                           saved_state.decode_mask(saved.inferred_region, ref.shape),
+                           strokes, sources, orientation, session.ac.seed)
+
+
 def export_style(ctl, obj, layer, kf, ref_obj, path) -> Path:
     """Save the style of ``layer`` at keyframe ``kf`` for a farm (core.shotfiles)."""
     record, _, _ = ctl.sync(obj, layer, kf, ref_obj)
-    make = _style_job(ctl, record, kf.frame_number)
+    make = _style_job(ctl, obj, record, kf.frame_number)
     fut = ctl._submit(None, 0, "Saving the style",
                       lambda: shotfiles.save_style(make(), path))
     ctl.drain(obj)

@@ -1021,6 +1021,8 @@ class Controller:
         if not exact and buf is None:              # the artist edited the preview
             buf = gpa.read_drawing(preview)
             buf.curve.pop(gpa.INDEX_ATTRIBUTE, None)
+        if exact:
+            self._save_accepted(obj, record, pending, moved_sigs, indices)
 
         def remember():
             session = self._session(key, ref_key)
@@ -1040,6 +1042,20 @@ class Controller:
         self._cancel_record(record)
         self._clear_preview(obj, record)
         return len(chosen)
+
+    @staticmethod
+    def _save_accepted(obj, record: Record, pending: Pending, fill_sigs: np.ndarray,
+                       indices: np.ndarray) -> None:
+        """Keep in the file what the accepted suggestion's style is made of: the saved
+        record of the pending suggestion and the signatures of the strokes it became."""
+        saved = saved_state.read_saved(obj.data, record.layer, record.frame)
+        if saved is None or saved.id != pending.id:
+            return
+        sources = pending.suggestion.sources
+        saved.fill = np.asarray(fill_sigs, np.int64)
+        saved.sources = np.zeros(0, np.int32) if sources is None else \
+            np.asarray(sources, np.int32)[indices]
+        saved_state.write_saved(obj.data, saved, saved_state.ACCEPTED)
 
     def reject(self, obj, layer, kf, ref_obj) -> int:
         record, _, _ = self.sync(obj, layer, kf, ref_obj)

@@ -16,11 +16,17 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-__all__ = ["PROPERTY", "SavedSuggestion", "decode_mask", "encode_mask", "read_saved",
-           "write_saved", "remove_saved"]
+__all__ = ["PROPERTY", "ACCEPTED", "SavedSuggestion", "decode_mask", "encode_mask",
+           "read_saved", "write_saved", "remove_saved"]
 
 PROPERTY = "autostroke_pending"
 """Custom property of the Grease Pencil data: a list of saved suggestions."""
+
+ACCEPTED = "autostroke_accepted"
+"""Custom property of the Grease Pencil data: per layer and keyframe, the suggestion
+accepted last there, with the signatures of the strokes it became (``fill``), so a carry
+or a style export after reopening the file finds the style (a farm job reads the file the
+artist saved after accepting)."""
 
 
 def encode_mask(mask: np.ndarray) -> str:
@@ -58,6 +64,10 @@ class SavedSuggestion:
     region_pixels : int, the region's area (for the panel)
     notes : list of str, the suggestion's notes (``core.Suggestion.notes``)
     limited_from : float or None, ``core.Suggestion.limited_from``
+    fill : list of int, for an accepted suggestion: the signatures of the strokes it
+        became in the drawing (saved as base64 text of int64)
+    sources : list of int, for an accepted suggestion: the exemplar stroke (an index into
+        ``exemplar``) each of ``fill`` was copied from (empty: unknown)
     """
 
     layer: str
@@ -72,9 +82,12 @@ class SavedSuggestion:
     region_pixels: int = 0
     notes: list = field(default_factory=list)
     limited_from: float | None = None
+    fill: list = field(default_factory=list)
+    sources: list = field(default_factory=list)
 
     def to_property(self) -> dict:
-        return {"layer": self.layer, "frame": int(self.frame), "id": self.id,
+        return {"fill": _pack(self.fill, "<i8"), "sources": _pack(self.sources, "<i4"),
+                "layer": self.layer, "frame": int(self.frame), "id": self.id,
                 "exemplar": [format(int(s) & 0xFFFFFFFFFFFFFFFF, "016x")
                              for s in self.exemplar],
                 "params": [float(self.params[0]), float(self.params[1]),
@@ -104,19 +117,32 @@ class SavedSuggestion:
                    str(prop["inferred_region"]), tuple(int(v) for v in prop["shape"]),
                    int(prop.get("region_pixels", 0)),
                    [str(n) for n in prop.get("notes", [])],
-                   float(limited) if limited else None)
+                   float(limited) if limited else None,
+                   _unpack(str(prop.get("fill", "")), "<i8").tolist(),
+                   _unpack(str(prop.get("sources", "")), "<i4").tolist())
 
 
-def _entries(gp) -> list:
-    value = gp.get(PROPERTY)
+def _pack(values, dtype: str) -> str:
+    """Integers as base64 text of their bytes: one string property, however many (a list
+    property of 50,000 entries cost the accept of a big fill more than the rest of it)."""
+    return base64.b64encode(np.asarray(values, dtype).tobytes()).decode("ascii")
+
+
+def _unpack(text: str, dtype: str) -> np.ndarray:
+    return np.frombuffer(base64.b64decode(text.encode("ascii")), dtype)
+
+
+def _entries(gp, prop: str = PROPERTY) -> list:
+    value = gp.get(prop)
     if value is None:
         return []
     return [e.to_dict() if hasattr(e, "to_dict") else dict(e) for e in value]
 
 
-def read_saved(gp, layer: str, frame: int) -> SavedSuggestion | None:
-    """The saved suggestion of ``layer`` at keyframe ``frame``, or None."""
-    for entry in _entries(gp):
+def read_saved(gp, layer: str, frame: int, prop: str = PROPERTY) -> SavedSuggestion | None:
+    """The saved suggestion of ``layer`` at keyframe ``frame`` (in ``prop``: pending, or
+    :data:`ACCEPTED`), or None."""
+    for entry in _entries(gp, prop):
         if entry.get("layer") == layer and int(entry.get("frame", -10**9)) == frame:
             try:
                 return SavedSuggestion.from_property(entry)
@@ -125,21 +151,21 @@ def read_saved(gp, layer: str, frame: int) -> SavedSuggestion | None:
     return None
 
 
-def write_saved(gp, saved: SavedSuggestion) -> None:
-    """Store ``saved``, replacing the record of its layer and frame."""
-    entries = [e for e in _entries(gp)
+def write_saved(gp, saved: SavedSuggestion, prop: str = PROPERTY) -> None:
+    """Store ``saved`` in ``prop``, replacing the record of its layer and frame."""
+    entries = [e for e in _entries(gp, prop)
                if not (e.get("layer") == saved.layer and int(e.get("frame", 0)) == saved.frame)]
     entries.append(saved.to_property())
-    gp[PROPERTY] = entries
+    gp[prop] = entries
 
 
-def remove_saved(gp, layer: str, frame: int) -> None:
-    """Forget the saved suggestion of ``layer`` at ``frame`` (nothing if there is none)."""
-    entries = _entries(gp)
+def remove_saved(gp, layer: str, frame: int, prop: str = PROPERTY) -> None:
+    """Forget the record of ``layer`` at ``frame`` in ``prop`` (nothing if there is none)."""
+    entries = _entries(gp, prop)
     kept = [e for e in entries
             if not (e.get("layer") == layer and int(e.get("frame", 0)) == frame)]
     if len(kept) != len(entries):
         if kept:
-            gp[PROPERTY] = kept
+            gp[prop] = kept
         else:
-            del gp[PROPERTY]
+            del gp[prop]

@@ -5,7 +5,8 @@
 
 The file's active Grease Pencil object must have a reference (a still, an image sequence
 or a movie) and, on the active layer's keyframe at ``--source`` (default: the scene's
-current frame), a pending or accepted suggestion: its style is carried.  The frames become
+current frame), a pending or accepted suggestion (accepted before the file was saved
+will do: the file keeps its style): its style is carried.  The frames become
 keyframes of that layer, marked autocompleted; the file is saved in place (or to --out).
 With ``--import-shot DIR`` the frames come instead from a farm's result files
 (``python -m autostroke_farm``).  Like examples/headless_autocomplete.py it uses the

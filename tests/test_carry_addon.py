@@ -189,3 +189,40 @@ def test_the_headless_carry_script_textures_a_saved_shot(shot):
     bpy.ops.wm.open_mainfile(filepath=str(tmp / "carried.blend"))
     layer = bpy.data.objects["Drawing"].data.layers["Lines"]
     assert sorted(f.frame_number for f in layer.frames) == list(range(1, 7))
+
+
+def test_a_fill_accepted_before_saving_is_carried_after_reopening(shot):
+    """The farm's case: the artist accepts, saves; a job opens the file and carries."""
+    from core.shotfiles import load_style
+    from fixtures.blender_scene import reopen
+
+    artist, tmp, seq = shot
+    obj = artist.obj
+    record = live.existing_controller(obj).records[("Lines", 1)]
+    pending = record.pending.suggestion
+    in_session = tmp / "in_session.npz"
+    assert bpy.ops.autostroke.export_style(filepath=str(in_session)) == {"FINISHED"}
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    artist.settle()
+    obj = reopen(bpy, tmp / "accepted.blend")            # a new process would see the same
+    bpy.context.scene.frame_set(1)
+    assert not actions.has_pending(obj, 1)
+    path = tmp / "reopened.npz"
+    assert bpy.ops.autostroke.export_style(filepath=str(path)) == {"FINISHED"}
+    style, before = load_style(path), load_style(in_session)
+    assert len(style.exemplar) == 6 and len(style.strokes) == len(pending)
+    np.testing.assert_array_equal(style.sources, before.sources)
+    np.testing.assert_array_equal(style.region, before.region)
+    assert style.params == before.params
+    np.testing.assert_allclose(np.concatenate([s.points for s in style.strokes]),
+                               np.concatenate([s.points for s in before.strokes]), atol=1e-3)
+    layer = obj.data.layers["Lines"]
+    assert bpy.ops.autostroke.carry_to_frames(frame_start=1, frame_end=3) == {"FINISHED"}
+    assert sorted(f.frame_number for f in layer.frames) == [1, 2, 3]
+    assert inside_share(obj, layer, 3, seq) > 0.9
+    # erasing the exemplar takes the style away, with a sentence
+    drawing = layer.frames[0].drawing
+    manual = np.flatnonzero(gpa.stroke_kinds(drawing) == gpa.KIND_MANUAL)
+    drawing.remove_strokes(indices=manual[:1].tolist())
+    with pytest.raises(RuntimeError, match="exemplar strokes were erased"):
+        bpy.ops.autostroke.export_style(filepath=str(tmp / "gone.npz"))
