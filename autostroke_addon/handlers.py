@@ -3,14 +3,10 @@
 - a file loaded: in-memory state belonged to the old file (its pending suggestions are
   read from the new file when first needed);
 - undo and redo: every record re-reads its drawing and its saved suggestion;
-- a depsgraph update of Grease Pencil geometry: the watcher looks again next tick;
-- the interpreter's exit: the workers' computations are cancelled and waited for
-  (:func:`live.close_at_exit`).
+- a depsgraph update of Grease Pencil geometry: the watcher looks again next tick.
 """
 
 from __future__ import annotations
-
-import atexit
 
 import bpy
 from bpy.app.handlers import persistent
@@ -54,7 +50,6 @@ def register() -> None:
     keymaps.register()
     for name, fn in _HANDLERS:
         getattr(bpy.app.handlers, name).append(fn)
-    atexit.register(live.close_at_exit)
 
 
 def unregister() -> None:
@@ -64,7 +59,6 @@ def unregister() -> None:
         handlers = getattr(bpy.app.handlers, name)
         if fn in handlers:
             handlers.remove(fn)
-    atexit.unregister(live.close_at_exit)
     overlay.disable()
     live.close_all()
     # pending suggestions stay in the file (preview layers and their saved state), so

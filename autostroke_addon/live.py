@@ -29,6 +29,7 @@ two modules write the same record.  What does not touch that state is already el
 
 from __future__ import annotations
 
+import atexit
 import threading
 import time
 import traceback
@@ -108,29 +109,20 @@ def all_controllers() -> list:
     return list(_CONTROLLERS.values())
 
 
-def close_all(wait: float = 0.0) -> bool:
-    """Forget every controller (a new file, or the add-on disabled); wait up to ``wait``
-    seconds in all for their workers to stop.  True if they all have."""
-    deadline = time.monotonic() + wait
-    stopped = True
+def close_all() -> None:
+    """Forget every controller (a new file, the add-on disabled, the interpreter's exit):
+    what their workers compute is cancelled, and the workers stop after it
+    (``core.worker`` waits for them at exit)."""
     for ctl in _CONTROLLERS.values():
-        stopped &= ctl.close(max(deadline - time.monotonic(), 1e-3) if wait > 0 else 0.0)
+        ctl.close()
     _CONTROLLERS.clear()
     WATCHING.clear()
-    return stopped
 
 
-EXIT_WAIT = 10.0
-"""Seconds the interpreter's exit waits for a worker's cancelled computation to stop.  A
-script that exits right after an operator (a farm job accepting a suggestion) would
-otherwise end the process while the worker is inside OpenCV, which aborts it ("terminate
-called without an active exception", about one exit in three on bpy 5.0); cancelled, a
-reference analysis or a fill stops at its next check, well within this."""
-
-
-def close_at_exit() -> None:
-    """The add-on's exit hook (``atexit``): cancel and wait for every worker."""
-    close_all(wait=EXIT_WAIT)
+# at exit, before core.worker waits for the threads (atexit runs the last registered
+# first): cancelled, an analysis or a fill stops at its next check.  Registered with the
+# module, not in register(): Blender's quit disables the add-ons before Python's exit
+atexit.register(close_all)
 
 
 def mark_dirty(data_names) -> None:
@@ -1068,13 +1060,10 @@ class Controller:
             if job.key == record.key and job.token is not None:
                 job.token.cancel()
 
-    def close(self, wait: float = 0.0) -> bool:
-        """Cancel what is computing and stop the worker; wait up to ``wait`` seconds for
-        its thread to end.  True if it has (or ``wait`` is 0)."""
+    def close(self) -> None:
         self.cancel()
         self._deferred = []
         self._worker.shutdown()
-        return self._worker.join(wait) if wait > 0 else True
 
 
 def bpy_abspath(image) -> str:

@@ -5,6 +5,12 @@ interpreter's exit.  The executor joins its threads at exit, and under Blender 4
 deadlocks with Blender's own shutdown (a process that had run one synthesis never exited);
 an idle daemon worker has nothing worth waiting for.
 
+At the interpreter's exit every worker is stopped and waited for (up to
+:data:`EXIT_WAIT` seconds in all): a process that ends while a worker is inside OpenCV is
+aborted ("terminate called without an active exception"), which a headless job that ends
+right after an operator did on every exit during a reference analysis.  Whoever submitted
+cancellable calls cancels them first (the add-on does at exit), so the wait is short.
+
 Long computations call :func:`check_cancelled` between steps (synthesis does, once per EM
 iteration).  A call submitted with a :class:`CancelToken` raises :class:`Cancelled` there
 once the token is set, so whoever waits on it can stop a computation it no longer wants.
@@ -12,13 +18,37 @@ once the token is set, so whoever waits on it can stop a computation it no longe
 
 from __future__ import annotations
 
+import atexit
 import os
 import queue
 import threading
+import time
 from concurrent.futures import Future
 from contextlib import contextmanager
 
-__all__ = ["CancelToken", "Cancelled", "DaemonWorker", "check_cancelled"]
+__all__ = ["CancelToken", "Cancelled", "DaemonWorker", "check_cancelled", "EXIT_WAIT"]
+
+EXIT_WAIT = 10.0
+"""Seconds the interpreter's exit waits, in all, for the workers' threads to end; a
+cancelled reference analysis or fill stops at its next check, well within this."""
+
+_THREADS: list = []
+"""(thread, queue) of every worker started in this process, pruned as threads end: a
+worker object may be gone (its controller closed) while its thread still computes."""
+_THREADS_LOCK = threading.Lock()
+
+
+def _join_at_exit() -> None:
+    deadline = time.monotonic() + EXIT_WAIT
+    with _THREADS_LOCK:
+        running = [(t, q) for t, q in _THREADS if t.is_alive()]
+    for _, jobs in running:
+        jobs.put(None)                   # an idle worker ends at once; a busy one after
+    for thread, _ in running:
+        thread.join(max(deadline - time.monotonic(), 0.0))
+
+
+atexit.register(_join_at_exit)
 
 
 class Cancelled(Exception):
@@ -63,6 +93,9 @@ class DaemonWorker:
         self._thread = threading.Thread(target=self._loop, args=(self._queue,),
                                         name=self._name, daemon=True)
         self._thread.start()
+        with _THREADS_LOCK:
+            _THREADS[:] = [(t, q) for t, q in _THREADS if t.is_alive()]
+            _THREADS.append((self._thread, self._queue))
 
     def submit(self, fn, *args, **kwargs) -> Future:
         return self.submit_cancellable(None, fn, *args, **kwargs)
@@ -108,14 +141,6 @@ class DaemonWorker:
     def shutdown(self) -> None:
         """Stop after the calls already submitted (does not wait for them)."""
         self._queue.put(None)
-
-    def join(self, timeout: float) -> bool:
-        """Wait up to ``timeout`` seconds for the thread to end (after :meth:`shutdown`);
-        True if it has.  A thread of another process (before a fork) counts as ended."""
-        if os.getpid() != self._pid:
-            return True
-        self._thread.join(timeout)
-        return not self._thread.is_alive()
 
     @staticmethod
     def _loop(jobs: queue.SimpleQueue) -> None:

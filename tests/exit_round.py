@@ -2,6 +2,9 @@
 
 Usage: python exit_round.py make BLEND     -> a drawing with a pending suggestion, saved
        python exit_round.py accept BLEND   -> reopen, accept, and exit the normal way
+       python exit_round.py accept-disable BLEND   -> ... then disable the add-on first
+                                                      (what Blender's quit does)
+       python exit_round.py accept-new BLEND       -> ... then start a new empty file
 
 The reference is big enough (2400 x 2400 of noise) that reopening the file and accepting
 leaves its analysis running on the worker when the script ends.
@@ -40,4 +43,8 @@ if mode == "make":
 else:
     bpy.ops.wm.open_mainfile(filepath=str(blend))
     print("ACCEPT", sorted(bpy.ops.autostroke.accept()), flush=True)
+    if mode == "accept-disable":
+        autostroke_addon.unregister()
+    elif mode == "accept-new":
+        bpy.ops.wm.read_homefile(use_empty=True)
 # the process now ends through the interpreter's own exit, as a farm job's script does

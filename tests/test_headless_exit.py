@@ -29,8 +29,10 @@ def test_a_job_that_accepts_and_exits_while_the_reference_is_analysed_exits_clea
     assert made.returncode == 0 and "MADE" in made.stdout, made.stdout[-2000:] + made.stderr[-2000:]
     # reopened, the big reference is analysed again on the worker while the script ends;
     # the process was aborted by OpenCV's threads on every such exit before the exit hook
-    for _ in range(2):
-        done = _round("accept", blend)
+    # plain, after the add-on was disabled (Blender's quit disables every add-on before
+    # Python's exit), after a new file (whose handler lets the controllers go)
+    for mode in ("accept", "accept-disable", "accept-new"):
+        done = _round(mode, blend)
         assert "ACCEPT ['FINISHED']" in done.stdout, done.stdout[-2000:] + done.stderr[-2000:]
-        assert done.returncode == 0, done.stderr[-2000:]
+        assert done.returncode == 0, (mode, done.stderr[-2000:])
         assert "terminate called" not in done.stderr
