@@ -27,8 +27,8 @@ import numpy as np
 
 from . import gp_adapter as gpa
 from . import pending as saved_state
-from ._core import CancelToken, Cancelled, FillParams, animation, orientation_field, shotfiles
-from .live import ControllerError
+from ._core import CancelToken, Cancelled, FillParams, animation, shotfiles
+from .live import ControllerError, saved_orientation
 from .worker_session import Placement
 from .reference_map import (fitted, frame_path, image_file, image_of, image_user_of,
                             read_fitted, sequence_frame)
@@ -210,12 +210,13 @@ def _accepted_style(session, saved, frame: int):
                               "get a new suggestion to carry.")
     exemplar = [session.ac.history[where[int(s)]] for s in saved.exemplar]
     kept = [k for k, s in enumerate(saved.fill) if int(s) in where]
+    if not kept:
+        raise ControllerError("The accepted fill was erased; get a new suggestion to carry.")
     strokes = [session.ac.history[where[int(saved.fill[k])]] for k in kept]
     sources = np.asarray(saved.sources, np.int64)[kept] if len(saved.sources) == \
         len(saved.fill) else np.zeros(len(kept), np.int64)
     params = FillParams(*saved.params)
-    orientation = saved.orientation if saved.orientation is not None else \
-        orientation_field(exemplar, ref, params.follow_flow)
+    orientation = saved_orientation(saved, exemplar, ref)
     return animation.Style(frame, exemplar, params,
                            saved_state.decode_mask(saved.inferred_region, ref.shape),
                            strokes, sources, orientation, session.ac.seed)

@@ -35,7 +35,7 @@ import time
 import traceback
 from collections import OrderedDict
 from concurrent.futures import Future
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -656,7 +656,10 @@ class Controller:
             saved_state.encode_mask(sug.region),
             saved_state.encode_mask(sug.inferred_region if sug.inferred_region is not None
                                     else sug.region), tuple(sug.region.shape),
-            int(np.count_nonzero(sug.region)), list(sug.notes), sug.limited_from)
+            int(np.count_nonzero(sug.region)), list(sug.notes), sug.limited_from,
+            sources=[] if sug.sources is None else np.asarray(sug.sources, np.int32),
+            orientation_map="" if orientation is not None or np.ndim(sug.orientation) != 2
+            else saved_state.encode_field(sug.orientation))
         return SuggestionResult(sid, sug, sigs, buf, saved,
                                 segments([placement.world(session.ac.history[i].points)
                                            for i in sug.exemplar]),
@@ -899,15 +902,16 @@ class Controller:
             params = FillParams(saved.params[0], saved.params[1], saved.params[2],
                                      saved.params[3])
             exemplar = [where[int(s)] for s in sigs]
-            orientation = saved.orientation
-            if orientation is None:
-                orientation = orientation_field(
-                    [session.ac.history[i] for i in exemplar], ref, params.follow_flow)
+            orientation = saved_orientation(saved, [session.ac.history[i] for i in exemplar],
+                                            ref)
+            sources = np.asarray(saved.sources, np.int64) \
+                if len(saved.sources) == len(strokes) else None
             sug = Suggestion(exemplar, saved_state.decode_mask(saved.region, ref.shape),
                                   strokes, params, orientation,
                                   inferred_region=saved_state.decode_mask(
                                       saved.inferred_region, ref.shape),
-                                  notes=list(saved.notes), limited_from=saved.limited_from)
+                                  notes=list(saved.notes), limited_from=saved.limited_from,
+                                  sources=sources)
             session.suggestions[saved.id] = (sug, sigs)
             return SuggestionResult(saved.id, sug, sigs, None, None,
                                     segments([placement.world(session.ac.history[i].points)
@@ -1013,45 +1017,69 @@ class Controller:
         if not exact and buf is None:              # the artist edited the preview
             buf = gpa.read_drawing(preview)
             buf.curve.pop(gpa.INDEX_ATTRIBUTE, None)
-        if exact:
-            self._save_accepted(obj, record, pending, moved_sigs, indices)
+        self._save_accepted(obj, record, pending, moved_sigs, indices if exact else None)
 
         def remember():
             session = self._session(key, ref_key)
+            base = session.suggestions.get(sid, (None,))[0] if sid is not None else None
             if exact:
                 base = session.base(sid)
-                session.last_style = Style.from_suggestion(
-                    base, session.ac.history, key[1], seed=session.ac.seed)
+                style = Style.from_suggestion(base, session.ac.history, key[1],
+                                              seed=session.ac.seed)
+                if not every:                      # a lasso'd part: that part's style
+                    style = replace(style, strokes=[style.strokes[i] for i in indices],
+                                    sources=np.asarray(style.sources)[indices])
+                session.last_style = style
                 session.ac.suggestion = base
                 session.ac.accept(None if every else indices.tolist())
                 session.sigs.extend(moved_sigs.tolist())
             else:                                  # strokes the artist edited: read them
                 strokes = core_strokes(buf, placement.pixels(buf.positions()))
+                if base is not None:
+                    base = session.base(sid)
+                    style = Style.from_suggestion(base, session.ac.history, key[1],
+                                                  seed=session.ac.seed)
+                    session.last_style = replace(style, strokes=list(strokes),
+                                                 sources=np.zeros(len(strokes), np.int64))
+                else:
+                    session.last_style = None
                 session.add(strokes, moved_sigs, np.ones(len(strokes), bool))
 
         # the history grows after the next look, not while the artist waits for it
         self._submit(key, None, "", remember, defer=True)
         self._cancel_record(record)
         self._clear_preview(obj, record)
+        record.message = ""                        # what was said before no longer holds
         return len(chosen)
 
     @staticmethod
-    def _save_accepted(obj, record: Record, pending: Pending, fill_sigs: np.ndarray,
-                       indices: np.ndarray) -> None:
+    def _save_accepted(obj, record: Record, pending: Pending | None, fill_sigs: np.ndarray,
+                       indices: np.ndarray | None) -> None:
         """Keep in the file what the accepted suggestion's style is made of: the saved
-        record of the pending suggestion and the signatures of the strokes it became."""
-        saved = saved_state.read_saved(obj.data, record.layer, record.frame)
-        if saved is None or saved.id != pending.id:
+        record of the pending suggestion and the signatures of the strokes it became
+        (``indices``: the suggestion's strokes accepted, in order; None when the artist
+        had edited them, whose sources are then unknown).  Without a saved record of it
+        the keyframe's older one goes: it is not this fill's style.  Records of layers or
+        keyframes gone are dropped on the way."""
+        gp = obj.data
+        saved = saved_state.read_saved(gp, record.layer, record.frame)
+        if pending is None or saved is None or saved.id != pending.id:
+            saved_state.remove_saved(gp, record.layer, record.frame, saved_state.ACCEPTED)
             return
-        sources = pending.suggestion.sources
         saved.fill = np.asarray(fill_sigs, np.int64)
-        saved.sources = np.zeros(0, np.int32) if sources is None else \
-            np.asarray(sources, np.int32)[indices]
-        saved_state.write_saved(obj.data, saved, saved_state.ACCEPTED)
+        sources = np.asarray(saved.sources, np.int32)
+        saved.sources = sources[indices] if indices is not None and \
+            len(sources) == len(pending.suggestion) else np.zeros(0, np.int32)
+        keyed = {(layer.name, f.frame_number) for layer in gp.layers for f in layer.frames}
+        for entry in saved_state.accepted_keys(gp):
+            if entry not in keyed:
+                saved_state.remove_saved(gp, entry[0], entry[1], saved_state.ACCEPTED)
+        saved_state.write_saved(gp, saved, saved_state.ACCEPTED)
 
     def reject(self, obj, layer, kf, ref_obj) -> int:
         record, _, _ = self.sync(obj, layer, kf, ref_obj)
         self._cancel_record(record)
+        record.message = ""
         return self._clear_preview(obj, record)
 
     def _cancel_record(self, record: Record) -> None:
@@ -1064,6 +1092,17 @@ class Controller:
         self.cancel()
         self._deferred = []
         self._worker.shutdown()
+
+
+def saved_orientation(saved, exemplar, ref):
+    """The orientation of a saved suggestion (:class:`pending.SavedSuggestion`): its global
+    frame, its saved field, or the field its exemplar and flow setting give."""
+    if saved.orientation is not None:
+        return saved.orientation
+    field = saved_state.decode_field(saved.orientation_map, ref.shape)
+    if field is not None:
+        return field
+    return orientation_field(exemplar, ref, bool(saved.params[3]))
 
 
 def bpy_abspath(image) -> str:

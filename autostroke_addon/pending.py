@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 
 __all__ = ["PROPERTY", "ACCEPTED", "SavedSuggestion", "decode_mask", "encode_mask",
-           "read_saved", "write_saved", "remove_saved"]
+           "decode_field", "encode_field", "read_saved", "write_saved", "remove_saved"]
 
 PROPERTY = "autostroke_pending"
 """Custom property of the Grease Pencil data: a list of saved suggestions."""
@@ -66,8 +66,11 @@ class SavedSuggestion:
     limited_from : float or None, ``core.Suggestion.limited_from``
     fill : list of int, for an accepted suggestion: the signatures of the strokes it
         became in the drawing (saved as base64 text of int64)
-    sources : list of int, for an accepted suggestion: the exemplar stroke (an index into
-        ``exemplar``) each of ``fill`` was copied from (empty: unknown)
+    sources : list of int, the exemplar stroke (an index into ``exemplar``) each suggested
+        stroke (for an accepted suggestion: each of ``fill``) was copied from (empty:
+        unknown)
+    orientation_map : str, an orientation field (a bend, or a flow followed) when
+        ``orientation`` is None: :func:`encode_field` text, "" for none
     """
 
     layer: str
@@ -84,9 +87,11 @@ class SavedSuggestion:
     limited_from: float | None = None
     fill: list = field(default_factory=list)
     sources: list = field(default_factory=list)
+    orientation_map: str = ""
 
     def to_property(self) -> dict:
         return {"fill": _pack(self.fill, "<i8"), "sources": _pack(self.sources, "<i4"),
+                "orientation_map": self.orientation_map,
                 "layer": self.layer, "frame": int(self.frame), "id": self.id,
                 "exemplar": [format(int(s) & 0xFFFFFFFFFFFFFFFF, "016x")
                              for s in self.exemplar],
@@ -119,7 +124,41 @@ class SavedSuggestion:
                    [str(n) for n in prop.get("notes", [])],
                    float(limited) if limited else None,
                    _unpack(str(prop.get("fill", "")), "<i8").tolist(),
-                   _unpack(str(prop.get("sources", "")), "<i4").tolist())
+                   _unpack(str(prop.get("sources", "")), "<i4").tolist(),
+                   str(prop.get("orientation_map", "")))
+
+
+FIELD_SIDE = 256
+"""An orientation field is saved at most this many pixels on its long side: a bend or a
+flow varies over many strokes, and a full field of a 4096 px reference would be 45 MB of text, this one 0.35 MB at most."""
+
+
+def encode_field(angles: np.ndarray) -> str:
+    """(H, W) orientation angles, radians, axial -> text: ``H W h w`` then base64 of the
+    doubled angle's cosine and sine on an (h, w) grid of at most :data:`FIELD_SIDE`, float16.
+    """
+    angles = np.asarray(angles, np.float32)
+    h, w = angles.shape
+    f = min(1.0, FIELD_SIDE / max(h, w))
+    size = (max(1, round(w * f)), max(1, round(h * f)))
+    both = np.dstack([np.cos(2 * angles), np.sin(2 * angles)])
+    small = cv2.resize(both, size, interpolation=cv2.INTER_AREA) if f < 1 else both
+    return f"{h} {w} {size[1]} {size[0]} " + _pack(small.ravel(), "<f2")
+
+
+def decode_field(text: str, shape: tuple[int, int]) -> np.ndarray | None:
+    """:func:`encode_field` text -> (H, W) float64 angles in (-pi/2, pi/2], or None when
+    the text is empty or belongs to another shape."""
+    parts = text.split(" ", 4)
+    if len(parts) != 5:
+        return None
+    h, w, sh, sw = (int(v) for v in parts[:4])
+    if (h, w) != tuple(shape):
+        return None
+    small = _unpack(parts[4], "<f2").astype(np.float32).reshape(sh, sw, 2)
+    both = cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR) if (sh, sw) != (h, w) \
+        else small
+    return 0.5 * np.arctan2(both[..., 1], both[..., 0]).astype(np.float64)
 
 
 def _pack(values, dtype: str) -> str:
@@ -149,6 +188,11 @@ def read_saved(gp, layer: str, frame: int, prop: str = PROPERTY) -> SavedSuggest
             except (KeyError, ValueError, TypeError):
                 return None            # an unreadable record is as good as none
     return None
+
+
+def accepted_keys(gp) -> list[tuple[str, int]]:
+    """(layer, keyframe) of every record in :data:`ACCEPTED`."""
+    return [(str(e.get("layer")), int(e.get("frame", 0))) for e in _entries(gp, ACCEPTED)]
 
 
 def write_saved(gp, saved: SavedSuggestion, prop: str = PROPERTY) -> None:

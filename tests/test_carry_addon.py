@@ -226,3 +226,90 @@ def test_a_fill_accepted_before_saving_is_carried_after_reopening(shot):
     drawing.remove_strokes(indices=manual[:1].tolist())
     with pytest.raises(RuntimeError, match="exemplar strokes were erased"):
         bpy.ops.autostroke.export_style(filepath=str(tmp / "gone.npz"))
+
+
+def _preview_drawing(obj):
+    return obj.data.layers["Autostroke Preview: Lines"].frames[0].drawing
+
+
+def _style_now(tmp, name):
+    from core.shotfiles import load_style
+
+    path = tmp / f"{name}.npz"
+    assert bpy.ops.autostroke.export_style(filepath=str(path)) == {"FINISHED"}
+    return load_style(path)
+
+
+def test_a_lassod_accept_keeps_that_parts_style_in_session_and_in_the_file(shot):
+    from fixtures.blender_scene import reopen
+
+    artist, tmp, _ = shot
+    preview = _preview_drawing(artist.obj)
+    n = gpa.stroke_count(preview)
+    chosen = np.zeros(n, bool)
+    chosen[: n // 3] = True
+    gpa.select_strokes(preview, chosen)
+    assert bpy.ops.autostroke.accept_selected() == {"FINISHED"}
+    artist.settle()
+    in_session = _style_now(tmp, "lasso_session")
+    reopen(bpy, tmp / "lasso.blend")
+    bpy.context.scene.frame_set(1)
+    reopened = _style_now(tmp, "lasso_reopened")
+    assert len(in_session.strokes) == len(reopened.strokes) == n // 3
+    np.testing.assert_array_equal(in_session.sources, reopened.sources)
+
+
+def test_a_bent_orientation_is_carried_after_reopening(shot):
+    from fixtures.blender_scene import reopen
+
+    artist, tmp, _ = shot
+    pts = [{"name": "", "co": (float(x), 128.0)} for x in range(60, 200, 10)]
+    assert bpy.ops.autostroke.bend_orientation(points=pts, radius=40.0) == {"FINISHED"}
+    artist.settle()
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    artist.settle()
+    bent = np.asarray(_style_now(tmp, "bent_session").orientation)
+    assert bent.ndim == 2
+    reopen(bpy, tmp / "bent.blend")
+    bpy.context.scene.frame_set(1)
+    reopened = np.asarray(_style_now(tmp, "bent_reopened").orientation)
+    assert reopened.shape == bent.shape
+    axial = np.angle(np.exp(2j * (reopened - bent))) / 2
+    assert np.percentile(np.abs(axial), 99) < 0.05        # radians, after a 256 px save
+
+
+def test_an_edited_accept_replaces_the_files_style_and_an_erased_fill_ends_it(shot):
+    from fixtures.blender_scene import reopen
+    from autostroke_addon import pending as saved_state
+
+    artist, tmp, _ = shot
+    obj = artist.obj
+    first = live.existing_controller(obj).records[("Lines", 1)].pending.id
+    assert bpy.ops.autostroke.regenerate() == {"FINISHED"}      # a new suggestion, pending
+    artist.settle()
+    second = live.existing_controller(obj).records[("Lines", 1)].pending.id
+    assert second != first
+    # the artist moves one suggested stroke, then accepts: not the suggestion as made
+    preview = _preview_drawing(obj)
+    attr = preview.attributes["position"]
+    pos = np.zeros(len(attr.data) * 3, np.float32)
+    attr.data.foreach_get("vector", pos)
+    pos[:3] += 0.01
+    attr.data.foreach_set("vector", pos)
+    live.mark_dirty([obj.data.name])
+    n = gpa.stroke_count(preview)
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    artist.settle()
+    saved = saved_state.read_saved(obj.data, "Lines", 1, saved_state.ACCEPTED)
+    assert saved is not None and saved.id == second and len(saved.fill) == n
+    in_session = _style_now(tmp, "edited_session")
+    obj = reopen(bpy, tmp / "edited.blend")
+    bpy.context.scene.frame_set(1)
+    reopened = _style_now(tmp, "edited_reopened")
+    assert len(in_session.strokes) == len(reopened.strokes) == n
+    # every accepted stroke erased: no fill to carry, said so
+    drawing = obj.data.layers["Lines"].frames[0].drawing
+    drawing.remove_strokes(indices=np.flatnonzero(
+        gpa.stroke_kinds(drawing) == gpa.KIND_AUTOCOMPLETED).tolist())
+    with pytest.raises(RuntimeError, match="accepted fill was erased"):
+        bpy.ops.autostroke.export_style(filepath=str(tmp / "none.npz"))
