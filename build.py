@@ -151,6 +151,12 @@ def download_wheels(python: Path, platform: str) -> list[Path]:
     """The run-time wheels for one Blender platform, downloaded once into build/wheels."""
     folder = BUILD / "wheels" / platform
     folder.mkdir(parents=True, exist_ok=True)
+    # a cache from builds that preferred the newest systems (before 2026-12-16) is
+    # downloaded again, once
+    marker = folder / ".oldest-system-first"
+    if not marker.exists():
+        for old in folder.glob("*.whl"):
+            old.unlink()
     wheels = []
     for requirement in WHEEL_REQUIREMENTS:
         name = requirement.split("==")[0].replace("-", "_")
@@ -170,8 +176,8 @@ def download_wheels(python: Path, platform: str) -> list[Path]:
             if done.returncode != 0 or not found:
                 fail(f"downloading {requirement} for {platform} failed; check the network "
                      f"and that PyPI has a cp311 wheel for it:\n{done.stderr.strip()}")
-        # of wheels cached by older builds, the one for the oldest system
         wheels.append(min(found, key=lambda w: tag_rank(w, PLATFORMS[platform])))
+    marker.touch()
     return wheels
 
 

@@ -478,12 +478,17 @@ class AUTOSTROKE_OT_autocomplete(_GPOperator, bpy.types.Operator):
         # without a window (headless) one watch step, results written, is all a call can do
         def one_watch_step():
             obj = actions.gp_object(context)
-            return actions.watch_step(obj, _frame(context), wait=True)
-        status = self.run(one_watch_step)
-        if status is None:
+            status = actions.watch_step(obj, _frame(context), wait=True)
+            ctl = live.existing_controller(obj)
+            return status, bool(status) and ctl is not None and status == ctl.last_error
+        done = self.run(one_watch_step)
+        if done is None:
             return {"CANCELLED"}
+        status, failed = done
         if status:
-            self.report({"INFO"}, status)
+            # a script tells a failed step by the report's level (the step itself never
+            # raises for the artist's data)
+            self.report({"WARNING"} if failed else {"INFO"}, status)
         return {"FINISHED"}
 
     def invoke(self, context, event):

@@ -17,10 +17,10 @@ parameterDefinitions:
     description: The source frame's style (core.shotfiles.save_style).
   - name: Sequence
     type: PATH
-    dataFlow: IN
     description: The reference sequence, a frame_####.png pattern, a folder or a movie
       (a path, so a relative one is made absolute where the job is submitted, as the
       style file and the output folder are; a task runs in a session folder of its own).
+      It has no dataFlow, since a pattern names no one file a job attachment could upload.
   - name: OutputDir
     type: PATH
     objectType: DIRECTORY
