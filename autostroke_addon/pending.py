@@ -137,12 +137,16 @@ def encode_field(angles: np.ndarray) -> str:
     """(H, W) orientation angles, radians, axial -> text: ``H W h w`` then base64 of the
     doubled angle's cosine and sine on an (h, w) grid of at most :data:`FIELD_SIDE`, float16.
     """
-    angles = np.asarray(angles, np.float32)
-    h, w = angles.shape
+    h, w = np.shape(angles)
     f = min(1.0, FIELD_SIDE / max(h, w))
     size = (max(1, round(w * f)), max(1, round(h * f)))
-    both = np.dstack([np.cos(2 * angles), np.sin(2 * angles)])
-    small = cv2.resize(both, size, interpolation=cv2.INTER_AREA) if f < 1 else both
+    # read every k-th pixel first (the field is smooth): cos and sin of all of a 4096 px
+    # field took 2 s; on the stride they take a few milliseconds
+    k = max(1, int(max(h, w) // (2 * FIELD_SIDE)))
+    strided = np.asarray(angles)[::k, ::k].astype(np.float32)
+    both = np.dstack([np.cos(2 * strided), np.sin(2 * strided)])
+    small = cv2.resize(both, size, interpolation=cv2.INTER_AREA) \
+        if both.shape[:2] != (size[1], size[0]) else both
     return f"{h} {w} {size[1]} {size[0]} " + _pack(small.ravel(), "<f2")
 
 
