@@ -25,13 +25,19 @@ def linux_zip():
     return zips[-1]
 
 
-def test_the_linux_zip_installs_enables_and_runs_a_round(linux_zip, tmp_path):
+def install_round(linux_zip, tmp_path) -> tuple[subprocess.CompletedProcess, Path]:
+    """tests/install_round.py in a fresh process, into the user folder it returns."""
     user = tmp_path / "user"
     work = tmp_path / "work"
     work.mkdir()
     done = subprocess.run([sys.executable, str(ROOT / "tests" / "install_round.py"),
                            str(linux_zip), str(user), str(work)],
                           capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    return done, user
+
+
+def test_the_linux_zip_installs_enables_and_runs_a_round(linux_zip, tmp_path):
+    done, _ = install_round(linux_zip, tmp_path)
     lines = [l for l in done.stdout.splitlines() if l.startswith("RESULT ")]
     assert done.returncode == 0 and lines, done.stdout[-3000:] + done.stderr[-3000:]
     found = json.loads(lines[-1][len("RESULT "):])
@@ -53,12 +59,7 @@ def test_the_linux_zip_installs_enables_and_runs_a_round(linux_zip, tmp_path):
 def test_the_example_scripts_use_the_installed_extension(linux_zip, tmp_path):
     """README: the pipeline examples run with the extension installed; Blender as a module
     starts with factory preferences, where the installed extension is not enabled."""
-    user = tmp_path / "user"
-    work = tmp_path / "work"
-    work.mkdir()
-    installed = subprocess.run([sys.executable, str(ROOT / "tests" / "install_round.py"),
-                                str(linux_zip), str(user), str(work)],
-                               capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    installed, user = install_round(linux_zip, tmp_path)
     assert installed.returncode == 0, installed.stderr[-3000:]
     env = {"BLENDER_USER_RESOURCES": str(user),
            "BLENDER_USER_EXTENSIONS": str(user / "extensions"), "PATH": "/usr/bin:/bin"}
