@@ -348,10 +348,15 @@ def test_undo_after_accept_restores_the_exact_drawing(scene):
     bpy.ops.ed.undo_push(message="before accept")
     before = snapshot(bpy.data.objects["Drawing"].data.layers["Lines"].frames[0].drawing)
     bpy.ops.autostroke.accept()
+    from autostroke_addon import pending as saved_state
+    assert saved_state.read_saved(obj.data, "Lines", 1, saved_state.ACCEPTED) is not None
     bpy.ops.ed.undo_push(message="accepted")
     bpy.ops.ed.undo()
     drawing = bpy.data.objects["Drawing"].data.layers["Lines"].frames[0].drawing  # re-fetch
     assert_same(snapshot(drawing), before)
+    # the accepted style the file keeps went back with the accept
+    gp = bpy.data.objects["Drawing"].data
+    assert saved_state.read_saved(gp, "Lines", 1, saved_state.ACCEPTED) is None
 
 
 def test_an_erased_stroke_resyncs_the_session(scene):
