@@ -1099,9 +1099,9 @@ def saved_orientation(saved, exemplar, ref):
     frame, its saved field, or the field its exemplar and flow setting give."""
     if saved.orientation is not None:
         return saved.orientation
-    field = saved_state.decode_field(saved.orientation_map, ref.shape)
-    if field is not None:
-        return field
+    angles = saved_state.decode_field(saved.orientation_map, ref.shape)
+    if angles is not None:
+        return angles
     return orientation_field(exemplar, ref, bool(saved.params[3]))
 
 
