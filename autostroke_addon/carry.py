@@ -148,11 +148,15 @@ def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> Car
     pending = record.pending
     token = CancelToken()
     run = CarryRun(obj.name, layer.name, kf.frame_number, frames, token)
+    accepted = _accepted_record(obj, record)
+    # the exemplar goes along as part of the fill, not again as the artist's own strokes
     if pending is not None:
         run.exemplar_sigs = pending.exemplar_sigs.copy()
+    elif accepted is not None:
+        run.exemplar_sigs = np.asarray(accepted.exemplar, np.int64)
     types = record.attr_types
     boil = animation.parse_boil(boil)
-    make_style = _style_job(ctl, obj, record, kf.frame_number)
+    make_style = _style_job(ctl, record, kf.frame_number, accepted)
 
     def job():
         style = make_style()
@@ -173,14 +177,18 @@ def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> Car
     return run
 
 
-def _style_job(ctl, obj, record, frame: int):
+def _accepted_record(obj, record):
+    """The file's record of the suggestion accepted last on the record's keyframe, or None."""
+    return saved_state.read_saved(obj.data, record.layer, record.frame, saved_state.ACCEPTED)
+
+
+def _style_job(ctl, record, frame: int, accepted):
     """A worker call returning the record's style: its pending fill, else the one accepted
-    last (in this session, else as the file keeps it: :data:`pending.ACCEPTED`)."""
+    last (in this session, else as the file keeps it, ``accepted``: its
+    :func:`_accepted_record`)."""
     pending = record.pending
     sid = pending.id if pending is not None else None
     key, ref_key = record.key, record.ref_key
-    accepted = saved_state.read_saved(obj.data, record.layer, record.frame,
-                                      saved_state.ACCEPTED)
 
     def style():
         session = ctl._session(key, ref_key)
@@ -225,7 +233,7 @@ def _accepted_style(session, saved, frame: int):
 def export_style(ctl, obj, layer, kf, ref_obj, path) -> Path:
     """Save the style of ``layer`` at keyframe ``kf`` for a farm (core.shotfiles)."""
     record, _, _ = ctl.sync(obj, layer, kf, ref_obj)
-    make = _style_job(ctl, obj, record, kf.frame_number)
+    make = _style_job(ctl, record, kf.frame_number, _accepted_record(obj, record))
     fut = ctl._submit(None, 0, "Saving the style",
                       lambda: shotfiles.save_style(make(), path))
     ctl.drain(obj)

@@ -1021,7 +1021,6 @@ class Controller:
 
         def remember():
             session = self._session(key, ref_key)
-            base = session.suggestions.get(sid, (None,))[0] if sid is not None else None
             if exact:
                 base = session.base(sid)
                 style = Style.from_suggestion(base, session.ac.history, key[1],
@@ -1035,7 +1034,7 @@ class Controller:
                 session.sigs.extend(moved_sigs.tolist())
             else:                                  # strokes the artist edited: read them
                 strokes = core_strokes(buf, placement.pixels(buf.positions()))
-                if base is not None:
+                if sid is not None and sid in session.suggestions:
                     base = session.base(sid)
                     style = Style.from_suggestion(base, session.ac.history, key[1],
                                                   seed=session.ac.seed)

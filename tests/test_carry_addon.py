@@ -220,6 +220,9 @@ def test_a_fill_accepted_before_saving_is_carried_after_reopening(shot):
     assert bpy.ops.autostroke.carry_to_frames(frame_start=1, frame_end=3) == {"FINISHED"}
     assert sorted(f.frame_number for f in layer.frames) == [1, 2, 3]
     assert inside_share(obj, layer, 3, seq) > 0.9
+    # the exemplar goes along in the fill, not a second time as the artist's own strokes
+    # (as a pending suggestion's carry does)
+    assert (gpa.stroke_kinds(gpa.drawing_at(layer, 3)) == gpa.KIND_MANUAL).sum() == 0
     # erasing the exemplar takes the style away, with a sentence
     drawing = layer.frames[0].drawing
     manual = np.flatnonzero(gpa.stroke_kinds(drawing) == gpa.KIND_MANUAL)
