@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import queue
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -196,7 +196,7 @@ def _style_job(ctl, record, frame: int, accepted):
             return animation.Style.from_suggestion(session.base(sid), session.ac.history,
                                                    frame, seed=session.ac.seed)
         if session.last_style is not None:
-            return session.last_style
+            return _kept_style(session, session.last_style)
         if accepted is not None:
             return _accepted_style(session, accepted, frame)
         raise ControllerError("There is no fill on this frame to carry: get a suggestion "
@@ -212,22 +212,58 @@ def _accepted_style(session, saved, frame: int):
     if tuple(saved.shape) != tuple(ref.shape):
         raise ControllerError("The accepted fill belongs to another reference image; get a "
                               "suggestion on this one to carry.")
-    where = {int(s): i for i, s in enumerate(session.sigs)}
-    if not all(int(s) in where for s in saved.exemplar):
-        raise ControllerError("The accepted fill's exemplar strokes were erased or changed; "
-                              "get a new suggestion to carry.")
-    exemplar = [session.ac.history[where[int(s)]] for s in saved.exemplar]
-    kept = [k for k, s in enumerate(saved.fill) if int(s) in where]
-    if not kept:
-        raise ControllerError("The accepted fill was erased; get a new suggestion to carry.")
-    strokes = [session.ac.history[where[int(saved.fill[k])]] for k in kept]
+    exemplar_at, fill_at, kept = _still_drawn(session, saved.exemplar, saved.fill)
+    history = session.ac.history
+    exemplar = [history[i] for i in exemplar_at]
+    strokes = [history[i] for i in fill_at]
     sources = np.asarray(saved.sources, np.int64)[kept] if len(saved.sources) == \
-        len(saved.fill) else np.zeros(len(kept), np.int64)
+        len(saved.fill) else np.zeros(len(fill_at), np.int64)
     params = FillParams(*saved.params)
     orientation = saved_orientation(saved, exemplar, ref)
     return animation.Style(frame, exemplar, params,
                            saved_state.decode_mask(saved.inferred_region, ref.shape),
                            strokes, sources, orientation, session.ac.seed)
+
+
+def _kept_style(session, kept):
+    """The style accepted last in this session (``kept``, a
+    :class:`worker_session.KeptStyle`) as the drawing holds it now: the fill's strokes
+    erased since leave it, an erased exemplar ends it."""
+    _, _, drawn = _still_drawn(session, kept.exemplar_sigs, kept.fill_sigs)
+    if drawn.all():
+        return kept.style
+    style = kept.style
+    return replace(style, strokes=[s for s, d in zip(style.strokes, drawn) if d],
+                   sources=np.asarray(style.sources)[drawn])
+
+
+def _still_drawn(session, exemplar_sigs, fill_sigs):
+    """Where an accepted fill's strokes are in ``session``'s history now.
+
+    Returns the history indices of the exemplar's strokes, (E,), and of the fill's
+    strokes still drawn, (K,), and which of the fill's strokes those are, (F,) bool.
+    Raises :class:`ControllerError`, in a sentence, when an exemplar stroke or the whole
+    fill was erased or changed (its signature is gone).
+    """
+    history = np.fromiter(session.sigs, np.int64, len(session.sigs))
+    order = np.argsort(history, kind="stable")
+    ordered = history[order]
+
+    def located(sigs):
+        sigs = np.asarray(sigs, np.int64).reshape(-1)
+        if not len(ordered):
+            return np.zeros(len(sigs), np.int64), np.zeros(len(sigs), bool)
+        at = np.searchsorted(ordered, sigs).clip(0, len(ordered) - 1)
+        return order[at], ordered[at] == sigs
+
+    exemplar_at, exemplar_found = located(exemplar_sigs)
+    if not exemplar_found.all():
+        raise ControllerError("The accepted fill's exemplar strokes were erased or changed; "
+                              "get a new suggestion to carry.")
+    fill_at, drawn = located(fill_sigs)
+    if not drawn.any():
+        raise ControllerError("The accepted fill was erased; get a new suggestion to carry.")
+    return exemplar_at, fill_at[drawn], drawn
 
 
 def export_style(ctl, obj, layer, kf, ref_obj, path) -> Path:

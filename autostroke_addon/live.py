@@ -49,8 +49,8 @@ from .reference_map import (ReferenceMap, UnusableReference, fitted, frame_path,
                             image_of, image_pixels, image_size, image_user_of,
                             layer_to_world, map_key, sequence_frame)
 from .strokes import attribute_types, core_strokes, stroke_buffer
-from .worker_session import (Placement, SuggestionResult, WorkerSession, contours,
-                             segments)
+from .worker_session import (KeptStyle, Placement, SuggestionResult, WorkerSession,
+                             contours, segments)
 
 __all__ = ["ControllerError", "Controller", "Record", "Pending", "PREVIEW_PREFIX",
            "VIEW_PREFIX", "controller_for", "existing_controller", "close_all",
@@ -1028,7 +1028,8 @@ class Controller:
                 if not every:                      # a lasso'd part: that part's style
                     style = replace(style, strokes=[style.strokes[i] for i in indices],
                                     sources=np.asarray(style.sources)[indices])
-                session.last_style = style
+                session.last_style = KeptStyle(style, session.suggestions[sid][1],
+                                               moved_sigs)
                 session.ac.suggestion = base
                 session.ac.accept(None if every else indices.tolist())
                 session.sigs.extend(moved_sigs.tolist())
@@ -1038,8 +1039,10 @@ class Controller:
                     base = session.base(sid)
                     style = Style.from_suggestion(base, session.ac.history, key[1],
                                                   seed=session.ac.seed)
-                    session.last_style = replace(style, strokes=list(strokes),
-                                                 sources=np.zeros(len(strokes), np.int64))
+                    session.last_style = KeptStyle(
+                        replace(style, strokes=list(strokes),
+                                sources=np.zeros(len(strokes), np.int64)),
+                        session.suggestions[sid][1], moved_sigs)
                 else:
                     session.last_style = None
                 session.add(strokes, moved_sigs, np.ones(len(strokes), bool))

@@ -17,7 +17,7 @@ import numpy as np
 from ._core import Autocompleter, Stroke
 from .reference_map import ReferenceMap
 
-__all__ = ["WorkerSession", "Placement", "SuggestionResult", "WORKER_SUGGESTIONS",
+__all__ = ["WorkerSession", "KeptStyle", "Placement", "SuggestionResult", "WORKER_SUGGESTIONS",
            "OFF_IMAGE", "segments", "contours"]
 
 WORKER_SUGGESTIONS = 8
@@ -47,7 +47,7 @@ class WorkerSession:
         self._accepted_upto = 0
         self.sigs: list[int] = []
         self.suggestions: OrderedDict[str, tuple] = OrderedDict()
-        self.last_style = None        # the style of the suggestion accepted last, to carry
+        self.last_style: KeptStyle | None = None     # the suggestion accepted last, to carry
 
     @property
     def ac(self):
@@ -123,6 +123,17 @@ class WorkerSession:
             raise SuggestionGone("Some exemplar strokes of this suggestion were erased; "
                                  "draw a few similar strokes again.")
         return replace(sug, exemplar=[where[s] for s in sigs.tolist()])
+
+
+@dataclass
+class KeptStyle:
+    """The style (``core.animation.Style``) of the suggestion accepted last, with the
+    signatures of its exemplar strokes, (E,), and of its fill's strokes, (F,), in the
+    style's order: a carry checks them against the drawing as it is then."""
+
+    style: object
+    exemplar_sigs: np.ndarray
+    fill_sigs: np.ndarray
 
 
 OFF_IMAGE = Stroke(np.array([[-1.0, -1.0]]))

@@ -316,3 +316,30 @@ def test_an_edited_accept_replaces_the_files_style_and_an_erased_fill_ends_it(sh
         gpa.stroke_kinds(drawing) == gpa.KIND_AUTOCOMPLETED).tolist())
     with pytest.raises(RuntimeError, match="accepted fill was erased"):
         bpy.ops.autostroke.export_style(filepath=str(tmp / "none.npz"))
+
+
+def test_strokes_erased_after_an_accept_leave_the_style_carried_in_this_session(shot):
+    """Without reopening: the style kept in memory follows the drawing as the file's does."""
+    artist, tmp, _ = shot
+    obj = artist.obj
+    n = len(live.existing_controller(obj).records[("Lines", 1)].pending.suggestion)
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    artist.settle()
+    assert len(_style_now(tmp, "whole").strokes) == n
+    drawing = obj.data.layers["Lines"].frames[0].drawing
+    kinds = gpa.stroke_kinds(drawing)
+    auto = np.flatnonzero(kinds == gpa.KIND_AUTOCOMPLETED)
+    drawing.remove_strokes(indices=auto[: len(auto) // 2].tolist())
+    live.mark_dirty([obj.data.name])
+    artist.tick()
+    assert len(_style_now(tmp, "half").strokes) == n - len(auto) // 2
+    manual = np.flatnonzero(gpa.stroke_kinds(drawing) == gpa.KIND_MANUAL)
+    drawing.remove_strokes(indices=manual[:1].tolist())
+    live.mark_dirty([obj.data.name])
+    artist.tick()
+    with pytest.raises(RuntimeError, match="exemplar strokes were erased"):
+        _style_now(tmp, "no_exemplar")
+    layer = obj.data.layers["Lines"]
+    with pytest.raises(RuntimeError, match="exemplar strokes were erased"):
+        bpy.ops.autostroke.carry_to_frames(frame_start=1, frame_end=3)
+    assert sorted(f.frame_number for f in layer.frames) == [1]
