@@ -22,6 +22,7 @@ import numpy as np
 
 from . import gp_adapter as gpa
 from . import pending as saved_state
+from . import properties
 from .live import WATCHING, ControllerError, controller_for, existing_controller
 from .reference_map import image_of
 
@@ -239,12 +240,13 @@ def _evaluate(own_write=None) -> None:
         own_write.previews_as_written = as_written
 
 
-def _edit(obj, frame: int, change, what: str, wait, *, need_pending=True) -> int:
+def _edit(obj, frame: int, change, what: str, wait, *, need_pending=True,
+          base: str | None = None) -> int:
     ctl, ref, layer, kf, record = _record(obj, frame)
-    if need_pending and record.pending is None:
+    if need_pending and record.pending is None and base is None:
         ctl.drain(obj) if _wait(obj, wait) else ctl.poll(obj)
     ctl.edit(obj, layer, record, ref, change, what, wait=False,
-             auto_colour=obj.autostroke.auto_colour, need_pending=need_pending)
+             auto_colour=obj.autostroke.auto_colour, need_pending=need_pending, base=base)
     if not _wait(obj, wait):
         return -1
     ctl.drain(obj)
@@ -254,10 +256,13 @@ def _edit(obj, frame: int, change, what: str, wait, *, need_pending=True) -> int
     return len(record.pending.suggestion) if record.pending is not None else 0
 
 
-def regenerate(obj, frame: int, *, wait=None, **changes) -> int:
+def regenerate(obj, frame: int, *, wait=None, base: str | None = None, **changes) -> int:
     """Fill again with changed properties (``spacing``, ``lightness_coeff``,
-    ``gradient_coeff``, ``follow_flow``); -1 when the result comes later."""
-    return _edit(obj, frame, lambda s: s.ac.regenerate(**changes), "Regenerating", wait)
+    ``gradient_coeff``, ``follow_flow``); -1 when the result comes later.  ``base``: the
+    id of the suggestion to fill again when none is pending (one an earlier change
+    emptied)."""
+    return _edit(obj, frame, lambda s: s.ac.regenerate(**changes), "Regenerating", wait,
+                 base=base)
 
 
 def _pixels(points) -> np.ndarray:
@@ -379,21 +384,30 @@ def _clamped(settings, name: str, value):
 
 
 def show_values(obj, frame: int) -> None:
-    """Write the active record's inferred filling properties into the panel.
+    """Write the active record's pending suggestion's filling properties into the panel.
 
-    The one place that writes them: it records what it wrote, so the update callback can
-    tell the artist's change from its own and never regenerates for it.
+    The one place that writes them, once per suggestion shown (a new one, or another
+    layer's or keyframe's when the artist moves there): in between, the panel holds what
+    the artist set, which a watcher tick must not put back before it regenerates (the
+    slider rests 0.15 s; ticks come every 0.1 s).  Nothing is written while an artist's
+    change waits for its regeneration.  It records what it wrote, so the update callback
+    tells the artist's change from its own.
     """
-    _, record = _active_record(obj, frame)
+    ctl, record = _active_record(obj, frame)
     if record is None or record.pending is None:
+        return
+    shows = (record.key, record.pending.id)
+    if ctl.panel_shows == shows or properties.change_waiting(obj.name):
         return
     params = record.pending.suggestion.params
     settings = obj.autostroke
     values = tuple(_clamped(settings, n, getattr(params, n)) for n in FILL_NAMES)
     record.shown = values + (bool(settings.auto_colour),)
-    for name, value in zip(FILL_NAMES, values):
-        if not _same(getattr(settings, name), value):
-            setattr(settings, name, value)
+    ctl.panel_shows = shows
+    with properties.writing_values():
+        for name, value in zip(FILL_NAMES, values):
+            if not _same(getattr(settings, name), value):
+                setattr(settings, name, value)
 
 
 def _same(a, b) -> bool:
@@ -408,17 +422,22 @@ def fill_values_changed(obj, frame: int) -> None:
     Runs as an automatic step: problems become the panel's status, never a traceback.
     """
     ctl, record = _active_record(obj, frame)
-    if record is None or record.pending is None:
+    if record is None:
+        return
+    # a change that left nothing to suggest keeps the slider live: the next change fills
+    # again from the suggestion it was made from
+    base = record.emptied_from if record.pending is None else None
+    if record.pending is None and base is None:
         return
     settings = obj.autostroke
     values = tuple(_clamped(settings, n, getattr(settings, n)) for n in FILL_NAMES) \
         + (bool(settings.auto_colour),)
     if record.shown is not None and all(map(_same, values, record.shown)):
-        return                                   # show_values wrote these
+        return                                   # what the suggestion shown was made with
     record.shown = values
     changes = dict(zip(FILL_NAMES, values[:4]))
     try:
-        regenerate(obj, frame, **changes)
+        regenerate(obj, frame, base=base, **changes)
     except ControllerError as exc:
         ctl.last_error = str(exc)
 

@@ -205,6 +205,9 @@ class Record:
         self.pending: Pending | None = None
         self.recent: OrderedDict[str, Pending] = OrderedDict()
         self.shown: tuple | None = None
+        # the suggestion a change of the filling values emptied ("leaves nothing"), whose
+        # next change fills again from it
+        self.emptied_from: str | None = None
         self.stale = False
         self.message = ""
         self.withdrawn = False
@@ -266,6 +269,8 @@ class Controller:
         # keys of records whose preview holds its pending suggestion's strokes exactly as
         # written: no geometry update of the data came since but the write's own
         self.previews_as_written: set[tuple[str, int]] = set()
+        # (record key, suggestion id) whose filling values the panel was last given
+        self.panel_shows: tuple | None = None
         self.sight = None
         self._image_key = None
         self._refs: OrderedDict[tuple, RefSlot] = OrderedDict()
@@ -592,12 +597,14 @@ class Controller:
         self._submit_for(record, "Suggesting", job)
 
     def edit(self, obj, layer, record: Record, ref_obj, change, what: str, *,
-             wait: bool = False, auto_colour=None, need_pending: bool = True) -> None:
-        """Apply ``change(ac) -> Suggestion`` to the record's pending suggestion (worker)."""
-        if need_pending and record.pending is None:
+             wait: bool = False, auto_colour=None, need_pending: bool = True,
+             base: str | None = None) -> None:
+        """Apply ``change(ac) -> Suggestion`` to the record's pending suggestion (worker),
+        or to the suggestion ``base`` (an id) when none is pending."""
+        if need_pending and record.pending is None and base is None:
             raise ControllerError("There is no suggestion to edit; draw a few similar "
                                   "strokes first.")
-        sid = record.pending.id if record.pending is not None else None
+        sid = record.pending.id if record.pending is not None else base
         placement = self.placement(obj, layer, record, ref_obj)
         key, ref_key = record.key, record.ref_key
 
@@ -613,7 +620,7 @@ class Controller:
             except ValueError as exc:
                 raise ControllerError(str(exc)) from exc
             if sug is None or not sug.strokes:
-                return self._empty_result("That leaves nothing to suggest.")
+                return self._empty_result("That leaves nothing to suggest.", emptied=sid)
             return self._result(session, sug, placement, record)
 
         self._submit_for(record, what, job)
@@ -632,9 +639,9 @@ class Controller:
         self.previews_as_written.discard(key)
         self._submit(None, 0, "", lambda: self.worker_sessions.pop(key, None))
 
-    def _empty_result(self, note: str) -> SuggestionResult:
+    def _empty_result(self, note: str, emptied: str | None = None) -> SuggestionResult:
         return SuggestionResult(None, None, np.zeros(0, np.int64), None, None,
-                                np.zeros((0, 3)), np.zeros((0, 3)), note)
+                                np.zeros((0, 3)), np.zeros((0, 3)), note, emptied=emptied)
 
     def _result(self, session: WorkerSession, sug, placement: Placement,
                 record: Record) -> SuggestionResult:
@@ -793,6 +800,7 @@ class Controller:
         if result.suggestion is None:
             self._clear_preview(obj, record)
             record.message = result.note
+            record.emptied_from = result.emptied
             return
         if not np.isin(result.exemplar_sigs, record.sigs).all():
             return                                # an exemplar stroke was erased meanwhile
@@ -804,6 +812,7 @@ class Controller:
         self._write_preview(obj, layer, record, result.buffer)
         saved_state.write_saved(obj.data, result.saved)
         record.pending = pending
+        record.emptied_from = None
         record.remember(pending)
         record.message = ""
 
@@ -853,6 +862,7 @@ class Controller:
 
     def _clear_preview(self, obj, record: Record) -> int:
         record.pending = None
+        record.emptied_from = None
         self.previews_as_written.discard(record.key)
         saved_state.remove_saved(obj.data, record.layer, record.frame)
         preview = obj.data.layers.get(preview_layer_name(record.layer))
@@ -937,6 +947,7 @@ class Controller:
                           result.exemplar_world, result.outline_world,
                           *((buf.offsets, buf.positions()) if buf is not None else ()))
         record.pending = pending
+        record.emptied_from = None
         record.remember(pending)
 
     # ---- accept and reject -------------------------------------------------------------------

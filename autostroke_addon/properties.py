@@ -7,6 +7,8 @@ watcher is doing, counts and status are runtime state, read from :mod:`.live` an
 
 from __future__ import annotations
 
+from contextlib import contextmanager
+
 import bpy
 
 from ._core import MIN_SPACING
@@ -18,6 +20,35 @@ REGENERATE_DELAY = 0.15
 _waiting: set[str] = set()
 """Objects whose filling properties changed and wait for the slider to rest."""
 
+defer_regeneration: bool | None = None
+"""Whether a change waits for the slider to rest before it regenerates: None, with a
+window only (headless, a script's assignment regenerates at once); tests set True and
+fire :func:`regenerate_waiting` as the timer would."""
+
+_writing = 0
+"""Above zero while the add-on itself writes the panel's values (not the artist's change)."""
+
+
+@contextmanager
+def writing_values():
+    """Write filling properties as the add-on: their update callbacks do nothing.
+
+    Writing one value at a time otherwise regenerated on a half-written panel (the new
+    spacing with the old coefficients), once per value.
+    """
+    global _writing
+    _writing += 1
+    try:
+        yield
+    finally:
+        _writing -= 1
+
+
+def change_waiting(obj_name: str) -> bool:
+    """The artist changed a filling property of the object and its regeneration is still
+    to come (the slider has not rested yet)."""
+    return obj_name in _waiting
+
 
 def _is_reference(_self, obj) -> bool:
     return image_of(obj) is not None
@@ -25,16 +56,21 @@ def _is_reference(_self, obj) -> bool:
 
 def _fill_changed(self, context):
     # dragging a slider fires many updates: with a window, regenerate once it rests
+    if _writing:
+        return
     obj = self.id_data
-    if bpy.app.background:
+    defer = not bpy.app.background if defer_regeneration is None else defer_regeneration
+    if not defer:
         _regenerate(obj.name)
         return
     _waiting.add(obj.name)
-    if not bpy.app.timers.is_registered(_regenerate_waiting):
-        bpy.app.timers.register(_regenerate_waiting, first_interval=REGENERATE_DELAY)
+    if not bpy.app.timers.is_registered(regenerate_waiting):
+        bpy.app.timers.register(regenerate_waiting, first_interval=REGENERATE_DELAY)
 
 
-def _regenerate_waiting():
+def regenerate_waiting():
+    """The timer's step once the slider rests: regenerate every object whose values the
+    artist changed."""
     for name in list(_waiting):
         _waiting.discard(name)
         _regenerate(name)

@@ -181,6 +181,7 @@ class SuggestionResult:
     outline_world: np.ndarray
     note: str = ""
     written_sigs: np.ndarray | None = None      # the buffer's stroke signatures
+    emptied: str | None = None                  # an edit of this suggestion left nothing
 
 
 def segments(polylines, closed: bool = False) -> np.ndarray:

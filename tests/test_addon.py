@@ -15,7 +15,7 @@ from autostroke_addon.live import ControllerError, preview_layer_name  # noqa: E
 from autostroke_addon.reference_map import ReferenceMap, layer_to_world  # noqa: E402
 from fixtures.blender_scene import (Artist, draw_strokes, hatch_disk, make_scene,  # noqa: E402
                                  reopen)
-from fixtures.scenes import line_stroke  # noqa: E402
+from fixtures.scenes import hatch_row, line_stroke  # noqa: E402
 
 PREVIEW_LAYER = preview_layer_name("Lines")
 
@@ -463,6 +463,97 @@ def test_changing_the_spacing_regenerates(scene):
     assert count(preview(obj)) < 0.45 * n
     assert obj.autostroke.spacing == pytest.approx(12.0)
     assert bpy.ops.autostroke.regenerate() == {"FINISHED"}
+
+
+@pytest.fixture()
+def slider_rests_later():
+    """Regenerate as with a window: a change waits for the slider to rest (the timer's
+    step, properties.regenerate_waiting, fired by the test)."""
+    from autostroke_addon import properties
+
+    properties.defer_regeneration = True
+    yield properties.regenerate_waiting
+    properties.defer_regeneration = None
+    properties._waiting.clear()
+
+
+def test_a_slider_change_survives_the_watcher_ticks_before_it_rests(scene,
+                                                                    slider_rests_later):
+    obj, *_ = scene
+    artist = Artist(bpy, obj).start()
+    for stroke in hatch_disk():
+        artist.draw([stroke])
+        artist.tick()
+    artist.settle()
+    n, first = artist.suggested(), obj.autostroke.spacing
+    assert first == pytest.approx(6.0, rel=0.05)
+    obj.autostroke.spacing = 12.0                       # the drag ends
+    artist.tick()                                       # 0.1 s: the watcher looks
+    assert obj.autostroke.spacing == pytest.approx(12.0)
+    slider_rests_later()                                # 0.15 s: the slider has rested
+    artist.tick()                                       # the regeneration is computing
+    assert obj.autostroke.spacing == pytest.approx(12.0)
+    artist.settle()
+    assert artist.suggested() < 0.45 * n and obj.autostroke.spacing == pytest.approx(12.0)
+
+
+def test_a_spacing_that_leaves_nothing_keeps_the_slider_live(scene):
+    obj, layer, *_ = scene
+    artist = Artist(bpy, obj).start()
+    for stroke in hatch_disk():
+        artist.draw([stroke])
+        artist.tick()
+    artist.settle()
+    n = artist.suggested()
+    assert n > 50
+    obj.autostroke.spacing = 200.0                      # nothing fits in the disc
+    artist.settle()
+    assert artist.suggested() == 0
+    assert "leaves nothing" in " ".join(artist.status()["notes"] + [artist.status()["status"]])
+    assert obj.autostroke.spacing == pytest.approx(200.0)
+    obj.autostroke.spacing = 6.0                        # and back
+    artist.settle()
+    assert artist.suggested() == pytest.approx(n, rel=0.1)
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+
+
+def test_moving_between_layers_neither_regenerates_nor_undoes_preview_edits(scene):
+    obj, layer, *_ = scene
+    artist = Artist(bpy, obj).start()
+    other = obj.data.layers.new("Shading", set_active=False)
+    other.frames.new(1)
+    for stroke in hatch_disk():
+        artist.draw([stroke])
+        artist.tick()
+    artist.settle()
+    obj.autostroke.spacing = 5.0                        # the artist's own values here
+    obj.autostroke.lightness_coeff = 0.05
+    artist.settle()
+    ctl = live.existing_controller(obj)
+    sid = ctl.records[("Lines", 1)].pending.id
+    drawing = preview(obj)
+    n = count(drawing)
+    drawing.remove_strokes(indices=list(range(20)))     # the artist erases some suggestions
+    live.mark_dirty([obj.data.name])
+    artist.tick()
+    obj.data.layers.active = other
+    square = hatch_row((165, 75), 0.0, 6, 6.0, 10)
+    for stroke in square:
+        artist.draw([stroke], layer="Shading")
+        artist.tick()
+    artist.settle()
+    shading = ctl.records[("Shading", 1)].pending.id
+    assert obj.autostroke.lightness_coeff == 0.0        # the panel shows this layer's
+    obj.data.layers.active = obj.data.layers["Lines"]
+    artist.settle()
+    assert obj.autostroke.lightness_coeff == pytest.approx(0.05)
+    obj.data.layers.active = other
+    artist.settle()
+    obj.data.layers.active = obj.data.layers["Lines"]
+    artist.settle()
+    assert ctl.records[("Lines", 1)].pending.id == sid
+    assert ctl.records[("Shading", 1)].pending.id == shading
+    assert count(preview(obj)) == n - 20
 
 
 def test_switch_view_cycles_and_auto_colour_colours(scene):
