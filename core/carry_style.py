@@ -129,7 +129,8 @@ class Style:
         region = np.asarray(region, bool)
         orientation = orientation_field(exemplar, reference, params.follow_flow)
         res = synthesize_detailed(exemplar, reference, region, orientation=orientation,
-                                  radius=radius_map(params, reference), existing=exemplar,
+                                  radius=radius_map(params, reference, region=region),
+                                  existing=exemplar,
                                   iterations=iterations, seed=seed,
                                   axial=params.follow_flow)
         return cls(frame, exemplar, params, region, res.strokes, res.source, orientation,

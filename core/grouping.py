@@ -19,6 +19,7 @@ __all__ = [
     "colour_features",
     "SHAPE_THRESHOLD",
     "COLOUR_THRESHOLD",
+    "COLOUR_OUTLIER",
     "COLOUR_WEIGHTS",
     "LABEL_AGREEMENT",
     "MAX_EXEMPLAR",
@@ -38,6 +39,11 @@ COLOUR_WEIGHTS = np.array([0.12, 0.44, 0.44])
 
 COLOUR_THRESHOLD = 15.0 / 255.0
 """Largest weighted spread of the colour feature (8-bit Lab scaled to [0, 1])."""
+
+COLOUR_OUTLIER = 2.0
+"""A stroke shares the group's colour only within this many :data:`COLOUR_THRESHOLD` of
+the mean of the strokes after it: one stroke left on the grey around a green disc kept
+the spread of seven strokes under the threshold and took the grey into the region."""
 
 LABEL_AGREEMENT = 0.9
 """Fraction of strokes whose centre must carry the majority label for the label to be
@@ -160,7 +166,8 @@ def group_exemplar(strokes: Sequence[Stroke], reference: Reference,
     -----
     A stroke joins when its shape matches the newest stroke's (normalised Frechet distance
     under :data:`SHAPE_THRESHOLD`) and the group, with it, still shares its colour (weighted
-    Lab spread under :data:`COLOUR_THRESHOLD`) or its label (see :data:`LABEL_AGREEMENT`).
+    Lab spread under :data:`COLOUR_THRESHOLD`, the stroke itself within
+    :data:`COLOUR_OUTLIER` of it) or its label (see :data:`LABEL_AGREEMENT`).
     The walk stops at the first stroke that fails, or after :data:`MAX_EXEMPLAR` strokes.
     """
     if not strokes:
@@ -186,7 +193,10 @@ def group_exemplar(strokes: Sequence[Stroke], reference: Reference,
     mean = np.cumsum(colour, axis=0) / count
     var = np.cumsum(colour ** 2, axis=0) / count - mean ** 2
     spread = np.sqrt(np.maximum(var, 0.0).sum(axis=1))
-    colour_ok = spread <= COLOUR_THRESHOLD
+    # each stroke against the mean of the (newer) strokes before it in the walk
+    deviation = np.zeros(len(group))
+    deviation[1:] = np.linalg.norm(colour[1:] - mean[:-1], axis=1)
+    colour_ok = (spread <= COLOUR_THRESHOLD) & (deviation <= COLOUR_OUTLIER * COLOUR_THRESHOLD)
     label0 = int(labels[0])
     label_ok = np.cumsum(labels == label0) >= LABEL_AGREEMENT * count[:, 0]
 

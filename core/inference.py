@@ -33,6 +33,7 @@ __all__ = [
     "DensityChoice",
     "FIT_SIGNIFICANCE",
     "RANGE_MARGIN",
+    "FLAT_MODEL",
     "radius_map",
     "orientation_field",
 ]
@@ -57,6 +58,10 @@ FIT_SIGNIFICANCE = 0.01
 RANGE_MARGIN = 0.25
 """The model's spacing over the region may exceed the exemplar's observed spacings by this
 fraction on either side."""
+
+FLAT_MODEL = 0.1
+"""A model whose spacing over the region (5th to 95th percentile) varies by less than this
+fraction of its median there is a uniform spacing: the median is used, no coefficients."""
 
 
 @dataclass(frozen=True)
@@ -242,11 +247,18 @@ def choose_density(exemplar: Sequence[Stroke], reference: Reference,
       constant spacing significant at :data:`FIT_SIGNIFICANCE` for that number of
       strokes.  Twelve strokes of one spacing over a lightness ramp reached R^2 0.55 on
       their jitter alone (p about 0.03); this is what stops that;
+    - the fit predicts strokes it was not fitted to: its leave-one-out R^2 (from the
+      PRESS residuals) reaches :data:`R2_THRESHOLD` too.  Six strokes of one spacing on a
+      disc and one stroke left on the background, 80 px away, gave R^2 1.00 and p 1e-29
+      through two points, and filled the disc with 3 strokes instead of 130;
     - over ``region`` (default: the whole reference) the model's spacing, from its 5th to
       its 95th percentile, stays within the exemplar's observed spacings widened by
       :data:`RANGE_MARGIN` on either side.  A fit over strokes drawn in a narrow band of
       lightness otherwise extrapolated across the region, to a few strokes where about a
       hundred belonged, or to no positive spacing at all.
+
+    A model that passes but varies the spacing over the region by less than
+    :data:`FLAT_MODEL` of its median there is that median, uniform.
 
     Parameters
     ----------
@@ -295,6 +307,11 @@ def choose_density(exemplar: Sequence[Stroke], reference: Reference,
     if p_value > FIT_SIGNIFICANCE:
         return uniform(f"The fit is not significant for {n} strokes (R^2 {r2:.2f}, "
                        f"p {p_value:.3f} > {FIT_SIGNIFICANCE}).", r2, p_value)
+    loo_r2 = _leave_one_out_r2(design, r - design @ coef, ss_tot)
+    if not loo_r2 >= R2_THRESHOLD:
+        return uniform(f"The fit does not predict strokes left out of it (leave-one-out "
+                       f"R^2 {loo_r2:.2f} < {R2_THRESHOLD}): a few strokes decide it.",
+                       r2, p_value)
     area = np.ones(reference.shape, bool) if region is None else np.asarray(region, bool)
     if not area.any():
         area = np.ones(reference.shape, bool)
@@ -307,11 +324,33 @@ def choose_density(exemplar: Sequence[Stroke], reference: Reference,
         return uniform(f"The model would extrapolate: it predicts {predicted[0]:.1f}-"
                        f"{predicted[1]:.1f} px over the region, the strokes show "
                        f"{observed[0]:.1f}-{observed[1]:.1f} px.", r2, p_value, predicted)
+    middle = float(np.median(field))
+    if predicted[1] - predicted[0] < FLAT_MODEL * middle:
+        return DensityChoice(middle, 0.0, 0.0, "uniform",
+                             f"The fitted model hardly varies over the region "
+                             f"({predicted[0]:.1f}-{predicted[1]:.1f} px): its "
+                             f"{middle:.1f} px is used, uniform.", r2=r2, p_value=p_value,
+                             predicted_range=predicted, observed_range=observed)
     return DensityChoice(float(coef[2]), float(coef[0]), float(coef[1]),
                          "lightness-gradient",
                          f"Spacing follows lightness/gradient (R^2 {r2:.2f}, p "
                          f"{p_value:.2g}) within the strokes' range.", r2=r2,
                          p_value=p_value, predicted_range=predicted, observed_range=observed)
+
+
+def _leave_one_out_r2(design: np.ndarray, residuals: np.ndarray, ss_tot: float) -> float:
+    """R^2 of a least-squares fit predicting each point from the others (PRESS).
+
+    ``design`` is (N, P), ``residuals`` (N,) the full fit's; ``ss_tot`` the spacings' sum
+    of squares about their mean.  A point the fit passes through alone (leverage 1) makes
+    it -inf.
+    """
+    leverage = np.einsum("ij,ji->i", design, np.linalg.pinv(design))
+    free = 1.0 - leverage
+    if np.any(free < 1e-9):
+        return float("-inf")
+    press = float(((residuals / free) ** 2).sum())
+    return 1.0 - press / ss_tot
 
 
 def infer_density(exemplar: Sequence[Stroke], reference: Reference,
@@ -322,13 +361,17 @@ def infer_density(exemplar: Sequence[Stroke], reference: Reference,
 
 
 def radius_map(params: FillParams, reference: Reference, *, floor: float | None = None,
-               ceiling: float | None = None):
+               ceiling: float | None = None, region: np.ndarray | None = None):
     """The spacing field R for synthesis: a float when uniform, else an (H, W) map.
 
-    The model is clamped to [floor, ceiling] (default: a quarter and four times the
-    spacing at the image's median, but never below :data:`core.limits.MIN_SPACING` nor
-    above :func:`core.limits.max_spacing`), so extrapolating a fit over an image never
-    yields zero or absurd spacings.  A uniform spacing above the largest is refused.
+    The model is clamped to [floor, ceiling] (default: a quarter and four times its median
+    spacing over ``region``, an (H, W) bool mask, or over the image without one or when it
+    is empty; never below :data:`core.limits.MIN_SPACING` nor above
+    :func:`core.limits.max_spacing`), so extrapolating a fit over an image never yields
+    zero or absurd spacings.  The median is the region's because that is where the model
+    was checked (:func:`choose_density`): a model fitted on a small shape lighter than the
+    rest of the image was clamped to spacings four times those it gave in the shape.  A
+    uniform spacing above the largest is refused.
     """
     largest = max_spacing(reference.shape)
     if params.uniform:
@@ -352,7 +395,13 @@ def radius_map(params: FillParams, reference: Reference, *, floor: float | None 
                         dtype=np.float64)
             part += params.spacing
             part += gradient[top:top + rows].astype(np.float64) * params.gradient_coeff
-    typical = float(np.median(field))
+    area = None
+    if region is not None:
+        area = np.asarray(region, bool)
+        if area.shape != tuple(reference.shape):
+            raise ValueError(f"The region is {area.shape} but the reference is "
+                             f"{tuple(reference.shape)}; they must match.")
+    typical = float(np.median(field[area] if area is not None and area.any() else field))
     if not np.isfinite(typical) or not typical > 0:
         raise ValueError("These density settings give no positive spacing; raise the "
                          "spacing or change the coefficients.")

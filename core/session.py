@@ -353,7 +353,7 @@ class Autocompleter:
         density = choose_density(exemplar, self.reference, region)
         params, notes, radius = self._automatic_params(
             exemplar, density.spacing, density.lightness_coeff, density.gradient_coeff,
-            infer_orientation(exemplar, self.reference))
+            infer_orientation(exemplar, self.reference), region)
         orientation = orientation_field(exemplar, self.reference, params.follow_flow)
         t_infer = time.perf_counter() - t2
         suggestion = self._fill(indices, region, params, orientation, self.seed,
@@ -617,7 +617,7 @@ class Autocompleter:
         t0 = time.perf_counter()
         exemplar = [self.history[i] for i in exemplar_idx]
         if radius is None:
-            radius = radius_map(params, self.reference)
+            radius = radius_map(params, self.reference, region=region)
         res = synthesize_detailed(exemplar, self.reference, region, orientation=orientation,
                                   radius=radius, existing=self._existing_near(region, radius),
                                   iterations=self.iterations, seed=seed,
@@ -635,7 +635,8 @@ class Autocompleter:
                           limited_from=res.limited_from)
 
     def _automatic_params(self, exemplar: Sequence[Stroke], spacing: float,
-                          lightness_coeff: float, gradient_coeff: float, follow_flow: bool
+                          lightness_coeff: float, gradient_coeff: float, follow_flow: bool,
+                          region: np.ndarray | None = None
                           ) -> tuple[FillParams, list[str], object]:
         """Inferred properties made safe to fill with, sentences saying what changed, and
         the spacing field of a density model kept (None for a uniform spacing).
@@ -658,7 +659,8 @@ class Autocompleter:
         if lightness_coeff != 0 or gradient_coeff != 0:
             try:
                 params = FillParams(spacing, lightness_coeff, gradient_coeff, follow_flow)
-                field = radius_map(params, self.reference)    # raises: no usable spacing
+                # raises: no usable spacing
+                field = radius_map(params, self.reference, region=region)
             except ValueError as exc:
                 notes.append(f"The density model fitted to the exemplar gives no usable "
                              f"spacing here ({exc}); its typical spacing is used instead.")

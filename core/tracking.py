@@ -105,7 +105,7 @@ class Tracker:
         self.source_orientation = (style.orientation if style.orientation is not None
                                    else orientation_field(style.exemplar, self.source_ref,
                                                           style.params.follow_flow))
-        self.source_radius = radius_map(style.params, self.source_ref)
+        self.source_radius = radius_map(style.params, self.source_ref, region=style.region)
         self.context = ExemplarContext(self.source_ref, self.source_orientation,
                                        self.source_radius)
         ex_p, _ = stroke_summaries(self.exemplar)
@@ -133,7 +133,10 @@ class Tracker:
                 or self.is_redraw(frame))
 
     def spacing(self, ref: Reference):
-        return radius_map(self.style.params, ref)
+        # clamped about the source frame's region: the subject moves little between
+        # frames, and the spacing is what matters, not the clamp's exact bounds
+        region = self.style.region if self.style.region.shape == ref.shape else None
+        return radius_map(self.style.params, ref, region=region)
 
     def initial(self) -> TrackState:
         """Tracks at the source frame: the exemplar strokes (copying themselves), then the

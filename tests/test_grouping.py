@@ -96,3 +96,26 @@ def test_one_stroke_is_not_an_exemplar_and_bad_calls_are_refused():
         group_exemplar([], ref)
     with pytest.raises(ValueError, match="newest stroke"):
         group_exemplar([line_stroke((20, 20), 0.0, 8)] * 2, ref, [0])
+
+
+def test_a_stroke_left_on_another_colour_does_not_join_the_newest_hatch():
+    """The artist hatched the grey, left that suggestion, and hatched a green disc: the
+    last grey stroke kept the spread of seven strokes under the threshold, and took the
+    grey into the disc's region (1,358 strokes instead of ~130)."""
+    import cv2
+
+    from core import Autocompleter
+
+    img = np.full((256, 256, 3), 200, np.uint8)
+    cv2.circle(img, (200, 200), 45, (40, 200, 40), -1)
+    ref = Reference.from_array(img)
+    grey = hatch_row((80, 85), np.pi / 4, 6, 6.0, 10)
+    disc = hatch_row((190, 195), np.pi / 4, 6, 6.0, 10)
+    grouping = group_exemplar(grey + disc, ref)
+    assert grouping.indices == list(range(6, 12)) and grouping.colour_shared
+    ac = Autocompleter(ref)
+    for stroke in grey + disc:
+        sug = ac.add_stroke(stroke)
+    inside = np.hypot(*(np.mgrid[:256, :256][::-1] - 200.0)) < 46
+    assert sug.region[~inside].sum() < 0.01 * sug.region.sum()
+    assert 100 < len(sug.strokes) < 160

@@ -1,5 +1,6 @@
 """Orientation and density inference."""
 
+import cv2
 import numpy as np
 import pytest
 
@@ -102,10 +103,57 @@ def test_a_uniform_hatch_of_twelve_over_a_ramp_keeps_its_spacing():
         fits.append(choice)
         assert choice.model == "uniform", choice.reason
         assert choice.spacing == pytest.approx(7.0, rel=0.15)
-    # some of those noise fits scored R^2 >= 0.5 and were refused by the F-test
+    # some of those noise fits scored R^2 >= 0.5 and were refused by the F-test (or
+    # failed to predict the strokes left out of them)
     refused = [c for c in fits if c.r2 >= 0.5]
     assert len(refused) >= 3
-    assert all("not significant" in c.reason or "extrapolate" in c.reason for c in refused)
+    assert all(any(why in c.reason for why in ("not significant", "extrapolate", "left out"))
+               for c in refused)
+
+
+def test_a_fit_through_one_stroke_left_elsewhere_is_refused():
+    """Six strokes of one spacing on a green disc and one the artist left on the grey
+    around it, 90 px away: the fit runs through the two places (R^2 1, p ~0) and said
+    3 strokes for the disc; it predicts none of the strokes left out of it."""
+    img = np.full((256, 256, 3), 200, np.uint8)
+    cv2.circle(img, (200, 200), 45, (40, 200, 40), -1)
+    ref = Reference.from_array(img)
+    ex = [line_stroke((110.0, 120.0), np.pi / 4, 10)] + \
+        [line_stroke((190 - 4.24 * k, 195 + 4.24 * k), np.pi / 4, 10) for k in range(6)]
+    disc = np.hypot(*(np.mgrid[:256, :256][::-1] - 200.0)) < 45
+    choice = choose_density(ex, ref, disc)
+    assert choice.model == "uniform" and "left out" in choice.reason, choice.reason
+    assert choice.r2 > 0.9 and choice.p_value < 1e-6
+    assert choice.spacing == pytest.approx(6.0, rel=0.05)
+
+
+def test_a_model_that_hardly_varies_over_the_region_is_its_uniform_spacing():
+    ref = Reference.from_array(ramp_scene())
+    gap = lambda x: 4.0 + 0.12 * ref.lightness[128, int(min(x, 255))]
+    ex = spaced_row(gap, count=26)
+    assert choose_density(ex, ref).uses_model
+    band = np.zeros(ref.shape, bool)
+    band[:, 120:126] = True                        # lightness varies by ~2 L* across it
+    choice = choose_density(ex, ref, band)
+    assert choice.model == "uniform" and "hardly varies" in choice.reason, choice.reason
+    expected = 4.0 + 0.12 * float(np.median(ref.lightness[band]))
+    assert choice.spacing == pytest.approx(expected, rel=0.2)
+
+
+def test_the_spacing_field_is_clamped_about_the_region_not_the_image():
+    img = np.full((200, 200, 3), 250, np.uint8)
+    img[60:120, 60:120] = 40                        # a dark square on white
+    ref = Reference.from_array(img)
+    square = np.zeros(ref.shape, bool)
+    square[65:115, 65:115] = True
+    light = float(np.median(ref.lightness[square]))
+    params = FillParams(6.0 - 0.8 * light, 0.8, 0.0)          # 6 px on the square
+    field = radius_map(params, ref, region=square)
+    np.testing.assert_allclose(field[square], 6.0, atol=0.5)
+    # clamped about the image's median (the white, ~75 px) the square got 4x less strokes
+    assert np.median(radius_map(params, ref)[square]) > 15.0
+    with pytest.raises(ValueError, match="must match"):
+        radius_map(params, ref, region=square[:10])
 
 
 def test_the_density_fallback_is_reported_on_the_suggestion():
