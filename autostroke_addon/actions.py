@@ -23,7 +23,8 @@ import numpy as np
 from . import gp_adapter as gpa
 from . import pending as saved_state
 from . import properties
-from .live import WATCHING, ControllerError, controller_for, existing_controller
+from .live import (WATCHING, ControllerError, controller_for, existing_controller,
+                   is_watching)
 from .reference_map import image_of
 
 __all__ = ["gp_object", "reference_of", "set_reference", "watch_step", "suggest", "accept",
@@ -55,8 +56,8 @@ def reference_of(obj):
 
 def _wait(obj, wait):
     if wait is None:
-        wait = bpy.app.background and obj.name not in WATCHING
-    if not wait and not bpy.app.background and obj.name not in WATCHING:
+        wait = bpy.app.background and not is_watching(obj)
+    if not wait and not bpy.app.background and not is_watching(obj):
         _start_poller()
     return wait
 
@@ -462,9 +463,11 @@ def panel_status(obj, frame: int) -> dict:
     """What the panel shows, always from the state in memory or in the file (never a
     number stored in the file that could be stale)."""
     out = {"exemplar": 0, "region_pixels": 0, "suggested": 0, "ms": 0.0, "status": "",
-           "notes": [], "running": obj.name in WATCHING}
+           "notes": [], "running": False}
     layer = obj.data.layers.active
     ctl, record = _active_record(obj, frame)
+    # the controller first: a deleted object's watch flag under this name goes with it
+    out["running"] = is_watching(obj)
     if ctl is not None:
         out["status"] = ctl.describe(record)
     if layer is None:

@@ -54,13 +54,17 @@ from .worker_session import (KeptStyle, Placement, SuggestionResult, WorkerSessi
 
 __all__ = ["ControllerError", "Controller", "Record", "Pending", "PREVIEW_PREFIX",
            "VIEW_PREFIX", "controller_for", "existing_controller", "close_all",
-           "mark_dirty", "mark_all_stale", "all_controllers", "preview_layer_name", "is_helper_layer",
-           "bpy_abspath", "WATCHING", "RECENT_SUGGESTIONS"]
+           "mark_dirty", "mark_all_stale", "all_controllers", "follow_renames",
+           "watched_object", "is_watching", "KIND_VIEW_HIDDEN", "preview_layer_name",
+           "is_helper_layer", "bpy_abspath", "WATCHING", "RECENT_SUGGESTIONS"]
 
 PREVIEW_PREFIX = "Autostroke Preview: "
 """Each drawing layer's suggestions live in a layer named this plus the layer's name."""
 VIEW_PREFIX = "Autostroke View"
 """Display layers of the manual/autocompleted view start with this."""
+KIND_VIEW_HIDDEN = "autostroke_view_hidden"
+"""Custom property of the Grease Pencil data: the layers the manual/autocompleted view
+hid (:mod:`.views`)."""
 RECENT_SUGGESTIONS = 4
 """Suggestions a record remembers, so undo can bring back an earlier one without work."""
 
@@ -95,14 +99,62 @@ def controller_for(obj) -> "Controller":
     """The controller of the Grease Pencil object ``obj``, made on first use."""
     if obj is None or obj.type != "GREASEPENCIL":
         raise ControllerError("Select a Grease Pencil object to autocomplete on.")
-    ctl = _CONTROLLERS.get(obj.name)
+    ctl = existing_controller(obj)
     if ctl is None:
         ctl = _CONTROLLERS[obj.name] = Controller(obj.name)
+        ctl.obj_uid = obj.session_uid
     return ctl
 
 
 def existing_controller(obj) -> "Controller | None":
-    return _CONTROLLERS.get(obj.name) if obj is not None else None
+    """The controller of ``obj``, or None; never another object's that had its name."""
+    if obj is None:
+        return None
+    ctl = _CONTROLLERS.get(obj.name)
+    if ctl is not None and ctl.obj_uid != obj.session_uid:
+        follow_renames()
+        ctl = _CONTROLLERS.get(obj.name)
+    return ctl if ctl is not None and ctl.obj_uid == obj.session_uid else None
+
+
+def follow_renames() -> None:
+    """Key every controller (and watch flag) by its object's name now: a renamed object
+    keeps its state and its watcher; a deleted one's is closed, so a new object taking
+    its name starts afresh."""
+    import bpy
+
+    by_uid = {o.session_uid: o for o in bpy.data.objects}
+    for name, ctl in list(_CONTROLLERS.items()):
+        obj = by_uid.get(ctl.obj_uid)
+        if obj is not None and obj.name == name:
+            continue
+        del _CONTROLLERS[name]
+        watching = name in WATCHING
+        WATCHING.discard(name)
+        if obj is None or obj.name in _CONTROLLERS:
+            ctl.close()
+            continue
+        ctl.obj_name = obj.name
+        _CONTROLLERS[obj.name] = ctl
+        if watching:
+            WATCHING.add(obj.name)
+
+
+def is_watching(obj) -> bool:
+    """The watcher runs on ``obj`` (not on a deleted object that had its name)."""
+    return existing_controller(obj) is not None and obj.name in WATCHING
+
+
+def watched_object(name: str, uid: int):
+    """The object a watcher started on as ``name`` (``uid``: its session_uid), under its
+    name now, or None when it is gone."""
+    import bpy
+
+    obj = bpy.data.objects.get(name)
+    if obj is not None and obj.session_uid == uid:
+        return obj
+    follow_renames()
+    return next((o for o in bpy.data.objects if o.session_uid == uid), None)
 
 
 def all_controllers() -> list:
@@ -212,6 +264,7 @@ class Record:
         self.message = ""
         self.withdrawn = False
         self.ref_key = None
+        self.l2w = np.eye(4)              # layer-local -> world when the strokes were read
         self.attr_types: dict = {}
 
     @property
@@ -259,6 +312,7 @@ class Controller:
 
     def __init__(self, obj_name: str):
         self.obj_name = obj_name
+        self.obj_uid: int | None = None      # the object's session_uid (names change)
         self.data_name = ""
         self.records: dict[tuple[str, int], Record] = {}
         self.worker_sessions: dict[tuple[str, int], WorkerSession] = {}   # worker only
@@ -435,10 +489,17 @@ class Controller:
         if record is not None and record.ref_key != ref_key:
             self._drop_record(key)                # the image shown there changed
             record = None
+        l2w = layer_to_world(obj, layer)
+        if record is not None and not np.allclose(record.l2w, l2w, rtol=0.0, atol=1e-9):
+            # the object or layer moved: its strokes lie over other pixels now, so the
+            # history is read again (the preview moves with the layer)
+            self._drop_record(key)
+            record = None
         drawing = kf.drawing
         if record is None:
             record = self.records[key] = Record(layer.name, kf.frame_number)
             record.ref_key = ref_key
+            record.l2w = l2w
             record.stale = True
         count = gpa.stroke_count(drawing)
         pointer = drawing.as_pointer()
@@ -533,7 +594,9 @@ class Controller:
 
     def _tick(self, obj, frame: int, ref_obj, *, auto_colour):
         self.poll(obj)
+        self.upkeep_previews(obj, thorough=self.dirty)
         layer, kf = self.where(obj, frame)
+        _refuse_kind_view(obj, layer, "to draw and see suggestions")
         if layer.lock or layer.hide:
             raise ControllerError(f"The layer {layer.name!r} is locked or hidden; unlock "
                                   "and show it to draw on it.")
@@ -836,6 +899,44 @@ class Controller:
                 gp.layers.active = active
         return preview
 
+    def upkeep_previews(self, obj, *, thorough: bool = True) -> None:
+        """Keep every preview layer with its drawing layer: hidden and moved with it,
+        gone with it (deleted or renamed), and its keyframes with the layer's, so a
+        suggestion never outlives the keyframe it was made for nor shows over another
+        keyframe's drawing.  Without ``thorough`` (no Grease Pencil update since the
+        last look) the keyframes are compared by count only: a tick stays cheap.
+        """
+        layers = obj.data.layers
+        previews = [p for p in layers if p.name.startswith(PREVIEW_PREFIX)]
+        for preview in previews:
+            name = preview.name[len(PREVIEW_PREFIX):]
+            source = layers.get(name)
+            if source is None:
+                for key in [k for k in self.records if k[0] == name]:
+                    self._cancel_record(self.records[key])
+                    self._drop_record(key)
+                for f in preview.frames:
+                    saved_state.remove_saved(obj.data, name, f.frame_number)
+                layers.remove(preview)
+                continue
+            if preview.hide != source.hide:
+                preview.hide = source.hide
+            for attr in ("translation", "rotation", "scale"):
+                if tuple(getattr(preview, attr)) != tuple(getattr(source, attr)):
+                    setattr(preview, attr, getattr(source, attr))
+            if not thorough and len(preview.frames) == len(source.frames):
+                continue
+            keyframes = {f.frame_number for f in source.frames}
+            for number in [f.frame_number for f in preview.frames
+                           if f.frame_number not in keyframes]:
+                record = self.records.get((name, number))
+                if record is not None:
+                    self._cancel_record(record)
+                    self._drop_record(record.key)
+                saved_state.remove_saved(obj.data, name, number)
+                preview.frames.remove(number)
+            self.sync_preview_keyframes(obj, source)
+
     def sync_preview_keyframes(self, obj, layer) -> None:
         """Give the preview an (empty) keyframe wherever the layer has one, so a
         suggestion never shows over another keyframe's drawing."""
@@ -961,6 +1062,7 @@ class Controller:
         if count == 0:
             raise ControllerError("There is no suggestion to accept; draw a few similar "
                                   "strokes first.")
+        _refuse_kind_view(obj, layer, "to accept (it shows copies of the strokes)")
         if layer.lock:
             raise ControllerError(f"The layer {layer.name!r} is locked; unlock it to accept.")
         # the preview is written with nothing selected; Blender drops the attribute when
@@ -1105,6 +1207,13 @@ class Controller:
         self.cancel()
         self._deferred = []
         self._worker.shutdown()
+
+
+def _refuse_kind_view(obj, layer, to_do: str) -> None:
+    """Raise, in a sentence, when ``layer`` is hidden by the manual/autocompleted view."""
+    if layer.hide and layer.name in obj.data.get(KIND_VIEW_HIDDEN, []):
+        raise ControllerError(f"The Manual/Auto view is on; turn it off (the X beside "
+                              f"Manual/Auto View) {to_do}.")
 
 
 def saved_orientation(saved, exemplar, ref):

@@ -350,6 +350,8 @@ class AUTOSTROKE_OT_carry_to_frames(_GPOperator, bpy.types.Operator):
                                     keyframes=self.use_keyframes)
 
     def execute(self, context):
+        if getattr(self, "_asked", False) and context.window is not None:
+            return self._start(context)          # the dialog's OK: off the main thread
         obj = context.active_object
         frames = self.run(lambda: actions.carry_to_frames(
             obj, _frame(context), self._frames(context), self.boil))
@@ -359,6 +361,17 @@ class AUTOSTROKE_OT_carry_to_frames(_GPOperator, bpy.types.Operator):
         return {"FINISHED"}
 
     def invoke(self, context, event):
+        # from the panel: ask for the range, the scene's by default, then carry with
+        # Blender's progress bar (execute, called by the dialog's OK)
+        scene = context.scene
+        if not self.properties.is_property_set("frame_start"):
+            self.frame_start = scene.frame_start
+        if not self.properties.is_property_set("frame_end"):
+            self.frame_end = scene.frame_end
+        self._asked = True
+        return context.window_manager.invoke_props_dialog(self)
+
+    def _start(self, context):
         obj = context.active_object
         run = self.run(lambda: actions.start_carry(obj, _frame(context), self._frames(context),
                                                    self.boil))
@@ -469,7 +482,7 @@ class AUTOSTROKE_OT_autocomplete(_GPOperator, bpy.types.Operator):
     @classmethod
     def description(cls, context, props):
         obj = context.active_object
-        if obj is not None and obj.name in live.WATCHING:
+        if obj is not None and live.is_watching(obj):
             return "Stop watching your strokes"
         return ("Watch the strokes you draw and suggest how to continue them (Esc cancels "
                 "a computation, or stops the watcher when nothing is computing)")
@@ -493,12 +506,12 @@ class AUTOSTROKE_OT_autocomplete(_GPOperator, bpy.types.Operator):
 
     def invoke(self, context, event):
         obj = context.active_object
-        if obj.name in live.WATCHING:
+        if live.is_watching(obj):
             actions.stop_watching(obj.name)        # the toggle: the running modal stops
             return {"FINISHED"}
         if self.run(lambda: actions.start_watching(obj)) is None:
             return {"CANCELLED"}
-        self._obj_name = obj.name
+        self._obj_name, self._obj_uid = obj.name, obj.session_uid
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.modal_handler_add(self)
@@ -514,9 +527,11 @@ class AUTOSTROKE_OT_autocomplete(_GPOperator, bpy.types.Operator):
             return self._finish(context)
 
     def _step(self, context, event):
-        obj = bpy.data.objects.get(getattr(self, "_obj_name", ""))
+        obj = live.watched_object(getattr(self, "_obj_name", ""),
+                                  getattr(self, "_obj_uid", None))
         if obj is None or obj.name not in live.WATCHING:
             return self._finish(context)
+        self._obj_name = obj.name                  # renamed: watched on under the new name
         ctl = live.existing_controller(obj)
         if event.type == "ESC" and event.value == "PRESS":
             if ctl is not None and ctl.cancel():

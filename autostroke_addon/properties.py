@@ -89,10 +89,15 @@ class AutostrokeSettings(bpy.types.PropertyGroup):
     reference: bpy.props.PointerProperty(
         name="Reference", type=bpy.types.Object, poll=_is_reference,
         description="Image empty or image plane the drawing follows")
+    # a lightness or gradient model's spacing is its value where both are zero, often
+    # negative (spacing growing with lightness): the slider stops at the smallest uniform
+    # spacing, a typed or inferred value may go below
     spacing: bpy.props.FloatProperty(
-        name="Spacing", default=8.0, min=MIN_SPACING, soft_max=60.0, subtype="PIXEL",
-        description="Distance between neighbouring strokes, in reference pixels; "
-                    "changing it regenerates the suggestion",
+        name="Spacing", default=8.0, min=-1.0e5, soft_min=MIN_SPACING, soft_max=60.0,
+        subtype="PIXEL",
+        description="Distance between neighbouring strokes, in reference pixels (with "
+                    "Lightness or Gradient set: where both are zero, which may be "
+                    "negative); changing it regenerates the suggestion",
         update=_fill_changed)
     lightness_coeff: bpy.props.FloatProperty(
         name="Lightness", default=0.0, soft_min=-1.0, soft_max=1.0,

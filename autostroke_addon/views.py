@@ -9,15 +9,14 @@ from __future__ import annotations
 import numpy as np
 
 from . import gp_adapter as gpa
-from .live import ControllerError, is_helper_layer
+from .live import KIND_VIEW_HIDDEN, ControllerError, is_helper_layer
 
 __all__ = ["KIND_VIEW_LAYERS", "VIEWS", "kind_view", "switch_view", "restore_kind_views"]
 
 KIND_VIEW_LAYERS = {gpa.KIND_MANUAL: ("Autostroke View: Manual", (0.0, 0.0, 0.0)),
                     gpa.KIND_AUTOCOMPLETED: ("Autostroke View: Autocompleted",
                                              (0.9, 0.05, 0.05))}
-HIDDEN_KEY = "autostroke_view_hidden"
-"""Custom property of the Grease Pencil data: the layers the kind view hid."""
+HIDDEN_KEY = KIND_VIEW_HIDDEN
 VIEWS = ("CANVAS", "REFERENCE", "DRAWING")
 
 
@@ -39,8 +38,10 @@ def kind_view(obj, frame: int, enable: bool) -> int:
     """Show manual strokes black and autocompleted ones red, changing no stroke.
 
     On: copies of the strokes go to two tinted, locked display layers and the drawing
-    layers are hidden.  Off: the display layers go and the hidden layers come back.
-    Returns the number of strokes shown.
+    layers are hidden.  The display layers get a keyframe wherever a drawing layer has
+    one, so the view holds on every frame of an animation, not only ``frame``'s.  Off:
+    the display layers go and the hidden layers come back.  Returns the number of
+    strokes shown at ``frame``.
     """
     gp = obj.data
     restore_kind_views(gp)                      # always start from clean
@@ -49,18 +50,22 @@ def kind_view(obj, frame: int, enable: bool) -> int:
     active = gp.layers.active
     sources = [layer for layer in gp.layers if not is_helper_layer(layer.name)
                and not layer.hide]
+    keyframes = sorted({f.frame_number for layer in sources for f in layer.frames})
+    shown_at = max([k for k in keyframes if k <= frame], default=None)
     shown = 0
     for kind, (name, tint) in KIND_VIEW_LAYERS.items():
         view = gp.layers.new(name, set_active=False)
         view.tint_color, view.tint_factor, view.use_lights = tint, 1.0, False
-        target = view.frames.new(frame).drawing
-        for layer in sources:
-            d = gpa.drawing_at(layer, frame)
-            if d is None:
-                continue
-            idx = np.flatnonzero(gpa.stroke_kinds(d) == kind)
-            if len(idx):
-                shown += gpa.append_strokes(target, gpa.read_drawing(d).take(idx)).size
+        for number in keyframes:
+            target = view.frames.new(number).drawing
+            for layer in sources:
+                d = gpa.drawing_at(layer, number)
+                if d is None:
+                    continue
+                idx = np.flatnonzero(gpa.stroke_kinds(d) == kind)
+                if len(idx):
+                    n = gpa.append_strokes(target, gpa.read_drawing(d).take(idx)).size
+                    shown += n if number == shown_at else 0
         view.lock = True
     for layer in sources:
         layer.hide = True

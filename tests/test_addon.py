@@ -517,6 +517,28 @@ def test_a_spacing_that_leaves_nothing_keeps_the_slider_live(scene):
     assert bpy.ops.autostroke.accept() == {"FINISHED"}
 
 
+def test_a_density_model_below_zero_where_the_image_is_black_keeps_its_spacing(scene):
+    """A model's spacing is its value at L* 0: spacing growing with lightness makes it
+    negative, and the panel must hold it, not the slider's smallest uniform spacing."""
+    obj, *_ = scene
+    artist = Artist(bpy, obj).start()
+    for stroke in hatch_disk():
+        artist.draw([stroke])
+        artist.tick()
+    artist.settle()
+    record = live.existing_controller(obj).records[("Lines", 1)]
+    obj.autostroke.lightness_coeff = 0.3
+    obj.autostroke.spacing = -4.0                       # typed by the artist
+    artist.settle()
+    assert record.pending.suggestion.params.spacing == pytest.approx(-4.0)
+    assert record.pending.suggestion.params.lightness_coeff == pytest.approx(0.3)
+    assert obj.autostroke.spacing == pytest.approx(-4.0) and artist.suggested() > 10
+    obj.autostroke.lightness_coeff = 0.0                # a uniform spacing below zero
+    artist.settle()
+    assert "must be positive" in artist.status()["status"] + " ".join(
+        artist.status()["notes"])
+
+
 def test_moving_between_layers_neither_regenerates_nor_undoes_preview_edits(scene):
     obj, layer, *_ = scene
     artist = Artist(bpy, obj).start()

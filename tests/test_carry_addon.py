@@ -343,3 +343,23 @@ def test_strokes_erased_after_an_accept_leave_the_style_carried_in_this_session(
     with pytest.raises(RuntimeError, match="exemplar strokes were erased"):
         bpy.ops.autostroke.carry_to_frames(frame_start=1, frame_end=3)
     assert sorted(f.frame_number for f in layer.frames) == [1]
+
+
+def test_the_manual_auto_view_holds_on_every_carried_frame(shot):
+    artist, _, _ = shot
+    obj = artist.obj
+    layer = obj.data.layers["Lines"]
+    assert bpy.ops.autostroke.carry_to_frames(frame_start=1, frame_end=4) == {"FINISHED"}
+    assert bpy.ops.autostroke.kind_view(enable=True) == {"FINISHED"}
+    view = obj.data.layers["Autostroke View: Autocompleted"]
+    for frame in (2, 4):
+        auto = gpa.stroke_kinds(gpa.drawing_at(layer, frame)) == gpa.KIND_AUTOCOMPLETED
+        assert auto.sum() > 50
+        assert gpa.stroke_count(gpa.drawing_at(view, frame)) == auto.sum()
+    # the drawing is hidden under the view: accepting into it is refused, with the way out
+    bpy.context.scene.frame_set(1)
+    with pytest.raises(RuntimeError, match="Manual/Auto view is on"):
+        bpy.ops.autostroke.accept()
+    assert bpy.ops.autostroke.kind_view(enable=False) == {"FINISHED"}
+    assert not layer.hide
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}

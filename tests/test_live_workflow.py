@@ -676,3 +676,105 @@ def test_15_a_region_over_the_stroke_limit_is_filled_nearest_and_the_panel_says_
     obj.autostroke.spacing = 6.0
     artist.settle()
     assert 0.7 * 120 <= artist.suggested() <= 1.1 * 120
+
+
+# ---- 16. a suggestion goes, hides and moves with its layer and keyframe ---------------------------
+
+def test_16_a_deleted_keyframe_takes_its_suggestion_along(artist):
+    obj = artist.obj
+    layer = obj.data.layers["Lines"]
+    n = suggested_on(artist)
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    layer.frames.new(5)
+    bpy.context.scene.frame_set(5)
+    m = suggested_on(artist, square_hatch(), at_least=20)
+    layer.frames.remove(5)
+    bpy.context.view_layer.update()
+    artist.settle()
+    # frame 1's drawing shows at 5 again, and no suggestion of the deleted keyframe over it
+    assert artist.suggested() == 0 and not actions.has_pending(obj, 5)
+    assert gpa.stroke_count(gpa.drawing_at(layer, 5)) == 6 + n
+    preview = obj.data.layers[preview_layer_name("Lines")]
+    assert sorted(f.frame_number for f in preview.frames) == [1]
+    from autostroke_addon import pending as saved_state
+    assert saved_state.read_saved(obj.data, "Lines", 5) is None
+    assert m > 20
+
+
+def test_16_a_deleted_or_renamed_layer_takes_its_suggestion_along(artist):
+    obj = artist.obj
+    suggested_on(artist)
+    obj.data.layers["Lines"].name = "Ink"
+    bpy.context.view_layer.update()
+    artist.settle()
+    assert preview_layer_name("Lines") not in obj.data.layers
+    hatch(artist, square_hatch())                    # drawing on goes on under the new name
+    assert artist.suggested("Ink") > 20
+    assert [p.name for p in obj.data.layers if p.name.startswith(live.PREVIEW_PREFIX)] == \
+        [preview_layer_name("Ink")]
+    keep = obj.data.layers.new("Other")
+    keep.frames.new(1)
+    obj.data.layers.remove(obj.data.layers["Ink"])
+    obj.data.layers.active = keep
+    bpy.context.view_layer.update()
+    artist.settle()
+    assert not [p for p in obj.data.layers if p.name.startswith(live.PREVIEW_PREFIX)]
+
+
+def test_16_hiding_a_layer_hides_its_suggestion_and_moving_it_moves_the_suggestion(scene,
+                                                                                  artist):
+    obj = artist.obj
+    layer = obj.data.layers["Lines"]
+    n = suggested_on(artist)
+    preview = obj.data.layers[preview_layer_name("Lines")]
+    layer.hide = True
+    with pytest.raises(ControllerError, match="locked or hidden"):
+        artist.tick()
+    assert preview.hide
+    layer.hide = False
+    artist.settle()
+    assert not preview.hide and artist.suggested() == n
+    # the drawing moves over the blue square: the preview moves along, and the next
+    # suggestion comes from what the strokes are over now
+    layer.translation = (100 * 2.0 / 256, 0.0, 0.0)      # 100 reference pixels right
+    bpy.context.view_layer.update()
+    artist.settle()
+    assert tuple(preview.translation) == pytest.approx(tuple(layer.translation))
+    assert bpy.ops.autostroke.suggest() == {"FINISHED"}
+    artist.settle()
+    sug = live.existing_controller(obj).records[("Lines", 1)].pending.suggestion
+    square = scene[3]
+    cents = np.array([s.centroid for s in sug.strokes]).astype(int)
+    assert square[cents[:, 1], cents[:, 0]].mean() > 0.9
+
+
+# ---- 17. objects renamed or deleted ---------------------------------------------------------------
+
+def test_17_a_renamed_object_keeps_its_watcher_and_its_suggestion(artist):
+    obj = artist.obj
+    n = suggested_on(artist)
+    uid = obj.session_uid
+    obj.name = "Sketch"
+    artist.obj_name = "Sketch"
+    # what the modal does on its next timer event: find its object by identity
+    assert live.watched_object("Drawing", uid) == obj
+    assert "Sketch" in live.WATCHING and "Drawing" not in live.WATCHING
+    artist.settle()
+    assert artist.status()["suggested"] == n and artist.status()["running"]
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    assert gpa.stroke_count(drawing_of(artist)) == 6 + n
+
+
+def test_17_a_new_object_named_as_a_deleted_one_starts_afresh(scene, artist, tmp_path):
+    from fixtures.blender_scene import drawing_over
+    from fixtures.scenes import regions_scene
+
+    obj = artist.obj
+    suggested_on(artist)
+    bpy.data.objects.remove(obj)
+    new, _ = drawing_over(bpy, regions_scene()[0], tmp_path / "again.png")
+    new.name = "Drawing"
+    assert new.name == "Drawing"
+    info = actions.panel_status(new, 1)
+    assert info["suggested"] == 0 and info["exemplar"] == 0 and not info["running"]
+    assert live.existing_controller(new) is None
