@@ -313,6 +313,7 @@ class Controller:
     def __init__(self, obj_name: str):
         self.obj_name = obj_name
         self.obj_uid: int | None = None      # the object's session_uid (names change)
+        self._layer_count = -1                # at the last preview upkeep
         self.data_name = ""
         self.records: dict[tuple[str, int], Record] = {}
         self.worker_sessions: dict[tuple[str, int], WorkerSession] = {}   # worker only
@@ -490,7 +491,7 @@ class Controller:
             self._drop_record(key)                # the image shown there changed
             record = None
         l2w = layer_to_world(obj, layer)
-        if record is not None and not np.allclose(record.l2w, l2w, rtol=0.0, atol=1e-9):
+        if record is not None and not np.array_equal(record.l2w, l2w):
             # the object or layer moved: its strokes lie over other pixels now, so the
             # history is read again (the preview moves with the layer)
             self._drop_record(key)
@@ -594,7 +595,11 @@ class Controller:
 
     def _tick(self, obj, frame: int, ref_obj, *, auto_colour):
         self.poll(obj)
-        self.upkeep_previews(obj, thorough=self.dirty)
+        if self.dirty or len(obj.data.layers) != self._layer_count:
+            # a layer hidden, moved, renamed or deleted, a keyframe removed: each is a
+            # geometry update of the data (an idle tick must stay cheap, so not otherwise)
+            self.upkeep_previews(obj)
+            self._layer_count = len(obj.data.layers)
         layer, kf = self.where(obj, frame)
         _refuse_kind_view(obj, layer, "to draw and see suggestions")
         if layer.lock or layer.hide:
@@ -899,13 +904,11 @@ class Controller:
                 gp.layers.active = active
         return preview
 
-    def upkeep_previews(self, obj, *, thorough: bool = True) -> None:
+    def upkeep_previews(self, obj) -> None:
         """Keep every preview layer with its drawing layer: hidden and moved with it,
         gone with it (deleted or renamed), and its keyframes with the layer's, so a
         suggestion never outlives the keyframe it was made for nor shows over another
-        keyframe's drawing.  Without ``thorough`` (no Grease Pencil update since the
-        last look) the keyframes are compared by count only: a tick stays cheap.
-        """
+        keyframe's drawing."""
         layers = obj.data.layers
         previews = [p for p in layers if p.name.startswith(PREVIEW_PREFIX)]
         for preview in previews:
@@ -924,8 +927,6 @@ class Controller:
             for attr in ("translation", "rotation", "scale"):
                 if tuple(getattr(preview, attr)) != tuple(getattr(source, attr)):
                     setattr(preview, attr, getattr(source, attr))
-            if not thorough and len(preview.frames) == len(source.frames):
-                continue
             keyframes = {f.frame_number for f in source.frames}
             for number in [f.frame_number for f in preview.frames
                            if f.frame_number not in keyframes]:

@@ -728,10 +728,12 @@ def test_16_hiding_a_layer_hides_its_suggestion_and_moving_it_moves_the_suggesti
     n = suggested_on(artist)
     preview = obj.data.layers[preview_layer_name("Lines")]
     layer.hide = True
+    bpy.context.view_layer.update()                  # as Blender does before the next tick
     with pytest.raises(ControllerError, match="locked or hidden"):
         artist.tick()
     assert preview.hide
     layer.hide = False
+    bpy.context.view_layer.update()
     artist.settle()
     assert not preview.hide and artist.suggested() == n
     # the drawing moves over the blue square: the preview moves along, and the next
