@@ -190,13 +190,15 @@ def _record(obj, frame: int):
 
 
 def suggest(obj, frame: int, *, wait=None) -> int:
-    """Look for a repetition in what is drawn now. Returns the count (when waiting)."""
+    """Look for a repetition in what is drawn now. Returns the count, or -1 when the
+    result comes later (the watcher writes it)."""
     ctl, ref, layer, kf, record = _record(obj, frame)
     ctl.request_suggestion(obj, layer, record, ref, auto_colour=obj.autostroke.auto_colour)
-    if _wait(obj, wait):
-        ctl.drain(obj)
-        if ctl.last_error:
-            raise ControllerError(ctl.last_error)
+    if not _wait(obj, wait):
+        return -1                 # the suggestion pending now is the one being replaced
+    ctl.drain(obj)
+    if ctl.last_error:
+        raise ControllerError(ctl.last_error)
     show_values(obj, frame)
     return len(record.pending.suggestion) if record.pending is not None else 0
 

@@ -115,7 +115,7 @@ class AUTOSTROKE_OT_suggest(_GPOperator, bpy.types.Operator):
         count = self.run(lambda: actions.suggest(obj, _frame(context)))
         if count is None:
             return {"CANCELLED"}
-        if count:
+        if count > 0:
             self.report({"INFO"}, f"{count} strokes suggested")
         else:
             status = actions.panel_status(obj, _frame(context))["status"]
