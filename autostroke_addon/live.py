@@ -937,6 +937,14 @@ class Controller:
                 saved_state.remove_saved(obj.data, name, number)
                 preview.frames.remove(number)
             self.sync_preview_keyframes(obj, source)
+        for record in self.records.values():
+            # the artist deleted a preview layer: its suggestions are gone, not pending
+            if record.pending is not None and \
+                    layers.get(preview_layer_name(record.layer)) is None:
+                self._cancel_record(record)
+                record.pending = None
+                record.message = ""
+                saved_state.remove_saved(obj.data, record.layer, record.frame)
 
     def sync_preview_keyframes(self, obj, layer) -> None:
         """Give the preview an (empty) keyframe wherever the layer has one, so a

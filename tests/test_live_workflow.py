@@ -721,6 +721,20 @@ def test_16_a_deleted_or_renamed_layer_takes_its_suggestion_along(artist):
     assert not [p for p in obj.data.layers if p.name.startswith(live.PREVIEW_PREFIX)]
 
 
+def test_16_a_preview_layer_deleted_by_hand_leaves_nothing_pending(artist):
+    obj = artist.obj
+    suggested_on(artist)
+    assert artist.status()["suggested"] > 50
+    obj.data.layers.remove(obj.data.layers[preview_layer_name("Lines")])
+    bpy.context.view_layer.update()
+    artist.settle()
+    assert artist.status()["suggested"] == 0 and not actions.has_pending(obj, 1)
+    from autostroke_addon import pending as saved_state
+    assert saved_state.read_saved(obj.data, "Lines", 1) is None
+    hatch(artist, square_hatch())                  # and the next strokes suggest again
+    assert artist.suggested() > 20
+
+
 def test_16_hiding_a_layer_hides_its_suggestion_and_moving_it_moves_the_suggestion(scene,
                                                                                   artist):
     obj = artist.obj
