@@ -127,13 +127,35 @@ def set_reference(obj, *, filepath: str = "", reference=None):
             raise ControllerError(f"Blender could not import {path.name!r} as an image "
                                   "plane; save it as PNG or JPEG.")
         reference = new[0]
+        reference[MADE_PLANE] = True
         _place_behind(reference, obj)
         bpy.context.view_layer.objects.active = obj
     if image_of(reference) is None:
         raise ControllerError(f"{reference.name!r} is neither an image empty nor an image "
                               "plane; pick one that shows an image.")
+    previous = obj.autostroke.reference
     obj.autostroke.reference = reference
+    if reference.get(MADE_PLANE):                 # picked again after it was replaced
+        reference.hide_viewport = reference.hide_render = False
+    _hide_replaced_plane(previous, reference)
     return reference
+
+
+MADE_PLANE = "autostroke_reference_plane"
+"""Custom property of the image planes Reference from File made."""
+
+
+def _hide_replaced_plane(previous, reference) -> None:
+    """A plane this add-on made for a reference now replaced, and no drawing's reference
+    any more, is hidden (not deleted: it may be wanted again), so the new picture does
+    not show through the old one."""
+    if previous is None or previous == reference or not previous.get(MADE_PLANE):
+        return
+    if any(getattr(o, "autostroke", None) is not None and o.autostroke.reference == previous
+           for o in bpy.data.objects if o.type == "GREASEPENCIL"):
+        return
+    previous.hide_viewport = True
+    previous.hide_render = True
 
 
 def _place_behind(plane, obj) -> None:

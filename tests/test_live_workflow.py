@@ -225,6 +225,26 @@ def test_7_a_file_that_is_not_an_image_is_refused_and_adds_nothing(bpy_clean, tm
     assert after == before and obj.autostroke.reference is None
 
 
+def test_7_a_new_reference_from_file_hides_the_plane_it_replaces(bpy_clean, tmp_path):
+    import cv2
+
+    from fixtures.blender_scene import new_drawing
+
+    obj, _ = new_drawing(bpy)
+    paths = []
+    for k, colour in enumerate(((200, 40, 40), (40, 60, 200))):
+        paths.append(tmp_path / f"plate_{k}.png")
+        cv2.imwrite(str(paths[-1]), np.full((64, 96, 3), colour, np.uint8))
+    assert bpy.ops.autostroke.set_reference(filepath=str(paths[0])) == {"FINISHED"}
+    first = obj.autostroke.reference
+    assert bpy.ops.autostroke.set_reference(filepath=str(paths[1])) == {"FINISHED"}
+    second = obj.autostroke.reference
+    assert second != first and not second.hide_viewport
+    assert first.hide_viewport and first.hide_render      # hidden, not deleted
+    assert bpy.ops.autostroke.set_reference(object_name=first.name) == {"FINISHED"}
+    assert not first.hide_viewport and second.hide_viewport
+
+
 # ---- 8. a rotated reference plane ---------------------------------------------------------------
 
 def _independent_pixel(plane, world_points, sight):
