@@ -80,8 +80,11 @@ def _reader(ref_obj):
     path = image_file(image)
     if path is None:
         raise ControllerError("Carrying needs a reference read from a file (an image, an "
-                              "image sequence or a movie); save the image first.")
+                              "image sequence or a movie); unpack or save the image "
+                              "(Image > Unpack or Save As) first.")
     still = read_fitted(path)[:, :, :3].copy()
+    if still.dtype.kind == "f":                  # EXR or HDR: the display range, as live
+        np.clip(still, 0.0, 1.0, out=still)
     return lambda frame: still
 
 

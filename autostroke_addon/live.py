@@ -370,7 +370,10 @@ class Controller:
             self.reset_records()
             self._refs.clear()
             self._image_key = image_key
-        source, what, key = self._frame_source(ref_obj, image, frame)
+        try:
+            source, what, key = self._frame_source(ref_obj, image, frame)
+        except UnusableReference as exc:              # a sequence's file name, say
+            raise ControllerError(str(exc)) from exc
         slot = self._refs.get(key)
         if slot is not None:
             self._refs.move_to_end(key)
@@ -412,12 +415,16 @@ class Controller:
                 if not path.is_file():
                     raise ControllerError(f"The reference sequence has no file {path.name!r} "
                                           f"for frame {frame}; check its frame settings.")
-                return (lambda: Reference.from_array(read_fitted(path))), what, (str(path),)
+                return (lambda: Reference.from_array(read_fitted(path),
+                                                     out_of_range="clip")), what, (str(path),)
             return (lambda: _movie_frame(base, number)), what, (str(base), number)
         path = image_file(image)
         what = f"Analysing the reference ({w} x {h})"
         if path is not None:
-            return (lambda: Reference.from_array(read_fitted(path))), what, (str(path),)
+            # an EXR or HDR file may hold values above 1: clipped to the display range, as
+            # Blender's own float pixels are below
+            return (lambda: Reference.from_array(read_fitted(path), out_of_range="clip")), \
+                what, (str(path),)
         try:
             pixels = image_pixels(image)
         except UnusableReference as exc:
@@ -491,6 +498,12 @@ class Controller:
             self._drop_record(key)                # the image shown there changed
             record = None
         l2w = layer_to_world(obj, layer)
+        det = float(np.linalg.det(l2w[:3, :3]))
+        if not (np.isfinite(det) and abs(det) > 1e-12):
+            # strokes flattened to a line or a point cannot be placed on the reference
+            raise ControllerError(f"The object {obj.name!r} or its layer {layer.name!r} has "
+                                  "zero scale on an axis; give it a size to draw over the "
+                                  "reference.")
         if record is not None and not np.array_equal(record.l2w, l2w):
             # the object or layer moved: its strokes lie over other pixels now, so the
             # history is read again (the preview moves with the layer)

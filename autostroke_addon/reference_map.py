@@ -242,7 +242,11 @@ def read_fitted(path) -> np.ndarray:
     """An image file as (H, W, 3 or 4) RGB(A), on the analysis grid."""
     import cv2
 
-    data = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    try:
+        data = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    except cv2.error as exc:      # a codec switched off (OpenEXR read before core set it)
+        raise UnusableReference(f"OpenCV could not read {str(path)!r} ({exc.err}); save it "
+                                "as PNG, TIFF or JPEG.") from exc
     if data is None:
         raise UnusableReference(f"OpenCV could not read {str(path)!r} as an image; save "
                                 "it as PNG or JPEG.")

@@ -21,12 +21,19 @@ Other modules are imported by name (``core.region``, ``core.animation``, ...); s
 modules (``animation``, ``sequence``, ``shotfiles``) load only when used.
 """
 
-from .analysis import OnnxSegmenter, load_label_image
-from .inference import FillParams
-from .reference import Reference
-from .session import Autocompleter, Suggestion, auto_colour
-from .stroke import Stroke, stroke_summaries, transform_stroke
-from .synthesis import SynthesisResult, synthesize, synthesize_detailed
+import os
+
+# OpenCV reads OpenEXR only when this is set before its first EXR read (it is off by
+# default for files from untrusted sources; a reference is a file the artist chose), and
+# the add-on and the farm read references as files: EXR is one of the formats they take
+os.environ.setdefault("OPENCV_IO_ENABLE_OPENEXR", "1")
+
+from .analysis import OnnxSegmenter, load_label_image  # noqa: E402
+from .inference import FillParams  # noqa: E402
+from .reference import Reference  # noqa: E402
+from .session import Autocompleter, Suggestion, auto_colour  # noqa: E402
+from .stroke import Stroke, stroke_summaries, transform_stroke  # noqa: E402
+from .synthesis import SynthesisResult, synthesize, synthesize_detailed  # noqa: E402
 
 __all__ = [
     "Autocompleter",

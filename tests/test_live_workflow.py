@@ -245,6 +245,39 @@ def test_7_a_new_reference_from_file_hides_the_plane_it_replaces(bpy_clean, tmp_
     assert not first.hide_viewport and second.hide_viewport
 
 
+def test_7_an_exr_reference_brighter_than_white_is_used_clipped(bpy_clean, tmp_path):
+    import cv2
+
+    from fixtures.blender_scene import new_drawing
+    from fixtures.scenes import regions_scene
+
+    rgb = regions_scene()[0][:, :, ::-1].astype(np.float32) / 255.0 * 1.5   # HDR: to 1.5
+    path = tmp_path / "plate.exr"
+    assert cv2.imwrite(str(path), rgb)
+    obj, _ = new_drawing(bpy)
+    assert bpy.ops.autostroke.set_reference(filepath=str(path)) == {"FINISHED"}
+    artist = Artist(bpy, obj).start()
+    assert "could not" not in hatch(artist, hatch_disk())
+    assert artist.suggested() > 50
+
+
+def test_7_a_sequence_named_without_a_frame_number_is_a_sentence(bpy_clean, tmp_path):
+    import cv2
+
+    from fixtures.blender_scene import new_drawing
+    from fixtures.scenes import regions_scene
+
+    path = tmp_path / "plate.png"
+    cv2.imwrite(str(path), regions_scene()[0])
+    obj, _ = new_drawing(bpy)
+    assert bpy.ops.autostroke.set_reference(filepath=str(path)) == {"FINISHED"}
+    image_of(obj.autostroke.reference).source = "SEQUENCE"
+    artist = Artist(bpy, obj).start()
+    artist.draw(hatch_disk(1))
+    with pytest.raises(ControllerError, match="no frame number in its name"):
+        artist.tick()                                # the modal shows it as its status
+
+
 # ---- 8. a rotated reference plane ---------------------------------------------------------------
 
 def _independent_pixel(plane, world_points, sight):
@@ -753,6 +786,21 @@ def test_16_a_preview_layer_deleted_by_hand_leaves_nothing_pending(artist):
     assert saved_state.read_saved(obj.data, "Lines", 1) is None
     hatch(artist, square_hatch())                  # and the next strokes suggest again
     assert artist.suggested() > 20
+
+
+def test_16_a_drawing_scaled_to_zero_is_a_sentence_and_keeps_its_suggestion(artist):
+    obj = artist.obj
+    n = suggested_on(artist)
+    obj.scale = (1.0, 0.0, 1.0)
+    bpy.context.view_layer.update()
+    for _ in range(3):                               # the modal shows it as its status
+        with pytest.raises(ControllerError, match="zero scale on an axis"):
+            artist.tick()
+    assert not live.existing_controller(obj).jobs      # nothing queued again and again
+    obj.scale = (1.0, 1.0, 1.0)
+    bpy.context.view_layer.update()
+    artist.settle()
+    assert artist.suggested() == n and actions.has_pending(obj, 1)
 
 
 def test_16_hiding_a_layer_hides_its_suggestion_and_moving_it_moves_the_suggestion(scene,
