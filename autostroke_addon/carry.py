@@ -28,10 +28,10 @@ import numpy as np
 from . import gp_adapter as gpa
 from . import pending as saved_state
 from ._core import CancelToken, Cancelled, FillParams, animation, shotfiles
-from .live import ControllerError, saved_orientation
+from .live import KIND_VIEW_HIDDEN, ControllerError, saved_orientation
 from .worker_session import Placement
-from .reference_map import (fitted, frame_path, image_file, image_of, image_user_of,
-                            read_fitted, sequence_frame)
+from .reference_map import (UnusableReference, fitted, frame_path, image_file, image_of,
+                            image_user_of, read_fitted, sequence_frame)
 from .strokes import stroke_buffer
 
 __all__ = ["TRACK_ATTRIBUTE", "CARRIED_ATTRIBUTE", "BOILS", "mark", "export_style", "CarryRun", "start_carry", "import_shot",
@@ -140,12 +140,48 @@ class CarryRun:
         return f"The carry stopped ({type(exc).__name__}: {exc})."
 
 
+def _writable(obj, layer, to_do: str) -> None:
+    """Refuse, in a sentence, a layer the artist locked or hid (the view included)."""
+    if layer.hide and layer.name in obj.data.get(KIND_VIEW_HIDDEN, []):
+        raise ControllerError(f"The Manual/Auto view is on; turn it off {to_do}.")
+    if layer.lock or layer.hide:
+        raise ControllerError(f"The layer {layer.name!r} is locked or hidden; unlock and "
+                              f"show it {to_do}.")
+
+
+def _missing_sequence_file(ref_obj, frames) -> str | None:
+    """The name of the first sequence file ``frames`` need that is not there, or None
+    (found before a carry starts, so it never stops halfway with frames written)."""
+    from .live import bpy_abspath
+
+    image = image_of(ref_obj)
+    if image is None or image.source != "SEQUENCE":
+        return None
+    user = image_user_of(ref_obj)
+    numbers = (user.frame_start, user.frame_offset,
+               user.frame_duration or image.frame_duration, user.use_cyclic)
+    base = Path(bpy_abspath(image))
+    for frame in frames:
+        path = frame_path(base, sequence_frame(frame, *numbers))
+        if not path.is_file():
+            return f"{path.name!r} (frame {frame})"
+    return None
+
+
 def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> CarryRun:
     """Start carrying the fill of ``layer`` at keyframe ``kf`` to ``frames`` (worker)."""
+    _writable(obj, layer, "to carry to it")
     record, _, _ = ctl.sync(obj, layer, kf, ref_obj)
     frames = sorted({int(f) for f in frames} - {kf.frame_number})
     if not frames:
         raise ControllerError("Give frames other than the source frame to carry to.")
+    try:
+        missing = _missing_sequence_file(ref_obj, frames)
+    except UnusableReference as exc:
+        raise ControllerError(str(exc)) from exc
+    if missing is not None:
+        raise ControllerError(f"The reference sequence has no file {missing}; check its "
+                              "frame settings or carry a range it covers.")
     placement = ctl.placement(obj, layer, record, ref_obj)
     reader = _reader(ref_obj)
     pending = record.pending
@@ -271,6 +307,14 @@ def _still_drawn(session, exemplar_sigs, fill_sigs):
 
 def export_style(ctl, obj, layer, kf, ref_obj, path) -> Path:
     """Save the style of ``layer`` at keyframe ``kf`` for a farm (core.shotfiles)."""
+    path = Path(path)
+    if not path.name or path.is_dir():
+        raise ControllerError(f"{str(path)!r} is a folder; give a file name for the style "
+                              "(style.npz).")
+    parent = next((p for p in path.parents if p.exists()), None)
+    if parent is not None and not parent.is_dir():
+        raise ControllerError(f"{str(parent)!r} is a file, not a folder; save the style "
+                              "elsewhere.")
     record, _, _ = ctl.sync(obj, layer, kf, ref_obj)
     make = _style_job(ctl, record, kf.frame_number, _accepted_record(obj, record))
     fut = ctl._submit(None, 0, "Saving the style",
@@ -278,6 +322,9 @@ def export_style(ctl, obj, layer, kf, ref_obj, path) -> Path:
     ctl.drain(obj)
     exc = fut.exception()
     if exc is not None:
+        if isinstance(exc, OSError):
+            raise ControllerError(f"The style could not be written to {str(path)!r} "
+                                  f"({exc.strerror or exc}); choose another place.")
         if isinstance(exc, ValueError):
             raise ControllerError(str(exc))
         raise exc
@@ -324,16 +371,31 @@ def import_shot(ctl, obj, layer, ref_obj, folder, plane_y: float = 0.0) -> list[
     step the artist (or a script) asks for.
     """
     folder = Path(folder)
+    _writable(obj, layer, "to import into it")
     frames = shotfiles.frames_in(folder) if folder.is_dir() else []
     if not frames:
         raise ControllerError(f"There are no frame files in {str(folder)!r}; run the shot's "
                               "chunks first (python -m autostroke_farm).")
     from .reference_map import layer_to_world
 
-    placement = Placement(ctl.reference_map(ref_obj), layer_to_world(obj, layer), plane_y,
-                          ctl.sight)
+    ref_map = ctl.reference_map(ref_obj)
+    placement = Placement(ref_map, layer_to_world(obj, layer), plane_y, ctl.sight)
+    # every file read and checked before any is written: a bad one never leaves the shot
+    # half imported
+    results = []
     for frame in frames:
-        result = shotfiles.read_frame(shotfiles.frame_path(folder, frame))
+        try:
+            result = shotfiles.read_frame(shotfiles.frame_path(folder, frame))
+        except ValueError as exc:
+            raise ControllerError(f"{exc} Nothing was imported.") from exc
+        w, h = ref_map.size
+        if result.region.shape != (h, w):
+            raise ControllerError(
+                f"Frame {frame} of the shot was computed on a {result.region.shape[1]} x "
+                f"{result.region.shape[0]} reference, this one is {w} x {h}; import it "
+                "over the reference the shot was made for. Nothing was imported.")
+        results.append((frame, result))
+    for frame, result in results:
         if not result.strokes:
             continue
         pix = np.concatenate([s.points for s in result.strokes])

@@ -266,14 +266,29 @@ def read_frame(path) -> FrameResult:
     ValueError
         If the file is not an Autostroke frame result of this format.
     """
-    with np.load(Path(path), allow_pickle=False) as data:
-        data = dict(data)
-    if str(data.get("format")) != FRAME_FORMAT:
-        raise ValueError(f"{path} is not an Autostroke frame result ({FRAME_FORMAT}).")
+    data = _archive(path, "frame result", FRAME_FORMAT)
     return FrameResult(int(data["frame"]), _unpack_strokes("", data), data["ids"],
                        data["sources"], _unpack_region(data),
                        FillParams(**json.loads(str(data["params"]))),
                        redrawn=bool(data["redrawn"]))
+
+
+def _archive(path, what: str, fmt: str) -> dict:
+    """The arrays of an Autostroke ``what`` file of format ``fmt``; ValueError, in a
+    sentence, for anything else (a truncated file, another program's .npz, a text file)."""
+    try:
+        loaded = np.load(Path(path), allow_pickle=False)
+        if not isinstance(loaded, np.lib.npyio.NpzFile):      # a bare .npy array
+            raise ValueError("one array, not an archive")
+        with loaded:
+            data = dict(loaded)
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise ValueError(f"{str(path)!r} is not an Autostroke {what} file ({exc}); write "
+                         f"it again.") from exc
+    if str(data.get("format")) != fmt:
+        raise ValueError(f"{str(path)!r} is not an Autostroke {what} file ({fmt}); write it "
+                         "again.")
+    return data
 
 
 def save_style(style: Style, path) -> Path:
@@ -316,10 +331,7 @@ def load_style(path) -> Style:
     if not path.is_file():
         raise ValueError(f"Style file {str(path)!r} does not exist; write it with "
                          "core.shotfiles.save_style.")
-    with np.load(path, allow_pickle=False) as data:
-        data = dict(data)
-    if str(data.get("format")) != STYLE_FORMAT:
-        raise ValueError(f"{path} is not an Autostroke style ({STYLE_FORMAT}).")
+    data = _archive(path, "style", STYLE_FORMAT)
     orientation = data.get("orientation")
     if orientation is not None and orientation.ndim == 0:
         orientation = float(orientation)

@@ -363,3 +363,51 @@ def test_the_manual_auto_view_holds_on_every_carried_frame(shot):
     assert bpy.ops.autostroke.kind_view(enable=False) == {"FINISHED"}
     assert not layer.hide
     assert bpy.ops.autostroke.accept() == {"FINISHED"}
+
+
+def test_bad_shots_styles_and_locked_layers_are_sentences_that_write_nothing(shot):
+    import dataclasses
+
+    from core import shotfiles
+    from core.animation import Style, iter_carry
+    from core.sequence import ImageSequence
+
+    artist, tmp, _ = shot
+    obj = artist.obj
+    layer = obj.data.layers["Lines"]
+    ctl = live.existing_controller(obj)
+    session = ctl.worker_sessions[("Lines", 1)]
+    style = Style.from_suggestion(session.base(ctl.records[("Lines", 1)].pending.id),
+                                  session.ac.history, 1)
+    results = list(iter_carry(style, ImageSequence(tmp / "plate_0001.png"), range(1, 4)))
+    good, bad, small = tmp / "good", tmp / "bad", tmp / "small"
+    for result in results:
+        shotfiles.write_frame(good, result)
+        shotfiles.write_frame(bad, result)
+        shotfiles.write_frame(small, dataclasses.replace(result, region=result.region[::2, ::2]))
+    shotfiles.frame_path(bad, 3).write_bytes(b"not a frame")       # a chunk cut short
+    frames = lambda: sorted(f.frame_number for f in layer.frames)  # noqa: E731
+    with pytest.raises(RuntimeError, match="not an Autostroke frame result.*Nothing was"):
+        bpy.ops.autostroke.import_shot(directory=str(bad))
+    with pytest.raises(RuntimeError, match="computed on a 128 x 128 reference"):
+        bpy.ops.autostroke.import_shot(directory=str(small))
+    assert frames() == [1]
+    with pytest.raises(RuntimeError, match="is a folder"):
+        bpy.ops.autostroke.export_style(filepath=str(tmp))
+    (tmp / "a_file").write_text("")
+    with pytest.raises(RuntimeError, match="is a file, not a folder"):
+        bpy.ops.autostroke.export_style(filepath=str(tmp / "a_file" / "style.npz"))
+    layer.lock = True
+    with pytest.raises(RuntimeError, match="locked or hidden"):
+        bpy.ops.autostroke.import_shot(directory=str(good))
+    with pytest.raises(RuntimeError, match="locked or hidden"):
+        bpy.ops.autostroke.carry_to_frames(frame_start=1, frame_end=3)
+    assert frames() == [1]
+    layer.lock = False
+    # a sequence without a file of the range: said before any frame is written
+    (tmp / "plate_0005.png").unlink()
+    with pytest.raises(RuntimeError, match="no file 'plate_0005.png'"):
+        bpy.ops.autostroke.carry_to_frames(frame_start=2, frame_end=6)
+    assert frames() == [1]
+    assert bpy.ops.autostroke.import_shot(directory=str(good)) == {"FINISHED"}
+    assert frames() == [1, 2, 3]
