@@ -5,6 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 
+from pathlib import Path
+
+from core.shotfiles import load_style
+
 from .chunks import parse_frames, run_chunk
 
 
@@ -39,6 +43,11 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--retries", type=int, default=3)
     args = parser.parse_args(argv)
     try:
+        _check_out(Path(args.out))
+        load_style(args.style)           # here, once, not in every chunk's retries
+        if args.command == "run" and not args.scheduler and args.workers < 1:
+            raise ValueError(f"A local cluster needs at least one worker, got "
+                             f"--workers {args.workers}.")
         if args.command == "chunk":
             last = args.last if args.count is None else min(args.first + args.count - 1,
                                                             args.last)
@@ -59,7 +68,25 @@ def main(argv: list[str] | None = None) -> int:
     except (ValueError, RuntimeError) as exc:
         print(f"autostroke_farm: {exc}", file=sys.stderr)
         return 2
+    except OSError as exc:               # an unreachable scheduler, a disk full
+        where = f" (Dask scheduler {args.scheduler})" if getattr(args, "scheduler", None) \
+            else ""
+        print(f"autostroke_farm: {exc}{where}; check the path or the scheduler and run "
+              "again.", file=sys.stderr)
+        return 2
     return 0
+
+
+def _check_out(out: Path) -> None:
+    """The output folder exists, or can be made: a ValueError sentence otherwise."""
+    blocker = next((p for p in (out, *out.parents) if p.exists()), None)
+    if blocker is not None and not blocker.is_dir():
+        raise ValueError(f"{str(blocker)!r} is a file, not a folder; give --out a folder.")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"The output folder {str(out)!r} cannot be made ({exc.strerror}); "
+                         "give --out a folder you can write to.") from exc
 
 
 if __name__ == "__main__":

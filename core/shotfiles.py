@@ -55,10 +55,13 @@ from .inference import FillParams
 from .stroke import Stroke
 
 __all__ = ["FRAME_FORMAT", "frame_path", "write_frame", "read_frame", "save_style",
-           "load_style", "write_chunk", "frames_in", "remove_partial_files", "TEMP_MARK"]
+           "load_style", "write_chunk", "frames_in", "remove_partial_files", "TEMP_MARK",
+           "STYLE_MARK"]
 
 FRAME_FORMAT = "autostroke-frame/1"
 STYLE_FORMAT = "autostroke-style/1"
+STYLE_MARK = "style.sha256"
+"""File in a shot's folder: the fingerprint of the style its frames were made with."""
 TEMP_MARK = ".partial-"
 """Part of the name of a file being written (``.frame_000012.npz.partial-<id>``)."""
 
@@ -306,6 +309,13 @@ def save_style(style: Style, path) -> Path:
     Path
         ``path``; :func:`load_style` reads it back.
     """
+    path = Path(path)
+    _write_atomically(path, _style_bytes(style))
+    return path
+
+
+def _style_bytes(style: Style) -> bytes:
+    """The style file's bytes: equal styles give equal bytes (its fingerprint's input)."""
     arrays = _pack_strokes("exemplar.", style.exemplar)
     arrays.update(_pack_strokes("strokes.", style.strokes))
     arrays.update(_pack_region(style.region))
@@ -314,9 +324,7 @@ def save_style(style: Style, path) -> Path:
                    "params": np.array(_params_json(style.params))})
     if style.orientation is not None:
         arrays["orientation"] = np.asarray(style.orientation, np.float64)
-    path = Path(path)
-    _write_atomically(path, _archive_bytes(arrays))
-    return path
+    return _archive_bytes(arrays)
 
 
 def load_style(path) -> Style:
@@ -371,6 +379,7 @@ def write_chunk(style: Style, reader, first: int, last: int, folder, *, boil="ho
     first, last = int(first), int(last)
     if last < first:
         raise ValueError(f"A chunk's last frame ({last}) comes before its first ({first}).")
+    _claim_folder(Path(folder), style)
     frames = range(first, last + 1)
     paths = [frame_path(folder, f) for f in frames]
     missing = [f for f, p in zip(frames, paths) if not p.exists()]
@@ -380,6 +389,27 @@ def write_chunk(style: Style, reader, first: int, last: int, folder, *, boil="ho
             if result.frame in missing:
                 write_frame(folder, result)
     return paths
+
+
+def _claim_folder(folder: Path, style: Style) -> None:
+    """Mark ``folder`` as holding frames of ``style``, or refuse one that holds another's.
+
+    Frames already there are kept (a retried chunk skips them), so a chunk run again
+    with a changed style would silently keep the old frames; the folder's fingerprint
+    (:data:`STYLE_MARK`, every chunk writes the same bytes) says they differ.
+    """
+    import hashlib
+
+    digest = hashlib.sha256(_style_bytes(style)).hexdigest()
+    mark = folder / STYLE_MARK
+    if mark.is_file():
+        held = mark.read_text().strip()
+        if held != digest:
+            raise ValueError(f"The folder {str(folder)!r} holds frames made with another "
+                             "style; write this style's frames to a new folder, or empty "
+                             "that one first.")
+        return
+    _write_atomically(mark, (digest + "\n").encode())
 
 
 def remove_partial_files(folder) -> list[Path]:

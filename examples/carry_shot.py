@@ -50,11 +50,13 @@ scene.frame_set(source)
 if args.shot:
     frames = actions.import_shot(obj, source, args.shot)
 else:
+    # the add-on's own range check (start <= end), as the operator's
+    targets = actions.carry_frames(
+        obj, source, frame_start=args.start if args.start is not None else scene.frame_start,
+        frame_end=args.end if args.end is not None else scene.frame_end)
     frames = actions.carry_to_frames(
-        obj, source, range(args.start if args.start is not None else scene.frame_start,
-                           (args.end if args.end is not None else scene.frame_end) + 1),
-        args.boil, progress=lambda done, total: print(f"autostroke: {done}/{total}",
-                                                      flush=True))
+        obj, source, targets, args.boil,
+        progress=lambda done, total: print(f"autostroke: {done}/{total}", flush=True))
 out = args.out or bpy.data.filepath
 bpy.ops.wm.save_as_mainfile(filepath=out)
 print(f"autostroke: {len(frames)} frames written, saved {out}", flush=True)

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from core.sequence import open_sequence
-from core.shotfiles import (TEMP_MARK, frame_path, frames_in, load_style, read_frame,
+from core.shotfiles import (STYLE_MARK, TEMP_MARK, frame_path, frames_in, load_style, read_frame,
                             save_style, write_chunk, write_frame)
 from fixtures.sequences import hatch_style, moving_sequence
 
@@ -116,8 +116,8 @@ def test_a_worker_killed_mid_run_still_leaves_every_frame_once(shot, cluster, tm
     runner.join(timeout=120)
     assert killed is not None and "done" in outcome
     assert frames_in(tmp_path) == list(range(1, FRAMES + 1))       # each exactly once
-    assert sorted(p.name for p in tmp_path.iterdir()) == \
-        sorted(frame_path(tmp_path, f).name for f in range(1, FRAMES + 1))   # nothing else
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(      # nothing else
+        [frame_path(tmp_path, f).name for f in range(1, FRAMES + 1)] + [STYLE_MARK])
     assert same_files(tmp_path, shot["one"], range(1, FRAMES + 1)) == []
     cluster.wait_for_workers(2, timeout=60)               # the nanny restarted it
 
@@ -131,6 +131,48 @@ def test_a_retried_chunk_rewrites_nothing_and_skips_done_frames(shot, tmp_path):
     write_chunk(style, reader, 7, 9, tmp_path)
     assert frame_path(tmp_path, 7).stat().st_mtime_ns == first[7]
     assert same_files(tmp_path, shot["one"], [7, 8, 9]) == []
+
+
+def test_a_chunk_with_another_style_refuses_the_folder_instead_of_keeping_old_frames(
+        shot, tmp_path):
+    import dataclasses
+
+    style = load_style(shot["style"])
+    reader = open_sequence(shot["pattern"])
+    write_chunk(style, reader, 2, 3, tmp_path)
+    looser = dataclasses.replace(style, params=dataclasses.replace(style.params,
+                                                                   spacing=12.0))
+    with pytest.raises(ValueError, match="frames made with another style"):
+        write_chunk(looser, reader, 2, 3, tmp_path)
+    write_chunk(looser, reader, 2, 3, tmp_path / "looser")          # a new folder is fine
+    write_chunk(style, reader, 4, 4, tmp_path)                     # the same style goes on
+    assert frames_in(tmp_path) == [2, 3, 4]
+
+
+def test_the_command_line_answers_bad_folders_and_files_with_a_sentence(shot, tmp_path,
+                                                                          capsys):
+    from autostroke_farm.__main__ import main
+
+    a_file = tmp_path / "a_file"
+    a_file.write_text("")
+    bad_style = tmp_path / "bad.npz"
+    bad_style.write_text("not a style")
+    base = ["chunk", "--sequence", str(shot["pattern"]), "--first", "2", "--last", "3"]
+    style = str(shot["style"])
+    for extra, said in ((["--style", style, "--out", str(a_file)], "is a file"),
+                        (["--style", style, "--out", str(a_file / "sub")],
+                         "is a file"),
+                        (["--style", str(bad_style), "--out", str(tmp_path / "o")],
+                         "is not an Autostroke style")):
+        assert main(base + extra) == 2
+        err = capsys.readouterr().err
+        assert said in err and "Traceback" not in err, err
+    run = ["run", "--style", style, "--sequence", str(shot["pattern"]), "--out",
+           str(tmp_path / "r"), "--frames", "1-3"]
+    assert main(run + ["--workers", "0"]) == 2
+    assert "at least one worker" in capsys.readouterr().err
+    assert main(run[:2] + [str(bad_style)] + run[3:]) == 2       # said once, not retried
+    assert "is not an Autostroke style" in capsys.readouterr().err
 
 
 def test_the_open_job_template_validates_and_runs_one_chunk(shot, tmp_path):
