@@ -248,7 +248,8 @@ def _accepted_style(session, saved, frame: int):
     (``saved``, a :class:`pending.SavedSuggestion` with its ``fill``), read against the
     strokes the drawing holds now (``session``'s history and signatures)."""
     ref = session.ac.reference
-    if tuple(saved.shape) != tuple(ref.shape):
+    other = saved.image and saved.image != saved_state.image_identity(session.ref_key)
+    if other or tuple(saved.shape) != tuple(ref.shape):
         raise ControllerError("The accepted fill belongs to another reference image; get a "
                               "suggestion on this one to carry.")
     exemplar_at, fill_at, kept = _still_drawn(session, saved.exemplar, saved.fill)

@@ -55,7 +55,7 @@ from .worker_session import (KeptStyle, Placement, SuggestionResult, WorkerSessi
 __all__ = ["ControllerError", "Controller", "Record", "Pending", "PREVIEW_PREFIX",
            "VIEW_PREFIX", "controller_for", "existing_controller", "close_all",
            "mark_dirty", "mark_all_stale", "all_controllers", "follow_renames",
-           "watched_object", "is_watching", "KIND_VIEW_HIDDEN", "preview_layer_name",
+           "watched_object", "is_watching", "KIND_VIEW_HIDDEN", "ARTIST_ERRORS", "preview_layer_name",
            "is_helper_layer", "bpy_abspath", "WATCHING", "RECENT_SUGGESTIONS"]
 
 PREVIEW_PREFIX = "Autostroke Preview: "
@@ -84,6 +84,11 @@ _CONTROLLERS: dict[str, "Controller"] = {}
 
 class ControllerError(ValueError):
     """Something the artist must fix, said in a sentence (shown as an operator report)."""
+
+
+ARTIST_ERRORS = (ControllerError, UnusableReference)
+"""What an operator, a tool or the watcher reports to the artist as a sentence (anything
+else is a bug, shown with its traceback in the console)."""
 
 
 def preview_layer_name(layer_name: str) -> str:
@@ -747,7 +752,8 @@ class Controller:
             int(np.count_nonzero(sug.region)), list(sug.notes), sug.limited_from,
             sources=[] if sug.sources is None else np.asarray(sug.sources, np.int32),
             orientation_map="" if orientation is not None or np.ndim(sug.orientation) != 2
-            else saved_state.encode_field(sug.orientation))
+            else saved_state.encode_field(sug.orientation),
+            image=saved_state.image_identity(record.ref_key))
         return SuggestionResult(sid, sug, sigs, buf, saved,
                                 segments([placement.world(session.ac.history[i].points)
                                            for i in sug.exemplar]),
@@ -1025,8 +1031,11 @@ class Controller:
         def job():
             session = self._session(key, ref_key)
             ref = session.ac.reference
-            if tuple(saved.shape) != tuple(ref.shape):
-                return self._empty_result("The saved suggestion belongs to another image.")
+            other = saved.image and saved.image != saved_state.image_identity(ref_key)
+            if other or tuple(saved.shape) != tuple(ref.shape):
+                return self._empty_result("The suggestion here was made on another "
+                                          "reference image and is withdrawn; draw on or "
+                                          "Suggest for this one.")
             where = {s: i for i, s in enumerate(session.sigs)}
             if not all(int(s) in where for s in sigs):
                 return self._empty_result("The saved suggestion's exemplar strokes are "
@@ -1061,6 +1070,8 @@ class Controller:
         if record is None:
             return
         if result.suggestion is None:
+            # what cannot be restored is not left in the preview for Accept to take
+            self._clear_preview(obj, record)
             record.message = result.note
             return
         drawing = self.preview_drawing(obj, record)

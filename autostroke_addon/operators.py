@@ -16,7 +16,7 @@ import traceback
 import bpy
 
 from . import actions, live, properties, views
-from .live import ControllerError
+from .live import ARTIST_ERRORS, ControllerError
 
 REGION_MODES = [("NEW", "New", "Replace the region with the loop's inside"),
                 ("ADD", "Add", "Add the loop's inside to the region"),
@@ -42,7 +42,7 @@ class _GPOperator:
     def run(self, fn):
         try:
             return fn()
-        except ControllerError as exc:
+        except ARTIST_ERRORS as exc:
             self.report({"ERROR"}, str(exc))
             return None
 
@@ -543,7 +543,7 @@ class AUTOSTROKE_OT_autocomplete(_GPOperator, bpy.types.Operator):
                 ctl.sight = _view_sight(context)
             try:
                 status = actions.watch_step(obj, _frame(context))
-            except ControllerError as exc:
+            except ARTIST_ERRORS as exc:
                 status = str(exc)
             busy = ctl.busy_line() if ctl is not None else ""
             self._status(context, f"Autostroke: {busy} · Esc cancels" if busy

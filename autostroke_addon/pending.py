@@ -16,7 +16,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-__all__ = ["PROPERTY", "ACCEPTED", "SavedSuggestion", "decode_mask", "encode_mask",
+__all__ = ["PROPERTY", "ACCEPTED", "SavedSuggestion", "image_identity", "decode_mask",
+           "encode_mask",
            "decode_field", "encode_field", "read_saved", "write_saved", "remove_saved"]
 
 PROPERTY = "autostroke_pending"
@@ -71,6 +72,8 @@ class SavedSuggestion:
         unknown)
     orientation_map : str, an orientation field (a bend, or a flow followed) when
         ``orientation`` is None: :func:`encode_field` text, "" for none
+    image : str, which reference image the suggestion was made on (:func:`image_identity`;
+        "" in files from before it: not checked)
     """
 
     layer: str
@@ -88,10 +91,11 @@ class SavedSuggestion:
     fill: list = field(default_factory=list)
     sources: list = field(default_factory=list)
     orientation_map: str = ""
+    image: str = ""
 
     def to_property(self) -> dict:
         return {"fill": _pack(self.fill, "<i8"), "sources": _pack(self.sources, "<i4"),
-                "orientation_map": self.orientation_map,
+                "orientation_map": self.orientation_map, "image": self.image,
                 "layer": self.layer, "frame": int(self.frame), "id": self.id,
                 "exemplar": [format(int(s) & 0xFFFFFFFFFFFFFFFF, "016x")
                              for s in self.exemplar],
@@ -125,7 +129,21 @@ class SavedSuggestion:
                    float(limited) if limited else None,
                    _unpack(str(prop.get("fill", "")), "<i8").tolist(),
                    _unpack(str(prop.get("sources", "")), "<i4").tolist(),
-                   str(prop.get("orientation_map", "")))
+                   str(prop.get("orientation_map", "")), str(prop.get("image", "")))
+
+
+def image_identity(ref_key) -> str:
+    """A reference image as a saved suggestion names it: the file's name (not its folder,
+    which changes when the project moves to another machine) and, for a movie, the frame.
+
+    ``ref_key`` is the add-on's key of an analysed reference: ``(path,)`` for a file or a
+    sequence's frame file, ``(path, frame)`` for a movie's frame, ``(image name,)`` for a
+    packed image.
+    """
+    if not ref_key:
+        return ""
+    first, *rest = ref_key
+    return "|".join([str(first).replace("\\", "/").rsplit("/", 1)[-1], *map(str, rest)])
 
 
 FIELD_SIDE = 256

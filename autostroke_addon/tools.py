@@ -13,7 +13,7 @@ import numpy as np
 
 from . import actions, live
 from ._core import live_wire
-from .live import ControllerError
+from .live import ARTIST_ERRORS, ControllerError
 from .operators import REGION_MODES
 from .reference_map import fitted, image_of, image_pixels
 
@@ -62,7 +62,7 @@ class _ModalTool:
             return {"CANCELLED"}
         try:
             fn()
-        except ControllerError as exc:
+        except ARTIST_ERRORS as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         return {"FINISHED"}
@@ -89,7 +89,7 @@ class AUTOSTROKE_OT_scissors_tool(_ModalTool, bpy.types.Operator):
             ctl = live.controller_for(obj)
             self.mapping = ctl.reference_map(ref_obj)
             image = image_pixels(image_of(ref_obj))
-        except ControllerError as exc:
+        except ARTIST_ERRORS as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         # the live wire the region will be cut along, kept for the mouse to follow

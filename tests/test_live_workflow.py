@@ -278,6 +278,22 @@ def test_7_a_sequence_named_without_a_frame_number_is_a_sentence(bpy_clean, tmp_
         artist.tick()                                # the modal shows it as its status
 
 
+def test_7_a_suggestion_made_on_a_replaced_reference_is_withdrawn(artist, scene, tmp_path):
+    import cv2
+
+    obj = artist.obj
+    suggested_on(artist)
+    other = tmp_path / "other.png"                 # the same size, another picture
+    cv2.imwrite(str(other), np.full((256, 256, 3), 90, np.uint8))
+    assert bpy.ops.autostroke.set_reference(filepath=str(other)) == {"FINISHED"}
+    artist.settle()
+    assert artist.suggested() == 0 and not actions.has_pending(obj, 1)
+    assert "another reference image" in artist.status()["status"]
+    with pytest.raises(RuntimeError, match="no suggestion"):
+        bpy.ops.autostroke.accept()
+    assert gpa.stroke_count(drawing_of(artist)) == 6          # nothing stale moved in
+
+
 # ---- 8. a rotated reference plane ---------------------------------------------------------------
 
 def _independent_pixel(plane, world_points, sight):
