@@ -55,8 +55,9 @@ from .worker_session import (KeptStyle, Placement, SuggestionResult, WorkerSessi
 __all__ = ["ControllerError", "Controller", "Record", "Pending", "PREVIEW_PREFIX",
            "VIEW_PREFIX", "controller_for", "existing_controller", "close_all",
            "mark_dirty", "mark_all_stale", "all_controllers", "follow_renames",
-           "watched_object", "is_watching", "KIND_VIEW_HIDDEN", "ARTIST_ERRORS", "preview_layer_name",
-           "is_helper_layer", "bpy_abspath", "WATCHING", "RECENT_SUGGESTIONS"]
+           "watched_object", "is_watching", "KIND_VIEW_HIDDEN", "ARTIST_ERRORS",
+           "n_strokes", "preview_layer_name", "is_helper_layer", "bpy_abspath", "WATCHING",
+           "RECENT_SUGGESTIONS"]
 
 PREVIEW_PREFIX = "Autostroke Preview: "
 """Each drawing layer's suggestions live in a layer named this plus the layer's name."""
@@ -89,6 +90,11 @@ class ControllerError(ValueError):
 ARTIST_ERRORS = (ControllerError, UnusableReference)
 """What an operator, a tool or the watcher reports to the artist as a sentence (anything
 else is a bug, shown with its traceback in the console)."""
+
+
+def n_strokes(n: int) -> str:
+    """"1 stroke", "172 strokes"."""
+    return f"{n} stroke" if n == 1 else f"{n} strokes"
 
 
 def preview_layer_name(layer_name: str) -> str:
@@ -654,9 +660,9 @@ class Controller:
         if record.pending is not None:
             sug = record.pending.suggestion
             if sug.limited_from is not None:
-                return (f"{len(sug)} strokes suggested nearest your strokes "
+                return (f"{n_strokes(len(sug))} suggested nearest your strokes "
                         f"(of ~{sug.limited_from:,.0f})")
-            return f"{len(sug)} strokes suggested"
+            return f"{n_strokes(len(sug))} suggested"
         return record.message
 
     def request_suggestion(self, obj, layer, record: Record, ref_obj, *,

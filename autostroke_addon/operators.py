@@ -16,7 +16,7 @@ import traceback
 import bpy
 
 from . import actions, live, properties, views
-from .live import ARTIST_ERRORS, ControllerError
+from .live import ARTIST_ERRORS, ControllerError, n_strokes
 
 REGION_MODES = [("NEW", "New", "Replace the region with the loop's inside"),
                 ("ADD", "Add", "Add the loop's inside to the region"),
@@ -116,7 +116,7 @@ class AUTOSTROKE_OT_suggest(_GPOperator, bpy.types.Operator):
         if count is None:
             return {"CANCELLED"}
         if count > 0:
-            self.report({"INFO"}, f"{count} strokes suggested")
+            self.report({"INFO"}, f"{n_strokes(count)} suggested")
         else:
             status = actions.panel_status(obj, _frame(context))["status"]
             self.report({"INFO"}, status or "Suggesting…")
@@ -178,7 +178,7 @@ class AUTOSTROKE_OT_regenerate(_PendingOperator, bpy.types.Operator):
         if n is None:
             return {"CANCELLED"}
         if n >= 0:
-            self.report({"INFO"}, f"{n} strokes suggested")
+            self.report({"INFO"}, f"{n_strokes(n)} suggested")
         return {"FINISHED"}
 
 
@@ -224,7 +224,7 @@ class AUTOSTROKE_OT_edit_region(_PendingOperator, _PointsMixin, bpy.types.Operat
         if n is None:
             return {"CANCELLED"}
         if n >= 0:
-            self.report({"INFO"}, f"{n} strokes suggested")
+            self.report({"INFO"}, f"{n_strokes(n)} suggested")
         return {"FINISHED"}
 
 
@@ -298,7 +298,7 @@ class AUTOSTROKE_OT_batch_fill(_GPOperator, _PointsMixin, bpy.types.Operator):
         if n is None:
             return {"CANCELLED"}
         if n >= 0:
-            self.report({"INFO"}, f"{n} strokes suggested")
+            self.report({"INFO"}, f"{n_strokes(n)} suggested")
         return {"FINISHED"}
 
 

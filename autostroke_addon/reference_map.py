@@ -122,10 +122,15 @@ def _file_size(image) -> tuple[int, int]:
             size = (int(capture.get(cv2.CAP_PROP_FRAME_WIDTH)),
                     int(capture.get(cv2.CAP_PROP_FRAME_HEIGHT)))
             capture.release()
-        elif path.is_file():
-            data = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-            if data is not None:
-                size = (data.shape[1], data.shape[0])
+        else:
+            # a sequence's frames share a size: the first of its files that is there
+            # (the one the image names may be gone while the frames drawn on are not)
+            for candidate in [path, *_sequence_files(path)]:
+                data = cv2.imread(str(candidate), cv2.IMREAD_UNCHANGED) \
+                    if candidate.is_file() else None
+                if data is not None:
+                    size = (data.shape[1], data.shape[0])
+                    break
         _FILE_SIZES[key] = size
     return _FILE_SIZES[key]
 
@@ -144,6 +149,19 @@ def image_size(image) -> tuple[int, int]:
         raise UnusableReference(f"The reference image {image.name!r} has no pixels; "
                                 "check that its file is an image Blender can open.")
     return int(w), int(h)
+
+
+def _sequence_files(path: Path) -> list[Path]:
+    """Files numbered like ``path`` in its folder (an image sequence's), in order."""
+    import re
+
+    match = list(re.finditer(r"\d+", path.stem))
+    if not match or not path.parent.is_dir():
+        return []
+    m = match[-1]
+    pattern = re.compile(re.escape(path.stem[:m.start()]) + r"\d+" +
+                         re.escape(path.stem[m.end():] + path.suffix) + "$")
+    return sorted(p for p in path.parent.iterdir() if pattern.match(p.name))
 
 
 def image_file(image) -> Path | None:

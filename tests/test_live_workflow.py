@@ -708,6 +708,18 @@ def test_an_image_sequence_reference_follows_the_frame(bpy_clean, tmp_path):
     assert inside(9, centres[9]) > 0.97 and inside(9, centres[1]) < 0.6
     status = artist.status()
     assert status["exemplar"] == 6
+    # the file the image names goes; the frames drawn on are still there. Headless, the
+    # sequence's size comes from a file: from another of its frames then
+    (tmp_path / "plate_0001.png").unlink()
+    from autostroke_addon import reference_map
+    reference_map._FILE_SIZES.clear()
+    live.close_all()
+    artist = Artist(bpy, obj).start()
+    layer.frames.new(5)
+    bpy.context.scene.frame_set(5)
+    assert "no pixels" not in hatch(artist, hatch_row((centres[5][0] - 10, 90), np.pi / 4,
+                                                      6, 5.0, 8))
+    assert artist.suggested() > 30 and inside(5, centres[5]) > 0.97
 
 
 # ---- 15. a region over the stroke limit ----------------------------------------------
