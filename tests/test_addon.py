@@ -465,6 +465,16 @@ def test_changing_the_spacing_regenerates(scene):
     assert bpy.ops.autostroke.regenerate() == {"FINISHED"}
 
 
+def watched_hatch(obj):
+    """The watcher started and the disc hatched stroke by stroke, the worker finished."""
+    artist = Artist(bpy, obj).start()
+    for stroke in hatch_disk():
+        artist.draw([stroke])
+        artist.tick()
+    artist.settle()
+    return artist
+
+
 @pytest.fixture()
 def slider_rests_later():
     """Regenerate as with a window: a change waits for the slider to rest (the timer's
@@ -480,11 +490,7 @@ def slider_rests_later():
 def test_a_slider_change_survives_the_watcher_ticks_before_it_rests(scene,
                                                                     slider_rests_later):
     obj, *_ = scene
-    artist = Artist(bpy, obj).start()
-    for stroke in hatch_disk():
-        artist.draw([stroke])
-        artist.tick()
-    artist.settle()
+    artist = watched_hatch(obj)
     n, first = artist.suggested(), obj.autostroke.spacing
     assert first == pytest.approx(6.0, rel=0.05)
     obj.autostroke.spacing = 12.0                       # the drag ends
@@ -499,11 +505,7 @@ def test_a_slider_change_survives_the_watcher_ticks_before_it_rests(scene,
 
 def test_a_spacing_that_leaves_nothing_keeps_the_slider_live(scene):
     obj, layer, *_ = scene
-    artist = Artist(bpy, obj).start()
-    for stroke in hatch_disk():
-        artist.draw([stroke])
-        artist.tick()
-    artist.settle()
+    artist = watched_hatch(obj)
     n = artist.suggested()
     assert n > 50
     obj.autostroke.spacing = 200.0                      # nothing fits in the disc
@@ -521,11 +523,7 @@ def test_a_density_model_below_zero_where_the_image_is_black_keeps_its_spacing(s
     """A model's spacing is its value at L* 0: spacing growing with lightness makes it
     negative, and the panel must hold it, not the slider's smallest uniform spacing."""
     obj, *_ = scene
-    artist = Artist(bpy, obj).start()
-    for stroke in hatch_disk():
-        artist.draw([stroke])
-        artist.tick()
-    artist.settle()
+    artist = watched_hatch(obj)
     record = live.existing_controller(obj).records[("Lines", 1)]
     obj.autostroke.lightness_coeff = 0.3
     obj.autostroke.spacing = -4.0                       # typed by the artist
