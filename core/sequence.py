@@ -243,6 +243,7 @@ class ReferenceCache:
         self.reader = reader
         self.budget_bytes = int(budget_bytes)
         self._refs: "OrderedDict[int, Reference]" = OrderedDict()
+        self._last: tuple | None = None                # (pixels, reference) read last
         self._lock = threading.Lock()
         self.reads = 0                                  # frames read from the reader
 
@@ -254,8 +255,14 @@ class ReferenceCache:
             if ref is not None:
                 self._refs.move_to_end(frame)
         if ref is None:
-            ref = reference_from_pixels(self.reader(frame))
+            pixels = self.reader(frame)
             self.reads += 1
+            last = self._last
+            # a reader that hands back the very same array (a still image for every
+            # frame) gets the same analysed reference, not one more per frame
+            ref = last[1] if last is not None and last[0] is pixels else \
+                reference_from_pixels(pixels)
+            self._last = (pixels, ref)
             with self._lock:
                 self._refs[frame] = ref
                 self._refs.move_to_end(frame)

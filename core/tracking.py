@@ -165,6 +165,13 @@ class Tracker:
                              f"frame {anchor.frame} is {anchor.grey.shape[1]} x "
                              f"{anchor.grey.shape[0]}; a sequence keeps one size.")
         at_anchor = self.carried_region(anchor)
+        if grey is anchor.grey or np.array_equal(grey, anchor.grey):
+            # the same picture (a still reference, a held plate): nothing moved, so no
+            # flow to compute (DIS gives zero there anyway); a carry to frame 1001 of a
+            # still took 7.5 s in 250 flows and their region resampling, 1.2 s without
+            state = TrackState(frame, anchor.coords, anchor.centroids, anchor.sources,
+                               anchor.ids, anchor.next_id, grey, anchor.region)
+            return self._maintain(state, ref, persist)
         raw = flow_near(self._flow, grey, anchor.grey, at_anchor)   # this -> anchor
         grid = self._grid(grey.shape)
         reach = grid + raw

@@ -217,3 +217,25 @@ def test_a_bad_style_is_refused_with_a_reason():
     wrong = Style(1, style.exemplar, style.params, np.ones((50, 50), bool), [], [])
     with pytest.raises(ValueError, match="must match"):
         carry_to_frames(wrong, seq.frame, [2])
+
+
+def test_a_still_reference_holds_the_fill_still_however_far_the_frame():
+    """The same picture on every frame: nothing moved, so frame 101 holds frame 2's
+    strokes exactly, and one analysed reference serves every frame (a still's carry
+    analysed the picture again for each)."""
+    from core import Autocompleter, Reference
+    from core.sequence import ReferenceCache
+    from fixtures.scenes import hatch_row, regions_scene
+
+    img = regions_scene()[0]
+    ac = Autocompleter(Reference.from_array(img))
+    for stroke in hatch_row((80, 85), np.pi / 4, 6, 6.0, 10):
+        sug = ac.add_stroke(stroke)
+    style = Style.from_suggestion(sug, ac.history, 1)
+    cache = ReferenceCache(lambda frame: img)
+    assert cache(3) is cache(40)
+    near, far = carry_to_frames(style, cache, [2, 101])
+    assert len(near.strokes) == len(far.strokes) > 50
+    np.testing.assert_array_equal(np.concatenate([s.points for s in near.strokes]),
+                                  np.concatenate([s.points for s in far.strokes]))
+    np.testing.assert_array_equal(near.ids, far.ids)
