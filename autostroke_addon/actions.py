@@ -69,12 +69,13 @@ def _start_poller() -> None:
 
 
 def _poll_controllers():
-    from .live import all_controllers
+    from .live import all_controllers, follow_renames
 
     busy = False
+    follow_renames()                  # an object renamed while its result computes
     for ctl in all_controllers():
         obj = bpy.data.objects.get(ctl.obj_name)
-        if obj is None:
+        if obj is None or obj.session_uid != ctl.obj_uid:
             continue
         ctl.poll(obj)
         show_values(obj, bpy.context.scene.frame_current)
@@ -115,7 +116,10 @@ def set_reference(obj, *, filepath: str = "", reference=None):
         before = {o.name for o in bpy.data.objects}
         result = bpy.ops.image.import_as_mesh_planes(
             files=[{"name": path.name}], directory=str(path.parent), align_axis="-Y",
-            height=2.0, shader="EMISSION", offset=False)
+            height=2.0, shader="EMISSION", offset=False,
+            # a file named as one already imported gets its own material; overwriting
+            # it gave the earlier plane a second image node and this one the first
+            overwrite_material=False)
         # identify the plane by name and by the image it shows (object identity is not
         # stable across an operator call)
         new = [o for o in bpy.data.objects if o.name not in before and image_of(o) is not None
@@ -202,6 +206,7 @@ def watch_step(obj, frame: int, *, wait: bool = False) -> str:
 def _record(obj, frame: int):
     ctl = controller_for(obj)
     ref = reference_of(obj)
+    ctl.upkeep_previews(obj)          # without the watcher, the operators keep it too
     layer, kf = ctl.where(obj, frame)
     if kf is None:
         raise ControllerError(f"The layer {layer.name!r} has no drawing on this frame; "
@@ -231,6 +236,8 @@ def accept(obj, frame: int, *, only_selected: bool = False) -> int:
     _evaluate()
     ctl, ref, layer, kf, record = _record(obj, frame)
     ctl.poll(obj)
+    if record.pending is None and ctl.restoring(record):
+        ctl.drain(obj)                # the preview's record is being read back from the file
     moved = ctl.accept(obj, layer, kf, ref, only_selected=only_selected)
     _evaluate(own_write=ctl)
     return moved
@@ -464,6 +471,7 @@ def fill_values_changed(obj, frame: int) -> None:
     try:
         regenerate(obj, frame, base=base, **changes)
     except ControllerError as exc:
+        record.shown = None                      # refused at once: the same value may retry
         ctl.last_error = str(exc)
 
 

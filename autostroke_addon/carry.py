@@ -290,10 +290,11 @@ def _still_drawn(session, exemplar_sigs, fill_sigs):
     ordered = history[order]
 
     def located(sigs):
+        # the last history stroke of a signature, as the session's own lookup takes
         sigs = np.asarray(sigs, np.int64).reshape(-1)
         if not len(ordered):
             return np.zeros(len(sigs), np.int64), np.zeros(len(sigs), bool)
-        at = np.searchsorted(ordered, sigs).clip(0, len(ordered) - 1)
+        at = (np.searchsorted(ordered, sigs, side="right") - 1).clip(0, len(ordered) - 1)
         return order[at], ordered[at] == sigs
 
     exemplar_at, exemplar_found = located(exemplar_sigs)

@@ -45,7 +45,7 @@ from . import pending as saved_state
 from ._core import (CancelToken, Cancelled, DaemonWorker, FillParams, Reference, Style,
                     Suggestion, check_cancelled, orientation_field)
 from .reference_map import (ReferenceMap, UnusableReference, fitted, frame_path, image_file,
-                            read_fitted,
+                            layer_transform, read_fitted,
                             image_of, image_pixels, image_size, image_user_of,
                             layer_to_world, map_key, sequence_frame)
 from .strokes import attribute_types, core_strokes, stroke_buffer
@@ -135,6 +135,9 @@ def follow_renames() -> None:
     import bpy
 
     by_uid = {o.session_uid: o for o in bpy.data.objects}
+    moved = []
+    # every controller out from under its old name first, so a renamed object never
+    # meets a deleted one's entry under the name it took (or a swapped partner's)
     for name, ctl in list(_CONTROLLERS.items()):
         obj = by_uid.get(ctl.obj_uid)
         if obj is not None and obj.name == name:
@@ -142,9 +145,11 @@ def follow_renames() -> None:
         del _CONTROLLERS[name]
         watching = name in WATCHING
         WATCHING.discard(name)
-        if obj is None or obj.name in _CONTROLLERS:
+        if obj is None:
             ctl.close()
-            continue
+        else:
+            moved.append((obj, ctl, watching))
+    for obj, ctl, watching in moved:
         ctl.obj_name = obj.name
         _CONTROLLERS[obj.name] = ctl
         if watching:
@@ -202,6 +207,7 @@ def mark_all_stale() -> None:
     for ctl in _CONTROLLERS.values():
         ctl.dirty = True
         ctl.previews_as_written.clear()
+        ctl.panel_shows = None         # the step undone to may hold other panel values
         for record in ctl.records.values():
             record.stale = True
 
@@ -275,7 +281,7 @@ class Record:
         self.message = ""
         self.withdrawn = False
         self.ref_key = None
-        self.l2w = np.eye(4)              # layer-local -> world when the strokes were read
+        self.layer_transform = np.eye(4)  # the layer's own, when its strokes were read
         self.attr_types: dict = {}
 
     @property
@@ -515,17 +521,28 @@ class Controller:
             raise ControllerError(f"The object {obj.name!r} or its layer {layer.name!r} has "
                                   "zero scale on an axis; give it a size to draw over the "
                                   "reference.")
-        if record is not None and not np.array_equal(record.l2w, l2w):
-            # the object or layer moved: its strokes lie over other pixels now, so the
-            # history is read again (the preview moves with the layer)
+        placed = layer_transform(layer)
+        if record is not None and not np.array_equal(record.layer_transform, placed):
+            # the artist moved the layer: its strokes lie over other pixels now, so the
+            # history is read again and the suggestion (its region is where the strokes
+            # were) is withdrawn.  The object's own transform is not compared: animated,
+            # it changes on every frame, and re-reading a layer per frame cost 20-25 ms
+            # of the main thread at 50,000 strokes and dropped results being computed
+            self._clear_preview(obj, record)
             self._drop_record(key)
             record = None
+            withdrawn = True
+        else:
+            withdrawn = False
         drawing = kf.drawing
         if record is None:
             record = self.records[key] = Record(layer.name, kf.frame_number)
             record.ref_key = ref_key
-            record.l2w = l2w
+            record.layer_transform = placed
             record.stale = True
+            if withdrawn:
+                record.message = ("The layer moved over the reference; its suggestion was "
+                                  "withdrawn. Draw on, or Suggest, for what it lies over now.")
         count = gpa.stroke_count(drawing)
         pointer = drawing.as_pointer()
         if not (self.dirty or record.stale) and count == record.count \
@@ -928,6 +945,11 @@ class Controller:
             if active is not None:
                 gp.layers.active = active
         return preview
+
+    def restoring(self, record: Record) -> bool:
+        """The record's suggestion is being read back from the file (worker)."""
+        return any(j.key == record.key and j.what == "Reading the saved suggestion"
+                   and not j.future.done() for j in self.jobs)
 
     def upkeep_previews(self, obj) -> None:
         """Keep every preview layer with its drawing layer: hidden and moved with it,

@@ -11,6 +11,7 @@ thread; only reading and writing the property touches Blender.
 from __future__ import annotations
 
 import base64
+import os
 from dataclasses import dataclass, field
 
 import cv2
@@ -143,7 +144,13 @@ def image_identity(ref_key) -> str:
     if not ref_key:
         return ""
     first, *rest = ref_key
-    return "|".join([str(first).replace("\\", "/").rsplit("/", 1)[-1], *map(str, rest)])
+    name = str(first).replace("\\", "/").rsplit("/", 1)[-1]
+    # the file's length too: plates of one name in every shot's folder differ in it
+    try:
+        length = [str(os.path.getsize(first))]
+    except OSError:                       # a packed image's name, a file gone since
+        length = []
+    return "|".join([name, *length, *map(str, rest)])
 
 
 FIELD_SIDE = 256

@@ -22,8 +22,8 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["UnusableReference", "ReferenceMap", "analysis_size", "fitted", "read_fitted",
-           "image_file", "image_of", "image_pixels", "image_size",
-           "image_user_of", "layer_to_world", "map_key", "sequence_frame", "frame_path"]
+           "image_file", "image_of", "image_pixels", "image_size", "image_user_of",
+           "layer_to_world", "layer_transform", "map_key", "sequence_frame", "frame_path"]
 
 PARALLEL_TOLERANCE = 1e-6
 """|cos| between a line of sight and a plane below which the two count as parallel."""
@@ -275,6 +275,11 @@ def read_fitted(path) -> np.ndarray:
     else:
         data = data[:, :, 2::-1]
     return fitted(np.ascontiguousarray(data))
+
+
+def layer_transform(layer) -> np.ndarray:
+    """(4, 4) the layer's own transform (its translation, rotation and scale)."""
+    return _matrix(layer.matrix_local)
 
 
 def layer_to_world(obj, layer) -> np.ndarray:

@@ -43,8 +43,11 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--retries", type=int, default=3)
     args = parser.parse_args(argv)
     try:
-        _check_out(Path(args.out))
-        load_style(args.style)           # here, once, not in every chunk's retries
+        if args.command == "chunk" or not args.scheduler:
+            # here, once, not in every chunk's retries; with a scheduler elsewhere the
+            # paths may exist only on the farm's storage, and its workers say so
+            load_style(args.style)
+            _check_out(Path(args.out))
         if args.command == "run" and not args.scheduler and args.workers < 1:
             raise ValueError(f"A local cluster needs at least one worker, got "
                              f"--workers {args.workers}.")

@@ -280,14 +280,18 @@ def _archive(path, what: str, fmt: str) -> dict:
     """The arrays of an Autostroke ``what`` file of format ``fmt``; ValueError, in a
     sentence, for anything else (a truncated file, another program's .npz, a text file)."""
     try:
-        loaded = np.load(Path(path), allow_pickle=False)
-        if not isinstance(loaded, np.lib.npyio.NpzFile):      # a bare .npy array
-            raise ValueError("one array, not an archive")
-        with loaded:
-            data = dict(loaded)
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise ValueError(f"{str(path)!r} is not an Autostroke {what} file ({exc}); write "
-                         f"it again.") from exc
+        # the file opened here, so it is closed whatever numpy's reader fails on
+        with open(Path(path), "rb") as handle:
+            loaded = np.load(handle, allow_pickle=False)
+            if not isinstance(loaded, np.lib.npyio.NpzFile):  # a bare .npy array
+                raise ValueError("one array, not an archive")
+            with loaded:
+                data = dict(loaded)
+    except Exception as exc:      # noqa: BLE001 - a damaged archive fails in zlib, the
+        # npy header parser or zipfile, each with its own exception: all of them mean the
+        # file is not readable as ours, said in one sentence (the cause stays chained)
+        raise ValueError(f"{str(path)!r} is not an Autostroke {what} file ("
+                         f"{type(exc).__name__}: {exc}); write it again.") from exc
     if str(data.get("format")) != fmt:
         raise ValueError(f"{str(path)!r} is not an Autostroke {what} file ({fmt}); write it "
                          "again.")
@@ -315,7 +319,11 @@ def save_style(style: Style, path) -> Path:
 
 
 def _style_bytes(style: Style) -> bytes:
-    """The style file's bytes: equal styles give equal bytes (its fingerprint's input)."""
+    """The style file's bytes: equal styles give equal bytes."""
+    return _archive_bytes(_style_arrays(style))
+
+
+def _style_arrays(style: Style) -> dict:
     arrays = _pack_strokes("exemplar.", style.exemplar)
     arrays.update(_pack_strokes("strokes.", style.strokes))
     arrays.update(_pack_region(style.region))
@@ -324,7 +332,7 @@ def _style_bytes(style: Style) -> bytes:
                    "params": np.array(_params_json(style.params))})
     if style.orientation is not None:
         arrays["orientation"] = np.asarray(style.orientation, np.float64)
-    return _archive_bytes(arrays)
+    return arrays
 
 
 def load_style(path) -> Style:
@@ -400,7 +408,13 @@ def _claim_folder(folder: Path, style: Style) -> None:
     """
     import hashlib
 
-    digest = hashlib.sha256(_style_bytes(style)).hexdigest()
+    # over the arrays themselves, not the compressed archive: zlib builds differ
+    digest = hashlib.sha256()
+    for name, array in sorted(_style_arrays(style).items()):
+        array = np.ascontiguousarray(array)
+        digest.update(f"{name}:{array.dtype.str}:{array.shape};".encode())
+        digest.update(array.tobytes())
+    digest = digest.hexdigest()
     mark = folder / STYLE_MARK
     if mark.is_file():
         held = mark.read_text().strip()

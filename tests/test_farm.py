@@ -217,3 +217,23 @@ def test_the_farm_side_is_never_bundled_in_the_extension():
             if words[:1] in (["import"], ["from"]) and len(words) > 1:
                 assert words[1].split(".")[0] not in ("dask", "distributed", "openjd"), path
     assert not any("dask" in w or "openjd" in w for w in build.WHEEL_REQUIREMENTS)
+
+
+def test_a_damaged_frame_or_style_file_is_a_sentence_however_it_is_damaged(shot, tmp_path):
+    from core.shotfiles import read_frame
+
+    style = load_style(shot["style"])
+    write_chunk(style, open_sequence(shot["pattern"]), 2, 2, tmp_path)
+    good = frame_path(tmp_path, 2).read_bytes()
+    rng = np.random.default_rng(3)
+    bad = tmp_path / "bad.npz"
+    for trial in range(60):                 # bytes flipped anywhere: zlib, headers, zip
+        data = bytearray(good)
+        for at in rng.integers(0, len(data), 3):
+            data[at] ^= 0xFF
+        bad.write_bytes(bytes(data))
+        for read in (read_frame, load_style):
+            try:
+                read(bad)
+            except ValueError as exc:
+                assert "write it again" in str(exc) or "is not an Autostroke" in str(exc)

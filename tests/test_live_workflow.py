@@ -852,6 +852,8 @@ def test_16_hiding_a_layer_hides_its_suggestion_and_moving_it_moves_the_suggesti
     bpy.context.view_layer.update()
     artist.settle()
     assert tuple(preview.translation) == pytest.approx(tuple(layer.translation))
+    # its region was where the strokes were: withdrawn, said so
+    assert artist.suggested() == 0 and "layer moved" in artist.status()["status"]
     assert bpy.ops.autostroke.suggest() == {"FINISHED"}
     artist.settle()
     sug = live.existing_controller(obj).records[("Lines", 1)].pending.suggestion
@@ -890,3 +892,102 @@ def test_17_a_new_object_named_as_a_deleted_one_starts_afresh(scene, artist, tmp
     info = actions.panel_status(new, 1)
     assert info["suggested"] == 0 and info["exemplar"] == 0 and not info["running"]
     assert live.existing_controller(new) is None
+
+
+def test_17_a_rename_onto_a_deleted_objects_name_keeps_the_renamed_ones_watcher(scene):
+    obj = scene[0]
+    gp2 = gpa.grease_pencil_data().new("D2")
+    other = bpy.data.objects.new("Other", gp2)
+    bpy.context.scene.collection.objects.link(other)
+    gp2.layers.new("Lines").frames.new(1)
+    other.autostroke.reference = obj.autostroke.reference
+    actions.start_watching(other)                    # its controller comes first
+    actions.start_watching(obj)
+    kept, uid = live.existing_controller(other), other.session_uid
+    bpy.data.objects.remove(obj)
+    other.name = "Drawing"
+    assert live.watched_object("Other", uid) == other
+    assert live.existing_controller(other) is kept and "Drawing" in live.WATCHING
+
+
+# ---- 18. animated objects, redo ---------------------------------------------------------------------
+
+def test_18_an_animated_object_keeps_its_suggestion_and_accepted_style_across_frames(artist,
+                                                                                     tmp_path):
+    from autostroke_addon import pending as saved_state
+
+    obj = artist.obj
+    obj.location = (0, 0, 0)
+    obj.keyframe_insert("location", frame=1)
+    obj.location = (0.05, 0, 0)
+    obj.keyframe_insert("location", frame=10)
+    bpy.context.scene.frame_set(1)
+    n = suggested_on(artist)
+    bpy.context.scene.frame_set(2)                   # the same drawing held, the object moved
+    artist.tick()
+    assert artist.suggested() == n and actions.has_pending(obj, 2)
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    artist.settle()
+    assert saved_state.read_saved(obj.data, "Lines", 1, saved_state.ACCEPTED) is not None
+    assert bpy.ops.autostroke.export_style(filepath=str(tmp_path / "s.npz")) == {"FINISHED"}
+
+
+def test_18_redo_puts_the_panel_back_in_step_with_the_suggestion(artist):
+    from autostroke_addon import properties
+
+    obj = artist.obj
+    suggested_on(artist)
+    bpy.ops.ed.undo_push(message="suggested")
+    properties.defer_regeneration = True
+    try:
+        obj.autostroke.spacing = 12.0                # the drag: Blender pushes its step now
+        bpy.ops.ed.undo_push(message="spacing")
+        properties.regenerate_waiting()
+        artist.settle()
+    finally:
+        properties.defer_regeneration = None
+        properties._waiting.clear()
+    record = lambda: live.existing_controller(artist.obj).records[("Lines", 1)]  # noqa: E731
+    bpy.ops.ed.undo()
+    artist.settle()
+    bpy.ops.ed.redo()
+    artist.settle()
+    made = record().pending.suggestion.params.spacing
+    assert artist.obj.autostroke.spacing == pytest.approx(made, rel=1e-4)
+
+
+def test_7_a_plate_of_the_same_name_from_another_shot_withdraws_the_suggestion(artist,
+                                                                              tmp_path):
+    import cv2
+
+    obj = artist.obj
+    suggested_on(artist)
+    other = tmp_path / "shot_020" / "reference.png"
+    other.parent.mkdir()
+    cv2.imwrite(str(other), np.full((256, 256, 3), 90, np.uint8))
+    image = image_of(obj.autostroke.reference)
+    image.filepath = str(other)                      # Image > Replace
+    image.reload()
+    artist.settle()
+    assert artist.suggested() == 0 and not actions.has_pending(obj, 1)
+
+
+def test_7_two_files_of_one_name_make_two_planes_each_with_its_picture(bpy_clean, tmp_path):
+    import cv2
+
+    from fixtures.blender_scene import new_drawing
+
+    obj, _ = new_drawing(bpy)
+    for shade, folder in ((50, "a"), (200, "b")):
+        (tmp_path / folder).mkdir()
+        cv2.imwrite(str(tmp_path / folder / "reference.png"), np.full((32, 32, 3), shade,
+                                                                     np.uint8))
+    assert bpy.ops.autostroke.set_reference(
+        filepath=str(tmp_path / "a" / "reference.png")) == {"FINISHED"}
+    first = obj.autostroke.reference
+    assert bpy.ops.autostroke.set_reference(
+        filepath=str(tmp_path / "b" / "reference.png")) == {"FINISHED"}
+    second = obj.autostroke.reference
+    from pathlib import Path
+    assert Path(image_of(first).filepath).parent.name == "a"
+    assert Path(image_of(second).filepath).parent.name == "b"
