@@ -101,6 +101,7 @@ class CarryRun:
     exemplar_sigs: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     written: list = field(default_factory=list)
     future: object = None
+    obj_uid: int | None = None          # the object's session_uid: it may be renamed
     started: float = field(default_factory=time.perf_counter)
 
     @property
@@ -187,6 +188,7 @@ def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> Car
     pending = record.pending
     token = CancelToken()
     run = CarryRun(obj.name, layer.name, kf.frame_number, frames, token)
+    run.obj_uid = obj.session_uid
     accepted = _accepted_record(obj, record)
     # the exemplar goes along as part of the fill, not again as the artist's own strokes
     if pending is not None:

@@ -386,7 +386,7 @@ class AUTOSTROKE_OT_carry_to_frames(_GPOperator, bpy.types.Operator):
 
     def modal(self, context, event):
         run = self._run
-        obj = bpy.data.objects.get(run.obj_name)
+        obj = live.watched_object(run.obj_name, run.obj_uid)     # renamed meanwhile too
         if event.type == "ESC" and event.value == "PRESS":
             run.cancel()                  # the frame being computed is dropped, no more
         if event.type == "TIMER" and obj is not None:
