@@ -416,14 +416,39 @@ def _claim_folder(folder: Path, style: Style) -> None:
         digest.update(array.tobytes())
     digest = digest.hexdigest()
     mark = folder / STYLE_MARK
-    if mark.is_file():
-        held = mark.read_text().strip()
-        if held != digest:
-            raise ValueError(f"The folder {str(folder)!r} holds frames made with another "
-                             "style; write this style's frames to a new folder, or empty "
-                             "that one first.")
-        return
-    _write_atomically(mark, (digest + "\n").encode())
+    # frames first, then the mark: every writer makes the mark before its first frame,
+    # so frames found with no mark after them are from before shots kept one
+    unnamed = not mark.is_file() and frames_in(folder)
+    if not mark.is_file():
+        if unnamed:
+            raise ValueError(f"The folder {str(folder)!r} holds frames of a style it does "
+                             "not name (written before shots kept one); write to a new "
+                             "folder, or empty that one first.")
+        _create_once(mark, (digest + "\n").encode())
+    held = mark.read_text().strip()
+    if held != digest:
+        raise ValueError(f"The folder {str(folder)!r} holds frames made with another "
+                         "style; write this style's frames to a new folder, or empty that "
+                         "one first.")
+
+
+def _create_once(path: Path, data: bytes) -> None:
+    """Write ``path`` whole unless it exists: of two writers starting together, one
+    wins and the other reads the winner's (a hard link of a complete file never
+    replaces one; where links are not supported, the last rename wins)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    temp = path.with_name(f".{path.name}{TEMP_MARK}{os.getpid()}-{uuid.uuid4().hex[:8]}")
+    try:
+        temp.write_bytes(data)
+        try:
+            os.link(temp, path)
+        except FileExistsError:
+            pass
+        except OSError:                   # a file system without hard links
+            os.replace(temp, path)
+    finally:
+        if temp.exists():
+            temp.unlink()
 
 
 def remove_partial_files(folder) -> list[Path]:

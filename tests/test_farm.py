@@ -147,6 +147,11 @@ def test_a_chunk_with_another_style_refuses_the_folder_instead_of_keeping_old_fr
     write_chunk(looser, reader, 2, 3, tmp_path / "looser")          # a new folder is fine
     write_chunk(style, reader, 4, 4, tmp_path)                     # the same style goes on
     assert frames_in(tmp_path) == [2, 3, 4]
+    # a folder of frames from before shots kept their style's fingerprint: not guessed
+    old = tmp_path / "old"
+    write_frame(old, read_frame(frame_path(tmp_path, 2)))
+    with pytest.raises(ValueError, match="of a style it does not name"):
+        write_chunk(style, reader, 3, 3, old)
 
 
 def test_the_command_line_answers_bad_folders_and_files_with_a_sentence(shot, tmp_path,
