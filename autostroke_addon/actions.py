@@ -429,7 +429,7 @@ def show_values(obj, frame: int) -> None:
     if record is None or record.pending is None:
         return
     shows = (record.key, record.pending.id)
-    if ctl.panel_shows == shows or properties.change_waiting(obj.name):
+    if ctl.panel_shows == shows or properties.change_waiting(obj):
         return
     params = record.pending.suggestion.params
     settings = obj.autostroke

@@ -17,8 +17,9 @@ from .reference_map import image_of
 REGENERATE_DELAY = 0.15
 """Seconds a slider must rest before the suggestion regenerates (with a window)."""
 
-_waiting: set[str] = set()
-"""Objects whose filling properties changed and wait for the slider to rest."""
+_waiting: set[int] = set()
+"""Objects (session_uid: a rename may come before the slider rests) whose filling
+properties changed and wait for the slider to rest."""
 
 defer_regeneration: bool | None = None
 """Whether a change waits for the slider to rest before it regenerates: None, with a
@@ -44,10 +45,10 @@ def writing_values():
         _writing -= 1
 
 
-def change_waiting(obj_name: str) -> bool:
+def change_waiting(obj) -> bool:
     """The artist changed a filling property of the object and its regeneration is still
     to come (the slider has not rested yet)."""
-    return obj_name in _waiting
+    return obj.session_uid in _waiting
 
 
 def _is_reference(_self, obj) -> bool:
@@ -61,9 +62,9 @@ def _fill_changed(self, context):
     obj = self.id_data
     defer = not bpy.app.background if defer_regeneration is None else defer_regeneration
     if not defer:
-        _regenerate(obj.name)
+        _regenerate(obj)
         return
-    _waiting.add(obj.name)
+    _waiting.add(obj.session_uid)
     if not bpy.app.timers.is_registered(regenerate_waiting):
         bpy.app.timers.register(regenerate_waiting, first_interval=REGENERATE_DELAY)
 
@@ -71,17 +72,17 @@ def _fill_changed(self, context):
 def regenerate_waiting():
     """The timer's step once the slider rests: regenerate every object whose values the
     artist changed."""
-    for name in list(_waiting):
-        _waiting.discard(name)
-        _regenerate(name)
+    waiting = set(_waiting)
+    _waiting.clear()
+    for obj in [o for o in bpy.data.objects if o.session_uid in waiting]:
+        _regenerate(obj)
     return None
 
 
-def _regenerate(obj_name: str) -> None:
+def _regenerate(obj) -> None:
     from . import actions
 
-    obj = bpy.data.objects.get(obj_name)
-    if obj is not None and obj.type == "GREASEPENCIL":
+    if obj.type == "GREASEPENCIL":
         actions.fill_values_changed(obj, bpy.context.scene.frame_current)
 
 
