@@ -206,7 +206,7 @@ def watch_step(obj, frame: int, *, wait: bool = False) -> str:
 def _record(obj, frame: int):
     ctl = controller_for(obj)
     ref = reference_of(obj)
-    ctl.upkeep_previews(obj)          # without the watcher, the operators keep it too
+    ctl.upkeep_if_changed(obj)        # without the watcher, the operators keep it too
     layer, kf = ctl.where(obj, frame)
     if kf is None:
         raise ControllerError(f"The layer {layer.name!r} has no drawing on this frame; "

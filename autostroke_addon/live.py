@@ -636,11 +636,7 @@ class Controller:
 
     def _tick(self, obj, frame: int, ref_obj, *, auto_colour):
         self.poll(obj)
-        if self.dirty or len(obj.data.layers) != self._layer_count:
-            # a layer hidden, moved, renamed or deleted, a keyframe removed: each is a
-            # geometry update of the data (an idle tick must stay cheap, so not otherwise)
-            self.upkeep_previews(obj)
-            self._layer_count = len(obj.data.layers)
+        self.upkeep_if_changed(obj)
         layer, kf = self.where(obj, frame)
         _refuse_kind_view(obj, layer, "to draw and see suggestions")
         if layer.lock or layer.hide:
@@ -950,6 +946,16 @@ class Controller:
         """The record's suggestion is being read back from the file (worker)."""
         return any(j.key == record.key and j.what == "Reading the saved suggestion"
                    and not j.future.done() for j in self.jobs)
+
+    def upkeep_if_changed(self, obj) -> None:
+        """:meth:`upkeep_previews` after a Grease Pencil update or a change in the layer
+        count only: a layer hidden, moved, renamed or deleted, a keyframe removed, each is
+        a geometry update of the data.  Not otherwise: an idle tick must stay cheap, and
+        walking the layers' frames before an accept made Blender's next read of the
+        drawing 50 ms slower (foreach_get 6 -> 56 ms at 100,000 strokes)."""
+        if self.dirty or len(obj.data.layers) != self._layer_count:
+            self.upkeep_previews(obj)
+            self._layer_count = len(obj.data.layers)
 
     def upkeep_previews(self, obj) -> None:
         """Keep every preview layer with its drawing layer: hidden and moved with it,
