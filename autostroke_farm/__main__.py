@@ -42,6 +42,11 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("--workers", type=int, default=2, help="local cluster processes")
     run.add_argument("--retries", type=int, default=3)
     args = parser.parse_args(argv)
+    # paths as the reader typed them, relative to here: a worker elsewhere (a scheduler's)
+    # runs in its own folder, so they go out absolute (on storage every machine mounts)
+    args.style, args.out = str(Path(args.style).absolute()), str(Path(args.out).absolute())
+    if not args.sequence.startswith(("http://", "https://")):
+        args.sequence = str(Path(args.sequence).absolute())
     try:
         if args.command == "chunk" or not args.scheduler:
             # here, once, not in every chunk's retries; with a scheduler elsewhere the

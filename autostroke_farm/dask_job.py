@@ -39,7 +39,8 @@ def run_job(style_file, sequence: str, first: int, last: int, out, *, chunk_size
                            " to run a shot on a cluster.") from exc
     chunks = plan_chunks(first, last, chunk_size)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    if not scheduler:                  # a remote farm's workers make it on their storage
+        out.mkdir(parents=True, exist_ok=True)
     own_cluster = own_client = None
     if client is None:
         if scheduler:
@@ -63,5 +64,6 @@ def run_job(style_file, sequence: str, first: int, last: int, out, *, chunk_size
         if own_cluster is not None:
             own_cluster.close()
     # every writer is done: files a killed worker was writing can go
-    remove_partial_files(out)
+    if out.is_dir():
+        remove_partial_files(out)
     return {"chunks": chunks, "files": files, "seconds": time.perf_counter() - t0}

@@ -1,6 +1,6 @@
 """Region and density inference on real photographed textures, with a simulated artist.
 
-Run with ``python build.py bench regions``.  The 28 cases (``fixtures/texture_scenes.py``) are
+Run with ``python build.py bench regions``.  The 30 cases (``fixtures/texture_scenes.py``) are
 built from the CC0 photographs in ``tests/data``: collages of two different textures
 recoloured to one mean colour touching, one-material shapes on a background of another
 colour, mixed-colour photographed objects pasted through an exact mask, and shaded shapes

@@ -47,16 +47,29 @@ obj = bpy.context.view_layer.objects.active
 scene = bpy.context.scene
 source = args.source if args.source is not None else scene.frame_current
 scene.frame_set(source)
-if args.shot:
-    frames = actions.import_shot(obj, source, args.shot)
-else:
-    # the add-on's own range check (start <= end), as the operator's
-    targets = actions.carry_frames(
-        obj, source, frame_start=args.start if args.start is not None else scene.frame_start,
-        frame_end=args.end if args.end is not None else scene.frame_end)
-    frames = actions.carry_to_frames(
-        obj, source, targets, args.boil,
-        progress=lambda done, total: print(f"autostroke: {done}/{total}", flush=True))
+live = importlib.import_module(addon.__name__ + ".live")
+
+
+def refused(exc) -> None:
+    """The add-on's sentence, without a traceback, and a failing exit status."""
+    print(f"autostroke: {exc}", file=sys.stderr, flush=True)
+    os._exit(1) if bpy.app.version < (5, 0, 0) else sys.exit(1)
+
+
+try:
+    if args.shot:
+        frames = actions.import_shot(obj, source, args.shot)
+    else:
+        # the add-on's own range check (start <= end), as the operator's
+        targets = actions.carry_frames(
+            obj, source,
+            frame_start=args.start if args.start is not None else scene.frame_start,
+            frame_end=args.end if args.end is not None else scene.frame_end)
+        frames = actions.carry_to_frames(
+            obj, source, targets, args.boil,
+            progress=lambda done, total: print(f"autostroke: {done}/{total}", flush=True))
+except live.ARTIST_ERRORS as exc:
+    refused(exc)
 out = args.out or bpy.data.filepath
 bpy.ops.wm.save_as_mainfile(filepath=out)
 print(f"autostroke: {len(frames)} frames written, saved {out}", flush=True)

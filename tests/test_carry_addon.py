@@ -177,12 +177,18 @@ def test_the_headless_carry_script_textures_a_saved_shot(shot):
     blend = tmp / "shot.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(blend))
     root = Path(__file__).resolve().parents[1]
-    done = subprocess.run([sys.executable, str(root / "examples" / "carry_shot.py"),
-                           str(blend), "--start", "1", "--end", "6", "--out",
-                           str(tmp / "carried.blend")], capture_output=True, text=True,
-                          timeout=600, cwd=tmp,
-                          env={"BLENDER_USER_RESOURCES": str(tmp / "user"),
-                               "PATH": "/usr/bin:/bin"})
+
+    def carry_shot(*arguments):
+        return subprocess.run([sys.executable, str(root / "examples" / "carry_shot.py"),
+                               str(blend), *arguments], capture_output=True, text=True,
+                              timeout=600, cwd=tmp,
+                              env={"BLENDER_USER_RESOURCES": str(tmp / "user"),
+                                   "PATH": "/usr/bin:/bin"})
+
+    refused = carry_shot("--start", "3", "--end", "1")
+    assert refused.returncode == 1 and "Traceback" not in refused.stderr
+    assert "start <= end" in refused.stderr
+    done = carry_shot("--start", "1", "--end", "6", "--out", str(tmp / "carried.blend"))
     lines = [l for l in done.stdout.splitlines() if l.startswith("autostroke: ")]
     assert done.returncode == 0 and lines, done.stdout[-2000:] + done.stderr[-2000:]
     assert lines[-1].startswith("autostroke: 5 frames written")
