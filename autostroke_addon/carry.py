@@ -28,10 +28,10 @@ import numpy as np
 from . import gp_adapter as gpa
 from . import pending as saved_state
 from ._core import CancelToken, Cancelled, FillParams, animation, shotfiles
-from .live import KIND_VIEW_HIDDEN, ControllerError, saved_orientation
+from .live import ControllerError, refuse_kind_view, saved_orientation
 from .worker_session import Placement
-from .reference_map import (UnusableReference, fitted, frame_path, image_file, image_of,
-                            image_user_of, read_fitted, sequence_frame)
+from .reference_map import (UnusableReference, fitted, frame_path, frame_settings, image_file,
+                            image_of, read_fitted, sequence_frame)
 from .strokes import stroke_buffer
 
 __all__ = ["TRACK_ATTRIBUTE", "CARRIED_ATTRIBUTE", "BOILS", "mark", "export_style", "CarryRun", "start_carry", "import_shot",
@@ -55,9 +55,7 @@ def _reader(ref_obj):
     from .live import bpy_abspath
 
     if image.source in ("SEQUENCE", "MOVIE"):
-        user = image_user_of(ref_obj)
-        numbers = (user.frame_start, user.frame_offset,
-                   user.frame_duration or image.frame_duration, user.use_cyclic)
+        numbers = frame_settings(ref_obj, image)
         base = Path(bpy_abspath(image))
         movie = image.source == "MOVIE"
 
@@ -143,8 +141,7 @@ class CarryRun:
 
 def _writable(obj, layer, to_do: str) -> None:
     """Refuse, in a sentence, a layer the artist locked or hid (the view included)."""
-    if layer.hide and layer.name in obj.data.get(KIND_VIEW_HIDDEN, []):
-        raise ControllerError(f"The Manual/Auto view is on; turn it off {to_do}.")
+    refuse_kind_view(obj, layer, to_do)
     if layer.lock or layer.hide:
         raise ControllerError(f"The layer {layer.name!r} is locked or hidden; unlock and "
                               f"show it {to_do}.")
@@ -158,9 +155,7 @@ def _missing_sequence_file(ref_obj, frames) -> str | None:
     image = image_of(ref_obj)
     if image is None or image.source != "SEQUENCE":
         return None
-    user = image_user_of(ref_obj)
-    numbers = (user.frame_start, user.frame_offset,
-               user.frame_duration or image.frame_duration, user.use_cyclic)
+    numbers = frame_settings(ref_obj, image)
     base = Path(bpy_abspath(image))
     for frame in frames:
         path = frame_path(base, sequence_frame(frame, *numbers))

@@ -45,8 +45,8 @@ from . import pending as saved_state
 from ._core import (CancelToken, Cancelled, DaemonWorker, FillParams, Reference, Style,
                     Suggestion, check_cancelled, orientation_field)
 from .reference_map import (ReferenceMap, UnusableReference, fitted, frame_path, image_file,
-                            layer_transform, read_fitted,
-                            image_of, image_pixels, image_size, image_user_of,
+                            frame_settings, layer_transform, read_fitted,
+                            image_of, image_pixels, image_size,
                             layer_to_world, map_key, sequence_frame)
 from .strokes import attribute_types, core_strokes, stroke_buffer
 from .worker_session import (KeptStyle, Placement, SuggestionResult, WorkerSession,
@@ -55,9 +55,9 @@ from .worker_session import (KeptStyle, Placement, SuggestionResult, WorkerSessi
 __all__ = ["ControllerError", "Controller", "Record", "Pending", "PREVIEW_PREFIX",
            "VIEW_PREFIX", "controller_for", "existing_controller", "close_all",
            "mark_dirty", "mark_all_stale", "all_controllers", "follow_renames",
-           "watched_object", "is_watching", "KIND_VIEW_HIDDEN", "ARTIST_ERRORS",
-           "n_strokes", "preview_layer_name", "is_helper_layer", "bpy_abspath", "WATCHING",
-           "RECENT_SUGGESTIONS"]
+           "watched_object", "is_watching", "KIND_VIEW_HIDDEN", "refuse_kind_view",
+           "ARTIST_ERRORS", "n_strokes", "preview_layer_name", "is_helper_layer",
+           "bpy_abspath", "WATCHING", "RECENT_SUGGESTIONS"]
 
 PREVIEW_PREFIX = "Autostroke Preview: "
 """Each drawing layer's suggestions live in a layer named this plus the layer's name."""
@@ -421,10 +421,7 @@ class Controller:
         """(loader, status text, key) for the image the reference shows at ``frame``."""
         w, h = image_size(image)
         if image.source in ("SEQUENCE", "MOVIE"):
-            user = image_user_of(ref_obj)
-            number = sequence_frame(frame, user.frame_start, user.frame_offset,
-                                    user.frame_duration or image.frame_duration,
-                                    user.use_cyclic)
+            number = sequence_frame(frame, *frame_settings(ref_obj, image))
             base = Path(bpy_abspath(image))
             what = f"Analysing reference frame {number} ({w} x {h})"
             if image.source == "SEQUENCE":
@@ -638,7 +635,7 @@ class Controller:
         self.poll(obj)
         self.upkeep_if_changed(obj)
         layer, kf = self.where(obj, frame)
-        _refuse_kind_view(obj, layer, "to draw and see suggestions")
+        refuse_kind_view(obj, layer, "to draw and see suggestions")
         if layer.lock or layer.hide:
             raise ControllerError(f"The layer {layer.name!r} is locked or hidden; unlock "
                                   "and show it to draw on it.")
@@ -1129,7 +1126,7 @@ class Controller:
         if count == 0:
             raise ControllerError("There is no suggestion to accept; draw a few similar "
                                   "strokes first.")
-        _refuse_kind_view(obj, layer, "to accept (it shows copies of the strokes)")
+        refuse_kind_view(obj, layer, "to accept (it shows copies of the strokes)")
         if layer.lock:
             raise ControllerError(f"The layer {layer.name!r} is locked; unlock it to accept.")
         # the preview is written with nothing selected; Blender drops the attribute when
@@ -1276,7 +1273,7 @@ class Controller:
         self._worker.shutdown()
 
 
-def _refuse_kind_view(obj, layer, to_do: str) -> None:
+def refuse_kind_view(obj, layer, to_do: str) -> None:
     """Raise, in a sentence, when ``layer`` is hidden by the manual/autocompleted view."""
     if layer.hide and layer.name in obj.data.get(KIND_VIEW_HIDDEN, []):
         raise ControllerError(f"The Manual/Auto view is on; turn it off (the X beside "

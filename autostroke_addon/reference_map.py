@@ -23,7 +23,8 @@ import numpy as np
 
 __all__ = ["UnusableReference", "ReferenceMap", "analysis_size", "fitted", "read_fitted",
            "image_file", "image_of", "image_pixels", "image_size", "image_user_of",
-           "layer_to_world", "layer_transform", "map_key", "sequence_frame", "frame_path"]
+           "layer_to_world", "layer_transform", "map_key", "sequence_frame", "frame_path",
+           "frame_settings"]
 
 PARALLEL_TOLERANCE = 1e-6
 """|cos| between a line of sight and a plane below which the two count as parallel."""
@@ -69,6 +70,14 @@ def image_user_of(obj):
     return node.image_user if node is not None else None
 
 
+def frame_settings(ref_obj, image) -> tuple:
+    """(start, offset, duration, cyclic) of the reference's image user, for
+    :func:`sequence_frame` (the duration the image's own when the user's is 0)."""
+    user = image_user_of(ref_obj)
+    return (user.frame_start, user.frame_offset, user.frame_duration or image.frame_duration,
+            user.use_cyclic)
+
+
 def sequence_frame(scene_frame: int, start: int, offset: int, duration: int,
                    cyclic: bool) -> int:
     """The frame of an image sequence or movie shown at ``scene_frame``, as Blender counts.
@@ -92,14 +101,11 @@ def sequence_frame(scene_frame: int, start: int, offset: int, duration: int,
 def frame_path(path, frame: int) -> Path:
     """The file of ``frame`` in an image sequence whose files are numbered like ``path``
     (the last run of digits in the file name, zero-padded to its width)."""
-    import re
-
     path = Path(path)
-    match = list(re.finditer(r"\d+", path.stem))
-    if not match:
+    m = _frame_number(path)
+    if m is None:
         raise UnusableReference(f"The image sequence file {path.name!r} has no frame number "
                                 "in its name; name the files like frame_0001.png.")
-    m = match[-1]
     digits = str(int(frame)).zfill(len(m.group()))
     return path.with_name(path.stem[:m.start()] + digits + path.stem[m.end():] + path.suffix)
 
@@ -151,14 +157,21 @@ def image_size(image) -> tuple[int, int]:
     return int(w), int(h)
 
 
+def _frame_number(path: Path):
+    """The match of a sequence file's frame number: the last run of digits in its stem."""
+    import re
+
+    match = list(re.finditer(r"\d+", path.stem))
+    return match[-1] if match else None
+
+
 def _sequence_files(path: Path) -> list[Path]:
     """Files numbered like ``path`` in its folder (an image sequence's), in order."""
     import re
 
-    match = list(re.finditer(r"\d+", path.stem))
-    if not match or not path.parent.is_dir():
+    m = _frame_number(path)
+    if m is None or not path.parent.is_dir():
         return []
-    m = match[-1]
     pattern = re.compile(re.escape(path.stem[:m.start()]) + r"\d+" +
                          re.escape(path.stem[m.end():] + path.suffix) + "$")
     return sorted(p for p in path.parent.iterdir() if pattern.match(p.name))

@@ -13,7 +13,7 @@ import numpy as np
 
 from . import actions, live
 from ._core import live_wire
-from .live import ARTIST_ERRORS, ControllerError
+from .live import ARTIST_ERRORS
 from .operators import REGION_MODES
 from .reference_map import fitted, image_of, image_pixels
 
