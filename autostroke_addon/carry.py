@@ -282,23 +282,11 @@ def _still_drawn(session, exemplar_sigs, fill_sigs):
     Raises :class:`ControllerError`, in a sentence, when an exemplar stroke or the whole
     fill was erased or changed (its signature is gone).
     """
-    history = np.fromiter(session.sigs, np.int64, len(session.sigs))
-    order = np.argsort(history, kind="stable")
-    ordered = history[order]
-
-    def located(sigs):
-        # the last history stroke of a signature, as the session's own lookup takes
-        sigs = np.asarray(sigs, np.int64).reshape(-1)
-        if not len(ordered):
-            return np.zeros(len(sigs), np.int64), np.zeros(len(sigs), bool)
-        at = (np.searchsorted(ordered, sigs, side="right") - 1).clip(0, len(ordered) - 1)
-        return order[at], ordered[at] == sigs
-
-    exemplar_at, exemplar_found = located(exemplar_sigs)
+    exemplar_at, exemplar_found = session.locate(exemplar_sigs)
     if not exemplar_found.all():
         raise ControllerError("The accepted fill's exemplar strokes were erased or changed; "
                               "get a new suggestion to carry.")
-    fill_at, drawn = located(fill_sigs)
+    fill_at, drawn = session.locate(fill_sigs)
     if not drawn.any():
         raise ControllerError("The accepted fill was erased; get a new suggestion to carry.")
     return exemplar_at, fill_at[drawn], drawn

@@ -1067,14 +1067,14 @@ class Controller:
                 return self._empty_result("The suggestion here was made on another "
                                           "reference image and is withdrawn; draw on or "
                                           "Suggest for this one.")
-            where = {s: i for i, s in enumerate(session.sigs)}
-            if not all(int(s) in where for s in sigs):
+            at, found = session.locate(sigs)
+            if not found.all():
                 return self._empty_result("The saved suggestion's exemplar strokes are "
                                           "gone.")
             strokes = core_strokes(buf, placement.pixels(buf.positions()))
             params = FillParams(saved.params[0], saved.params[1], saved.params[2],
                                      saved.params[3])
-            exemplar = [where[int(s)] for s in sigs]
+            exemplar = at.tolist()
             orientation = saved_orientation(saved, [session.ac.history[i] for i in exemplar],
                                             ref)
             sources = np.asarray(saved.sources, np.int64) \

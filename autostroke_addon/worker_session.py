@@ -113,16 +113,25 @@ class WorkerSession:
         if sid not in self.suggestions:
             raise SuggestionGone("The suggestion to edit is gone; draw again or suggest.")
         sug, sigs = self.suggestions[sid]
+        at, found = self.locate(sigs)
+        if not found.all():
+            raise SuggestionGone("Some exemplar strokes of this suggestion were erased; "
+                                 "draw a few similar strokes again.")
+        return replace(sug, exemplar=at.tolist())
+
+    def locate(self, sigs) -> tuple[np.ndarray, np.ndarray]:
+        """Where the strokes of signatures ``sigs``, (S,), are in the history now: their
+        indices, (S,) int64 (the last stroke of a signature drawn twice; 0 where not
+        found), and which were found, (S,) bool."""
+        sigs = np.asarray(sigs, np.int64).reshape(-1)
         # only the history strokes carrying one of the signatures go into the dict (the
         # last one of each wins): a dict of the whole history costs tens of milliseconds
         # on a layer of 100,000 strokes
         history = np.fromiter(self.sigs, np.int64, len(self.sigs))
         hits = np.flatnonzero(np.isin(history, sigs))
         where = dict(zip(history[hits].tolist(), hits.tolist()))
-        if any(s not in where for s in sigs.tolist()):
-            raise SuggestionGone("Some exemplar strokes of this suggestion were erased; "
-                                 "draw a few similar strokes again.")
-        return replace(sug, exemplar=[where[s] for s in sigs.tolist()])
+        at = np.fromiter((where.get(s, -1) for s in sigs.tolist()), np.int64, len(sigs))
+        return at.clip(0), at >= 0
 
 
 @dataclass
