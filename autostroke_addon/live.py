@@ -208,6 +208,7 @@ def mark_all_stale() -> None:
         ctl.dirty = True
         ctl.previews_as_written.clear()
         ctl.panel_shows = None         # the step undone to may hold other panel values
+        ctl._layer_names = {}          # undo gives every layer a new address
         for record in ctl.records.values():
             record.stale = True
 
@@ -331,6 +332,9 @@ class Controller:
         self.obj_name = obj_name
         self.obj_uid: int | None = None      # the object's session_uid (names change)
         self._layer_count = -1                # at the last preview upkeep
+        # the drawing layers' names by layer (its address, which a rename keeps), at the
+        # last preview upkeep: how a renamed layer is told from a deleted one
+        self._layer_names: dict[int, str] = {}
         self.data_name = ""
         self.records: dict[tuple[str, int], Record] = {}
         self.worker_sessions: dict[tuple[str, int], WorkerSession] = {}   # worker only
@@ -960,6 +964,7 @@ class Controller:
         suggestion never outlives the keyframe it was made for nor shows over another
         keyframe's drawing."""
         layers = obj.data.layers
+        self._follow_layer_renames(obj)
         previews = [p for p in layers if p.name.startswith(PREVIEW_PREFIX)]
         for preview in previews:
             name = preview.name[len(PREVIEW_PREFIX):]
@@ -995,6 +1000,28 @@ class Controller:
                 record.pending = None
                 record.message = ""
                 saved_state.remove_saved(obj.data, record.layer, record.frame)
+
+    def _follow_layer_renames(self, obj) -> None:
+        """A drawing layer the artist renamed takes its preview layer and its saved
+        suggestions (pending and accepted) along under the new name.  Its records go and
+        are made again from the drawing and the file on the next look, the way a reopened
+        file's are, so the pending suggestion comes back and a carry finds the accepted
+        style; a suggestion still being computed for the old name is dropped."""
+        layers = obj.data.layers
+        names = {layer.as_pointer(): layer.name for layer in layers
+                 if not layer.name.startswith(PREVIEW_PREFIX)}
+        for address, old in self._layer_names.items():
+            new = names.get(address)
+            if new is None or new == old or layers.get(old) is not None:
+                continue
+            saved_state.rename_saved(obj.data, old, new)
+            preview = layers.get(preview_layer_name(old))
+            if preview is not None and layers.get(preview_layer_name(new)) is None:
+                preview.name = preview_layer_name(new)
+            for key in [k for k in self.records if k[0] == old]:
+                self._cancel_record(self.records[key])
+                self._drop_record(key)
+        self._layer_names = names
 
     def sync_preview_keyframes(self, obj, layer) -> None:
         """Give the preview an (empty) keyframe wherever the layer has one, so a

@@ -19,7 +19,8 @@ import numpy as np
 
 __all__ = ["PROPERTY", "ACCEPTED", "SavedSuggestion", "image_identity", "decode_mask",
            "encode_mask",
-           "decode_field", "encode_field", "read_saved", "write_saved", "remove_saved"]
+           "decode_field", "encode_field", "read_saved", "write_saved", "remove_saved",
+           "rename_saved"]
 
 PROPERTY = "autostroke_pending"
 """Custom property of the Grease Pencil data: a list of saved suggestions."""
@@ -242,3 +243,21 @@ def remove_saved(gp, layer: str, frame: int, prop: str = PROPERTY) -> None:
             gp[prop] = kept
         else:
             del gp[prop]
+
+
+def rename_saved(gp, old: str, new: str) -> None:
+    """Move every saved record of layer ``old`` (pending and :data:`ACCEPTED`) to layer
+    ``new``, which the artist renamed it to; records ``new`` had (left by a layer of that
+    name deleted earlier) go: they are not this drawing's."""
+    for prop in (PROPERTY, ACCEPTED):
+        entries = _entries(gp, prop)
+        if not any(e.get("layer") == old for e in entries):
+            continue
+        moved = []
+        for e in entries:
+            if e.get("layer") == new:
+                continue
+            if e.get("layer") == old:
+                e["layer"] = new
+            moved.append(e)
+        gp[prop] = moved

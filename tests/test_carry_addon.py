@@ -237,6 +237,26 @@ def test_a_fill_accepted_before_saving_is_carried_after_reopening(shot):
         bpy.ops.autostroke.export_style(filepath=str(tmp / "gone.npz"))
 
 
+def test_a_fill_accepted_then_its_layer_renamed_is_carried_under_the_new_name(shot):
+    """An animator accepts the key pose's fill, names the layer, then carries it."""
+    artist, tmp, seq = shot
+    obj = artist.obj
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    artist.settle()
+    obj.data.layers["Lines"].name = "Hatching"
+    bpy.context.view_layer.update()
+    artist.settle()
+    assert bpy.ops.autostroke.carry_to_frames(frame_start=1, frame_end=3) == {"FINISHED"}
+    layer = obj.data.layers["Hatching"]
+    assert sorted(f.frame_number for f in layer.frames) == [1, 2, 3]
+    assert inside_share(obj, layer, 3, seq) > 0.9
+    from fixtures.blender_scene import reopen
+
+    reopen(bpy, tmp / "renamed.blend")                  # and the file keeps it there too
+    bpy.context.scene.frame_set(1)
+    assert bpy.ops.autostroke.export_style(filepath=str(tmp / "renamed.npz")) == {"FINISHED"}
+
+
 def _preview_drawing(obj):
     return obj.data.layers["Autostroke Preview: Lines"].frames[0].drawing
 

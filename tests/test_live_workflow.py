@@ -782,17 +782,22 @@ def test_16_a_deleted_keyframe_takes_its_suggestion_along(artist):
     assert m > 20
 
 
-def test_16_a_deleted_or_renamed_layer_takes_its_suggestion_along(artist):
+def test_16_a_renamed_layer_keeps_its_suggestion_and_a_deleted_one_takes_it_along(artist):
+    from autostroke_addon import pending as saved_state
+
     obj = artist.obj
-    suggested_on(artist)
+    n = suggested_on(artist)
     obj.data.layers["Lines"].name = "Ink"
     bpy.context.view_layer.update()
     artist.settle()
-    assert preview_layer_name("Lines") not in obj.data.layers
-    hatch(artist, square_hatch())                    # drawing on goes on under the new name
-    assert artist.suggested("Ink") > 20
+    # the preview and the saved suggestion go along under the new name, still pending
     assert [p.name for p in obj.data.layers if p.name.startswith(live.PREVIEW_PREFIX)] == \
         [preview_layer_name("Ink")]
+    assert artist.suggested("Ink") == n and actions.has_pending(obj, 1)
+    assert saved_state.read_saved(obj.data, "Lines", 1) is None
+    assert saved_state.read_saved(obj.data, "Ink", 1) is not None
+    hatch(artist, square_hatch())                    # drawing on goes on under the new name
+    assert artist.suggested("Ink") > 20
     keep = obj.data.layers.new("Other")
     keep.frames.new(1)
     obj.data.layers.remove(obj.data.layers["Ink"])
@@ -800,6 +805,25 @@ def test_16_a_deleted_or_renamed_layer_takes_its_suggestion_along(artist):
     bpy.context.view_layer.update()
     artist.settle()
     assert not [p for p in obj.data.layers if p.name.startswith(live.PREVIEW_PREFIX)]
+
+
+def test_16_a_suggestion_renamed_with_its_layer_is_accepted_and_undone_there(artist):
+    obj = artist.obj
+    n = suggested_on(artist)
+    obj.data.layers["Lines"].name = "Ink"
+    bpy.context.view_layer.update()
+    artist.settle()
+    layer = obj.data.layers["Ink"]
+    bpy.ops.ed.undo_push(message="renamed")
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    bpy.ops.ed.undo_push(message="accepted")
+    assert gpa.stroke_count(layer.frames[0].drawing) == 6 + n
+    assert artist.suggested("Ink") == 0
+    artist.settle()
+    bpy.ops.ed.undo()
+    artist.settle()
+    layer = artist.obj.data.layers["Ink"]
+    assert gpa.stroke_count(layer.frames[0].drawing) == 6 and artist.suggested("Ink") == n
 
 
 def test_16_a_preview_layer_deleted_by_hand_leaves_nothing_pending(artist):
