@@ -782,14 +782,20 @@ def test_16_a_deleted_keyframe_takes_its_suggestion_along(artist):
     assert m > 20
 
 
+def suggested_then_renamed(artist, name: str) -> int:
+    """A suggestion on "Lines", then the layer renamed ``name`` and the watcher run."""
+    n = suggested_on(artist)
+    artist.obj.data.layers["Lines"].name = name
+    bpy.context.view_layer.update()
+    artist.settle()
+    return n
+
+
 def test_16_a_renamed_layer_keeps_its_suggestion_and_a_deleted_one_takes_it_along(artist):
     from autostroke_addon import pending as saved_state
 
     obj = artist.obj
-    n = suggested_on(artist)
-    obj.data.layers["Lines"].name = "Ink"
-    bpy.context.view_layer.update()
-    artist.settle()
+    n = suggested_then_renamed(artist, "Ink")
     # the preview and the saved suggestion go along under the new name, still pending
     assert [p.name for p in obj.data.layers if p.name.startswith(live.PREVIEW_PREFIX)] == \
         [preview_layer_name("Ink")]
@@ -809,10 +815,7 @@ def test_16_a_renamed_layer_keeps_its_suggestion_and_a_deleted_one_takes_it_alon
 
 def test_16_a_suggestion_renamed_with_its_layer_is_accepted_and_undone_there(artist):
     obj = artist.obj
-    n = suggested_on(artist)
-    obj.data.layers["Lines"].name = "Ink"
-    bpy.context.view_layer.update()
-    artist.settle()
+    n = suggested_then_renamed(artist, "Ink")
     layer = obj.data.layers["Ink"]
     bpy.ops.ed.undo_push(message="renamed")
     assert bpy.ops.autostroke.accept() == {"FINISHED"}
