@@ -676,10 +676,21 @@ def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarra
     cores = _core_discriminant(flat, inner & region, outer & region)
     if cores is None:
         return None
-    _, _, separation, diff = cores
+    axis, mid, separation, diff = cores
     if separation < max(GROWN_SEPARATION, at_least) or np.abs(diff).max() < SPLIT_MIN_UNITS:
         return None
-    return side
+    # the side was grown from the discriminant of all its pixels, whose windows by the
+    # edge straddle it (as :func:`_rescored_on_cores` says of a cluster split's thin side):
+    # cut again at the midpoint between the two sides' inner pixels, connected to the
+    # strokes as before
+    above = ((flat @ axis.astype(np.float32)).reshape(region.shape) > mid) & region
+    smooth = (cv2.GaussianBlur(above.astype(np.float32), (0, 0), tex.window) > 0.5) & region
+    n, parts = cv2.connectedComponents(smooth.astype(np.uint8), connectivity=8)
+    held = np.zeros(n, bool)
+    held[parts[(seeds > 0) & smooth]] = True
+    held[0] = False
+    recut = held[parts]
+    return recut if np.count_nonzero(recut) >= SPLIT_MIN_SHARE * area else side
 
 
 def _core_discriminant(flat: np.ndarray, inner: np.ndarray, outer: np.ndarray

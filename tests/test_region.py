@@ -468,9 +468,10 @@ def test_a_thin_band_of_gravel_across_grass_of_one_colour_separates(monkeypatch,
     sliver = Shape("sliver", band, np.pi / 10 if transpose else np.pi / 2.5, 6.0)
     ex = middle_out_hatch(sliver, ref, 12)
     region = colour_region(ref, ex)
-    # six spacings across, 12% of the picture: grown from the strokes, the band
-    assert (region & band).sum() / (region | band).sum() > 0.7
-    assert (region & band).sum() / region.sum() > 0.75
+    # six spacings across, 12% of the picture: grown from the strokes, the band, its
+    # edge cut again between the two sides' inner pixels (0.78 / 0.80 before)
+    assert (region & band).sum() / (region | band).sum() > 0.795
+    assert (region & band).sum() / region.sum() > 0.82
     # the split of the whole region finds no second material: the band took it all
     import core.region as region_module
     monkeypatch.setattr(region_module, "GROWN_SEPARATION", np.inf)
