@@ -30,6 +30,7 @@ two modules write the same record.  What does not touch that state is already el
 from __future__ import annotations
 
 import atexit
+import os
 import threading
 import time
 import traceback
@@ -386,7 +387,10 @@ class Controller:
             size = image_size(image)
         except UnusableReference as exc:
             raise ControllerError(str(exc)) from exc
-        image_key = (image.name, image.filepath, image.source, size)
+        # the file's absolute path, not the path as written: saving the .blend makes it
+        # relative ("//plate.png"), and that is the same image, not a new one to analyse
+        image_key = (image.name, bpy_abspath(image) if image.filepath else "", image.source,
+                     size)
         if image_key != self._image_key:
             self.reset_records()
             self._refs.clear()
@@ -1322,7 +1326,8 @@ def bpy_abspath(image) -> str:
     """The absolute path of an image's file (for a sequence, the file it was loaded from)."""
     import bpy
 
-    return bpy.path.abspath(image.filepath, library=image.library)
+    # normalised: saving the file elsewhere makes the path relative to it ("//../plate.png")
+    return os.path.normpath(bpy.path.abspath(image.filepath, library=image.library))
 
 
 def _movie_frame(path: Path, number: int):

@@ -17,6 +17,7 @@ This module imports no bpy: the mapping is plain numpy, tested without Blender.
 from __future__ import annotations
 
 from dataclasses import dataclass
+import os
 from pathlib import Path
 
 import numpy as np
@@ -186,7 +187,8 @@ def image_file(image) -> Path | None:
     if image.source != "FILE" or not image.filepath or image.packed_file is not None \
             or image.is_dirty:
         return None
-    path = Path(image.filepath_from_user())
+    # normalised: a file saved elsewhere holds the path relative to it ("//../plate.png")
+    path = Path(os.path.normpath(image.filepath_from_user()))
     return path if path.is_file() else None
 
 

@@ -494,6 +494,27 @@ def test_14_the_preview_colour_contrasts_with_the_reference(bpy_clean, tmp_path)
     assert np.linalg.norm(tint - mean) > 0.8
 
 
+def test_saving_the_file_elsewhere_while_a_slider_regenerates_keeps_the_regeneration(
+        artist, tmp_path):
+    """Ctrl+S (a first save is a Save As) makes the reference's path relative to the new
+    file; that is the same image: nothing computing is dropped, nothing analysed again."""
+    suggested_on(artist)
+    artist.obj.autostroke.spacing = 12.0
+    assert artist.tick().startswith("Regenerating")
+    (tmp_path / "shots").mkdir()
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shots" / "hatch.blend"))
+    assert bpy.data.images[0].filepath.startswith("//..")
+    ctl = live.existing_controller(artist.obj)
+    artist.tick()
+    assert not any(j.what.startswith("Analysing") for j in ctl.jobs)
+    artist.settle()
+    record = ctl.records[("Lines", 1)]
+    assert record.pending.suggestion.params.spacing == pytest.approx(12.0)
+    assert artist.obj.autostroke.spacing == pytest.approx(12.0)
+    hatch(artist, square_hatch(7))                  # a stroke drawn after the save suggests
+    assert artist.suggested() > 20
+
+
 # ---- undo and redo, the way the artist presses them ------------------------------------------------
 
 def test_undo_and_redo_of_an_accept_keep_the_record_true(artist):
