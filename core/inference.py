@@ -27,6 +27,8 @@ __all__ = [
     "bend_field",
     "axial_mean",
     "axial_spread",
+    "CROSSING_DEGREES",
+    "crossing_strokes",
     "infer_orientation",
     "infer_density",
     "choose_density",
@@ -145,6 +147,55 @@ def axial_spread(angles) -> float:
     """Circular standard deviation of line directions, in radians."""
     r = abs(np.exp(2j * np.asarray(angles, dtype=np.float64)).mean())
     return float(np.sqrt(-2.0 * np.log(min(max(r, 1e-12), 1.0))) / 2.0)
+
+
+CROSSING_DEGREES = 30.0
+"""A stroke belongs to another layer of hatching than the exemplar's (it crosses it, as in
+cross-hatching) when its angle to the fill's orientation frame differs from the exemplar
+strokes' by more than this.  The exemplar's own strokes spread 5-15 degrees when drawn by
+hand; cross-hatching crosses at 45-90."""
+
+
+def crossing_strokes(strokes: Sequence[Stroke], exemplar: Sequence[Stroke],
+                     orientation) -> np.ndarray:
+    """(K,) bool: which of ``strokes`` lie in another layer of hatching than ``exemplar``.
+
+    Directions are compared against the frame the fill uses (``orientation``: radians,
+    one angle or an (H, W) field such as the image flow), so a hatch that follows a curved
+    form is one layer however it turns.  A stroke is in another layer when its angle to
+    the frame differs from the exemplar strokes' mean angle to it by more than
+    :data:`CROSSING_DEGREES`, or when one is a dot and the other lines (stippling under
+    hatching).  An exemplar whose own strokes spread further than that (a cross-hatch
+    drawn by hand) has every stroke in its layer.
+
+    Parameters
+    ----------
+    strokes, exemplar : sequences of Stroke (reference pixels)
+    orientation : float or (H, W) float array, radians
+
+    Returns
+    -------
+    (K,) bool array
+    """
+    out = np.zeros(len(strokes), bool)
+    if not len(strokes) or not len(exemplar):
+        return out
+    limit = np.radians(CROSSING_DEGREES)
+
+    def angles_to_frame(cents, dirs):
+        moving = np.hypot(dirs[:, 0], dirs[:, 1]) > 1e-6
+        frame = sample_nearest(orientation, cents) if np.ndim(orientation) == 2 \
+            else np.full(len(cents), float(orientation))
+        return moving, axial_difference(np.arctan2(dirs[:, 1], dirs[:, 0]), frame)
+
+    ex_moving, ex_angles = angles_to_frame(*stroke_summaries(exemplar))
+    moving, angles = angles_to_frame(*stroke_summaries(strokes))
+    if not ex_moving.any():
+        return moving                                   # lines over a stippling
+    if axial_spread(ex_angles[ex_moving]) > limit:
+        return out
+    mean = axial_mean(ex_angles[ex_moving])
+    return ~moving | (np.abs(axial_difference(angles, mean)) > limit)
 
 
 def infer_orientation(exemplar: Sequence[Stroke], reference: Reference) -> bool:

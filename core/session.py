@@ -21,7 +21,7 @@ from scipy.spatial import cKDTree
 
 from .grouping import MAX_EXEMPLAR, group_exemplar
 from .inference import (DensityChoice, FillParams, axial_difference, bend_field,
-                        choose_density, infer_orientation, nearest_spacings,
+                        choose_density, crossing_strokes, infer_orientation, nearest_spacings,
                         orientation_field, radius_map)
 from .limits import (MAX_ITERATIONS, MAX_STROKES, MIN_SPACING,
                      check_integer, check_reach, check_real, max_spacing)
@@ -618,8 +618,15 @@ class Autocompleter:
         exemplar = [self.history[i] for i in exemplar_idx]
         if radius is None:
             radius = radius_map(params, self.reference, region=region)
+        existing = self._existing_near(region, radius)
+        # another layer of hatching (the fill being cross-hatched) neither covers the region
+        # for this one nor belongs in its neighbourhoods
+        crossing = crossing_strokes(existing, exemplar, orientation)
+        if crossing.any():
+            own = {id(s) for s in exemplar}
+            existing = [s for s, c in zip(existing, crossing) if not c or id(s) in own]
         res = synthesize_detailed(exemplar, self.reference, region, orientation=orientation,
-                                  radius=radius, existing=self._existing_near(region, radius),
+                                  radius=radius, existing=existing,
                                   iterations=self.iterations, seed=seed,
                                   axial=np.ndim(orientation) > 0, over_limit=over_limit)
         strokes = auto_colour(res.strokes, self.reference) if self.auto_colour else res.strokes
@@ -739,8 +746,12 @@ class Autocompleter:
             spacing = float(np.median(cKDTree(cents).query(cents, k=2)[0][:, 1]))
         else:
             spacing = float(np.ptp(self.history[before[0]].points, axis=0).max())
-        near = float(np.min(np.hypot(*(cents - newest).T)))
-        if near <= ACCEPT_REACH * max(spacing, 1e-9):
+        gaps = np.hypot(*(cents - newest).T)
+        # a stroke across the nearest earlier ones starts another layer over them
+        # (cross-hatching an accepted fill), not more of their repetition
+        nearest = [self.history[before[k]] for k in np.argsort(gaps)[:3]]
+        across = bool(crossing_strokes([self.history[manual[-1]]], nearest, 0.0)[0])
+        if float(gaps.min()) <= ACCEPT_REACH * max(spacing, 1e-9) and not across:
             return manual
         return [i for i in manual if i >= self.accepted_upto]
 

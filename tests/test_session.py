@@ -581,3 +581,48 @@ def test_the_cut_at_earlier_hatching_never_empties_a_region(case):
     low, high = stroke_extents(strokes)
     out = _cut_at_hatching(region, low, high, newest, 8.0)
     assert out.any() and not (out & ~region).any()
+
+
+def _directions(strokes) -> np.ndarray:
+    from core.stroke import stroke_summaries
+    _, dirs = stroke_summaries(strokes)
+    return np.arctan2(dirs[:, 1], dirs[:, 0])
+
+
+def test_cross_hatching_an_accepted_fill_suggests_the_second_layer_over_it():
+    """The artist accepts a 45-degree fill, then hatches across it: the new strokes are
+    another layer, filled over the first, not more of it (nor "nothing to fill")."""
+    img, disk, _ = regions_scene()
+    ac = Autocompleter(Reference.from_array(img))
+    for s in hatch_row((80, 85), np.pi / 4, 6, 6.0, 10):
+        ac.add_stroke(s)
+    first = len(ac.accept())
+    cross = hatch_row((80, 85), -np.pi / 4, 6, 6.0, 10)
+    for s in cross:
+        sug = ac.add_stroke(s)
+    n = len(ac.history)
+    assert sug is not None and sug.exemplar == list(range(n - 6, n))
+    assert len(sug.strokes) > 0.7 * first
+    turned = axial_difference(_directions(sug.strokes), -np.pi / 4)
+    assert np.median(np.abs(turned)) < np.radians(10)
+    cents = np.array([s.centroid for s in sug.strokes]).astype(int)
+    assert disk[cents[:, 1], cents[:, 0]].mean() > 0.95
+
+
+def test_crossing_strokes_compares_angles_to_the_fills_frame():
+    from core.inference import crossing_strokes
+    along = hatch_row((60, 60), 0.3, 4, 6.0, 10)
+    across = hatch_row((60, 60), 0.3 + np.pi / 2, 2, 6.0, 10)
+    dot = [Stroke([[50.0, 50.0]])]
+    np.testing.assert_array_equal(crossing_strokes(along[:2] + across + dot, along, 0.0),
+                                  [False, False, True, True, True])
+    # in a frame that turns with the image (a flow field), a stroke at the exemplar's
+    # angle to it is in the exemplar's layer wherever the frame has turned
+    field = np.zeros((120, 120))
+    field[:, 80:] = np.pi / 2
+    turned = hatch_row((100, 60), 0.3 + np.pi / 2, 1, 6.0, 10)
+    assert not crossing_strokes(turned, along, field).any()
+    assert crossing_strokes(turned, along, 0.0).all()
+    # a cross-hatch drawn by hand is one layer of its own; dots over lines are another
+    assert not crossing_strokes(across, along[:2] + across, 0.0).any()
+    assert crossing_strokes(along, dot * 3, 0.0).all()
