@@ -501,7 +501,7 @@ def panel_status(obj, frame: int) -> dict:
     # the controller first: a deleted object's watch flag under this name goes with it
     out["running"] = is_watching(obj)
     if ctl is not None:
-        out["status"] = ctl.describe(record)
+        out["status"] = ctl.describe(record, obj)
     if layer is None:
         return out
     kf = gpa.keyframe_at(layer, frame)

@@ -284,6 +284,7 @@ class Record:
         self.withdrawn = False
         self.ref_key = None
         self.layer_transform = np.eye(4)  # the layer's own, when its strokes were read
+        self.looks = 0                    # the watcher's looks at it (the first: history)
         self.attr_types: dict = {}
 
     @property
@@ -548,6 +549,7 @@ class Controller:
             if withdrawn:
                 record.message = ("The layer moved over the reference; its suggestion was "
                                   "withdrawn. Draw on, or Suggest, for what it lies over now.")
+        record.looks += 1
         count = gpa.stroke_count(drawing)
         pointer = drawing.as_pointer()
         if not (self.dirty or record.stale) and count == record.count \
@@ -637,7 +639,7 @@ class Controller:
             record = self._tick(obj, frame, ref_obj, auto_colour=auto_colour)
         if wait:
             self.drain(obj)
-        return self.describe(record) if isinstance(record, Record) else record
+        return self.describe(record, obj) if isinstance(record, Record) else record
 
     def _tick(self, obj, frame: int, ref_obj, *, auto_colour):
         self.poll(obj)
@@ -656,7 +658,9 @@ class Controller:
             record.withdrawn = False
             self._clear_preview(obj, record)
         new_manual = bool(np.any(kinds == gpa.KIND_MANUAL))
-        first_look = len(record.sigs) == len(fresh) and not withdrawn
+        # strokes already there when the watcher first looks are the history; a layer or
+        # keyframe it saw empty gets its strokes drawn since, however many at once
+        first_look = record.looks == 1 and len(record.sigs) == len(fresh) and not withdrawn
         if (new_manual and not first_look) or withdrawn:
             self.request_suggestion(obj, layer, record, ref_obj, auto_colour=auto_colour)
         elif new_manual and record.pending is None and not record.message:
@@ -667,7 +671,9 @@ class Controller:
                               "(Suggest looks at these now).")
         return record
 
-    def describe(self, record: Record | None) -> str:
+    def describe(self, record: Record | None, obj=None) -> str:
+        """The status line; with ``obj``, a suggestion partly or wholly erased by hand is
+        counted as its preview holds it now."""
         busy = self.busy_line()
         if busy:
             return busy
@@ -677,6 +683,12 @@ class Controller:
             return ""
         if record.pending is not None:
             sug = record.pending.suggestion
+            drawing = self.preview_drawing(obj, record) if obj is not None else None
+            shown = len(sug) if drawing is None else gpa.stroke_count(drawing)
+            if shown == 0 and len(sug):
+                return "The suggested strokes were erased; draw on, or Suggest, for more."
+            if shown != len(sug):
+                return f"{n_strokes(shown)} suggested (of {len(sug):,} before erasing)"
             if sug.limited_from is not None:
                 return (f"{n_strokes(len(sug))} suggested nearest your strokes "
                         f"(of ~{sug.limited_from:,.0f})")

@@ -515,6 +515,39 @@ def test_saving_the_file_elsewhere_while_a_slider_regenerates_keeps_the_regenera
     assert artist.suggested() > 20
 
 
+@pytest.mark.parametrize("where", ["new layer", "new keyframe"])
+def test_strokes_pasted_on_a_drawing_the_watcher_saw_empty_ask_for_a_suggestion(artist,
+                                                                                 where):
+    """Only strokes there at the watcher's first look are history: six strokes arriving at
+    once (a paste) on a layer or keyframe the watcher had seen empty are new."""
+    artist.settle()
+    obj = artist.obj
+    if where == "new layer":
+        other = obj.data.layers.new("B")
+        other.frames.new(1)
+        obj.data.layers.active = other
+    else:
+        obj.data.layers["Lines"].frames.new(5)
+        bpy.context.scene.frame_set(5)
+    artist.tick()
+    artist.draw(hatch_disk())
+    assert artist.settle().endswith("strokes suggested")
+    assert artist.suggested() > 50
+
+
+def test_the_status_counts_the_suggested_strokes_left_after_erasing_some(artist):
+    n = suggested_on(artist)
+    preview = artist.preview()
+    preview.remove_strokes(indices=list(range(n // 2)))
+    bpy.context.view_layer.update()
+    left = n - n // 2
+    assert artist.settle() == f"{left} strokes suggested (of {n} before erasing)"
+    assert actions.panel_status(artist.obj, 1)["status"].startswith(f"{left} strokes")
+    preview.remove_strokes(indices=list(range(left)))
+    bpy.context.view_layer.update()
+    assert "were erased" in artist.settle()
+
+
 # ---- undo and redo, the way the artist presses them ------------------------------------------------
 
 def test_undo_and_redo_of_an_accept_keep_the_record_true(artist):
