@@ -1299,7 +1299,13 @@ class Controller:
         saved_state.write_saved(gp, saved, saved_state.ACCEPTED)
 
     def reject(self, obj, layer, kf, ref_obj) -> int:
-        record, _, _ = self.sync(obj, layer, kf, ref_obj)
+        """Clear the suggestion of ``layer`` at ``kf``; ``ref_obj`` may be None (the
+        reference plane deleted): rejecting needs nothing read against it."""
+        if ref_obj is None:
+            key = (layer.name, kf.frame_number)
+            record = self.records.get(key) or Record(*key)
+        else:
+            record, _, _ = self.sync(obj, layer, kf, ref_obj)
         self._cancel_record(record)
         record.message = ""
         return self._clear_preview(obj, record)

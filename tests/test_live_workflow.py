@@ -548,6 +548,18 @@ def test_the_status_counts_the_suggested_strokes_left_after_erasing_some(artist)
     assert "were erased" in artist.settle()
 
 
+def test_a_suggestion_is_rejected_after_its_reference_plane_is_deleted(artist):
+    obj = artist.obj
+    suggested_on(artist)
+    bpy.data.objects.remove(obj.autostroke.reference)
+    bpy.context.view_layer.update()
+    with pytest.raises(ControllerError, match="Set a reference image"):
+        artist.tick()                                   # the watcher says why it waits
+    assert bpy.ops.autostroke.reject() == {"FINISHED"}
+    assert artist.suggested() == 0 and not actions.has_pending(obj, 1)
+    assert gpa.stroke_count(drawing_of(artist)) == 6
+
+
 # ---- undo and redo, the way the artist presses them ------------------------------------------------
 
 def test_undo_and_redo_of_an_accept_keep_the_record_true(artist):
