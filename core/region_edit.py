@@ -95,6 +95,11 @@ def expand_region(mask: np.ndarray, width: float) -> np.ndarray:
     return dist <= width
 
 
+MIN_LOOP_AREA = 4.0
+"""Least area, in square pixels, a scissors loop's anchors (clamped into the picture) must
+enclose."""
+
+
 def scissors_path(reference: Reference, anchors) -> np.ndarray:
     """The closed live-wire path through ``anchors`` (OpenCV's IntelligentScissorsMB).
 
@@ -121,6 +126,19 @@ def scissors_path(reference: Reference, anchors) -> np.ndarray:
     h, w = reference.shape
     pts = np.column_stack([np.clip(np.round(anchors[:, 0] - 0.5), 0, w - 1),
                            np.clip(np.round(anchors[:, 1] - 0.5), 0, h - 1)]).astype(int)
+    # anchors in a line, on one spot, or all off one side of the picture (clamped onto its
+    # edge) enclose nothing: the filled outline alone would replace the region
+    # (counted as the pixels inside the anchors' outline, not on it: a loop crossing
+    # itself encloses its two lobes, though their signed areas cancel)
+    low = pts.min(axis=0)
+    local = (pts - low).astype(np.int32).reshape(-1, 1, 2)
+    inside = np.zeros(tuple(pts.max(axis=0)[::-1] - low[::-1] + 1), np.uint8)
+    cv2.fillPoly(inside, [local], 1)
+    cv2.polylines(inside, [local], True, 0, 1)
+    if np.count_nonzero(inside) < MIN_LOOP_AREA:
+        raise ValueError("The scissors loop encloses no area on the reference (its points "
+                         "lie in a line, on one spot or off the picture); click around the "
+                         "part you mean.")
     # work on the anchors' bounding box plus a margin: the cost map is built per anchor
     margin = max(8, int(0.05 * max(h, w)))
     x0, y0 = max(pts[:, 0].min() - margin, 0), max(pts[:, 1].min() - margin, 0)

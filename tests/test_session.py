@@ -626,3 +626,21 @@ def test_crossing_strokes_compares_angles_to_the_fills_frame():
     # a cross-hatch drawn by hand is one layer of its own; dots over lines are another
     assert not crossing_strokes(across, along[:2] + across, 0.0).any()
     assert crossing_strokes(along, dot * 3, 0.0).all()
+
+
+@pytest.mark.parametrize("points", [
+    [(10, 10), (50, 50), (90, 90)],                  # in a line
+    [(40, 40)] * 4,                                  # on one spot
+    [(300, 300), (330, 300), (330, 330)],            # off the picture, clamped to a corner
+    [(-60, 20), (-10, 20), (-10, 90)],               # off its left side
+])
+def test_a_scissors_loop_that_encloses_nothing_is_refused_and_keeps_the_suggestion(
+        hatched, points):
+    ac, _, _ = hatched
+    before = ac.suggestion
+    with pytest.raises(ValueError, match="encloses no area"):
+        ac.edit_region(points, "new")
+    assert ac.suggestion is before
+    # a loop that crosses itself still encloses its two lobes
+    bow = ac.edit_region([(60, 60), (110, 110), (110, 60), (60, 110)], "new")
+    assert bow.inferred_region.sum() > 1000
