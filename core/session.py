@@ -45,6 +45,9 @@ OTHER_HATCH_LENGTH = 2.0
 diagonal) count as hatching that bounds an inferred region
 (:meth:`Autocompleter._without_hatching_elsewhere`); longer ones are line art."""
 
+CROSSING_NOTE = "Drawn over another layer of hatching"
+"""How the note of a fill laid over another layer of hatching begins."""
+
 ACCEPT_REACH = 3.0
 """After an accept, a new stroke continues the earlier strokes' repetition only within
 this many of their spacings (nearest-neighbour distance) of one of them."""
@@ -364,7 +367,7 @@ class Autocompleter:
         suggestion.label_shared = grouping.label_shared
         suggestion.density_r2 = density.r2
         suggestion.density = density
-        suggestion.notes = notes
+        suggestion.notes = notes + suggestion.notes     # the fill's own (another layer)
         suggestion.timings.update(grouping=t_group, region=t_region, inference=t_infer,
                                   total=time.perf_counter() - t0)
         return suggestion
@@ -469,7 +472,8 @@ class Autocompleter:
         if region is sug.inferred_region:
             # the same region (for a suggestion cut to the stroke limit, the part kept):
             # what was said about it still holds
-            new.notes, new.limited_from = list(sug.notes), sug.limited_from
+            new.notes = [n for n in sug.notes if not n.startswith(CROSSING_NOTE)] + new.notes
+            new.limited_from = sug.limited_from
         # only once the fill succeeded: a refused request changes nothing
         self.seed = new_seed
         self.suggestion = new
@@ -618,13 +622,8 @@ class Autocompleter:
         exemplar = [self.history[i] for i in exemplar_idx]
         if radius is None:
             radius = radius_map(params, self.reference, region=region)
-        existing = self._existing_near(region, radius)
-        # another layer of hatching (the fill being cross-hatched) neither covers the region
-        # for this one nor belongs in its neighbourhoods
-        crossing = crossing_strokes(existing, exemplar, orientation)
-        if crossing.any():
-            own = {id(s) for s in exemplar}
-            existing = [s for s, c in zip(existing, crossing) if not c or id(s) in own]
+        existing, layered = self._own_layer(self._existing_near(region, radius), exemplar,
+                                            orientation, radius)
         res = synthesize_detailed(exemplar, self.reference, region, orientation=orientation,
                                   radius=radius, existing=existing,
                                   iterations=self.iterations, seed=seed,
@@ -639,7 +638,39 @@ class Autocompleter:
         timings["synthesis"] = time.perf_counter() - t0
         return Suggestion(list(exemplar_idx), shown, strokes, params, orientation,
                           inferred_region=region, timings=timings, sources=res.source,
-                          limited_from=res.limited_from)
+                          limited_from=res.limited_from, notes=layered)
+
+    def _own_layer(self, existing: list[Stroke], exemplar: Sequence[Stroke], orientation,
+                   radius) -> tuple[list[Stroke], list[str]]:
+        """``existing`` without the strokes of another layer of hatching the newest
+        exemplar stroke is drawn over (cross-hatching), and the note saying so.
+
+        Those strokes (:func:`core.inference.crossing_strokes`) neither cover the region for
+        this layer nor belong in its neighbourhoods: kept, an accepted fill being
+        cross-hatched left nothing to suggest.  Only when the newest stroke lies within R
+        of one of them: a layer hatched beside the other keeps off it, as the paper's
+        fill keeps off every existing stroke.
+        """
+        crossing = crossing_strokes(existing, exemplar, orientation)
+        if not crossing.any():
+            return existing, []
+        newest = exemplar[-1]
+        r = float(radius) if np.ndim(radius) == 0 else \
+            float(sample_nearest(radius, newest.centroid[None])[0])
+        others = [s for s, c in zip(existing, crossing) if c]
+        low, high = stroke_extents(others)
+        a, b = newest.points.min(axis=0) - r, newest.points.max(axis=0) + r
+        near = np.flatnonzero(np.all((high >= a) & (low <= b), axis=1))
+        if not len(near):
+            return existing, []
+        pts = np.concatenate([others[i].points for i in near])
+        gaps = np.hypot(*(newest.points[:, None, :] - pts[None, :, :]).transpose(2, 0, 1))
+        if float(gaps.min()) > COVERED_FRACTION * r:
+            return existing, []
+        own = {id(s) for s in exemplar}
+        kept = [s for s, c in zip(existing, crossing) if not c or id(s) in own]
+        return kept, [f"{CROSSING_NOTE}: its {len(existing) - len(kept):,} strokes are not "
+                      "avoided (cross-hatching)."]
 
     def _automatic_params(self, exemplar: Sequence[Stroke], spacing: float,
                           lightness_coeff: float, gradient_coeff: float, follow_flow: bool,

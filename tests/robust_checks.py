@@ -48,7 +48,8 @@ def covered_depth(history, suggestion, reference) -> np.ndarray:
         return np.zeros(0)
     cents = np.array([s.centroid for s in suggestion.strokes])
     dist, _ = cKDTree(polyline_samples(history)).query(cents)
-    r = radius_map(suggestion.params, reference)
+    # about the region's median, as the fill clamps it
+    r = radius_map(suggestion.params, reference, region=suggestion.inferred_region)
     spacing = np.full(len(cents), float(r)) if np.ndim(r) == 0 else sample_nearest(r, cents)
     allowed = COVERED_FRACTION * spacing - (COVER_TOLERANCE_PX + COVER_TOLERANCE_REL * spacing)
     return dist - allowed

@@ -39,7 +39,9 @@ from hypothesis.stateful import (RuleBasedStateMachine, initialize, invariant, p
                                  rule, run_state_machine_as_test)
 
 from core import Autocompleter, FillParams, Reference, Stroke
+from core.inference import crossing_strokes
 from core.limits import MAX_STROKES
+from core.session import CROSSING_NOTE
 from tests.robust_checks import centroids_in, covered_depth, is_sentence
 
 DATA = Path(__file__).parent / "data"
@@ -446,7 +448,15 @@ class SessionMachine(RuleBasedStateMachine):
         if getattr(self, "_checked", None) == key:
             return                  # the same suggestion over the same history: done
         self._checked = key
-        depth = covered_depth(self.model, sug, self.ref)
+        kept = self.model
+        if any(n.startswith(CROSSING_NOTE) for n in sug.notes):
+            # laid over another layer of hatching, which it does not avoid: off its own
+            across = crossing_strokes(self.model, [self.model[i] for i in sug.exemplar],
+                                      sug.orientation)
+            own = set(sug.exemplar)
+            kept = [s for i, (s, c) in enumerate(zip(self.model, across))
+                    if not c or i in own]
+        depth = covered_depth(kept, sug, self.ref)
         if len(depth):
             worst = float(depth.min())
             prev = STATS["worst_cover_margin_px"]

@@ -607,6 +607,25 @@ def test_cross_hatching_an_accepted_fill_suggests_the_second_layer_over_it():
     assert np.median(np.abs(turned)) < np.radians(10)
     cents = np.array([s.centroid for s in sug.strokes]).astype(int)
     assert disk[cents[:, 1], cents[:, 0]].mean() > 0.95
+    assert any(n.startswith("Drawn over another layer") for n in sug.notes)
+
+
+def test_a_second_hatch_beside_an_accepted_one_keeps_off_it():
+    """Only strokes drawn over the other layer make a cross-hatch: a hatch at another angle
+    next to an accepted fill fills around it, off its strokes, as before."""
+    img, disk, _ = regions_scene()
+    ac = Autocompleter(Reference.from_array(img))
+    for s in hatch_row((80, 85), np.pi / 4, 6, 6.0, 10):
+        ac.add_stroke(s)
+    ac.accept([i for i in range(len(ac.suggestion.strokes))
+               if ac.suggestion.strokes[i].centroid[0] < 80])     # the disc's left half
+    for s in hatch_row((112, 85), -np.pi / 4, 6, 6.0, 10):
+        sug = ac.add_stroke(s)
+    assert sug is not None and not any(n.startswith("Drawn over") for n in sug.notes)
+    placed = [s for s, auto in zip(ac.history, ac.autocompleted) if auto]
+    dist, _ = cKDTree(np.concatenate([s.points for s in placed])).query(
+        np.array([s.centroid for s in sug.strokes]))
+    assert dist.min() > 0.5 * sug.params.spacing
 
 
 def test_crossing_strokes_compares_angles_to_the_fills_frame():
