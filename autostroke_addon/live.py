@@ -244,6 +244,7 @@ class Pending:
     written_offsets: np.ndarray | None = None
     written_positions: np.ndarray | None = None
     written_buffer: object | None = None
+    saved: object | None = None        # its SavedSuggestion, as written to the file
 
     def signatures_of(self, buf) -> np.ndarray:
         """(S,) signatures of ``buf``, the preview's strokes as read now."""
@@ -931,7 +932,8 @@ class Controller:
             gpa.signatures(result.buffer.positions(), result.buffer.offsets)
         pending = Pending(result.sid, result.suggestion, result.exemplar_sigs, written,
                           result.exemplar_world, result.outline_world,
-                          result.buffer.offsets, result.buffer.positions(), result.buffer)
+                          result.buffer.offsets, result.buffer.positions(), result.buffer,
+                          saved=result.saved)
         self._write_preview(obj, layer, record, result.buffer)
         saved_state.write_saved(obj.data, result.saved)
         record.pending = pending
@@ -1089,13 +1091,37 @@ class Controller:
         """After reload, undo or enable: take the pending suggestion from the file."""
         saved = saved_state.read_saved(obj.data, record.layer, record.frame)
         drawing = self.preview_drawing(obj, record)
-        if saved is None or drawing is None or gpa.stroke_count(drawing) == 0:
+        if drawing is None or gpa.stroke_count(drawing) == 0:
             record.pending = None
             return
-        if record.pending is not None and record.pending.id == saved.id:
-            return
-        if saved.id in record.recent:
-            record.pending = record.recent[saved.id]
+        # the suggestion whose strokes the preview holds now: Grease Pencil's Edit-mode undo
+        # brings a drawing back but not the data's saved suggestion, so the file may name
+        # another one (an undone expand) or none (an undone accept)
+        remembered = [record.pending] if record.pending is not None else []
+        if saved is not None and saved.id in record.recent:
+            remembered.append(record.recent[saved.id])
+        remembered += reversed(record.recent.values())
+        offsets = positions = shown = None
+        for pending in remembered:
+            if len(pending.written_sigs) != gpa.stroke_count(drawing):
+                continue
+            if offsets is None:
+                offsets, positions = gpa.read_offsets(drawing), gpa.read_positions(drawing)
+            if pending.written_positions is not None and \
+                    np.array_equal(offsets, pending.written_offsets) and \
+                    np.array_equal(positions, pending.written_positions):
+                held = True
+            else:
+                if shown is None:
+                    shown = np.sort(gpa.signatures(positions, offsets))
+                held = np.array_equal(np.sort(pending.written_sigs), shown)
+            if held:
+                record.pending = pending
+                if pending.saved is not None and (saved is None or saved.id != pending.id):
+                    saved_state.write_saved(obj.data, pending.saved)
+                return
+        if saved is None:
+            record.pending = None
             return
         buf = gpa.read_drawing(drawing)
         key, ref_key = record.key, record.ref_key
@@ -1129,7 +1155,7 @@ class Controller:
                                   notes=list(saved.notes), limited_from=saved.limited_from,
                                   sources=sources)
             session.suggestions[saved.id] = (sug, sigs)
-            return SuggestionResult(saved.id, sug, sigs, None, None,
+            return SuggestionResult(saved.id, sug, sigs, None, saved,
                                     segments([placement.world(session.ac.history[i].points)
                                                for i in exemplar]),
                                     segments([placement.world(c) for c in
@@ -1153,7 +1179,8 @@ class Controller:
         written = gpa.stroke_signatures(buf) if buf is not None else np.zeros(0, np.int64)
         pending = Pending(result.sid, result.suggestion, result.exemplar_sigs, written,
                           result.exemplar_world, result.outline_world,
-                          *((buf.offsets, buf.positions()) if buf is not None else ()))
+                          *((buf.offsets, buf.positions()) if buf is not None else ()),
+                          saved=result.saved)
         record.pending = pending
         record.emptied_from = None
         record.remember(pending)

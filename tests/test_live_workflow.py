@@ -583,6 +583,42 @@ def test_undo_and_redo_of_an_accept_keep_the_record_true(artist):
     assert gpa.stroke_count(drawing_of(artist)) == 6                  # never hidden
 
 
+@pytest.mark.parametrize("edit", ["accept", "accept selected", "expand"])
+def test_undo_in_edit_mode_keeps_the_suggestion_with_its_preview(artist, edit):
+    """Accept Selected is used in Edit mode, where Ctrl+Z is Grease Pencil's own undo: it
+    brings the preview's strokes back but not the data's saved suggestion."""
+    from autostroke_addon import pending as saved_state
+
+    bpy.ops.ed.undo_push(message="start")
+    n = suggested_on(artist)
+    bpy.ops.object.mode_set(mode="EDIT")
+    bpy.ops.ed.undo_push(message="edit mode")
+    if edit == "accept selected":
+        keep = np.zeros(n, bool)
+        keep[::2] = True
+        gpa.select_strokes(artist.preview(), keep)
+        assert bpy.ops.autostroke.accept_selected() == {"FINISHED"}
+    elif edit == "accept":
+        assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    else:
+        assert bpy.ops.autostroke.expand_region(width=6.0) == {"FINISHED"}
+    artist.settle()
+    bpy.ops.ed.undo_push(message=edit)
+    bpy.ops.ed.undo()
+    artist.settle()
+    obj = artist.obj
+    record = live.existing_controller(obj).records[("Lines", 1)]
+    assert artist.suggested() == n and record.pending is not None
+    assert len(record.pending.suggestion) == n                  # the one the preview shows
+    assert gpa.stroke_count(drawing_of(artist)) == 6
+    saved = saved_state.read_saved(obj.data, "Lines", 1)
+    assert saved is not None and saved.id == record.pending.id     # and so does the file
+    assert actions.panel_status(obj, 1)["exemplar"] == 6
+    assert bpy.ops.autostroke.expand_region(width=6.0) == {"FINISHED"}     # editable
+    artist.settle()
+    assert artist.suggested() > n
+
+
 def _history_of(artist):
     ctl = live.existing_controller(artist.obj)
     session = ctl.worker_sessions[("Lines", 1)]
