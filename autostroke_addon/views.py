@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import gp_adapter as gpa
-from .live import KIND_VIEW_HIDDEN, ControllerError, is_helper_layer
+from .live import KIND_VIEW_HIDDEN, ControllerError, is_helper_layer, preview_layer_name
 
 __all__ = ["KIND_VIEW_LAYERS", "VIEWS", "kind_view", "switch_view", "restore_kind_views"]
 
@@ -18,6 +18,12 @@ KIND_VIEW_LAYERS = {gpa.KIND_MANUAL: ("Autostroke View: Manual", (0.0, 0.0, 0.0)
                                              (0.9, 0.05, 0.05))}
 HIDDEN_KEY = KIND_VIEW_HIDDEN
 VIEWS = ("CANVAS", "REFERENCE", "DRAWING")
+
+
+def _preview_hidden(gp, layer_name: str, hide: bool) -> None:
+    preview = gp.layers.get(preview_layer_name(layer_name))
+    if preview is not None and preview.hide != hide:
+        preview.hide = hide
 
 
 def restore_kind_views(gp) -> None:
@@ -30,6 +36,7 @@ def restore_kind_views(gp) -> None:
         layer = gp.layers.get(name)
         if layer is not None:
             layer.hide = False
+            _preview_hidden(gp, name, False)
     if HIDDEN_KEY in gp:
         del gp[HIDDEN_KEY]
 
@@ -69,6 +76,8 @@ def kind_view(obj, frame: int, enable: bool) -> int:
         view.lock = True
     for layer in sources:
         layer.hide = True
+        # its suggestion too, watched or not (the watcher's upkeep would, at its next look)
+        _preview_hidden(gp, layer.name, True)
     gp[HIDDEN_KEY] = [layer.name for layer in sources]
     if active is not None:
         gp.layers.active = active

@@ -182,6 +182,17 @@ def test_the_kind_view_changes_no_stroke_and_switches_off(suggested):
                 np.testing.assert_array_equal(after[key][i][k], before[key][i][k])
 
 
+def test_the_kind_view_hides_a_pending_suggestion_with_its_layer_without_a_watcher(
+        suggested):
+    obj, layer, *_ = suggested
+    preview = obj.data.layers[preview_layer_name("Lines")]
+    assert not preview.hide
+    assert bpy.ops.autostroke.kind_view(enable=True) == {"FINISHED"}
+    assert layer.hide and preview.hide           # not left over the display layers
+    assert bpy.ops.autostroke.kind_view(enable=False) == {"FINISHED"}
+    assert not layer.hide and not preview.hide
+
+
 def layer_state(gp):
     return {(l.name, f.frame_number): gpa.read_drawing(f.drawing).positions().copy()
             for l in gp.layers for f in l.frames}, {l.name: l.hide for l in gp.layers}
