@@ -168,7 +168,10 @@ def group_exemplar(strokes: Sequence[Stroke], reference: Reference,
     under :data:`SHAPE_THRESHOLD`) and the group, with it, still shares its colour (weighted
     Lab spread under :data:`COLOUR_THRESHOLD`, the stroke itself within
     :data:`COLOUR_OUTLIER` of it) or its label (see :data:`LABEL_AGREEMENT`).
-    The walk stops at the first stroke that fails, or after :data:`MAX_EXEMPLAR` strokes.
+    A stroke that fails on another material (another label, and a colour beyond
+    :data:`COLOUR_OUTLIER` of the group's) is passed over: the artist hatching two shapes
+    in turn.  The walk stops at the first other stroke that fails, or after
+    :data:`MAX_EXEMPLAR` strokes.
     """
     if not strokes:
         raise ValueError("There is no stroke to group; draw a stroke first.")
@@ -188,24 +191,28 @@ def group_exemplar(strokes: Sequence[Stroke], reference: Reference,
     colour = colour_features(reference, cents) * COLOUR_WEIGHTS
     # the material a stroke lies on, not the few stones of its segment
     labels = sample_nearest(material_labels(reference), cents)
-    # running weighted spread of the first j + 1 strokes, for every j at once
-    count = np.arange(1, len(group) + 1)[:, None]
-    mean = np.cumsum(colour, axis=0) / count
-    var = np.cumsum(colour ** 2, axis=0) / count - mean ** 2
-    spread = np.sqrt(np.maximum(var, 0.0).sum(axis=1))
-    # each stroke against the mean of the (newer) strokes before it in the walk
-    deviation = np.zeros(len(group))
-    deviation[1:] = np.linalg.norm(colour[1:] - mean[:-1], axis=1)
-    colour_ok = (spread <= COLOUR_THRESHOLD) & (deviation <= COLOUR_OUTLIER * COLOUR_THRESHOLD)
     label0 = int(labels[0])
-    label_ok = np.cumsum(labels == label0) >= LABEL_AGREEMENT * count[:, 0]
-
-    taken = 1
+    kept = [0]
+    total, squares = colour[0].copy(), colour[0] ** 2
+    colour_ok = label_ok = True
     for j in range(1, len(group)):
-        if not (same_shape[j - 1] and (colour_ok[j] or label_ok[j])):
-            break
-        taken = j + 1
-    indices = sorted(window[:taken])
-    return Grouping(indices=indices, colour_shared=bool(colour_ok[taken - 1]),
-                    label_shared=bool(label_ok[taken - 1]),
-                    label=label0 if label_ok[taken - 1] else None)
+        mean = total / len(kept)
+        deviation = float(np.linalg.norm(colour[j] - mean))
+        n = len(kept) + 1
+        var = (squares + colour[j] ** 2) / n - ((total + colour[j]) / n) ** 2
+        with_colour = (float(np.sqrt(np.maximum(var, 0.0).sum())) <= COLOUR_THRESHOLD
+                       and deviation <= COLOUR_OUTLIER * COLOUR_THRESHOLD)
+        with_label = (sum(int(labels[k]) == label0 for k in kept) + (int(labels[j]) == label0)
+                      >= LABEL_AGREEMENT * n)
+        if same_shape[j - 1] and (with_colour or with_label):
+            kept.append(j)
+            total, squares = total + colour[j], squares + colour[j] ** 2
+            colour_ok, label_ok = with_colour, with_label
+            continue
+        if int(labels[j]) != label0 and deviation > COLOUR_OUTLIER * COLOUR_THRESHOLD:
+            continue         # on another material: the artist hatching two shapes in turn
+        break
+    indices = sorted(window[k] for k in kept)
+    return Grouping(indices=indices, colour_shared=bool(colour_ok),
+                    label_shared=bool(label_ok),
+                    label=label0 if label_ok else None)

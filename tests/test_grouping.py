@@ -119,3 +119,21 @@ def test_a_stroke_left_on_another_colour_does_not_join_the_newest_hatch():
     inside = np.hypot(*(np.mgrid[:256, :256][::-1] - 200.0)) < 46
     assert sug.region[~inside].sum() < 0.01 * sug.region.sum()
     assert 100 < len(sug.strokes) < 160
+
+
+def test_hatching_two_shapes_in_turn_groups_each_shapes_own_strokes():
+    """Disc, square, disc, square...: the newest stroke's repetition is the strokes on its
+    shape, the ones on the other shape passed over (the walk stopped at them)."""
+    img, disk, square = regions_scene()
+    ref = Reference.from_array(img)
+    on_disc = hatch_row((80, 85), np.pi / 4, 5, 6.0, 10)
+    on_square = hatch_row((175, 100), np.pi / 4, 5, 6.0, 10)
+    strokes = [s for pair in zip(on_disc, on_square) for s in pair]
+    g = group_exemplar(strokes, ref)
+    assert g.indices == [1, 3, 5, 7, 9] and g.colour_shared
+    g = group_exemplar(strokes[:-1], ref)
+    assert g.indices == [0, 2, 4, 6, 8]
+    # a stroke of another shape on the same material still ends the repetition
+    dot = Stroke([[100.0, 80.0]])
+    g = group_exemplar(on_disc[:3] + [dot] + on_disc[3:], ref)
+    assert g.indices == [4, 5]
