@@ -32,7 +32,7 @@ from .live import ControllerError, refuse_kind_view, saved_orientation
 from .worker_session import Placement
 from .reference_map import (UnusableReference, fitted, frame_path, frame_settings, image_file,
                             image_of, read_fitted, sequence_frame)
-from .strokes import stroke_buffer
+from .strokes import attribute_types, stroke_buffer
 
 __all__ = ["TRACK_ATTRIBUTE", "CARRIED_ATTRIBUTE", "BOILS", "mark", "export_style", "CarryRun", "start_carry", "import_shot",
            "write_frame_strokes"]
@@ -382,12 +382,28 @@ def import_shot(ctl, obj, layer, ref_obj, folder, plane_y: float = 0.0) -> list[
                 f"{result.region.shape[0]} reference, this one is {w} x {h}; import it "
                 "over the reference the shot was made for. Nothing was imported.")
         results.append((frame, result))
+    # a keyframe holding its own fill (accepted, or pending in the preview) is where the
+    # style came from: the shot's file of it is that fill again, not written twice
+    sources = {}
+    for prop in (saved_state.PROPERTY, saved_state.ACCEPTED):
+        for entry in saved_state.layer_records(obj.data, layer.name, prop):
+            sources.setdefault(entry.frame, []).extend(entry.exemplar)
+    keyed = {f.frame_number for f in layer.frames}
+    exemplar_sigs = np.asarray([s for sigs in sources.values() for s in sigs], np.int64)
+    # the strokes' own attributes (material, times, ...) as the layer's drawings have them
+    types = {}
+    for f in layer.frames:
+        if gpa.stroke_count(f.drawing):
+            types = attribute_types(gpa.read_drawing(f.drawing))
+            break
+    written = []
     for frame, result in results:
-        if not result.strokes:
+        if not result.strokes or (frame in sources and frame in keyed):
             continue
         pix = np.concatenate([s.points for s in result.strokes])
         buf = stroke_buffer(result.strokes, placement.local(pix), gpa.KIND_AUTOCOMPLETED,
-                            {})
+                            types)
         mark(buf, result.ids)
-        write_frame_strokes(layer, frame, buf)
-    return frames
+        write_frame_strokes(layer, frame, buf, exemplar_sigs)
+        written.append(frame)
+    return written

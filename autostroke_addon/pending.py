@@ -20,7 +20,7 @@ import numpy as np
 __all__ = ["PROPERTY", "ACCEPTED", "SavedSuggestion", "image_identity", "decode_mask",
            "encode_mask",
            "decode_field", "encode_field", "read_saved", "write_saved", "remove_saved",
-           "rename_saved"]
+           "rename_saved", "layer_records"]
 
 PROPERTY = "autostroke_pending"
 """Custom property of the Grease Pencil data: a list of saved suggestions."""
@@ -218,6 +218,19 @@ def read_saved(gp, layer: str, frame: int, prop: str = PROPERTY) -> SavedSuggest
             except (KeyError, ValueError, TypeError):
                 return None            # an unreadable record is as good as none
     return None
+
+
+def layer_records(gp, layer: str, prop: str = PROPERTY) -> list[SavedSuggestion]:
+    """Every readable saved record of ``layer`` in ``prop`` (pending, or
+    :data:`ACCEPTED`), one per keyframe."""
+    out = []
+    for entry in _entries(gp, prop):
+        if entry.get("layer") == layer:
+            try:
+                out.append(SavedSuggestion.from_property(entry))
+            except (KeyError, ValueError, TypeError):
+                continue               # an unreadable record is as good as none
+    return out
 
 
 def accepted_keys(gp) -> list[tuple[str, int]]:

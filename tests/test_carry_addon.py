@@ -155,6 +155,38 @@ def test_a_farms_frame_files_import_as_keyframes(shot):
         bpy.ops.autostroke.import_shot(directory=str(tmp))
 
 
+def test_an_imported_shot_keeps_the_source_keys_fill_once_and_the_strokes_material(shot):
+    """Accept, Export Style, a farm computes frames 1-6 (the source frame among them), Import
+    Shot: as the in-Blender carry, frame 1 keeps its own fill, the other keys get the fill
+    (the exemplar's places in it, not the exemplar again) in the exemplar's material."""
+    from core import shotfiles
+    from core.animation import iter_carry
+    from core.sequence import ImageSequence
+
+    artist, tmp, seq = shot
+    obj = artist.obj
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    artist.settle()
+    layer = obj.data.layers["Lines"]
+    kinds_before = gpa.stroke_kinds(layer.frames[0].drawing).copy()
+    path = tmp / "style.npz"
+    assert bpy.ops.autostroke.export_style(filepath=str(path)) == {"FINISHED"}
+    style = shotfiles.load_style(path)
+    out = tmp / "shot"
+    for result in iter_carry(style, ImageSequence(tmp / "plate_0001.png"), range(1, 7)):
+        shotfiles.write_frame(out, result)
+    assert bpy.ops.autostroke.import_shot(directory=str(out)) == {"FINISHED"}
+    assert sorted(f.frame_number for f in layer.frames) == list(range(1, 7))
+    np.testing.assert_array_equal(gpa.stroke_kinds(gpa.drawing_at(layer, 1)), kinds_before)
+    for f in range(2, 7):
+        drawing = gpa.drawing_at(layer, f)
+        kinds = gpa.stroke_kinds(drawing)
+        assert (kinds == gpa.KIND_MANUAL).sum() == 0 and len(kinds) > 100
+        materials = gpa.curve_values(drawing, "material_index", 0)
+        assert (materials == 1).all()              # the exemplar's "Ink 2", drawn with it
+        assert inside_share(obj, layer, f, seq) > 0.9
+
+
 def test_the_style_a_farm_needs_is_exported_from_blender(shot):
     from core.shotfiles import load_style
 
