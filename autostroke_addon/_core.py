@@ -15,10 +15,10 @@ except ImportError:
 from importlib import import_module  # noqa: E402
 
 # imported by name, not reached through whatever ``core/__init__`` happens to import
-carry_style, inference, limits, reference, region_edit, session, stroke, worker = (
-    import_module(f"{core.__name__}.{name}") for name in
-    ("carry_style", "inference", "limits", "reference", "region_edit", "session", "stroke",
-     "worker"))
+(carry_style, inference, limits, reference, region_edit, sequence, session, stroke,
+ worker) = (import_module(f"{core.__name__}.{name}") for name in
+            ("carry_style", "inference", "limits", "reference", "region_edit", "sequence",
+             "session", "stroke", "worker"))
 
 _LAZY_MODULES = ("animation", "shotfiles")
 
@@ -43,6 +43,7 @@ orientation_field = inference.orientation_field
 Reference = reference.Reference
 live_wire = region_edit.live_wire
 scissors_region = region_edit.scissors_region
+sequence_frame = sequence.sequence_frame
 strokes_from_flat = stroke.strokes_from_flat
 CancelToken = worker.CancelToken
 Cancelled = worker.Cancelled
@@ -53,4 +54,4 @@ __all__ = ["animation", "shotfiles", "Autocompleter", "CancelToken", "Cancelled"
            "DaemonWorker", "FillParams", "MAX_REFERENCE_PIXELS",
            "MAX_REFERENCE_SIDE", "MIN_SPACING", "Reference", "Stroke", "Style",
            "Suggestion", "check_cancelled", "live_wire", "orientation_field",
-           "scissors_region", "strokes_from_flat"]
+           "scissors_region", "sequence_frame", "strokes_from_flat"]

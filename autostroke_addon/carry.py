@@ -304,8 +304,13 @@ def export_style(ctl, obj, layer, kf, ref_obj, path) -> Path:
                               "elsewhere.")
     record, _, _ = ctl.sync(obj, layer, kf, ref_obj)
     make = _style_job(ctl, record, kf.frame_number, _accepted_record(obj, record))
+    # how the reference numbers its plates from scene frames, so a farm reads the plate
+    # Blender shows at each frame (a sequence's frame offset, a movie's start)
+    image = image_of(ref_obj)
+    plates = tuple(frame_settings(ref_obj, image)) \
+        if image is not None and image.source in ("SEQUENCE", "MOVIE") else None
     fut = ctl._submit(None, 0, "Saving the style",
-                      lambda: shotfiles.save_style(make(), path))
+                      lambda: shotfiles.save_style(replace(make(), plates=plates), path))
     ctl.drain(obj)
     exc = fut.exception()
     if exc is not None:

@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ._core import sequence_frame
+
 __all__ = ["UnusableReference", "ReferenceMap", "analysis_size", "fitted", "read_fitted",
            "image_file", "image_of", "image_pixels", "image_size", "image_user_of",
            "layer_to_world", "layer_transform", "map_key", "sequence_frame", "frame_path",
@@ -77,26 +79,6 @@ def frame_settings(ref_obj, image) -> tuple:
     user = image_user_of(ref_obj)
     return (user.frame_start, user.frame_offset, user.frame_duration or image.frame_duration,
             user.use_cyclic)
-
-
-def sequence_frame(scene_frame: int, start: int, offset: int, duration: int,
-                   cyclic: bool) -> int:
-    """The frame of an image sequence or movie shown at ``scene_frame``, as Blender counts.
-
-    ``start``, ``offset``, ``duration`` and ``cyclic`` are the image user's
-    ``frame_start``, ``frame_offset``, ``frame_duration`` and ``use_cyclic``.  Frames before
-    the start hold the first, after the end the last (or wrap around when cyclic); the
-    offset is added last.  Returns the sequence's frame number (1 for the first file or
-    movie frame when the offset is 0).
-    """
-    duration = max(int(duration), 1)
-    frame = int(scene_frame) - int(start) + 1
-    if cyclic:
-        frame %= duration
-        if frame <= 0:
-            frame += duration
-    frame = min(max(frame, 1), duration)
-    return frame + int(offset)
 
 
 def frame_path(path, frame: int) -> Path:

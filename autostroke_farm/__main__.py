@@ -24,8 +24,9 @@ def main(argv: list[str] | None = None) -> int:
         p.add_argument("--out", required=True, help="folder for the per-frame result files")
         p.add_argument("--boil", default="hold",
                        help="hold (default), 'every frame', 'every N' or 'on twos'")
-        p.add_argument("--movie-first", type=int, default=1,
-                       help="frame number of a movie's first frame (default 1)")
+        p.add_argument("--movie-first", type=int, default=None,
+                       help="frame number of a movie's first frame (default: the plate "
+                       "numbering the style was exported with, else 1)")
 
     chunk = sub.add_parser("chunk", help="compute and write one chunk of frames")
     common(chunk)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from core.sequence import open_sequence
+from core.sequence import PlateNumbers, open_sequence
 from core.shotfiles import load_style, write_chunk
 
 
@@ -34,8 +34,14 @@ def plan_chunks(first: int, last: int, size: int) -> list[tuple[int, int]]:
 
 
 def run_chunk(style_file, sequence: str, first: int, last: int, out, *, boil: str = "hold",
-              movie_first: int = 1, opencv_threads: int | None = None) -> list[str]:
+              movie_first: int | None = None, opencv_threads: int | None = None
+              ) -> list[str]:
     """Load the style and the sequence, compute frames ``first``..``last``, write them.
+
+    Frames are scene frames: each reads the plate Blender showed there, by the numbering
+    the style was exported with (its ``plates``: a sequence's frame offset, a movie's
+    start); ``movie_first``, given, numbers a movie's first frame instead, and a style
+    without numbering reads the plate whose number is the frame.
 
     Returns the frame files' paths (as strings, so a Dask result pickles small).
     """
@@ -44,6 +50,9 @@ def run_chunk(style_file, sequence: str, first: int, last: int, out, *, boil: st
 
         cv2.setNumThreads(int(opencv_threads))
     style = load_style(style_file)
-    reader = open_sequence(sequence, first=movie_first)
+    if movie_first is None and style.plates is not None:
+        reader = PlateNumbers(open_sequence(sequence), style.plates)
+    else:
+        reader = open_sequence(sequence, first=1 if movie_first is None else movie_first)
     paths = write_chunk(style, reader, first, last, Path(out), boil=boil)
     return [str(p) for p in paths]

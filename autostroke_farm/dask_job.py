@@ -13,7 +13,7 @@ from .chunks import plan_chunks, run_chunk
 
 def run_job(style_file, sequence: str, first: int, last: int, out, *, chunk_size: int = 24,
             scheduler: str | None = None, workers: int = 2, retries: int = 3,
-            boil: str = "hold", movie_first: int = 1, client=None) -> dict:
+            boil: str = "hold", movie_first: int | None = None, client=None) -> dict:
     """Submit every chunk of ``first``..``last`` and wait for all of them.
 
     Parameters

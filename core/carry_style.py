@@ -60,6 +60,10 @@ class Style:
     orientation : None, float or (H, W) float array, radians
         The source frame's orientation frame; None: the one ``params`` implies.
     seed : int
+    plates : None or (start, offset, duration, cyclic)
+        How the reference sequence the style was made over numbers its plates from scene
+        frames (Blender's image user, :func:`core.sequence.sequence_frame`), so a farm
+        reads the plate Blender showed at each frame; None: plate number = frame.
     """
 
     frame: int
@@ -70,6 +74,7 @@ class Style:
     sources: np.ndarray
     orientation: object = None
     seed: int = 0
+    plates: tuple | None = None
 
     def __post_init__(self):
         self.frame = int(self.frame)
@@ -92,6 +97,11 @@ class Style:
             raise ValueError(f"The style has {len(self.strokes)} strokes but "
                              f"{len(self.sources)} sources; give one exemplar index per "
                              "stroke.")
+        if self.plates is not None:
+            if len(self.plates) != 4:
+                raise ValueError("Style plates must be (start, offset, duration, cyclic).")
+            start, offset, duration, cyclic = self.plates
+            self.plates = (int(start), int(offset), int(duration), bool(cyclic))
         if len(self.sources) and (self.sources.min() < 0
                                   or self.sources.max() >= len(self.exemplar)):
             raise ValueError("Style sources must index the exemplar strokes.")

@@ -22,8 +22,8 @@ import numpy as np
 
 from .reference import Reference
 
-__all__ = ["ImageSequence", "MovieSequence", "ReferenceCache", "open_sequence",
-           "reference_from_pixels", "reference_bytes", "IMAGE_SUFFIXES"]
+__all__ = ["ImageSequence", "MovieSequence", "PlateNumbers", "ReferenceCache", "open_sequence",
+           "reference_from_pixels", "reference_bytes", "sequence_frame", "IMAGE_SUFFIXES"]
 
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".tif", ".tiff", ".exr", ".bmp", ".webp")
 
@@ -169,6 +169,45 @@ class MovieSequence:
 
 
 MOVIE_SUFFIXES = (".mp4", ".mov", ".avi", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg")
+
+
+def sequence_frame(scene_frame: int, start: int, offset: int, duration: int,
+                   cyclic: bool) -> int:
+    """The frame of an image sequence or movie shown at ``scene_frame``, as Blender counts.
+
+    ``start``, ``offset``, ``duration`` and ``cyclic`` are the image user's
+    ``frame_start``, ``frame_offset``, ``frame_duration`` and ``use_cyclic``.  Frames before
+    the start hold the first, after the end the last (or wrap around when cyclic); the
+    offset is added last.  Returns the sequence's frame number (1 for the first file or
+    movie frame when the offset is 0).
+
+    Examples
+    --------
+    >>> sequence_frame(1, 1, 1000, 48, False), sequence_frame(60, 1, 0, 48, False)
+    (1001, 48)
+    """
+    duration = max(int(duration), 1)
+    frame = int(scene_frame) - int(start) + 1
+    if cyclic:
+        frame %= duration
+        if frame <= 0:
+            frame += duration
+    frame = min(max(frame, 1), duration)
+    return frame + int(offset)
+
+
+class PlateNumbers:
+    """A reader of scene frames over a reader of a sequence's own frame numbers: frame
+    ``f`` reads the plate Blender shows at scene frame ``f`` (:func:`sequence_frame` with
+    the image user's ``numbering``, (start, offset, duration, cyclic))."""
+
+    def __init__(self, reader, numbering):
+        start, offset, duration, cyclic = numbering
+        self.reader = reader
+        self.numbering = (int(start), int(offset), int(duration), bool(cyclic))
+
+    def __call__(self, frame: int) -> np.ndarray:
+        return self.reader(sequence_frame(frame, *self.numbering))
 
 
 def open_sequence(source, first: int = 1):

@@ -51,6 +51,7 @@ from typing import Iterable
 import numpy as np
 
 from .animation import FrameResult, Style, iter_carry
+from .carry_style import parse_boil
 from .inference import FillParams
 from .stroke import Stroke
 
@@ -332,6 +333,8 @@ def _style_arrays(style: Style) -> dict:
                    "params": np.array(_params_json(style.params))})
     if style.orientation is not None:
         arrays["orientation"] = np.asarray(style.orientation, np.float64)
+    if style.plates is not None:
+        arrays["plates"] = np.asarray(style.plates, np.int64)
     return arrays
 
 
@@ -351,10 +354,11 @@ def load_style(path) -> Style:
     orientation = data.get("orientation")
     if orientation is not None and orientation.ndim == 0:
         orientation = float(orientation)
+    plates = data.get("plates")
     return Style(int(data["frame"]), _unpack_strokes("exemplar.", data),
                  FillParams(**json.loads(str(data["params"]))), _unpack_region(data),
                  _unpack_strokes("strokes.", data), data["sources"], orientation,
-                 int(data["seed"]))
+                 int(data["seed"]), None if plates is None else tuple(plates.tolist()))
 
 
 def write_chunk(style: Style, reader, first: int, last: int, folder, *, boil="hold",
@@ -387,7 +391,8 @@ def write_chunk(style: Style, reader, first: int, last: int, folder, *, boil="ho
     first, last = int(first), int(last)
     if last < first:
         raise ValueError(f"A chunk's last frame ({last}) comes before its first ({first}).")
-    _claim_folder(Path(folder), style)
+    _claim_folder(Path(folder), style,
+                  settings.boil if settings is not None else parse_boil(boil))
     frames = range(first, last + 1)
     paths = [frame_path(folder, f) for f in frames]
     missing = [f for f, p in zip(frames, paths) if not p.exists()]
@@ -399,12 +404,13 @@ def write_chunk(style: Style, reader, first: int, last: int, folder, *, boil="ho
     return paths
 
 
-def _claim_folder(folder: Path, style: Style) -> None:
-    """Mark ``folder`` as holding frames of ``style``, or refuse one that holds another's.
+def _claim_folder(folder: Path, style: Style, boil: int = 0) -> None:
+    """Mark ``folder`` as holding frames of ``style`` carried with ``boil`` (a
+    :func:`core.carry_style.parse_boil` count), or refuse one that holds another's.
 
     Frames already there are kept (a retried chunk skips them), so a chunk run again
-    with a changed style would silently keep the old frames; the folder's fingerprint
-    (:data:`STYLE_MARK`, every chunk writes the same bytes) says they differ.
+    with a changed style or boil would silently keep the old frames; the folder's
+    fingerprint (:data:`STYLE_MARK`, every chunk writes the same bytes) says they differ.
     """
     import hashlib
 
@@ -414,6 +420,10 @@ def _claim_folder(folder: Path, style: Style) -> None:
         array = np.ascontiguousarray(array)
         digest.update(f"{name}:{array.dtype.str}:{array.shape};".encode())
         digest.update(array.tobytes())
+    if boil:
+        # holding (0) adds nothing: a folder marked before the boil was part of the mark
+        # keeps its mark
+        digest.update(f"boil:{int(boil)};".encode())
     digest = digest.hexdigest()
     mark = folder / STYLE_MARK
     # frames first, then the mark: every writer makes the mark before its first frame,
@@ -428,8 +438,8 @@ def _claim_folder(folder: Path, style: Style) -> None:
     held = mark.read_text().strip()
     if held != digest:
         raise ValueError(f"The folder {str(folder)!r} holds frames made with another "
-                         "style; write this style's frames to a new folder, or empty that "
-                         "one first.")
+                         "style or boil; write these frames to a new folder, or empty "
+                         "that one first.")
 
 
 def _create_once(path: Path, data: bytes) -> None:

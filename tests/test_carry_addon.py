@@ -187,6 +187,55 @@ def test_an_imported_shot_keeps_the_source_keys_fill_once_and_the_strokes_materi
         assert inside_share(obj, layer, f, seq) > 0.9
 
 
+def _centroids(obj, layer, frame):
+    drawing = gpa.drawing_at(layer, frame)
+    buf = gpa.read_drawing(drawing)
+    pix, _ = ReferenceMap.from_object(obj.autostroke.reference).pixels_from_local(
+        buf.positions(), layer_to_world(obj, layer))
+    return np.array([pix[a:b].mean(axis=0) for a, b in zip(buf.offsets[:-1], buf.offsets[1:])])
+
+
+def test_a_farm_reads_the_plates_blender_shows_through_a_sequences_frame_offset(
+        bpy_clean, tmp_path):
+    """Plates numbered from 1001 (the image user's offset 1000): the farm's frames, from the
+    exported style, are the in-Blender carry's, not those of plates 1-4."""
+    import cv2
+    from scipy.spatial import cKDTree
+
+    from autostroke_farm.chunks import run_chunk
+    from fixtures.sequences import moving_sequence
+
+    seq = moving_sequence("object", n_frames=12, size=SIZE)
+    for f in range(1, 13):
+        cv2.imwrite(str(tmp_path / f"plate_{1000 + f:04d}.png"),
+                    np.ascontiguousarray(seq.frame(f)[:, :, ::-1]))
+    obj, layer = new_drawing(bpy)
+    assert bpy.ops.autostroke.set_reference(
+        filepath=str(tmp_path / "plate_1001.png")) == {"FINISHED"}
+    image_of(obj.autostroke.reference).source = "SEQUENCE"
+    user = image_user_of(obj.autostroke.reference)
+    user.frame_duration, user.frame_offset = 12, 1000
+    artist = Artist(bpy, obj).start()
+    ys, xs = np.nonzero(seq.mask(1))
+    for stroke in hatch_row((xs.mean() - 12, ys.mean() - 8), 0.7, 6, 6.0, 10):
+        artist.draw([stroke])
+        artist.tick()
+    artist.settle()
+    assert artist.suggested() > 50
+    assert bpy.ops.autostroke.export_style(filepath=str(tmp_path / "style.npz")) == {"FINISHED"}
+    assert bpy.ops.autostroke.carry_to_frames(frame_start=1, frame_end=4) == {"FINISHED"}
+    run_chunk(tmp_path / "style.npz", str(tmp_path / "plate_####.png"), 1, 4,
+              tmp_path / "farm")
+    farm = obj.data.layers.new("Farm")
+    farm.frames.new(1)
+    obj.data.layers.active = farm
+    assert bpy.ops.autostroke.import_shot(directory=str(tmp_path / "farm")) == {"FINISHED"}
+    for f in (2, 4):
+        here, there = _centroids(obj, layer, f), _centroids(obj, farm, f)
+        assert len(there) > 50
+        assert np.median(cKDTree(here).query(there)[0]) < 0.5
+
+
 def test_the_style_a_farm_needs_is_exported_from_blender(shot):
     from core.shotfiles import load_style
 

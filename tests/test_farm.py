@@ -142,8 +142,11 @@ def test_a_chunk_with_another_style_refuses_the_folder_instead_of_keeping_old_fr
     write_chunk(style, reader, 2, 3, tmp_path)
     looser = dataclasses.replace(style, params=dataclasses.replace(style.params,
                                                                    spacing=12.0))
-    with pytest.raises(ValueError, match="frames made with another style"):
+    with pytest.raises(ValueError, match="frames made with another style or boil"):
         write_chunk(looser, reader, 2, 3, tmp_path)
+    # the same style with another boil makes other frames: refused too, not kept
+    with pytest.raises(ValueError, match="another style or boil"):
+        write_chunk(style, reader, 2, 3, tmp_path, boil="every frame")
     write_chunk(looser, reader, 2, 3, tmp_path / "looser")          # a new folder is fine
     write_chunk(style, reader, 4, 4, tmp_path)                     # the same style goes on
     assert frames_in(tmp_path) == [2, 3, 4]
