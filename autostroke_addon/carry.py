@@ -192,7 +192,8 @@ def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> Car
         run.exemplar_sigs = np.asarray(accepted.exemplar, np.int64)
     types = record.attr_types
     boil = animation.parse_boil(boil)
-    make_style = _style_job(ctl, record, kf.frame_number, accepted)
+    make_style = _style_job(ctl, record, kf.frame_number, accepted,
+                            _shown(ctl, obj, record) if pending is not None else None)
 
     def job():
         style = make_style()
@@ -218,9 +219,27 @@ def _accepted_record(obj, record):
     return saved_state.read_saved(obj.data, record.layer, record.frame, saved_state.ACCEPTED)
 
 
-def _style_job(ctl, record, frame: int, accepted):
-    """A worker call returning the record's style: its pending fill, else the one accepted
-    last (in this session, else as the file keeps it, ``accepted``: its
+def _shown(ctl, obj, record) -> np.ndarray | None:
+    """Indices into the pending suggestion of the strokes its preview still holds (the
+    artist may have erased some), or None when it holds them all."""
+    drawing = ctl.preview_drawing(obj, record)
+    n = len(record.pending.suggestion)
+    if drawing is None:
+        return None
+    at = gpa.curve_values(drawing, gpa.INDEX_ATTRIBUTE, -1).astype(np.int64)
+    at = np.unique(at[(at >= 0) & (at < n)])
+    if len(at) == n:
+        return None
+    if not len(at):
+        raise ControllerError("Every stroke of the suggestion was erased; there is no fill "
+                              "to carry.")
+    return at
+
+
+def _style_job(ctl, record, frame: int, accepted, shown: np.ndarray | None = None):
+    """A worker call returning the record's style: its pending fill (the strokes of it
+    ``shown``, :func:`_shown`, when the artist erased some), else the one accepted last
+    (in this session, else as the file keeps it, ``accepted``: its
     :func:`_accepted_record`)."""
     pending = record.pending
     sid = pending.id if pending is not None else None
@@ -229,8 +248,13 @@ def _style_job(ctl, record, frame: int, accepted):
     def style():
         session = ctl._session(key, ref_key)
         if sid is not None:
-            return animation.Style.from_suggestion(session.base(sid), session.ac.history,
+            made = animation.Style.from_suggestion(session.base(sid), session.ac.history,
                                                    frame, seed=session.ac.seed)
+            if shown is None:
+                return made
+            # as the preview shows it: the strokes erased there stay erased
+            return replace(made, strokes=[made.strokes[i] for i in shown],
+                           sources=np.asarray(made.sources)[shown])
         if session.last_style is not None:
             return _kept_style(session, session.last_style)
         if accepted is not None:
@@ -303,7 +327,8 @@ def export_style(ctl, obj, layer, kf, ref_obj, path) -> Path:
         raise ControllerError(f"{str(parent)!r} is a file, not a folder; save the style "
                               "elsewhere.")
     record, _, _ = ctl.sync(obj, layer, kf, ref_obj)
-    make = _style_job(ctl, record, kf.frame_number, _accepted_record(obj, record))
+    make = _style_job(ctl, record, kf.frame_number, _accepted_record(obj, record),
+                      _shown(ctl, obj, record) if record.pending is not None else None)
     # how the reference numbers its plates from scene frames, so a farm reads the plate
     # Blender shows at each frame (a sequence's frame offset, a movie's start)
     image = image_of(ref_obj)

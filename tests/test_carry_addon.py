@@ -14,6 +14,7 @@ from autostroke_addon import actions, carry, live  # noqa: E402
 from autostroke_addon import gp_adapter as gpa  # noqa: E402
 from autostroke_addon.reference_map import (ReferenceMap, image_of, image_user_of,  # noqa: E402
                                             layer_to_world)
+from autostroke_addon.live import preview_layer_name  # noqa: E402
 from fixtures.blender_scene import Artist, new_drawing  # noqa: E402
 from fixtures.scenes import hatch_row, line_stroke  # noqa: E402
 
@@ -234,6 +235,23 @@ def test_a_farm_reads_the_plates_blender_shows_through_a_sequences_frame_offset(
         here, there = _centroids(obj, layer, f), _centroids(obj, farm, f)
         assert len(there) > 50
         assert np.median(cKDTree(here).query(there)[0]) < 0.5
+
+
+def test_strokes_erased_from_a_pending_preview_stay_erased_in_the_carry_and_the_style(shot):
+    from core.shotfiles import load_style
+
+    artist, tmp, seq = shot
+    obj = artist.obj
+    preview = obj.data.layers[preview_layer_name("Lines")].frames[0].drawing
+    n = gpa.stroke_count(preview)
+    preview.remove_strokes(indices=list(range(0, n, 2)))          # every other one
+    bpy.context.view_layer.update()
+    left = gpa.stroke_count(preview)
+    assert bpy.ops.autostroke.export_style(filepath=str(tmp / "style.npz")) == {"FINISHED"}
+    assert len(load_style(tmp / "style.npz").strokes) == left
+    assert bpy.ops.autostroke.carry_to_frames(frame_start=1, frame_end=3) == {"FINISHED"}
+    carried = gpa.stroke_count(gpa.drawing_at(obj.data.layers["Lines"], 3))
+    assert left <= carried <= left + 12                 # the fill left, the exemplar's places
 
 
 def test_the_style_a_farm_needs_is_exported_from_blender(shot):
