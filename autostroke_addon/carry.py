@@ -100,7 +100,9 @@ class CarryRun:
     written: list = field(default_factory=list)
     future: object = None
     obj_uid: int | None = None          # the object's session_uid: it may be renamed
+    layer_address: int = 0              # the layer's, which a rename keeps
     started: float = field(default_factory=time.perf_counter)
+    lost: str = ""                      # why finished frames could not be written
 
     @property
     def total(self) -> int:
@@ -115,6 +117,12 @@ class CarryRun:
     def write_ready(self, obj) -> int:
         """Write the frames the worker finished (main thread); returns how many."""
         layer = obj.data.layers.get(self.layer_name)
+        if self.layer_address and (layer is None or layer.as_pointer() != self.layer_address):
+            # renamed meanwhile: the carry goes on under the new name
+            layer = next((candidate for candidate in obj.data.layers
+                          if candidate.as_pointer() == self.layer_address), None)
+            if layer is not None:
+                self.layer_name = layer.name
         count = 0
         while True:
             try:
@@ -122,6 +130,8 @@ class CarryRun:
             except queue.Empty:
                 return count
             if layer is None:
+                self.lost = (f"The layer {self.layer_name!r} was deleted during the carry; "
+                             "the frames after that were not written.")
                 continue
             write_frame_strokes(layer, frame, buf, self.exemplar_sigs)
             self.written.append(frame)
@@ -129,6 +139,8 @@ class CarryRun:
 
     def error(self) -> str | None:
         """The sentence to report if the worker stopped on a problem (None: fine)."""
+        if self.lost:
+            return self.lost
         if self.future is None or not self.future.done():
             return None
         exc = self.future.exception()
@@ -184,6 +196,7 @@ def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> Car
     token = CancelToken()
     run = CarryRun(obj.name, layer.name, kf.frame_number, frames, token)
     run.obj_uid = obj.session_uid
+    run.layer_address = layer.as_pointer()
     accepted = _accepted_record(obj, record)
     # the exemplar goes along as part of the fill, not again as the artist's own strokes
     if pending is not None:

@@ -975,6 +975,10 @@ class Controller:
         if self.dirty or len(obj.data.layers) != self._layer_count:
             self.upkeep_previews(obj)
             self._layer_count = len(obj.data.layers)
+        else:
+            # a few layers' names and addresses: a rename is followed even before Blender
+            # reports it (a script renaming the layer and carrying on at once)
+            self._follow_layer_renames(obj)
 
     def upkeep_previews(self, obj) -> None:
         """Keep every preview layer with its drawing layer: hidden and moved with it,

@@ -254,6 +254,39 @@ def test_strokes_erased_from_a_pending_preview_stay_erased_in_the_carry_and_the_
     assert left <= carried <= left + 12                 # the fill left, the exemplar's places
 
 
+def _finish(run, obj, on_first=None):
+    """Write a running carry's frames as the modal's timer does, until it is done."""
+    first = True
+    while not run.done():
+        if run.write_ready(obj) and first and on_first is not None:
+            on_first()
+            first = False
+        time.sleep(0.02)
+    run.write_ready(obj)
+
+
+def test_a_carry_goes_on_under_the_layers_new_name_and_says_when_the_layer_is_deleted(shot):
+    artist, _, _ = shot
+    obj = artist.obj
+    run = actions.start_carry(obj, 1, range(2, 9))
+
+    def rename():
+        obj.data.layers["Lines"].name = "Hatch"
+    _finish(run, obj, rename)
+    assert run.error() is None and sorted(run.written) == list(range(2, 9))
+    assert sorted(f.frame_number for f in obj.data.layers["Hatch"].frames) == \
+        list(range(1, 9))
+    run = actions.start_carry(obj, 1, range(9, 16))
+    keep = obj.data.layers.new("Other")
+    keep.frames.new(1)
+
+    def delete():
+        obj.data.layers.remove(obj.data.layers["Hatch"])
+        obj.data.layers.active = keep
+    _finish(run, obj, delete)
+    assert "was deleted during the carry" in run.error()
+
+
 def test_the_style_a_farm_needs_is_exported_from_blender(shot):
     from core.shotfiles import load_style
 
