@@ -108,6 +108,13 @@ class StrokeBuffer:
         """(P, 3) float array, layer-local."""
         return self.point["position"][1].reshape(-1, 3)
 
+    def tail(self, first: int) -> "StrokeBuffer":
+        """Strokes ``first:`` as a new buffer of views (no copy, unlike :meth:`take`)."""
+        start = int(self.offsets[first])
+        return StrokeBuffer(self.offsets[first:] - start,
+                            {k: (t, v[start:]) for k, (t, v) in self.point.items()},
+                            {k: (t, v[first:]) for k, (t, v) in self.curve.items()})
+
     def take(self, indices) -> "StrokeBuffer":
         """The given strokes, in the given order, as a new buffer."""
         idx = np.asarray(indices, dtype=np.int64)
@@ -495,7 +502,7 @@ def read_tail(drawing, first: int, offsets: np.ndarray) -> StrokeBuffer:
     start = int(offsets[first])
     n_points = int(offsets[-1]) - start
     if n_points > TAIL_POINTS:
-        return read_drawing(drawing).take(np.arange(first, count))
+        return read_drawing(drawing).tail(first)
     buf = StrokeBuffer(offsets[first:] - start)
     for attr in drawing.attributes:
         name = attr.name

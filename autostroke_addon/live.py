@@ -559,8 +559,11 @@ class Controller:
         offsets = gpa.read_offsets(drawing)
         positions = gpa.read_positions(drawing)
         old = record.count
-        if (not record.stale and count >= old
-                and np.array_equal(offsets[:old + 1], record.offsets)
+        # the snapshot's strokes unchanged at the front, new ones after them: only those are
+        # read.  A content test, so it holds after undo or redo too (a redone accept brings
+        # its ~50,000 strokes back after the artist's: hashing the whole layer again cost
+        # the first tick ~50 ms more at 100,000)
+        if (count >= old and np.array_equal(offsets[:old + 1], record.offsets)
                 and np.array_equal(positions[:len(record.positions)], record.positions)):
             base = int(offsets[old])
             tail = gpa.signatures(positions[base:], offsets[old:] - base)
