@@ -60,19 +60,27 @@ def kind_view(obj, frame: int, enable: bool) -> int:
     keyframes = sorted({f.frame_number for layer in sources for f in layer.frames})
     shown_at = max([k for k in keyframes if k <= frame], default=None)
     shown = 0
+    views = {}
     for kind, (name, tint) in KIND_VIEW_LAYERS.items():
-        view = gp.layers.new(name, set_active=False)
+        view = views[kind] = gp.layers.new(name, set_active=False)
         view.tint_color, view.tint_factor, view.use_lights = tint, 1.0, False
-        for number in keyframes:
-            target = view.frames.new(number).drawing
-            for layer in sources:
-                d = gpa.drawing_at(layer, number)
-                if d is None:
+    for number in keyframes:
+        targets = {kind: view.frames.new(number).drawing for kind, view in views.items()}
+        for layer in sources:
+            d = gpa.drawing_at(layer, number)
+            if d is None or not gpa.stroke_count(d):
+                continue
+            # each drawing read once and split by kind (it was read once per kind)
+            kinds = gpa.stroke_kinds(d)
+            buf = gpa.read_drawing(d)
+            for kind, target in targets.items():
+                picked = kinds == kind
+                if not picked.any():
                     continue
-                idx = np.flatnonzero(gpa.stroke_kinds(d) == kind)
-                if len(idx):
-                    n = gpa.append_strokes(target, gpa.read_drawing(d).take(idx)).size
-                    shown += n if number == shown_at else 0
+                part = buf if picked.all() else buf.take(np.flatnonzero(picked))
+                n = gpa.append_strokes(target, part).size
+                shown += n if number == shown_at else 0
+    for view in views.values():
         view.lock = True
     for layer in sources:
         layer.hide = True
