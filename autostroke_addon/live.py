@@ -72,6 +72,13 @@ RECENT_SUGGESTIONS = 4
 
 REFERENCE_BUDGET = 1536 * 2 ** 20
 """Bytes of analysed reference frames (of an image sequence or movie) a controller keeps."""
+SESSION_BUDGET = 1024 * 2 ** 20
+"""Bytes of the region masks the worker keeps with the suggestions of a controller's
+records (two full-size masks a suggestion, 33 MB at 4096 x 4096, and up to
+:data:`worker_session.WORKER_SUGGESTIONS` a keyframe).  Past it, the records of the
+keyframes looked at longest ago go, their worker history with them; looked at again,
+they are read again from the drawing and the file, as after reopening it (200 keyframes
+at 4096 x 4096 would hold about 10 GB otherwise)."""
 REFERENCE_BYTES_PER_PIXEL = 24
 """About what an analysed reference holds per pixel, counted high: an 8-bit image keeps
 its 3 bytes, labels and material labels 1-2 each, L* and gradient 2 each (about 10); a
@@ -286,6 +293,7 @@ class Record:
         self.ref_key = None
         self.layer_transform = np.eye(4)  # the layer's own, when its strokes were read
         self.looks = 0                    # the watcher's looks at it (the first: history)
+        self.last_look = 0                # the controller's look count at its latest
         self.attr_types: dict = {}
 
     @property
@@ -338,6 +346,7 @@ class Controller:
         # the drawing layers' names by layer (its address, which a rename keeps), at the
         # last preview upkeep: how a renamed layer is told from a deleted one
         self._layer_names: dict[int, str] = {}
+        self._looks = 0                        # records looked at, all told
         self.data_name = ""
         self.records: dict[tuple[str, int], Record] = {}
         self.worker_sessions: dict[tuple[str, int], WorkerSession] = {}   # worker only
@@ -550,7 +559,10 @@ class Controller:
             if withdrawn:
                 record.message = ("The layer moved over the reference; its suggestion was "
                                   "withdrawn. Draw on, or Suggest, for what it lies over now.")
+            self._keep_within_budget(key)
         record.looks += 1
+        self._looks += 1
+        record.last_look = self._looks
         count = gpa.stroke_count(drawing)
         pointer = drawing.as_pointer()
         if not (self.dirty or record.stale) and count == record.count \
@@ -758,6 +770,23 @@ class Controller:
         if session is None:
             session = self.worker_sessions[key] = WorkerSession(self._reference, ref_key)
         return session
+
+    def _keep_within_budget(self, current) -> None:
+        """Drop the records looked at longest ago, ``current`` and busy ones aside, while
+        their sessions' suggestions hold more than :data:`SESSION_BUDGET`."""
+        sessions = self.worker_sessions        # the worker's; its counts read as they are
+        sizes = {key: getattr(sessions.get(key), "mask_bytes", 0) for key in self.records}
+        total = sum(sizes.values())
+        if total <= SESSION_BUDGET:
+            return
+        busy = {job.key for job in self.jobs if not job.future.done()}
+        for key in sorted(self.records, key=lambda k: self.records[k].last_look):
+            if total <= SESSION_BUDGET:
+                break
+            if key == current or key in busy or not sizes[key]:
+                continue
+            self._drop_record(key)
+            total -= sizes[key]
 
     def _drop_record(self, key) -> None:
         """Forget one record; its drawing is read again on the next look."""
@@ -1161,7 +1190,7 @@ class Controller:
                                       saved.inferred_region, ref.shape),
                                   notes=list(saved.notes), limited_from=saved.limited_from,
                                   sources=sources)
-            session.suggestions[saved.id] = (sug, sigs)
+            session.keep(saved.id, sug, sigs)
             return SuggestionResult(saved.id, sug, sigs, None, saved,
                                     segments([placement.world(session.ac.history[i].points)
                                                for i in exemplar]),

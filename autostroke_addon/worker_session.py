@@ -48,6 +48,8 @@ class WorkerSession:
         self.sigs: list[int] = []
         self.suggestions: OrderedDict[str, tuple] = OrderedDict()
         self.last_style: KeptStyle | None = None     # the suggestion accepted last, to carry
+        # the kept suggestions' region masks, bytes (read by the main thread for its budget)
+        self.mask_bytes = 0
 
     @property
     def ac(self):
@@ -100,10 +102,17 @@ class WorkerSession:
 
     def register(self, sug, sigs: np.ndarray) -> str:
         sid = uuid.uuid4().hex
+        self.keep(sid, sug, sigs)
+        return sid
+
+    def keep(self, sid: str, sug, sigs: np.ndarray) -> None:
+        """Keep suggestion ``sug`` under ``sid`` (the :data:`WORKER_SUGGESTIONS` newest)."""
         self.suggestions[sid] = (sug, np.asarray(sigs, np.int64))
         while len(self.suggestions) > WORKER_SUGGESTIONS:
             self.suggestions.popitem(last=False)
-        return sid
+        masks = {id(m): m.nbytes for kept, _ in self.suggestions.values()
+                 for m in (kept.region, kept.inferred_region) if m is not None}
+        self.mask_bytes = sum(masks.values())
 
     def exemplar_sigs(self, sug) -> np.ndarray:
         return np.array([self.sigs[i] for i in sug.exemplar], np.int64)

@@ -560,6 +560,30 @@ def test_a_suggestion_is_rejected_after_its_reference_plane_is_deleted(artist):
     assert gpa.stroke_count(drawing_of(artist)) == 6
 
 
+def test_keyframes_looked_at_long_ago_let_their_sessions_go_and_come_back_from_the_file(
+        artist, monkeypatch):
+    """An animator's suggestions on many keyframes: past the budget, the oldest keyframes'
+    worker state goes; looked at again, each suggestion is there and editable."""
+    layer = artist.obj.data.layers["Lines"]
+    counts = {1: suggested_on(artist)}
+    one = live.existing_controller(artist.obj).worker_sessions[("Lines", 1)].mask_bytes
+    assert one > 0
+    monkeypatch.setattr(live, "SESSION_BUDGET", int(2.5 * one))
+    for frame in (5, 9, 13):
+        layer.frames.new(frame)
+        bpy.context.scene.frame_set(frame)
+        counts[frame] = suggested_on(artist, square_hatch() if frame % 2 else None)
+    ctl = live.existing_controller(artist.obj)
+    assert ("Lines", 1) not in ctl.records and ("Lines", 13) in ctl.records
+    assert sum(s.mask_bytes for s in ctl.worker_sessions.values()) <= 2.5 * one + one
+    bpy.context.scene.frame_set(1)
+    artist.settle()
+    assert artist.suggested() == counts[1] and actions.has_pending(artist.obj, 1)
+    assert bpy.ops.autostroke.expand_region(width=6.0) == {"FINISHED"}
+    artist.settle()
+    assert artist.suggested() > counts[1]
+
+
 # ---- undo and redo, the way the artist presses them ------------------------------------------------
 
 def test_undo_and_redo_of_an_accept_keep_the_record_true(artist):
