@@ -41,7 +41,7 @@ MAX_REFERENCE_SIDE = limits.MAX_REFERENCE_SIDE
 FillParams = inference.FillParams
 orientation_field = inference.orientation_field
 Reference = reference.Reference
-live_wire = region_edit.live_wire
+LiveWire = region_edit.LiveWire
 scissors_region = region_edit.scissors_region
 sequence_frame = sequence.sequence_frame
 strokes_from_flat = stroke.strokes_from_flat
@@ -53,5 +53,5 @@ check_cancelled = worker.check_cancelled
 __all__ = ["animation", "shotfiles", "Autocompleter", "CancelToken", "Cancelled",
            "DaemonWorker", "FillParams", "MAX_REFERENCE_PIXELS",
            "MAX_REFERENCE_SIDE", "MIN_SPACING", "Reference", "Stroke", "Style",
-           "Suggestion", "check_cancelled", "live_wire", "orientation_field",
+           "Suggestion", "check_cancelled", "LiveWire", "orientation_field",
            "scissors_region", "sequence_frame", "strokes_from_flat"]

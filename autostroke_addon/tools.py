@@ -12,7 +12,7 @@ import bpy
 import numpy as np
 
 from . import actions, live
-from ._core import live_wire
+from ._core import LiveWire
 from .live import ARTIST_ERRORS
 from .operators import REGION_MODES
 from .reference_map import fitted, image_of, image_pixels
@@ -96,7 +96,7 @@ class AUTOSTROKE_OT_scissors_tool(_ModalTool, bpy.types.Operator):
         rgb = image[:, :, :3] if image.dtype == np.uint8 else \
             (np.clip(image[:, :, :3], 0, 1) * 255).astype(np.uint8)
         rgb = fitted(np.ascontiguousarray(rgb))
-        self.wire = live_wire(rgb)
+        self.wire = LiveWire(rgb)
         self.shape = rgb.shape[:2]
         self.committed = []
         return super().invoke(context, event)
@@ -116,14 +116,13 @@ class AUTOSTROKE_OT_scissors_tool(_ModalTool, bpy.types.Operator):
             if len(self.points) > before:
                 anchor = self._clamp(self.points[-1])
                 if before:
-                    piece = self.wire.getContour(anchor).reshape(-1, 2).tolist()
-                    self.committed.extend(piece)
-                self.wire.buildMap(anchor)
+                    self.committed.extend(self.wire.path_to(anchor).tolist())
+                self.wire.start_at(anchor)
             return {"RUNNING_MODAL"}
         if event.type == "MOUSEMOVE" and self.points:
             pix = mouse_pixel(context, event, obj)
             if pix is not None:
-                tail = self.wire.getContour(self._clamp(pix)).reshape(-1, 2).tolist()
+                tail = self.wire.path_to(self._clamp(pix)).tolist()
                 path = np.asarray(self.committed + tail, float) + 0.5
                 overlay.LIVE_WIRE = (self.obj_name, self.mapping.world_from_pixels(path))
                 context.area.tag_redraw()

@@ -1,7 +1,7 @@
 """The artist's region edits: a new region, or one added or cut, along an intelligent-
 scissors loop; a region grown by a width; masks checked.
 
-The live wire (:func:`live_wire`) is the one the add-on's scissors tool shows under the
+The live wire (:class:`LiveWire`) is the one the add-on's scissors tool shows under the
 mouse, so the loop drawn is the region made.
 
 References
@@ -18,8 +18,8 @@ import numpy as np
 
 from .reference import Reference
 
-__all__ = ["check_mask", "combine_regions", "expand_region", "live_wire", "scissors_path",
-           "scissors_region"]
+__all__ = ["LiveWire", "check_mask", "combine_regions", "expand_region", "live_wire",
+           "scissors_path", "scissors_region"]
 
 CANNY_THRESHOLDS = (32, 100)
 """Canny thresholds of the live wire's edge feature (OpenCV's example values)."""
@@ -48,6 +48,69 @@ def live_wire(rgb: np.ndarray):
     tool.setGradientMagnitudeMaxLimit(GRADIENT_LIMIT)
     tool.applyImage(np.ascontiguousarray(rgb[:, :, ::-1]))
     return tool
+
+
+EDGE_REACH = 6
+"""An anchor lies on an edge when a Canny edge pixel (:data:`CANNY_THRESHOLDS`) is within
+this many pixels of it, or :data:`EDGE_REACH_SHARE` of the picture's longer side if more
+(anchors clicked a few pixels off a boundary are meant on it)."""
+EDGE_REACH_SHARE = 0.01
+
+
+class LiveWire:
+    """The scissors' path from anchor to anchor: along image edges, but straight between
+    two anchors that both lie off any edge.
+
+    Between anchors clicked in a flat area (round a patch of sky, the corners of a
+    background) the cheapest edge path is the way round the nearest edges, however far:
+    a rectangle of four such anchors came back as a loop round the shapes inside it.
+    An artist clicking off every edge means the straight line there.
+
+    Parameters
+    ----------
+    rgb : (H, W, 3) array, float in [0, 1] or uint8, RGB
+    """
+
+    def __init__(self, rgb: np.ndarray):
+        rgb = np.asarray(rgb)
+        if rgb.dtype != np.uint8:
+            rgb = (np.clip(rgb, 0, 1) * 255).astype(np.uint8)
+        self.tool = live_wire(rgb)
+        self.gray = cv2.cvtColor(np.ascontiguousarray(rgb[:, :, :3]), cv2.COLOR_RGB2GRAY)
+        self.source: tuple[int, int] | None = None
+        self._source_on_edge = False
+
+    def on_edge(self, point) -> bool:
+        """Whether pixel ``point`` (x, y) lies within reach of an edge (:data:`EDGE_REACH`)."""
+        h, w = self.gray.shape
+        reach = max(EDGE_REACH, int(round(EDGE_REACH_SHARE * max(h, w))))
+        x, y = int(point[0]), int(point[1])
+        pad = reach + 4                         # Canny's own window, beyond the reach
+        x0, y0 = max(x - pad, 0), max(y - pad, 0)
+        window = self.gray[y0:min(y + pad + 1, h), x0:min(x + pad + 1, w)]
+        edges = cv2.Canny(np.ascontiguousarray(window), *CANNY_THRESHOLDS)
+        cx, cy = x - x0, y - y0
+        near = edges[max(cy - reach, 0):cy + reach + 1, max(cx - reach, 0):cx + reach + 1]
+        return bool(near.any())
+
+    def start_at(self, point) -> None:
+        """Make ``point`` (x, y, pixels) the anchor the next paths run from."""
+        self.source = (int(point[0]), int(point[1]))
+        self._source_on_edge = self.on_edge(self.source)
+        self.tool.buildMap(self.source)
+
+    def path_to(self, point) -> np.ndarray:
+        """(M, 2) int: the path from the current anchor to ``point`` (x, y), both ends
+        included."""
+        if self.source is None:
+            raise ValueError("Start the live wire at an anchor first (start_at).")
+        target = (int(point[0]), int(point[1]))
+        if not self._source_on_edge and not self.on_edge(target):
+            steps = max(abs(target[0] - self.source[0]), abs(target[1] - self.source[1]), 1)
+            t = np.linspace(0.0, 1.0, steps + 1)[:, None]
+            line = np.rint(np.asarray(self.source) * (1 - t) + np.asarray(target) * t)
+            return line.astype(np.int64)
+        return self.tool.getContour(target).reshape(-1, 2).astype(np.int64)
 
 
 def check_mask(mask, shape) -> np.ndarray:
@@ -143,13 +206,13 @@ def scissors_path(reference: Reference, anchors) -> np.ndarray:
     margin = max(8, int(0.05 * max(h, w)))
     x0, y0 = max(pts[:, 0].min() - margin, 0), max(pts[:, 1].min() - margin, 0)
     x1, y1 = min(pts[:, 0].max() + margin + 1, w), min(pts[:, 1].max() + margin + 1, h)
-    tool = live_wire(reference.rgb_crop(slice(y0, y1), slice(x0, x1)))
+    wire = LiveWire(reference.rgb_crop(slice(y0, y1), slice(x0, x1)))
     local = pts - [x0, y0]
     path = []
     for a, b in zip(local, np.roll(local, -1, axis=0)):
-        tool.buildMap((int(a[0]), int(a[1])))
+        wire.start_at(a)
         # from the source (a) to the target (b), in drawing order
-        path.append(tool.getContour((int(b[0]), int(b[1]))).reshape(-1, 2))
+        path.append(wire.path_to(b))
     poly = np.concatenate(path) + [x0, y0]
     return poly.astype(np.int64)
 

@@ -663,3 +663,23 @@ def test_a_scissors_loop_that_encloses_nothing_is_refused_and_keeps_the_suggesti
     # a loop that crosses itself still encloses its two lobes
     bow = ac.edit_region([(60, 60), (110, 110), (110, 60), (60, 110)], "new")
     assert bow.inferred_region.sum() > 1000
+
+
+def test_scissors_anchors_off_every_edge_make_the_loop_drawn_and_on_an_edge_follow_it(
+        scene):
+    """Four anchors at the corners of a flat background: the rectangle they make, not a way
+    round the shapes inside it (the cheapest edge path); anchors on the disc's rim: the
+    disc."""
+    from core.region_edit import scissors_region
+    ref, d, _ = scene
+    corners = np.array([(30, 30), (226, 30), (226, 226), (30, 226)], float)
+    region = scissors_region(ref, corners)
+    box = np.zeros_like(region)
+    box[30:226, 30:226] = True
+    assert (region & box).sum() / (region | box).sum() > 0.97
+    ys, xs = np.nonzero(d)
+    radius = np.sqrt(d.sum() / np.pi)
+    turn = np.linspace(0, 2 * np.pi, 7)[:-1]
+    rim = np.column_stack([xs.mean() + radius * np.cos(turn), ys.mean() + radius * np.sin(turn)])
+    region = scissors_region(ref, rim)
+    assert (region & d).sum() / (region | d).sum() > 0.95
