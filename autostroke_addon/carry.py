@@ -237,9 +237,9 @@ def _shown(ctl, obj, record) -> np.ndarray | None:
     artist may have erased some), or None when it holds them all."""
     drawing = ctl.preview_drawing(obj, record)
     n = len(record.pending.suggestion)
-    if drawing is None:
-        return None
-    at = gpa.curve_values(drawing, gpa.INDEX_ATTRIBUTE, -1).astype(np.int64)
+    if drawing is None or gpa.stroke_count(drawing) == n:
+        return None             # all of it (a suggestion read back holds what was shown)
+    at = gpa.stroke_indices(drawing).astype(np.int64)
     at = np.unique(at[(at >= 0) & (at < n)])
     if len(at) == n:
         return None
@@ -425,14 +425,16 @@ def import_shot(ctl, obj, layer, ref_obj, folder, plane_y: float = 0.0) -> list[
                 f"{result.region.shape[0]} reference, this one is {w} x {h}; import it "
                 "over the reference the shot was made for. Nothing was imported.")
         results.append((frame, result))
-    # a keyframe holding its own fill (accepted, or pending in the preview) is where the
-    # style came from: the shot's file of it is that fill again, not written twice
-    sources = {}
+    # the style's own keyframe (the files name it) holds that fill already, accepted or
+    # pending: not written twice; its exemplar goes along as the fill's strokes only
+    keyed = {f.frame_number for f in layer.frames}
+    sources = {result.source_frame for _, result in results} & keyed
+    exemplar_sigs = []
     for prop in (saved_state.PROPERTY, saved_state.ACCEPTED):
         for entry in saved_state.layer_records(obj.data, layer.name, prop):
-            sources.setdefault(entry.frame, []).extend(entry.exemplar)
-    keyed = {f.frame_number for f in layer.frames}
-    exemplar_sigs = np.asarray([s for sigs in sources.values() for s in sigs], np.int64)
+            if entry.frame in sources:
+                exemplar_sigs.extend(entry.exemplar)
+    exemplar_sigs = np.asarray(exemplar_sigs, np.int64)
     # the strokes' own attributes (material, times, ...) as the layer's drawings have them
     types = {}
     for f in layer.frames:
@@ -441,7 +443,7 @@ def import_shot(ctl, obj, layer, ref_obj, folder, plane_y: float = 0.0) -> list[
             break
     written = []
     for frame, result in results:
-        if not result.strokes or (frame in sources and frame in keyed):
+        if not result.strokes or frame in sources:
             continue
         pix = np.concatenate([s.points for s in result.strokes])
         buf = stroke_buffer(result.strokes, placement.local(pix), gpa.KIND_AUTOCOMPLETED,

@@ -454,6 +454,14 @@ def set_stroke_kinds(drawing, indices, kind: int) -> None:
     _attribute(drawing, KIND_ATTRIBUTE, "INT", "CURVE").data.foreach_set("value", kinds)
 
 
+def set_stroke_indices(drawing, indices) -> None:
+    """Give each preview stroke its suggested-stroke index, (S,) int."""
+    values = np.asarray(indices, np.int32).reshape(-1)
+    if len(values) != stroke_count(drawing):
+        raise ValueError(f"{len(values)} indices for {stroke_count(drawing)} strokes.")
+    _attribute(drawing, INDEX_ATTRIBUTE, "INT", "CURVE").data.foreach_set("value", values)
+
+
 def stroke_signatures(buffer: StrokeBuffer) -> np.ndarray:
     """(S,) int64 fingerprint of each stroke's geometry (point count and positions).
 

@@ -1118,10 +1118,10 @@ class Controller:
         preview = obj.data.layers.get(preview_layer_name(record.layer))
         if preview is None:
             return None
-        for f in preview.frames:
-            if f.frame_number == record.frame:
-                return f.drawing
-        return None
+        # Blender's own lookup, not a walk over the frames: the status line asks every tick
+        frame = preview.get_frame_at(record.frame)
+        return frame.drawing if frame is not None and frame.frame_number == record.frame \
+            else None
 
     def _restore_saved(self, obj, layer, record: Record, placement: Placement) -> None:
         """After reload, undo or enable: take the pending suggestion from the file."""
@@ -1213,6 +1213,10 @@ class Controller:
         drawing = self.preview_drawing(obj, record)
         buf = gpa.read_drawing(drawing) if drawing is not None else None
         written = gpa.stroke_signatures(buf) if buf is not None else np.zeros(0, np.int64)
+        if drawing is not None and len(result.suggestion) == buf.count:
+            # the suggestion read back is the preview's strokes in their order now: later
+            # erasures there are counted against it (an earlier edit's numbers would not)
+            gpa.set_stroke_indices(drawing, np.arange(buf.count))
         pending = Pending(result.sid, result.suggestion, result.exemplar_sigs, written,
                           result.exemplar_world, result.outline_world,
                           *((buf.offsets, buf.positions()) if buf is not None else ()),

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from core.sequence import PlateNumbers, open_sequence
+from core.sequence import MOVIE_SUFFIXES, PlateNumbers, open_sequence
 from core.shotfiles import load_style, write_chunk
 
 
@@ -50,7 +50,8 @@ def run_chunk(style_file, sequence: str, first: int, last: int, out, *, boil: st
 
         cv2.setNumThreads(int(opencv_threads))
     style = load_style(style_file)
-    if movie_first is None and style.plates is not None:
+    movie = Path(sequence).suffix.lower() in MOVIE_SUFFIXES
+    if style.plates is not None and not (movie and movie_first is not None):
         reader = PlateNumbers(open_sequence(sequence), style.plates)
     else:
         reader = open_sequence(sequence, first=1 if movie_first is None else movie_first)

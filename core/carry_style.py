@@ -195,6 +195,9 @@ class FrameResult:
     params : FillParams
     redrawn : bool
         True where this frame started a new drawing (the source frame, a boil frame).
+    source_frame : int or None
+        The style's own frame, as a shot's files record it (:func:`core.shotfiles.write_chunk`),
+        so an import knows which frame already holds the fill.
     timings : dict of str to float, seconds
         ``read``, ``track`` (flow and track upkeep), ``region``, ``synthesis``, ``total``
         (wall clock) and ``cpu`` (process time, all threads).
@@ -208,6 +211,7 @@ class FrameResult:
     params: FillParams
     redrawn: bool = False
     timings: dict = field(default_factory=dict)
+    source_frame: int | None = None
 
 
 @dataclass(frozen=True)

@@ -690,7 +690,13 @@ def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarra
     held[parts[(seeds > 0) & smooth]] = True
     held[0] = False
     recut = held[parts]
-    return recut if np.count_nonzero(recut) >= SPLIT_MIN_SHARE * area else side
+    # the recut is the side's own edge placed again: it answers to the same bounds
+    kept = np.count_nonzero(recut)
+    if not SPLIT_MIN_SHARE * area <= kept <= GROWN_MAX_SHARE * area or \
+            cv2.distanceTransform(recut.astype(np.uint8), cv2.DIST_L2, 3).max() > \
+            GROWN_MAX_HALF_WIDTH * tex.spacing * tex.scale:
+        return side
+    return recut
 
 
 def _core_discriminant(flat: np.ndarray, inner: np.ndarray, outer: np.ndarray

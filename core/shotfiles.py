@@ -42,6 +42,8 @@ from __future__ import annotations
 
 import io
 import json
+from contextlib import contextmanager
+from dataclasses import replace
 import os
 import uuid
 import zipfile
@@ -245,6 +247,8 @@ def write_frame(folder, result: FrameResult) -> Path:
                    "sources": np.asarray(result.sources, np.int64),
                    "params": np.array(_params_json(result.params)),
                    "redrawn": np.bool_(result.redrawn)})
+    if result.source_frame is not None:
+        arrays["source_frame"] = np.int64(result.source_frame)
     if len(arrays["ids"]) != len(result.strokes):
         raise ValueError("A frame result needs one id per stroke.")
     path = frame_path(folder, result.frame)
@@ -271,10 +275,24 @@ def read_frame(path) -> FrameResult:
         If the file is not an Autostroke frame result of this format.
     """
     data = _archive(path, "frame result", FRAME_FORMAT)
-    return FrameResult(int(data["frame"]), _unpack_strokes("", data), data["ids"],
-                       data["sources"], _unpack_region(data),
-                       FillParams(**json.loads(str(data["params"]))),
-                       redrawn=bool(data["redrawn"]))
+    source = data.get("source_frame")
+    with _complete(path, "frame result"):
+        return FrameResult(int(data["frame"]), _unpack_strokes("", data), data["ids"],
+                           data["sources"], _unpack_region(data),
+                           FillParams(**json.loads(str(data["params"]))),
+                           redrawn=bool(data["redrawn"]),
+                           source_frame=None if source is None else int(source))
+
+
+@contextmanager
+def _complete(path, what: str):
+    """An archive that names our format but lacks an array (damaged where the names are)
+    is a sentence too, as every other damage is (:func:`_archive`)."""
+    try:
+        yield
+    except KeyError as exc:
+        raise ValueError(f"{str(path)!r} is not a complete Autostroke {what} file (no "
+                         f"{exc} array); write it again.") from exc
 
 
 def _archive(path, what: str, fmt: str) -> dict:
@@ -355,10 +373,11 @@ def load_style(path) -> Style:
     if orientation is not None and orientation.ndim == 0:
         orientation = float(orientation)
     plates = data.get("plates")
-    return Style(int(data["frame"]), _unpack_strokes("exemplar.", data),
-                 FillParams(**json.loads(str(data["params"]))), _unpack_region(data),
-                 _unpack_strokes("strokes.", data), data["sources"], orientation,
-                 int(data["seed"]), None if plates is None else tuple(plates.tolist()))
+    with _complete(path, "style"):
+        return Style(int(data["frame"]), _unpack_strokes("exemplar.", data),
+                     FillParams(**json.loads(str(data["params"]))), _unpack_region(data),
+                     _unpack_strokes("strokes.", data), data["sources"], orientation,
+                     int(data["seed"]), None if plates is None else tuple(plates.tolist()))
 
 
 def write_chunk(style: Style, reader, first: int, last: int, folder, *, boil="hold",
@@ -400,7 +419,7 @@ def write_chunk(style: Style, reader, first: int, last: int, folder, *, boil="ho
         for result in iter_carry(style, reader, frames, boil=boil, settings=settings,
                                  cancel=cancel, progress=progress):
             if result.frame in missing:
-                write_frame(folder, result)
+                write_frame(folder, replace(result, source_frame=style.frame))
     return paths
 
 

@@ -161,7 +161,6 @@ def test_an_imported_shot_keeps_the_source_keys_fill_once_and_the_strokes_materi
     Shot: as the in-Blender carry, frame 1 keeps its own fill, the other keys get the fill
     (the exemplar's places in it, not the exemplar again) in the exemplar's material."""
     from core import shotfiles
-    from core.animation import iter_carry
     from core.sequence import ImageSequence
 
     artist, tmp, seq = shot
@@ -174,12 +173,25 @@ def test_an_imported_shot_keeps_the_source_keys_fill_once_and_the_strokes_materi
     assert bpy.ops.autostroke.export_style(filepath=str(path)) == {"FINISHED"}
     style = shotfiles.load_style(path)
     out = tmp / "shot"
-    for result in iter_carry(style, ImageSequence(tmp / "plate_0001.png"), range(1, 7)):
-        shotfiles.write_frame(out, result)
+    shotfiles.write_chunk(style, ImageSequence(tmp / "plate_0001.png"), 1, 6, out)
+    # the artist keys frame 4 meanwhile and hatches there (a suggestion of its own)
+    layer.frames.new(4)
+    bpy.context.scene.frame_set(4)
+    for stroke in hatch_row((30, 30), 0.3, 6, 6.0, 10):
+        artist.draw([stroke])
+        artist.tick()
+    artist.settle()
+    own_at_4 = (gpa.stroke_kinds(gpa.drawing_at(layer, 4)) == gpa.KIND_MANUAL).sum()
+    bpy.context.scene.frame_set(1)
     assert bpy.ops.autostroke.import_shot(directory=str(out)) == {"FINISHED"}
     assert sorted(f.frame_number for f in layer.frames) == list(range(1, 7))
     np.testing.assert_array_equal(gpa.stroke_kinds(gpa.drawing_at(layer, 1)), kinds_before)
-    for f in range(2, 7):
+    # frame 4 gets the shot's fill beside the artist's own strokes, which go on to 5 and 6
+    kinds_4 = gpa.stroke_kinds(gpa.drawing_at(layer, 4))
+    assert (kinds_4 == gpa.KIND_MANUAL).sum() == own_at_4 == 6
+    assert (kinds_4 == gpa.KIND_AUTOCOMPLETED).sum() > 100
+    assert (gpa.stroke_kinds(gpa.drawing_at(layer, 6)) == gpa.KIND_MANUAL).sum() == 6
+    for f in (2, 3):
         drawing = gpa.drawing_at(layer, f)
         kinds = gpa.stroke_kinds(drawing)
         assert (kinds == gpa.KIND_MANUAL).sum() == 0 and len(kinds) > 100
