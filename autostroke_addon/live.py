@@ -217,6 +217,7 @@ def mark_all_stale() -> None:
         ctl.previews_as_written.clear()
         ctl.panel_shows = None         # the step undone to may hold other panel values
         ctl._layer_names = {}          # undo gives every layer a new address
+        ctl._present = None
         for record in ctl.records.values():
             record.stale = True
 
@@ -347,6 +348,9 @@ class Controller:
         # last preview upkeep: how a renamed layer is told from a deleted one
         self._layer_names: dict[int, str] = {}
         self._looks = 0                        # records looked at, all told
+        # (layer address, keyframe) of every drawing there when the watcher first looked
+        # (again after undo or reload): their strokes are the history, any other's are new
+        self._present: set[tuple[int, int]] | None = None
         self.data_name = ""
         self.records: dict[tuple[str, int], Record] = {}
         self.worker_sessions: dict[tuple[str, int], WorkerSession] = {}   # worker only
@@ -659,6 +663,7 @@ class Controller:
 
     def _tick(self, obj, frame: int, ref_obj, *, auto_colour):
         self.poll(obj)
+        self._note_present(obj)
         self.upkeep_if_changed(obj)
         layer, kf = self.where(obj, frame)
         refuse_kind_view(obj, layer, "to draw and see suggestions")
@@ -675,8 +680,10 @@ class Controller:
             self._clear_preview(obj, record)
         new_manual = bool(np.any(kinds == gpa.KIND_MANUAL))
         # strokes already there when the watcher first looks are the history; a layer or
-        # keyframe it saw empty gets its strokes drawn since, however many at once
-        first_look = record.looks == 1 and len(record.sigs) == len(fresh) and not withdrawn
+        # keyframe it saw empty, or that came after (a paste keys it), gets its strokes
+        # drawn since, however many at once
+        first_look = (record.looks == 1 and len(record.sigs) == len(fresh) and not withdrawn
+                      and (layer.as_pointer(), kf.frame_number) in self._present)
         if (new_manual and not first_look) or withdrawn:
             self.request_suggestion(obj, layer, record, ref_obj, auto_colour=auto_colour)
         elif new_manual and record.pending is None and not record.message:
@@ -997,6 +1004,11 @@ class Controller:
         """The record's suggestion is being read back from the file (worker)."""
         return any(j.key == record.key and j.what == "Reading the saved suggestion"
                    and not j.future.done() for j in self.jobs)
+
+    def _note_present(self, obj) -> None:
+        if self._present is None:
+            self._present = {(layer.as_pointer(), f.frame_number) for layer in obj.data.layers
+                             if not is_helper_layer(layer.name) for f in layer.frames}
 
     def upkeep_if_changed(self, obj) -> None:
         """:meth:`upkeep_previews` after a Grease Pencil update or a change in the layer

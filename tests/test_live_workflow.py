@@ -515,21 +515,27 @@ def test_saving_the_file_elsewhere_while_a_slider_regenerates_keeps_the_regenera
     assert artist.suggested() > 20
 
 
-@pytest.mark.parametrize("where", ["new layer", "new keyframe"])
+@pytest.mark.parametrize("where", ["new layer", "new keyframe", "layer keyed by the paste",
+                                   "keyframe made by the paste"])
 def test_strokes_pasted_on_a_drawing_the_watcher_saw_empty_ask_for_a_suggestion(artist,
                                                                                  where):
     """Only strokes there at the watcher's first look are history: six strokes arriving at
-    once (a paste) on a layer or keyframe the watcher had seen empty are new."""
+    once (a paste) on a layer or keyframe the watcher had seen empty, or that the paste
+    itself keyed (auto-keying), are new."""
     artist.settle()
     obj = artist.obj
-    if where == "new layer":
+    if "layer" in where:
         other = obj.data.layers.new("B")
-        other.frames.new(1)
         obj.data.layers.active = other
+        keyed, frame = other, 1
     else:
-        obj.data.layers["Lines"].frames.new(5)
+        keyed, frame = obj.data.layers["Lines"], 5
         bpy.context.scene.frame_set(5)
+    if "paste" not in where:
+        keyed.frames.new(frame)
     artist.tick()
+    if "paste" in where:
+        keyed.frames.new(frame)
     artist.draw(hatch_disk())
     assert artist.settle().endswith("strokes suggested")
     assert artist.suggested() > 50
