@@ -1036,6 +1036,11 @@ class Controller:
             name = preview.name[len(PREVIEW_PREFIX):]
             source = layers.get(name)
             if source is None:
+                renamed = self._renamed_source(obj, name)
+                if renamed is not None:
+                    self._renamed(obj, name, renamed.name)
+                    source, name = renamed, renamed.name
+            if source is None:
                 for key in [k for k in self.records if k[0] == name]:
                     self._cancel_record(self.records[key])
                     self._drop_record(key)
@@ -1072,7 +1077,10 @@ class Controller:
         suggestions (pending and accepted) along under the new name.  Its records go and
         are made again from the drawing and the file on the next look, the way a reopened
         file's are, so the pending suggestion comes back and a carry finds the accepted
-        style; a suggestion still being computed for the old name is dropped."""
+        style; a suggestion still being computed for the old name is dropped.  A layer is
+        known by its address, which a rename keeps; the move is made only when the layer
+        holds the strokes the old name's suggestions were made from (a layer deleted and
+        another added may get the same address)."""
         layers = obj.data.layers
         names = {layer.as_pointer(): layer.name for layer in layers
                  if not layer.name.startswith(PREVIEW_PREFIX)}
@@ -1080,14 +1088,49 @@ class Controller:
             new = names.get(address)
             if new is None or new == old or layers.get(old) is not None:
                 continue
-            saved_state.rename_saved(obj.data, old, new)
-            preview = layers.get(preview_layer_name(old))
-            if preview is not None and layers.get(preview_layer_name(new)) is None:
-                preview.name = preview_layer_name(new)
-            for key in [k for k in self.records if k[0] == old]:
-                self._cancel_record(self.records[key])
-                self._drop_record(key)
+            if self._holds(obj, layers[new], old):
+                self._renamed(obj, old, new)
         self._layer_names = names
+
+    def _renamed(self, obj, old: str, new: str) -> None:
+        layers = obj.data.layers
+        saved_state.rename_saved(obj.data, old, new)
+        preview = layers.get(preview_layer_name(old))
+        if preview is not None and layers.get(preview_layer_name(new)) is None:
+            preview.name = preview_layer_name(new)
+        for key in [k for k in self.records if k[0] == old]:
+            self._cancel_record(self.records[key])
+            self._drop_record(key)
+
+    def _holds(self, obj, layer, old: str) -> bool:
+        """Whether ``layer`` holds, at their keyframes, the exemplar strokes of the saved
+        suggestions of layer ``old`` (or, none saved, the strokes its records last read)."""
+        wanted = [(e.frame, np.asarray(e.exemplar, np.int64))
+                  for prop in (saved_state.PROPERTY, saved_state.ACCEPTED)
+                  for e in saved_state.layer_records(obj.data, old, prop)]
+        if not wanted:
+            wanted = [(r.frame, r.drawing_sigs) for k, r in self.records.items() if k[0] == old]
+        for frame, sigs in wanted:
+            kf = layer.get_frame_at(frame)
+            if kf is None or kf.frame_number != frame:
+                return False
+            drawing = kf.drawing
+            held = gpa.signatures(gpa.read_positions(drawing), gpa.read_offsets(drawing))
+            if not np.isin(sigs, held).all():
+                return False
+        return True
+
+    def _renamed_source(self, obj, old: str):
+        """The drawing layer an orphaned preview of ``old`` belongs to now (renamed before
+        the watcher looked: in a file reopened, or across an undo), or None."""
+        layers = obj.data.layers
+        if not any(saved_state.layer_records(obj.data, old, prop)
+                   for prop in (saved_state.PROPERTY, saved_state.ACCEPTED)):
+            return None
+        found = [layer for layer in layers if not is_helper_layer(layer.name)
+                 and layers.get(preview_layer_name(layer.name)) is None
+                 and self._holds(obj, layer, old)]
+        return found[0] if len(found) == 1 else None
 
     def sync_preview_keyframes(self, obj, layer) -> None:
         """Give the preview an (empty) keyframe wherever the layer has one, so a

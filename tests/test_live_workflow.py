@@ -945,6 +945,34 @@ def test_16_a_renamed_layer_keeps_its_suggestion_and_a_deleted_one_takes_it_alon
     assert not [p for p in obj.data.layers if p.name.startswith(live.PREVIEW_PREFIX)]
 
 
+def test_16_a_rename_the_watcher_did_not_see_is_found_by_the_layers_strokes(artist,
+                                                                           tmp_path):
+    """Renamed before the watcher looked (in a reopened file before Autocomplete starts, or
+    an undo back to the step of the rename): the preview and its saved suggestion find
+    their layer by the strokes it holds, rather than being deleted as a deleted layer's."""
+    from autostroke_addon import pending as saved_state
+    from fixtures.blender_scene import reopen
+
+    n = suggested_on(artist)
+    obj = reopen(bpy, tmp_path / "renamed.blend")
+    obj.data.layers["Lines"].name = "Ink"
+    bpy.context.view_layer.update()
+    artist = Artist(bpy, obj).start()
+    artist.settle()
+    assert artist.suggested("Ink") == n and actions.has_pending(artist.obj, 1)
+    assert saved_state.read_saved(artist.obj.data, "Ink", 1) is not None
+    bpy.ops.ed.undo_push(message="watching")
+    artist.obj.data.layers["Ink"].name = "Shade"
+    bpy.ops.ed.undo_push(message="renamed")        # Blender's step, before the watcher looks
+    bpy.context.view_layer.update()
+    artist.settle()
+    bpy.data.objects.new("Other", None)
+    bpy.ops.ed.undo_push(message="other")
+    bpy.ops.ed.undo()
+    artist.settle()
+    assert artist.suggested("Shade") == n and actions.has_pending(artist.obj, 1)
+
+
 def test_16_a_suggestion_renamed_with_its_layer_is_accepted_and_undone_there(artist):
     obj = artist.obj
     n = suggested_then_renamed(artist, "Ink")
