@@ -9,7 +9,7 @@ from pathlib import Path
 
 from core.shotfiles import load_style
 
-from .chunks import parse_frames, run_chunk
+from .chunks import check_plates, parse_frames, plate_reader, run_chunk
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,8 +52,13 @@ def main(argv: list[str] | None = None) -> int:
         if args.command == "chunk" or not args.scheduler:
             # here, once, not in every chunk's retries; with a scheduler elsewhere the
             # paths may exist only on the farm's storage, and its workers say so
-            load_style(args.style)
+            style = load_style(args.style)
             _check_out(Path(args.out))
+            if args.command == "run":
+                # every plate first: a chunk that cannot succeed is not retried on workers
+                first, last = parse_frames(args.frames)
+                check_plates(plate_reader(style, args.sequence, args.movie_first), first,
+                             last)
         if args.command == "run" and not args.scheduler and args.workers < 1:
             raise ValueError(f"A local cluster needs at least one worker, got "
                              f"--workers {args.workers}.")

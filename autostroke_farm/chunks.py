@@ -50,10 +50,26 @@ def run_chunk(style_file, sequence: str, first: int, last: int, out, *, boil: st
 
         cv2.setNumThreads(int(opencv_threads))
     style = load_style(style_file)
-    movie = Path(sequence).suffix.lower() in MOVIE_SUFFIXES
-    if style.plates is not None and not (movie and movie_first is not None):
-        reader = PlateNumbers(open_sequence(sequence), style.plates)
-    else:
-        reader = open_sequence(sequence, first=1 if movie_first is None else movie_first)
+    reader = plate_reader(style, sequence, movie_first)
+    check_plates(reader, first, last)
     paths = write_chunk(style, reader, first, last, Path(out), boil=boil)
     return [str(p) for p in paths]
+
+
+def plate_reader(style, sequence: str, movie_first: int | None = None):
+    """The reader of ``sequence``'s plates by scene frame for ``style`` (see
+    :func:`run_chunk`)."""
+    movie = Path(sequence).suffix.lower() in MOVIE_SUFFIXES
+    if style.plates is not None and not (movie and movie_first is not None):
+        return PlateNumbers(open_sequence(sequence), style.plates)
+    return open_sequence(sequence, first=1 if movie_first is None else movie_first)
+
+
+def check_plates(reader, first: int, last: int) -> None:
+    """Refuse, in a sentence, a range whose plates are not all there: before any frame is
+    computed, and before a farm retries a chunk that cannot succeed."""
+    for frame in range(int(first), int(last) + 1):
+        if not reader.has(frame):
+            plate = reader.plate(frame) if hasattr(reader, "plate") else frame
+            raise ValueError(f"The sequence has no plate {plate} for frame {frame}; render "
+                             "or copy it, or run a range the sequence covers.")

@@ -75,6 +75,10 @@ class ImageSequence:
         """The frame numbers present, ascending."""
         return sorted(self.paths)
 
+    def has(self, frame: int) -> bool:
+        """Whether the sequence holds ``frame``."""
+        return int(frame) in self.paths
+
     def __call__(self, frame: int) -> np.ndarray:
         """(H, W, 3) RGB array of ``frame`` (uint8 or uint16, as stored)."""
         frame = int(frame)
@@ -147,6 +151,10 @@ class MovieSequence:
     def frames(self) -> list[int]:
         return list(range(self.first, self.first + self.count))
 
+    def has(self, frame: int) -> bool:
+        """Whether the movie holds ``frame``."""
+        return 0 <= int(frame) - self.first < self.count
+
     def __call__(self, frame: int) -> np.ndarray:
         """(H, W, 3) uint8 RGB array of ``frame``."""
         index = int(frame) - self.first
@@ -206,8 +214,16 @@ class PlateNumbers:
         self.reader = reader
         self.numbering = (int(start), int(offset), int(duration), bool(cyclic))
 
+    def plate(self, frame: int) -> int:
+        """The plate number shown at scene frame ``frame``."""
+        return sequence_frame(frame, *self.numbering)
+
+    def has(self, frame: int) -> bool:
+        """Whether the plate shown at scene frame ``frame`` is there."""
+        return self.reader.has(self.plate(frame))
+
     def __call__(self, frame: int) -> np.ndarray:
-        return self.reader(sequence_frame(frame, *self.numbering))
+        return self.reader(self.plate(frame))
 
 
 def open_sequence(source, first: int = 1):

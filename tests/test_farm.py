@@ -181,6 +181,19 @@ def test_the_command_line_answers_bad_folders_and_files_with_a_sentence(shot, tm
     assert "at least one worker" in capsys.readouterr().err
     assert main(run[:2] + [str(bad_style)] + run[3:]) == 2       # said once, not retried
     assert "is not an Autostroke style" in capsys.readouterr().err
+    # a plate missing from the range: one sentence before any chunk runs, no retries
+    import shutil
+    gappy = tmp_path / "gappy"
+    shutil.copytree(Path(shot["pattern"]).parent, gappy)
+    (gappy / "frame_0003.png").unlink()
+    holed = ["--style", style, "--sequence", str(gappy / "frame_####.png")]
+    assert main(["run"] + holed + ["--out", str(tmp_path / "g"), "--frames", "1-4"]) == 2
+    err = capsys.readouterr().err
+    assert "has no plate 3 for frame 3" in err and "Traceback" not in err, err
+    assert main(["chunk"] + holed + ["--out", str(tmp_path / "h"), "--first", "1",
+                                     "--last", "4"]) == 2
+    assert "no plate 3" in capsys.readouterr().err
+    assert not (tmp_path / "h").exists() or not frames_in(tmp_path / "h")
 
 
 def test_the_open_job_template_validates_and_runs_one_chunk(shot, tmp_path):
