@@ -979,6 +979,7 @@ class Controller:
         record.emptied_from = None
         record.remember(pending)
         record.message = ""
+        self._keep_within_budget(key)        # regenerations grow a keyframe's share too
 
     # ---- the preview -------------------------------------------------------------------------
     def preview_layer(self, obj, layer, create: bool = True):

@@ -590,6 +590,23 @@ def test_keyframes_looked_at_long_ago_let_their_sessions_go_and_come_back_from_t
     assert artist.suggested() > counts[1]
 
 
+def test_regenerations_on_one_keyframe_count_against_the_sessions_budget(artist,
+                                                                        monkeypatch):
+    layer = artist.obj.data.layers["Lines"]
+    suggested_on(artist)
+    ctl = live.existing_controller(artist.obj)
+    one = ctl.worker_sessions[("Lines", 1)].mask_bytes
+    monkeypatch.setattr(live, "SESSION_BUDGET", int(2.5 * one))
+    layer.frames.new(5)
+    bpy.context.scene.frame_set(5)
+    suggested_on(artist, square_hatch())
+    assert ("Lines", 1) in ctl.records
+    for spacing in (7.0, 8.0, 9.0):              # each keeps its masks in the session
+        artist.obj.autostroke.spacing = spacing
+        artist.settle()
+    assert ("Lines", 1) not in ctl.records and ("Lines", 5) in ctl.records
+
+
 # ---- undo and redo, the way the artist presses them ------------------------------------------------
 
 def test_undo_and_redo_of_an_accept_keep_the_record_true(artist):
