@@ -88,3 +88,28 @@ def test_frames_become_references_like_a_still_image(shot):
     assert ref is not still                # not in the global content cache
     with pytest.raises(ValueError, match=r"\(H, W, 3\)"):
         reference_from_pixels(np.zeros((4, 4)))
+
+
+def test_plates_are_read_by_scene_frame_as_blender_numbers_them(shot, tmp_path):
+    """A style's plate numbering (the image user's start, offset, duration, cyclic) reads,
+    at each scene frame, the file or movie frame Blender shows there."""
+    from core.sequence import PlateNumbers, sequence_frame
+
+    shot.write_pngs(tmp_path)                       # files 11-16
+    plates = PlateNumbers(open_sequence(tmp_path / "frame_####.png"), (1, 10, 6, False))
+    np.testing.assert_array_equal(plates(1), shot.frame(11))
+    np.testing.assert_array_equal(plates(4), shot.frame(14))
+    np.testing.assert_array_equal(plates(40), shot.frame(16))     # held after the end
+    assert plates.has(3) and plates.plate(3) == 13
+    held = PlateNumbers(open_sequence(tmp_path / "frame_####.png"), (1, 0, 6, False))
+    assert not held.has(2)                          # plate 2 is not there
+    path = tmp_path / "shot.avi"
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"MJPG"), 24, (96, 96))
+    for rgb in shot.frames:
+        writer.write(np.ascontiguousarray(rgb[:, :, ::-1]))
+    writer.release()
+    # a movie starting at scene frame 10 with an offset of 2: frame 11 shows its 4th frame
+    movie = PlateNumbers(open_sequence(path), (10, 2, 4, False))
+    assert movie.plate(11) == sequence_frame(11, 10, 2, 4, False) == 4
+    np.testing.assert_array_equal(movie(11), open_sequence(path)(4))
+    assert sequence_frame(9, 1, 0, 4, True) == 1                 # cyclic wraps round
