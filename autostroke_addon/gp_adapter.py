@@ -48,6 +48,7 @@ __all__ = [
     "ensure_keyframe",
     "stroke_indices",
     "curve_values",
+    "keyframe_on",
     "signatures",
 ]
 
@@ -557,6 +558,12 @@ def read_positions(drawing) -> np.ndarray:
 def keyframe_at(layer, frame: int):
     """The keyframe of ``layer`` shown at ``frame`` (at or before it), or None."""
     return layer.get_frame_at(frame)
+
+
+def keyframe_on(layer, frame: int):
+    """The keyframe of ``layer`` on exactly ``frame`` (not one held from before), or None."""
+    shown = layer.get_frame_at(frame)
+    return shown if shown is not None and shown.frame_number == frame else None
 
 
 def drawing_at(layer, frame: int):

@@ -1017,13 +1017,12 @@ class Controller:
         a geometry update of the data.  Not otherwise: an idle tick must stay cheap, and
         walking the layers' frames before an accept made Blender's next read of the
         drawing 50 ms slower (foreach_get 6 -> 56 ms at 100,000 strokes)."""
+        # a few layers' names and addresses, on every look: a rename is followed even before
+        # Blender reports it (a script renaming the layer and carrying on at once)
+        self._follow_layer_renames(obj)
         if self.dirty or len(obj.data.layers) != self._layer_count:
             self.upkeep_previews(obj)
             self._layer_count = len(obj.data.layers)
-        else:
-            # a few layers' names and addresses: a rename is followed even before Blender
-            # reports it (a script renaming the layer and carrying on at once)
-            self._follow_layer_renames(obj)
 
     def upkeep_previews(self, obj) -> None:
         """Keep every preview layer with its drawing layer: hidden and moved with it,
@@ -1031,7 +1030,6 @@ class Controller:
         suggestion never outlives the keyframe it was made for nor shows over another
         keyframe's drawing."""
         layers = obj.data.layers
-        self._follow_layer_renames(obj)
         previews = [p for p in layers if p.name.startswith(PREVIEW_PREFIX)]
         for preview in previews:
             name = preview.name[len(PREVIEW_PREFIX):]
@@ -1112,8 +1110,8 @@ class Controller:
         if not wanted:
             wanted = [(r.frame, r.drawing_sigs) for k, r in self.records.items() if k[0] == old]
         for frame, sigs in wanted:
-            kf = layer.get_frame_at(frame)
-            if kf is None or kf.frame_number != frame:
+            kf = gpa.keyframe_on(layer, frame)
+            if kf is None:
                 return False
             drawing = kf.drawing
             held = gpa.signatures(gpa.read_positions(drawing), gpa.read_offsets(drawing))
@@ -1175,9 +1173,8 @@ class Controller:
         if preview is None:
             return None
         # Blender's own lookup, not a walk over the frames: the status line asks every tick
-        frame = preview.get_frame_at(record.frame)
-        return frame.drawing if frame is not None and frame.frame_number == record.frame \
-            else None
+        frame = gpa.keyframe_on(preview, record.frame)
+        return frame.drawing if frame is not None else None
 
     def _restore_saved(self, obj, layer, record: Record, placement: Placement) -> None:
         """After reload, undo or enable: take the pending suggestion from the file."""
