@@ -352,7 +352,8 @@ def batch_fill(obj, frame: int, region_mode: str, points=(), at=None, *, wait=No
 
     ctl, ref, layer, kf, record = _record(obj, frame)
     drawing = kf.drawing
-    chosen = (gpa.selected_strokes(drawing, missing=False)
+    # no selection attribute is Blender's "everything selected" (Select All removes it)
+    chosen = (gpa.selected_strokes(drawing)
               & (gpa.stroke_kinds(drawing) == gpa.KIND_MANUAL))
     selected_sigs = record.drawing_sigs[np.flatnonzero(chosen)]
     if len(selected_sigs) == 0:

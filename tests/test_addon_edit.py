@@ -125,6 +125,7 @@ def test_batch_fill_fills_only_the_chosen_region(bpy_clean, tmp_path):
     obj, layer, disk, square, _ = make_scene(bpy_clean, tmp_path)
     draw_strokes(obj, layer, hatch_disk())
     drawing = layer.frames[0].drawing
+    select(drawing, [])
     with pytest.raises(RuntimeError, match="Select the exemplar strokes"):
         bpy.ops.autostroke.batch_fill(region="WHOLE")
     select(drawing, [1, 2, 3])
@@ -139,6 +140,23 @@ def test_batch_fill_fills_only_the_chosen_region(bpy_clean, tmp_path):
     assert bpy.ops.autostroke.accept() == {"FINISHED"}
     with pytest.raises(RuntimeError, match="off the reference"):
         bpy.ops.autostroke.batch_fill(region="LABEL", at=(900.0, 5.0))
+
+
+def test_batch_fill_after_select_all_fills_with_every_stroke(bpy_clean, tmp_path):
+    # Select All in Edit mode removes the drawing's selection attribute: to Blender a
+    # drawing without one has every stroke selected
+    obj, layer, disk, square, _ = make_scene(bpy_clean, tmp_path)
+    draw_strokes(obj, layer, hatch_disk())
+    bpy.context.view_layer.update()
+    bpy.ops.object.mode_set(mode="EDIT")
+    bpy.ops.grease_pencil.select_all(action="DESELECT")
+    bpy.ops.grease_pencil.select_all(action="SELECT")
+    assert layer.frames[0].drawing.attributes.get(".selection") is None
+    obj.autostroke.spacing = 7.0
+    assert bpy.ops.autostroke.batch_fill(region="LABEL", at=(90.0, 100.0)) == {"FINISHED"}
+    bpy.ops.object.mode_set(mode="OBJECT")
+    _, strokes = preview_pixels(obj, layer)
+    assert len(strokes) > 50 and inside(disk, strokes).mean() > 0.97
 
 
 def every_attribute(gp):
