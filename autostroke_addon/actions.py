@@ -174,8 +174,33 @@ def _place_behind(plane, obj) -> None:
 
 # ---- the watcher ---------------------------------------------------------------------------
 
+def not_editable(obj) -> str:
+    """A sentence saying why Autostroke cannot write ``obj``'s strokes, or "".
+
+    Linked data (and a library override's, whose strokes stay linked) can be changed in a
+    session, but Blender saves none of it: an accepted fill would be lost on reopening.
+    """
+    data = obj.data
+    library = obj.library or data.library or (
+        data.override_library.reference.library if data.override_library is not None
+        else None)
+    if library is not None:
+        # short: Blender cuts an operator's poll message at about 250 characters
+        return (f"{obj.name!r} uses linked data from {Path(library.filepath).name!r}, which "
+                "Blender does not save: make it local (Object > Relations > Make Local) "
+                "first.")
+    return ""
+
+
+def _check_editable(obj) -> None:
+    problem = not_editable(obj)
+    if problem:
+        raise ControllerError(problem)
+
+
 def start_watching(obj) -> None:
     """What starting the watcher does, apart from the modal's timer and overlay."""
+    _check_editable(obj)
     reference_of(obj)
     controller_for(obj)
     WATCHING.add(obj.name)
@@ -204,6 +229,7 @@ def watch_step(obj, frame: int, *, wait: bool = False) -> str:
 
 
 def _record(obj, frame: int):
+    _check_editable(obj)
     ctl = controller_for(obj)
     ref = reference_of(obj)
     ctl.upkeep_if_changed(obj)        # without the watcher, the operators keep it too

@@ -30,6 +30,9 @@ def _frame(context) -> int:
 
 class _GPOperator:
     bl_options = {"REGISTER", "UNDO"}
+    edits = True
+    """Whether the operator writes the object's strokes or settings (refused on linked
+    data, which Blender does not save)."""
 
     @classmethod
     def poll(cls, context):
@@ -37,6 +40,11 @@ class _GPOperator:
         if obj is None or obj.type != "GREASEPENCIL":
             cls.poll_message_set("Select a Grease Pencil object.")
             return False
+        if cls.edits:
+            problem = actions.not_editable(obj)
+            if problem:
+                cls.poll_message_set(problem)
+                return False
         return True
 
     def run(self, fn):
@@ -186,6 +194,7 @@ class AUTOSTROKE_OT_switch_view(_GPOperator, bpy.types.Operator):
     """Cycle the view: canvas, reference only, drawing only"""
     bl_idname = "autostroke.switch_view"
     bl_label = "Switch View"
+    edits = False
 
     view: bpy.props.EnumProperty(
         name="View", description="The view to show",
@@ -440,6 +449,7 @@ class AUTOSTROKE_OT_export_style(_GPOperator, bpy.types.Operator):
     """Save this frame's fill as a style file, for texturing the shot on a farm"""
     bl_idname = "autostroke.export_style"
     bl_label = "Export Style"
+    edits = False
     bl_options = {"REGISTER"}
 
     filepath: bpy.props.StringProperty(subtype="FILE_PATH", default="//style.npz",
@@ -462,6 +472,7 @@ class AUTOSTROKE_OT_cancel(_GPOperator, bpy.types.Operator):
     """Cancel what Autostroke is computing (the watcher keeps running)"""
     bl_idname = "autostroke.cancel"
     bl_label = "Cancel"
+    edits = False
     bl_options = {"REGISTER"}
 
     def execute(self, context):

@@ -414,6 +414,40 @@ def test_a_missing_reference_file_is_a_report(scene):
         bpy.ops.autostroke.suggest()
 
 
+def test_a_drawing_linked_from_a_library_is_refused_until_made_local(scene, tmp_path):
+    obj, layer, *_ = scene
+    draw_strokes(obj, layer, hatch_disk())
+    bpy.ops.autostroke.suggest()
+    library = tmp_path / "library.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(library))
+    live.close_all()
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    with bpy.data.libraries.load(str(library), link=True) as (_, into):
+        into.objects = ["Drawing", "reference"]
+    for linked in into.objects:
+        bpy.context.scene.collection.objects.link(linked)
+    obj = bpy.data.objects["Drawing"]
+    bpy.context.view_layer.objects.active = obj
+    lines = obj.data.layers["Lines"].frames[0].drawing
+    before = count(lines)
+    # Blender would save none of an accept into linked data: every edit is refused
+    with pytest.raises(RuntimeError, match="linked data from 'library.blend'.*Make Local"):
+        bpy.ops.autostroke.accept()
+    with pytest.raises(RuntimeError, match="Make Local"):
+        bpy.ops.autostroke.autocomplete()
+    with pytest.raises(ControllerError, match="Make Local"):
+        actions.start_watching(obj)
+    with pytest.raises(ControllerError, match="Make Local"):
+        actions.reject(obj, 1)
+    assert count(lines) == before
+    # a view changes nothing saved
+    assert bpy.ops.autostroke.switch_view() == {"FINISHED"}
+    obj.make_local()
+    obj.data.make_local()
+    assert actions.not_editable(obj) == ""
+    assert bpy.ops.autostroke.suggest() == {"FINISHED"}
+
+
 def test_the_active_object_must_be_grease_pencil(scene):
     obj, layer, *_ = scene
     bpy.context.view_layer.objects.active = obj.autostroke.reference
