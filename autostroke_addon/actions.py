@@ -271,15 +271,20 @@ def accept(obj, frame: int, *, only_selected: bool = False) -> int:
 
 def reject(obj, frame: int) -> int:
     _evaluate()
-    if obj.autostroke.reference is None:
-        # its plane deleted: the suggestion shown still goes, though nothing new can come
+    _check_editable(obj)
+    try:
+        ctl, ref, layer, kf, record = _record(obj, frame)
+    except ControllerError:
+        # the reference unreadable (its plane deleted, its image file missing, its image
+        # removed): the suggestion shown still goes, though nothing new can come
         ctl = controller_for(obj)
         ctl.upkeep_if_changed(obj)
         layer, kf = ctl.where(obj, frame)
         removed = 0 if kf is None else ctl.reject(obj, layer, kf, None)
+        if not removed:
+            raise
         _evaluate(own_write=ctl)
         return removed
-    ctl, ref, layer, kf, record = _record(obj, frame)
     removed = ctl.reject(obj, layer, kf, ref)
     _evaluate(own_write=ctl)
     return removed

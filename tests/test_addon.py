@@ -414,6 +414,33 @@ def test_a_missing_reference_file_is_a_report(scene):
         bpy.ops.autostroke.suggest()
 
 
+def test_a_suggestion_over_a_moved_or_removed_image_can_still_be_rejected(scene, tmp_path):
+    obj, layer, _, _, path = scene
+    draw_strokes(obj, layer, hatch_disk())
+    bpy.ops.autostroke.suggest()
+    saved = tmp_path / "moved.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(saved))
+    path.rename(tmp_path / "moved.png")
+    for remove_image in (False, True):
+        live.close_all()
+        obj = reopen(bpy, saved) if not remove_image else None
+        if remove_image:
+            bpy.ops.wm.open_mainfile(filepath=str(saved))
+            obj = bpy.data.objects["Drawing"]
+            bpy.context.view_layer.objects.active = obj
+            from autostroke_addon.reference_map import image_of
+            bpy.data.images.remove(image_of(obj.autostroke.reference))
+        lines = obj.data.layers["Lines"].frames[0].drawing
+        assert count(preview(obj)) > 0 and actions.has_pending(obj, 1)
+        with pytest.raises(RuntimeError):
+            bpy.ops.autostroke.suggest()                 # nothing new can come
+        assert bpy.ops.autostroke.reject() == {"FINISHED"}
+        assert count(preview(obj)) == 0 and not actions.has_pending(obj, 1)
+        assert count(lines) == 6                         # the artist's strokes untouched
+    obj = reopen(bpy, tmp_path / "rejected.blend")
+    assert not actions.has_pending(obj, 1)               # and it stays rejected
+
+
 def test_a_drawing_linked_from_a_library_is_refused_until_made_local(scene, tmp_path):
     obj, layer, *_ = scene
     draw_strokes(obj, layer, hatch_disk())
