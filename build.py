@@ -220,11 +220,17 @@ def command_build(args: argparse.Namespace) -> list[Path]:
     wheels = {p: download_wheels(python, p) for p in platforms}
     stage = stage_package(platforms, wheels)
     DIST.mkdir(exist_ok=True)
-    for old in DIST.glob("autostroke-*.zip"):
+    # only the zips of the platforms built now are replaced: building one platform after
+    # another keeps the first one's zip
+    def built() -> list[Path]:
+        return sorted(z for p in platforms
+                      for z in DIST.glob(f"autostroke-*-{p.replace('-', '_')}.zip"))
+
+    for old in built():
         old.unlink()
     run([str(python), str(tool), "build", "--source-dir", str(stage), "--output-dir",
          str(DIST), "--split-platforms"], what="Blender's extension build")
-    zips = sorted(DIST.glob("autostroke-*.zip"))
+    zips = built()
     if len(zips) != len(platforms):
         fail(f"expected {len(platforms)} zips in dist/, found {[z.name for z in zips]}")
     for z in zips:

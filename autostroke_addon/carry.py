@@ -30,8 +30,9 @@ from . import pending as saved_state
 from ._core import CancelToken, Cancelled, FillParams, animation, shotfiles
 from .live import ControllerError, refuse_kind_view, saved_orientation
 from .worker_session import Placement
-from .reference_map import (UnusableReference, fitted, frame_path, frame_settings, image_file,
-                            image_of, read_fitted, sequence_frame)
+from .reference_map import (ReferenceMap, UnusableReference, fitted, frame_path,
+                            frame_settings, image_file, image_of, layer_to_world, read_fitted,
+                            sequence_frame)
 from .strokes import attribute_types, stroke_buffer
 
 __all__ = ["TRACK_ATTRIBUTE", "CARRIED_ATTRIBUTE", "BOILS", "mark", "export_style", "CarryRun", "start_carry", "import_shot",
@@ -184,13 +185,16 @@ def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> Car
     if not frames:
         raise ControllerError("Give frames other than the source frame to carry to.")
     try:
-        missing = _missing_sequence_file(ref_obj, frames)
+        # every file the carry reads: the anchors between the source and the frames too
+        missing = _missing_sequence_file(ref_obj, animation.frames_read(
+            kf.frame_number, frames, boil=boil))
     except UnusableReference as exc:
         raise ControllerError(str(exc)) from exc
     if missing is not None:
         raise ControllerError(f"The reference sequence has no file {missing}; check its "
                               "frame settings or carry a range it covers.")
     placement = ctl.placement(obj, layer, record, ref_obj)
+    placements = _placements_per_frame(ctl, obj, layer, record, ref_obj, frames)
     reader = _reader(ref_obj)
     pending = record.pending
     token = CancelToken()
@@ -216,7 +220,8 @@ def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> Car
             if result.frame == kf.frame_number or not result.strokes:
                 continue
             pix = np.concatenate([s.points for s in result.strokes])
-            buf = stroke_buffer(result.strokes, placement.local(pix),
+            here = placements.get(result.frame, placement)
+            buf = stroke_buffer(result.strokes, here.local(pix),
                                 gpa.KIND_AUTOCOMPLETED, types, templates=style.exemplar,
                                 sources=result.sources)
             mark(buf, result.ids)
@@ -225,6 +230,51 @@ def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> Car
 
     run.future = ctl._submit(None, 0, f"Carrying to {len(frames)} frames", job, token=token)
     return run
+
+
+def _animated(block) -> bool:
+    """Whether ``block`` (an object, or its data) moves over time: keyed, driven, or
+    constrained, or its parent is."""
+    while block is not None:
+        anim = getattr(block, "animation_data", None)
+        if anim is not None and (anim.action is not None or len(anim.drivers)
+                                 or len(anim.nla_tracks)):
+            return True
+        if len(getattr(block, "constraints", ())):
+            return True
+        block = getattr(block, "parent", None)
+    return False
+
+
+def _placements_per_frame(ctl, obj, layer, record, ref_obj, frames) -> dict:
+    """frame -> where the carried strokes of that frame go (:class:`Placement`), when the
+    reference plane, the drawing or its layers are animated; {} when nothing moves (the
+    placement at the current frame serves every frame).
+
+    A carry follows the picture: on a plane keyed to slide across the shot, strokes placed
+    with the first frame's mapping stayed where the plane had been (two thirds of them
+    on the subject by the eighth frame).  Blender evaluates the transforms at each frame
+    (``frame_set``, then the current frame again), on the main thread before the worker
+    starts.
+    """
+    if not (_animated(ref_obj) or _animated(obj) or _animated(obj.data)):
+        return {}
+    import bpy
+
+    scene = bpy.context.scene
+    current, subframe = scene.frame_current, scene.frame_subframe
+    out = {}
+    try:
+        for frame in frames:
+            scene.frame_set(int(frame))
+            # the map made here, not the controller's: that one, moved, resets the records
+            out[int(frame)] = Placement(ReferenceMap.from_object(ref_obj),
+                                        layer_to_world(obj, layer), record.plane_y, ctl.sight)
+    except UnusableReference as exc:
+        raise ControllerError(str(exc)) from exc
+    finally:
+        scene.frame_set(current, subframe=subframe)
+    return out
 
 
 def _accepted_record(obj, record):

@@ -481,6 +481,11 @@ def signatures(positions: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     pos = np.array(positions, np.float64).reshape(-1, 3)     # a copy, scaled in place
     pos *= 1e5
     np.rint(pos, out=pos)
+    if not np.isfinite(pos.sum()):
+        # a stroke with NaN or infinite positions (a script's, a broken file's) still gets
+        # a fingerprint of its own, without the cast's undefined values and warning
+        np.nan_to_num(pos, copy=False, nan=3.0e12, posinf=4.0e12, neginf=-4.0e12)
+        np.clip(pos, -4.0e12, 4.0e12, out=pos)
     q = pos.astype(np.int64)
     weights = np.array([73856093, 19349663, 83492791], np.int64)
     mixed = q[:, 0] * weights[0]

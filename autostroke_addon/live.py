@@ -294,6 +294,9 @@ class Record:
         self.ref_key = None
         self.layer_transform = np.eye(4)  # the layer's own, when its strokes were read
         self.looks = 0                    # the watcher's looks at it (the first: history)
+        # reading its strokes failed (a bug, said in the status): the drawing as it was
+        # then is not read again, and the next change to it reads every stroke afresh
+        self.broken = False
         self.last_look = 0                # the controller's look count at its latest
         self.attr_types: dict = {}
 
@@ -555,8 +558,16 @@ class Controller:
         else:
             withdrawn = False
         drawing = kf.drawing
+        seen = 0
+        if record is not None and record.broken:
+            if self._unchanged(record, drawing):
+                return record, [], np.zeros(0, np.int32)
+            self._drop_record(key)
+            record, seen = None, record.looks   # not a first look: the new stroke asks
+            self.last_error = ""
         if record is None:
             record = self.records[key] = Record(layer.name, kf.frame_number)
+            record.looks = seen
             record.ref_key = ref_key
             record.layer_transform = placed
             record.stale = True
@@ -621,6 +632,15 @@ class Controller:
             self._restore_saved(obj, layer, record, placement)
         self.dirty = False
         return record, fresh, kinds
+
+    def _unchanged(self, record: Record, drawing) -> bool:
+        """Whether ``drawing`` holds what ``record`` last read of it."""
+        if gpa.stroke_count(drawing) != record.count or drawing.as_pointer() != record.pointer:
+            return False
+        if not self.dirty:
+            return True
+        return (np.array_equal(gpa.read_offsets(drawing), record.offsets)
+                and np.array_equal(gpa.read_positions(drawing), record.positions))
 
     def _remember_strokes(self, record: Record, buf, sigs, auto, placement) -> None:
         record.sigs = np.concatenate([record.sigs, np.asarray(sigs, np.int64)])
@@ -895,8 +915,18 @@ class Controller:
             else:                                 # ControllerError and core's sentences
                 message = str(exc)
             if job.apply is None and job.key is not None:
-                # this drawing's history is no longer known: read it again next tick
-                self._drop_record(job.key)
+                # this drawing's history is no longer known: read it again next tick; after
+                # a bug, only once the drawing changes (read again on every tick, a failure
+                # that repeats failed ten times a second, each printing its traceback)
+                record = self.records.get(job.key)
+                if record is None or isinstance(exc, ValueError):
+                    self._drop_record(job.key)
+                else:
+                    record.broken = True
+                    record.message = message
+                    self._cancel_record(record)
+                    key = job.key
+                    self._submit(None, 0, "", lambda: self.worker_sessions.pop(key, None))
                 self.last_error = message
             elif job.key is None or self._current(job):
                 self.last_error = message

@@ -361,14 +361,16 @@ class ReferenceMap:
         """
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         l2w = np.asarray(local_to_world, np.float64)
-        world = pts @ l2w[:3, :3].T + l2w[:3, 3]
-        d = self._sight(world, l2w, sight, eye)
-        o = world @ self.ref_from_world[:3, :3].T + self.ref_from_world[:3, 3]
-        dr = d @ self.ref_from_world[:3, :3].T
-        with np.errstate(divide="ignore", invalid="ignore"):
+        # a point stored as NaN or infinite (broken data) maps to NaN, as a parallel line
+        # of sight does; the strokes' conversion then leaves its stroke out
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            world = pts @ l2w[:3, :3].T + l2w[:3, 3]
+            d = self._sight(world, l2w, sight, eye)
+            o = world @ self.ref_from_world[:3, :3].T + self.ref_from_world[:3, 3]
+            dr = d @ self.ref_from_world[:3, :3].T
             t = np.where(np.abs(dr[:, 2]) > PARALLEL_TOLERANCE, -o[:, 2] / dr[:, 2], np.nan)
-        hit = o[:, :2] + t[:, None] * dr[:, :2]
-        return self._pixels_from_plane(hit), pts[:, 1].copy()
+            hit = o[:, :2] + t[:, None] * dr[:, :2]
+            return self._pixels_from_plane(hit), pts[:, 1].copy()
 
     def local_from_pixels(self, pixels: np.ndarray, plane_y, local_to_world: np.ndarray, *,
                           sight=None, eye=None) -> np.ndarray:

@@ -41,7 +41,10 @@ def core_strokes(buf: StrokeBuffer, pixels: np.ndarray) -> list:
     pixels : (P, 2) float array
         Each point's reference pixel; points whose pixel is not finite (a line of sight
         parallel to the reference) are dropped, and a stroke left with none becomes one
-        point just off the image's top-left corner, so it never repeats anything.
+        point just off the image's top-left corner, so it never repeats anything.  A
+        stroke with a position that is itself not finite (NaN or infinite in the drawing:
+        broken data, not a view) becomes that point too: a few of its points kept would
+        be a stroke nobody drew.
 
     Returns
     -------
@@ -50,6 +53,14 @@ def core_strokes(buf: StrokeBuffer, pixels: np.ndarray) -> list:
     pixels = np.asarray(pixels, np.float64).reshape(-1, 2)
     offsets = buf.offsets.astype(np.int64)
     ok = np.all(np.isfinite(pixels), axis=1)
+    if "position" in buf.point and len(pixels):
+        stored = buf.point["position"][1]
+        if not np.isfinite(stored.sum()):
+            broken = ~np.all(np.isfinite(stored), axis=1)
+            sizes = np.diff(offsets)
+            per_stroke = np.add.reduceat(broken.astype(np.int64), np.minimum(
+                offsets[:-1], len(pixels) - 1)) * (sizes > 0)
+            ok &= ~np.repeat(per_stroke > 0, sizes)
     if not ok.all() or np.any(np.diff(offsets) == 0):
         keep_counts = np.add.reduceat(ok.astype(np.int64), offsets[:-1]) \
             if len(pixels) else np.zeros(buf.count, np.int64)

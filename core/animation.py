@@ -67,12 +67,12 @@ from .carry_style import (ANCHOR, ANCHOR_STRIDE, CARRY_ITERATIONS, CarryCancelle
                           CarrySettings, FrameResult, Style, parse_boil)
 from .flow import FLOW_PRESET
 from .sequence import ReferenceCache
-from .tracking import TrackState, Tracker, fill_frame, refine_region
+from .tracking import TrackState, Tracker, fill_frame, is_anchor, refine_region
 
 __all__ = ["Style", "FrameResult", "CarryCancelled", "CarrySettings", "Tracker",
            "TrackState", "carry_to_frames", "iter_carry", "carry_chunk", "fill_frame",
            "refine_region", "parse_boil", "FLOW_PRESET", "CARRY_ITERATIONS", "ANCHOR",
-           "ANCHOR_STRIDE"]
+           "ANCHOR_STRIDE", "frames_read"]
 
 
 def _chains(source: int, frames: Iterable[int]) -> list[list[int]]:
@@ -88,6 +88,23 @@ def _chains(source: int, frames: Iterable[int]) -> list[list[int]]:
     if before:
         out.append(before)
     return out
+
+
+def frames_read(source: int, frames: Iterable[int], *, boil="hold",
+                settings: CarrySettings | None = None) -> list[int]:
+    """The frames whose references a carry from ``source`` to ``frames`` reads, in order:
+    the source, the anchors its chain passes on the way (:class:`Tracker`), and the
+    frames themselves.  What a farm checks before any chunk runs: a missing plate between
+    the source and a chunk fails every frame after it."""
+    if settings is None:
+        settings = CarrySettings(boil=parse_boil(boil))
+    read = {int(source)}
+    for chain in _chains(int(source), frames):
+        wanted = set(chain)
+        step = 1 if chain[0] >= source else -1
+        read.update(f for f in range(source + step, chain[-1] + step, step)
+                    if f in wanted or is_anchor(f, source, settings))
+    return sorted(read)
 
 
 def _source_result(style: Style) -> FrameResult:

@@ -73,6 +73,17 @@ class TrackState:
     region: np.ndarray | None = field(default=None, repr=False, compare=False)
 
 
+def is_redraw(frame: int, source: int, settings: CarrySettings) -> bool:
+    """Whether a carry from ``source`` re-draws ``frame`` (its boil)."""
+    n = settings.boil
+    return n > 0 and frame != source and (frame - source) % n == 0
+
+
+def is_anchor(frame: int, source: int, settings: CarrySettings) -> bool:
+    """Whether ``frame`` is an anchor of a carry's chain from ``source``."""
+    return abs(frame - source) % settings.stride == 0 or is_redraw(frame, source, settings)
+
+
 class Tracker:
     """The deterministic chain of a carry (see :mod:`core.animation`).
 
@@ -125,12 +136,10 @@ class Tracker:
 
     # ---- where the chain goes ---------------------------------------------------------
     def is_redraw(self, frame: int) -> bool:
-        n = self.settings.boil
-        return n > 0 and frame != self.style.frame and (frame - self.style.frame) % n == 0
+        return is_redraw(frame, self.style.frame, self.settings)
 
     def is_anchor(self, frame: int) -> bool:
-        return (abs(frame - self.style.frame) % self.settings.stride == 0
-                or self.is_redraw(frame))
+        return is_anchor(frame, self.style.frame, self.settings)
 
     def spacing(self, ref: Reference):
         # clamped about the source frame's region: the subject moves little between

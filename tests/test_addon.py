@@ -504,6 +504,34 @@ def test_strokes_off_the_reference_are_a_report(scene):
     assert preview(obj) is None or count(preview(obj)) == 0
 
 
+def test_a_stroke_with_nan_positions_is_never_repeated(scene):
+    import warnings
+
+    obj, layer, *_ = scene
+    draw_strokes(obj, layer, hatch_disk())
+    artist = Artist(bpy, obj).start()
+    artist.settle()
+    drawing = layer.frames[0].drawing
+    for broken in ([[np.nan, 0, np.nan], [0.1, 0, 0.1], [0.11, 0, 0.12]],
+                   [[np.inf, 0, 0.2], [0.1, 0, 0.1], [0.12, 0, 0.11]]):
+        buf = gpa.StrokeBuffer(np.array([0, 3]))
+        buf.point["position"] = ("FLOAT_VECTOR", np.asarray(broken, np.float32))
+        buf.point["radius"] = ("FLOAT", np.full(3, 0.004, np.float32))
+        gpa.append_strokes(drawing, buf)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error", RuntimeWarning)   # no NaN cast to integers
+            gpa.stroke_signatures(gpa.read_drawing(drawing))
+        bpy.context.view_layer.update()
+        artist.settle()
+        # the broken stroke is nobody's exemplar: it is neither a suggestion's source
+        # nor a reason for a new one
+        ctl = live.existing_controller(obj)
+        record = ctl.records[("Lines", 1)]
+        if record.pending is not None:
+            assert max(record.pending.suggestion.exemplar) < 6
+    assert count(drawing) == 8
+
+
 def test_accept_with_nothing_pending_is_a_report(scene):
     with pytest.raises(RuntimeError, match="no suggestion here"):
         bpy.ops.autostroke.accept()                          # greyed out, with the reason

@@ -73,6 +73,24 @@ def inside_share(obj, layer, frame, seq):
                 cents[:, 0].astype(int).clip(0, SIZE - 1)].mean()
 
 
+def test_a_carry_follows_a_reference_plane_keyed_to_move(shot):
+    artist, _, seq = shot
+    obj, layer = artist.obj, artist.layer()
+    plane = obj.autostroke.reference
+    scene = bpy.context.scene
+    x = plane.location.x
+    plane.keyframe_insert("location", index=0, frame=1)
+    plane.location.x = x + 0.3                          # a third of the plane's width
+    plane.keyframe_insert("location", index=0, frame=8)
+    scene.frame_set(1)
+    assert bpy.ops.autostroke.carry_to_frames(frame_start=1, frame_end=8) == {"FINISHED"}
+    assert scene.frame_current == 1                      # the frame the artist was on
+    assert actions.has_pending(obj, 1)                   # and its suggestion is kept
+    for frame in (2, 5, 8):
+        scene.frame_set(frame)                           # the plane where it is then
+        assert inside_share(obj, layer, frame, seq) > 0.95, frame
+
+
 def test_carry_writes_keyframes_that_follow_the_subject(shot):
     artist, _, seq = shot
     obj, layer = artist.obj, artist.layer()
@@ -578,6 +596,10 @@ def test_bad_shots_styles_and_locked_layers_are_sentences_that_write_nothing(sho
     (tmp / "plate_0005.png").unlink()
     with pytest.raises(RuntimeError, match="no file 'plate_0005.png'"):
         bpy.ops.autostroke.carry_to_frames(frame_start=2, frame_end=6)
+    assert frames() == [1]
+    # ...or of an anchor the chain passes on its way to the range (every fourth frame)
+    with pytest.raises(RuntimeError, match="no file 'plate_0005.png' \\(frame 5\\)"):
+        bpy.ops.autostroke.carry_to_frames(frame_start=7, frame_end=8)
     assert frames() == [1]
     assert bpy.ops.autostroke.import_shot(directory=str(good)) == {"FINISHED"}
     assert frames() == [1, 2, 3]

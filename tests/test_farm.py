@@ -194,6 +194,23 @@ def test_the_command_line_answers_bad_folders_and_files_with_a_sentence(shot, tm
                                      "--last", "4"]) == 2
     assert "no plate 3" in capsys.readouterr().err
     assert not (tmp_path / "h").exists() or not frames_in(tmp_path / "h")
+    # ...or missing before the range: the carry from the style's frame reads the chain's
+    # anchors on its way (every fourth frame), and every chunk after one would fail
+    gap = tmp_path / "gap"
+    shutil.copytree(Path(shot["pattern"]).parent, gap)
+    (gap / "frame_0005.png").unlink()
+    before = ["--style", style, "--sequence", str(gap / "frame_####.png")]
+    assert main(["run"] + before + ["--out", str(tmp_path / "i"), "--frames", "7-8"]) == 2
+    err = capsys.readouterr().err
+    assert "no plate 5 for frame 5, which the carry from frame 1 reads on its way to " \
+        "frames 7-8" in err and "Traceback" not in err, err
+    assert main(["chunk"] + before + ["--out", str(tmp_path / "j"), "--first", "7",
+                                      "--last", "8"]) == 2
+    assert "no plate 5" in capsys.readouterr().err
+    # frames the chain does not pass are not needed: from 1 to 4 never reads frame 5
+    assert main(["chunk"] + before + ["--out", str(tmp_path / "k"), "--first", "2",
+                                      "--last", "4"]) == 0
+    capsys.readouterr()
 
 
 def test_the_open_job_template_validates_and_runs_one_chunk(shot, tmp_path):

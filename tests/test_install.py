@@ -17,9 +17,16 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def linux_zip():
     """Build the Linux zip with the README's build command (wheels are cached in build/)."""
-    done = subprocess.run([sys.executable, str(ROOT / "build.py"), "build", "--platform",
-                           "linux-x64"], cwd=ROOT, capture_output=True, text=True)
-    assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+    (ROOT / "dist").mkdir(exist_ok=True)
+    other = ROOT / "dist" / "autostroke-0.0.0-windows_x64.zip"   # built before, say
+    other.write_bytes(b"another platform's zip")
+    try:
+        done = subprocess.run([sys.executable, str(ROOT / "build.py"), "build", "--platform",
+                               "linux-x64"], cwd=ROOT, capture_output=True, text=True)
+        assert done.returncode == 0, done.stdout[-3000:] + done.stderr[-3000:]
+        assert other.exists()             # building one platform keeps the others' zips
+    finally:
+        other.unlink(missing_ok=True)
     zips = sorted((ROOT / "dist").glob("autostroke-*-linux_x64.zip"))
     assert zips, done.stdout
     return zips[-1]

@@ -1195,3 +1195,34 @@ def test_7_two_files_of_one_name_make_two_planes_each_with_its_picture(bpy_clean
     from pathlib import Path
     assert Path(image_of(first).filepath).parent.name == "a"
     assert Path(image_of(second).filepath).parent.name == "b"
+
+
+def test_8_a_failure_reading_the_strokes_is_not_retried_until_the_drawing_changes(
+        artist, monkeypatch):
+    # a bug in reading strokes on the worker (here injected into the mapping) used to be
+    # read again on every tick: ten failures and ten printed tracebacks a second
+    import threading
+
+    from autostroke_addon import reference_map
+
+    hatch(artist, hatch_disk()[:3])
+    calls = []
+    working = reference_map.ReferenceMap.pixels_from_local
+
+    def failing(self, *args, **kwargs):
+        if threading.current_thread() is not threading.main_thread():
+            calls.append(1)
+            raise RuntimeError("injected failure")
+        return working(self, *args, **kwargs)
+
+    monkeypatch.setattr(reference_map.ReferenceMap, "pixels_from_local", failing)
+    artist.draw(hatch_disk()[3:4])
+    for _ in range(10):
+        status = artist.settle()
+    assert len(calls) == 1
+    assert "could not finish" in status and "injected failure" in status
+    monkeypatch.setattr(reference_map.ReferenceMap, "pixels_from_local", working)
+    # the next stroke reads the drawing afresh and asks for a suggestion, as any stroke
+    artist.draw(hatch_disk()[4:5])
+    assert "suggested" in artist.settle()
+    assert artist.suggested() > 50
