@@ -186,8 +186,8 @@ def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> Car
         raise ControllerError("Give frames other than the source frame to carry to.")
     try:
         # every file the carry reads: the anchors between the source and the frames too
-        missing = _missing_sequence_file(ref_obj, animation.frames_read(
-            kf.frame_number, frames, boil=boil))
+        missing = _missing_sequence_file(ref_obj, animation.frames_read(kf.frame_number,
+                                                                        frames))
     except UnusableReference as exc:
         raise ControllerError(str(exc)) from exc
     if missing is not None:

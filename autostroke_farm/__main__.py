@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
                 # every plate first: a chunk that cannot succeed is not retried on workers
                 first, last = parse_frames(args.frames)
                 check_plates(plate_reader(style, args.sequence, args.movie_first), style,
-                             first, last, args.boil)
+                             first, last)
         if args.command == "run" and not args.scheduler and args.workers < 1:
             raise ValueError(f"A local cluster needs at least one worker, got "
                              f"--workers {args.workers}.")

@@ -51,7 +51,7 @@ def run_chunk(style_file, sequence: str, first: int, last: int, out, *, boil: st
         cv2.setNumThreads(int(opencv_threads))
     style = load_style(style_file)
     reader = plate_reader(style, sequence, movie_first)
-    check_plates(reader, style, first, last, boil)
+    check_plates(reader, style, first, last)
     paths = write_chunk(style, reader, first, last, Path(out), boil=boil)
     return [str(p) for p in paths]
 
@@ -65,16 +65,16 @@ def plate_reader(style, sequence: str, movie_first: int | None = None):
     return open_sequence(sequence, first=1 if movie_first is None else movie_first)
 
 
-def check_plates(reader, style, first: int, last: int, boil: str = "hold") -> None:
+def check_plates(reader, style, first: int, last: int) -> None:
     """Refuse, in a sentence, a range whose plates are not all there: before any frame is
     computed, and before a farm retries a chunk that cannot succeed.  The plates checked
     are every one the carry reads (:func:`core.animation.frames_read`): the style's own
-    frame and the chain's anchors between it and the range too, which every chunk after
-    a missing one would fail on."""
+    frame and every frame between it and the range too (the chain's anchors), which every
+    chunk after a missing one would fail on."""
     from core.animation import frames_read
 
     first, last = int(first), int(last)
-    for frame in frames_read(style.frame, range(first, last + 1), boil=boil):
+    for frame in frames_read(style.frame, range(first, last + 1)):
         if not reader.has(frame):
             plate = reader.plate(frame) if hasattr(reader, "plate") else frame
             on_the_way = "" if first <= frame <= last else (

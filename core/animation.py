@@ -67,7 +67,7 @@ from .carry_style import (ANCHOR, ANCHOR_STRIDE, CARRY_ITERATIONS, CarryCancelle
                           CarrySettings, FrameResult, Style, parse_boil)
 from .flow import FLOW_PRESET
 from .sequence import ReferenceCache
-from .tracking import TrackState, Tracker, fill_frame, is_anchor, refine_region
+from .tracking import TrackState, Tracker, fill_frame, refine_region
 
 __all__ = ["Style", "FrameResult", "CarryCancelled", "CarrySettings", "Tracker",
            "TrackState", "carry_to_frames", "iter_carry", "carry_chunk", "fill_frame",
@@ -90,20 +90,19 @@ def _chains(source: int, frames: Iterable[int]) -> list[list[int]]:
     return out
 
 
-def frames_read(source: int, frames: Iterable[int], *, boil="hold",
-                settings: CarrySettings | None = None) -> list[int]:
-    """The frames whose references a carry from ``source`` to ``frames`` reads, in order:
-    the source, the anchors its chain passes on the way (:class:`Tracker`), and the
-    frames themselves.  What a farm checks before any chunk runs: a missing plate between
-    the source and a chunk fails every frame after it."""
-    if settings is None:
-        settings = CarrySettings(boil=parse_boil(boil))
-    read = {int(source)}
-    for chain in _chains(int(source), frames):
-        wanted = set(chain)
-        step = 1 if chain[0] >= source else -1
-        read.update(f for f in range(source + step, chain[-1] + step, step)
-                    if f in wanted or is_anchor(f, source, settings))
+def frames_read(source: int, frames: Iterable[int]) -> list[int]:
+    """The frames whose references a carry from ``source`` to ``frames`` may read, in
+    order: the source, every frame between it and the farthest of ``frames`` each way
+    (the chain's anchors, whose spacing follows the subject's speed, :class:`Tracker`),
+    and the frames themselves.  What a farm checks before any chunk runs: a missing plate
+    between the source and a chunk fails every frame after it."""
+    source = int(source)
+    wanted = {int(f) for f in frames}
+    read = {source} | wanted
+    if any(f > source for f in wanted):
+        read.update(range(source, max(wanted) + 1))
+    if any(f < source for f in wanted):
+        read.update(range(min(wanted), source + 1))
     return sorted(read)
 
 
@@ -161,7 +160,7 @@ def iter_carry(style: Style, reader, frames: Iterable[int], *, boil="hold",
         step = 1 if chain[0] > style.frame else -1
         anchor = tracker.initial()
         for frame in range(style.frame + step, chain[-1] + step, step):
-            is_anchor = tracker.is_anchor(frame)
+            is_anchor = tracker.is_anchor(anchor, frame)
             if not is_anchor and frame not in wanted:
                 continue                          # nothing depends on this frame
             check()

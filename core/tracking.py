@@ -27,7 +27,8 @@ from .track_upkeep import (DENSITY_TOLERANCE, inverse_area, largest_holes, point
                            radius_at, thin_out, uncrowded)
 
 __all__ = ["TrackState", "Tracker", "refine_region", "fill_frame", "BAND_SPACINGS",
-           "INTERIOR_SPACINGS", "REGION_FLOW_SPACINGS", "ROTATION_SMOOTHING"]
+           "INTERIOR_SPACINGS", "REGION_FLOW_SPACINGS", "ROTATION_SMOOTHING",
+           "MAX_STEP_MOTION"]
 
 BAND_SPACINGS = 0.5
 """Half-width of the band around the carried outline where the region model decides, in
@@ -42,6 +43,15 @@ REGION_FLOW_SPACINGS = 2.0
 
 ROTATION_SMOOTHING = 2.0
 """Gaussian sigma (in spacings) of the local rotation map; the flow's Jacobian is noisy."""
+
+MAX_STEP_MOTION = 12.0
+"""Pixels the subject may move between two anchors of the chain.  The chain's step is
+:attr:`CarrySettings.stride` frames while the subject moves slowly, and shorter when its
+speed, measured on the step before, would carry it further in one step: DIS finds
+displacements of up to about 20 px reliably, and a cut-out crossing a 256 px picture in
+12 frames (8 px a frame, 32 px a four-frame step) lost its region at the second step
+(IoU 0.74, then 0.63 by frame 12; one-frame steps 0.99-1.00).  The step after the source
+is one frame, which measures the speed to start with."""
 
 
 @dataclass
@@ -61,6 +71,9 @@ class TrackState:
     region : (H, W) bool array or None
         The carried region (:meth:`Tracker.carried_region`), kept once computed; treat
         it as read-only.
+    speed : float or None
+        How far the region moved per frame from the anchor this state was derived from,
+        pixels (the median over the region); None at the source.
     """
 
     frame: int
@@ -71,17 +84,13 @@ class TrackState:
     next_id: int
     grey: np.ndarray
     region: np.ndarray | None = field(default=None, repr=False, compare=False)
+    speed: float | None = None
 
 
 def is_redraw(frame: int, source: int, settings: CarrySettings) -> bool:
     """Whether a carry from ``source`` re-draws ``frame`` (its boil)."""
     n = settings.boil
     return n > 0 and frame != source and (frame - source) % n == 0
-
-
-def is_anchor(frame: int, source: int, settings: CarrySettings) -> bool:
-    """Whether ``frame`` is an anchor of a carry's chain from ``source``."""
-    return abs(frame - source) % settings.stride == 0 or is_redraw(frame, source, settings)
 
 
 class Tracker:
@@ -138,8 +147,22 @@ class Tracker:
     def is_redraw(self, frame: int) -> bool:
         return is_redraw(frame, self.style.frame, self.settings)
 
-    def is_anchor(self, frame: int) -> bool:
-        return is_anchor(frame, self.style.frame, self.settings)
+    def is_anchor(self, anchor: TrackState, frame: int) -> bool:
+        """Whether ``frame``, on the way from the chain's latest ``anchor``, is the next
+        anchor: a re-drawn frame, or a step away (:meth:`step`)."""
+        return (is_redraw(frame, self.style.frame, self.settings)
+                or abs(frame - anchor.frame) >= self.step(anchor))
+
+    def step(self, anchor: TrackState) -> int:
+        """Frames from ``anchor`` to the next anchor: the stride, shortened so the subject,
+        at the speed it moved on the way to ``anchor``, moves at most
+        :data:`MAX_STEP_MOTION` in one step; one frame after the source."""
+        if anchor.speed is None:
+            return 1
+        if anchor.speed <= 0:
+            return int(self.settings.stride)
+        return int(np.clip(np.floor(MAX_STEP_MOTION / anchor.speed), 1,
+                           self.settings.stride))
 
     def spacing(self, ref: Reference):
         # clamped about the source frame's region: the subject moves little between
@@ -179,7 +202,7 @@ class Tracker:
             # flow to compute (DIS gives zero there anyway); a carry to frame 1001 of a
             # still took 7.5 s in 250 flows and their region resampling, 1.2 s without
             state = TrackState(frame, anchor.coords, anchor.centroids, anchor.sources,
-                               anchor.ids, anchor.next_id, grey, anchor.region)
+                               anchor.ids, anchor.next_id, grey, anchor.region, speed=0.0)
             return self._maintain(state, ref, persist)
         raw = flow_near(self._flow, grey, anchor.grey, at_anchor)   # this -> anchor
         grid = self._grid(grey.shape)
@@ -196,8 +219,11 @@ class Tracker:
         coords = cv2.remap(base, reach[:, :, 0] - 0.5, reach[:, :, 1] - 0.5,
                            cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         cents = advect(anchor.centroids, backward)
+        motion = np.hypot(backward[..., 0], backward[..., 1])[moved] if moved.any() else \
+            np.zeros(1)
+        speed = float(np.median(motion)) / max(abs(frame - anchor.frame), 1)
         state = TrackState(frame, coords, cents, anchor.sources, anchor.ids, anchor.next_id,
-                           grey)
+                           grey, speed=speed)
         return self._maintain(state, ref, persist)
 
     def carried_region(self, state: TrackState) -> np.ndarray:
@@ -260,7 +286,7 @@ class Tracker:
                 else:
                     ids = np.concatenate([ids, np.full(len(born), -1)])
         return TrackState(state.frame, state.coords, cents, sources.astype(np.int64),
-                          ids.astype(np.int64), next_id, state.grey, region)
+                          ids.astype(np.int64), next_id, state.grey, region, state.speed)
 
     def _initial_copy(self, ref, points, r, rng) -> np.ndarray:
         """The exemplar stroke each new track copies: the nearest image feature, one of
@@ -287,7 +313,7 @@ class Tracker:
         ids = np.arange(state.next_id, state.next_id + len(res.strokes), dtype=np.int64)
         new = TrackState(state.frame, state.coords, res.centroids.copy(),
                          res.source.astype(np.int64), ids, state.next_id + len(ids),
-                         state.grey)
+                         state.grey, speed=state.speed)
         result = FrameResult(state.frame, res.strokes, ids.copy(),
                              res.source.astype(np.int64), region, self.style.params,
                              redrawn=True,

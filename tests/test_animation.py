@@ -131,6 +131,25 @@ def test_on_twos_a_drawing_holds_for_two_frames():
         assert (m["reused"] == 0.0) if r.redrawn else (m["reused"] >= 0.9)
 
 
+def test_a_fast_subject_shortens_the_chains_steps_and_is_followed():
+    # the cut-out crosses the picture in 12 frames: 8 px a frame, 32 px a four-frame step,
+    # beyond what one optical flow finds reliably (the region fell to IoU 0.63)
+    seq = moving_sequence("object", n_frames=12, size=256)
+    mask = seq.mask(1)
+    ys, xs = np.nonzero(mask)
+    from fixtures.scenes import hatch_row
+    hatch = hatch_row((xs.mean() - 12, ys.mean() - 8), 0.7, 6, 6.0, 10)
+    style = Style.from_fill(1, hatch, reference_from_pixels(seq.frame(1)), mask,
+                            FillParams(6.0))
+    results = carry_to_frames(style, seq.frame, range(2, 13))
+    ious = [iou(r.region, seq.mask(r.frame)) for r in results]
+    assert min(ious) >= 0.95, ious
+    # and a chunk far from the source walks the same chain: the same strokes
+    chunk = carry_chunk(style, seq.frame, 10, 12)
+    for r in chunk:
+        np.testing.assert_array_equal(r.ids, results[r.frame - 2].ids)
+
+
 def test_a_chunk_gives_the_strokes_of_the_whole_run():
     seq, style, results, _ = carried("object")
     chunk = carry_chunk(style, seq.frame, 21, 27)
