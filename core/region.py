@@ -271,20 +271,50 @@ def colour_region_parts(reference: Reference, exemplar: Sequence[Stroke], *,
     # a region small on a big reference: find it again on a crop around it, at the
     # strokes' own resolution (the whole picture was reduced to fit the pixel budget)
     box = _crop_box(region, spacing, reference.shape)
-    if box is None:
-        return ColourRegion(region, like, cut)
-    y0, y1, x0, x1 = box
-    if work_scale((y1 - y0, x1 - x0), tex.spacing) < 1.25 * tex.scale:
-        return ColourRegion(region, like, cut)  # the crop would not be resolved any finer
-    crop = crop_features(reference, box, spacing)
-    fine = _region_on(crop, exemplar, (x0, y0), split)
-    if fine is None:
+    fine = None
+    for _ in range(CROP_TRIES):
+        if box is None:
+            return ColourRegion(region, like, cut)
+        y0, y1, x0, x1 = box
+        if work_scale((y1 - y0, x1 - x0), tex.spacing) < 1.25 * tex.scale:
+            return ColourRegion(region, like, cut)  # the crop would not be resolved finer
+        crop = crop_features(reference, box, spacing)
+        fine = _region_on(crop, exemplar, (x0, y0), split)
+        if fine is None:
+            return ColourRegion(region, like, cut)
+        if not _runs_off(fine[0], box, reference.shape, spacing * crop.scale):
+            break
+        # the region found on the crop runs on past its sides: the crop cut it (its edges
+        # were the crop's, straight lines on no edge of the picture); the next crop holds
+        # all of it, with the margin
+        found = np.zeros(reference.shape, bool)
+        found[y0:y1, x0:x1] = resize_mask(fine[0], (y1 - y0, x1 - x0))
+        box = _crop_box(found, spacing, reference.shape)
+    else:
+        # no crop held it: what the finer look found is not bounded by the picture, and
+        # the whole picture's look stands
         return ColourRegion(region, like, cut)
     out = np.zeros(reference.shape, bool)
     out[y0:y1, x0:x1] = resize_mask(fine[0], (y1 - y0, x1 - x0))
     like[y0:y1, x0:x1] = resize_mask(fine[1], (y1 - y0, x1 - x0))
     cut[y0:y1, x0:x1] = resize_mask(fine[2], (y1 - y0, x1 - x0))
     return ColourRegion(out, like, cut & ~out)
+
+
+CROP_TRIES = 3
+"""Crops a region is looked for again on, each grown to hold what the one before found
+when that ran on past the crop's sides (:func:`_runs_off`)."""
+
+
+def _runs_off(found: np.ndarray, box, shape, spacing_px: float) -> bool:
+    """Whether ``found`` (h, w bool, on the crop ``box``'s working copy) reaches a side of
+    the crop that is not a side of the picture (``shape``) along more than a spacing
+    (``spacing_px`` working pixels)."""
+    y0, y1, x0, x1 = box
+    h, w = shape
+    sides = [(y0 > 0, found[0]), (y1 < h, found[-1]), (x0 > 0, found[:, 0]),
+             (x1 < w, found[:, -1])]
+    return any(inner and np.count_nonzero(side) > spacing_px for inner, side in sides)
 
 
 def _crop_box(region: np.ndarray, spacing: float, shape) -> tuple[int, int, int, int] | None:

@@ -653,3 +653,18 @@ def test_a_thin_bands_cut_lies_on_its_edges(monkeypatch):
                         lambda tex, feats, region, score: score)
     wide = colour_region(ref, ex)
     assert (wide & band.mask).sum() / wide.sum() < 0.93
+
+
+def test_a_region_found_again_on_a_crop_is_not_cut_by_the_crops_sides():
+    # five short hatches on the cat's pink nose: the crop round the nose found the white
+    # chin below it too, cut off by the crop's sides (straight edges on nothing in the
+    # picture, 4,588 px); a crop that does not hold what it finds is not used
+    import cv2
+
+    from fixtures.texture_scenes import DATA
+    rgb = np.ascontiguousarray(cv2.imread(str(DATA / "chelsea.png"))[:, :, ::-1])
+    ref = Reference.from_array(rgb)
+    region = colour_region(ref, hatch_row((205, 185), np.deg2rad(30), 5, 4, 7))
+    ys, xs = np.nonzero(region)
+    assert 300 < region.sum() < 2000
+    assert xs.min() >= 175 and xs.max() <= 245 and ys.min() >= 170 and ys.max() <= 225
