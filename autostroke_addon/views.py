@@ -17,6 +17,8 @@ KIND_VIEW_LAYERS = {gpa.KIND_MANUAL: ("Autostroke View: Manual", (0.0, 0.0, 0.0)
                     gpa.KIND_AUTOCOMPLETED: ("Autostroke View: Autocompleted",
                                              (0.9, 0.05, 0.05))}
 HIDDEN_KEY = KIND_VIEW_HIDDEN
+SEEN_KEY = "autostroke_view_layers"
+"""The names of every layer when the view was turned on."""
 VIEWS = ("CANVAS", "REFERENCE", "DRAWING")
 
 
@@ -32,11 +34,24 @@ def restore_kind_views(gp) -> None:
         layer = gp.layers.get(name)
         if layer is not None:
             gp.layers.remove(layer)
-    for name in gp.get(HIDDEN_KEY, []):
+    hidden = list(gp.get(HIDDEN_KEY, []))
+    for name in hidden:
         layer = gp.layers.get(name)
         if layer is not None:
             layer.hide = False
-            _preview_hidden(gp, name, False)
+        _preview_hidden(gp, name, False)    # its preview, even when it was renamed
+    if SEEN_KEY in gp:
+        # a layer renamed while the view was on has a name the view never saw: hidden,
+        # it is one of those the view hid (it stayed hidden, and the watcher then said
+        # the layer was hidden)
+        seen = set(gp[SEEN_KEY])
+        renamed = [layer for layer in gp.layers if layer.hide and layer.name not in seen
+                   and not is_helper_layer(layer.name)]
+        lost = sum(gp.layers.get(name) is None for name in hidden)
+        for layer in renamed[:lost]:
+            layer.hide = False
+            _preview_hidden(gp, layer.name, False)
+        del gp[SEEN_KEY]
     if HIDDEN_KEY in gp:
         del gp[HIDDEN_KEY]
 
@@ -87,6 +102,7 @@ def kind_view(obj, frame: int, enable: bool) -> int:
         # its suggestion too, watched or not (the watcher's upkeep would, at its next look)
         _preview_hidden(gp, layer.name, True)
     gp[HIDDEN_KEY] = [layer.name for layer in sources]
+    gp[SEEN_KEY] = [layer.name for layer in gp.layers]
     if active is not None:
         gp.layers.active = active
     return shown

@@ -211,6 +211,18 @@ def test_the_kind_view_hides_a_pending_suggestion_with_its_layer_without_a_watch
     assert not layer.hide and not preview.hide
 
 
+def test_a_layer_renamed_while_the_kind_view_is_on_comes_back_when_it_goes_off(suggested):
+    obj, layer, *_ = suggested
+    hidden_by_artist = obj.data.layers.new("Sketch")
+    hidden_by_artist.hide = True                      # hidden before: stays hidden
+    assert bpy.ops.autostroke.kind_view(enable=True) == {"FINISHED"}
+    layer.name = "Ink lines"
+    assert bpy.ops.autostroke.kind_view(enable=False) == {"FINISHED"}
+    assert not obj.data.layers["Ink lines"].hide
+    assert not obj.data.layers[preview_layer_name("Lines")].hide
+    assert obj.data.layers["Sketch"].hide
+
+
 def layer_state(gp):
     return {(l.name, f.frame_number): gpa.read_drawing(f.drawing).positions().copy()
             for l in gp.layers for f in l.frames}, {l.name: l.hide for l in gp.layers}
