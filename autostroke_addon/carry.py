@@ -98,6 +98,7 @@ class CarryRun:
     token: object
     results: queue.SimpleQueue = field(default_factory=queue.SimpleQueue)
     exemplar_sigs: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
+    fill_sigs: np.ndarray = field(default_factory=lambda: np.zeros(0, np.int64))
     written: list = field(default_factory=list)
     future: object = None
     obj_uid: int | None = None          # the object's session_uid: it may be renamed
@@ -134,7 +135,7 @@ class CarryRun:
                 self.lost = (f"The layer {self.layer_name!r} was deleted during the carry; "
                              "the frames after that were not written.")
                 continue
-            write_frame_strokes(layer, frame, buf, self.exemplar_sigs)
+            write_frame_strokes(layer, frame, buf, self.exemplar_sigs, self.fill_sigs)
             self.written.append(frame)
             count += 1
 
@@ -207,6 +208,7 @@ def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> Car
         run.exemplar_sigs = pending.exemplar_sigs.copy()
     elif accepted is not None:
         run.exemplar_sigs = np.asarray(accepted.exemplar, np.int64)
+        run.fill_sigs = np.asarray(accepted.fill, np.int64)
     types = record.attr_types
     boil = animation.parse_boil(boil)
     make_style = _style_job(ctl, record, kf.frame_number, accepted,
@@ -411,15 +413,26 @@ def export_style(ctl, obj, layer, kf, ref_obj, path) -> Path:
     return Path(path)
 
 
-def write_frame_strokes(layer, frame: int, buf, exemplar_sigs=()) -> None:
-    """Write ``buf`` (carried strokes) as ``layer``'s drawing at ``frame``."""
+def write_frame_strokes(layer, frame: int, buf, exemplar_sigs=(), fill_sigs=()) -> None:
+    """Write ``buf`` (carried strokes) as ``layer``'s drawing at ``frame``.
+
+    An existing keyframe keeps what is its own: an earlier carry's strokes go, and so do
+    copies of the source keyframe's exemplar (``exemplar_sigs``) and accepted fill
+    (``fill_sigs``), which a keyframe duplicated from it holds: the carried fill takes
+    their place (it was drawn over them, a double hatch).
+    """
     drawing = None
     for f in layer.frames:
         if f.frame_number == frame:
             drawing = f.drawing
     if drawing is not None:
-        carried = _carried(drawing)
-        gpa.remove_strokes(drawing, np.flatnonzero(carried))
+        gone = _carried(drawing)
+        copies = np.concatenate([np.asarray(exemplar_sigs, np.int64).ravel(),
+                                 np.asarray(fill_sigs, np.int64).ravel()])
+        if len(copies) and gpa.stroke_count(drawing):
+            sigs = gpa.signatures(gpa.read_positions(drawing), gpa.read_offsets(drawing))
+            gone |= np.isin(sigs, copies)
+        gpa.remove_strokes(drawing, np.flatnonzero(gone))
     else:
         held = gpa.drawing_at(layer, frame)
         drawing = layer.frames.new(frame).drawing
@@ -479,12 +492,15 @@ def import_shot(ctl, obj, layer, ref_obj, folder, plane_y: float = 0.0) -> list[
     # pending: not written twice; its exemplar goes along as the fill's strokes only
     keyed = {f.frame_number for f in layer.frames}
     sources = {result.source_frame for _, result in results} & keyed
-    exemplar_sigs = []
+    exemplar_sigs, fill_sigs = [], []
     for prop in (saved_state.PROPERTY, saved_state.ACCEPTED):
         for entry in saved_state.layer_records(obj.data, layer.name, prop):
             if entry.frame in sources:
                 exemplar_sigs.extend(entry.exemplar)
+                if prop == saved_state.ACCEPTED:
+                    fill_sigs.extend(entry.fill)
     exemplar_sigs = np.asarray(exemplar_sigs, np.int64)
+    fill_sigs = np.asarray(fill_sigs, np.int64)
     # the strokes' own attributes (material, times, ...) as the layer's drawings have them
     types = {}
     for f in layer.frames:
@@ -499,6 +515,6 @@ def import_shot(ctl, obj, layer, ref_obj, folder, plane_y: float = 0.0) -> list[
         buf = stroke_buffer(result.strokes, placement.local(pix), gpa.KIND_AUTOCOMPLETED,
                             types)
         mark(buf, result.ids)
-        write_frame_strokes(layer, frame, buf, exemplar_sigs)
+        write_frame_strokes(layer, frame, buf, exemplar_sigs, fill_sigs)
         written.append(frame)
     return written

@@ -91,6 +91,27 @@ def test_a_carry_follows_a_reference_plane_keyed_to_move(shot):
         assert inside_share(obj, layer, frame, seq) > 0.95, frame
 
 
+def test_a_keyframe_duplicated_from_the_source_gets_the_carried_fill_once(shot):
+    from fixtures.blender_scene import draw_strokes
+
+    artist, _, seq = shot
+    obj, layer = artist.obj, artist.layer()
+    assert bpy.ops.autostroke.accept() == {"FINISHED"}
+    artist.settle()
+    source = gpa.stroke_count(layer.frames[0].drawing)
+    layer.frames.copy(1, 5)                             # Duplicate, to block the pose
+    draw_strokes(obj, layer, [line_stroke((20, 20), 0.3, 12)],
+                 drawing=gpa.drawing_at(layer, 5))      # and the artist drew on it
+    bpy.context.view_layer.update()
+    assert bpy.ops.autostroke.carry_to_frames(frame_start=1, frame_end=6) == {"FINISHED"}
+    five, six = gpa.drawing_at(layer, 5), gpa.drawing_at(layer, 6)
+    kinds = gpa.stroke_kinds(five)
+    # the copy of frame 1's fill and exemplar gave way to the carried fill: one hatch
+    assert (kinds == gpa.KIND_MANUAL).sum() == 1                  # the artist's new line
+    assert abs(gpa.stroke_count(five) - 1 - gpa.stroke_count(six)) <= 0.05 * source
+    assert inside_share(obj, layer, 5, seq) > 0.95
+
+
 def test_carry_writes_keyframes_that_follow_the_subject(shot):
     artist, _, seq = shot
     obj, layer = artist.obj, artist.layer()
