@@ -33,7 +33,7 @@ from .worker_session import Placement
 from .reference_map import (ReferenceMap, UnusableReference, fitted, frame_path,
                             frame_settings, image_file, image_of, layer_to_world, read_fitted,
                             sequence_frame)
-from .strokes import attribute_types, stroke_buffer
+from .strokes import attribute_types, stroke_buffer, types_of
 
 __all__ = ["TRACK_ATTRIBUTE", "CARRIED_ATTRIBUTE", "BOILS", "mark", "export_style", "CarryRun", "start_carry", "import_shot",
            "write_frame_strokes"]
@@ -512,8 +512,10 @@ def import_shot(ctl, obj, layer, ref_obj, folder, plane_y: float = 0.0) -> list[
         if not result.strokes or frame in sources:
             continue
         pix = np.concatenate([s.points for s in result.strokes])
+        # a layer with no strokes yet gives no types: the strokes' own values say them
+        # (the exemplar's material came out as the layer's first, material 0)
         buf = stroke_buffer(result.strokes, placement.local(pix), gpa.KIND_AUTOCOMPLETED,
-                            types)
+                            {**types_of(result.strokes), **types})
         mark(buf, result.ids)
         write_frame_strokes(layer, frame, buf, exemplar_sigs, fill_sigs)
         written.append(frame)

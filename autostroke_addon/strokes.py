@@ -15,7 +15,7 @@ from ._core import strokes_from_flat
 from .gp_adapter import KIND_ATTRIBUTE, StrokeBuffer
 
 __all__ = ["AttributeTypes", "POINT_FIELDS", "attribute_types", "core_strokes",
-           "stroke_buffer"]
+           "stroke_buffer", "types_of"]
 
 POINT_FIELDS = {"position", "radius", "opacity", "vertex_color", "delta_time"}
 """Point attributes that become core.Stroke fields rather than extras."""
@@ -96,6 +96,39 @@ def core_strokes(buf: StrokeBuffer, pixels: np.ndarray) -> list:
 def _select_points(buf: StrokeBuffer, take: np.ndarray) -> StrokeBuffer:
     return StrokeBuffer(buf.offsets, {k: (t, v[take]) for k, (t, v) in buf.point.items()},
                         dict(buf.curve))
+
+
+INT8_BUILTINS = {"curve_type", "start_cap", "end_cap", "normal_mode", "knots_mode",
+                 "nurbs_order", "handle_type_left", "handle_type_right"}
+"""Blender's built-in Grease Pencil attributes stored as 8-bit integers."""
+
+
+def types_of(strokes) -> AttributeTypes:
+    """The (domain, data_type) of the strokes' own extra and per-stroke values, read from
+    their arrays: what a layer without a drawing to take them from writes them with."""
+    types: AttributeTypes = {}
+    if not strokes:
+        return types
+    for domain, values in (("POINT", strokes[0].extra), ("CURVE", strokes[0].meta)):
+        for name, value in values.items():
+            value = np.asarray(value)
+            width = value.shape[-1] if value.ndim > (1 if domain == "POINT" else 0) else 1
+            if value.dtype == bool:
+                data_type = "BOOLEAN"
+            elif np.issubdtype(value.dtype, np.integer):
+                # Blender's own 8-bit ones (the values come back as Python ints)
+                data_type = "INT8" if name in INT8_BUILTINS or value.dtype == np.int8 \
+                    else "INT"
+            elif width == 3:
+                data_type = "FLOAT_VECTOR"
+            elif width == 4:
+                data_type = "FLOAT_COLOR"
+            elif width == 1:
+                data_type = "FLOAT"
+            else:
+                continue                 # a shape Blender has no attribute type for
+            types[name] = (domain, data_type)
+    return types
 
 
 def stroke_buffer(strokes, positions: np.ndarray, kind: int, types: AttributeTypes, *,

@@ -112,6 +112,28 @@ def test_a_keyframe_duplicated_from_the_source_gets_the_carried_fill_once(shot):
     assert inside_share(obj, layer, 5, seq) > 0.95
 
 
+def test_a_shot_imported_into_an_empty_layer_keeps_the_exemplars_material(shot):
+    from core import shotfiles
+    from core.animation import Style, iter_carry
+    from core.sequence import ImageSequence
+
+    artist, tmp, _ = shot
+    obj = artist.obj
+    ctl = live.existing_controller(obj)
+    session = ctl.worker_sessions[("Lines", 1)]
+    style = Style.from_suggestion(session.base(ctl.records[("Lines", 1)].pending.id),
+                                  session.ac.history, 1)
+    for result in iter_carry(style, ImageSequence(tmp / "plate_0001.png"), range(2, 4)):
+        shotfiles.write_frame(tmp / "farm", result)
+    farm = obj.data.layers.new("Farm")
+    obj.data.layers.active = farm
+    assert bpy.ops.autostroke.import_shot(directory=str(tmp / "farm")) == {"FINISHED"}
+    for frame in (2, 3):
+        drawing = gpa.drawing_at(farm, frame)
+        # the exemplar's material (the drawing's second), not the layer's first
+        assert set(gpa.curve_values(drawing, "material_index", 0).tolist()) == {1}
+
+
 def test_carry_writes_keyframes_that_follow_the_subject(shot):
     artist, _, seq = shot
     obj, layer = artist.obj, artist.layer()
