@@ -668,3 +668,21 @@ def test_a_region_found_again_on_a_crop_is_not_cut_by_the_crops_sides():
     ys, xs = np.nonzero(region)
     assert 300 < region.sum() < 2000
     assert xs.min() >= 175 and xs.max() <= 245 and ys.min() >= 170 and ys.max() <= 225
+
+
+def test_an_objects_other_colours_do_not_run_off_the_picture():
+    # hatching the shaded rim of the photographed saucer: its light and shade make it an
+    # object of several colours, and the completion took the table round it, 94% of the
+    # picture; what reaches the picture's border is the object's surroundings
+    import cv2
+
+    from core import Autocompleter
+    from fixtures.texture_scenes import DATA
+    rgb = np.ascontiguousarray(cv2.imread(str(DATA / "coffee.png"))[:, :, ::-1])
+    ac = Autocompleter(Reference.from_array(rgb))
+    for stroke in hatch_row((95, 185), np.deg2rad(45), 6, 8, 12):
+        suggestion = ac.add_stroke(stroke)
+    region = suggestion.region
+    assert 0.2 < region.mean() < 0.5
+    # the table behind the saucer (the picture's top corners) stays out
+    assert not region[:40, :40].any() and not region[:40, -40:].any()
