@@ -45,8 +45,10 @@ OTHER_HATCH_LENGTH = 2.0
 diagonal) count as hatching that bounds an inferred region
 (:meth:`Autocompleter._without_hatching_elsewhere`); longer ones are line art."""
 
-CROSSING_NOTE = "Drawn over another layer of hatching"
-"""How the note of a fill laid over another layer of hatching begins."""
+CROSSING_NOTE = "Drawn across earlier hatching"
+"""How the note of a fill laid across earlier hatching begins (cross-hatching; not "layer",
+which in Grease Pencil names something else: the hatching crossed is most often on the
+same layer)."""
 
 ACCEPT_REACH = 3.0
 """After an accept, a new stroke continues the earlier strokes' repetition only within

@@ -450,7 +450,7 @@ class SessionMachine(RuleBasedStateMachine):
         self._checked = key
         kept = self.model
         if any(n.startswith(CROSSING_NOTE) for n in sug.notes):
-            # laid over another layer of hatching, which it does not avoid: off its own
+            # laid across earlier hatching, which it does not avoid: off its own
             across = crossing_strokes(self.model, [self.model[i] for i in sug.exemplar],
                                       sug.orientation)
             own = set(sug.exemplar)

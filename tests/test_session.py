@@ -607,7 +607,7 @@ def test_cross_hatching_an_accepted_fill_suggests_the_second_layer_over_it():
     assert np.median(np.abs(turned)) < np.radians(10)
     cents = np.array([s.centroid for s in sug.strokes]).astype(int)
     assert disk[cents[:, 1], cents[:, 0]].mean() > 0.95
-    assert any(n.startswith("Drawn over another layer") for n in sug.notes)
+    assert any(n.startswith("Drawn across earlier hatching") for n in sug.notes)
 
 
 def test_a_second_hatch_beside_an_accepted_one_keeps_off_it():
