@@ -513,6 +513,10 @@ def fill_values_changed(obj, frame: int) -> None:
     except ControllerError as exc:
         record.shown = None                      # refused at once: the same value may retry
         ctl.last_error = str(exc)
+        # the panel says what the preview was made with again (it kept the refused number
+        # over the old suggestion); the status says why
+        ctl.panel_shows = None
+        show_values(obj, frame)
 
 
 def has_pending(obj, frame: int) -> bool:

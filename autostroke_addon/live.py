@@ -933,6 +933,8 @@ class Controller:
                 record = self.records.get(job.key) if job.key else None
                 if record is not None:
                     record.message = message
+                    # a refused change: the panel shows the suggestion still shown again
+                    self.panel_shows = None
             return
         if job.apply is None:
             return

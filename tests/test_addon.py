@@ -608,6 +608,22 @@ def test_a_spacing_that_leaves_nothing_keeps_the_slider_live(scene):
     assert bpy.ops.autostroke.accept() == {"FINISHED"}
 
 
+def test_a_refused_slider_value_goes_back_to_the_suggestion_shown(scene):
+    obj, layer, *_ = scene
+    artist = watched_hatch(obj)
+    n, made = artist.suggested(), obj.autostroke.spacing
+    for refused, said in ((0.5, "at least 1 px"), (10000.0, "at most")):
+        obj.autostroke.spacing = refused
+        artist.settle()
+        assert said in artist.status()["status"]
+        # the panel says what the preview was made with, and the preview is unchanged
+        assert obj.autostroke.spacing == pytest.approx(made, rel=1e-4)
+        assert artist.suggested() == n
+    obj.autostroke.spacing = made + 3.0                 # and the slider works on
+    artist.settle()
+    assert artist.suggested() < n and obj.autostroke.spacing == pytest.approx(made + 3.0)
+
+
 def test_a_density_model_below_zero_where_the_image_is_black_keeps_its_spacing(scene):
     """A model's spacing is its value at L* 0: spacing growing with lightness makes it
     negative, and the panel must hold it, not the slider's smallest uniform spacing."""
