@@ -630,6 +630,10 @@ class Controller:
         if record.stale:
             record.stale = False
             self._restore_saved(obj, layer, record, placement)
+            # after undo, redo or reload the preview holds the step's suggestion (or none):
+            # strokes the step took away withdraw nothing (an undone stroke brought a new
+            # suggestion from the strokes left, where the step undone to had none)
+            record.withdrawn = False
         self.dirty = False
         return record, fresh, kinds
 

@@ -1226,3 +1226,28 @@ def test_8_a_failure_reading_the_strokes_is_not_retried_until_the_drawing_change
     artist.draw(hatch_disk()[4:5])
     assert "suggested" in artist.settle()
     assert artist.suggested() > 50
+
+
+def test_8_undoing_a_stroke_brings_back_the_step_before_it_without_a_new_suggestion(
+        artist):
+    # after Accept Selected there is no suggestion; a stroke drawn then brings one, and
+    # undoing the stroke must bring back the state before it, not a suggestion from the
+    # strokes left
+    n = suggested_on(artist)
+    bpy.ops.ed.undo_push(message="suggested")
+    keep = np.zeros(n, bool)
+    keep[::3] = True
+    gpa.select_strokes(artist.preview(), keep)
+    assert bpy.ops.autostroke.accept_selected() == {"FINISHED"}
+    artist.settle()
+    bpy.ops.ed.undo_push(message="accepted")
+    before = gpa.stroke_count(drawing_of(artist))
+    assert artist.suggested() == 0
+    artist.draw([hatch_row((80, 85), np.pi / 4, 7, 6.0, 10)[-1]])
+    artist.settle()
+    bpy.ops.ed.undo_push(message="drew")
+    assert artist.suggested() > 0
+    bpy.ops.ed.undo()
+    artist.settle()
+    assert gpa.stroke_count(drawing_of(artist)) == before
+    assert artist.suggested() == 0 and not actions.has_pending(artist.obj, 1)
