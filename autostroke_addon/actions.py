@@ -238,6 +238,7 @@ def _record(obj, frame: int):
         raise ControllerError(f"The layer {layer.name!r} has no drawing on this frame; "
                               "draw first.")
     ctl.last_error = ""
+    ctl.retry_broken(layer, kf)
     record, _, _ = ctl.sync(obj, layer, kf, ref)
     return ctl, ref, layer, kf, record
 

@@ -297,6 +297,7 @@ class Record:
         # reading its strokes failed (a bug, said in the status): the drawing as it was
         # then is not read again, and the next change to it reads every stroke afresh
         self.broken = False
+        self.retry = False                # ...unless an action the artist asks for retries
         self.last_look = 0                # the controller's look count at its latest
         self.attr_types: dict = {}
 
@@ -560,7 +561,8 @@ class Controller:
         drawing = kf.drawing
         seen = 0
         if record is not None and record.broken:
-            if self._unchanged(record, drawing):
+            if not record.retry and self._unchanged(record, drawing):
+                self.dirty = False
                 return record, [], np.zeros(0, np.int32)
             self._drop_record(key)
             record, seen = None, record.looks   # not a first look: the new stroke asks
@@ -636,6 +638,13 @@ class Controller:
             record.withdrawn = False
         self.dirty = False
         return record, fresh, kinds
+
+    def retry_broken(self, layer, kf) -> None:
+        """An action the artist asks for reads a drawing whose reading failed again (the
+        watcher's ticks do not: it failed the same way every time)."""
+        record = self.records.get((layer.name, kf.frame_number))
+        if record is not None and record.broken:
+            record.retry = True
 
     def _unchanged(self, record: Record, drawing) -> bool:
         """Whether ``drawing`` holds what ``record`` last read of it."""
@@ -944,6 +953,8 @@ class Controller:
             return
         if job.key is not None and not self._current(job):
             return                                # superseded by a newer request
+        if job.key is not None and getattr(self.records.get(job.key), "broken", False):
+            return        # made from a history whose reading failed: the failure stands
         self.last_error = ""
         job.apply(obj, result) if job.key is None else job.apply(obj, job.key, result)
 

@@ -1221,6 +1221,19 @@ def test_8_a_failure_reading_the_strokes_is_not_retried_until_the_drawing_change
         status = artist.settle()
     assert len(calls) == 1
     assert "could not finish" in status and "injected failure" in status
+    # nor does a tick read the layer again while nothing changes
+    reads = []
+    read_positions = gpa.read_positions
+    monkeypatch.setattr(gpa, "read_positions", lambda d: reads.append(1) or read_positions(d))
+    live.existing_controller(artist.obj).dirty = True     # an update elsewhere
+    for _ in range(5):
+        artist.tick()
+    assert len(reads) <= 1
+    monkeypatch.setattr(gpa, "read_positions", read_positions)
+    # an action the artist asks for tries again (and fails again, saying so)
+    assert bpy.ops.autostroke.suggest() == {"FINISHED"}     # the watcher writes it
+    assert "injected failure" in artist.settle()
+    assert len(calls) == 2
     monkeypatch.setattr(reference_map.ReferenceMap, "pixels_from_local", working)
     # the next stroke reads the drawing afresh and asks for a suggestion, as any stroke
     artist.draw(hatch_disk()[4:5])
