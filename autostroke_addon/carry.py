@@ -195,7 +195,7 @@ def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> Car
         raise ControllerError(f"The reference sequence has no file {missing}; check its "
                               "frame settings or carry a range it covers.")
     placement = ctl.placement(obj, layer, record, ref_obj)
-    placements = _placements_per_frame(ctl, obj, layer, record, ref_obj, frames)
+    placements = _placements_per_frame(ctl, obj, layer, record.plane_y, ref_obj, frames)
     reader = _reader(ref_obj)
     pending = record.pending
     token = CancelToken()
@@ -208,6 +208,9 @@ def start_carry(ctl, obj, layer, kf, ref_obj, frames, boil: str = "hold") -> Car
         run.exemplar_sigs = pending.exemplar_sigs.copy()
     elif accepted is not None:
         run.exemplar_sigs = np.asarray(accepted.exemplar, np.int64)
+    if accepted is not None:
+        # a keyframe duplicated after the accept holds a copy of that fill, whatever is
+        # pending now
         run.fill_sigs = np.asarray(accepted.fill, np.int64)
     types = record.attr_types
     boil = animation.parse_boil(boil)
@@ -248,7 +251,7 @@ def _animated(block) -> bool:
     return False
 
 
-def _placements_per_frame(ctl, obj, layer, record, ref_obj, frames) -> dict:
+def _placements_per_frame(ctl, obj, layer, plane_y: float, ref_obj, frames) -> dict:
     """frame -> where the carried strokes of that frame go (:class:`Placement`), when the
     reference plane, the drawing or its layers are animated; {} when nothing moves (the
     placement at the current frame serves every frame).
@@ -265,17 +268,44 @@ def _placements_per_frame(ctl, obj, layer, record, ref_obj, frames) -> dict:
 
     scene = bpy.context.scene
     current, subframe = scene.frame_current, scene.frame_subframe
+    # going back to the current frame evaluates the animation again, which would drop a
+    # transform the artist changed there without keying it
+    kept = _transforms(obj, ref_obj)
     out = {}
     try:
         for frame in frames:
             scene.frame_set(int(frame))
             # the map made here, not the controller's: that one, moved, resets the records
             out[int(frame)] = Placement(ReferenceMap.from_object(ref_obj),
-                                        layer_to_world(obj, layer), record.plane_y, ctl.sight)
+                                        layer_to_world(obj, layer), plane_y, ctl.sight)
     except UnusableReference as exc:
         raise ControllerError(str(exc)) from exc
     finally:
         scene.frame_set(current, subframe=subframe)
+        for block, name, value in kept:
+            if tuple(getattr(block, name)) != value:
+                setattr(block, name, value)
+    return out
+
+
+_TRANSFORMS = ("location", "rotation_euler", "rotation_quaternion", "rotation_axis_angle",
+               "scale", "delta_location", "delta_rotation_euler",
+               "delta_rotation_quaternion", "delta_scale")
+
+
+def _transforms(obj, ref_obj) -> list:
+    """(block, property, value) of the transforms of ``obj``, ``ref_obj``, their parents
+    and ``obj``'s layers, as they are now."""
+    out, seen = [], set()
+    for start in (obj, ref_obj):
+        block = start
+        while block is not None and block.as_pointer() not in seen:
+            seen.add(block.as_pointer())
+            out += [(block, name, tuple(getattr(block, name))) for name in _TRANSFORMS]
+            block = block.parent
+    for layer in obj.data.layers:
+        out += [(layer, name, tuple(getattr(layer, name)))
+                for name in ("translation", "rotation", "scale")]
     return out
 
 
@@ -507,14 +537,17 @@ def import_shot(ctl, obj, layer, ref_obj, folder, plane_y: float = 0.0) -> list[
         if gpa.stroke_count(f.drawing):
             types = attribute_types(gpa.read_drawing(f.drawing))
             break
+    placements = _placements_per_frame(ctl, obj, layer, plane_y, ref_obj,
+                                       [frame for frame, _ in results])
     written = []
     for frame, result in results:
         if not result.strokes or frame in sources:
             continue
         pix = np.concatenate([s.points for s in result.strokes])
+        here = placements.get(frame, placement)
         # a layer with no strokes yet gives no types: the strokes' own values say them
         # (the exemplar's material came out as the layer's first, material 0)
-        buf = stroke_buffer(result.strokes, placement.local(pix), gpa.KIND_AUTOCOMPLETED,
+        buf = stroke_buffer(result.strokes, here.local(pix), gpa.KIND_AUTOCOMPLETED,
                             {**types_of(result.strokes), **types})
         mark(buf, result.ids)
         write_frame_strokes(layer, frame, buf, exemplar_sigs, fill_sigs)

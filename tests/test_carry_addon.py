@@ -89,6 +89,35 @@ def test_a_carry_follows_a_reference_plane_keyed_to_move(shot):
     for frame in (2, 5, 8):
         scene.frame_set(frame)                           # the plane where it is then
         assert inside_share(obj, layer, frame, seq) > 0.95, frame
+    # a shot from the farm lands on the plane where it is on each frame too
+    from core import shotfiles
+    from core.animation import Style, iter_carry
+    from core.sequence import ImageSequence
+    scene.frame_set(1)
+    ctl = live.existing_controller(obj)
+    session = ctl.worker_sessions[("Lines", 1)]
+    style = Style.from_suggestion(session.base(ctl.records[("Lines", 1)].pending.id),
+                                  session.ac.history, 1)
+    for result in iter_carry(style, ImageSequence(seq_path(obj)), range(2, 9)):
+        shotfiles.write_frame(seq_path(obj).parent / "farm", result)
+    farm = obj.data.layers.new("Farm")
+    obj.data.layers.active = farm
+    assert bpy.ops.autostroke.import_shot(
+        directory=str(seq_path(obj).parent / "farm")) == {"FINISHED"}
+    for frame in (5, 8):
+        scene.frame_set(frame)
+        assert inside_share(obj, farm, frame, seq) > 0.95, frame
+    # what the artist moved at the current frame without keying it stays moved
+    scene.frame_set(1)
+    plane.location.y += 0.01
+    moved = tuple(plane.location)
+    carry._placements_per_frame(ctl, obj, layer, 0.0, plane, [2, 5])
+    assert tuple(plane.location) == pytest.approx(moved) and scene.frame_current == 1
+
+
+def seq_path(obj):
+    from pathlib import Path
+    return Path(bpy.path.abspath(image_of(obj.autostroke.reference).filepath))
 
 
 def test_a_keyframe_duplicated_from_the_source_gets_the_carried_fill_once(shot):
