@@ -228,12 +228,12 @@ def watch_step(obj, frame: int, *, wait: bool = False) -> str:
     return status
 
 
-def _record(obj, frame: int):
+def _record(obj, frame: int, layer=None):
     _check_editable(obj)
     ctl = controller_for(obj)
     ref = reference_of(obj)
     ctl.upkeep_if_changed(obj)        # without the watcher, the operators keep it too
-    layer, kf = ctl.where(obj, frame)
+    layer, kf = ctl.where(obj, frame, layer)
     if kf is None:
         raise ControllerError(f"The layer {layer.name!r} has no drawing on this frame; "
                               "draw first.")
@@ -313,8 +313,8 @@ def _evaluate(own_write=None) -> None:
 
 
 def _edit(obj, frame: int, change, what: str, wait, *, need_pending=True,
-          base: str | None = None) -> int:
-    ctl, ref, layer, kf, record = _record(obj, frame)
+          base: str | None = None, layer=None) -> int:
+    ctl, ref, layer, kf, record = _record(obj, frame, layer)
     if need_pending and record.pending is None and base is None:
         ctl.drain(obj) if _wait(obj, wait) else ctl.poll(obj)
     ctl.edit(obj, layer, record, ref, change, what, wait=False,
@@ -328,13 +328,15 @@ def _edit(obj, frame: int, change, what: str, wait, *, need_pending=True,
     return len(record.pending.suggestion) if record.pending is not None else 0
 
 
-def regenerate(obj, frame: int, *, wait=None, base: str | None = None, **changes) -> int:
+def regenerate(obj, frame: int, *, wait=None, base: str | None = None, layer=None,
+               **changes) -> int:
     """Fill again with changed properties (``spacing``, ``lightness_coeff``,
     ``gradient_coeff``, ``follow_flow``); -1 when the result comes later.  ``base``: the
     id of the suggestion to fill again when none is pending (one an earlier change
-    emptied)."""
+    emptied); ``layer``: the layer whose keyframe at ``frame`` it is (default: the active
+    one)."""
     return _edit(obj, frame, lambda s: s.ac.regenerate(**changes), "Regenerating", wait,
-                 base=base)
+                 base=base, layer=layer)
 
 
 def _pixels(points) -> np.ndarray:
@@ -438,11 +440,11 @@ def select_strokes(obj, kind: str, frame: int) -> int:
 FILL_NAMES = ("spacing", "lightness_coeff", "gradient_coeff", "follow_flow")
 
 
-def _active_record(obj, frame: int):
+def _active_record(obj, frame: int, layer=None):
     ctl = existing_controller(obj)
     if ctl is None:
         return None, None
-    layer = obj.data.layers.active
+    layer = obj.data.layers.active if layer is None else layer
     if layer is None:
         return ctl, None
     kf = gpa.keyframe_at(layer, frame)
@@ -489,12 +491,13 @@ def _same(a, b) -> bool:
     return abs(float(a) - float(b)) <= 1e-4 * max(1.0, abs(float(b)))
 
 
-def fill_values_changed(obj, frame: int) -> None:
-    """Property update: regenerate the active pending suggestion with the panel's values.
+def fill_values_changed(obj, frame: int, layer=None) -> None:
+    """Property update: regenerate the pending suggestion of ``layer`` (default: the
+    active one) at ``frame`` with the panel's values.
 
     Runs as an automatic step: problems become the panel's status, never a traceback.
     """
-    ctl, record = _active_record(obj, frame)
+    ctl, record = _active_record(obj, frame, layer)
     if record is None:
         return
     # a change that left nothing to suggest keeps the slider live: the next change fills
@@ -510,7 +513,7 @@ def fill_values_changed(obj, frame: int) -> None:
     record.shown = values
     changes = dict(zip(FILL_NAMES, values[:4]))
     try:
-        regenerate(obj, frame, base=base, **changes)
+        regenerate(obj, frame, base=base, layer=layer, **changes)
     except ControllerError as exc:
         record.shown = None                      # refused at once: the same value may retry
         ctl.last_error = str(exc)

@@ -17,9 +17,11 @@ from .reference_map import image_of
 REGENERATE_DELAY = 0.15
 """Seconds a slider must rest before the suggestion regenerates (with a window)."""
 
-_waiting: set[int] = set()
+_waiting: dict[int, tuple[int, str]] = {}
 """Objects (session_uid: a rename may come before the slider rests) whose filling
-properties changed and wait for the slider to rest."""
+properties changed and wait for the slider to rest, each with the frame and the active
+layer's name when the change began: the change is that keyframe's, wherever the artist
+has moved by the time the slider rests."""
 
 defer_regeneration: bool | None = None
 """Whether a change waits for the slider to rest before it regenerates: None, with a
@@ -64,7 +66,10 @@ def _fill_changed(self, context):
     if not defer:
         _regenerate(obj)
         return
-    _waiting.add(obj.session_uid)
+    if obj.session_uid not in _waiting:
+        layer = obj.data.layers.active if obj.type == "GREASEPENCIL" else None
+        _waiting[obj.session_uid] = (bpy.context.scene.frame_current,
+                                     "" if layer is None else layer.name)
     if not bpy.app.timers.is_registered(regenerate_waiting):
         bpy.app.timers.register(regenerate_waiting, first_interval=REGENERATE_DELAY)
 
@@ -72,18 +77,20 @@ def _fill_changed(self, context):
 def regenerate_waiting():
     """The timer's step once the slider rests: regenerate every object whose values the
     artist changed."""
-    waiting = set(_waiting)
+    waiting = dict(_waiting)
     _waiting.clear()
     for obj in [o for o in bpy.data.objects if o.session_uid in waiting]:
-        _regenerate(obj)
+        _regenerate(obj, *waiting[obj.session_uid])
     return None
 
 
-def _regenerate(obj) -> None:
+def _regenerate(obj, frame: int | None = None, layer_name: str = "") -> None:
     from . import actions
 
     if obj.type == "GREASEPENCIL":
-        actions.fill_values_changed(obj, bpy.context.scene.frame_current)
+        layer = obj.data.layers.get(layer_name) if layer_name else None
+        actions.fill_values_changed(
+            obj, bpy.context.scene.frame_current if frame is None else frame, layer=layer)
 
 
 class AutostrokeSettings(bpy.types.PropertyGroup):

@@ -592,6 +592,31 @@ def test_a_slider_change_survives_the_watcher_ticks_before_it_rests(scene,
     assert artist.suggested() < 0.45 * n and obj.autostroke.spacing == pytest.approx(12.0)
 
 
+def test_a_slider_change_is_the_keyframes_it_was_made_on(scene, slider_rests_later):
+    # the drag ends on frame 1 and the artist steps to frame 5 before the slider rests:
+    # frame 1 regenerates, frame 5 keeps its own suggestion
+    obj, layer, *_ = scene
+    artist = watched_hatch(obj)
+    layer.frames.new(5)
+    bpy.context.scene.frame_set(5)
+    for stroke in hatch_row((165, 75), 0.0, 6, 6.0, 10):
+        artist.draw([stroke])
+        artist.tick()
+    artist.settle()
+    records = live.existing_controller(obj).records
+    spacing = lambda frame: records[("Lines", frame)].pending.suggestion.params.spacing  # noqa
+    first, fifth = spacing(1), spacing(5)
+    bpy.context.scene.frame_set(1)
+    artist.settle()
+    obj.autostroke.spacing = 12.0
+    bpy.context.scene.frame_set(5)
+    slider_rests_later()
+    artist.settle()
+    assert spacing(5) == pytest.approx(fifth)
+    assert spacing(1) == pytest.approx(12.0) != pytest.approx(first)
+    assert obj.autostroke.spacing == pytest.approx(fifth, rel=1e-4)   # frame 5's own
+
+
 def test_a_spacing_that_leaves_nothing_keeps_the_slider_live(scene):
     obj, layer, *_ = scene
     artist = watched_hatch(obj)
