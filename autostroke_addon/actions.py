@@ -470,10 +470,16 @@ def show_values(obj, frame: int) -> None:
     """
     ctl, record = _active_record(obj, frame)
     if record is None or record.pending is None:
+        if ctl is not None:
+            # nothing shown here: coming back, the suggestion's values are written again
+            # (the panel kept a value set here over the suggestion it came back to)
+            ctl.panel_shows = None
         return
     shows = (record.key, record.pending.id)
     if ctl.panel_shows == shows or properties.change_waiting(obj):
         return
+    if ctl.error_key is not None and ctl.error_key != record.key:
+        ctl.last_error = ""          # another keyframe's refusal: the artist has moved on
     params = record.pending.suggestion.params
     settings = obj.autostroke
     values = tuple(_clamped(settings, n, getattr(params, n)) for n in FILL_NAMES)
@@ -516,7 +522,7 @@ def fill_values_changed(obj, frame: int, layer=None) -> None:
         regenerate(obj, frame, base=base, layer=layer, **changes)
     except ControllerError as exc:
         record.shown = None                      # refused at once: the same value may retry
-        ctl.last_error = str(exc)
+        ctl.refuse(str(exc), record.key)
         # the panel says what the preview was made with again (it kept the refused number
         # over the old suggestion); the status says why
         ctl.panel_shows = None

@@ -298,6 +298,7 @@ class Record:
         # then is not read again, and the next change to it reads every stroke afresh
         self.broken = False
         self.retry = False                # ...unless an action the artist asks for retries
+        self.restored = False             # its last look read it back after undo or reload
         self.last_look = 0                # the controller's look count at its latest
         self.attr_types: dict = {}
 
@@ -373,7 +374,9 @@ class Controller:
         self._refs_lock = threading.Lock()
         self._map_key = None
         self._map: ReferenceMap | None = None
-        self.last_error = ""
+        self._last_error = ""
+        # the record a refusal belongs to (a slider's value, an edit): its status only
+        self.error_key: tuple | None = None
         self.status = ""
         self.reference_colour: tuple | None = None
 
@@ -633,9 +636,12 @@ class Controller:
             record.stale = False
             self._restore_saved(obj, layer, record, placement)
             # after undo, redo or reload the preview holds the step's suggestion (or none):
-            # strokes the step took away withdraw nothing (an undone stroke brought a new
-            # suggestion from the strokes left, where the step undone to had none)
+            # strokes the step took away withdraw nothing, and strokes it brought back ask
+            # for nothing (an undone stroke brought a new suggestion from the strokes left
+            # where the step had none; an undone erase replaced the suggestion the undo
+            # brought back with a fresh one)
             record.withdrawn = False
+            record.restored = True
         self.dirty = False
         return record, fresh, kinds
 
@@ -711,7 +717,9 @@ class Controller:
         if withdrawn:
             record.withdrawn = False
             self._clear_preview(obj, record)
-        new_manual = bool(np.any(kinds == gpa.KIND_MANUAL))
+        restored, record.restored = record.restored, False
+        new_manual = bool(np.any(kinds == gpa.KIND_MANUAL)) and not (restored and
+                                                                     record.looks > 1)
         # strokes already there when the watcher first looks are the history; a layer or
         # keyframe it saw empty, or that came after (a paste keys it), gets its strokes
         # drawn since, however many at once
@@ -733,7 +741,8 @@ class Controller:
         busy = self.busy_line()
         if busy:
             return busy
-        if self.last_error:
+        if self.last_error and (self.error_key is None or record is None
+                                or record.key == self.error_key):
             return self.last_error
         if record is None:
             return ""
@@ -902,6 +911,19 @@ class Controller:
                 if job.future is fut:
                     job.future = queued
 
+    @property
+    def last_error(self) -> str:
+        """The status line's problem, until the next action or result."""
+        return self._last_error
+
+    @last_error.setter
+    def last_error(self, message: str) -> None:
+        self._last_error, self.error_key = message, None
+
+    def refuse(self, message: str, key) -> None:
+        """A change of the record ``key`` refused: the status says so on that record."""
+        self._last_error, self.error_key = message, key
+
     # ---- results ---------------------------------------------------------------------------
     def poll(self, obj) -> None:
         """Write the results that finished (main thread); drop the superseded ones."""
@@ -946,8 +968,11 @@ class Controller:
                 record = self.records.get(job.key) if job.key else None
                 if record is not None:
                     record.message = message
-                    # a refused change: the panel shows the suggestion still shown again
+                    # a refused change: the panel shows the suggestion still shown again,
+                    # and the status says why there only
                     self.panel_shows = None
+                    if isinstance(exc, ValueError):
+                        self.refuse(message, job.key)
             return
         if job.apply is None:
             return

@@ -1264,3 +1264,81 @@ def test_8_undoing_a_stroke_brings_back_the_step_before_it_without_a_new_suggest
     artist.settle()
     assert gpa.stroke_count(drawing_of(artist)) == before
     assert artist.suggested() == 0 and not actions.has_pending(artist.obj, 1)
+
+
+@pytest.fixture()
+def two_keyframes(artist, monkeypatch):
+    """Suggestions on keyframes 1 and 5 of "Lines"; slider changes wait for the slider to
+    rest (``properties.regenerate_waiting`` fires the timer), as with a window."""
+    from autostroke_addon import properties
+
+    monkeypatch.setattr(properties, "defer_regeneration", True)
+    hatch(artist, hatch_disk())
+    artist.layer().frames.new(5)
+    bpy.context.scene.frame_set(5)
+    hatch(artist, square_hatch())
+    bpy.context.scene.frame_set(1)
+    artist.settle()
+    yield artist
+    properties._waiting.clear()
+
+
+def test_8_the_panel_shows_a_suggestions_values_again_after_a_keyframe_without_one(
+        two_keyframes):
+    from autostroke_addon import properties
+
+    artist = two_keyframes
+    obj = artist.obj
+    made = obj.autostroke.spacing
+    artist.layer().frames.new(10)
+    bpy.context.scene.frame_set(10)                      # nothing suggested here
+    artist.settle()
+    obj.autostroke.spacing = 20.0
+    properties.regenerate_waiting()
+    artist.settle()
+    bpy.context.scene.frame_set(1)
+    artist.settle()
+    assert obj.autostroke.spacing == pytest.approx(made, rel=1e-4)
+    # and the value set on frame 10 does not leak into frame 1's next change
+    obj.autostroke.lightness_coeff = 0.01
+    properties.regenerate_waiting()
+    artist.settle()
+    record = live.existing_controller(obj).records[("Lines", 1)]
+    assert record.pending.suggestion.params.spacing == pytest.approx(made, rel=1e-4)
+
+
+def test_8_a_refusal_is_said_on_its_keyframe_until_the_artist_moves_on(two_keyframes):
+    from autostroke_addon import properties
+
+    artist = two_keyframes
+    artist.obj.autostroke.spacing = 0.5
+    properties.regenerate_waiting()
+    assert "at least 1 px" in artist.settle()
+    bpy.context.scene.frame_set(5)
+    assert artist.settle().endswith("strokes suggested")       # not frame 1's refusal
+    bpy.context.scene.frame_set(1)
+    assert artist.settle().endswith("strokes suggested")
+
+
+def test_8_undoing_an_erase_brings_back_the_suggestion_of_the_step_undone_to(
+        two_keyframes):
+    from autostroke_addon import properties
+
+    artist = two_keyframes
+    obj = artist.obj
+    obj.autostroke.spacing = 9.0                         # tuned by the artist
+    properties.regenerate_waiting()
+    artist.settle()
+    n = artist.suggested()
+    bpy.ops.ed.undo_push(message="tuned")
+    gpa.remove_strokes(drawing_of(artist), [0, 1, 2, 3])  # four exemplar strokes erased
+    bpy.context.view_layer.update()
+    artist.settle()
+    bpy.ops.ed.undo_push(message="erased")
+    bpy.ops.ed.undo()
+    artist.settle()
+    obj = artist.obj                                     # undo made the data anew
+    record = live.existing_controller(obj).records[("Lines", 1)]
+    assert artist.suggested() == n
+    assert record.pending.suggestion.params.spacing == pytest.approx(9.0)
+    assert obj.autostroke.spacing == pytest.approx(9.0)
