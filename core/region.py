@@ -1037,29 +1037,33 @@ def complete_object(reference: Reference, exemplar: Sequence[Stroke],
         return region             # colour models that cannot be fitted: keep the colour
     parts = np.zeros((h, w), bool)
     parts[y0:y1, x0:x1] = (mask == cv2.GC_PR_FGD) & candidate[y0:y1, x0:x1]
-    parts = _within_picture(parts)
+    parts = _within_picture(parts, inside)
     if not parts.any():
         return region
     return _tidy(region | resize_mask(parts, region.shape), region, spacing)
 
 
-def _within_picture(parts: np.ndarray) -> np.ndarray:
-    """``parts`` (h, w bool) less its connected parts that reach the picture's border.
+def _within_picture(parts: np.ndarray, inside: np.ndarray) -> np.ndarray:
+    """``parts`` (h, w bool) less its connected parts that reach a side of the picture
+    the object's part of the strokes' colours (``inside``, h, w bool) does not reach.
 
-    An object's parts of other colours lie within the picture, round its part of the
-    strokes' colours; what runs off the picture is its surroundings.  Hatching the shaded
-    rim of a photographed saucer, the rim's light and shade made it an object of several
-    colours, and the completion took the table round it, the cup, the crema and the spoon:
-    94% of the picture.
+    An object's parts of other colours lie round its part of the strokes' colours; what
+    runs off the picture where that part does not is its surroundings.  Hatching the
+    shaded rim of a photographed saucer, the rim's light and shade made it an object of
+    several colours, and the completion took the table round it, the cup, the crema and
+    the spoon: 94% of the picture.  A subject the frame cuts keeps its parts along the
+    side it is cut at.
     """
     n, labels = cv2.connectedComponents(parts.astype(np.uint8), connectivity=8)
     if n <= 1:
         return parts
-    border = np.zeros(n, bool)
-    for edge in (labels[0], labels[-1], labels[:, 0], labels[:, -1]):
-        border[edge] = True
-    border[0] = False
-    return parts & ~border[labels]
+    off = np.zeros(n, bool)
+    for side, own in ((labels[0], inside[0]), (labels[-1], inside[-1]),
+                      (labels[:, 0], inside[:, 0]), (labels[:, -1], inside[:, -1])):
+        if not own.any():
+            off[side] = True
+    off[0] = False
+    return parts & ~off[labels]
 
 
 EDGE_BAND = 1.0

@@ -686,3 +686,14 @@ def test_an_objects_other_colours_do_not_run_off_the_picture():
     assert 0.2 < region.mean() < 0.5
     # the table behind the saucer (the picture's top corners) stays out
     assert not region[:40, :40].any() and not region[:40, -40:].any()
+
+
+def test_an_objects_parts_along_a_side_the_frame_cuts_it_at_stay():
+    from core.region import _within_picture
+    inside = np.zeros((60, 80), bool)
+    inside[20:60, 30:50] = True              # a subject cut by the bottom of the frame
+    parts = np.zeros_like(inside)
+    parts[40:60, 50:62] = True               # its other-coloured part, cut there too
+    parts[0:15, 0:80] = True                 # a band along the top: its surroundings
+    kept = _within_picture(parts, inside)
+    assert kept[40:60, 50:62].all() and not kept[0:15].any()
