@@ -511,6 +511,8 @@ def test_a_stroke_with_nan_positions_is_never_repeated(scene):
     draw_strokes(obj, layer, hatch_disk())
     artist = Artist(bpy, obj).start()
     artist.settle()
+    assert bpy.ops.autostroke.suggest() == {"FINISHED"}
+    artist.settle()
     drawing = layer.frames[0].drawing
     for broken in ([[np.nan, 0, np.nan], [0.1, 0, 0.1], [0.11, 0, 0.12]],
                    [[np.inf, 0, 0.2], [0.1, 0, 0.1], [0.12, 0, 0.11]]):
@@ -527,8 +529,8 @@ def test_a_stroke_with_nan_positions_is_never_repeated(scene):
         # nor a reason for a new one
         ctl = live.existing_controller(obj)
         record = ctl.records[("Lines", 1)]
-        if record.pending is not None:
-            assert max(record.pending.suggestion.exemplar) < 6
+        assert record.pending is not None         # the suggestion before it stays
+        assert max(record.pending.suggestion.exemplar) < 6
     assert count(drawing) == 8
 
 

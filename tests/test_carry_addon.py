@@ -669,7 +669,7 @@ def test_bad_shots_styles_and_locked_layers_are_sentences_that_write_nothing(sho
     with pytest.raises(RuntimeError, match="no file 'plate_0005.png'"):
         bpy.ops.autostroke.carry_to_frames(frame_start=2, frame_end=6)
     assert frames() == [1]
-    # ...or of an anchor the chain passes on its way to the range (every fourth frame)
+    # ...or of a frame between the source and the range, where the chain's anchors lie
     with pytest.raises(RuntimeError, match="no file 'plate_0005.png' \\(frame 5\\)"):
         bpy.ops.autostroke.carry_to_frames(frame_start=7, frame_end=8)
     assert frames() == [1]

@@ -195,7 +195,8 @@ def test_the_command_line_answers_bad_folders_and_files_with_a_sentence(shot, tm
     assert "no plate 3" in capsys.readouterr().err
     assert not (tmp_path / "h").exists() or not frames_in(tmp_path / "h")
     # ...or missing before the range: the carry from the style's frame reads the chain's
-    # anchors on its way (every fourth frame), and every chunk after one would fail
+    # anchors on its way (between the source and the range), and every chunk after one
+    # would fail
     gap = tmp_path / "gap"
     shutil.copytree(Path(shot["pattern"]).parent, gap)
     (gap / "frame_0005.png").unlink()
