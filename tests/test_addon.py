@@ -601,10 +601,7 @@ def test_a_slider_change_is_the_keyframes_it_was_made_on(scene, slider_rests_lat
     artist = watched_hatch(obj)
     layer.frames.new(5)
     bpy.context.scene.frame_set(5)
-    for stroke in hatch_row((165, 75), 0.0, 6, 6.0, 10):
-        artist.draw([stroke])
-        artist.tick()
-    artist.settle()
+    artist.hatch(hatch_row((165, 75), 0.0, 6, 6.0, 10))
     records = live.existing_controller(obj).records
     spacing = lambda frame: records[("Lines", frame)].pending.suggestion.params.spacing  # noqa
     first, fifth = spacing(1), spacing(5)

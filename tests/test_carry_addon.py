@@ -267,10 +267,7 @@ def test_an_imported_shot_keeps_the_source_keys_fill_once_and_the_strokes_materi
     # the artist keys frame 4 meanwhile and hatches there (a suggestion of its own)
     layer.frames.new(4)
     bpy.context.scene.frame_set(4)
-    for stroke in hatch_row((30, 30), 0.3, 6, 6.0, 10):
-        artist.draw([stroke])
-        artist.tick()
-    artist.settle()
+    artist.hatch(hatch_row((30, 30), 0.3, 6, 6.0, 10))
     own_at_4 = (gpa.stroke_kinds(gpa.drawing_at(layer, 4)) == gpa.KIND_MANUAL).sum()
     bpy.context.scene.frame_set(1)
     assert bpy.ops.autostroke.import_shot(directory=str(out)) == {"FINISHED"}
