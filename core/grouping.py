@@ -18,6 +18,7 @@ __all__ = [
     "frechet_distances",
     "colour_features",
     "SHAPE_THRESHOLD",
+    "DOT_TOLERANCE",
     "COLOUR_THRESHOLD",
     "COLOUR_OUTLIER",
     "COLOUR_WEIGHTS",
@@ -33,6 +34,13 @@ Chosen by experiment (``tests/test_grouping.py``): strokes an artist repeats, wi
 +-25%, some bend and a little wobble, stay below 0.14; a dot against a dash, a dash
 against one twice its length, a straight line against a hook all exceed 0.25.  Position
 and orientation are normalised away first, since repeated hatches follow the form."""
+
+DOT_TOLERANCE = 1.5
+"""...and strokes whose Frechet distance is under this many pixels are the same shape
+whatever their lengths: dots.  A pen's tap records 2-5 samples within a pixel or so, whose
+"dominant direction" is jitter; their distances (0.4 px and more) beat 0.2 of a length
+floored at 1 px, and stippling found no repetition (a dot against a 5 px dash is 2 px
+apart)."""
 
 COLOUR_WEIGHTS = np.array([0.12, 0.44, 0.44])
 """Weights of L*, a*, b* in the colour feature (the paper's: lightness counts little)."""
@@ -186,7 +194,8 @@ def group_exemplar(strokes: Sequence[Stroke], reference: Reference,
     shapes = np.array(shapes)
     lengths = np.array(lengths)
     fd = frechet_distances(shapes[0], shapes[1:]) if len(group) > 1 else np.zeros(0)
-    same_shape = fd <= SHAPE_THRESHOLD * np.maximum(lengths[0], lengths[1:])
+    same_shape = fd <= np.maximum(SHAPE_THRESHOLD * np.maximum(lengths[0], lengths[1:]),
+                                  DOT_TOLERANCE)
 
     colour = colour_features(reference, cents) * COLOUR_WEIGHTS
     # the material a stroke lies on, not the few stones of its segment

@@ -59,6 +59,21 @@ def test_hatching_after_stippling_groups_exactly_the_hatches():
     assert g.valid and g.colour_shared
 
 
+def test_a_pens_dots_are_one_shape_and_a_short_dash_is_not_one():
+    # a tap records 2-5 samples within a pixel or so; their "direction" is jitter
+    img, disk, square = regions_scene()
+    ref = Reference.from_array(img)
+    rng = np.random.default_rng(1)
+    dots = [Stroke(np.array([165.0 + 6 * (k % 4), 100.0 + 6 * (k // 4)])
+                   + np.cumsum(rng.normal(0, 0.4, (2 + k % 4, 2)), axis=0))
+            for k in range(12)]
+    g = group_exemplar(dots, ref)
+    assert g.valid and g.indices == list(range(12))
+    # a 6 px dash among them is another mark
+    dash = Stroke([[190.0, 120.0], [196.0, 120.0]])
+    assert group_exemplar(dots + [dash], ref).indices == [12]
+
+
 def test_a_colour_change_with_a_label_change_stops_the_walk():
     img, disk, square = regions_scene()
     ref = Reference.from_array(img)
