@@ -43,7 +43,8 @@ parameterDefinitions:
   - name: Python
     type: STRING
     default: python
-    description: The interpreter that has Autostroke installed (pip install .[farm]).
+    description: The interpreter that has Autostroke installed (pip install .[farm]), on
+      the PATH or by an absolute path (a task runs in a session folder of its own).
 steps:
   - name: TextureChunks
     parameterSpace:
