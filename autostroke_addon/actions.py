@@ -644,6 +644,19 @@ def import_shot(obj, frame: int, folder) -> list[int]:
     return carry.import_shot(ctl, obj, layer, ref, folder, plane_y)
 
 
+def shot_gaps(folder) -> str:
+    """A sentence naming the frames missing between a shot folder's first and last frame
+    files ("" when there are none)."""
+    from ._core import shotfiles
+
+    missing = shotfiles.missing_frames(folder) if Path(folder).is_dir() else []
+    if not missing:
+        return ""
+    shown = ", ".join(str(f) for f in missing[:8]) + (", ..." if len(missing) > 8 else "")
+    return (f"The shot's folder has no file for {len(missing)} frame(s) between its first and "
+            f"last ({shown}): a chunk failed or is still running; run it and import again.")
+
+
 def export_style(obj, frame: int, path) -> Path:
     """Save the active layer's fill at ``frame`` as a style file a farm carries."""
     from . import carry

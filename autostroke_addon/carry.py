@@ -495,7 +495,13 @@ def import_shot(ctl, obj, layer, ref_obj, folder, plane_y: float = 0.0) -> list[
     """
     folder = Path(folder)
     _writable(obj, layer, "to import into it")
-    frames = shotfiles.frames_in(folder) if folder.is_dir() else []
+    if not folder.exists():
+        raise ControllerError(f"The folder {str(folder)!r} does not exist; give the folder "
+                              "the farm wrote the shot's frame files to.")
+    if not folder.is_dir():
+        raise ControllerError(f"{str(folder)!r} is a file, not a folder; give the folder the "
+                              "farm wrote the shot's frame files to.")
+    frames = shotfiles.frames_in(folder)
     if not frames:
         raise ControllerError(f"There are no frame files in {str(folder)!r}; run the shot's "
                               "chunks first (python -m autostroke_farm).")

@@ -441,7 +441,11 @@ class AUTOSTROKE_OT_import_shot(_GPOperator, bpy.types.Operator):
                                                       bpy.path.abspath(self.directory)))
         if frames is None:
             return {"CANCELLED"}
-        self.report({"INFO"}, f"Imported {len(frames)} frames")
+        gaps = actions.shot_gaps(bpy.path.abspath(self.directory))
+        if gaps:
+            self.report({"WARNING"}, f"Imported {len(frames)} frames. {gaps}")
+        else:
+            self.report({"INFO"}, f"Imported {len(frames)} frames")
         return {"FINISHED"}
 
 

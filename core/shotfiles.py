@@ -58,8 +58,8 @@ from .inference import FillParams
 from .stroke import Stroke
 
 __all__ = ["FRAME_FORMAT", "frame_path", "write_frame", "read_frame", "save_style",
-           "load_style", "write_chunk", "frames_in", "remove_partial_files", "TEMP_MARK",
-           "STYLE_MARK"]
+           "load_style", "write_chunk", "frames_in", "missing_frames", "remove_partial_files",
+           "TEMP_MARK", "STYLE_MARK"]
 
 FRAME_FORMAT = "autostroke-frame/1"
 STYLE_FORMAT = "autostroke-style/1"
@@ -84,6 +84,13 @@ def frame_path(folder, frame: int) -> Path:
     frame = int(frame)
     sign = "-" if frame < 0 else ""
     return Path(folder) / f"frame_{sign}{abs(frame):06d}.npz"
+
+
+def missing_frames(folder) -> list[int]:
+    """Frame numbers between the first and the last result file in ``folder`` that have
+    none: a chunk that failed, or one still running."""
+    have = frames_in(folder)
+    return sorted(set(range(have[0], have[-1] + 1)) - set(have)) if have else []
 
 
 def frames_in(folder) -> list[int]:

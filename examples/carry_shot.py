@@ -59,6 +59,9 @@ def refused(exc) -> None:
 try:
     if args.shot:
         frames = actions.import_shot(obj, source, args.shot)
+        gaps = actions.shot_gaps(args.shot)
+        if gaps:
+            print(f"autostroke: {gaps}", file=sys.stderr, flush=True)
     else:
         # the add-on's own range check (start <= end), as the operator's
         targets = actions.carry_frames(

@@ -670,5 +670,16 @@ def test_bad_shots_styles_and_locked_layers_are_sentences_that_write_nothing(sho
     with pytest.raises(RuntimeError, match="no file 'plate_0005.png' \\(frame 5\\)"):
         bpy.ops.autostroke.carry_to_frames(frame_start=7, frame_end=8)
     assert frames() == [1]
+    with pytest.raises(RuntimeError, match="does not exist"):
+        bpy.ops.autostroke.import_shot(directory=str(tmp / "no_such_folder"))
+    with pytest.raises(RuntimeError, match="is a file, not a folder"):
+        bpy.ops.autostroke.import_shot(directory=str(tmp / "a_file"))
+    assert actions.shot_gaps(good) == ""
     assert bpy.ops.autostroke.import_shot(directory=str(good)) == {"FINISHED"}
     assert frames() == [1, 2, 3]
+    # a chunk that failed leaves a gap: said, and what is there is imported
+    gappy = tmp / "gappy"
+    gappy.mkdir()
+    for f in (1, 3):
+        shotfiles.frame_path(good, f).rename(shotfiles.frame_path(gappy, f))
+    assert "no file for 1 frame(s) between its first and last (2)" in actions.shot_gaps(gappy)
