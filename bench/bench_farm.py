@@ -34,6 +34,9 @@ CHUNK = 24
 
 
 def main() -> None:
+    import argparse
+
+    argparse.ArgumentParser(description=(__doc__ or "").strip().splitlines()[0]).parse_args()
     from dask.distributed import Client, LocalCluster
 
     from autostroke_farm.dask_job import run_job

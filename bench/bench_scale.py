@@ -365,6 +365,9 @@ def median_of(runs: list[dict]) -> dict:
 
 
 def main() -> None:
+    import argparse
+
+    argparse.ArgumentParser(description=(__doc__ or "").strip().splitlines()[0]).parse_args()
     import numpy as np
     from bench.machine import write_results
 

@@ -103,6 +103,9 @@ def covering(labels: np.ndarray, masks) -> float:
 
 
 def main() -> None:
+    import argparse
+
+    argparse.ArgumentParser(description=(__doc__ or "").strip().splitlines()[0]).parse_args()
     photo = cv2.imread(str(ROOT / "tests" / "data" / "chelsea.png"))[:, :, ::-1]
     big = cv2.resize(photo, (2048, 2048), interpolation=cv2.INTER_CUBIC).astype(np.float32) / 255
     results = {"methods": {}}

@@ -104,6 +104,9 @@ def triggering_stroke(canvas: int = 600, repeats: int = REPEATS) -> dict:
 
 
 def main() -> None:
+    import argparse
+
+    argparse.ArgumentParser(description=(__doc__ or "").strip().splitlines()[0]).parse_args()
     results = {}
     results.update(first_analysis())
     results.update(quiet_strokes())

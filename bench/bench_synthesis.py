@@ -123,6 +123,9 @@ def naive_matching_estimate(n_target: int = 1000) -> dict:
 
 
 def main() -> None:
+    import argparse
+
+    argparse.ArgumentParser(description=(__doc__ or "").strip().splitlines()[0]).parse_args()
     # the VM is shared: its load at the start says how far the timings can be trusted
     load = os.getloadavg()
     results = {"load_average_1_5_15_min": load,

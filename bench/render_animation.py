@@ -86,12 +86,18 @@ def boil_sheet(motion: str = "object") -> np.ndarray:
 
 
 def main() -> None:
+    import argparse
+
+    parser = argparse.ArgumentParser(description=(__doc__ or "").strip().splitlines()[0])
+    parser.add_argument("--docs", action="store_true",
+                        help="also write the half-size JPEGs under docs/")
+    docs = parser.parse_args().docs
     out = ROOT / "bench" / "renders"
     out.mkdir(parents=True, exist_ok=True)
     strip_img, boil_img = strip(), boil_sheet()
     cv2.imwrite(str(out / "animation_strip.png"), strip_img)
     cv2.imwrite(str(out / "animation_boil.png"), boil_img)
-    if "--docs" in sys.argv:
+    if docs:
         for name, img in (("animation_strip", strip_img), ("animation_boil", boil_img)):
             small = cv2.resize(img, None, fx=0.5, fy=0.5, interpolation=cv2.INTER_AREA)
             cv2.imwrite(str(ROOT / "docs" / f"{name}.jpg"), small,

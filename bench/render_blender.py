@@ -42,6 +42,9 @@ def unlit_scene():
 
 
 def main() -> None:
+    import argparse
+
+    argparse.ArgumentParser(description=(__doc__ or "").strip().splitlines()[0]).parse_args()
     obj, layer = unlit_scene()
     obj.data.materials[1].grease_pencil.color = (0.05, 0.05, 0.1, 1.0)
     dots = [Stroke([[165.0 + 6 * k, 110.0], [165.5 + 6 * k, 110.5]]) for k in range(6)]

@@ -67,6 +67,9 @@ def scenes():
 
 
 def main() -> None:
+    import argparse
+
+    argparse.ArgumentParser(description=(__doc__ or "").strip().splitlines()[0]).parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     tiles = []
     for name, img in scenes():

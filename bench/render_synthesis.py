@@ -117,6 +117,9 @@ def contact_sheet(tiles, path: Path, columns: int = 3, width: int = 540) -> None
 
 
 def main() -> None:
+    import argparse
+
+    argparse.ArgumentParser(description=(__doc__ or "").strip().splitlines()[0]).parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     tiles = []
     for name, img in scenes():

@@ -35,6 +35,9 @@ def pts(points):
 
 
 def main() -> None:
+    import argparse
+
+    argparse.ArgumentParser(description=(__doc__ or "").strip().splitlines()[0]).parse_args()
     obj, layer = unlit_scene()
     draw_strokes(obj, layer, hatch_disk())
     setup_render(bpy.context.scene, OUT / "tools_0.png")

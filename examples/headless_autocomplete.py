@@ -13,17 +13,23 @@ It hatches a few strokes on the table of tests/data/coffee.png, asks for a sugge
 accepts it and saves the file.
 """
 
+import argparse
 import importlib
 import os
 import sys
 from pathlib import Path
 
-import bpy
-import numpy as np
-
 ROOT = Path(__file__).resolve().parents[1]
-args = sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv else sys.argv[1:]
-out = Path(args[0] if args else "autocomplete.blend").resolve()
+parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+parser.add_argument("out", nargs="?", default="autocomplete.blend",
+                    help="the .blend file to save (default: autocomplete.blend)")
+# Blender passes the script's own arguments after "--"
+args = parser.parse_args(sys.argv[sys.argv.index("--") + 1:] if "--" in sys.argv
+                         else sys.argv[1:])
+out = Path(args.out).resolve()
+
+import bpy  # noqa: E402  (after the arguments: --help needs no Blender)
+import numpy as np  # noqa: E402
 
 # an empty file first: reading the factory settings disables every add-on
 bpy.ops.wm.read_factory_settings(use_empty=True)
