@@ -25,7 +25,6 @@ import re
 import shutil
 import subprocess
 import sys
-import tomllib
 import venv
 from pathlib import Path
 
@@ -205,6 +204,8 @@ def stage_package(platforms: list[str], wheels: dict[str, list[Path]]) -> Path:
     table = re.search(r"(?m)^\[", manifest)
     cut = table.start() if table else len(manifest)
     manifest = manifest[:cut] + lists + manifest[cut:]
+    import tomllib                 # here: an older Python first hears it needs 3.11
+
     tomllib.loads(manifest)                      # stop now on a broken manifest
     (stage / "blender_manifest.toml").write_text(manifest)
     return stage

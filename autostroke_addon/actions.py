@@ -607,6 +607,7 @@ def start_carry(obj, frame: int, frames, boil: str = "HOLD"):
 def carry_to_frames(obj, frame: int, frames, boil: str = "HOLD", *, progress=None) -> list:
     """Carry and wait (scripts, headless): every frame written when this returns."""
     run = start_carry(obj, frame, frames, boil)
+    said = None
     try:
         while not run.done():
             if run.results.empty():
@@ -615,8 +616,9 @@ def carry_to_frames(obj, frame: int, frames, boil: str = "HOLD", *, progress=Non
                 except TimeoutError:
                     pass
             run.write_ready(obj)
-            if progress is not None:
-                progress(len(run.written), run.total)
+            if progress is not None and said != len(run.written):
+                said = len(run.written)         # once per frame written, not per wait
+                progress(said, run.total)
     except KeyboardInterrupt:
         run.cancel()
         run.future.exception()

@@ -354,8 +354,8 @@ def _style_job(ctl, record, frame: int, accepted, shown: np.ndarray | None = Non
             return _kept_style(session, session.last_style)
         if accepted is not None:
             return _accepted_style(session, accepted, frame)
-        raise ControllerError("There is no fill on this frame to carry: get a suggestion "
-                              "(pending or accepted) first.")
+        raise ControllerError("There is no fill on this frame to carry or export: get a "
+                              "suggestion (pending or accepted) first.")
     return style
 
 

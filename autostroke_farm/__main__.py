@@ -63,6 +63,9 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"A local cluster needs at least one worker, got "
                              f"--workers {args.workers}.")
         if args.command == "chunk":
+            if args.count is not None and args.count < 1:
+                raise ValueError(f"--count is the chunk's size in frames and must be at "
+                                 f"least 1, got {args.count}.")
             last = args.last if args.count is None else min(args.first + args.count - 1,
                                                             args.last)
             files = run_chunk(args.style, args.sequence, args.first, last, args.out,

@@ -60,6 +60,10 @@ def plate_reader(style, sequence: str, movie_first: int | None = None):
     """The reader of ``sequence``'s plates by scene frame for ``style`` (see
     :func:`run_chunk`)."""
     movie = Path(sequence).suffix.lower() in MOVIE_SUFFIXES
+    if movie_first is not None and not movie:
+        raise ValueError(f"--movie-first numbers a movie's frames, and {sequence!r} is not a "
+                         "movie (its files' numbers say which plate is which); leave it "
+                         "out.")
     if style.plates is not None and not (movie and movie_first is not None):
         return PlateNumbers(open_sequence(sequence), style.plates)
     return open_sequence(sequence, first=1 if movie_first is None else movie_first)

@@ -297,8 +297,8 @@ def parse_boil(boil) -> int:
     m = re.fullmatch(r"on\s+(twos|threes|fours)", text)
     if m:
         return words[m.group(1)]
-    raise ValueError(f"boil must be 'hold', 'every frame', 'every N' or 'on twos'; got "
-                     f"{boil!r}.")
+    raise ValueError(f"boil must be 'hold', 'every frame', 'every N' (N at least 1), "
+                     f"'on twos', 'on threes' or 'on fours'; got {boil!r}.")
 
 
 def seed_for(style_seed: int, frame: int) -> int:

@@ -35,7 +35,8 @@ _PRINTF = re.compile(r"%0?(\d*)d")
 def _to_rgb(data: np.ndarray, what: str) -> np.ndarray:
     """OpenCV's BGR(A)/grey pixels as (H, W, 3) RGB, keeping the bit depth."""
     if data is None:
-        raise ValueError(f"OpenCV could not read {what}; save the frames as PNG or JPEG.")
+        raise ValueError(f"OpenCV could not read {what}: the file is damaged or in a format "
+                         "it does not read; render or save that frame again (PNG or JPEG).")
     if data.ndim == 2:
         return np.repeat(data[:, :, None], 3, axis=2)
     if data.shape[2] == 4:

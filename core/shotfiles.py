@@ -372,6 +372,9 @@ def load_style(path) -> Style:
         If the file does not exist or is not an Autostroke style of this format.
     """
     path = Path(path)
+    if path.is_dir():
+        raise ValueError(f"{str(path)!r} is a folder; give the style file itself (the .npz "
+                         "Export Style or core.shotfiles.save_style wrote).")
     if not path.is_file():
         raise ValueError(f"Style file {str(path)!r} does not exist; write it with "
                          "core.shotfiles.save_style.")

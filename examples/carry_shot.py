@@ -42,7 +42,12 @@ print(f"autostroke: using {addon.__name__}", flush=True)
 actions = importlib.import_module(addon.__name__ + ".actions")
 
 if "--" not in sys.argv:
-    bpy.ops.wm.open_mainfile(filepath=str(Path(args.blend).resolve()))
+    blend = Path(args.blend).resolve()
+    if not blend.is_file():
+        print(f"autostroke: {str(blend)!r} is not a file; give the .blend to carry in.",
+              file=sys.stderr, flush=True)
+        sys.exit(1)
+    bpy.ops.wm.open_mainfile(filepath=str(blend))
 obj = bpy.context.view_layer.objects.active
 scene = bpy.context.scene
 source = args.source if args.source is not None else scene.frame_current

@@ -171,7 +171,13 @@ def test_the_command_line_answers_bad_folders_and_files_with_a_sentence(shot, tm
                         (["--style", style, "--out", str(a_file / "sub")],
                          "is a file"),
                         (["--style", str(bad_style), "--out", str(tmp_path / "o")],
-                         "is not an Autostroke style")):
+                         "is not an Autostroke style"),
+                        (["--style", str(tmp_path), "--out", str(tmp_path / "o")],
+                         "is a folder; give the style file itself"),
+                        (["--style", style, "--out", str(tmp_path / "o"), "--count", "0"],
+                         "--count is the chunk's size in frames and must be at least 1"),
+                        (["--style", style, "--out", str(tmp_path / "o"), "--movie-first",
+                          "5"], "numbers a movie's frames, and")):
         assert main(base + extra) == 2
         err = capsys.readouterr().err
         assert said in err and "Traceback" not in err, err
