@@ -718,8 +718,14 @@ class Controller:
             record.withdrawn = False
             self._clear_preview(obj, record)
         restored, record.restored = record.restored, False
-        new_manual = bool(np.any(kinds == gpa.KIND_MANUAL)) and not (restored and
-                                                                     record.looks > 1)
+        manual = kinds == gpa.KIND_MANUAL
+        new_manual = bool(np.any(manual))
+        if new_manual and restored and record.looks > 1 and record.pending is not None:
+            # strokes an undo brought back that the suggestion it brought back was made
+            # from ask for nothing (an undone erase); others do (a redone stroke, whose
+            # step was recorded before its suggestion was written)
+            new_manual = not np.isin(record.drawing_sigs[fresh[manual]],
+                                     record.pending.exemplar_sigs).all()
         # strokes already there when the watcher first looks are the history; a layer or
         # keyframe it saw empty, or that came after (a paste keys it), gets its strokes
         # drawn since, however many at once

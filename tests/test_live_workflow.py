@@ -1236,9 +1236,12 @@ def test_8_a_failure_reading_the_strokes_is_not_retried_until_the_drawing_change
     assert len(calls) == 2
     monkeypatch.setattr(reference_map.ReferenceMap, "pixels_from_local", working)
     # the next stroke reads the drawing afresh and asks for a suggestion, as any stroke
+    before = live.existing_controller(artist.obj).records[("Lines", 1)].pending
     artist.draw(hatch_disk()[4:5])
     assert "suggested" in artist.settle()
     assert artist.suggested() > 50
+    pending = live.existing_controller(artist.obj).records[("Lines", 1)].pending
+    assert pending is not before and len(pending.exemplar_sigs) == 5
 
 
 def test_8_undoing_a_stroke_brings_back_the_step_before_it_without_a_new_suggestion(
@@ -1342,3 +1345,21 @@ def test_8_undoing_an_erase_brings_back_the_suggestion_of_the_step_undone_to(
     assert artist.suggested() == n
     assert record.pending.suggestion.params.spacing == pytest.approx(9.0)
     assert obj.autostroke.spacing == pytest.approx(9.0)
+
+
+def test_8_redoing_a_stroke_asks_for_its_suggestion(artist):
+    # Blender records a stroke's undo step before the watcher writes its suggestion: the
+    # redone step holds the stroke and the suggestion from before it
+    strokes = hatch_row((80, 85), np.pi / 4, 7, 6.0, 10)
+    hatch(artist, strokes[:6])
+    bpy.ops.ed.undo_push(message="six")
+    artist.draw([strokes[6]])
+    bpy.ops.ed.undo_push(message="seventh")
+    artist.settle()
+    bpy.ops.ed.undo()
+    artist.settle()
+    bpy.ops.ed.redo()
+    artist.settle()
+    record = live.existing_controller(artist.obj).records[("Lines", 1)]
+    assert gpa.stroke_count(drawing_of(artist)) == 7
+    assert len(record.pending.exemplar_sigs) == 7
