@@ -469,6 +469,8 @@ def show_values(obj, frame: int) -> None:
     tells the artist's change from its own.
     """
     ctl, record = _active_record(obj, frame)
+    if ctl is not None:
+        ctl.moved_to(None if record is None else record.key)
     if record is None or record.pending is None:
         if ctl is not None:
             # nothing shown here: coming back, the suggestion's values are written again
@@ -478,8 +480,6 @@ def show_values(obj, frame: int) -> None:
     shows = (record.key, record.pending.id)
     if ctl.panel_shows == shows or properties.change_waiting(obj):
         return
-    if ctl.error_key is not None and ctl.error_key != record.key:
-        ctl.last_error = ""          # another keyframe's refusal: the artist has moved on
     params = record.pending.suggestion.params
     settings = obj.autostroke
     values = tuple(_clamped(settings, n, getattr(params, n)) for n in FILL_NAMES)
@@ -497,36 +497,47 @@ def _same(a, b) -> bool:
     return abs(float(a) - float(b)) <= 1e-4 * max(1.0, abs(float(b)))
 
 
-def fill_values_changed(obj, frame: int, layer=None) -> None:
+def fill_values_changed(obj, frame: int, layer=None) -> bool:
     """Property update: regenerate the pending suggestion of ``layer`` (default: the
-    active one) at ``frame`` with the panel's values.
+    active one) at ``frame`` with the panel's values.  Returns True when it must be asked
+    again shortly: the suggestion is still being read back (its layer renamed meanwhile,
+    the record is read again).
 
     Runs as an automatic step: problems become the panel's status, never a traceback.
     """
     ctl, record = _active_record(obj, frame, layer)
+    if ctl is not None and record is None and layer is not None:
+        try:
+            _record(obj, frame, layer)        # a renamed layer's record, read again
+        except ControllerError:
+            return False
+        ctl, record = _active_record(obj, frame, layer)
     if record is None:
-        return
+        return False
+    if record.pending is None and ctl.restoring(record):
+        return True
     # a change that left nothing to suggest keeps the slider live: the next change fills
     # again from the suggestion it was made from
     base = record.emptied_from if record.pending is None else None
     if record.pending is None and base is None:
-        return
+        return False
     settings = obj.autostroke
     values = tuple(_clamped(settings, n, getattr(settings, n)) for n in FILL_NAMES) \
         + (bool(settings.auto_colour),)
     if record.shown is not None and all(map(_same, values, record.shown)):
-        return                                   # what the suggestion shown was made with
+        return False                             # what the suggestion shown was made with
     record.shown = values
     changes = dict(zip(FILL_NAMES, values[:4]))
     try:
         regenerate(obj, frame, base=base, layer=layer, **changes)
     except ControllerError as exc:
         record.shown = None                      # refused at once: the same value may retry
-        ctl.refuse(str(exc), record.key)
         # the panel says what the preview was made with again (it kept the refused number
-        # over the old suggestion); the status says why
+        # over the old suggestion); the status says why, on the refused record
         ctl.panel_shows = None
-        show_values(obj, frame)
+        show_values(obj, bpy.context.scene.frame_current)
+        ctl.refuse(str(exc), record.key)
+    return False
 
 
 def has_pending(obj, frame: int) -> bool:

@@ -299,6 +299,8 @@ class Record:
         self.broken = False
         self.retry = False                # ...unless an action the artist asks for retries
         self.restored = False             # its last look read it back after undo or reload
+        self.refused = ""                 # a change of it refused (Controller.refuse)
+        self.refused_seen = False
         self.last_look = 0                # the controller's look count at its latest
         self.attr_types: dict = {}
 
@@ -374,9 +376,7 @@ class Controller:
         self._refs_lock = threading.Lock()
         self._map_key = None
         self._map: ReferenceMap | None = None
-        self._last_error = ""
-        # the record a refusal belongs to (a slider's value, an edit): its status only
-        self.error_key: tuple | None = None
+        self.last_error = ""
         self.status = ""
         self.reference_colour: tuple | None = None
 
@@ -747,8 +747,12 @@ class Controller:
         busy = self.busy_line()
         if busy:
             return busy
-        if self.last_error and (self.error_key is None or record is None
-                                or record.key == self.error_key):
+        if record is not None and record.refused and self.last_error in ("", record.refused):
+            record.refused_seen = True
+            return record.refused
+        # another record's refusal is said on that record only
+        if self.last_error and not any(other.refused == self.last_error and other is not record
+                                       for other in self.records.values()):
             return self.last_error
         if record is None:
             return ""
@@ -917,18 +921,23 @@ class Controller:
                 if job.future is fut:
                     job.future = queued
 
-    @property
-    def last_error(self) -> str:
-        """The status line's problem, until the next action or result."""
-        return self._last_error
-
-    @last_error.setter
-    def last_error(self, message: str) -> None:
-        self._last_error, self.error_key = message, None
-
     def refuse(self, message: str, key) -> None:
-        """A change of the record ``key`` refused: the status says so on that record."""
-        self._last_error, self.error_key = message, key
+        """A change of the record ``key`` refused (a slider's value, an edit): the status
+        says so on that record, once the artist is on it, until they move on
+        (:meth:`moved_to`) or its next result lands."""
+        self.last_error = message             # what the action that made it raises
+        record = self.records.get(key)
+        if record is not None:
+            record.refused, record.refused_seen = message, False
+
+    def moved_to(self, key) -> None:
+        """The artist is on the record ``key`` (or on none): refusals said on other
+        records are done with."""
+        for other in self.records.values():
+            if other.refused and other.refused_seen and other.key != key:
+                if self.last_error == other.refused:
+                    self.last_error = ""
+                other.refused = ""
 
     # ---- results ---------------------------------------------------------------------------
     def poll(self, obj) -> None:
@@ -1038,6 +1047,7 @@ class Controller:
         layer = obj.data.layers.get(key[0])
         if record is None or layer is None:
             return
+        record.refused = ""
         if result.suggestion is None:
             self._clear_preview(obj, record)
             record.message = result.note
@@ -1080,9 +1090,10 @@ class Controller:
         return preview
 
     def restoring(self, record: Record) -> bool:
-        """The record's suggestion is being read back from the file (worker)."""
+        """The record's suggestion is being read back from the file (worker), or was and
+        is still to be written (the next :meth:`poll`)."""
         return any(j.key == record.key and j.what == "Reading the saved suggestion"
-                   and not j.future.done() for j in self.jobs)
+                   for j in self.jobs)
 
     def _note_present(self, obj) -> None:
         if self._present is None:

@@ -17,11 +17,11 @@ from .reference_map import image_of
 REGENERATE_DELAY = 0.15
 """Seconds a slider must rest before the suggestion regenerates (with a window)."""
 
-_waiting: dict[int, tuple[int, str]] = {}
+_waiting: dict[int, tuple[int, str, int]] = {}
 """Objects (session_uid: a rename may come before the slider rests) whose filling
 properties changed and wait for the slider to rest, each with the frame and the active
-layer's name when the change began: the change is that keyframe's, wherever the artist
-has moved by the time the slider rests."""
+layer's name and address when the change began: the change is that keyframe's, wherever
+the artist has moved (or renamed the layer to) by the time the slider rests."""
 
 defer_regeneration: bool | None = None
 """Whether a change waits for the slider to rest before it regenerates: None, with a
@@ -69,7 +69,8 @@ def _fill_changed(self, context):
     if obj.session_uid not in _waiting:
         layer = obj.data.layers.active if obj.type == "GREASEPENCIL" else None
         _waiting[obj.session_uid] = (bpy.context.scene.frame_current,
-                                     "" if layer is None else layer.name)
+                                     "" if layer is None else layer.name,
+                                     0 if layer is None else layer.as_pointer(), 0)
     if not bpy.app.timers.is_registered(regenerate_waiting):
         bpy.app.timers.register(regenerate_waiting, first_interval=REGENERATE_DELAY)
 
@@ -79,18 +80,38 @@ def regenerate_waiting():
     artist changed."""
     waiting = dict(_waiting)
     _waiting.clear()
+    again = False
     for obj in [o for o in bpy.data.objects if o.session_uid in waiting]:
-        _regenerate(obj, *waiting[obj.session_uid])
-    return None
+        change = waiting[obj.session_uid]
+        if _regenerate(obj, *change[:3]) and change[3] < RETRIES:
+            # its suggestion is still being read back: the change waits for it
+            _waiting.setdefault(obj.session_uid, change[:3] + (change[3] + 1,))
+            again = True
+    return REGENERATE_DELAY if again else None
 
 
-def _regenerate(obj, frame: int | None = None, layer_name: str = "") -> None:
+RETRIES = 20
+"""Times a change waits another :data:`REGENERATE_DELAY` for its suggestion to be read
+back (a layer renamed before the slider rested is read again)."""
+
+
+def _regenerate(obj, frame: int | None = None, layer_name: str = "",
+                address: int = 0) -> bool:
+    """Regenerate with the panel's values; True when it must be asked again shortly."""
     from . import actions
 
-    if obj.type == "GREASEPENCIL":
-        layer = obj.data.layers.get(layer_name) if layer_name else None
-        actions.fill_values_changed(
-            obj, bpy.context.scene.frame_current if frame is None else frame, layer=layer)
+    if obj.type != "GREASEPENCIL":
+        return False
+    layer = None
+    if layer_name:
+        # by its address first: the layer may have been renamed since
+        layer = next((candidate for candidate in obj.data.layers
+                      if candidate.as_pointer() == address), None) \
+            or obj.data.layers.get(layer_name)
+        if layer is None:
+            return False                # deleted before the slider rested: nothing to do
+    return actions.fill_values_changed(
+        obj, bpy.context.scene.frame_current if frame is None else frame, layer=layer)
 
 
 class AutostrokeSettings(bpy.types.PropertyGroup):

@@ -1363,3 +1363,61 @@ def test_8_redoing_a_stroke_asks_for_its_suggestion(artist):
     record = live.existing_controller(artist.obj).records[("Lines", 1)]
     assert gpa.stroke_count(drawing_of(artist)) == 7
     assert len(record.pending.exemplar_sigs) == 7
+
+
+@pytest.fixture()
+def two_layers(artist, monkeypatch):
+    """Suggestions on "Lines" and "L2" at frame 1, "Lines" active; slider changes wait for
+    the slider to rest (``properties.regenerate_waiting`` fires the timer)."""
+    from autostroke_addon import properties
+
+    monkeypatch.setattr(properties, "defer_regeneration", True)
+    hatch(artist, hatch_disk())
+    second = artist.obj.data.layers.new("L2")
+    second.frames.new(1)
+    artist.obj.data.layers.active = second
+    hatch(artist, square_hatch())
+    artist.obj.data.layers.active = artist.obj.data.layers["Lines"]
+    artist.settle()
+    yield artist
+    properties._waiting.clear()
+
+
+def _spacing_on(artist, layer):
+    return live.existing_controller(artist.obj).records[
+        (layer, 1)].pending.suggestion.params.spacing
+
+
+def test_8_a_slider_change_follows_its_layer_renamed_before_the_slider_rests(two_layers):
+    from autostroke_addon import properties
+
+    artist = two_layers
+    obj = artist.obj
+    other = _spacing_on(artist, "L2")
+    obj.autostroke.spacing = 14.0
+    obj.data.layers.active = obj.data.layers["L2"]
+    artist.tick()
+    obj.data.layers["Lines"].name = "Ink"
+    again = properties.regenerate_waiting()     # Ink's suggestion is being read back...
+    artist.settle()
+    if again:
+        properties.regenerate_waiting()         # ...and the timer comes round again
+        artist.settle()
+    assert _spacing_on(artist, "L2") == pytest.approx(other)     # not L2's change
+    obj.data.layers.active = obj.data.layers["Ink"]
+    artist.settle()
+    assert _spacing_on(artist, "Ink") == pytest.approx(14.0)
+
+
+def test_8_a_refusal_made_before_a_layer_switch_is_said_back_on_its_layer(two_layers):
+    from autostroke_addon import properties
+
+    artist = two_layers
+    obj = artist.obj
+    obj.autostroke.spacing = 0.5
+    obj.data.layers.active = obj.data.layers["L2"]
+    artist.tick()
+    properties.regenerate_waiting()
+    assert artist.settle().endswith("strokes suggested")         # L2's own state
+    obj.data.layers.active = obj.data.layers["Lines"]
+    assert "at least 1 px" in artist.settle()
