@@ -156,7 +156,8 @@ class Tracker:
     def step(self, anchor: TrackState) -> int:
         """Frames from ``anchor`` to the next anchor: the stride, shortened so the subject,
         at the speed it moved on the way to ``anchor``, moves at most
-        :data:`MAX_STEP_MOTION` in one step; one frame after the source."""
+        :data:`MAX_STEP_MOTION` in one step; one frame while nothing has moved yet
+        (after the source, and after held plates since)."""
         if anchor.speed is None:
             return 1
         if anchor.speed <= 0:
@@ -201,8 +202,17 @@ class Tracker:
             # the same picture (a still reference, a held plate): nothing moved, so no
             # flow to compute (DIS gives zero there anyway); a carry to frame 1001 of a
             # still took 7.5 s in 250 flows and their region resampling, 1.2 s without
+            # the subject's speed is not measured on a held plate: it keeps the anchor's
+            # (a shot on twos measured 0 on each held frame, and the next four-frame step
+            # moved two poses at once: IoU 0.40)
             state = TrackState(frame, anchor.coords, anchor.centroids, anchor.sources,
-                               anchor.ids, anchor.next_id, grey, anchor.region, speed=0.0)
+                               anchor.ids, anchor.next_id, grey, anchor.region,
+                               speed=anchor.speed)
+            if anchor.frame != self.style.frame:
+                # the anchor's tracks were kept on this very picture already: the same
+                # again (a still's 1,000 frames, each an anchor while nothing moves, took
+                # 1.6 s kept again, 0.9 s not)
+                return state
             return self._maintain(state, ref, persist)
         raw = flow_near(self._flow, grey, anchor.grey, at_anchor)   # this -> anchor
         grid = self._grid(grey.shape)

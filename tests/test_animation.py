@@ -150,6 +150,22 @@ def test_a_fast_subject_shortens_the_chains_steps_and_is_followed():
         np.testing.assert_array_equal(r.ids, results[r.frame - 2].ids)
 
 
+def test_a_fast_subject_on_twos_is_followed_across_its_held_plates():
+    # 12 px a pose, each plate held two frames: a held plate measures no motion, and the
+    # step after it took four frames, two poses at once (IoU 0.40)
+    seq = moving_sequence("object", n_frames=6, size=256)
+    mask = seq.mask(1)
+    ys, xs = np.nonzero(mask)
+    from fixtures.scenes import hatch_row
+    hatch = hatch_row((xs.mean() - 12, ys.mean() - 8), 0.7, 6, 6.0, 10)
+    style = Style.from_fill(1, hatch, reference_from_pixels(seq.frame(1)), mask,
+                            FillParams(6.0))
+    pose = lambda frame: (frame + 1) // 2              # noqa: E731  1 1 2 2 3 3 ...
+    results = carry_to_frames(style, lambda frame: seq.frame(pose(frame)), range(2, 12))
+    ious = [iou(r.region, seq.mask(pose(r.frame))) for r in results]
+    assert min(ious) >= 0.9, ious
+
+
 def test_a_chunk_gives_the_strokes_of_the_whole_run():
     seq, style, results, _ = carried("object")
     chunk = carry_chunk(style, seq.frame, 21, 27)
