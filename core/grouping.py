@@ -36,11 +36,12 @@ against one twice its length, a straight line against a hook all exceed 0.25.  P
 and orientation are normalised away first, since repeated hatches follow the form."""
 
 DOT_TOLERANCE = 1.5
-"""...and strokes whose Frechet distance is under this many pixels are the same shape
-whatever their lengths: dots.  A pen's tap records 2-5 samples within a pixel or so, whose
-"dominant direction" is jitter; their distances (0.4 px and more) beat 0.2 of a length
-floored at 1 px, and stippling found no repetition (a dot against a 5 px dash is 2 px
-apart)."""
+"""...and two dots (every point within this many pixels of the stroke's centre) within
+this Frechet distance of each other are the same shape whatever their lengths.  A pen's
+tap records 2-5 samples within a pixel or so, whose "dominant direction" is jitter; their
+distances (0.4 px and more) beat 0.2 of a length floored at 1 px, and stippling found no
+repetition.  Longer strokes keep :data:`SHAPE_THRESHOLD` (a 3 px tick against a 6 px one
+stays another shape)."""
 
 COLOUR_WEIGHTS = np.array([0.12, 0.44, 0.44])
 """Weights of L*, a*, b* in the colour feature (the paper's: lightness counts little)."""
@@ -194,8 +195,11 @@ def group_exemplar(strokes: Sequence[Stroke], reference: Reference,
     shapes = np.array(shapes)
     lengths = np.array(lengths)
     fd = frechet_distances(shapes[0], shapes[1:]) if len(group) > 1 else np.zeros(0)
-    same_shape = fd <= np.maximum(SHAPE_THRESHOLD * np.maximum(lengths[0], lengths[1:]),
-                                  DOT_TOLERANCE)
+    same_shape = fd <= SHAPE_THRESHOLD * np.maximum(lengths[0], lengths[1:])
+    extents = np.array([float(np.hypot(*(s.points - s.centroid).T).max()) for s in group])
+    if extents[0] <= DOT_TOLERANCE:
+        # dots: both within the tolerance of their centres, whatever their jitter
+        same_shape |= (extents[1:] <= DOT_TOLERANCE) & (fd <= DOT_TOLERANCE)
 
     colour = colour_features(reference, cents) * COLOUR_WEIGHTS
     # the material a stroke lies on, not the few stones of its segment

@@ -72,6 +72,10 @@ def test_a_pens_dots_are_one_shape_and_a_short_dash_is_not_one():
     # a 6 px dash among them is another mark
     dash = Stroke([[190.0, 120.0], [196.0, 120.0]])
     assert group_exemplar(dots + [dash], ref).indices == [12]
+    # and small ticks keep their lengths apart: a 3 px tick is not a 6 px one
+    short, long = Stroke([[170.0, 130.0], [173.0, 130.0]]), Stroke([[176.0, 130.0],
+                                                                    [182.0, 130.0]])
+    assert group_exemplar([short, long], ref).indices == [1]
 
 
 def test_a_colour_change_with_a_label_change_stops_the_walk():
