@@ -23,8 +23,8 @@ import numpy as np
 from . import gp_adapter as gpa
 from . import pending as saved_state
 from . import properties
-from .live import (WATCHING, ControllerError, controller_for, existing_controller,
-                   is_watching)
+from .live import (ARTIST_ERRORS, WATCHING, ControllerError, controller_for,
+                   existing_controller, is_watching)
 from .reference_map import image_of
 
 __all__ = ["gp_object", "reference_of", "set_reference", "watch_step", "suggest", "accept",
@@ -497,25 +497,30 @@ def _same(a, b) -> bool:
     return abs(float(a) - float(b)) <= 1e-4 * max(1.0, abs(float(b)))
 
 
-def fill_values_changed(obj, frame: int, layer=None) -> bool:
+def fill_values_changed(obj, frame: int, layer=None, renamed: bool = False) -> bool:
     """Property update: regenerate the pending suggestion of ``layer`` (default: the
     active one) at ``frame`` with the panel's values.  Returns True when it must be asked
-    again shortly: the suggestion is still being read back (its layer renamed meanwhile,
-    the record is read again).
+    again shortly: the suggestion is still being read back (``renamed``: the layer was
+    renamed since the change was made, and its record is read again).
 
     Runs as an automatic step: problems become the panel's status, never a traceback.
     """
     ctl, record = _active_record(obj, frame, layer)
-    if ctl is not None and record is None and layer is not None:
+    if ctl is not None and record is None and renamed:
         try:
-            _record(obj, frame, layer)        # a renamed layer's record, read again
-        except ControllerError:
+            _record(obj, frame, layer)        # the renamed layer's record, read again
+        except ARTIST_ERRORS:
             return False
         ctl, record = _active_record(obj, frame, layer)
     if record is None:
         return False
     if record.pending is None and ctl.restoring(record):
-        return True
+        if _wait(obj, None):
+            ctl.drain(obj)                    # a script: the read-back lands now
+        else:
+            ctl.poll(obj)                     # what finished lands; the rest, shortly
+            if record.pending is None and ctl.restoring(record):
+                return True
     # a change that left nothing to suggest keeps the slider live: the next change fills
     # again from the suggestion it was made from
     base = record.emptied_from if record.pending is None else None

@@ -253,6 +253,9 @@ class Pending:
     written_positions: np.ndarray | None = None
     written_buffer: object | None = None
     saved: object | None = None        # its SavedSuggestion, as written to the file
+    # the history's signatures when it was shown (the record's array, never changed in
+    # place): strokes an undo brings back that were there then ask for nothing
+    history_sigs: np.ndarray | None = None
 
     def signatures_of(self, buf) -> np.ndarray:
         """(S,) signatures of ``buf``, the preview's strokes as read now."""
@@ -721,11 +724,13 @@ class Controller:
         manual = kinds == gpa.KIND_MANUAL
         new_manual = bool(np.any(manual))
         if new_manual and restored and record.looks > 1 and record.pending is not None:
-            # strokes an undo brought back that the suggestion it brought back was made
-            # from ask for nothing (an undone erase); others do (a redone stroke, whose
-            # step was recorded before its suggestion was written)
-            new_manual = not np.isin(record.drawing_sigs[fresh[manual]],
-                                     record.pending.exemplar_sigs).all()
+            # strokes an undo brought back that were there when the suggestion it brought
+            # back was shown ask for nothing (an undone erase); others do (a redone
+            # stroke, whose step was recorded before its suggestion was written)
+            known = record.pending.history_sigs
+            if known is None:
+                known = record.pending.exemplar_sigs
+            new_manual = not np.isin(record.drawing_sigs[fresh[manual]], known).all()
         # strokes already there when the watcher first looks are the history; a layer or
         # keyframe it saw empty, or that came after (a paste keys it), gets its strokes
         # drawn since, however many at once
@@ -1061,6 +1066,7 @@ class Controller:
                           result.exemplar_world, result.outline_world,
                           result.buffer.offsets, result.buffer.positions(), result.buffer,
                           saved=result.saved)
+        pending.history_sigs = record.sigs
         self._write_preview(obj, layer, record, result.buffer)
         saved_state.write_saved(obj.data, result.saved)
         record.pending = pending

@@ -102,16 +102,20 @@ def _regenerate(obj, frame: int | None = None, layer_name: str = "",
 
     if obj.type != "GREASEPENCIL":
         return False
-    layer = None
+    layer, renamed = None, False
     if layer_name:
-        # by its address first: the layer may have been renamed since
-        layer = next((candidate for candidate in obj.data.layers
-                      if candidate.as_pointer() == address), None) \
-            or obj.data.layers.get(layer_name)
+        # by its name, else (renamed since) by its address; an undo gives layers new
+        # addresses, which another layer may then hold
+        layer = obj.data.layers.get(layer_name)
+        if layer is None:
+            layer = next((candidate for candidate in obj.data.layers
+                          if candidate.as_pointer() == address), None)
+            renamed = layer is not None
         if layer is None:
             return False                # deleted before the slider rested: nothing to do
     return actions.fill_values_changed(
-        obj, bpy.context.scene.frame_current if frame is None else frame, layer=layer)
+        obj, bpy.context.scene.frame_current if frame is None else frame, layer=layer,
+        renamed=renamed)
 
 
 class AutostrokeSettings(bpy.types.PropertyGroup):

@@ -1421,3 +1421,20 @@ def test_8_a_refusal_made_before_a_layer_switch_is_said_back_on_its_layer(two_la
     assert artist.settle().endswith("strokes suggested")         # L2's own state
     obj.data.layers.active = obj.data.layers["Lines"]
     assert "at least 1 px" in artist.settle()
+
+
+def test_8_undoing_the_erase_of_a_stroke_outside_the_exemplar_keeps_the_suggestion(artist):
+    artist.draw([line_stroke((150, 150), 0.0, 60.0, 12)])      # a long line first
+    artist.settle()
+    hatch(artist, hatch_disk())
+    record = lambda: live.existing_controller(artist.obj).records[("Lines", 1)]  # noqa
+    shown, n = record().pending.id, artist.suggested()
+    bpy.ops.ed.undo_push(message="suggested")
+    gpa.remove_strokes(drawing_of(artist), [0])                 # the line goes
+    bpy.context.view_layer.update()
+    artist.settle()
+    assert record().pending.id == shown                         # not the exemplar's
+    bpy.ops.ed.undo_push(message="erased")
+    bpy.ops.ed.undo()
+    artist.settle()
+    assert record().pending.id == shown and artist.suggested() == n
