@@ -131,16 +131,22 @@ def test_on_twos_a_drawing_holds_for_two_frames():
         assert (m["reused"] == 0.0) if r.redrawn else (m["reused"] >= 0.9)
 
 
+def cutout_shot(poses: int):
+    """The cut-out crossing a 256 px picture in ``poses`` frames, and a hatch's style on
+    its first frame."""
+    from fixtures.scenes import hatch_row
+    seq = moving_sequence("object", n_frames=poses, size=256)
+    mask = seq.mask(1)
+    ys, xs = np.nonzero(mask)
+    hatch = hatch_row((xs.mean() - 12, ys.mean() - 8), 0.7, 6, 6.0, 10)
+    return seq, Style.from_fill(1, hatch, reference_from_pixels(seq.frame(1)), mask,
+                                FillParams(6.0))
+
+
 def test_a_fast_subject_shortens_the_chains_steps_and_is_followed():
     # the cut-out crosses the picture in 12 frames: 8 px a frame, 32 px a four-frame step,
     # beyond what one optical flow finds reliably (the region fell to IoU 0.63)
-    seq = moving_sequence("object", n_frames=12, size=256)
-    mask = seq.mask(1)
-    ys, xs = np.nonzero(mask)
-    from fixtures.scenes import hatch_row
-    hatch = hatch_row((xs.mean() - 12, ys.mean() - 8), 0.7, 6, 6.0, 10)
-    style = Style.from_fill(1, hatch, reference_from_pixels(seq.frame(1)), mask,
-                            FillParams(6.0))
+    seq, style = cutout_shot(12)
     results = carry_to_frames(style, seq.frame, range(2, 13))
     ious = [iou(r.region, seq.mask(r.frame)) for r in results]
     assert min(ious) >= 0.95, ious
@@ -153,13 +159,7 @@ def test_a_fast_subject_shortens_the_chains_steps_and_is_followed():
 def test_a_fast_subject_on_twos_is_followed_across_its_held_plates():
     # 12 px a pose, each plate held two frames: a held plate measures no motion, and the
     # step after it took four frames, two poses at once (IoU 0.40)
-    seq = moving_sequence("object", n_frames=6, size=256)
-    mask = seq.mask(1)
-    ys, xs = np.nonzero(mask)
-    from fixtures.scenes import hatch_row
-    hatch = hatch_row((xs.mean() - 12, ys.mean() - 8), 0.7, 6, 6.0, 10)
-    style = Style.from_fill(1, hatch, reference_from_pixels(seq.frame(1)), mask,
-                            FillParams(6.0))
+    seq, style = cutout_shot(6)
     pose = lambda frame: (frame + 1) // 2              # noqa: E731  1 1 2 2 3 3 ...
     results = carry_to_frames(style, lambda frame: seq.frame(pose(frame)), range(2, 12))
     ious = [iou(r.region, seq.mask(pose(r.frame))) for r in results]

@@ -189,10 +189,15 @@ def test_the_command_line_answers_bad_folders_and_files_with_a_sentence(shot, tm
     assert "is not an Autostroke style" in capsys.readouterr().err
     # a plate missing from the range: one sentence before any chunk runs, no retries
     import shutil
-    gappy = tmp_path / "gappy"
-    shutil.copytree(Path(shot["pattern"]).parent, gappy)
-    (gappy / "frame_0003.png").unlink()
-    holed = ["--style", style, "--sequence", str(gappy / "frame_####.png")]
+
+    def without_plate(frame: int) -> list[str]:
+        """The shot's arguments, over a copy of its plates that lacks ``frame``'s."""
+        folder = tmp_path / f"without_{frame}"
+        shutil.copytree(Path(shot["pattern"]).parent, folder)
+        (folder / f"frame_{frame:04d}.png").unlink()
+        return ["--style", style, "--sequence", str(folder / "frame_####.png")]
+
+    holed = without_plate(3)
     assert main(["run"] + holed + ["--out", str(tmp_path / "g"), "--frames", "1-4"]) == 2
     err = capsys.readouterr().err
     assert "has no plate 3 for frame 3" in err and "Traceback" not in err, err
@@ -203,10 +208,7 @@ def test_the_command_line_answers_bad_folders_and_files_with_a_sentence(shot, tm
     # ...or missing before the range: the carry from the style's frame reads the chain's
     # anchors on its way (between the source and the range), and every chunk after one
     # would fail
-    gap = tmp_path / "gap"
-    shutil.copytree(Path(shot["pattern"]).parent, gap)
-    (gap / "frame_0005.png").unlink()
-    before = ["--style", style, "--sequence", str(gap / "frame_####.png")]
+    before = without_plate(5)
     assert main(["run"] + before + ["--out", str(tmp_path / "i"), "--frames", "7-8"]) == 2
     err = capsys.readouterr().err
     assert "no plate 5 for frame 5, which the carry from frame 1 reads on its way to " \
