@@ -998,7 +998,8 @@ class Controller:
             return
         if job.key is not None and not self._current(job):
             return                                # superseded by a newer request
-        if job.key is not None and getattr(self.records.get(job.key), "broken", False):
+        record = self.records.get(job.key) if job.key is not None else None
+        if record is not None and record.broken:
             return        # made from a history whose reading failed: the failure stands
         self.last_error = ""
         job.apply(obj, result) if job.key is None else job.apply(obj, job.key, result)
