@@ -726,7 +726,59 @@ def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarra
             cv2.distanceTransform(recut.astype(np.uint8), cv2.DIST_L2, 3).max() > \
             GROWN_MAX_HALF_WIDTH * tex.spacing * tex.scale:
         return side
+    # a look-alike patch of the neighbour beside the thin shape lies on the shape's side
+    # of the cut without being its blurred edge: kept only what the blur can carry
+    trimmed = _within_blur_of_confident(flat, axis, mid, inner & region, recut, seeds,
+                                        tex.window)
+    if trimmed is not None and np.count_nonzero(trimmed) >= SPLIT_MIN_SHARE * area:
+        return trimmed
     return recut
+
+
+GROWN_CONFIDENT = 0.75
+"""A pixel of the grown side is clearly of the thin shape when its projection on the
+sides' discriminant lies this share of the way from the cut to the mean of the side's
+inner pixels.  The region hardly depends on it: 0.6 to 0.9 give the benchmark's gravel
+sliver an IoU of 0.859-0.862 (0.806 without the trim)."""
+
+
+def _within_blur_of_confident(flat: np.ndarray, axis: np.ndarray, mid: float,
+                              inner: np.ndarray, side: np.ndarray, seeds: np.ndarray,
+                              window: float) -> np.ndarray | None:
+    """(h, w) bool: the pixels of ``side`` within the blur's reach of a pixel clearly of
+    it (:data:`GROWN_CONFIDENT`), in parts that hold a stroke; None when nothing is clear.
+
+    The statistics are a step blurred by the window and the split's window over it (a
+    Gaussian of ``window * sqrt(1 + SPLIT_WINDOW ** 2)``): on the side of a true edge the
+    projection climbs from the cut to ``GROWN_CONFIDENT`` of the way within
+    ``sigma * Phi^-1((1 + GROWN_CONFIDENT) / 2)``.  A part of the side farther than that
+    from every clear pixel is no blurred edge but a patch of the neighbour that happens to
+    look a little like the shape (grass with round clover leaves beside a gravel band: a
+    finger of it reached 3-5 spacings out at a third of the way).  ``flat`` (h * w, C) are
+    the statistics, ``axis`` and ``mid`` the discriminant, ``inner`` the side's inner
+    pixels, ``seeds`` the strokes' pixels.
+    """
+    proj = (flat @ axis.astype(np.float32)).reshape(side.shape) - np.float32(mid)
+    if not inner.any():
+        return None
+    top = float(proj[inner].mean())
+    if not top > 0:
+        return None
+    clear = side & (proj > GROWN_CONFIDENT * top)
+    if not clear.any():
+        return None
+    sigma = window * float(np.hypot(1.0, SPLIT_WINDOW))
+    # scipy.special comes with scipy.spatial; statistics would add to the cold start
+    from scipy.special import ndtri
+    reach = sigma * float(ndtri((1.0 + GROWN_CONFIDENT) / 2.0))
+    to_clear = cv2.distanceTransform((~clear).astype(np.uint8), cv2.DIST_L2, 3)
+    near = side & (to_clear <= reach)
+    n, parts = cv2.connectedComponents(near.astype(np.uint8), connectivity=8)
+    held = np.zeros(n, bool)
+    held[parts[(seeds > 0) & near]] = True
+    held[0] = False
+    kept = held[parts]
+    return kept if kept.any() else None
 
 
 def _core_discriminant(flat: np.ndarray, inner: np.ndarray, outer: np.ndarray

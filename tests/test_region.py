@@ -697,3 +697,24 @@ def test_an_objects_parts_along_a_side_the_frame_cuts_it_at_stay():
     parts[0:15, 0:80] = True                 # a band along the top: its surroundings
     kept = _within_picture(parts, inside)
     assert kept[40:60, 50:62].all() and not kept[0:15].any()
+
+
+def test_a_look_alike_patch_beside_a_thin_side_is_trimmed_not_its_blurred_edge():
+    from core.region import _within_blur_of_confident
+    h = w = 160
+    yy, xx = np.mgrid[:h, :w]
+    band = np.abs(yy - 80) < 12
+    # the band's statistics: a step blurred as the split's windows blur it
+    val = cv2.GaussianBlur(np.where(band, 8.0, -8.0).astype(np.float32), (0, 0), 5.8)
+    # a patch of the neighbour that looks a little like the band, reaching 30 px out
+    finger = (np.abs(xx - 60) < 6) & (yy > 40) & (yy < 70)
+    val[finger] = 2.5
+    side = val > 0
+    inner = cv2.distanceTransform(band.astype(np.uint8), cv2.DIST_L2, 3) > 5
+    seeds = np.zeros((h, w), np.uint8)
+    seeds[80, 10:30] = 1
+    kept = _within_blur_of_confident(val.reshape(-1, 1), np.ones(1), 0.0, inner, side,
+                                     seeds, 4.95)
+    assert kept is not None
+    assert (kept[band & side]).all()                       # the blurred edge stays
+    assert not kept[finger & (yy < 60)].any()              # the patch's far part goes
