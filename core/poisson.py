@@ -14,13 +14,15 @@ PACKING = 0.58
 Notes): the basis of every cost estimate made before sampling."""
 
 
-def expected_samples(region: np.ndarray, distance) -> float:
+def expected_samples(region: np.ndarray, distance, area_scale: float = 1.0) -> float:
     """About how many samples :func:`poisson_disk` places in ``region`` at ``distance``.
 
     Parameters
     ----------
     region : (H, W) bool array
     distance : float or (H, W) float array, pixels, positive in the region
+    area_scale : float
+        Metric area per pixel (the determinant of :func:`poisson_disk`'s ``metric``).
 
     Returns
     -------
@@ -29,9 +31,10 @@ def expected_samples(region: np.ndarray, distance) -> float:
     region = np.asarray(region, bool)
     with np.errstate(divide="ignore", over="ignore"):
         if np.ndim(distance) == 0:
-            return float(PACKING * np.count_nonzero(region) / np.float64(distance) ** 2)
+            return float(PACKING * area_scale * np.count_nonzero(region)
+                         / np.float64(distance) ** 2)
         d = np.asarray(distance, dtype=np.float64)[region]
-        return PACKING * float((1.0 / d ** 2).sum())
+        return PACKING * area_scale * float((1.0 / d ** 2).sum())
 
 
 def _conflicting_pairs(points: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -114,7 +117,8 @@ def _greedy_independent_set(points: np.ndarray, dist: np.ndarray,
 
 def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
                  fixed: np.ndarray | None = None, oversample: float = 3.0,
-                 rounds: int = 2, scale: float = 1.0) -> np.ndarray:
+                 rounds: int = 2, scale: float = 1.0,
+                 metric: np.ndarray | None = None) -> np.ndarray:
     """Sample points in ``region`` no closer to each other than the local ``distance``.
 
     Parameters
@@ -135,6 +139,10 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
     scale : float
         The minimum distance is ``scale * distance``: a spacing field is read at the
         region's pixels and scaled there, not multiplied whole first.
+    metric : (2, 2) float array, optional
+        Linear map from image offsets to the offsets distances are measured in
+        (:class:`core.anisotropy.Stretch`): samples keep ``distance`` apart in it.  None
+        measures in pixels.
 
     Returns
     -------
@@ -165,6 +173,15 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
         scale * np.ravel(dmap)[pixels].astype(np.float64, copy=False)
     if not np.all(d_pix > 0):
         raise ValueError("Poisson-disk distance must be positive everywhere in the region.")
+    # distances in the metric: the darts' copies there are what the tree sees
+    metric = None if metric is None else np.asarray(metric, dtype=np.float64).reshape(2, 2)
+    area_scale = 1.0 if metric is None else abs(float(np.linalg.det(metric)))
+    if not area_scale > 0:
+        raise ValueError("The Poisson-disk metric must be invertible.")
+
+    def measured(points):
+        return points if metric is None else points @ metric.T
+
     # the cost is known before it is paid: candidates are a few times the samples
     with np.errstate(divide="ignore", over="ignore"):
         if uniform:
@@ -175,6 +192,7 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
             expected = float(weight.sum())
             cdf = np.cumsum(weight, out=weight)   # in place: one array of the region's size
             del weight
+    expected *= area_scale
     if not PACKING * expected <= MAX_STROKES:
         raise ValueError(f"Poisson-disk sampling at this distance would place about "
                          f"{PACKING * expected:,.0f} samples, more than the limit of "
@@ -191,6 +209,7 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
         fr = np.clip(np.floor(fixed[:, 1]).astype(np.int64), 0, h - 1)
         fc = np.clip(np.floor(fixed[:, 0]).astype(np.int64), 0, w - 1)
         accepted, accepted_d = fixed, scale * dmap[fr, fc].astype(np.float64)
+    accepted_m = measured(accepted)
     n_fixed = len(accepted)
     for _ in range(rounds):
         n_cand = max(int(np.ceil(oversample * expected)), 8)
@@ -202,6 +221,7 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
         rows = picked // region.shape[1]               # faster than np.divmod
         cols = picked - rows * region.shape[1]
         cand = np.column_stack([cols, rows]) + rng.random((n_cand, 2))
+        cand_m = measured(cand)
         cand_d = np.full(n_cand, d_pix[0]) if uniform else d_pix[pick]
         # the tree work runs on the candidates in bands of 8 rows, left to right: a query
         # then meets the tree nodes of the one before (half the time of the random order
@@ -221,13 +241,13 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
             # candidate cost tens of ms); the others read infinitely far, as the tree's
             # bound makes them
             margin = reach * (1.0 + 1e-9) + 1e-9
-            lo, hi = accepted.min(axis=0) - margin, accepted.max(axis=0) + margin
-            ordered = np.take(cand, order, axis=0)        # np.take: a fast row gather
+            lo, hi = accepted_m.min(axis=0) - margin, accepted_m.max(axis=0) + margin
+            ordered = np.take(cand_m, order, axis=0)      # np.take: a fast row gather
             boxed = np.flatnonzero((ordered[:, 0] >= lo[0]) & (ordered[:, 0] <= hi[0])
                                    & (ordered[:, 1] >= lo[1]) & (ordered[:, 1] <= hi[1]))
             # on both cores: the second one's synthesis work (the correction raster, the
             # box-filtered Lab map) is done or nearly by then
-            gap, idx = fast_tree(accepted).query(np.take(ordered, boxed, axis=0), k=k,
+            gap, idx = fast_tree(accepted_m).query(np.take(ordered, boxed, axis=0), k=k,
                                                  distance_upper_bound=reach, workers=2)
             if uniform:
                 # every conflict distance is d itself, the mean of d and d
@@ -243,11 +263,12 @@ def poisson_disk(region: np.ndarray, distance, rng: np.random.Generator, *,
         left[order] = True
         rank = np.cumsum(left) - 1
         priority = rng.permutation(len(order)).astype(float)[rank[order]]
-        keep = _greedy_independent_set(np.take(cand, order, axis=0),
+        keep = _greedy_independent_set(np.take(cand_m, order, axis=0),
                                        np.full(len(order), d_pix[0]) if uniform
                                        else cand_d[order], priority)
         kept = np.zeros(n_cand, bool)
         kept[order[keep]] = True
         accepted = np.concatenate([accepted, cand[kept]])
+        accepted_m = np.concatenate([accepted_m, cand_m[kept]])
         accepted_d = np.concatenate([accepted_d, cand_d[kept]])
     return accepted[n_fixed:]

@@ -221,7 +221,7 @@ class Autocompleter:
     ...     sug = ac.add_stroke(Stroke([[x, 20.0], [x + 4, 30.0]]))
     >>> sug.params.spacing, sug.density.model
     (6.0, 'uniform')
-    >>> len(sug.strokes) > 100
+    >>> len(sug.strokes) > 60           # 10.8 px long: 8.8 px apart along them
     True
     >>> accepted = ac.accept()          # or accept([indices]) / reject()
     >>> ac.suggestion is None, sum(ac.autocompleted) == len(accepted)

@@ -32,6 +32,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .anisotropy import Stretch, fill_stretch
 from .reference import Reference
 from .spatial import mask_box
 from .stroke import Stroke, rebuild_strokes
@@ -76,6 +77,9 @@ class SynthesisResult:
         it was cut to the stroke limit; None otherwise.
     cut_off : (H, W) bool array or None
         The free pixels left out by that cut (None when nothing was cut).
+    stretch : Stretch
+        The metric the fill was spaced in: ``stretch.factor`` times R along the strokes'
+        axis (:mod:`core.anisotropy`); a factor of 1 spaces them alike in every direction.
     """
 
     strokes: list[Stroke]
@@ -87,13 +91,14 @@ class SynthesisResult:
     free_region: np.ndarray | None = None
     limited_from: float | None = None
     cut_off: np.ndarray | None = None
+    stretch: Stretch = field(default_factory=Stretch)
 
 
 def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndarray, *,
                orientation=None, radius, existing: Sequence[Stroke] = (),
                iterations: int = 15, seed: int = 0, image_weight: float = IMAGE_WEIGHT,
                use_correction: bool = True, use_image: bool = True,
-               axial: bool = False) -> list[Stroke]:
+               axial: bool = False, stretch_along: bool = True) -> list[Stroke]:
     """Fill ``region`` with strokes in the style of ``exemplar`` over ``reference``.
 
     The solver of [1]_, which extends the discrete element textures of [2]_ with a
@@ -134,6 +139,11 @@ def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndar
         The orientation map holds line directions (an angle and the angle + pi are the same
         frame), as an edge tangent field does: frame-to-frame rotations are then wrapped to
         [-pi/2, pi/2) so strokes never flip their drawing direction.
+    stretch_along : bool
+        Space strokes longer than about half R farther apart along their axis than across
+        it (their length and a gap, or the exemplar's own spacing in line), so long
+        strokes do not overlap end to end (:mod:`core.anisotropy`).  False spaces every
+        fill at R in every direction, as the paper does.
 
     Returns
     -------
@@ -179,7 +189,8 @@ def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndar
     Examples
     --------
     Four strokes of a hatch drawn in a disk on a white reference; the fill repeats them at
-    their spacing, every stroke at the exemplar's angle (one global frame):
+    their spacing across them, and their length and half a spacing along them (they are
+    10.8 px long), every stroke at the exemplar's angle (one global frame):
 
     >>> import numpy as np
     >>> from core import Reference, Stroke, synthesize
@@ -188,7 +199,7 @@ def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndar
     >>> region = (xx - 48) ** 2 + (yy - 48) ** 2 < 40 ** 2             # a disk, r = 40 px
     >>> hatch = [Stroke([[28.0 + 8 * k, 30.0], [32.0 + 8 * k, 40.0]]) for k in range(4)]
     >>> strokes = synthesize(hatch, reference, region, radius=8.0, existing=hatch)
-    >>> len(strokes) > 40
+    >>> len(strokes) > 25
     True
     >>> all(region[int(y), int(x)] for x, y in (s.centroid for s in strokes))
     True
@@ -199,7 +210,7 @@ def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndar
                                radius=radius, existing=existing, iterations=iterations,
                                seed=seed, image_weight=image_weight,
                                use_correction=use_correction, use_image=use_image,
-                               axial=axial).strokes
+                               axial=axial, stretch_along=stretch_along).strokes
 
 
 def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region: np.ndarray,
@@ -209,7 +220,8 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
                         use_image: bool = True, axial: bool = False,
                         start: StartingStrokes | None = None,
                         exemplar_context: ExemplarContext | None = None,
-                        before_iteration=None, over_limit: str = "refuse") -> SynthesisResult:
+                        before_iteration=None, over_limit: str = "refuse",
+                        stretch_along: bool = True) -> SynthesisResult:
     """:func:`synthesize`, returning the matches, energies and timings too.
 
     The function reads as the method of [1]_: check the inputs, summarise the exemplar,
@@ -229,7 +241,8 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     use_correction : bool
     use_image : bool
     axial : bool
-        These twelve as in :func:`synthesize`.
+    stretch_along : bool
+        These thirteen as in :func:`synthesize`.
     start : StartingStrokes, optional
         Seeds the fill with carried strokes; they are the first outputs, in their order.
     exemplar_context : ExemplarContext, optional
@@ -273,6 +286,8 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     >>> result = synthesize_detailed(hatch, reference, region, radius=8.0, existing=hatch)
     >>> result.centroids.shape == (len(result.strokes), 2)
     True
+    >>> round(result.stretch.along, 1)                      # px between centres in line
+    14.8
     >>> len(result.energy), result.energy[-1]["w"]          # w = (i / m)**2, m = 15
     (15, 1.0)
     >>> result.energy[-1]["correction"] < result.energy[0]["correction"]
@@ -288,33 +303,40 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     job = checked_inputs(exemplar, reference, region, orientation, radius, existing,
                           iterations, seed, image_weight, use_image, start, exemplar_context)
     model = exemplar_model(job.exemplar, *job.exemplar_fields)
+    stretch = fill_stretch(job.exemplar, model.centroids, model.directions, model.frames,
+                           model.spacing, job.ofield, job.region) if stretch_along \
+        else Stretch()
+    if not stretch.identity:
+        model = model.in_metric(stretch)
     fixed = fixed_strokes(job.existing, job.existing_extents, job.region, job.rfield)
 
     t0 = time.perf_counter()
-    free, cut_off, cut_from = free_area(job, fixed, over_limit=over_limit)
+    free, cut_off, cut_from = free_area(job, fixed, over_limit=over_limit, stretch=stretch)
     # the correction term's raster depends on the region alone: the second core builds it
     # while this thread places the strokes.  Of a region cut to the stroke limit, the part
     # kept: the outermost strokes' cells would otherwise reach over the part left out and
     # pull them to the cut's edge (measured: 2.5 times the density in its outer 3 px)
     filled = job.region if cut_off is None else job.region & ~cut_off
-    raster = second_core().submit(correction_raster, filled, job.rfield) \
+    raster = second_core().submit(correction_raster, filled, job.rfield, stretch) \
         if use_correction else None
     # and so does the box-filtered Lab map a large fill at one spacing reads, in the rows
     # the strokes can reach (they stay in the free area)
     box_map = second_core().submit(reference.box_mean_lab, int(round(float(job.rfield))),
                                    _row_span(free)) \
-        if np.ndim(job.rfield) == 0 and estimated_strokes(free, job.rfield) > BOX_FEATURES \
+        if np.ndim(job.rfield) == 0 \
+        and estimated_strokes(free, job.rfield, stretch) > BOX_FEATURES \
         else None
-    pos, source, feature_at = initialise(job, model, fixed, free, reference, box_map)
+    pos, source, feature_at = initialise(job, model, fixed, free, reference, box_map,
+                                         stretch)
     timings["placement"] += time.perf_counter() - t0
     if len(pos) == 0:
         timings["total"] = time.perf_counter() - t_start
         return SynthesisResult([], np.zeros(0, np.int64), np.zeros((0, 2)), np.zeros(0),
-                               [], timings, free, cut_from, cut_off)
+                               [], timings, free, cut_from, cut_off, stretch)
 
     solver = Solver(model, fixed, feature_at, job.rfield, job.ofield, free,
                      None if raster is None else raster.result(), job.mu, axial,
-                     job.start_centroids, job.anchor)
+                     job.start_centroids, job.anchor, stretch)
     # a large fill is solved in bands across it (neighbours near each other in memory)
     order = solving_order(pos, len(job.start_centroids), job.rfield)
     if order is not None:
@@ -337,7 +359,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     timings["rebuild"] = time.perf_counter() - t0
     timings["total"] = time.perf_counter() - t_start
     return SynthesisResult(strokes, source, pos, rotation, energy, timings, free, cut_from,
-                           cut_off)
+                           cut_off, stretch)
 
 
 def _row_span(mask: np.ndarray) -> tuple[float, float]:

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
+from .anisotropy import Stretch
 from .matching import best_matches, pack_exemplar
 from .neighbourhood import nearest_in_quadrants, neighbour_offsets, quadrant_neighbours
 from .limits import MAX_STROKES, MAX_VORONOI_GRID_PIXELS, MIN_SPACING, max_spacing
@@ -29,7 +30,7 @@ from .region import covered_area
 from .spatial import (mask_box, pairs_within_reach, shared_pairs_within_reach,
                       spatial_order)
 from .stroke import Stroke, stroke_summaries
-from .voronoi import VoronoiRaster
+from .voronoi import VoronoiRaster, metric_bounds
 from .worker import DaemonWorker
 
 if TYPE_CHECKING:
@@ -124,7 +125,7 @@ VORONOI_REGION_CELLS = 3e6
 fill within core.limits.MAX_STROKES keeps R / 6; 100,000 strokes get R / 4.8."""
 
 
-def estimated_strokes(region: np.ndarray, radius) -> float:
+def estimated_strokes(region: np.ndarray, radius, stretch: Stretch | None = None) -> float:
     """About how many strokes a synthesis of ``region`` at spacing ``radius`` makes.
 
     Poisson-disk sampling at :data:`POISSON_FACTOR` R places them (``core.poisson``); the
@@ -135,17 +136,20 @@ def estimated_strokes(region: np.ndarray, radius) -> float:
     ----------
     region : (H, W) bool array, where strokes go (covered area already removed)
     radius : float or (H, W) float array, pixels
+    stretch : Stretch, optional
+        The fill's spacing along its strokes (:mod:`core.anisotropy`); None for none.
     """
+    scale = 1.0 if stretch is None else stretch.area_scale()
     return expected_samples(region, POISSON_FACTOR * (radius if np.ndim(radius)
-                                                      else float(radius)))
+                                                      else float(radius)), scale)
 
 
-def _refuse_costly(fill: np.ndarray, rfield) -> None:
+def _refuse_costly(fill: np.ndarray, rfield, stretch: Stretch | None = None) -> None:
     """A ValueError with the number when the fill would make more than MAX_STROKES."""
-    count = estimated_strokes(fill, rfield)
+    count = estimated_strokes(fill, rfield, stretch)
     if count <= MAX_STROKES:
         return
-    area = float(np.count_nonzero(fill))
+    area = float(np.count_nonzero(fill)) * (1.0 if stretch is None else stretch.area_scale())
     # the uniform spacing that makes MAX_STROKES on this area
     needed = np.sqrt(PACKING * area / MAX_STROKES) / POISSON_FACTOR
     raise ValueError(f"This fill would make about {count:,.0f} strokes, more than the limit "
@@ -237,22 +241,50 @@ class _ExemplarModel:
     ----------
     centroids, directions : (K, 2) float arrays, pixels
     frames : (K,) float array, radians, the orientation at each centroid
+    spacing : (K,) float array, pixels, R at each centroid
     features : (K, 3) float array, mean Lab of the R x R patch at each centroid
-    offsets : (K, L, 4) float array, packed neighbour offsets in units of R
+    offsets : (K, L, 4) float array, packed neighbour offsets in units of R, measured in
+        the fill's metric (:class:`core.anisotropy.Stretch`)
     valid : (K, L) bool array, which of the L slots hold a neighbour
     """
 
     centroids: np.ndarray
     directions: np.ndarray
     frames: np.ndarray
+    spacing: np.ndarray
     features: np.ndarray
     offsets: np.ndarray
     valid: np.ndarray
 
+    def in_metric(self, stretch: Stretch) -> "_ExemplarModel":
+        """The same exemplar with its neighbourhoods measured in ``stretch``'s metric."""
+        ex_u, ex_valid = _exemplar_neighbourhoods(self.centroids, self.directions,
+                                                  self.frames, self.spacing, stretch)
+        return _ExemplarModel(self.centroids, self.directions, self.frames, self.spacing,
+                              self.features, ex_u, ex_valid)
+
+
+def _exemplar_neighbourhoods(ex_p, ex_v, ex_o, ex_r, stretch: Stretch | None):
+    """Packed quadrant neighbourhoods (n = 4) of the exemplar, in the fill's metric.
+
+    The frames keep their angles: the metric leaves the strokes' axis and the across
+    direction where they are but squeezes the angles between towards the across one, so a
+    frame at 45 degrees to 3.5x stretched strokes put its quadrants' edge beside the row's
+    neighbours, whose quadrant then flipped with every jitter (the fill left a ring of gaps
+    round the artist's strokes)."""
+    if stretch is not None and not stretch.identity:
+        ex_p, ex_v = stretch.to_metric(ex_p), stretch.to_metric(ex_v)
+    ex_idx, ex_valid = quadrant_neighbours(ex_p, ex_p, ex_o, NEIGHBOUR_REACH * ex_r, 4,
+                                           exclude_self=np.arange(len(ex_p)))
+    ex_u = neighbour_offsets(ex_p, ex_v, ex_o, ex_r, ex_p, ex_v, ex_idx, ex_valid)
+    ex_u, ex_valid, _ = pack_exemplar(ex_u, ex_valid)
+    return ex_u, ex_valid
+
 
 def exemplar_model(exemplar: list[Stroke], reference: Reference, rfield,
                     ofield) -> _ExemplarModel:
-    """Summaries, image features and quadrant neighbourhoods (n = 4) of the exemplar."""
+    """Summaries, image features and quadrant neighbourhoods (n = 4) of the exemplar, in
+    pixels (:meth:`_ExemplarModel.in_metric` measures them in a fill's metric)."""
     ex_p, ex_v = stroke_summaries(exemplar)
     ex_r = sample_field(rfield, ex_p)
     if not np.all((ex_r >= MIN_SPACING) & (ex_r <= max_spacing(reference.shape))):
@@ -261,11 +293,8 @@ def exemplar_model(exemplar: list[Stroke], reference: Reference, rfield,
                          "exemplar strokes' centres too (core.limits).")
     ex_o = sample_field(ofield, ex_p)
     ex_feat = reference.patch_mean_lab(ex_p, ex_r)
-    ex_idx, ex_valid = quadrant_neighbours(ex_p, ex_p, ex_o, NEIGHBOUR_REACH * ex_r, 4,
-                                           exclude_self=np.arange(len(ex_p)))
-    ex_u = neighbour_offsets(ex_p, ex_v, ex_o, ex_r, ex_p, ex_v, ex_idx, ex_valid)
-    ex_u, ex_valid, _ = pack_exemplar(ex_u, ex_valid)
-    return _ExemplarModel(ex_p, ex_v, ex_o, ex_feat, ex_u, ex_valid)
+    ex_u, ex_valid = _exemplar_neighbourhoods(ex_p, ex_v, ex_o, ex_r, None)
+    return _ExemplarModel(ex_p, ex_v, ex_o, ex_r, ex_feat, ex_u, ex_valid)
 
 
 @dataclass(frozen=True)
@@ -314,7 +343,8 @@ LIMIT_MARGIN = 0.97
 sampling places."""
 
 
-def free_area(job: Inputs, fixed: _FixedStrokes, *, over_limit: str = "refuse"
+def free_area(job: Inputs, fixed: _FixedStrokes, *, over_limit: str = "refuse",
+              stretch: Stretch | None = None
               ) -> tuple[np.ndarray, np.ndarray | None, float | None]:
     """The region less the area existing strokes cover, and what was cut off it.
 
@@ -338,14 +368,14 @@ def free_area(job: Inputs, fixed: _FixedStrokes, *, over_limit: str = "refuse"
         return free, None, None
     if over_limit == "nearest":
         anchors = np.concatenate([s.points for s in job.exemplar])
-        cut, estimate = nearest_within_limit(free, job.rfield, anchors)
+        cut, estimate = nearest_within_limit(free, job.rfield, anchors, stretch)
         return cut, (None if estimate is None else free & ~cut), estimate
-    _refuse_costly(free, job.rfield)
+    _refuse_costly(free, job.rfield, stretch)
     return free, None, None
 
 
-def nearest_within_limit(free: np.ndarray, rfield, anchors: np.ndarray
-                         ) -> tuple[np.ndarray, float | None]:
+def nearest_within_limit(free: np.ndarray, rfield, anchors: np.ndarray,
+                         stretch: Stretch | None = None) -> tuple[np.ndarray, float | None]:
     """The part of ``free`` nearest ``anchors`` that a fill within the stroke limit covers.
 
     An artist hatching a wide area at their own spacing gets that spacing on the part
@@ -357,6 +387,7 @@ def nearest_within_limit(free: np.ndarray, rfield, anchors: np.ndarray
     free : (H, W) bool array
     rfield : float or (H, W) float array, pixels, the spacing R
     anchors : (K, 2) float array, pixels (x, y): the exemplar's points
+    stretch : Stretch, optional, the fill's spacing along its strokes
 
     Returns
     -------
@@ -365,9 +396,10 @@ def nearest_within_limit(free: np.ndarray, rfield, anchors: np.ndarray
     estimate : float or None
         :func:`estimated_strokes` of the whole of ``free`` when it was cut, else None.
     """
-    count = estimated_strokes(free, rfield)
+    count = estimated_strokes(free, rfield, stretch)
     if count <= MAX_STROKES:
         return free, None
+    area_scale = 1.0 if stretch is None else stretch.area_scale()
     h, w = free.shape
     anchors = np.asarray(anchors, np.float64).reshape(-1, 2)
     if not len(anchors):
@@ -386,11 +418,12 @@ def nearest_within_limit(free: np.ndarray, rfield, anchors: np.ndarray
     inside = free[r0:r1, c0:c1]
     bins = distance[inside].astype(np.int32)         # whole pixels of distance
     if np.ndim(rfield) == 0:
-        per_pixel = PACKING / (POISSON_FACTOR * float(rfield)) ** 2
+        per_pixel = area_scale * PACKING / (POISSON_FACTOR * float(rfield)) ** 2
         strokes = np.bincount(bins) * per_pixel
     else:
         spacing = np.asarray(rfield)[r0:r1, c0:c1][inside].astype(np.float64)
-        strokes = np.bincount(bins, weights=PACKING / (POISSON_FACTOR * spacing) ** 2)
+        strokes = np.bincount(bins, weights=area_scale * PACKING
+                              / (POISSON_FACTOR * spacing) ** 2)
     within = np.cumsum(strokes) <= LIMIT_MARGIN * MAX_STROKES
     last = int(np.argmin(within)) if not within.all() else len(within)
     cut = np.zeros_like(free)
@@ -399,12 +432,14 @@ def nearest_within_limit(free: np.ndarray, rfield, anchors: np.ndarray
 
 
 def initialise(job: Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
-                free: np.ndarray, reference: Reference, box_map=None):
+                free: np.ndarray, reference: Reference, box_map=None,
+                stretch: Stretch | None = None):
     """The paper's initialisation in the free area: Poisson-disk positions, each copying an
     exemplar stroke of nearest image feature.
 
     ``box_map``, a future of ``reference.box_mean_lab`` at the spacing, is read for a
-    uniform spacing and more than :data:`BOX_FEATURES` strokes.
+    uniform spacing and more than :data:`BOX_FEATURES` strokes.  ``stretch`` is the
+    metric the darts keep their distance in.
 
     Returns
     -------
@@ -419,7 +454,9 @@ def initialise(job: Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
         darts = np.concatenate([fixed.centroids, job.start_centroids]) if n_start \
             else fixed.centroids
         pos = poisson_disk(free, rfield if np.ndim(rfield) else float(rfield), rng,
-                           fixed=darts, scale=POISSON_FACTOR)
+                           fixed=darts, scale=POISSON_FACTOR,
+                           metric=None if stretch is None or stretch.identity
+                           else stretch.matrix)
     else:
         pos = np.zeros((0, 2))
     if n_start:
@@ -474,20 +511,32 @@ def solving_order(pos: np.ndarray, n_start: int, rfield) -> np.ndarray | None:
                            n_start + spatial_order(pos[n_start:], band)])
 
 
-def correction_raster(region: np.ndarray, rfield) -> VoronoiRaster:
+def correction_raster(region: np.ndarray, rfield,
+                      stretch: Stretch | None = None) -> VoronoiRaster:
     """The raster the correction term's weighted Voronoi cells are computed on.
 
     Its step is R / VORONOI_STEPS_PER_SPACING, the finest that still pays for itself (see
     the constant), coarsened so that the region holds at most VORONOI_REGION_CELLS grid
     pixels and its bounding box at most MAX_VORONOI_GRID_PIXELS; never under half a pixel.
+    With a ``stretch`` the grid is laid out in its metric, where those counts are measured.
     """
     rs, cs = mask_box(region)
     r_min = float(rfield) if np.ndim(rfield) == 0 else float(rfield[region].min())
-    box_pixels = (rs.stop - rs.start) * (cs.stop - cs.start)
+    density = 1.0 / rfield if np.ndim(rfield) else 1.0
+    if stretch is None or stretch.identity:
+        box_pixels = (rs.stop - rs.start) * (cs.stop - cs.start)
+        area = float(region.sum())
+        metric = None
+    else:
+        metric = stretch.matrix
+        low, high = metric_bounds(region, metric)
+        extent = high - low
+        box_pixels = float(extent[0] * extent[1])
+        area = float(region.sum()) * stretch.area_scale()
     step = max(r_min / VORONOI_STEPS_PER_SPACING,
-               np.sqrt(region.sum() / VORONOI_REGION_CELLS), 0.5,
+               np.sqrt(area / VORONOI_REGION_CELLS), 0.5,
                np.sqrt(box_pixels / MAX_VORONOI_GRID_PIXELS))
-    return VoronoiRaster(region, 1.0 / rfield if np.ndim(rfield) else 1.0, step)
+    return VoronoiRaster(region, density, step, metric)
 
 
 @dataclass(frozen=True)
@@ -505,6 +554,7 @@ class Solver:
     axial: bool
     start_centroids: np.ndarray
     anchor: float
+    stretch: Stretch = Stretch()
 
     def turn(self, frame, copied: np.ndarray):
         """Rotation taking the copied exemplar strokes' frames to the outputs' frames."""
@@ -537,6 +587,11 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
     pos_v = ex.directions[source] if global_frame else _rotate(ex.directions[source],
                                                                solver.turn(pos_o, source))
     sites = np.concatenate([pos, fixed.centroids])
+    # the neighbourhoods, their matching and the moves they predict are measured in the
+    # fill's metric (the identity for strokes spaced alike in every direction); the
+    # correction term's raster maps the sites itself
+    stretch = solver.stretch
+    m_sites = stretch.to_metric(sites)
     reach = NEIGHBOUR_REACH * pos_r
     # The neighbourhoods' pairs and the correction term depend only on where the strokes
     # are now, and their k-d tree and OpenCV work, most of their cost, releases the GIL:
@@ -548,10 +603,10 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
         # strokes in bands (solving_order; starting strokes would come first, anywhere):
         # this thread makes the pairs of the upper part of the fill after the image term,
         # the second core those of the rest first
-        pairs = shared_pairs_within_reach(sites, n, reach, int(SHARED_PAIRS_SHARE * n),
+        pairs = shared_pairs_within_reach(m_sites, n, reach, int(SHARED_PAIRS_SHARE * n),
                                           second_core().submit)
     else:
-        pairs = second_core().submit(pairs_within_reach, sites, n, reach).result
+        pairs = second_core().submit(pairs_within_reach, m_sites, n, reach).result
     if n < SHARED_MATCHING_STROKES:
         pending = second_core().submit(solver.voronoi.centroids, sites) if w > 0 else None
         helper = None
@@ -561,6 +616,8 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
     else:
         pending, helper = None, (second_core().submit, 0)
     site_v = np.concatenate([pos_v, fixed.directions])
+    m_site_v = stretch.to_metric(site_v)
+    m_pos_o = pos_o                   # frames keep their angles (_exemplar_neighbourhoods)
     t1 = time.perf_counter()
     timings["neighbourhoods"] += t1 - t0
     img = _feature_distance(solver.feature_at(pos, pos_r), ex.features) \
@@ -569,12 +626,14 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
     timings["matching"] += time.perf_counter() - t1
     # E-step: every output's neighbourhood, and the exemplar stroke matching it best
     nb, nb_valid, out_u, source, chosen_cost, slots = _search(
-        ex, sites, site_v, pos_v, pos_o, pos_r, reach, pairs, extra, helper, timings)
+        ex, m_sites, m_site_v, m_site_v[:n], m_pos_o, pos_r, reach, pairs, extra, helper,
+        timings)
     t2 = time.perf_counter()
 
     # M-step: neighbour predictions with the newly matched exemplar strokes
-    predicted = _predicted_positions(pos, pos_o, pos_r, sites, nb, nb_valid, out_u,
-                                     source, slots, ex.offsets)
+    predicted = stretch.from_metric(_predicted_positions(
+        m_sites[:n], m_pos_o, pos_r, m_sites, nb, nb_valid, out_u, source, slots,
+        ex.offsets))
     t3 = time.perf_counter()
     timings["update"] += t3 - t2
 

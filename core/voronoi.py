@@ -9,7 +9,29 @@ import numpy as np
 
 from .spatial import mask_box
 
-__all__ = ["Tessellation", "VoronoiRaster"]
+__all__ = ["Tessellation", "VoronoiRaster", "metric_bounds"]
+
+
+def metric_bounds(region: np.ndarray, metric: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Corners (low, high), each (2,), of the box holding ``region``'s pixels mapped by
+    ``metric`` (2, 2).
+
+    The ends of each row's run of region pixels decide it (a linear map's extremes over a
+    row's pixels are at its ends): the mapped corners of the region's bounding box would
+    overstate it by up to twice for a disk at 45 degrees, and coarsen the grid for nothing.
+    """
+    rows, cols = mask_box(region)
+    box = region[rows, cols]
+    used = box.any(axis=1)
+    first = np.argmax(box, axis=1)[used]
+    last = box.shape[1] - 1 - np.argmax(box[:, ::-1], axis=1)[used]
+    y = (np.flatnonzero(used) + rows.start).astype(np.float64)
+    ends = np.concatenate([np.column_stack([first + cols.start, y]),
+                           np.column_stack([first + cols.start, y + 1]),
+                           np.column_stack([last + cols.start + 1, y]),
+                           np.column_stack([last + cols.start + 1, y + 1])])
+    mapped = ends @ np.asarray(metric, np.float64).T
+    return mapped.min(axis=0), mapped.max(axis=0)
 
 
 class VoronoiRaster:
@@ -29,6 +51,11 @@ class VoronoiRaster:
     step : float, pixels
         Grid step; the synthesis uses a sixth of the spacing
         (``core.synthesis.VORONOI_STEPS_PER_SPACING`` says why).
+    metric : (2, 2) float array, optional
+        Linear map from image offsets to the offsets the cells are measured in
+        (:class:`core.anisotropy.Stretch`): the grid is laid out in the metric, each grid
+        pixel reads the region and the density at its centre mapped back to the image, and
+        the centroids are mapped back too.  None lays the grid in image pixels.
 
     Notes
     -----
@@ -38,14 +65,20 @@ class VoronoiRaster:
     the cell and move alike.
     """
 
-    def __init__(self, region: np.ndarray, density, step: float):
+    def __init__(self, region: np.ndarray, density, step: float,
+                 metric: np.ndarray | None = None):
         region = np.asarray(region, bool)
         if not region.any():
             raise ValueError("The region is empty; there is nothing to tessellate.")
         if not step > 0:
             raise ValueError(f"The Voronoi grid step must be positive, got {step}.")
-        rows, cols = mask_box(region)
+        self.metric = None if metric is None else \
+            np.asarray(metric, dtype=np.float64).reshape(2, 2)
         self.step = float(step)
+        if self.metric is not None:
+            self._lay_out_in_metric(region, density)
+            return
+        rows, cols = mask_box(region)
         self.x0, self.y0 = float(cols.start), float(rows.start)
         width = int(np.ceil((cols.stop - self.x0) / step))
         height = int(np.ceil((rows.stop - self.y0) / step))
@@ -69,8 +102,54 @@ class VoronoiRaster:
         self._wx = self._weight * gx[cols]
         self._wy = self._weight * gy[rows]
 
+    def _lay_out_in_metric(self, region: np.ndarray, density) -> None:
+        """The grid over the region's box as the metric maps it, read back in the image."""
+        if not abs(float(np.linalg.det(self.metric))) > 0:
+            raise ValueError("The Voronoi metric must be invertible.")
+        self._inverse = np.linalg.inv(self.metric)
+        lo, hi = metric_bounds(region, self.metric)
+        step = self.step
+        self.x0, self.y0 = float(lo[0]), float(lo[1])
+        width = max(int(np.ceil((hi[0] - lo[0]) / step)), 1)
+        height = max(int(np.ceil((hi[1] - lo[1]) / step)), 1)
+        self.shape = (height, width)
+        gx = self.x0 + (np.arange(width) + 0.5) * step
+        gy = self.y0 + (np.arange(height) + 0.5) * step
+        weights, pixels = [], []
+        # a band of grid rows at a time: the image position of every grid pixel at once
+        # would be four float arrays of the grid's size
+        band = max(1, 262_144 // width)
+        dens_map = None if np.ndim(density) == 0 else \
+            np.broadcast_to(np.asarray(density, dtype=np.float64), region.shape)
+        h_img, w_img = region.shape
+        inv = self._inverse
+        for top in range(0, height, band):
+            ys = gy[top:top + band]
+            ix = inv[0, 0] * gx[None, :] + inv[0, 1] * ys[:, None]
+            iy = inv[1, 0] * gx[None, :] + inv[1, 1] * ys[:, None]
+            c = np.floor(ix).astype(np.int64)
+            r = np.floor(iy).astype(np.int64)
+            on = (c >= 0) & (c < w_img) & (r >= 0) & (r < h_img)
+            c, r = np.clip(c, 0, w_img - 1), np.clip(r, 0, h_img - 1)
+            inside = on & region[r, c]
+            dens = float(density) if dens_map is None else dens_map[r, c]
+            weight = np.where(inside, dens, 0.0).ravel()
+            hit = np.flatnonzero(weight > 0)
+            pixels.append(hit + top * width)
+            weights.append(weight[hit])
+        self._pixels = np.concatenate(pixels)
+        self._weight = np.concatenate(weights)
+        rows_g, cols_g = np.divmod(self._pixels, width)
+        self._wx = self._weight * gx[cols_g]
+        self._wy = self._weight * gy[rows_g]
+
+    def _measured(self, points: np.ndarray) -> np.ndarray:
+        return points if self.metric is None else points @ self.metric.T
+
     def grid_index(self, points: np.ndarray) -> np.ndarray:
-        """Flat grid index of the grid pixel under each point, clamped to the grid."""
+        """Flat grid index of the grid pixel under each point (image pixels), clamped to
+        the grid."""
+        points = self._measured(np.asarray(points, dtype=np.float64).reshape(-1, 2))
         h, w = self.shape
         c = np.clip(np.floor((points[:, 0] - self.x0) / self.step).astype(np.int64), 0, w - 1)
         r = np.clip(np.floor((points[:, 1] - self.y0) / self.step).astype(np.int64), 0, h - 1)
@@ -136,8 +215,14 @@ class VoronoiRaster:
         snapped_x = self.x0 + (c + 0.5) * self.step
         snapped_y = self.y0 + (r + 0.5) * self.step
         out = sites.copy()
-        out[has_cell, 0] += cx[has_cell] / mass[has_cell] - snapped_x[has_cell]
-        out[has_cell, 1] += cy[has_cell] / mass[has_cell] - snapped_y[has_cell]
+        if self.metric is None:
+            out[has_cell, 0] += cx[has_cell] / mass[has_cell] - snapped_x[has_cell]
+            out[has_cell, 1] += cy[has_cell] / mass[has_cell] - snapped_y[has_cell]
+            return out, has_cell
+        # the offset is measured in the metric: back to image pixels
+        move = np.column_stack([cx[has_cell] / mass[has_cell] - snapped_x[has_cell],
+                                cy[has_cell] / mass[has_cell] - snapped_y[has_cell]])
+        out[has_cell] += move @ self._inverse.T
         return out, has_cell
 
 

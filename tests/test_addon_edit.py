@@ -133,7 +133,11 @@ def test_batch_fill_fills_only_the_chosen_region(bpy_clean, tmp_path):
     corners = [(152, 62), (232, 62), (232, 202), (152, 202)]
     assert bpy.ops.autostroke.batch_fill(region="SCISSORS", points=pts(corners)) == {"FINISHED"}
     _, strokes = preview_pixels(obj, layer)
-    assert len(strokes) > 50 and inside(square, strokes).all()
+    # inside the outline drawn (it runs up to 3 px outside the square's edge)
+    drawn = np.zeros_like(square)
+    drawn[62:202, 152:232] = True
+    assert len(strokes) > 50 and inside(drawn, strokes).all()
+    assert inside(square, strokes).mean() > 0.97
     assert bpy.ops.autostroke.batch_fill(region="LABEL", at=(90.0, 100.0)) == {"FINISHED"}
     _, strokes = preview_pixels(obj, layer)
     assert inside(disk, strokes).mean() > 0.97

@@ -42,16 +42,18 @@ def test_held_strokes_follow_the_subject(motion):
 
 @pytest.mark.parametrize("motion", MOTIONS)
 def test_every_carried_frame_keeps_the_single_frame_quality(motion):
-    """Inside the region >= 0.98, spacing within 7%, no hole 1.3 x the source's.
+    """Inside the region >= 0.98, spacing within 10%, no hole 1.3 x the source's.
 
-    The spacing (median nearest-neighbour distance over the hatch's spacing) of a
-    single-frame fill of this 170-stroke region varies with the seed, 0.87-0.94 (the
-    synthesis, measured on a white image too): the source fill is one of those.  A
-    carried frame may sit anywhere from the source fill's spacing to the exemplar's, with
-    7% either way (a zoom relaxes the fill towards the exemplar's spacing)."""
+    The spacing is the median nearest-neighbour distance over the hatch's spacing,
+    measured in the metric the fill is spaced in (its strokes are 1.75 spacings long, so
+    2.25 spacings apart along their axis: core.anisotropy).  A single-frame fill of this
+    region varies with the seed, 0.91-0.99 with the exemplar's own row counted, 0.85-0.92
+    without: the source fill is one of those.  A carried frame may sit anywhere from the
+    source fill's spacing to the exemplar's, with 10% either way (a zoom's new strokes
+    are a fill without the exemplar's row)."""
     seq, style, results, measures = carried(motion)
     source = measures[0]
-    low, high = min(source["spacing"], 1.0) - 0.07, max(source["spacing"], 1.0) + 0.07
+    low, high = min(source["spacing"], 1.0) - 0.1, max(source["spacing"], 1.0) + 0.1
     for m in measures[1:]:
         assert m["inside"] >= 0.98, m
         assert low <= m["spacing"] <= high, (m, source)
@@ -117,8 +119,9 @@ def test_re_drawing_every_frame_reuses_no_stroke():
     assert np.median([m["persistence"] for m in measures[1:]]) < \
         np.median([m["persistence"] for m in held[1:]]) - 0.2
     # each a fresh single-frame fill: its spacing varies with the seed as the source's does
+    # (0.85-0.92 of the exemplar's in the fill's metric, without the exemplar's own row)
     for m in measures[1:]:
-        assert m["inside"] >= 0.98 and abs(m["spacing"] - 1) <= 0.15
+        assert m["inside"] >= 0.98 and abs(m["spacing"] - 1) <= 0.2
 
 
 def test_on_twos_a_drawing_holds_for_two_frames():

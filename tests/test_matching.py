@@ -50,7 +50,9 @@ def _suite_neighbourhoods():
                             60 + 7 * r + rng.normal(0, 0.5)), rng.uniform(0, 3), 2, 2)
                for r in range(4) for c in range(4)]
     for ex in (hatch, stipple):
-        res = synthesize_detailed(ex, ref, region, radius=8.0, existing=ex, iterations=6)
+        # neighbourhoods measured in pixels, as this suite builds them below
+        res = synthesize_detailed(ex, ref, region, radius=8.0, existing=ex, iterations=6,
+                                  stretch_along=False)
         ep, ev = stroke_summaries(ex)
         ex_r = np.full(len(ep), 8.0)
         ei, eok = quadrant_neighbours(ep, ep, np.zeros(len(ep)), 2 * ex_r, 4,

@@ -104,9 +104,15 @@ def test_the_same_stroke_drawn_twice_asks_for_no_micro_spacing(ref, offset):
 def test_tiny_spacings_are_refused_with_the_number_and_what_to_do():
     ac = two_dash_session()
     refused(lambda: ac.regenerate(spacing=0.05), "at least 1 px")
-    message = refused(lambda: ac.regenerate(spacing=1.0), "strokes", f"{MAX_STROKES:,}",
+    # dashes at 1 px keep their length along them (about 5,400 strokes): they fit
+    assert len(ac.regenerate(spacing=1.0)) > 3000
+    # dots are spaced alike in every direction: 1 px apart is about 51,000 on 256 x 256
+    dots = Autocompleter(GREY)
+    dots.add_stroke(Stroke([[60.0, 60.0], [60.3, 60.2]]))
+    assert dots.add_stroke(Stroke([[66.0, 60.0], [66.3, 60.2]])) is not None
+    message = refused(lambda: dots.regenerate(spacing=1.0), "strokes", f"{MAX_STROKES:,}",
                       "raise the spacing")
-    assert "51," in message                       # about 51,000 strokes on 256 x 256
+    assert "51," in message
     refused(lambda: synthesize([DASH], GREY, EVERYWHERE, radius=1e-3), "between 1")
     patchy = np.full((256, 256), 8.0)
     patchy[:4, :4] = 0.01
@@ -126,7 +132,11 @@ def test_the_stroke_count_estimate_is_what_the_synthesis_makes():
     region = np.zeros((256, 256), bool)
     region[30:200, 40:220] = True
     res = synthesize_detailed([DASH], GREY, region, radius=5.0)
-    assert len(res.strokes) == pytest.approx(estimated_strokes(region, 5.0), rel=0.1)
+    assert res.stretch.factor > 2                 # a dash twice the spacing long
+    assert len(res.strokes) == pytest.approx(estimated_strokes(region, 5.0, res.stretch),
+                                             rel=0.1)
+    flat = synthesize_detailed([DASH], GREY, region, radius=5.0, stretch_along=False)
+    assert len(flat.strokes) == pytest.approx(estimated_strokes(region, 5.0), rel=0.1)
 
 
 # ---- 4. errors that were not ValueErrors -----------------------------------------------------
@@ -183,7 +193,7 @@ def test_a_dense_hatch_keeps_its_suggestions_off_the_artists_strokes(seed):
     sug = None
     for k in range(6):                      # 20 px strokes 2 px apart
         sug = ac.add_stroke(Stroke([[90.0 + 2 * k, 80.0], [90.0 + 2 * k, 100.0]]))
-    assert sug is not None and len(sug) > 1000
+    assert sug is not None and len(sug) > 200
     assert covered_depth(ac.history, sug, ref).min() >= 0
     assert centroids_in(sug.region, sug.strokes).all()
 

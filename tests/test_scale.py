@@ -34,7 +34,8 @@ def test_box_maps_stay_under_their_budget_after_many_regenerates(monkeypatch):
     assert 2 < len(kept) < len(sizes)
     monkeypatch.setattr(reference_module, "BOX_CACHE_BYTES", budget)
     ac = Autocompleter(ref, iterations=2)
-    for s in hatch_row((120, 90), np.pi / 4, 4, 14.0, 22.4):
+    # dashes half the spacing long: spaced alike in every direction, every fill reads a map
+    for s in hatch_row((120, 90), np.pi / 4, 4, 14.0, 7.0):
         ac.add_stroke(s)
     assert ac.suggestion is not None
     for spacing in sizes:
@@ -179,9 +180,9 @@ def test_a_fill_at_the_stroke_limit_keeps_the_fine_voronoi_grid(monkeypatch):
     steps = []
     real = synthesis_module.VoronoiRaster
 
-    def recording(region, density, step):
+    def recording(region, density, step, metric=None):
         steps.append(step)
-        return real(region, density, step)
+        return real(region, density, step, metric)
 
     monkeypatch.setattr(synthesis_module, "VoronoiRaster", recording)
     spacing = 4.0

@@ -391,7 +391,8 @@ def test_the_artists_own_strokes_are_tracked_through_accepts_erases_and_rollback
 
 def test_a_region_over_the_stroke_limit_is_filled_nearest_the_strokes_at_their_spacing(
         monkeypatch):
-    # the whole 400 x 400 square at 6 px would take ~3,500 strokes; with a limit of 600
+    # the whole 400 x 400 square at 6 px, the 10 px strokes 13 px apart along their axis,
+    # would take ~1,600 strokes; with a limit of 600
     # the suggestion keeps the drawn spacing on the part next to the strokes
     import core.session
     import core.synthesis_steps
@@ -404,7 +405,7 @@ def test_a_region_over_the_stroke_limit_is_filled_nearest_the_strokes_at_their_s
     for s in hatch:
         sug = ac.add_stroke(s)
     assert sug is not None
-    assert sug.limited_from is not None and sug.limited_from > 3000
+    assert sug.limited_from is not None and sug.limited_from > 1200
     assert any("nearest the strokes" in note and "600" in note for note in sug.notes)
     assert 0.8 * 600 <= len(sug) <= 600
     assert sug.params.spacing == pytest.approx(6.0, rel=0.1)      # not spaced out
@@ -417,7 +418,7 @@ def test_a_region_over_the_stroke_limit_is_filled_nearest_the_strokes_at_their_s
     assert reach.max() < 0.5 * 400
     # the suggestion's region is the part kept (its fill within the limit), strokes' own
     # covered area included
-    assert sug.inferred_region.sum() < 0.3 * 400 * 400
+    assert sug.inferred_region.sum() < 0.45 * 400 * 400
     assert not (sug.region & ~sug.inferred_region).any()
     # the region is now the part kept: a wider spacing fills it, and back at the spacing
     # drawn it fits again (not refused for the whole region)

@@ -29,10 +29,12 @@ def centroids_inside(region, pts):
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_hatch_fills_a_disk_like_the_exemplar(seed):
+    """The paper's fill, spaced at R in every direction (stretch_along=False)."""
     ex = hatch_exemplar()
     ex_c, _ = stroke_summaries(ex)
     ex_spacing = np.median(nearest_spacing(ex_c))
-    res = synthesize_detailed(ex, WHITE, DISK, radius=ex_spacing, existing=ex, seed=seed)
+    res = synthesize_detailed(ex, WHITE, DISK, radius=ex_spacing, existing=ex, seed=seed,
+                              stretch_along=False)
     c = res.centroids
     assert len(c) > 300
     assert centroids_inside(DISK, c).all()
@@ -120,8 +122,9 @@ def test_without_the_correction_term_strokes_clutter_and_leave_voids():
     full, ablated = [], []
     for seed in range(3):
         for keep, out in ((True, full), (False, ablated)):
+            # the paper's ablation, on its fill spaced alike in every direction
             res = synthesize_detailed(ex, WHITE, DISK, radius=SPACING, existing=ex, seed=seed,
-                                      use_correction=keep)
+                                      use_correction=keep, stretch_along=False)
             nn = nearest_spacing(res.centroids, ex_c)
             out.append((np.mean(nn < 0.75 * SPACING),
                         coverage(DISK, np.concatenate([res.centroids, ex_c]), 0.75 * SPACING)))
@@ -209,7 +212,9 @@ def test_strokes_partly_or_wholly_off_the_image_are_handled():
 def test_an_exemplar_of_one_stroke_still_fills():
     one = [line_stroke((128, 128), 0.3, 10)]
     res = synthesize_detailed(one, WHITE, DISK, radius=SPACING, existing=one)
-    assert len(res.strokes) > 300 and (res.source == 0).all()
+    assert len(res.strokes) > 150 and (res.source == 0).all()
+    # one stroke shows no spacing in line: its length and half a spacing along it
+    assert res.stretch.along == pytest.approx(10 + 0.5 * SPACING, rel=0.02)
 
 
 def test_the_covered_area_is_the_region_near_existing_strokes():
@@ -325,7 +330,7 @@ def test_work_shared_between_the_two_cores_gives_the_same_fill(monkeypatch, use_
     matching_only = synthesize_detailed(ex, WHITE, DISK, **kwargs)
     monkeypatch.setattr(core.synthesis_steps, "SHARED_MATCHING_STROKES", 10 ** 9)
     neither = synthesize_detailed(ex, WHITE, DISK, **kwargs)
-    assert len(pairs_only.strokes) > 200
+    assert len(pairs_only.strokes) > 120
     for other in (pairs_only, shared, matching_only):
         np.testing.assert_array_equal(other.source, neither.source)
         np.testing.assert_array_equal(other.centroids, neither.centroids)

@@ -1,0 +1,213 @@
+"""Spacing along the strokes: the metric a fill of long strokes is spaced in.
+
+The spacing R is the distance from a stroke to its nearest neighbour in the exemplar, and
+for a row of hatches drawn side by side that neighbour is beside it, across the strokes.
+Spaced at R in every direction, strokes longer than about R overlap end to end.  A fill
+is therefore spaced in a metric stretched along the strokes: distances along the strokes'
+axis count ``1 / factor`` of their length, so R apart in the metric is R across the
+strokes and ``factor * R`` along them.  The Poisson start, the correction term's cells
+and the neighbourhoods are all measured in it (:mod:`core.synthesis_steps`); a factor of
+1 is the paper's isotropic fill, exactly.
+
+One metric serves the whole fill (a linear map), so its axis is the mean axis of the
+strokes the fill will hold.  Where they turn with a flow field the mean axis fits only
+part of the fill, and the stretch is reduced by the square of the strokes' coherence
+(1 for parallel strokes, 0 for strokes at every angle).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .stroke import Stroke
+
+__all__ = ["ALONG_GAP", "IN_LINE", "IN_LINE_GAP", "MAX_STRETCH", "MIN_STRETCH", "Stretch",
+           "along_spacing", "fill_stretch", "stroke_lengths"]
+
+ALONG_GAP = 0.5
+"""Gap between the ends of two strokes in line, in units of R, when the exemplar shows
+none (one row of hatches side by side): half a spacing keeps rows apart without opening
+bands between them."""
+
+IN_LINE = 0.6
+"""Exemplar strokes whose centres are less than this many R apart across the strokes'
+axis are in line: the nearest such stroke farther along than half a length, with a gap
+of at most :data:`IN_LINE_GAP` R between their ends, shows the artist's own spacing along
+the strokes."""
+
+IN_LINE_GAP = 2.0
+"""The widest gap, in units of R, between the ends of two strokes in line that still
+counts as the next stroke along: strokes scattered farther apart are not a spacing the
+artist drew (six dashes dotted round a photograph found one 4.7 R away)."""
+
+MIN_STRETCH = 1.05
+"""Stretches below this are taken as 1: strokes up to about half the spacing long (dots,
+dashes) are spaced as in the paper, to the bit."""
+
+MAX_STRETCH = 12.0
+"""The largest stretch: a stroke forty spacings long is still spaced at most twelve R
+along its axis, so a fill of very long lines keeps a few rows instead of one."""
+
+
+@dataclass(frozen=True)
+class Stretch:
+    """A linear metric: distances along ``axis`` divided by ``factor``.
+
+    Attributes
+    ----------
+    factor : float, at least 1
+    axis : float, radians, the strokes' mean axis (from +x towards +y)
+    along : float, pixels, the spacing along the axis the factor came from (0 for none)
+    """
+
+    factor: float = 1.0
+    axis: float = 0.0
+    along: float = 0.0
+
+    @property
+    def identity(self) -> bool:
+        return self.factor == 1.0
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """(2, 2) float array taking image offsets to metric offsets."""
+        c, s = np.cos(self.axis), np.sin(self.axis)
+        rot = np.array([[c, s], [-s, c]])               # image -> axis frame
+        back = np.array([[c, -s], [s, c]])
+        return back @ np.diag([1.0 / self.factor, 1.0]) @ rot
+
+    @property
+    def inverse(self) -> np.ndarray:
+        """(2, 2) float array taking metric offsets back to image offsets."""
+        c, s = np.cos(self.axis), np.sin(self.axis)
+        rot = np.array([[c, s], [-s, c]])
+        back = np.array([[c, -s], [s, c]])
+        return back @ np.diag([self.factor, 1.0]) @ rot
+
+    def to_metric(self, points: np.ndarray) -> np.ndarray:
+        """(N, 2) image points or vectors, pixels, in the metric (unchanged for factor 1)."""
+        points = np.asarray(points, dtype=np.float64)
+        return points if self.identity else points @ self.matrix.T
+
+    def from_metric(self, points: np.ndarray) -> np.ndarray:
+        """(N, 2) metric points or vectors back in the image."""
+        points = np.asarray(points, dtype=np.float64)
+        return points if self.identity else points @ self.inverse.T
+
+    def area_scale(self) -> float:
+        """Metric area per image area (1 / factor)."""
+        return 1.0 / self.factor
+
+
+def stroke_lengths(strokes: list[Stroke], directions: np.ndarray) -> np.ndarray:
+    """Extent of each stroke along its own direction.
+
+    Parameters
+    ----------
+    strokes : list of K Stroke
+    directions : (K, 2) float array, the strokes' dominant directions
+
+    Returns
+    -------
+    (K,) float array, pixels; 0 for a stroke with no direction (a dot).
+    """
+    out = np.zeros(len(strokes))
+    for i, (stroke, v) in enumerate(zip(strokes, np.asarray(directions, np.float64))):
+        norm = float(np.hypot(v[0], v[1]))
+        if norm > 0:
+            proj = stroke.points @ (v / norm)
+            out[i] = float(proj.max() - proj.min())
+    return out
+
+
+def along_spacing(centroids: np.ndarray, directions: np.ndarray, lengths: np.ndarray,
+                  spacing: np.ndarray) -> float | None:
+    """The artist's spacing along the strokes, where the exemplar shows one.
+
+    For each exemplar stroke, the nearest other stroke in line with it (centres less than
+    :data:`IN_LINE` R apart across its axis), farther along than half its length and at
+    most its length and :data:`IN_LINE_GAP` R along.
+
+    Parameters
+    ----------
+    centroids, directions : (K, 2) float arrays, pixels
+    lengths : (K,) float array, pixels (:func:`stroke_lengths`)
+    spacing : (K,) float array, pixels, R at each stroke
+
+    Returns
+    -------
+    float, pixels: the median over the strokes that have such a neighbour, when at least
+    two do; else None.
+    """
+    k = len(centroids)
+    if k < 2:
+        return None
+    norm = np.hypot(directions[:, 0], directions[:, 1])
+    unit = np.where(norm[:, None] > 0, directions / np.maximum(norm, 1e-12)[:, None], 0.0)
+    offset = centroids[None, :, :] - centroids[:, None, :]            # (K, K, 2)
+    along = np.abs((offset * unit[:, None, :]).sum(axis=2))
+    across = np.abs(offset[..., 1] * unit[:, None, 0] - offset[..., 0] * unit[:, None, 1])
+    in_line = (across < IN_LINE * spacing[:, None]) & (along > 0.5 * lengths[:, None]) \
+        & (along <= lengths[:, None] + IN_LINE_GAP * spacing[:, None]) & (norm[:, None] > 0)
+    np.fill_diagonal(in_line, False)
+    found = in_line.any(axis=1)
+    if np.count_nonzero(found) < 2:
+        return None
+    nearest = np.where(in_line, along, np.inf).min(axis=1)
+    return float(np.median(nearest[found]))
+
+
+def fill_stretch(exemplar: list[Stroke], centroids: np.ndarray, directions: np.ndarray,
+                 frames: np.ndarray, spacing: np.ndarray, ofield, region: np.ndarray
+                 ) -> Stretch:
+    """The metric a fill of ``exemplar`` over ``region`` is spaced in.
+
+    The spacing along the strokes is the artist's own where the exemplar shows strokes in
+    line (:func:`along_spacing`), else the median stroke length plus :data:`ALONG_GAP` R.
+    Its ratio to the median R is the stretch, reduced by the square of the coherence of
+    the strokes' axes over the fill (their directions, turned by the orientation field
+    across the region), and taken as 1 below :data:`MIN_STRETCH`.
+
+    Parameters
+    ----------
+    exemplar : list of K Stroke
+    centroids, directions : (K, 2) float arrays, the exemplar's summaries
+    frames : (K,) float array, radians, the orientation field at the exemplar's centroids
+    spacing : (K,) float array, pixels, R at the exemplar's centroids
+    ofield : float or (H, W) float array, radians, the orientation field of the fill
+    region : (H, W) bool array
+
+    Returns
+    -------
+    Stretch
+    """
+    norm = np.hypot(directions[:, 0], directions[:, 1])
+    moving = norm > 0
+    if not moving.any():
+        return Stretch()
+    r = float(np.median(spacing))
+    lengths = stroke_lengths(exemplar, directions)
+    along = along_spacing(centroids, directions, lengths, spacing)
+    if along is None:
+        along = float(np.median(lengths[moving])) + ALONG_GAP * r
+    factor = along / r
+    if factor < MIN_STRETCH:
+        return Stretch()
+    # each output's axis is its exemplar stroke's, turned by the field between the two
+    ex_angle = np.arctan2(directions[moving, 1], directions[moving, 0])
+    turn = np.exp(2j * (ex_angle - np.asarray(frames, np.float64)[moving])).mean()
+    if np.ndim(ofield) == 0:
+        field = np.exp(2j * float(ofield))
+    else:
+        rows, cols = np.nonzero(region)
+        stride = max(1, len(rows) // 4096)      # a few thousand pixels tell the mean axis
+        angles = np.asarray(ofield)[rows[::stride], cols[::stride]].astype(np.float64)
+        field = np.exp(2j * angles).mean()
+    mean = turn * field
+    coherence = float(abs(mean))
+    factor = 1.0 + (min(factor, MAX_STRETCH) - 1.0) * coherence ** 2
+    if factor < MIN_STRETCH:
+        return Stretch()
+    return Stretch(float(factor), float(np.angle(mean) / 2.0), float(along))

@@ -1,0 +1,150 @@
+"""Long strokes are spaced along their axis by their length (core.anisotropy)."""
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from core import Reference, Stroke, synthesize_detailed
+from core.anisotropy import ALONG_GAP, Stretch, along_spacing, fill_stretch
+from core.poisson import expected_samples, poisson_disk
+from core.stroke import stroke_summaries
+from core.voronoi import VoronoiRaster
+from fixtures.scenes import hatch_row, line_stroke
+
+H = W = 256
+GREY = Reference.from_array(np.full((H, W, 3), 200, np.uint8))
+SQUARE = np.zeros((H, W), bool)
+SQUARE[48:208, 48:208] = True
+SPACING = 8.0
+
+
+def touching_share(strokes, within=1.5):
+    """Share of strokes whose polyline comes within ``within`` px of another's."""
+    pts, owner = [], []
+    for i, s in enumerate(strokes):
+        for a, b in zip(s.points[:-1], s.points[1:]):
+            t = np.linspace(0, 1, 24)[:, None]
+            pts.append(a + (b - a) * t)
+            owner += [i] * 24
+    pts, owner = np.concatenate(pts), np.array(owner)
+    pairs = cKDTree(pts).query_pairs(within, output_type="ndarray")
+    apart = owner[pairs[:, 0]] != owner[pairs[:, 1]]
+    return len(np.unique(owner[pairs[apart]])) / len(strokes)
+
+
+def row(angle, length, count=6):
+    perp = np.array([-np.sin(angle), np.cos(angle)])
+    start = np.array([128.0, 128.0]) - 0.5 * (count - 1) * SPACING * perp
+    return hatch_row(start, angle, count, SPACING, length)
+
+
+@pytest.mark.parametrize("angle", [np.pi / 2, np.pi / 4, 0.35])
+def test_long_strokes_do_not_overlap_end_to_end(angle):
+    ex = row(angle, 3 * SPACING)
+    flat = synthesize_detailed(ex, GREY, SQUARE, radius=SPACING, existing=ex, seed=1,
+                               stretch_along=False)
+    res = synthesize_detailed(ex, GREY, SQUARE, radius=SPACING, existing=ex, seed=1)
+    assert touching_share(flat.strokes) > 0.5             # the paper's isotropic spacing
+    assert touching_share(res.strokes) < 0.05
+    assert res.stretch.factor == pytest.approx(3 + ALONG_GAP, rel=1e-6)
+    # the axis is the strokes' (as a line: modulo pi)
+    assert abs(np.angle(np.exp(2j * (res.stretch.axis - angle)))) < 1e-6
+    # still the artist's spacing across: the nearest stroke of each is beside it
+    c = res.centroids
+    nn = cKDTree(c).query(c, k=2)[0][:, 1]
+    assert 0.9 < np.median(nn) / SPACING < 1.25
+    m = res.stretch.to_metric(c)
+    assert 0.85 < np.median(cKDTree(m).query(m, k=2)[0][:, 1]) / SPACING < 1.1
+    # and every stroke at the exemplar's angle
+    assert np.allclose(np.cos(2 * (np.array([s.angle for s in res.strokes]) - angle)), 1,
+                       atol=1e-6)
+
+
+def test_rows_drawn_in_line_keep_the_artists_spacing_along_them():
+    # two rows of 12 px strokes, 26 px apart along them: the gap the artist left
+    ex = row(np.pi / 2, 12.0) + [Stroke(s.points + [0.0, 26.0]) for s in row(np.pi / 2, 12.0)]
+    res = synthesize_detailed(ex, GREY, SQUARE, radius=SPACING, existing=ex, seed=2)
+    assert res.stretch.along == pytest.approx(26.0, rel=0.01)
+    # fill strokes in line with one another sit about that far apart
+    c = res.centroids
+    tree = cKDTree(c)
+    gaps = []
+    for i, p in enumerate(c):
+        for j in tree.query_ball_point(p, 45.0):
+            d = c[j] - p
+            if j != i and abs(d[0]) < 0.3 * SPACING and d[1] > 6:
+                gaps.append(d[1])
+                break
+    assert 21 < np.median(gaps) < 31
+
+
+def test_dots_and_short_dashes_are_spaced_as_in_the_paper_to_the_bit():
+    for length in (0.0, 0.3 * SPACING):
+        ex = row(0.4, length) if length else [Stroke([[100.0 + SPACING * k, 100.0]])
+                                               for k in range(6)]
+        res = synthesize_detailed(ex, GREY, SQUARE, radius=SPACING, existing=ex, seed=3)
+        flat = synthesize_detailed(ex, GREY, SQUARE, radius=SPACING, existing=ex, seed=3,
+                                   stretch_along=False)
+        assert res.stretch.identity
+        np.testing.assert_array_equal(res.centroids, flat.centroids)
+        np.testing.assert_array_equal(res.source, flat.source)
+
+
+def test_strokes_turning_with_a_circular_flow_are_barely_stretched():
+    yy, xx = np.mgrid[:H, :W]
+    flow = np.arctan2(yy + 0.5 - 128, xx + 0.5 - 128) + np.pi / 2
+    ex = [line_stroke((128 + 60 * np.cos(t), 128 + 60 * np.sin(t)), t + np.pi / 2, 24)
+          for t in np.linspace(-0.4, 0.4, 6)]
+    p, v = stroke_summaries(ex)
+    frames = flow[p[:, 1].astype(int), p[:, 0].astype(int)]
+    disk = (xx - 128) ** 2 + (yy - 128) ** 2 < 100 ** 2
+    turning = fill_stretch(ex, p, v, frames, np.full(6, SPACING), flow, disk)
+    straight = fill_stretch(ex, p, v, frames, np.full(6, SPACING), 0.0, disk)
+    assert straight.factor > 2.0                   # the same strokes under one frame
+    assert turning.factor < 1.2                    # their axes point every way round
+
+
+def test_strokes_scattered_far_apart_show_no_spacing_in_line():
+    # in line but 60 px apart: not a gap the artist drew between neighbours
+    c = np.array([[50.0, 50.0 + 60 * k] for k in range(4)])
+    v = np.tile([0.0, 12.0], (4, 1))
+    assert along_spacing(c, v, np.full(4, 12.0), np.full(4, SPACING)) is None
+    near = np.array([[50.0, 50.0 + 16 * k] for k in range(4)])
+    assert along_spacing(near, v, np.full(4, 12.0), np.full(4, SPACING)) == 16.0
+
+
+def test_poisson_darts_keep_their_distance_in_the_metric():
+    stretch = Stretch(3.0, np.pi / 6)
+    pts = poisson_disk(SQUARE, 6.0, np.random.default_rng(0), metric=stretch.matrix)
+    m = stretch.to_metric(pts)
+    assert cKDTree(m).query(m, k=2)[0][:, 1].min() >= 6.0 - 1e-9
+    expected = expected_samples(SQUARE, 6.0, stretch.area_scale())
+    assert len(pts) == pytest.approx(expected, rel=0.1)
+    # in pixels each dart's nearest is mostly across the axis
+    offset = pts[cKDTree(pts).query(pts, k=2)[1][:, 1]] - pts
+    axis = np.array([np.cos(np.pi / 6), np.sin(np.pi / 6)])
+    along, across = np.abs(offset @ axis), np.abs(offset @ [-axis[1], axis[0]])
+    assert np.mean(across > along) > 0.75
+
+
+def test_voronoi_cells_in_a_metric_even_out_random_sites_in_it():
+    stretch = Stretch(2.5, 0.6)
+    rng = np.random.default_rng(4)
+    sites = rng.uniform(50, 206, (120, 2))
+    raster = VoronoiRaster(SQUARE, 1.0, 1.0, stretch.matrix)
+    for _ in range(40):
+        sites, has_cell = raster.centroids(sites)
+    assert has_cell.all() and SQUARE[sites[:, 1].astype(int), sites[:, 0].astype(int)].all()
+    m = stretch.to_metric(sites)
+    gaps = cKDTree(m).query(m, k=2)[0][:, 1]
+    assert gaps.std() / gaps.mean() < 0.12                 # even in the metric (0.62 at first)
+    # and so, in pixels, each site's nearest lies across the axis
+    offset = sites[cKDTree(sites).query(sites, k=2)[1][:, 1]] - sites
+    axis = np.array([np.cos(0.6), np.sin(0.6)])
+    assert np.mean(np.abs(offset @ [-axis[1], axis[0]]) > np.abs(offset @ axis)) > 0.75
+    # the identity metric is the plain raster
+    plain = VoronoiRaster(SQUARE, 1.0, 2.0)
+    same = VoronoiRaster(SQUARE, 1.0, 2.0, np.eye(2))
+    probe = rng.uniform(50, 200, (50, 2))
+    np.testing.assert_allclose(plain.centroids(probe)[0], same.centroids(probe)[0],
+                               atol=1e-9)
