@@ -46,7 +46,7 @@ from autostroke_addon import live  # noqa: E402
 from autostroke_addon.reference_map import image_of  # noqa: E402
 from bench.machine import peak_rss_mb, write_results  # noqa: E402
 from fixtures.blender_scene import Artist, drawing_over  # noqa: E402
-from fixtures.scenes import hatch_row, line_stroke  # noqa: E402
+from fixtures.scenes import hatch_row, hatch_stretch, line_stroke  # noqa: E402
 
 TICK = 0.1
 """Seconds between watcher ticks (the modal's timer)."""
@@ -120,7 +120,8 @@ def case_big_reference(tmp: Path) -> dict:
 
 def layer_scene(tmp: Path, target: int):
     size = 720
-    spacing = float(np.sqrt((size - 40) ** 2 / (1.32 * target)))
+    # strokes 1.6 spacings long are spaced 2.1 spacings apart along them
+    spacing = float(np.sqrt((size - 40) ** 2 / (1.32 * hatch_stretch(1.6) * target)))
     obj, layer = reference_scene(tmp, size, size, (20, 20, size - 20, size - 20), "square")
     # 5,000 strokes already on the layer, tiny ones in a corner outside the square
     rng = np.random.default_rng(0)
@@ -213,7 +214,8 @@ def case_big_layer(tmp: Path, old: int = 100_000, target: int = 50_000) -> list[
         artist.timed_tick()
     idle = {"case": f"idle tick, layer of {old:,}", "strokes_on_layer": old}
     idle.update(summary(artist.ticks))
-    spacing = float(np.sqrt((size - 40) ** 2 / (1.32 * target)))
+    # strokes 1.6 spacings long are spaced 2.1 spacings apart along them
+    spacing = float(np.sqrt((size - 40) ** 2 / (1.32 * hatch_stretch(1.6) * target)))
     artist.ticks = []
     t0 = time.perf_counter()
     for stroke in hatch_row((size * 0.3, size * 0.25), np.pi / 4, 6, spacing, 1.6 * spacing):

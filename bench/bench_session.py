@@ -23,7 +23,7 @@ sys.path.insert(0, str(ROOT))
 
 from bench.machine import write_results  # noqa: E402
 from core import Autocompleter, Reference, Stroke  # noqa: E402
-from fixtures.scenes import hatch_row  # noqa: E402
+from fixtures.scenes import hatch_row, hatch_stretch  # noqa: E402
 
 REPEATS = 15
 
@@ -75,7 +75,10 @@ def quiet_strokes() -> dict:
 
 
 def triggering_stroke(canvas: int = 600, repeats: int = REPEATS) -> dict:
-    spacing = 14.0
+    # ~1,000 suggestions on the 512 px square, the size the trigger budget is stated at:
+    # 14 px apart every way, or the same area per stroke with strokes 1.6 spacings long
+    # spaced 2.1 spacings apart along them
+    spacing = 14.0 / float(np.sqrt(hatch_stretch(1.6)))
     ref, hatch = square_scene(spacing, canvas)
     totals, cpu, counts, stages = [], [], [], []
     for r in range(repeats + 1):

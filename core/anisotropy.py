@@ -24,7 +24,7 @@ import numpy as np
 from .stroke import Stroke
 
 __all__ = ["ALONG_GAP", "IN_LINE", "IN_LINE_GAP", "MAX_STRETCH", "MIN_STRETCH", "Stretch",
-           "along_spacing", "fill_stretch", "stroke_lengths"]
+           "along_spacing", "fill_stretch", "stroke_lengths", "stroke_stretch"]
 
 ALONG_GAP = 0.5
 """Gap between the ends of two strokes in line, in units of R, when the exemplar shows
@@ -55,16 +55,27 @@ along its axis, so a fill of very long lines keeps a few rows instead of one."""
 class Stretch:
     """A linear metric: distances along ``axis`` divided by ``factor``.
 
+    The metric's coordinates are those of the axis frame: x along the axis (divided by
+    the factor), y across it.  Laid out in the image's orientation instead, a fill of a
+    region at 45 degrees took a box up to six times its area, and the correction term's
+    grid, capped in cells, was coarsened for nothing.
+
     Attributes
     ----------
     factor : float, at least 1
     axis : float, radians, the strokes' mean axis (from +x towards +y)
     along : float, pixels, the spacing along the axis the factor came from (0 for none)
+    in_line : bool
+        ``along`` is the artist's own (strokes drawn in line), not a length and a gap.
+    coherence : float, 0 to 1
+        The coherence of the strokes' axes over the fill, which reduced the factor.
     """
 
     factor: float = 1.0
     axis: float = 0.0
     along: float = 0.0
+    in_line: bool = False
+    coherence: float = 1.0
 
     @property
     def identity(self) -> bool:
@@ -74,17 +85,24 @@ class Stretch:
     def matrix(self) -> np.ndarray:
         """(2, 2) float array taking image offsets to metric offsets."""
         c, s = np.cos(self.axis), np.sin(self.axis)
-        rot = np.array([[c, s], [-s, c]])               # image -> axis frame
-        back = np.array([[c, -s], [s, c]])
-        return back @ np.diag([1.0 / self.factor, 1.0]) @ rot
+        return np.array([[c / self.factor, s / self.factor], [-s, c]])
 
     @property
     def inverse(self) -> np.ndarray:
         """(2, 2) float array taking metric offsets back to image offsets."""
         c, s = np.cos(self.axis), np.sin(self.axis)
-        rot = np.array([[c, s], [-s, c]])
-        back = np.array([[c, -s], [s, c]])
-        return back @ np.diag([self.factor, 1.0]) @ rot
+        return np.array([[c * self.factor, -s], [s * self.factor, c]])
+
+    def at_spacing(self, old: float, new: float) -> "Stretch":
+        """The stretch the same strokes take at spacing ``new`` instead of ``old`` (px):
+        an in-line spacing is the artist's and stays, a length and gap grows by the gap."""
+        if self.identity and not self.along:
+            return self
+        along = self.along if self.in_line else self.along + ALONG_GAP * (new - old)
+        factor = 1.0 + (min(along / new, MAX_STRETCH) - 1.0) * self.coherence ** 2
+        if factor < MIN_STRETCH:
+            return Stretch(1.0, self.axis, along, self.in_line, self.coherence)
+        return Stretch(float(factor), self.axis, float(along), self.in_line, self.coherence)
 
     def to_metric(self, points: np.ndarray) -> np.ndarray:
         """(N, 2) image points or vectors, pixels, in the metric (unchanged for factor 1)."""
@@ -159,16 +177,44 @@ def along_spacing(centroids: np.ndarray, directions: np.ndarray, lengths: np.nda
     return float(np.median(nearest[found]))
 
 
+def stroke_stretch(exemplar: list[Stroke], centroids: np.ndarray, directions: np.ndarray,
+                   spacing: np.ndarray) -> tuple[float, float, bool]:
+    """The stretch the strokes' own shape asks for, before their turning reduces it.
+
+    The spacing along the strokes is the artist's own where the exemplar shows strokes in
+    line (:func:`along_spacing`), else the median stroke length (a dot's is 0) plus
+    :data:`ALONG_GAP` R.
+
+    Parameters
+    ----------
+    exemplar : list of K Stroke
+    centroids, directions : (K, 2) float arrays, the exemplar's summaries
+    spacing : (K,) float array, pixels, R at the exemplar's centroids
+
+    Returns
+    -------
+    factor : float, the spacing along over the median R, at most :data:`MAX_STRETCH`
+    along : float, pixels
+    in_line : bool, ``along`` is the artist's own
+    """
+    r = float(np.median(spacing))
+    lengths = stroke_lengths(exemplar, directions)
+    along = along_spacing(centroids, directions, lengths, spacing)
+    in_line = along is not None
+    if along is None:
+        # dots count with no length: a few dashes among stipples do not stretch the fill
+        along = float(np.median(lengths)) + ALONG_GAP * r
+    return min(along / r, MAX_STRETCH), float(along), in_line
+
+
 def fill_stretch(exemplar: list[Stroke], centroids: np.ndarray, directions: np.ndarray,
                  frames: np.ndarray, spacing: np.ndarray, ofield, region: np.ndarray
                  ) -> Stretch:
     """The metric a fill of ``exemplar`` over ``region`` is spaced in.
 
-    The spacing along the strokes is the artist's own where the exemplar shows strokes in
-    line (:func:`along_spacing`), else the median stroke length plus :data:`ALONG_GAP` R.
-    Its ratio to the median R is the stretch, reduced by the square of the coherence of
-    the strokes' axes over the fill (their directions, turned by the orientation field
-    across the region), and taken as 1 below :data:`MIN_STRETCH`.
+    :func:`stroke_stretch`, reduced by the square of the coherence of the strokes' axes
+    over the fill (their directions, turned by the orientation field across the region),
+    and taken as 1 below :data:`MIN_STRETCH`.
 
     Parameters
     ----------
@@ -187,12 +233,7 @@ def fill_stretch(exemplar: list[Stroke], centroids: np.ndarray, directions: np.n
     moving = norm > 0
     if not moving.any():
         return Stretch()
-    r = float(np.median(spacing))
-    lengths = stroke_lengths(exemplar, directions)
-    along = along_spacing(centroids, directions, lengths, spacing)
-    if along is None:
-        along = float(np.median(lengths[moving])) + ALONG_GAP * r
-    factor = along / r
+    factor, along, in_line = stroke_stretch(exemplar, centroids, directions, spacing)
     if factor < MIN_STRETCH:
         return Stretch()
     # each output's axis is its exemplar stroke's, turned by the field between the two
@@ -201,13 +242,23 @@ def fill_stretch(exemplar: list[Stroke], centroids: np.ndarray, directions: np.n
     if np.ndim(ofield) == 0:
         field = np.exp(2j * float(ofield))
     else:
-        rows, cols = np.nonzero(region)
-        stride = max(1, len(rows) // 4096)      # a few thousand pixels tell the mean axis
-        angles = np.asarray(ofield)[rows[::stride], cols[::stride]].astype(np.float64)
-        field = np.exp(2j * angles).mean()
+        field = np.exp(2j * _angles_over(np.asarray(ofield), region)).mean()
     mean = turn * field
     coherence = float(abs(mean))
-    factor = 1.0 + (min(factor, MAX_STRETCH) - 1.0) * coherence ** 2
+    factor = 1.0 + (factor - 1.0) * coherence ** 2
     if factor < MIN_STRETCH:
         return Stretch()
-    return Stretch(float(factor), float(np.angle(mean) / 2.0), float(along))
+    return Stretch(float(factor), float(np.angle(mean) / 2.0), float(along), in_line,
+                   coherence)
+
+
+def _angles_over(ofield: np.ndarray, region: np.ndarray) -> np.ndarray:
+    """Some thousands of the field's angles over the region, on a regular grid of it (all
+    its pixels' indices would be 530 MB at 8192 x 4096)."""
+    stride = max(1, int(np.sqrt(region.size / 16384)))
+    while True:
+        rows, cols = np.nonzero(region[::stride, ::stride])
+        if len(rows) >= 64 or stride == 1:
+            break
+        stride = max(1, stride // 4)            # a thin region: a finer grid
+    return ofield[rows * stride, cols * stride].astype(np.float64)

@@ -7,14 +7,38 @@ import numpy as np
 from .limits import MAX_STROKES
 from .spatial import REACH_GROUP_FACTOR, fast_tree, grouped_pairs, pairs_within
 
-__all__ = ["PACKING", "expected_samples", "poisson_disk"]
+__all__ = ["EDGE_SAMPLES", "PACKING", "boundary_length", "expected_samples", "poisson_disk"]
 
 PACKING = 0.58
 """Samples per pixel that :func:`poisson_disk` leaves, times the distance squared (see its
 Notes): the basis of every cost estimate made before sampling."""
 
 
-def expected_samples(region: np.ndarray, distance, area_scale: float = 1.0) -> float:
+EDGE_SAMPLES = 0.12
+"""Samples per unit of a region's boundary length over the distance, on top of its area's:
+darts at an edge have no neighbours beyond it, so a band no wider than the distance holds
+a line of them, where its area counts a fraction of one.  Measured with a 3.5x metric:
+a square placed 1.02 times its area's estimate, a disk 1.13, bands and stripes thinner
+than the distance along the axis 1.3-2.6; with the term 0.97-0.98, 0.98-1.0 and
+0.98-1.36."""
+
+
+def boundary_length(region: np.ndarray, metric: np.ndarray) -> float:
+    """Length of the region's pixel outline (the image's edge included) mapped by
+    ``metric`` (2, 2): its vertical edges count the length of the metric's image of (0, 1),
+    its horizontal ones that of (1, 0)."""
+    rows, cols = np.nonzero(region.any(axis=1))[0], np.nonzero(region.any(axis=0))[0]
+    if not len(rows):
+        return 0.0
+    box = np.pad(region[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1], 1)
+    vertical = np.count_nonzero(box[:, 1:] != box[:, :-1])
+    horizontal = np.count_nonzero(box[1:] != box[:-1])
+    metric = np.asarray(metric, np.float64)
+    return float(vertical * np.hypot(*metric[:, 1]) + horizontal * np.hypot(*metric[:, 0]))
+
+
+def expected_samples(region: np.ndarray, distance, area_scale: float = 1.0,
+                     metric: np.ndarray | None = None) -> float:
     """About how many samples :func:`poisson_disk` places in ``region`` at ``distance``.
 
     Parameters
@@ -23,6 +47,10 @@ def expected_samples(region: np.ndarray, distance, area_scale: float = 1.0) -> f
     distance : float or (H, W) float array, pixels, positive in the region
     area_scale : float
         Metric area per pixel (the determinant of :func:`poisson_disk`'s ``metric``).
+    metric : (2, 2) float array, optional
+        That metric: its estimate adds :data:`EDGE_SAMPLES` per distance of the region's
+        outline in it, which a metric stretched along one axis makes count (a band
+        across the axis thinner than the distance along it).
 
     Returns
     -------
@@ -31,10 +59,15 @@ def expected_samples(region: np.ndarray, distance, area_scale: float = 1.0) -> f
     region = np.asarray(region, bool)
     with np.errstate(divide="ignore", over="ignore"):
         if np.ndim(distance) == 0:
-            return float(PACKING * area_scale * np.count_nonzero(region)
-                         / np.float64(distance) ** 2)
-        d = np.asarray(distance, dtype=np.float64)[region]
-        return PACKING * area_scale * float((1.0 / d ** 2).sum())
+            inv = 1.0 / np.float64(distance)
+            count = float(PACKING * area_scale * np.count_nonzero(region) * inv ** 2)
+        else:
+            d = np.asarray(distance, dtype=np.float64)[region]
+            inv = float((1.0 / d).mean()) if len(d) else 0.0
+            count = PACKING * area_scale * float((1.0 / d ** 2).sum())
+        if metric is not None:
+            count += EDGE_SAMPLES * boundary_length(region, metric) * float(inv)
+        return count
 
 
 def _conflicting_pairs(points: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .anisotropy import stroke_stretch
 from .grouping import MAX_EXEMPLAR, group_exemplar
 from .inference import (DensityChoice, FillParams, axial_difference, bend_field,
                         choose_density, crossing_strokes, infer_orientation, nearest_spacings,
@@ -31,7 +32,7 @@ from .region import (COVERED_FRACTION, bound_by_label, colour_region_parts, comp
                      nearest_component, resize_mask, snapped_to_colour_edges)
 from .region_edit import check_mask, combine_regions, expand_region, scissors_region
 from .spatial import mask_box
-from .stroke import Stroke, stroke_extents, transform_stroke
+from .stroke import Stroke, stroke_extents, stroke_summaries, transform_stroke
 from .synthesis import NEIGHBOUR_REACH, synthesize_detailed
 
 __all__ = ["Autocompleter", "Suggestion", "auto_colour", "srgb_to_linear"]
@@ -624,8 +625,8 @@ class Autocompleter:
         exemplar = [self.history[i] for i in exemplar_idx]
         if radius is None:
             radius = radius_map(params, self.reference, region=region)
-        existing, layered = self._own_layer(self._existing_near(region, radius), exemplar,
-                                            orientation, radius)
+        existing, layered = self._own_layer(self._existing_near(region, radius, exemplar),
+                                            exemplar, orientation, radius)
         res = synthesize_detailed(exemplar, self.reference, region, orientation=orientation,
                                   radius=radius, existing=existing,
                                   iterations=self.iterations, seed=seed,
@@ -788,13 +789,16 @@ class Autocompleter:
             return manual
         return [i for i in manual if i >= self.accepted_upto]
 
-    def _existing_near(self, region: np.ndarray, radius) -> list[Stroke]:
-        """The history strokes a fill of ``region`` can see, oldest first.
+    def _existing_near(self, region: np.ndarray, radius,
+                       exemplar: Sequence[Stroke]) -> list[Stroke]:
+        """The history strokes a fill of ``region`` with ``exemplar`` can see, oldest first.
 
         Synthesis uses an existing stroke only if its centre lies within its neighbour reach
         of the region's box, or its bounding box comes that close (it may cover part of the
-        region).  Both are inside the test here, so passing only these strokes gives the
-        same fill; a layer of 50,000 strokes is then not summarised at every suggestion.
+        region); the reach runs as far along the strokes' axis as the fill's stretch
+        (:func:`core.anisotropy.stroke_stretch` bounds it: turning only lowers it).  Both
+        are inside the test here, so passing only these strokes gives the same fill; a
+        layer of 50,000 strokes is then not summarised at every suggestion.
         """
         if not region.any():
             return self.history
@@ -802,7 +806,14 @@ class Autocompleter:
         if not np.isfinite(r_max):
             return self.history                 # synthesis refuses it with its own sentence
         low, high = self._extents.of(self.history)
-        reach = np.ceil(NEIGHBOUR_REACH * r_max) + 2
+        factor = 1.0
+        if exemplar:
+            ex_p, ex_v = stroke_summaries(exemplar)
+            ex_r = sample_nearest(radius, ex_p) if np.ndim(radius) else \
+                np.full(len(ex_p), float(radius))
+            factor = max(1.0, stroke_stretch(list(exemplar), ex_p, ex_v,
+                                             np.asarray(ex_r, np.float64))[0])
+        reach = np.ceil(NEIGHBOUR_REACH * r_max * factor) + 2
         rows, cols = mask_box(region)
         keep = ((high[:, 0] >= cols.start - reach) & (low[:, 0] < cols.stop + reach)
                 & (high[:, 1] >= rows.start - reach) & (low[:, 1] < rows.stop + reach))

@@ -308,7 +308,8 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         else Stretch()
     if not stretch.identity:
         model = model.in_metric(stretch)
-    fixed = fixed_strokes(job.existing, job.existing_extents, job.region, job.rfield)
+    fixed = fixed_strokes(job.existing, job.existing_extents, job.region, job.rfield,
+                          stretch)
 
     t0 = time.perf_counter()
     free, cut_off, cut_from = free_area(job, fixed, over_limit=over_limit, stretch=stretch)

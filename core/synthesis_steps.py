@@ -139,9 +139,12 @@ def estimated_strokes(region: np.ndarray, radius, stretch: Stretch | None = None
     stretch : Stretch, optional
         The fill's spacing along its strokes (:mod:`core.anisotropy`); None for none.
     """
-    scale = 1.0 if stretch is None else stretch.area_scale()
+    if stretch is None or stretch.identity:
+        return expected_samples(region, POISSON_FACTOR * (radius if np.ndim(radius)
+                                                          else float(radius)))
     return expected_samples(region, POISSON_FACTOR * (radius if np.ndim(radius)
-                                                      else float(radius)), scale)
+                                                      else float(radius)),
+                            stretch.area_scale(), stretch.matrix)
 
 
 def _refuse_costly(fill: np.ndarray, rfield, stretch: Stretch | None = None) -> None:
@@ -149,12 +152,33 @@ def _refuse_costly(fill: np.ndarray, rfield, stretch: Stretch | None = None) -> 
     count = estimated_strokes(fill, rfield, stretch)
     if count <= MAX_STROKES:
         return
-    area = float(np.count_nonzero(fill)) * (1.0 if stretch is None else stretch.area_scale())
-    # the uniform spacing that makes MAX_STROKES on this area
-    needed = np.sqrt(PACKING * area / MAX_STROKES) / POISSON_FACTOR
+    if stretch is None or (stretch.identity and not stretch.along) or np.ndim(rfield):
+        area = float(np.count_nonzero(fill)) * (1.0 if stretch is None
+                                                else stretch.area_scale())
+        # the uniform spacing that makes MAX_STROKES on this area
+        needed = np.sqrt(PACKING * area / MAX_STROKES) / POISSON_FACTOR
+    else:
+        # the stretch changes with the spacing (a stroke's length and a gap along it)
+        needed = _spacing_within_limit(fill, float(rfield), stretch)
     raise ValueError(f"This fill would make about {count:,.0f} strokes, more than the limit "
                      f"of {MAX_STROKES:,} (core.limits.MAX_STROKES); raise the spacing to "
                      f"about {needed:.2f} px or more, or fill a smaller region.")
+
+
+def _spacing_within_limit(fill: np.ndarray, spacing: float, stretch: Stretch) -> float:
+    """The smallest uniform spacing (px, to 1%) whose fill of ``fill``, with the stretch
+    the same strokes take at it, stays within MAX_STROKES (bisection: the count falls with
+    the spacing)."""
+    low, high = spacing, spacing
+    while estimated_strokes(fill, high, stretch.at_spacing(spacing, high)) > MAX_STROKES:
+        low, high = high, 2.0 * high
+    while high - low > 0.01 * high:
+        mid = 0.5 * (low + high)
+        if estimated_strokes(fill, mid, stretch.at_spacing(spacing, mid)) > MAX_STROKES:
+            low = mid
+        else:
+            high = mid
+    return high
 
 
 def sample_field(value, points: np.ndarray) -> np.ndarray:
@@ -267,13 +291,14 @@ class _ExemplarModel:
 def _exemplar_neighbourhoods(ex_p, ex_v, ex_o, ex_r, stretch: Stretch | None):
     """Packed quadrant neighbourhoods (n = 4) of the exemplar, in the fill's metric.
 
-    The frames keep their angles: the metric leaves the strokes' axis and the across
-    direction where they are but squeezes the angles between towards the across one, so a
-    frame at 45 degrees to 3.5x stretched strokes put its quadrants' edge beside the row's
+    The frames keep their angle to the strokes' axis (the metric's x axis): mapped through
+    the metric like a direction, a frame at 45 degrees to 3.5x stretched strokes turned
+    almost onto the across direction and put its quadrants' edge beside the row's
     neighbours, whose quadrant then flipped with every jitter (the fill left a ring of gaps
     round the artist's strokes)."""
     if stretch is not None and not stretch.identity:
         ex_p, ex_v = stretch.to_metric(ex_p), stretch.to_metric(ex_v)
+        ex_o = ex_o - stretch.axis
     ex_idx, ex_valid = quadrant_neighbours(ex_p, ex_p, ex_o, NEIGHBOUR_REACH * ex_r, 4,
                                            exclude_self=np.arange(len(ex_p)))
     ex_u = neighbour_offsets(ex_p, ex_v, ex_o, ex_r, ex_p, ex_v, ex_idx, ex_valid)
@@ -315,13 +340,18 @@ class _FixedStrokes:
 
 
 def fixed_strokes(existing: list[Stroke], extents, region: np.ndarray,
-                   rfield) -> _FixedStrokes:
-    """The existing strokes near ``region``, by their centres and by their bounding boxes."""
+                   rfield, stretch: Stretch | None = None) -> _FixedStrokes:
+    """The existing strokes near ``region``, by their centres and by their bounding boxes.
+
+    Near is within the neighbour reach, along the strokes' axis as far as the ``stretch``
+    takes it: a stroke beyond the pixel reach but in line with the fill is still a dart
+    its strokes must keep off (they ran into it end to end)."""
     if not existing:
         return _FixedStrokes([], np.zeros((0, 2)), np.zeros((0, 2)))
     fx_lo, fx_hi = extents
     r_max = float(np.max(rfield)) if np.ndim(rfield) == 0 else float(rfield[region].max())
-    reach = int(np.ceil(NEIGHBOUR_REACH * r_max)) + 1
+    factor = 1.0 if stretch is None else stretch.factor
+    reach = int(np.ceil(NEIGHBOUR_REACH * r_max * factor)) + 1
     rs, cs = mask_box(region, reach)
     rs_region, cs_region = mask_box(region)
     fx_p, fx_v = stroke_summaries(existing)
@@ -424,10 +454,23 @@ def nearest_within_limit(free: np.ndarray, rfield, anchors: np.ndarray,
         spacing = np.asarray(rfield)[r0:r1, c0:c1][inside].astype(np.float64)
         strokes = np.bincount(bins, weights=area_scale * PACKING
                               / (POISSON_FACTOR * spacing) ** 2)
-    within = np.cumsum(strokes) <= LIMIT_MARGIN * MAX_STROKES
-    last = int(np.argmin(within)) if not within.all() else len(within)
-    cut = np.zeros_like(free)
-    cut[r0:r1, c0:c1][inside] = bins < last
+    target = LIMIT_MARGIN * MAX_STROKES
+    cumulative = np.cumsum(strokes)
+
+    def cut_at(target):
+        within = cumulative <= target
+        last = int(np.argmin(within)) if not within.all() else len(within)
+        cut = np.zeros_like(free)
+        cut[r0:r1, c0:c1][inside] = bins < last
+        return cut
+
+    cut = cut_at(target)
+    if stretch is not None and not stretch.identity:
+        # the rings count area only; a stretched fill's outline holds strokes of its own
+        # (core.poisson.EDGE_SAMPLES): aim lower by what the whole cut's estimate says
+        held = estimated_strokes(cut, rfield, stretch)
+        if held > target:
+            cut = cut_at(target * target / held)
     return cut, count
 
 
@@ -617,7 +660,8 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
         pending, helper = None, (second_core().submit, 0)
     site_v = np.concatenate([pos_v, fixed.directions])
     m_site_v = stretch.to_metric(site_v)
-    m_pos_o = pos_o                   # frames keep their angles (_exemplar_neighbourhoods)
+    # frames keep their angle to the axis (_exemplar_neighbourhoods)
+    m_pos_o = pos_o if stretch.identity else pos_o - stretch.axis
     t1 = time.perf_counter()
     timings["neighbourhoods"] += t1 - t0
     img = _feature_distance(solver.feature_at(pos, pos_r), ex.features) \

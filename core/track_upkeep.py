@@ -3,7 +3,10 @@
 :class:`core.tracking.Tracker` moves its tracks with the flow; these functions keep
 their density: drop the younger of two crowding tracks, thin out an over-full region
 and place new tracks in the largest holes.  Points are (N, 2) float arrays of pixel
-coordinates (x, y); a radius is a float or an (H, W) map of the spacing R, pixels.
+coordinates (x, y); a radius is a float or an (H, W) map of the spacing R, pixels.  A
+``stretch`` (:class:`core.anisotropy.Stretch`) measures every distance in the metric the
+fill is spaced in, as the synthesis does: long strokes in line with one another are
+apart when their ends are, not their centres a spacing apart.
 """
 
 from __future__ import annotations
@@ -12,6 +15,7 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .anisotropy import Stretch
 from .reference import sample_nearest
 
 __all__ = ["CROWDED_FRACTION", "DENSITY_TOLERANCE", "inverse_area", "radius_at",
@@ -37,34 +41,41 @@ def radius_at(radius, points: np.ndarray) -> np.ndarray:
     return sample_nearest(np.asarray(radius), points).astype(np.float64)
 
 
-def uncrowded(cents: np.ndarray, ids: np.ndarray, radius) -> np.ndarray:
+def _measured(points: np.ndarray, stretch: Stretch | None) -> np.ndarray:
+    return points if stretch is None else stretch.to_metric(points)
+
+
+def uncrowded(cents: np.ndarray, ids: np.ndarray, radius,
+              stretch: Stretch | None = None) -> np.ndarray:
     """(N,) bool: False for the younger of each pair closer than CROWDED_FRACTION * R."""
     alive = np.ones(len(cents), bool)
     if len(cents) < 2:
         return alive
     r_at = radius_at(radius, cents)
-    pairs = cKDTree(cents).query_pairs(CROWDED_FRACTION * float(r_at.max()),
+    apart = _measured(cents, stretch)
+    pairs = cKDTree(apart).query_pairs(CROWDED_FRACTION * float(r_at.max()),
                                        output_type="ndarray")
     if len(pairs) == 0:
         return alive
     a, b = pairs[:, 0], pairs[:, 1]
-    gap = np.linalg.norm(cents[a] - cents[b], axis=1)
+    gap = np.linalg.norm(apart[a] - apart[b], axis=1)
     close = gap < CROWDED_FRACTION * 0.5 * (r_at[a] + r_at[b])
     alive[np.where(ids[a[close]] > ids[b[close]], a[close], b[close])] = False
     return alive
 
 
 def thin_out(cents: np.ndarray, ids: np.ndarray, radius, count: int,
-              among: np.ndarray | None = None) -> np.ndarray:
+              among: np.ndarray | None = None, stretch: Stretch | None = None) -> np.ndarray:
     """(N,) bool: ``count`` tracks (of those ``among``) removed, each time the younger of
     the closest pair (in units of R)."""
     alive = np.ones(len(cents), bool) if among is None else np.asarray(among, bool).copy()
     r_at = radius_at(radius, cents)
+    apart = _measured(cents, stretch)
     for _ in range(max(count, 0)):
         live = np.flatnonzero(alive)
         if len(live) < 2:
             break
-        d, j = cKDTree(cents[live]).query(cents[live], k=2)
+        d, j = cKDTree(apart[live]).query(apart[live], k=2)
         gap = d[:, 1] / r_at[live]
         i = int(np.argmin(gap))
         a, b = live[i], live[j[i, 1]]
@@ -72,14 +83,44 @@ def thin_out(cents: np.ndarray, ids: np.ndarray, radius, count: int,
     return alive
 
 
-def largest_holes(room: np.ndarray, cents: np.ndarray, radius, count: int) -> np.ndarray:
+def largest_holes(room: np.ndarray, cents: np.ndarray, radius, count: int,
+                  stretch: Stretch | None = None) -> np.ndarray:
     """(K, 2) points: ``count`` times the ``room`` pixel farthest (in units of R) from
     every track and from the room's outline, each pick then counting as a track.
 
     The outline counts at half a spacing beyond it, as a stroke sits half a spacing in
     from a region's edge.  Deterministic: ties go to the first pixel in raster order.
+    With a ``stretch`` the room and the tracks are resampled in its metric first, and the
+    picks mapped back (those landing off the room dropped).
     """
     if count <= 0 or not room.any():
+        return np.zeros((0, 2))
+    if stretch is not None and not stretch.identity:
+        return _largest_holes_in_metric(room, cents, radius, count, stretch)
+    return _largest_holes(room, cents, radius, count)
+
+
+def _largest_holes_in_metric(room, cents, radius, count, stretch: Stretch) -> np.ndarray:
+    h, w = room.shape
+    corners = stretch.to_metric(np.array([[0, 0], [w, 0], [0, h], [w, h]], np.float64))
+    low = np.floor(corners.min(axis=0))
+    size = np.ceil(corners.max(axis=0) - low).astype(int) + 1
+    affine = np.hstack([stretch.matrix, -low[:, None]])
+    shape = (int(size[0]), int(size[1]))
+    warped = cv2.warpAffine(room.astype(np.uint8), affine, shape,
+                            flags=cv2.INTER_NEAREST) > 0
+    r_warped = radius if np.ndim(radius) == 0 else cv2.warpAffine(
+        np.asarray(radius, np.float32), affine, shape, flags=cv2.INTER_NEAREST,
+        borderMode=cv2.BORDER_REPLICATE)
+    born = _largest_holes(warped, stretch.to_metric(cents) - low, r_warped, count)
+    if not len(born):
+        return born
+    back = stretch.from_metric(born + low)
+    return back[points_inside(room, back)]
+
+
+def _largest_holes(room: np.ndarray, cents: np.ndarray, radius, count: int) -> np.ndarray:
+    if not room.any():
         return np.zeros((0, 2))
     h, w = room.shape
     r_map = np.broadcast_to(np.asarray(radius, np.float64), room.shape)

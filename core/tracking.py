@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from .anisotropy import fill_stretch
 from .band_region import refine_in_band
 from .carry_style import CarrySettings, FrameResult, Style, seed_for
 from .flow import (advect, dilate, erode, flow_near, identity_coords, luma,
@@ -128,9 +129,13 @@ class Tracker:
         self.source_radius = radius_map(style.params, self.source_ref, region=style.region)
         self.context = ExemplarContext(self.source_ref, self.source_orientation,
                                        self.source_radius)
-        ex_p, _ = stroke_summaries(self.exemplar)
+        ex_p, ex_v = stroke_summaries(self.exemplar)
         self.exemplar_features = self.source_ref.patch_mean_lab(
             ex_p, radius_at(self.source_radius, ex_p))
+        # what the stretch of a frame's fill is made from (core.anisotropy.fill_stretch,
+        # as synthesis reads the exemplar on the source frame)
+        self._stretch_inputs = (ex_p, ex_v, radius_at(self.source_orientation, ex_p),
+                                radius_at(self.source_radius, ex_p))
         self._flow = cv2.DISOpticalFlow_create(settings.flow_preset)
         self._identity = None
         # tracks per unit of sum(1 / R**2) over the region, on the source frame
@@ -273,7 +278,12 @@ class Tracker:
         room = dilate(region, BAND_SPACINGS * r_typ)
         keep = points_inside(room, state.centroids)
         cents, sources, ids = state.centroids[keep], state.sources[keep], state.ids[keep]
-        alive = uncrowded(cents, ids, r)
+        # measured in the metric this frame's fill is spaced in
+        ex_p, ex_v, ex_o, ex_r = self._stretch_inputs
+        stretch = fill_stretch(self.exemplar, ex_p, ex_v, ex_o, ex_r,
+                               self.orientation(state, ref), region) \
+            if region.any() else None
+        alive = uncrowded(cents, ids, r, stretch)
         cents, sources, ids = cents[alive], sources[alive], ids[alive]
         # the density is kept over the carried region; tracks in the band outside it
         # stay (the refined outline may take them in) but are neither counted nor born
@@ -282,10 +292,11 @@ class Tracker:
         next_id = state.next_id
         if counted.sum() > target * (1.0 + DENSITY_TOLERANCE):
             alive = ~counted | thin_out(cents, ids, r, int(round(counted.sum() - target)),
-                                         among=counted)
+                                         among=counted, stretch=stretch)
             cents, sources, ids = cents[alive], sources[alive], ids[alive]
         elif counted.sum() < target * (1.0 - DENSITY_TOLERANCE):
-            born = largest_holes(region, cents, r, int(round(target - counted.sum())))
+            born = largest_holes(region, cents, r, int(round(target - counted.sum())),
+                                 stretch)
             if len(born):
                 rng = np.random.default_rng(seed_for(self.style.seed, state.frame))
                 cents = np.concatenate([cents, born])

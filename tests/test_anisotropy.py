@@ -148,3 +148,24 @@ def test_voronoi_cells_in_a_metric_even_out_random_sites_in_it():
     probe = rng.uniform(50, 200, (50, 2))
     np.testing.assert_allclose(plain.centroids(probe)[0], same.centroids(probe)[0],
                                atol=1e-9)
+
+
+def test_a_carry_keeps_its_tracks_apart_in_the_fill_metric():
+    from core.track_upkeep import largest_holes, thin_out, uncrowded
+    stretch = Stretch(5.5, np.pi / 2)                 # vertical strokes, 44 px apart along
+    grid = np.array([[40.0 + SPACING * i, 40.0 + 44.0 * j] for i in range(8) for j in range(4)])
+    extra = grid[9] + [0.0, 1.5 * SPACING]            # in line with track 9, overlapping it
+    cents = np.concatenate([grid, [extra]])
+    ids = np.arange(len(cents))
+    # in pixels the newcomer is 1.5 spacings off and crowds nothing; in the metric it does
+    assert uncrowded(cents, ids, SPACING).all()
+    alive = uncrowded(cents, ids, SPACING, stretch)
+    assert not alive[-1] and alive[:-1].all()
+    thinned = thin_out(cents, ids, SPACING, 1, stretch=stretch)
+    assert not thinned[-1] and thinned[:-1].sum() == len(grid)
+    # a hole left by a missing track is found where the track was, and only there
+    room = np.zeros((220, 120), bool)            # half a spacing round the tracks, in the metric
+    room[18:195, 36:101] = True
+    gone = np.delete(grid, 13, axis=0)
+    born = largest_holes(room, gone, SPACING, 1, stretch)
+    assert len(born) == 1 and np.linalg.norm(stretch.to_metric(born - grid[13])) < 0.6 * SPACING

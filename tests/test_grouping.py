@@ -137,7 +137,7 @@ def test_a_stroke_left_on_another_colour_does_not_join_the_newest_hatch():
         sug = ac.add_stroke(stroke)
     inside = np.hypot(*(np.mgrid[:256, :256][::-1] - 200.0)) < 46
     assert sug.region[~inside].sum() < 0.01 * sug.region.sum()
-    assert 100 < len(sug.strokes) < 160
+    assert 45 < len(sug.strokes) < 80      # 10 px strokes, 13 px apart along them
 
 
 def test_hatching_two_shapes_in_turn_groups_each_shapes_own_strokes():

@@ -877,13 +877,15 @@ def test_15_a_region_over_the_stroke_limit_is_filled_nearest_and_the_panel_says_
         artist, monkeypatch, tmp_path):
     import core.session
     import core.synthesis_steps
-    monkeypatch.setattr(core.synthesis_steps, "MAX_STROKES", 120)
-    monkeypatch.setattr(core.session, "MAX_STROKES", 120)
+    # the whole square takes ~110 strokes (its hatch is 2.2 spacings apart along them)
+    limit = 50
+    monkeypatch.setattr(core.synthesis_steps, "MAX_STROKES", limit)
+    monkeypatch.setattr(core.session, "MAX_STROKES", limit)
     hatch(artist, square_hatch())
     n = artist.suggested()
     # the limit holds on the estimate made before placing, as for every fill: what Poisson
     # sampling places is within a few percent of it
-    assert 0.7 * 120 <= n <= 1.1 * 120
+    assert 0.7 * limit <= n <= 1.1 * limit
     info = artist.status()
     assert "nearest your strokes" in info["status"], info
     assert any("draw on to fill the rest" in note for note in info["notes"]), info
@@ -893,7 +895,7 @@ def test_15_a_region_over_the_stroke_limit_is_filled_nearest_and_the_panel_says_
     artist.obj.autostroke.spacing = 7.0
     assert artist.tick().startswith("Regenerating")
     artist.settle()
-    assert 0 < artist.suggested() <= 1.1 * 120
+    assert 0 < artist.suggested() <= 1.1 * limit
     assert "nearest your strokes" in artist.status()["status"]
     # reopened, the suggestion says the same, and the slider back at 6 px fills the part
     # kept again instead of refusing the whole region
@@ -905,7 +907,7 @@ def test_15_a_region_over_the_stroke_limit_is_filled_nearest_and_the_panel_says_
     assert artist.status()["notes"] == notes
     obj.autostroke.spacing = 6.0
     artist.settle()
-    assert 0.7 * 120 <= artist.suggested() <= 1.1 * 120
+    assert 0.7 * limit <= artist.suggested() <= 1.1 * limit
 
 
 # ---- 16. a suggestion goes, hides and moves with its layer and keyframe ---------------------------

@@ -100,9 +100,10 @@ def test_the_newest_reference_stays_cached_whatever_its_size(monkeypatch):
     assert square_reference(200, shade=7) is ref
 
 
-def history_session(far: int, near: int, shade: int) -> Autocompleter:
+def history_session(far: int, near: int, shade: int, length: float = 7.0) -> Autocompleter:
     """A session on a 600 px square with ``far`` accepted dashes below the square and
-    ``near`` dashes across its corner (and the border), then a 4-stroke hatch inside."""
+    ``near`` dashes across its corner (and the border), then a 4-stroke hatch inside of
+    strokes ``length`` px long (7 px, half the spacing: spaced alike every way)."""
     ref = square_reference(900, shade=shade)
     ac = Autocompleter(ref, iterations=4)
     rng = np.random.default_rng(3)
@@ -114,20 +115,23 @@ def history_session(far: int, near: int, shade: int) -> Autocompleter:
         ac.add_existing(line_stroke((30 + 12 * k, 300), np.pi / 2, 90.0, 6),
                         autocompleted=True)
     ac.accepted_upto = 0
-    for s in hatch_row((120, 90), np.pi / 4, 4, 14.0, 22.4):
+    for s in hatch_row((120, 90), np.pi / 4, 4, 14.0, length):
         ac.add_existing(s)
     return ac
 
 
-def test_a_long_history_gives_the_fill_the_whole_history_gives(monkeypatch):
-    ac = history_session(far=300, near=6, shade=21)
+@pytest.mark.parametrize("length", [7.0, 22.4])
+def test_a_long_history_gives_the_fill_the_whole_history_gives(monkeypatch, length):
+    ac = history_session(far=300, near=6, shade=21, length=length)
     sug = ac.suggest()
-    seen = ac._existing_near(sug.inferred_region, sug.params.spacing)
-    assert 6 + 4 <= len(seen) < len(ac.history) / 2     # most far dashes were left out
-    monkeypatch.setattr(Autocompleter, "_existing_near", lambda self, region, radius:
-                        self.history)
+    exemplar = [ac.history[i] for i in sug.exemplar]
+    seen = ac._existing_near(sug.inferred_region, sug.params.spacing, exemplar)
+    if length < 14:
+        assert 6 + 4 <= len(seen) < len(ac.history) / 2  # most far dashes were left out
+    monkeypatch.setattr(Autocompleter, "_existing_near",
+                        lambda self, region, radius, exemplar: self.history)
     whole = ac.suggest()
-    assert len(sug.strokes) == len(whole.strokes) > 100
+    assert len(sug.strokes) == len(whole.strokes) > 500
     for a, b in zip(sug.strokes, whole.strokes):
         np.testing.assert_array_equal(a.points, b.points)
 

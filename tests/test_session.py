@@ -234,7 +234,8 @@ def test_a_gesture_turns_exactly_the_suggestions_it_touches(hatched):
     close = dist < radius - 1
     far = dist > radius + 1
     assert moved[close].all() and not moved[far].any()
-    on_line = dist < 2
+    on_line = dist < 3
+    assert on_line.sum() >= 3
     angles = np.array([s.angle for s in after.strokes])
     assert np.degrees(np.abs(axial_difference(angles[on_line], 0.0))).max() < 15
     for pts, s in zip(history_before, ac.history):

@@ -39,8 +39,9 @@ def test_started_strokes_come_first_keep_their_shape_and_stay_near_with_an_ancho
             assert np.median(moved) < reach * 1.0      # anchored: barely moved
         else:
             assert np.median(moved) > 0.6              # free: relaxed towards the EM's say
-    # the spacing is restored by the free run
-    assert abs(np.median(nearest_spacing(out.centroids)) / SPACING - 1) < 0.1
+    # the spacing is restored by the free run (in the metric the fill is spaced in)
+    assert abs(np.median(nearest_spacing(out.stretch.to_metric(out.centroids))) / SPACING
+               - 1) < 0.1
 
 
 def test_new_strokes_are_seeded_only_where_the_started_ones_leave_room(fresh):
