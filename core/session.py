@@ -19,7 +19,7 @@ import cv2
 import numpy as np
 from scipy.spatial import cKDTree
 
-from .anisotropy import stroke_stretch
+from .anisotropy import Stretch, stroke_stretch
 from .grouping import MAX_EXEMPLAR, group_exemplar
 from .inference import (DensityChoice, FillParams, axial_difference, bend_field,
                         choose_density, crossing_strokes, infer_orientation, nearest_spacings,
@@ -95,6 +95,10 @@ class Suggestion:
         When the region would have taken more than :data:`core.limits.MAX_STROKES` strokes
         at the inferred spacing, about how many (``region`` is then the part nearest the
         exemplar that fits); None otherwise.
+    stretch : Stretch
+        How the fill spaced its strokes along their axis (:mod:`core.anisotropy`):
+        ``stretch.along`` px between centres in line, ``stretch.factor`` times the spacing;
+        a factor of 1 for strokes spaced alike every way.
     """
 
     exemplar: list[int]
@@ -111,6 +115,7 @@ class Suggestion:
     density: DensityChoice | None = None
     notes: list = field(default_factory=list)
     limited_from: float | None = None
+    stretch: Stretch = field(default_factory=Stretch)
 
     def __len__(self) -> int:
         return len(self.strokes)
@@ -641,7 +646,8 @@ class Autocompleter:
         timings["synthesis"] = time.perf_counter() - t0
         return Suggestion(list(exemplar_idx), shown, strokes, params, orientation,
                           inferred_region=region, timings=timings, sources=res.source,
-                          limited_from=res.limited_from, notes=layered)
+                          limited_from=res.limited_from, notes=layered,
+                          stretch=res.stretch)
 
     def _own_layer(self, existing: list[Stroke], exemplar: Sequence[Stroke], orientation,
                    radius) -> tuple[list[Stroke], list[str]]:

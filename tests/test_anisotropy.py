@@ -169,3 +169,33 @@ def test_a_carry_keeps_its_tracks_apart_in_the_fill_metric():
     gone = np.delete(grid, 13, axis=0)
     born = largest_holes(room, gone, SPACING, 1, stretch)
     assert len(born) == 1 and np.linalg.norm(stretch.to_metric(born - grid[13])) < 0.6 * SPACING
+
+
+def test_one_stroke_drawn_in_line_sets_the_spacing_along_the_row():
+    """The artist's way to correct the spacing along the strokes: start the next row."""
+    from core import Autocompleter
+
+    def fill(strokes):
+        ac = Autocompleter(GREY)
+        sug = None
+        for s in strokes:
+            sug = ac.add_stroke(s)
+        assert sug is not None and len(sug.exemplar) == len(strokes)
+        c = np.array([s.centroid for s in sug.strokes])
+        tree, gaps = cKDTree(c), []
+        for i, p in enumerate(c):
+            ahead = [c[j][1] - p[1] for j in tree.query_ball_point(p, 48.0)
+                     if j != i and abs(c[j][0] - p[0]) < 0.3 * SPACING and c[j][1] > p[1] + 8]
+            if ahead:
+                gaps.append(min(ahead))
+        return len(sug.strokes), float(np.median(gaps)), sug.stretch.along
+
+    lone = row(np.pi / 2, 16.0)                   # 16 px strokes: 20 px apart along them
+    started = lone + [Stroke(lone[2].points + [0.0, 32.0])]      # the next row, 32 px on
+    n_lone, gap_lone, along_lone = fill(lone)
+    n_started, gap_started, along_started = fill(started)
+    assert along_lone == pytest.approx(20.0) and along_started == pytest.approx(32.0)
+    # the nearest stroke straight ahead: a little past the spacing along (not all lie in
+    # exact lines); and the count falls as 20 / 32 would have it (0.625; measured 0.66)
+    assert 18 < gap_lone < 30 and gap_started > 1.25 * gap_lone
+    assert n_started < 0.75 * n_lone
