@@ -170,17 +170,19 @@ def case_region(size: int) -> dict:
 
 
 def case_synthesis(n_target: int, repeats: int) -> dict:
-    """A hatch copied into a disk sized for ``n_target`` strokes, spacing 8 px."""
+    """A hatch copied into a disk sized for ``n_target`` strokes, spacing 5.3 px: its
+    strokes, 1.75 spacings long, are 2.25 spacings apart along them, so the disk is the
+    one 8 px spacing every way took (4,950 px across at 100,000 would pass the reference
+    limit)."""
     import numpy as np
     import core.poisson
     import core.synthesis_steps
     from core import synthesize_detailed
-    from fixtures.scenes import hatch_disk_scene, nearest_spacing
-
+    from fixtures.scenes import hatch_disk_scene, hatch_stretch, nearest_spacing
     lifted = n_target > core.synthesis_steps.MAX_STROKES
     if lifted:
         core.synthesis_steps.MAX_STROKES = core.poisson.MAX_STROKES = 2 * n_target
-    spacing = 8.0
+    spacing = 8.0 / float(np.sqrt(hatch_stretch(1.75)))
     ref, region, exemplar = hatch_disk_scene(n_target, spacing)
     kwargs = dict(radius=spacing, existing=exemplar, iterations=15)
     runs = []
@@ -190,7 +192,8 @@ def case_synthesis(n_target: int, repeats: int) -> dict:
         main_cpu, process_cpu = time.thread_time(), time.process_time()
         res = synthesize_detailed(exemplar, ref, region, seed=seed, **kwargs)
         main_cpu, process_cpu = time.thread_time() - main_cpu, time.process_time() - process_cpu
-        nn = nearest_spacing(res.centroids) / spacing
+        # in the metric the fill is spaced in, where R is its spacing every way
+        nn = nearest_spacing(res.stretch.to_metric(res.centroids)) / spacing
         runs.append({"seconds": res.timings["total"], "main_thread_cpu_s": main_cpu,
                      "process_cpu_s": process_cpu, "rebuild_s": res.timings["rebuild"],
                      "correction_s": res.timings["correction"], "strokes": len(res.strokes),

@@ -107,16 +107,29 @@ class Stretch:
     def to_metric(self, points: np.ndarray) -> np.ndarray:
         """(N, 2) image points or vectors, pixels, in the metric (unchanged for factor 1)."""
         points = np.asarray(points, dtype=np.float64)
-        return points if self.identity else points @ self.matrix.T
+        return points if self.identity else _mapped(points, self.matrix)
 
     def from_metric(self, points: np.ndarray) -> np.ndarray:
         """(N, 2) metric points or vectors back in the image."""
         points = np.asarray(points, dtype=np.float64)
-        return points if self.identity else points @ self.inverse.T
+        return points if self.identity else _mapped(points, self.inverse)
 
     def area_scale(self) -> float:
         """Metric area per image area (1 / factor)."""
         return 1.0 / self.factor
+
+
+def _mapped(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """``points @ matrix.T`` a column at a time: numpy's product with an inner size of 2
+    took 7 ms for 100,000 points, the columns under 1 ms (a fill maps its strokes four
+    times an iteration)."""
+    out = np.empty(points.shape)
+    x, y = points[..., 0], points[..., 1]
+    np.multiply(x, matrix[0, 0], out=out[..., 0])
+    out[..., 0] += matrix[0, 1] * y
+    np.multiply(x, matrix[1, 0], out=out[..., 1])
+    out[..., 1] += matrix[1, 1] * y
+    return out
 
 
 def stroke_lengths(strokes: list[Stroke], directions: np.ndarray) -> np.ndarray:

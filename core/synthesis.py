@@ -339,7 +339,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
                      None if raster is None else raster.result(), job.mu, axial,
                      job.start_centroids, job.anchor, stretch)
     # a large fill is solved in bands across it (neighbours near each other in memory)
-    order = solving_order(pos, len(job.start_centroids), job.rfield)
+    order = solving_order(pos, len(job.start_centroids), job.rfield, stretch)
     if order is not None:
         pos, source = pos[order], source[order]
     energy = []

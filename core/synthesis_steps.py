@@ -530,7 +530,8 @@ def initialise(job: Inputs, model: _ExemplarModel, fixed: _FixedStrokes,
     return pos, source, feature_at
 
 
-def solving_order(pos: np.ndarray, n_start: int, rfield) -> np.ndarray | None:
+def solving_order(pos: np.ndarray, n_start: int, rfield,
+                  stretch: Stretch | None = None) -> np.ndarray | None:
     """The order the solver holds the strokes in, or None for the order they came in.
 
     From :data:`SOLVE_IN_BANDS_STROKES` strokes on: the starting strokes first, where the
@@ -550,8 +551,10 @@ def solving_order(pos: np.ndarray, n_start: int, rfield) -> np.ndarray | None:
     if len(pos) - n_start < SOLVE_IN_BANDS_STROKES:
         return None
     band = NEIGHBOUR_REACH * float(np.median(sample_field(rfield, pos[n_start:])))
-    return np.concatenate([np.arange(n_start),
-                           n_start + spatial_order(pos[n_start:], band)])
+    # bands of the metric the neighbourhoods are found in (a neighbourhood there is a
+    # band tall; in pixels it is up to the stretch times that along the strokes' axis)
+    placed = pos[n_start:] if stretch is None else stretch.to_metric(pos[n_start:])
+    return np.concatenate([np.arange(n_start), n_start + spatial_order(placed, band)])
 
 
 def correction_raster(region: np.ndarray, rfield,
