@@ -36,8 +36,12 @@ SPACING = 8.0
 
 
 def spacing_quality(result, exemplar, region: np.ndarray) -> dict:
-    """NN/R median and CV of the outputs, and the largest hole over R (see the docstring)."""
-    nn = nearest_spacing(result.centroids) / SPACING
+    """NN/R median and CV of the outputs, and the largest hole over R (see the docstring).
+
+    The nearest neighbours are found in the metric the fill is spaced in
+    (``result.stretch``, :mod:`core.anisotropy`), where R is the spacing every way; the
+    hole is between inks, in pixels."""
+    nn = nearest_spacing(result.stretch.to_metric(result.centroids)) / SPACING
     ink = np.zeros(region.shape, np.uint8)
     cv2.polylines(ink, [np.round(s.points - 0.5).astype(np.int32).reshape(-1, 1, 2)
                         for s in list(result.strokes) + list(exemplar)], False, 1)

@@ -24,7 +24,7 @@ import numpy as np
 from .stroke import Stroke
 
 __all__ = ["ALONG_GAP", "IN_LINE", "IN_LINE_GAP", "MAX_STRETCH", "MIN_STRETCH", "Stretch",
-           "along_spacing", "fill_stretch", "stroke_lengths", "stroke_stretch"]
+           "along_spacing", "fill_stretch", "stroke_axes", "stroke_lengths", "stroke_stretch"]
 
 ALONG_GAP = 0.5
 """Gap between the ends of two strokes in line, in units of R, when the exemplar shows
@@ -34,13 +34,15 @@ bands between them."""
 IN_LINE = 0.6
 """Exemplar strokes whose centres are less than this many R apart across the strokes'
 axis are in line: the nearest such stroke farther along than half a length, with a gap
-of at most :data:`IN_LINE_GAP` R between their ends, shows the artist's own spacing along
-the strokes."""
+between their ends of at most :data:`IN_LINE_GAP` R or a stroke's length, whichever is
+more, shows the artist's own spacing along the strokes."""
 
 IN_LINE_GAP = 2.0
-"""The widest gap, in units of R, between the ends of two strokes in line that still
-counts as the next stroke along: strokes scattered farther apart are not a spacing the
-artist drew (six dashes dotted round a photograph found one 4.7 R away)."""
+"""The widest gap, in units of R, between the ends of two short strokes in line that
+still counts as the next stroke along (a long stroke's own length counts when more):
+strokes scattered farther apart are not a spacing the artist drew (six dashes dotted
+round a photograph found one 4.7 R away).  Two spacings alone missed the next row of
+32 px hatches started 1.75 lengths below, silently."""
 
 MIN_STRETCH = 1.05
 """Stretches below this are taken as 1: strokes up to about half the spacing long (dots,
@@ -69,6 +71,8 @@ class Stretch:
         ``along`` is the artist's own (strokes drawn in line), not a length and a gap.
     coherence : float, 0 to 1
         The coherence of the strokes' axes over the fill, which reduced the factor.
+    frames : float, radians
+        What the neighbourhoods' frames turn by in the metric (:attr:`frame_turn`).
     """
 
     factor: float = 1.0
@@ -76,7 +80,7 @@ class Stretch:
     along: float = 0.0
     in_line: bool = False
     coherence: float = 1.0
-
+    frames: float = 0.0
     @property
     def identity(self) -> bool:
         return self.factor == 1.0
@@ -93,6 +97,14 @@ class Stretch:
         c, s = np.cos(self.axis), np.sin(self.axis)
         return np.array([[c * self.factor, -s], [s * self.factor, c]])
 
+    def frame_turn(self) -> float:
+        """Radians to add to a frame angle in the metric: the axis's turn, and the
+        exemplar's frames' offset from its strokes modulo a quarter turn, so that the
+        quadrants' edges lie along and across the strokes.  Quadrants at 34 degrees to
+        long strokes (a global frame at 0) let them chain end to end (11-24% touching;
+        0% with edges along the strokes)."""
+        return -self.axis - self.frames
+
     def at_spacing(self, old: float, new: float) -> "Stretch":
         """The stretch the same strokes take at spacing ``new`` instead of ``old`` (px):
         an in-line spacing is the artist's and stays, a length and gap grows by the gap."""
@@ -101,8 +113,9 @@ class Stretch:
         along = self.along if self.in_line else self.along + ALONG_GAP * (new - old)
         factor = 1.0 + (min(along / new, MAX_STRETCH) - 1.0) * self.coherence ** 2
         if factor < MIN_STRETCH:
-            return Stretch(1.0, self.axis, along, self.in_line, self.coherence)
-        return Stretch(float(factor), self.axis, float(along), self.in_line, self.coherence)
+            return Stretch(1.0, self.axis, along, self.in_line, self.coherence, self.frames)
+        return Stretch(float(factor), self.axis, float(along), self.in_line, self.coherence,
+                       self.frames)
 
     def to_metric(self, points: np.ndarray) -> np.ndarray:
         """(N, 2) image points or vectors, pixels, in the metric (unchanged for factor 1)."""
@@ -129,6 +142,34 @@ def _mapped(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     out[..., 0] += matrix[0, 1] * y
     np.multiply(x, matrix[1, 0], out=out[..., 1])
     out[..., 1] += matrix[1, 1] * y
+    return out
+
+
+def stroke_axes(strokes: list[Stroke], directions: np.ndarray) -> np.ndarray:
+    """Each stroke's line: the principal axis of its points, turned to its direction.
+
+    The direction (the mean of the vectors from the first point) leans towards a curved
+    stroke's bulge, by 11 degrees for a bend of 0.15 of its length; as the metric's axis
+    that tilt made slightly curved hatching overlap end to end (53-63% of a fill touching
+    at five spacings long, 20-26% along the chord).
+
+    Parameters
+    ----------
+    strokes : list of K Stroke
+    directions : (K, 2) float array, the strokes' dominant directions
+
+    Returns
+    -------
+    (K, 2) float array: unit vectors, zero for a stroke with no direction (a dot).
+    """
+    out = np.zeros((len(strokes), 2))
+    for i, (stroke, v) in enumerate(zip(strokes, np.asarray(directions, np.float64))):
+        if not np.hypot(v[0], v[1]) > 0:
+            continue
+        pts = stroke.points - stroke.points.mean(axis=0)
+        _, vectors = np.linalg.eigh(pts.T @ pts)
+        axis = vectors[:, -1]
+        out[i] = axis if axis @ v >= 0 else -axis
     return out
 
 
@@ -159,7 +200,7 @@ def along_spacing(centroids: np.ndarray, directions: np.ndarray, lengths: np.nda
 
     For each exemplar stroke, the nearest other stroke in line with it (centres less than
     :data:`IN_LINE` R apart across its axis), farther along than half its length and at
-    most its length and :data:`IN_LINE_GAP` R along.
+    most its length and the larger of :data:`IN_LINE_GAP` R and its length along.
 
     Parameters
     ----------
@@ -181,7 +222,8 @@ def along_spacing(centroids: np.ndarray, directions: np.ndarray, lengths: np.nda
     along = np.abs((offset * unit[:, None, :]).sum(axis=2))
     across = np.abs(offset[..., 1] * unit[:, None, 0] - offset[..., 0] * unit[:, None, 1])
     in_line = (across < IN_LINE * spacing[:, None]) & (along > 0.5 * lengths[:, None]) \
-        & (along <= lengths[:, None] + IN_LINE_GAP * spacing[:, None]) & (norm[:, None] > 0)
+        & (along <= lengths[:, None] + np.maximum(IN_LINE_GAP * spacing, lengths)[:, None]) \
+        & (norm[:, None] > 0)
     np.fill_diagonal(in_line, False)
     found = in_line.any(axis=1)
     if np.count_nonzero(found) < 2:
@@ -211,8 +253,9 @@ def stroke_stretch(exemplar: list[Stroke], centroids: np.ndarray, directions: np
     in_line : bool, ``along`` is the artist's own
     """
     r = float(np.median(spacing))
-    lengths = stroke_lengths(exemplar, directions)
-    along = along_spacing(centroids, directions, lengths, spacing)
+    axes = stroke_axes(exemplar, directions)
+    lengths = stroke_lengths(exemplar, axes)
+    along = along_spacing(centroids, axes, lengths, spacing)
     in_line = along is not None
     if along is None:
         # dots count with no length: a few dashes among stipples do not stretch the fill
@@ -242,15 +285,15 @@ def fill_stretch(exemplar: list[Stroke], centroids: np.ndarray, directions: np.n
     -------
     Stretch
     """
-    norm = np.hypot(directions[:, 0], directions[:, 1])
-    moving = norm > 0
+    axes = stroke_axes(exemplar, directions)
+    moving = np.hypot(axes[:, 0], axes[:, 1]) > 0
     if not moving.any():
         return Stretch()
     factor, along, in_line = stroke_stretch(exemplar, centroids, directions, spacing)
     if factor < MIN_STRETCH:
         return Stretch()
     # each output's axis is its exemplar stroke's, turned by the field between the two
-    ex_angle = np.arctan2(directions[moving, 1], directions[moving, 0])
+    ex_angle = np.arctan2(axes[moving, 1], axes[moving, 0])
     turn = np.exp(2j * (ex_angle - np.asarray(frames, np.float64)[moving])).mean()
     if np.ndim(ofield) == 0:
         field = np.exp(2j * float(ofield))
@@ -260,9 +303,13 @@ def fill_stretch(exemplar: list[Stroke], centroids: np.ndarray, directions: np.n
     coherence = float(abs(mean))
     factor = 1.0 + (factor - 1.0) * coherence ** 2
     if factor < MIN_STRETCH:
-        return Stretch()
-    return Stretch(float(factor), float(np.angle(mean) / 2.0), float(along), in_line,
-                   coherence)
+        # spaced alike every way, saying why (the axes turn too much over the region)
+        return Stretch(1.0, float(np.angle(mean) / 2.0), float(along), in_line, coherence)
+    axis = float(np.angle(mean) / 2.0)
+    # the exemplar's frames' offset from the axis, modulo a quarter turn
+    frames_offset = float(np.angle(np.exp(
+        4j * (np.asarray(frames, np.float64)[moving] - axis)).mean()) / 4.0)
+    return Stretch(float(factor), axis, float(along), in_line, coherence, frames_offset)
 
 
 def _angles_over(ofield: np.ndarray, region: np.ndarray) -> np.ndarray:

@@ -281,24 +281,50 @@ class _ExemplarModel:
     valid: np.ndarray
 
     def in_metric(self, stretch: Stretch) -> "_ExemplarModel":
-        """The same exemplar with its neighbourhoods measured in ``stretch``'s metric."""
+        """The same exemplar with its neighbourhoods measured in ``stretch``'s metric, in
+        units of its own spacing there when the fill's is not it (:data:`OWN_SPACING`)."""
         ex_u, ex_valid = _exemplar_neighbourhoods(self.centroids, self.directions,
-                                                  self.frames, self.spacing, stretch)
+                                                  self.frames, self.spacing * _own_scale(
+                                                      self.centroids, self.spacing, stretch),
+                                                  stretch)
         return _ExemplarModel(self.centroids, self.directions, self.frames, self.spacing,
                               self.features, ex_u, ex_valid)
+
+
+OWN_SPACING = 0.1
+"""A stretched fill at a spacing more than this fraction off the exemplar's own (the
+density slider moved) reads the exemplar's neighbourhoods in units of its own spacing:
+the same pattern, at the fill's scale.  In units of the fill's spacing, a row drawn 8 px
+apart filled at 5 px asked for neighbours 1.6 spacings across, and the strokes packed
+along their axis instead (30% touching, against 6% for the row drawn at 5 px; 3% now).
+A fill spaced alike every way keeps the paper's units: its strokes have room every way."""
+
+
+def _own_scale(ex_p: np.ndarray, ex_r: np.ndarray, stretch: Stretch) -> float:
+    """The exemplar's own spacing (median nearest neighbour in the metric) over the
+    fill's at its strokes, or 1 within :data:`OWN_SPACING` (or with one stroke)."""
+    if len(ex_p) < 2:
+        return 1.0
+    placed = stretch.to_metric(ex_p)
+    gaps = np.sqrt(((placed[:, None, :] - placed[None, :, :]) ** 2).sum(axis=2))
+    np.fill_diagonal(gaps, np.inf)
+    scale = float(np.median(gaps.min(axis=1)) / np.median(ex_r))
+    return scale if abs(scale - 1.0) > OWN_SPACING and np.isfinite(scale) and scale > 0 \
+        else 1.0
 
 
 def _exemplar_neighbourhoods(ex_p, ex_v, ex_o, ex_r, stretch: Stretch | None):
     """Packed quadrant neighbourhoods (n = 4) of the exemplar, in the fill's metric.
 
-    The frames keep their angle to the strokes' axis (the metric's x axis): mapped through
-    the metric like a direction, a frame at 45 degrees to 3.5x stretched strokes turned
-    almost onto the across direction and put its quadrants' edge beside the row's
-    neighbours, whose quadrant then flipped with every jitter (the fill left a ring of gaps
-    round the artist's strokes)."""
+    The frames turn by :meth:`core.anisotropy.Stretch.frame_turn`, one angle for all
+    (their turns relative to one another are kept), so that the quadrants' edges lie along
+    and across the strokes: mapped through the metric like a direction, a frame at 45
+    degrees to 3.5x stretched strokes turned almost onto the across direction and put its
+    quadrants' edge beside the row's neighbours, whose quadrant then flipped with every
+    jitter (the fill left a ring of gaps round the artist's strokes)."""
     if stretch is not None and not stretch.identity:
         ex_p, ex_v = stretch.to_metric(ex_p), stretch.to_metric(ex_v)
-        ex_o = ex_o - stretch.axis
+        ex_o = ex_o + stretch.frame_turn()
     ex_idx, ex_valid = quadrant_neighbours(ex_p, ex_p, ex_o, NEIGHBOUR_REACH * ex_r, 4,
                                            exclude_self=np.arange(len(ex_p)))
     ex_u = neighbour_offsets(ex_p, ex_v, ex_o, ex_r, ex_p, ex_v, ex_idx, ex_valid)
@@ -663,8 +689,8 @@ def em_step(solver: Solver, pos: np.ndarray, source: np.ndarray, w: float,
         pending, helper = None, (second_core().submit, 0)
     site_v = np.concatenate([pos_v, fixed.directions])
     m_site_v = stretch.to_metric(site_v)
-    # frames keep their angle to the axis (_exemplar_neighbourhoods)
-    m_pos_o = pos_o if stretch.identity else pos_o - stretch.axis
+    # frames turned as the exemplar's are (_exemplar_neighbourhoods)
+    m_pos_o = pos_o if stretch.identity else pos_o + stretch.frame_turn()
     t1 = time.perf_counter()
     timings["neighbourhoods"] += t1 - t0
     img = _feature_distance(solver.feature_at(pos, pos_r), ex.features) \

@@ -43,9 +43,12 @@ def test_long_strokes_do_not_overlap_end_to_end(angle):
     ex = row(angle, 3 * SPACING)
     flat = synthesize_detailed(ex, GREY, SQUARE, radius=SPACING, existing=ex, seed=1,
                                stretch_along=False)
-    res = synthesize_detailed(ex, GREY, SQUARE, radius=SPACING, existing=ex, seed=1)
     assert touching_share(flat.strokes) > 0.5             # the paper's isotropic spacing
-    assert touching_share(res.strokes) < 0.05
+    shares = [touching_share(synthesize_detailed(ex, GREY, SQUARE, radius=SPACING,
+                                                 existing=ex, seed=seed).strokes)
+              for seed in (2, 3)]
+    res = synthesize_detailed(ex, GREY, SQUARE, radius=SPACING, existing=ex, seed=1)
+    assert np.mean(shares + [touching_share(res.strokes)]) < 0.05
     assert res.stretch.factor == pytest.approx(3 + ALONG_GAP, rel=1e-6)
     # the axis is the strokes' (as a line: modulo pi)
     assert abs(np.angle(np.exp(2j * (res.stretch.axis - angle)))) < 1e-6
@@ -199,3 +202,54 @@ def test_one_stroke_drawn_in_line_sets_the_spacing_along_the_row():
     # exact lines); and the count falls as 20 / 32 would have it (0.625; measured 0.66)
     assert 18 < gap_lone < 30 and gap_started > 1.25 * gap_lone
     assert n_started < 0.75 * n_lone
+
+
+def arc(centre, angle, length, bend, points=12):
+    """A stroke ``length`` px along ``angle``, bowed sideways by ``bend`` of its length."""
+    t = np.linspace(-0.5, 0.5, points)
+    d = np.array([np.cos(angle), np.sin(angle)])
+    n = np.array([-d[1], d[0]])
+    bow = bend * length * (1 - 4 * t ** 2)
+    return Stroke(np.asarray(centre) + t[:, None] * length * d + bow[:, None] * n)
+
+
+@pytest.mark.parametrize("angle, bend", [(np.pi / 2, 0.08), (0.6, 0.08), (0.6, 0.0)])
+def test_slightly_curved_and_oblique_strokes_keep_apart(angle, bend):
+    # a direction from the first point leans towards the bulge (6 degrees at this bend):
+    # as the axis it made the vertical arcs touch 19-31%; quadrants at 34 degrees to the
+    # straight oblique strokes (a global frame at 0) let them chain, 11-24%
+    perp = np.array([-np.sin(angle), np.cos(angle)])
+    ex = [arc(np.array([128.0, 128.0]) + (k - 2.5) * SPACING * perp, angle, 5 * SPACING, bend)
+          for k in range(6)]
+    shares = []
+    for seed in (1, 2, 3):
+        res = synthesize_detailed(ex, GREY, SQUARE, radius=SPACING, existing=ex, seed=seed)
+        assert abs(np.angle(np.exp(2j * (res.stretch.axis - angle)))) < np.radians(1)
+        shares.append(touching_share(res.strokes))
+    assert np.mean(shares) < 0.15
+
+
+def test_the_next_row_of_long_strokes_counts_beyond_two_spacings():
+    # 32 px strokes, the next row started 1.75 lengths below: a 24 px gap, three spacings
+    ex = row(np.pi / 2, 32.0)
+    ex.append(Stroke(ex[2].points + [0.0, 56.0]))
+    p, v = stroke_summaries(ex)
+    stretch = fill_stretch(ex, p, v, np.zeros(len(ex)), np.full(len(ex), SPACING), 0.0,
+                           SQUARE)
+    assert stretch.in_line and stretch.along == pytest.approx(56.0)
+
+
+def test_the_density_slider_scales_a_row_of_long_strokes():
+    """Drawn 8 px apart, filled at 5 px: the pattern at the new scale, not neighbours
+    1.6 spacings across and strokes packed end to end (30% touching before)."""
+    from core import Autocompleter
+    ac = Autocompleter(GREY)
+    for s in row(np.pi / 2, 32.0):
+        ac.add_stroke(s)
+    assert ac.suggestion is not None
+    shares = [touching_share(ac.regenerate(spacing=5.0, seed=seed).strokes)
+              for seed in (1, 2, 3)]
+    assert np.mean(shares) < 0.12
+    sug = ac.suggestion
+    c = sug.stretch.to_metric(np.array([s.centroid for s in sug.strokes]))
+    assert 0.8 < np.median(cKDTree(c).query(c, k=2)[0][:, 1]) / 5.0 < 1.15
