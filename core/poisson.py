@@ -30,9 +30,18 @@ def boundary_length(region: np.ndarray, metric: np.ndarray) -> float:
     rows, cols = np.nonzero(region.any(axis=1))[0], np.nonzero(region.any(axis=0))[0]
     if not len(rows):
         return 0.0
-    box = np.pad(region[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1], 1)
-    vertical = np.count_nonzero(box[:, 1:] != box[:, :-1])
-    horizontal = np.count_nonzero(box[1:] != box[:-1])
+    box = region[rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+    # the box's own edge counts where the region reaches it; the inner edges a band of
+    # rows at a time (a padded copy and two full-size comparisons took 250 ms on first
+    # use at 4096 x 4096, the page faults of 50 MB)
+    vertical = np.count_nonzero(box[:, 0]) + np.count_nonzero(box[:, -1])
+    horizontal = np.count_nonzero(box[0]) + np.count_nonzero(box[-1])
+    band = max(1, 262_144 // box.shape[1])
+    for top in range(0, box.shape[0], band):
+        part = box[top:top + band + 1]                 # one row of overlap for the next
+        vertical += np.count_nonzero(part[:-1, 1:] != part[:-1, :-1]) if len(part) > band \
+            else np.count_nonzero(part[:, 1:] != part[:, :-1])
+        horizontal += np.count_nonzero(part[1:] != part[:-1])
     metric = np.asarray(metric, np.float64)
     return float(vertical * np.hypot(*metric[:, 1]) + horizontal * np.hypot(*metric[:, 0]))
 
