@@ -23,7 +23,8 @@ import numpy as np
 
 from .stroke import Stroke
 
-__all__ = ["ALONG_GAP", "IN_LINE", "IN_LINE_GAP", "MAX_STRETCH", "MIN_STRETCH", "Stretch",
+__all__ = ["ALONG_GAP", "IN_LINE", "IN_LINE_GAP", "MAX_STRETCH", "MIN_STRETCH", "RAMP_END",
+           "Stretch",
            "along_spacing", "fill_stretch", "stroke_axes", "stroke_lengths", "stroke_stretch"]
 
 ALONG_GAP = 0.5
@@ -45,8 +46,13 @@ round a photograph found one 4.7 R away).  Two spacings alone missed the next ro
 32 px hatches started 1.75 lengths below, silently."""
 
 MIN_STRETCH = 1.05
-"""Stretches below this are taken as 1: strokes up to about half the spacing long (dots,
-dashes) are spaced as in the paper, to the bit."""
+"""Stretches up to this are taken as 1: strokes up to about half the spacing long (dots,
+dashes) are spaced as in the paper, to the bit.  Above it the stretch ramps up to its
+own value at :data:`RAMP_END`, so a fill never jumps at the threshold (the density
+slider made 3 px dashes fill 637 strokes at 5.4 px where 5.5 px gave 643)."""
+
+RAMP_END = 1.5
+"""From this stretch on the fill takes it as it is (see :data:`MIN_STRETCH`)."""
 
 MAX_STRETCH = 12.0
 """The largest stretch: a stroke forty spacings long is still spaced at most twelve R
@@ -111,10 +117,8 @@ class Stretch:
         if self.identity and not self.along:
             return self
         along = self.along if self.in_line else self.along + ALONG_GAP * (new - old)
-        factor = 1.0 + (min(along / new, MAX_STRETCH) - 1.0) * self.coherence ** 2
-        if factor < MIN_STRETCH:
-            return Stretch(1.0, self.axis, along, self.in_line, self.coherence, self.frames)
-        return Stretch(float(factor), self.axis, float(along), self.in_line, self.coherence,
+        factor = _taken(min(along / new, MAX_STRETCH), self.coherence)
+        return Stretch(factor, self.axis, float(along), self.in_line, self.coherence,
                        self.frames)
 
     def to_metric(self, points: np.ndarray) -> np.ndarray:
@@ -223,7 +227,7 @@ def along_spacing(centroids: np.ndarray, directions: np.ndarray, lengths: np.nda
     across = np.abs(offset[..., 1] * unit[:, None, 0] - offset[..., 0] * unit[:, None, 1])
     in_line = (across < IN_LINE * spacing[:, None]) & (along > 0.5 * lengths[:, None]) \
         & (along <= lengths[:, None] + np.maximum(IN_LINE_GAP * spacing, lengths)[:, None]) \
-        & (norm[:, None] > 0)
+        & (norm[:, None] > 0) & (norm[None, :] > 0)          # a dot is in line with nothing
     np.fill_diagonal(in_line, False)
     found = in_line.any(axis=1)
     if np.count_nonzero(found) < 2:
@@ -255,6 +259,10 @@ def stroke_stretch(exemplar: list[Stroke], centroids: np.ndarray, directions: np
     r = float(np.median(spacing))
     axes = stroke_axes(exemplar, directions)
     lengths = stroke_lengths(exemplar, axes)
+    if float(np.median(lengths)) + ALONG_GAP * r <= MIN_STRETCH * r:
+        # dots and short dashes are spaced as in the paper, whatever lies in line by
+        # chance (scattered ticks found a neighbour in line in 17-19 of 20 scatters)
+        return 1.0, float(np.median(lengths)) + ALONG_GAP * r, False
     along = along_spacing(centroids, axes, lengths, spacing)
     in_line = along is not None
     if along is None:
@@ -268,9 +276,9 @@ def fill_stretch(exemplar: list[Stroke], centroids: np.ndarray, directions: np.n
                  ) -> Stretch:
     """The metric a fill of ``exemplar`` over ``region`` is spaced in.
 
-    :func:`stroke_stretch`, reduced by the square of the coherence of the strokes' axes
-    over the fill (their directions, turned by the orientation field across the region),
-    and taken as 1 below :data:`MIN_STRETCH`.
+    :func:`stroke_stretch`, taken as 1 up to :data:`MIN_STRETCH` (ramping up to
+    :data:`RAMP_END`) and reduced by the square of the coherence of the strokes' axes
+    over the fill (their directions, turned by the orientation field across the region).
 
     Parameters
     ----------
@@ -290,7 +298,7 @@ def fill_stretch(exemplar: list[Stroke], centroids: np.ndarray, directions: np.n
     if not moving.any():
         return Stretch()
     factor, along, in_line = stroke_stretch(exemplar, centroids, directions, spacing)
-    if factor < MIN_STRETCH:
+    if factor <= MIN_STRETCH:
         return Stretch()
     # each output's axis is its exemplar stroke's, turned by the field between the two
     ex_angle = np.arctan2(axes[moving, 1], axes[moving, 0])
@@ -301,15 +309,23 @@ def fill_stretch(exemplar: list[Stroke], centroids: np.ndarray, directions: np.n
         field = np.exp(2j * _angles_over(np.asarray(ofield), region)).mean()
     mean = turn * field
     coherence = float(abs(mean))
-    factor = 1.0 + (factor - 1.0) * coherence ** 2
-    if factor < MIN_STRETCH:
-        # spaced alike every way, saying why (the axes turn too much over the region)
-        return Stretch(1.0, float(np.angle(mean) / 2.0), float(along), in_line, coherence)
+    factor = _taken(factor, coherence)
     axis = float(np.angle(mean) / 2.0)
     # the exemplar's frames' offset from the axis, modulo a quarter turn
     frames_offset = float(np.angle(np.exp(
         4j * (np.asarray(frames, np.float64)[moving] - axis)).mean()) / 4.0)
     return Stretch(float(factor), axis, float(along), in_line, coherence, frames_offset)
+
+
+def _taken(factor: float, coherence: float) -> float:
+    """The stretch a fill takes for the strokes' own ``factor``: 1 up to
+    :data:`MIN_STRETCH`, ramping to the factor itself at :data:`RAMP_END`, then reduced
+    by the square of the axes' ``coherence`` (continuous in both)."""
+    if factor <= MIN_STRETCH:
+        return 1.0
+    if factor < RAMP_END:
+        factor = 1.0 + (factor - MIN_STRETCH) * (RAMP_END - 1.0) / (RAMP_END - MIN_STRETCH)
+    return float(1.0 + (factor - 1.0) * coherence ** 2)
 
 
 def _angles_over(ofield: np.ndarray, region: np.ndarray) -> np.ndarray:

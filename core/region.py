@@ -728,8 +728,7 @@ def _grown_from_seeds(tex: TextureFeatures, feats: np.ndarray, region: np.ndarra
         return side
     # a look-alike patch of the neighbour beside the thin shape lies on the shape's side
     # of the cut without being its blurred edge: kept only what the blur can carry
-    trimmed = _within_blur_of_confident(flat, axis, mid, inner & region, recut, seeds,
-                                        tex.window)
+    trimmed = _within_blur_of_confident(flat, axis, mid, inner & region, recut, tex.window)
     if trimmed is not None and np.count_nonzero(trimmed) >= SPLIT_MIN_SHARE * area:
         return trimmed
     return recut
@@ -743,10 +742,10 @@ sliver an IoU of 0.859-0.862 (0.806 without the trim)."""
 
 
 def _within_blur_of_confident(flat: np.ndarray, axis: np.ndarray, mid: float,
-                              inner: np.ndarray, side: np.ndarray, seeds: np.ndarray,
+                              inner: np.ndarray, side: np.ndarray,
                               window: float) -> np.ndarray | None:
-    """(h, w) bool: the pixels of ``side`` within the blur's reach of a pixel clearly of
-    it (:data:`GROWN_CONFIDENT`), in parts that hold a stroke; None when nothing is clear.
+    """(h, w) bool: the pixels of ``side`` (its parts holding a stroke) within the blur's
+    reach of a pixel clearly of it (:data:`GROWN_CONFIDENT`); None when nothing is clear.
 
     The statistics are a step blurred by the window and the split's window over it (a
     Gaussian of ``window * sqrt(1 + SPLIT_WINDOW ** 2)``): on the side of a true edge the
@@ -756,7 +755,8 @@ def _within_blur_of_confident(flat: np.ndarray, axis: np.ndarray, mid: float,
     look a little like the shape (grass with round clover leaves beside a gravel band: a
     finger of it reached 3-5 spacings out at a third of the way).  ``flat`` (h * w, C) are
     the statistics, ``axis`` and ``mid`` the discriminant, ``inner`` the side's inner
-    pixels, ``seeds`` the strokes' pixels.
+    pixels.  What is kept is not split again into parts that hold a stroke: a neck too
+    thin to hold clear pixels would cut off the far half of a dumbbell of one texture.
     """
     proj = (flat @ axis.astype(np.float32)).reshape(side.shape) - np.float32(mid)
     if not inner.any():
@@ -772,12 +772,7 @@ def _within_blur_of_confident(flat: np.ndarray, axis: np.ndarray, mid: float,
     from scipy.special import ndtri
     reach = sigma * float(ndtri((1.0 + GROWN_CONFIDENT) / 2.0))
     to_clear = cv2.distanceTransform((~clear).astype(np.uint8), cv2.DIST_L2, 3)
-    near = side & (to_clear <= reach)
-    n, parts = cv2.connectedComponents(near.astype(np.uint8), connectivity=8)
-    held = np.zeros(n, bool)
-    held[parts[(seeds > 0) & near]] = True
-    held[0] = False
-    kept = held[parts]
+    kept = side & (to_clear <= reach)
     return kept if kept.any() else None
 
 

@@ -253,3 +253,33 @@ def test_the_density_slider_scales_a_row_of_long_strokes():
     sug = ac.suggestion
     c = sug.stretch.to_metric(np.array([s.centroid for s in sug.strokes]))
     assert 0.8 < np.median(cKDTree(c).query(c, k=2)[0][:, 1]) / 5.0 < 1.15
+
+
+def test_scattered_ticks_are_spaced_as_in_the_paper_to_the_bit():
+    """Short marks scattered about a spacing apart lie in line by chance: that is no
+    spacing along them (17-19 of 20 such scatters were stretched 1.5-1.9x)."""
+    rng = np.random.default_rng(7)
+    for seed in range(4):
+        centres = rng.uniform(100, 156, (12, 2))
+        ex = [line_stroke(c, 0.4, 0.3 * SPACING) for c in centres]
+        ex += [Stroke([c]) for c in rng.uniform(100, 156, (4, 2))]        # and dots
+        res = synthesize_detailed(ex, GREY, SQUARE, radius=SPACING, existing=ex, seed=seed)
+        flat = synthesize_detailed(ex, GREY, SQUARE, radius=SPACING, existing=ex,
+                                   seed=seed, stretch_along=False)
+        assert res.stretch.identity
+        np.testing.assert_array_equal(res.centroids, flat.centroids)
+
+
+def test_the_stretch_ramps_up_from_the_threshold():
+    from core.anisotropy import MIN_STRETCH, RAMP_END, _taken
+    assert _taken(MIN_STRETCH, 1.0) == 1.0
+    assert _taken(MIN_STRETCH + 1e-6, 1.0) == pytest.approx(1.0, abs=1e-5)
+    assert _taken(RAMP_END, 1.0) == pytest.approx(RAMP_END)
+    assert _taken(3.0, 1.0) == 3.0 and _taken(3.0, 0.5) == pytest.approx(1.5)
+    # so the density slider never goes backwards: dashes half the drawn spacing long
+    from core import Autocompleter
+    ac = Autocompleter(GREY)
+    for s in hatch_row((120.0, 100.0), 0.4, 6, 6.0, 3.0):
+        ac.add_stroke(s)
+    counts = [len(ac.regenerate(spacing=s)) for s in (5.6, 5.5, 5.4, 5.3)]
+    assert counts == sorted(counts)

@@ -711,10 +711,27 @@ def test_a_look_alike_patch_beside_a_thin_side_is_trimmed_not_its_blurred_edge()
     val[finger] = 2.5
     side = val > 0
     inner = cv2.distanceTransform(band.astype(np.uint8), cv2.DIST_L2, 3) > 5
-    seeds = np.zeros((h, w), np.uint8)
-    seeds[80, 10:30] = 1
     kept = _within_blur_of_confident(val.reshape(-1, 1), np.ones(1), 0.0, inner, side,
-                                     seeds, 4.95)
+                                     4.95)
     assert kept is not None
     assert (kept[band & side]).all()                       # the blurred edge stays
     assert not kept[finger & (yy < 60)].any()              # the patch's far part goes
+
+
+def test_the_trim_keeps_the_far_half_of_a_thin_dumbbell():
+    """Two bands of the shape joined by a neck too thin to hold clear pixels: the far band
+    is the shape as much as the near one (the trim used to keep only parts holding a
+    stroke, and dropped it)."""
+    from core.region import _within_blur_of_confident
+    h = w = 160
+    yy, xx = np.mgrid[:h, :w]
+    near, far = np.abs(yy - 40) < 12, np.abs(yy - 120) < 12
+    val = cv2.GaussianBlur(np.where(near | far, 8.0, -8.0).astype(np.float32), (0, 0), 5.8)
+    neck = (np.abs(xx - 80) < 3) & (yy > 45) & (yy < 115)
+    val[neck & (val < 2.5)] = 2.5                       # the blur keeps a thin neck low
+    side = val > 0
+    inner = cv2.distanceTransform((near | far).astype(np.uint8), cv2.DIST_L2, 3) > 5
+    kept = _within_blur_of_confident(val.reshape(-1, 1), np.ones(1), 0.0, inner, side,
+                                     4.95)
+    assert kept is not None
+    assert kept[near & side].all() and kept[far & side].all()
