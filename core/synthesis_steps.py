@@ -598,17 +598,17 @@ def correction_raster(region: np.ndarray, rfield,
     if stretch is None or stretch.identity:
         box_pixels = (rs.stop - rs.start) * (cs.stop - cs.start)
         area = float(region.sum())
-        metric = None
+        metric = bounds = None
     else:
         metric = stretch.matrix
-        low, high = metric_bounds(region, metric)
+        bounds = low, high = metric_bounds(region, metric)
         extent = high - low
         box_pixels = float(extent[0] * extent[1])
         area = float(region.sum()) * stretch.area_scale()
     step = max(r_min / VORONOI_STEPS_PER_SPACING,
                np.sqrt(area / VORONOI_REGION_CELLS), 0.5,
                np.sqrt(box_pixels / MAX_VORONOI_GRID_PIXELS))
-    return VoronoiRaster(region, density, step, metric)
+    return VoronoiRaster(region, density, step, metric, bounds)
 
 
 @dataclass(frozen=True)

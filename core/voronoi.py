@@ -56,7 +56,8 @@ class VoronoiRaster:
         (:class:`core.anisotropy.Stretch`): the grid is laid out in the metric, each grid
         pixel reads the region and the density at its centre mapped back to the image, and
         the centroids are mapped back too.  None lays the grid in image pixels.
-
+    bounds : (low, high) of (2,) float arrays, optional
+        :func:`metric_bounds` of the region in ``metric``, when the caller has it.
     Notes
     -----
     Working on a grid coarser than the image keeps one correction step near a millisecond for
@@ -66,7 +67,8 @@ class VoronoiRaster:
     """
 
     def __init__(self, region: np.ndarray, density, step: float,
-                 metric: np.ndarray | None = None):
+                 metric: np.ndarray | None = None,
+                 bounds: tuple[np.ndarray, np.ndarray] | None = None):
         region = np.asarray(region, bool)
         if not region.any():
             raise ValueError("The region is empty; there is nothing to tessellate.")
@@ -76,7 +78,7 @@ class VoronoiRaster:
             np.asarray(metric, dtype=np.float64).reshape(2, 2)
         self.step = float(step)
         if self.metric is not None:
-            self._lay_out_in_metric(region, density)
+            self._lay_out_in_metric(region, density, bounds)
             return
         rows, cols = mask_box(region)
         self.x0, self.y0 = float(cols.start), float(rows.start)
@@ -102,12 +104,12 @@ class VoronoiRaster:
         self._wx = self._weight * gx[cols]
         self._wy = self._weight * gy[rows]
 
-    def _lay_out_in_metric(self, region: np.ndarray, density) -> None:
+    def _lay_out_in_metric(self, region: np.ndarray, density, bounds) -> None:
         """The grid over the region's box as the metric maps it, read back in the image."""
         if not abs(float(np.linalg.det(self.metric))) > 0:
             raise ValueError("The Voronoi metric must be invertible.")
         self._inverse = np.linalg.inv(self.metric)
-        lo, hi = metric_bounds(region, self.metric)
+        lo, hi = metric_bounds(region, self.metric) if bounds is None else bounds
         step = self.step
         self.x0, self.y0 = float(lo[0]), float(lo[1])
         width = max(int(np.ceil((hi[0] - lo[0]) / step)), 1)

@@ -184,9 +184,9 @@ def test_a_fill_at_the_stroke_limit_keeps_the_fine_voronoi_grid(monkeypatch):
     steps = []
     real = synthesis_module.VoronoiRaster
 
-    def recording(region, density, step, metric=None):
+    def recording(region, density, step, metric=None, bounds=None):
         steps.append(step)
-        return real(region, density, step, metric)
+        return real(region, density, step, metric, bounds)
 
     monkeypatch.setattr(synthesis_module, "VoronoiRaster", recording)
     spacing = 4.0
