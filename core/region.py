@@ -1244,22 +1244,33 @@ segmentation merged the neighbour into the strokes' material), so where it cuts 
 region is no evidence of another object either."""
 
 
-def bound_by_label(colour: ColourRegion, label: np.ndarray, spacing: float) -> np.ndarray:
+def bound_by_label(colour: ColourRegion, label: np.ndarray, spacing: float,
+                   point=None) -> np.ndarray:
     """(H, W) bool: the colour region, less what a label says belongs to another object.
 
-    The paper intersects the colour and the label regions.  Here the label removes only
-    pixels of the exemplar's own colours (``colour.like_exemplar``) that it puts in
-    another segment, in parts at least ``2 * LABEL_DETAIL`` spacings across.  Between parts
-    of one colour the label is the only evidence of a boundary (a same-coloured object
-    beside the shape); parts of other colours that GrabCut kept inside its colour edges
-    (a face's eyes, a crater, a shaded side) are parts of the object, which the
-    segmentation cuts at every change of colour.
+    The paper intersects the colour and the label regions.  Here the label removes
+
+    - pixels of the exemplar's own colours (``colour.like_exemplar``) that it puts in
+      another segment: between parts of one colour the label is the only evidence of a
+      boundary (a same-coloured object beside the shape);
+    - pixels of other colours that it puts in another segment and that lie outside the
+      convex hull of the part where colour and label agree (the one holding ``point``):
+      GrabCut's colour model of a mixed-colour object also holds colours of what lies
+      round it (a cat face's white fur and the white inside of the cup it is pasted on),
+      and a hull round the object's agreed part is the least it can be said to cover;
+
+    both in parts at least ``2 * LABEL_DETAIL`` spacings across.  Parts of other colours
+    that GrabCut kept within that hull (a face's eyes, a crater, a shaded side) are parts
+    of the object, which the segmentation cuts at every change of colour.
 
     Parameters
     ----------
     colour : ColourRegion
     label : (H, W) bool array, the label's region (:func:`label_region`)
     spacing : float, pixels, the strokes' spacing
+    point : (2,) float, pixels (x, y), optional
+        Where the strokes are (the newest one's centre): the agreed part is the one
+        holding it or nearest to it (default: the largest).
     """
     if not (np.isfinite(spacing) and spacing > 0):
         raise ValueError(f"The spacing must be a positive number of pixels, got {spacing}.")
@@ -1268,22 +1279,49 @@ def bound_by_label(colour: ColourRegion, label: np.ndarray, spacing: float) -> n
     if label.shape != region.shape:
         raise ValueError(f"The label region is {label.shape} but the colour region is "
                          f"{region.shape}; pass masks of the reference's shape.")
-    other = region & ~label & np.asarray(colour.like_exemplar, bool)
-    if not other.any():
+    outside = region & ~label
+    if not outside.any():
         return region
     if np.count_nonzero(label & ~region) > LABEL_MAX_SPILL * np.count_nonzero(region):
         return region
-    rs, cs = mask_box(other)
+    rs, cs = mask_box(outside)
     r = max(1, int(round(LABEL_DETAIL * spacing)))
     # a margin of the disk's reach round the parts, so the opening sees their edges
     y0, y1 = max(rs.start - r, 0), min(rs.stop + r, region.shape[0])
     x0, x1 = max(cs.start - r, 0), min(cs.stop + r, region.shape[1])
+    hull = _agreed_hull(region & label, point, (y0, y1, x0, x1))
+    other = outside[y0:y1, x0:x1] & (np.asarray(colour.like_exemplar, bool)[y0:y1, x0:x1]
+                                     | ~hull)
+    if not other.any():
+        return region
     # an opening by a disk of radius r, as two distance transforms: their cost does not
     # grow with r (an elliptic kernel's did: 0.83 s at 4096 x 4096 with 80 px spacing)
-    wide = dilate(erode(other[y0:y1, x0:x1], r), r)
+    wide = dilate(erode(other, r), r)
     out = region.copy()
     out[y0:y1, x0:x1] &= ~wide
     return out
+
+
+def _agreed_hull(agreed: np.ndarray, point, box) -> np.ndarray:
+    """(y1 - y0, x1 - x0) bool: within ``box`` (y0, y1, x0, x1), the filled convex hull
+    of the connected part of ``agreed`` (H, W bool) holding ``point`` (x, y pixels) or
+    nearest it, or of its largest part when ``point`` is None; all False when ``agreed``
+    is empty."""
+    y0, y1, x0, x1 = box
+    hull = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    # the parts' outer outlines, not their labelled pixels: 34 ms against 0.76 s for a
+    # disk of 10 Mpx on 8192 x 4096
+    outlines, _ = cv2.findContours(agreed.view(np.uint8), cv2.RETR_EXTERNAL,
+                                   cv2.CHAIN_APPROX_SIMPLE)
+    if not outlines:
+        return hull.astype(bool)
+    if point is None:
+        best = max(outlines, key=cv2.contourArea)
+    else:
+        at = (float(point[0]) - 0.5, float(point[1]) - 0.5)   # pixel centres are at k + 0.5
+        best = max(outlines, key=lambda c: cv2.pointPolygonTest(c, at, True))
+    cv2.fillPoly(hull, [cv2.convexHull(best)], 1, offset=(-x0, -y0))
+    return hull.astype(bool)
 
 
 def label_region(reference: Reference, label: int) -> np.ndarray:

@@ -730,7 +730,7 @@ class Autocompleter:
             # several colours into their segments
             colour = colour_region_parts(self.reference, exemplar)
             bounded = bound_by_label(colour, label_region(self.reference, grouping.label),
-                                     exemplar_spacing(exemplar))
+                                     exemplar_spacing(exemplar), exemplar[-1].centroid)
             # what the label took off is a neighbour, as what the texture split took off
             region = complete_object(self.reference, exemplar, colour._replace(
                 region=bounded, other_material=colour.other_material | (colour.region

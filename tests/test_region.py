@@ -272,6 +272,46 @@ def test_a_label_bounds_the_exemplars_colour_and_keeps_an_objects_other_colours(
         bound_by_label(ColourRegion(region, like), label, spacing=0.0)
 
 
+def test_parts_of_other_colours_beyond_the_objects_outline_are_a_neighbour(monkeypatch):
+    from core.region import ColourRegion, bound_by_label
+    yy, xx = np.mgrid[:120, :160]
+    face = np.hypot(xx - 60, yy - 70) < 35
+    eye = np.hypot(xx - 88, yy - 70) < 9            # another colour, out to the face's rim
+    lobe = (np.abs(xx - 60) < 14) & (yy < 40)       # another colour, beyond the face
+    region = face | eye | lobe
+    like = face & ~eye
+    label = face & ~eye
+    for point in ((60.0, 70.0), None):
+        out = bound_by_label(ColourRegion(region, like), label, 9.0, point)
+        assert out[face].all() and out[eye & face].all()
+        assert not out[lobe & (yy < 30)].any()
+    # the real case: a cat face pasted on a coffee cup, its white fur like the cup's
+    # inside; GrabCut's colour region ran into the cup (precision 0.80) at every stroke
+    # from the 4th to the 26th
+    from core import Autocompleter
+    from fixtures.texture_scenes import object_cases
+    import core.region as region_module
+    case = next(c for c in object_cases() if c.name == "cat face (blob) on coffee")
+    ref = Reference.from_array((case.image * 255).astype(np.uint8))
+    cat = case.shapes[0]
+    strokes = middle_out_hatch(cat, ref, 16)
+
+    def precisions():
+        ac, out = Autocompleter(ref, seed=0), []
+        for k, stroke in enumerate(strokes, 1):
+            sug = ac.add_stroke(stroke)
+            if k in (4, 10, 16):
+                region = sug.inferred_region
+                out.append((region & cat.mask).sum() / region.sum())
+        return out
+
+    assert min(precisions()) > 0.95
+    monkeypatch.setattr(region_module, "_agreed_hull",
+                        lambda agreed, point, box: np.ones((box[1] - box[0], box[3] - box[2]),
+                                                           bool))
+    assert max(precisions()) < 0.9
+
+
 def grass_blob_in_gravel():
     from fixtures.texture_scenes import collage_cases
     case = next(c for c in collage_cases() if c.name == "blob grass in gravel")
