@@ -32,7 +32,8 @@ from typing import Sequence
 
 import numpy as np
 
-from .anisotropy import Stretch, fill_stretch
+from .anisotropy import MIN_STRETCH, Stretch, fill_stretch, stroke_stretch
+from . import synthesis_steps as _steps
 from .reference import Reference
 from .spatial import mask_box
 from .stroke import Stroke, rebuild_strokes
@@ -80,6 +81,11 @@ class SynthesisResult:
     stretch : Stretch
         The metric the fill was spaced in: ``stretch.factor`` times R along the strokes'
         axis (:mod:`core.anisotropy`); a factor of 1 spaces them alike in every direction.
+        Of a fill made in sectors, the metric of the exemplar's sector.
+    sectors : list of Stretch
+        A fill whose strokes turn with the orientation field too far for one metric is
+        made in sectors of the field's angle, one after the other (:data:`SECTORS`): the
+        metric of each, in the order filled.  Empty for a fill made whole.
     """
 
     strokes: list[Stroke]
@@ -92,6 +98,22 @@ class SynthesisResult:
     limited_from: float | None = None
     cut_off: np.ndarray | None = None
     stretch: Stretch = field(default_factory=Stretch)
+    sectors: list[Stretch] = field(default_factory=list)
+
+
+SECTORS = 6
+"""A fill whose strokes follow an orientation field that turns across the region (round a
+ball) has no one axis to be stretched along: the coherence of the strokes' axes over the
+whole region is near 0, so one metric would space them alike every way and long strokes
+overlap end to end (993 strokes round a ball, all touching).  Such a fill is made in this
+many sectors of the field's angle (30 degrees each; within one, the coherence of angles
+spread evenly is 0.95 and the stretch keeps 91% of its own), each spaced in its own
+metric with the sectors filled before it as existing strokes."""
+
+SECTOR_GAIN = 1.5
+"""The sectors are used when their area-weighted stretch, less 1, is at least this many
+times the whole region's: a gently turning field (its coherence 0.9 keeps 81% of the
+stretch) is filled whole, with no seams between sectors."""
 
 
 def synthesize(exemplar: Sequence[Stroke], reference: Reference, region: np.ndarray, *,
@@ -221,7 +243,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
                         start: StartingStrokes | None = None,
                         exemplar_context: ExemplarContext | None = None,
                         before_iteration=None, over_limit: str = "refuse",
-                        stretch_along: bool = True) -> SynthesisResult:
+                        stretch_along: bool = True, _sectors: bool = True) -> SynthesisResult:
     """:func:`synthesize`, returning the matches, energies and timings too.
 
     The function reads as the method of [1]_: check the inputs, summarise the exemplar,
@@ -306,6 +328,15 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     stretch = fill_stretch(job.exemplar, model.centroids, model.directions, model.frames,
                            model.spacing, job.ofield, job.region) if stretch_along \
         else Stretch()
+    if _sectors and stretch_along and start is None and np.ndim(job.ofield) > 0:
+        sectors = _flow_sectors(job, model, stretch, over_limit)
+        if sectors is not None:
+            return _synthesize_in_sectors(
+                sectors, exemplar, reference, orientation=orientation, radius=radius,
+                existing=existing, iterations=iterations, seed=seed,
+                image_weight=image_weight, use_correction=use_correction,
+                use_image=use_image, axial=axial, exemplar_context=exemplar_context,
+                before_iteration=before_iteration, t_start=t_start)
     if not stretch.identity:
         model = model.in_metric(stretch)
     fixed = fixed_strokes(job.existing, job.existing_extents, job.region, job.rfield,
@@ -361,6 +392,76 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     timings["total"] = time.perf_counter() - t_start
     return SynthesisResult(strokes, source, pos, rotation, energy, timings, free, cut_from,
                            cut_off, stretch)
+
+
+def _flow_sectors(job, model, stretch: Stretch, over_limit: str) -> list[np.ndarray] | None:
+    """The region's sectors of the orientation field's angle (:data:`SECTORS`), the
+    exemplar's first and the others in order of their angle from it, when filling them
+    one by one stretches the fill at least :data:`SECTOR_GAIN` times more than filling it
+    whole; else None.
+
+    Also None when the whole fill would pass the stroke limit (the sectors' fills are
+    each checked, but the cut to the limit, ``over_limit="nearest"``, is made whole)."""
+    own = stroke_stretch(job.exemplar, model.centroids, model.directions, model.spacing)[0]
+    if own <= MIN_STRETCH:
+        return None
+    field = np.asarray(job.ofield, np.float64)
+    sector = np.floor(np.mod(field, np.pi) / (np.pi / SECTORS)).astype(np.int8)
+    sector = np.minimum(sector, SECTORS - 1)
+    masks, gains, areas = [], [], []
+    for k in range(SECTORS):
+        part = job.region & (sector == k)
+        area = float(np.count_nonzero(part))
+        if not area:
+            continue
+        local = fill_stretch(job.exemplar, model.centroids, model.directions, model.frames,
+                             model.spacing, job.ofield, part)
+        masks.append((k, part))
+        gains.append(local.factor - 1.0)
+        areas.append(area)
+    if len(masks) < 2:
+        return None
+    if float(np.average(gains, weights=areas)) < SECTOR_GAIN * (stretch.factor - 1.0):
+        return None
+    if over_limit == "nearest" and estimated_strokes(job.region, job.rfield,
+                                                     stretch) > _steps.MAX_STROKES:
+        return None
+    # the exemplar's own sector first: the fills after it keep off what it holds
+    h, w = sector.shape
+    cols = np.clip(model.centroids[:, 0].astype(np.int64), 0, w - 1)
+    rows = np.clip(model.centroids[:, 1].astype(np.int64), 0, h - 1)
+    home = int(np.bincount(sector[rows, cols], minlength=SECTORS).argmax())
+    turn = [min((k - home) % SECTORS, (home - k) % SECTORS) for k, _ in masks]
+    return [part for _, (_, part) in sorted(zip(turn, masks), key=lambda t: t[0])]
+
+
+def _synthesize_in_sectors(sectors: list[np.ndarray], exemplar, reference, *, existing,
+                           seed: int, iterations: int, t_start: float,
+                           **kwargs) -> SynthesisResult:
+    """:func:`synthesize_detailed` of each sector in turn, the sectors filled before it
+    as existing strokes; the results joined, in the sectors' order."""
+    parts: list[SynthesisResult] = []
+    placed: list[Stroke] = []
+    for k, part in enumerate(sectors):
+        res = synthesize_detailed(exemplar, reference, part, existing=list(existing) + placed,
+                                  iterations=iterations, seed=seed + k,
+                                  stretch_along=True, _sectors=False, **kwargs)
+        parts.append(res)
+        placed.extend(res.strokes)
+    timings = {key: sum(r.timings.get(key, 0.0) for r in parts)
+               for key in parts[0].timings}
+    energy = [{key: (rec[key] if key == "w" else
+                     float(sum(r.energy[i][key] for r in parts if len(r.energy) > i)))
+               for key in rec} for i, rec in enumerate(max(parts, key=lambda r: len(r.energy)).energy)]
+    free = np.zeros(sectors[0].shape, bool)
+    for r in parts:
+        if r.free_region is not None:
+            free |= r.free_region
+    timings["total"] = time.perf_counter() - t_start
+    return SynthesisResult(placed, np.concatenate([r.source for r in parts]),
+                           np.concatenate([r.centroids for r in parts]).reshape(-1, 2),
+                           np.concatenate([r.rotation for r in parts]), energy, timings,
+                           free, None, None, parts[0].stretch, [r.stretch for r in parts])
 
 
 def _row_span(mask: np.ndarray) -> tuple[float, float]:

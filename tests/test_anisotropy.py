@@ -107,6 +107,44 @@ def test_strokes_turning_with_a_circular_flow_are_barely_stretched():
     assert turning.factor < 1.2                    # their axes point every way round
 
 
+def test_a_fill_round_a_circular_flow_is_made_in_sectors_and_its_strokes_do_not_chain():
+    yy, xx = np.mgrid[:H, :W]
+    flow = np.arctan2(yy + 0.5 - 128, xx + 0.5 - 128) + np.pi / 2
+    # two in line on each of four rings 8 px apart, 20 px long, a spacing between ends
+    ex = []
+    for radius in (60.0, 68.0, 76.0, 84.0):
+        for start in (0.3, 0.3 + 28.0 / radius):
+            t = np.linspace(start, start + 20.0 / radius, 8)
+            ex.append(Stroke(np.column_stack([128 + radius * np.cos(t),
+                                              128 + radius * np.sin(t)])))
+    disk = (xx - 128) ** 2 + (yy - 128) ** 2 < 100 ** 2
+    kwargs = dict(orientation=flow, radius=SPACING, existing=ex, axial=True)
+    whole = synthesize_detailed(ex, GREY, disk, seed=0, _sectors=False, **kwargs)
+    assert whole.stretch.factor < 1.2 and not whole.sectors
+    assert touching_share(whole.strokes) > 0.6
+    shares = []
+    for seed in (0, 1):
+        res = synthesize_detailed(ex, GREY, disk, seed=seed, **kwargs)
+        assert len(res.sectors) == 6 and min(s.factor for s in res.sectors) > 2.5
+        assert len(res.strokes) == len(res.centroids) == len(res.source) == len(res.rotation)
+        c = res.centroids
+        assert disk[c[:, 1].astype(int), c[:, 0].astype(int)].all()
+        # the artist's spacing across still: each stroke's nearest is in the next ring
+        nn = cKDTree(c).query(c, k=2)[0][:, 1]
+        assert 0.9 < np.median(nn) / SPACING < 1.3
+        shares.append(touching_share(res.strokes))
+    assert np.mean(shares) < 0.2
+
+
+def test_a_gently_turning_flow_is_filled_whole():
+    yy, xx = np.mgrid[:H, :W]
+    flow = np.pi / 2 + 0.3 * (xx - 128) / 128            # 34 degrees from side to side
+    ex = row(np.pi / 2, 3 * SPACING)
+    res = synthesize_detailed(ex, GREY, SQUARE, orientation=flow, radius=SPACING,
+                              existing=ex, seed=0, axial=True)
+    assert not res.sectors and res.stretch.factor > 2.0
+
+
 def test_strokes_scattered_far_apart_show_no_spacing_in_line():
     # in line but 60 px apart: not a gap the artist drew between neighbours
     c = np.array([[50.0, 50.0 + 60 * k] for k in range(4)])
