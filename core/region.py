@@ -1289,14 +1289,20 @@ def bound_by_label(colour: ColourRegion, label: np.ndarray, spacing: float,
     # a margin of the disk's reach round the parts, so the opening sees their edges
     y0, y1 = max(rs.start - r, 0), min(rs.stop + r, region.shape[0])
     x0, x1 = max(cs.start - r, 0), min(cs.stop + r, region.shape[1])
-    hull = _agreed_hull(region & label, point, (y0, y1, x0, x1))
-    other = outside[y0:y1, x0:x1] & (np.asarray(colour.like_exemplar, bool)[y0:y1, x0:x1]
-                                     | ~hull)
-    if not other.any():
+    part = outside[y0:y1, x0:x1]
+    like = np.asarray(colour.like_exemplar, bool)[y0:y1, x0:x1]
+    own = part & like
+    beyond = part & ~like & ~_agreed_hull(region & label, point, (y0, y1, x0, x1))
+    if not (own.any() or beyond.any()):
         return region
     # an opening by a disk of radius r, as two distance transforms: their cost does not
-    # grow with r (an elliptic kernel's did: 0.83 s at 4096 x 4096 with 80 px spacing)
-    wide = dilate(erode(other, r), r)
+    # grow with r (an elliptic kernel's did: 0.83 s at 4096 x 4096 with 80 px spacing).
+    # The two kinds opened apart: together, fragments of the exemplar's colours too
+    # small to count joined the other colours round them and went with them
+    wide = np.zeros(part.shape, bool)
+    for kind in (own, beyond):
+        if kind.any():
+            wide |= dilate(erode(kind, r), r)
     out = region.copy()
     out[y0:y1, x0:x1] &= ~wide
     return out
