@@ -32,7 +32,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .anisotropy import MIN_STRETCH, Stretch, fill_stretch, stroke_stretch
+from .anisotropy import MIN_STRETCH, RAMP_END, Stretch, fill_stretch, stroke_stretch
 from . import synthesis_steps as _steps
 from .reference import Reference
 from .spatial import mask_box
@@ -421,10 +421,12 @@ def _flow_sectors(job, model, stretch: Stretch, over_limit: str) -> list[np.ndar
         areas.append(area)
     if len(masks) < 2:
         return None
-    if float(np.average(gains, weights=areas)) < SECTOR_GAIN * (stretch.factor - 1.0):
+    gain = float(np.average(gains, weights=areas))
+    # strokes whose axes keep to no one angle of the field gain nothing from sectors
+    if gain < max(SECTOR_GAIN * (stretch.factor - 1.0), RAMP_END - 1.0):
         return None
-    if over_limit == "nearest" and estimated_strokes(job.region, job.rfield,
-                                                     stretch) > _steps.MAX_STROKES:
+    # the whole fill, less stretched, holds more strokes than the sectors together
+    if estimated_strokes(job.region, job.rfield, stretch) > _steps.MAX_STROKES:
         return None
     # the exemplar's own sector first: the fills after it keep off what it holds
     h, w = sector.shape

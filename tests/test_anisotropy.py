@@ -136,6 +136,38 @@ def test_a_fill_round_a_circular_flow_is_made_in_sectors_and_its_strokes_do_not_
     assert np.mean(shares) < 0.2
 
 
+def test_long_strokes_at_every_angle_to_a_circular_flow_are_not_split_nor_let_past_the_limit(
+        monkeypatch):
+    import core.poisson
+    import core.synthesis_steps
+    yy, xx = np.mgrid[:H, :W]
+    flow = np.arctan2(yy + 0.5 - 128, xx + 0.5 - 128) + np.pi / 2
+    disk = (xx - 128) ** 2 + (yy - 128) ** 2 < 100 ** 2
+    # 24 px strokes at 0, 45, 90 and 135 degrees to the flow: no sector stretches them
+    ex = []
+    for radius, off in ((50, 0.0), (62, np.pi / 4), (74, np.pi / 2), (86, 3 * np.pi / 4)):
+        centre = np.array([128 + radius * np.cos(0.3), 128 + radius * np.sin(0.3)])
+        a = 0.3 + np.pi / 2 + off
+        half = 12.0 * np.array([np.cos(a), np.sin(a)])
+        ex.append(Stroke(np.linspace(centre - half, centre + half, 8)))
+    kwargs = dict(orientation=flow, radius=SPACING, existing=ex, axial=True, seed=0)
+    assert not synthesize_detailed(ex, GREY, disk, **kwargs).sectors
+    # arcs that sectors do stretch still meet the stroke limit of the whole fill
+    arcs = []
+    for radius in (60.0, 68.0, 76.0, 84.0):
+        t = np.linspace(0.3, 0.3 + 20.0 / radius, 8)
+        arcs.append(Stroke(np.column_stack([128 + radius * np.cos(t),
+                                            128 + radius * np.sin(t)])))
+    kwargs["existing"] = arcs
+    assert synthesize_detailed(arcs, GREY, disk, **kwargs).sectors
+    monkeypatch.setattr(core.synthesis_steps, "MAX_STROKES", 100)
+    monkeypatch.setattr(core.poisson, "MAX_STROKES", 100)
+    with pytest.raises(ValueError, match="limit"):
+        synthesize_detailed(arcs, GREY, disk, **kwargs)
+    cut = synthesize_detailed(arcs, GREY, disk, over_limit="nearest", **kwargs)
+    assert len(cut.strokes) <= 100 and cut.limited_from is not None
+
+
 def test_a_gently_turning_flow_is_filled_whole():
     yy, xx = np.mgrid[:H, :W]
     flow = np.pi / 2 + 0.3 * (xx - 128) / 128            # 34 degrees from side to side
