@@ -1292,7 +1292,9 @@ def bound_by_label(colour: ColourRegion, label: np.ndarray, spacing: float,
     part = outside[y0:y1, x0:x1]
     like = np.asarray(colour.like_exemplar, bool)[y0:y1, x0:x1]
     own = part & like
-    beyond = part & ~like & ~_agreed_hull(region & label, point, (y0, y1, x0, x1))
+    beyond = part & ~like
+    if beyond.any():
+        beyond &= ~_agreed_hull(region & label, point, (y0, y1, x0, x1))
     if not (own.any() or beyond.any()):
         return region
     # an opening by a disk of radius r, as two distance transforms: their cost does not
@@ -1315,12 +1317,14 @@ def _agreed_hull(agreed: np.ndarray, point, box) -> np.ndarray:
     is empty."""
     y0, y1, x0, x1 = box
     hull = np.zeros((y1 - y0, x1 - x0), np.uint8)
-    # the parts' outer outlines, not their labelled pixels: 34 ms against 0.76 s for a
-    # disk of 10 Mpx on 8192 x 4096
-    outlines, _ = cv2.findContours(agreed.view(np.uint8), cv2.RETR_EXTERNAL,
-                                   cv2.CHAIN_APPROX_SIMPLE)
-    if not outlines:
+    if not agreed.any():
         return hull.astype(bool)
+    # the parts' outer outlines, not their labelled pixels: 34 ms against 0.76 s for a
+    # disk of 10 Mpx on 8192 x 4096; found in the parts' box
+    rs, cs = mask_box(agreed)
+    outlines, _ = cv2.findContours(np.ascontiguousarray(agreed[rs, cs]).view(np.uint8),
+                                   cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE,
+                                   offset=(cs.start, rs.start))
     if point is None:
         best = max(outlines, key=cv2.contourArea)
     else:
