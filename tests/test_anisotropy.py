@@ -168,6 +168,33 @@ def test_long_strokes_at_every_angle_to_a_circular_flow_are_not_split_nor_let_pa
     assert len(cut.strokes) <= 100 and cut.limited_from is not None
 
 
+def test_a_fill_made_in_sectors_keeps_apart_when_carried_along_a_shot():
+    import cv2
+    from core import FillParams
+    from core.animation import carry_to_frames
+    from core.carry_style import Style
+    from core.sequence import reference_from_pixels
+    from fixtures.scenes import sphere_scene
+    img, ball = sphere_scene(320, 120)
+
+    def frame(k):                                  # the ball moves 2 px a frame
+        shift = np.float32([[1, 0, 2.0 * k], [0, 1, 0]])
+        return cv2.warpAffine(img, shift, (320, 320), borderValue=(245, 245, 245))
+
+    arcs = []
+    for radius in (80.0, 88.0, 96.0, 104.0):
+        for start in (0.3, 0.3 + 27.2 / radius):
+            t = np.linspace(start, start + 19.2 / radius, 8)
+            arcs.append(Stroke(np.column_stack([160 + radius * np.cos(t),
+                                                160 + radius * np.sin(t)])))
+    style = Style.from_fill(0, arcs, reference_from_pixels(frame(0)), ball,
+                            FillParams(SPACING, 0.0, 0.0, True), seed=0)
+    assert touching_share(style.strokes) < 0.1
+    last = carry_to_frames(style, frame, [12], boil="hold")[-1]
+    assert abs(len(last.strokes) - len(style.strokes)) < 0.1 * len(style.strokes)
+    assert touching_share(last.strokes) < 0.1
+
+
 def test_a_gently_turning_flow_is_filled_whole():
     yy, xx = np.mgrid[:H, :W]
     flow = np.pi / 2 + 0.3 * (xx - 128) / 128            # 34 degrees from side to side
