@@ -30,6 +30,7 @@ import time
 from dataclasses import dataclass, field
 from typing import Sequence
 
+import cv2
 import numpy as np
 
 from .anisotropy import MIN_STRETCH, RAMP_END, Stretch, fill_stretch, stroke_stretch
@@ -109,6 +110,20 @@ overlap end to end (993 strokes round a ball, all touching).  Such a fill is mad
 many sectors of the field's angle (30 degrees each; within one, the coherence of angles
 spread evenly is 0.95 and the stretch keeps 91% of its own), each spaced in its own
 metric with the sectors filled before it as existing strokes."""
+
+SECTOR_JITTER = 0.5
+"""How far each sector's edges are moved, at most, in sector widths, by a noise of
+:data:`SECTOR_GRAIN` spacings' grain.  Each sector's fill ends at its edge with every
+row ending at one place, so unmoved edges showed as lanes where the rows' ends meet (six
+spokes round a ball hatched with arcs).  Measured on a disk round a circular flow, arcs
+2.5 spacings long, four seeds: unmoved, 10% of the strokes touching another and the
+median nearest neighbour 1.10 spacings; moved by 0.5 at a grain of 3, no spoke shows,
+12% and 1.16; by 1.0 at a grain of 1, 13% and 1.34 (the ragged sectors hold fewer
+rows)."""
+
+SECTOR_GRAIN = 3.0
+"""The grain of the noise moving the sectors' edges, in spacings (see
+:data:`SECTOR_JITTER`)."""
 
 SECTOR_GAIN = 1.5
 """The sectors are used when their area-weighted stretch, less 1, is at least this many
@@ -243,7 +258,8 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
                         start: StartingStrokes | None = None,
                         exemplar_context: ExemplarContext | None = None,
                         before_iteration=None, over_limit: str = "refuse",
-                        stretch_along: bool = True, _sectors: bool = True) -> SynthesisResult:
+                        stretch_along: bool = True, _sectors: bool = True,
+                        _stretch: Stretch | None = None) -> SynthesisResult:
     """:func:`synthesize`, returning the matches, energies and timings too.
 
     The function reads as the method of [1]_: check the inputs, summarise the exemplar,
@@ -325,11 +341,14 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
     job = checked_inputs(exemplar, reference, region, orientation, radius, existing,
                           iterations, seed, image_weight, use_image, start, exemplar_context)
     model = exemplar_model(job.exemplar, *job.exemplar_fields)
-    stretch = fill_stretch(job.exemplar, model.centroids, model.directions, model.frames,
-                           model.spacing, job.ofield, job.region) if stretch_along \
-        else Stretch()
+    if _stretch is not None:
+        stretch = _stretch
+    else:
+        stretch = fill_stretch(job.exemplar, model.centroids, model.directions, model.frames,
+                               model.spacing, job.ofield, job.region) if stretch_along \
+            else Stretch()
     if _sectors and stretch_along and start is None and np.ndim(job.ofield) > 0:
-        sectors = _flow_sectors(job, model, stretch, over_limit)
+        sectors = _flow_sectors(job, model, stretch, seed)
         if sectors is not None:
             return _synthesize_in_sectors(
                 sectors, exemplar, reference, orientation=orientation, radius=radius,
@@ -394,29 +413,40 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
                            cut_off, stretch)
 
 
-def _flow_sectors(job, model, stretch: Stretch, over_limit: str) -> list[np.ndarray] | None:
+def _flow_sectors(job, model, stretch: Stretch, seed: int) -> list | None:
     """The region's sectors of the orientation field's angle (:data:`SECTORS`), the
     exemplar's first and the others in order of their angle from it, when filling them
     one by one stretches the fill at least :data:`SECTOR_GAIN` times more than filling it
-    whole; else None.
+    whole; else None.  Also None when the whole fill would pass the stroke limit (the
+    sectors' fills are each checked, but the cut to it is made whole).
 
-    Also None when the whole fill would pass the stroke limit (the sectors' fills are
-    each checked, but the cut to the limit, ``over_limit="nearest"``, is made whole)."""
+    Returns
+    -------
+    list of (box, part, stretch): ``box`` the region's (rows, cols) slices, ``part`` the
+    sector's pixels in it, with its edges jittered (:data:`SECTOR_JITTER`), and its
+    metric, found on the sector's own angles.
+    """
     own = stroke_stretch(job.exemplar, model.centroids, model.directions, model.spacing)[0]
     if own <= MIN_STRETCH:
         return None
-    field = np.asarray(job.ofield, np.float64)
-    sector = np.floor(np.mod(field, np.pi) / (np.pi / SECTORS)).astype(np.int8)
-    sector = np.minimum(sector, SECTORS - 1)
+    # the whole fill, less stretched, holds more strokes than the sectors together
+    if estimated_strokes(job.region, job.rfield, stretch) > _steps.MAX_STROKES:
+        return None
+    box = mask_box(job.region)
+    region = job.region[box]
+    field = np.asarray(job.ofield[box], np.float32)
+    width = np.float32(np.pi / SECTORS)
+    sector = np.minimum(np.floor(np.mod(field, np.float32(np.pi)) / width),
+                        SECTORS - 1).astype(np.int8)
     masks, gains, areas = [], [], []
     for k in range(SECTORS):
-        part = job.region & (sector == k)
+        part = region & (sector == k)
         area = float(np.count_nonzero(part))
         if not area:
             continue
         local = fill_stretch(job.exemplar, model.centroids, model.directions, model.frames,
-                             model.spacing, job.ofield, part)
-        masks.append((k, part))
+                             model.spacing, job.ofield[box], part)
+        masks.append((k, local))
         gains.append(local.factor - 1.0)
         areas.append(area)
     if len(masks) < 2:
@@ -425,40 +455,56 @@ def _flow_sectors(job, model, stretch: Stretch, over_limit: str) -> list[np.ndar
     # strokes whose axes keep to no one angle of the field gain nothing from sectors
     if gain < max(SECTOR_GAIN * (stretch.factor - 1.0), RAMP_END - 1.0):
         return None
-    # the whole fill, less stretched, holds more strokes than the sectors together
-    if estimated_strokes(job.region, job.rfield, stretch) > _steps.MAX_STROKES:
-        return None
+    # each sector's fill ends at its edge, every row at one place: a lane along every
+    # edge where the strokes' ends meet (spokes round a ball).  Edges moved by a noise
+    # of about a spacing's grain end the rows at different places; the metrics stay
+    # those of the clean sectors (found on the jittered ones, their angles spread more
+    # and the stretch fell 3.1 -> 2.8)
+    h, w = field.shape
+    grain = SECTOR_GRAIN * max(float(np.median(model.spacing)), 1.0)
+    coarse = np.random.default_rng(seed).uniform(
+        -1.0, 1.0, (int(np.ceil(h / grain)) + 1, int(np.ceil(w / grain)) + 1))
+    field += cv2.resize(coarse.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR) \
+        * np.float32(SECTOR_JITTER * np.pi / SECTORS)
+    jittered = np.minimum(np.floor(np.mod(field, np.float32(np.pi)) / width),
+                          SECTORS - 1).astype(np.int8)
+    del field
     # the exemplar's own sector first: the fills after it keep off what it holds
-    h, w = sector.shape
-    cols = np.clip(model.centroids[:, 0].astype(np.int64), 0, w - 1)
-    rows = np.clip(model.centroids[:, 1].astype(np.int64), 0, h - 1)
+    cols = np.clip(model.centroids[:, 0].astype(np.int64) - box[1].start, 0, w - 1)
+    rows = np.clip(model.centroids[:, 1].astype(np.int64) - box[0].start, 0, h - 1)
     home = int(np.bincount(sector[rows, cols], minlength=SECTORS).argmax())
     turn = [min((k - home) % SECTORS, (home - k) % SECTORS) for k, _ in masks]
-    return [part for _, (_, part) in sorted(zip(turn, masks), key=lambda t: t[0])]
+    ordered = [m for _, m in sorted(zip(turn, masks), key=lambda t: t[0])]
+    return [(box, region & (jittered == k), local) for k, local in ordered]
 
 
-def _synthesize_in_sectors(sectors: list[np.ndarray], exemplar, reference, *, existing,
-                           seed: int, iterations: int, t_start: float,
-                           **kwargs) -> SynthesisResult:
-    """:func:`synthesize_detailed` of each sector in turn, the sectors filled before it
-    as existing strokes; the results joined, in the sectors' order."""
+def _synthesize_in_sectors(sectors: list, exemplar, reference, *, existing, seed: int,
+                           iterations: int, t_start: float, **kwargs) -> SynthesisResult:
+    """:func:`synthesize_detailed` of each sector in turn (:func:`_flow_sectors`), the
+    sectors filled before it as existing strokes; the results joined, in the sectors'
+    order."""
     parts: list[SynthesisResult] = []
     placed: list[Stroke] = []
-    for k, part in enumerate(sectors):
-        res = synthesize_detailed(exemplar, reference, part, existing=list(existing) + placed,
-                                  iterations=iterations, seed=seed + k,
-                                  stretch_along=True, _sectors=False, **kwargs)
+    free = np.zeros(reference.shape, bool)
+    for k, (box, part, local) in enumerate(sectors):
+        if not part.any():
+            continue
+        region = np.zeros(reference.shape, bool)
+        region[box] = part
+        res = synthesize_detailed(exemplar, reference, region,
+                                  existing=list(existing) + placed, iterations=iterations,
+                                  seed=seed + k, stretch_along=True, _sectors=False,
+                                  _stretch=local, **kwargs)
         parts.append(res)
         placed.extend(res.strokes)
+        if res.free_region is not None:
+            free |= res.free_region
     timings = {key: sum(r.timings.get(key, 0.0) for r in parts)
                for key in parts[0].timings}
+    longest = max(parts, key=lambda r: len(r.energy)).energy
     energy = [{key: (rec[key] if key == "w" else
                      float(sum(r.energy[i][key] for r in parts if len(r.energy) > i)))
-               for key in rec} for i, rec in enumerate(max(parts, key=lambda r: len(r.energy)).energy)]
-    free = np.zeros(sectors[0].shape, bool)
-    for r in parts:
-        if r.free_region is not None:
-            free |= r.free_region
+               for key in rec} for i, rec in enumerate(longest)]
     timings["total"] = time.perf_counter() - t_start
     return SynthesisResult(placed, np.concatenate([r.source for r in parts]),
                            np.concatenate([r.centroids for r in parts]).reshape(-1, 2),
