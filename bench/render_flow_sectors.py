@@ -23,26 +23,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from core import Reference, Stroke, synthesize_detailed  # noqa: E402
+from core import Reference, synthesize_detailed  # noqa: E402
 from core.inference import orientation_field  # noqa: E402
 from fixtures.scenes import sphere_scene  # noqa: E402
-from test_anisotropy import touching_share  # noqa: E402
+from test_anisotropy import ring_arcs, touching_share  # noqa: E402
 
 SIZE = 320
 SPACING = 8.0
 SCALE = 2
-
-
-def arcs() -> list[Stroke]:
-    length = 2.4 * SPACING
-    out = []
-    for k in range(4):
-        radius = 80.0 + SPACING * k
-        for start in (0.3, 0.3 + (length + SPACING) / radius):
-            t = np.linspace(start, start + length / radius, 8)
-            out.append(Stroke(np.column_stack([SIZE / 2 + radius * np.cos(t),
-                                               SIZE / 2 + radius * np.sin(t)])))
-    return out
 
 
 def panel(img, strokes, exemplar, caption) -> np.ndarray:
@@ -65,7 +53,7 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     img, ball = sphere_scene(SIZE, 120)
     ref = Reference.from_array(img)
-    ex = arcs()
+    ex = ring_arcs(SIZE / 2, 80.0 + SPACING * np.arange(4), 2.4 * SPACING, SPACING)
     flow = orientation_field(ex, ref, True)
     tiles = []
     for sectors in (False, True):

@@ -107,16 +107,24 @@ def test_strokes_turning_with_a_circular_flow_are_barely_stretched():
     assert turning.factor < 1.2                    # their axes point every way round
 
 
+def ring_arcs(centre, radii, length, gap=None):
+    """Arcs ``length`` px long on rings of ``radii`` round ``centre`` (a circular flow's
+    strokes), from 0.3 rad on; with ``gap``, a second on each ring that far past the first."""
+    arcs = []
+    for radius in radii:
+        starts = (0.3,) if gap is None else (0.3, 0.3 + (length + gap) / radius)
+        for start in starts:
+            t = np.linspace(start, start + length / radius, 8)
+            arcs.append(Stroke(np.column_stack([centre + radius * np.cos(t),
+                                                centre + radius * np.sin(t)])))
+    return arcs
+
+
 def test_a_fill_round_a_circular_flow_is_made_in_sectors_and_its_strokes_do_not_chain():
     yy, xx = np.mgrid[:H, :W]
     flow = np.arctan2(yy + 0.5 - 128, xx + 0.5 - 128) + np.pi / 2
     # two in line on each of four rings 8 px apart, 20 px long, a spacing between ends
-    ex = []
-    for radius in (60.0, 68.0, 76.0, 84.0):
-        for start in (0.3, 0.3 + 28.0 / radius):
-            t = np.linspace(start, start + 20.0 / radius, 8)
-            ex.append(Stroke(np.column_stack([128 + radius * np.cos(t),
-                                              128 + radius * np.sin(t)])))
+    ex = ring_arcs(128, (60.0, 68.0, 76.0, 84.0), 20.0, 8.0)
     disk = (xx - 128) ** 2 + (yy - 128) ** 2 < 100 ** 2
     kwargs = dict(orientation=flow, radius=SPACING, existing=ex, axial=True)
     whole = synthesize_detailed(ex, GREY, disk, seed=0, _sectors=False, **kwargs)
@@ -153,11 +161,7 @@ def test_long_strokes_at_every_angle_to_a_circular_flow_are_not_split_nor_let_pa
     kwargs = dict(orientation=flow, radius=SPACING, existing=ex, axial=True, seed=0)
     assert not synthesize_detailed(ex, GREY, disk, **kwargs).sectors
     # arcs that sectors do stretch still meet the stroke limit of the whole fill
-    arcs = []
-    for radius in (60.0, 68.0, 76.0, 84.0):
-        t = np.linspace(0.3, 0.3 + 20.0 / radius, 8)
-        arcs.append(Stroke(np.column_stack([128 + radius * np.cos(t),
-                                            128 + radius * np.sin(t)])))
+    arcs = ring_arcs(128, (60.0, 68.0, 76.0, 84.0), 20.0)
     kwargs["existing"] = arcs
     assert synthesize_detailed(arcs, GREY, disk, **kwargs).sectors
     monkeypatch.setattr(core.synthesis_steps, "MAX_STROKES", 100)
@@ -181,12 +185,7 @@ def test_a_fill_made_in_sectors_keeps_apart_when_carried_along_a_shot():
         shift = np.float32([[1, 0, 2.0 * k], [0, 1, 0]])
         return cv2.warpAffine(img, shift, (320, 320), borderValue=(245, 245, 245))
 
-    arcs = []
-    for radius in (80.0, 88.0, 96.0, 104.0):
-        for start in (0.3, 0.3 + 27.2 / radius):
-            t = np.linspace(start, start + 19.2 / radius, 8)
-            arcs.append(Stroke(np.column_stack([160 + radius * np.cos(t),
-                                                160 + radius * np.sin(t)])))
+    arcs = ring_arcs(160, (80.0, 88.0, 96.0, 104.0), 19.2, 8.0)
     style = Style.from_fill(0, arcs, reference_from_pixels(frame(0)), ball,
                             FillParams(SPACING, 0.0, 0.0, True), seed=0)
     assert touching_share(style.strokes) < 0.1
