@@ -21,11 +21,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .spatial import fast_tree
 from .stroke import Stroke
 
 __all__ = ["ALONG_GAP", "IN_LINE", "IN_LINE_GAP", "MAX_STRETCH", "MIN_STRETCH", "RAMP_END",
-           "Stretch",
-           "along_spacing", "fill_stretch", "stroke_axes", "stroke_lengths", "stroke_stretch"]
+           "SEPARATION_GAP", "SEPARATION_ROUNDS", "Stretch",
+           "along_spacing", "fill_stretch", "separated_in_line", "stroke_axes",
+           "stroke_lengths", "stroke_stretch"]
 
 ALONG_GAP = 0.5
 """Gap between the ends of two strokes in line, in units of R, when the exemplar shows
@@ -104,12 +106,17 @@ class Stretch:
         return np.array([[c * self.factor, -s], [s * self.factor, c]])
 
     def frame_turn(self) -> float:
-        """Radians to add to a frame angle in the metric: the axis's turn, and the
-        exemplar's frames' offset from its strokes modulo a quarter turn, so that the
-        quadrants' edges lie along and across the strokes.  Quadrants at 34 degrees to
-        long strokes (a global frame at 0) let them chain end to end (11-24% touching;
-        0% with edges along the strokes)."""
-        return -self.axis - self.frames
+        """Radians to add to a frame angle in the metric: the axis's turn, the exemplar's
+        frames' offset from its strokes modulo a quarter turn, and an eighth of a turn,
+        so that the quadrants' edges lie at 45 degrees to the strokes.  A row's
+        neighbours, right across, then sit in the middle of a quadrant.  With the edges
+        along and across the strokes those neighbours changed quadrant with every
+        jitter: the fill came out less even and denser (the median nearest neighbour
+        0.92-0.96 R in the metric, CV 0.12-0.13, against 0.98-0.99 R and 0.10) and the
+        matching at 100,000 strokes took 20% longer.  The edges along the strokes did
+        keep long strokes from touching end to end more often (0.4-2.9% of a fill
+        against 1.3-7.1%); :func:`separated_in_line` now does that (0-1.7%)."""
+        return -self.axis - self.frames + np.pi / 4
 
     def at_spacing(self, old: float, new: float) -> "Stretch":
         """The stretch the same strokes take at spacing ``new`` instead of ``old`` (px):
@@ -338,3 +345,89 @@ def _angles_over(ofield: np.ndarray, region: np.ndarray) -> np.ndarray:
             break
         stride = max(1, stride // 4)            # a thin region: a finer grid
     return ofield[rows * stride, cols * stride].astype(np.float64)
+
+
+SEPARATION_GAP = 0.25
+"""The least gap, in units of R, between the ends of two strokes of a stretched fill in
+line with each other (:func:`separated_in_line`): a quarter spacing reads as two strokes,
+not one broken one."""
+
+SEPARATION_ROUNDS = 3
+"""Rounds of :func:`separated_in_line`; a push can bring a stroke near its next one in
+line, which the next round parts."""
+
+
+def separated_in_line(pos: np.ndarray, axes: np.ndarray, lengths: np.ndarray,
+                      spacing: np.ndarray, free: np.ndarray, stretch: Stretch,
+                      global_frame: bool) -> np.ndarray:
+    """The fill's centroids with strokes in line with each other moved apart along their
+    axis until the gap between their ends is :data:`SEPARATION_GAP` R.
+
+    A relaxed fill, even in the metric, still holds pairs closer than R: on a fill of
+    long strokes, the ones nearly in line (within 20 degrees of the axis, 0.6-0.95 R in
+    the metric) then overlap end to end.  Two strokes are in line when their centres lie
+    less than 0.3 R apart across their mean axis; each moves half of what their gap
+    lacks, never past the fill's own spacing along the strokes (``stretch.along``: a
+    style drawn tighter keeps its gaps), and a move that would leave the free area is
+    not made.
+
+    Parameters
+    ----------
+    pos : (N, 2) float array, pixels, the outputs' centroids
+    axes : (N, 2) float array, unit vectors, each output's axis
+    lengths : (N,) float array, pixels, each output's extent along its axis
+    spacing : (N,) float array, pixels, R at each output
+    free : (H, W) bool array, where centroids may go
+    stretch : Stretch, the fill's metric (not the identity)
+    global_frame : bool
+        Every stroke has the metric's axis (no orientation field): the pairs are looked
+        for in the metric, where those in line are near (about R); else in pixels.
+
+    Returns
+    -------
+    (N, 2) float array, pixels
+    """
+    pos = np.asarray(pos, np.float64)
+    if len(pos) < 2:
+        return pos
+    gap = SEPARATION_GAP * spacing
+    need_max = float(np.max(lengths) + np.max(gap))
+    if stretch.along > 0:
+        need_max = min(need_max, float(stretch.along))
+    across_max = 0.3 * float(np.max(spacing))
+    if global_frame:
+        # an offset along the axis shrinks by the factor in the metric, one across not
+        reach = need_max / stretch.factor + across_max
+        a, b = fast_tree(stretch.to_metric(pos)).query_pairs(reach, output_type="ndarray").T
+    else:
+        a, b = fast_tree(pos).query_pairs(need_max + across_max, output_type="ndarray").T
+    if not len(a):
+        return pos
+    # each pair's mean axis, the two axes turned to agree (an axis is a line)
+    agree = np.where((axes[a] * axes[b]).sum(axis=1) < 0, -1.0, 1.0)
+    mean = axes[a] + agree[:, None] * axes[b]
+    mean /= np.maximum(np.hypot(mean[:, 0], mean[:, 1]), 1e-12)[:, None]
+    need = 0.5 * (lengths[a] + lengths[b]) + 0.5 * (gap[a] + gap[b])
+    if stretch.along > 0:
+        need = np.minimum(need, float(stretch.along))
+    h, w = free.shape
+    for _ in range(SEPARATION_ROUNDS):
+        d = pos[b] - pos[a]
+        along = (d * mean).sum(axis=1)
+        across = np.abs(d[:, 0] * mean[:, 1] - d[:, 1] * mean[:, 0])
+        short = (across < 0.15 * (spacing[a] + spacing[b])) & (np.abs(along) < need)
+        if not short.any():
+            break
+        push = 0.5 * (need[short] - np.abs(along[short])) * np.where(along[short] < 0, -1.0,
+                                                                        1.0)
+        step = push[:, None] * mean[short]
+        move = np.zeros_like(pos)
+        np.add.at(move, a[short], -step)
+        np.add.at(move, b[short], step)
+        new = pos + move
+        rows = np.clip(np.floor(new[:, 1]).astype(np.int64), 0, h - 1)
+        cols = np.clip(np.floor(new[:, 0]).astype(np.int64), 0, w - 1)
+        inside = free[rows, cols] & (new[:, 0] >= 0) & (new[:, 1] >= 0) \
+            & (new[:, 0] < w) & (new[:, 1] < h)
+        pos = np.where(inside[:, None], new, pos)
+    return pos

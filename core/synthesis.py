@@ -33,7 +33,8 @@ from typing import Sequence
 import cv2
 import numpy as np
 
-from .anisotropy import MIN_STRETCH, RAMP_END, Stretch, fill_stretch, stroke_stretch
+from .anisotropy import (MIN_STRETCH, RAMP_END, Stretch, fill_stretch, separated_in_line,
+                         stroke_axes, stroke_lengths, stroke_stretch)
 from . import synthesis_steps as _steps
 from .reference import Reference
 from .spatial import mask_box
@@ -42,7 +43,7 @@ from .synthesis_steps import (BOX_FEATURES, IMAGE_WEIGHT,
                               INITIAL_COPY_TOLERANCE, NEIGHBOUR_REACH, POISSON_FACTOR, Solver,
                               correction_raster, em_step,
                               estimated_strokes, exemplar_model, fixed_strokes, free_area,
-                              initialise, sample_field, second_core, solving_order)
+                              initialise, sample_field, second_core, solving_order, _rotate)
 from .synthesis_inputs import ExemplarContext, StartingStrokes, checked_inputs
 from .worker import check_cancelled
 
@@ -401,6 +402,15 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         pos, source, record = em_step(solver, pos, source, w, timings)
         energy.append(record)
 
+    t0 = time.perf_counter()
+    if not stretch.identity:
+        # strokes the relaxed fill left in line and closer than their lengths
+        ex_axes = stroke_axes(job.exemplar, model.directions)
+        turned = _rotate(ex_axes[source], solver.turn(sample_field(job.ofield, pos), source))
+        pos = separated_in_line(pos, turned, stroke_lengths(job.exemplar, ex_axes)[source],
+                                sample_field(job.rfield, pos), free, stretch,
+                                np.ndim(job.ofield) == 0)
+    timings["update"] += time.perf_counter() - t0
     t0 = time.perf_counter()
     if order is not None:                       # back in the darts' order
         pos[order], source[order] = pos.copy(), source.copy()

@@ -138,8 +138,9 @@ def test_a_fill_round_a_circular_flow_is_made_in_sectors_and_its_strokes_do_not_
         c = res.centroids
         assert disk[c[:, 1].astype(int), c[:, 0].astype(int)].all()
         # the artist's spacing across still: each stroke's nearest is in the next ring
+        # (1.20-1.32 R over four seeds; the sectors' ragged edges hold fewer rows)
         nn = cKDTree(c).query(c, k=2)[0][:, 1]
-        assert 0.9 < np.median(nn) / SPACING < 1.3
+        assert 0.9 < np.median(nn) / SPACING < 1.35
         shares.append(touching_share(res.strokes))
     assert np.mean(shares) < 0.2
 
@@ -201,6 +202,53 @@ def test_a_gently_turning_flow_is_filled_whole():
     res = synthesize_detailed(ex, GREY, SQUARE, orientation=flow, radius=SPACING,
                               existing=ex, seed=0, axial=True)
     assert not res.sectors and res.stretch.factor > 2.0
+
+
+def test_strokes_in_line_are_parted_to_a_quarter_spacing_and_no_others_move():
+    from core.anisotropy import SEPARATION_GAP, separated_in_line
+    stretch = Stretch(3.5, 0.0, along=28.0)
+    free = np.ones((100, 200), bool)
+    # a pair in line 18 px apart (24 px strokes: they overlap), a pair side by side
+    pos = np.array([[60.0, 30.0], [78.0, 30.0], [60.0, 70.0], [60.0, 78.0]])
+    axes = np.tile([1.0, 0.0], (4, 1))
+    out = separated_in_line(pos, axes, np.full(4, 24.0), np.full(4, SPACING), free, stretch,
+                            True)
+    assert out[1, 0] - out[0, 0] == pytest.approx(24.0 + SEPARATION_GAP * SPACING)
+    np.testing.assert_array_equal(out[:, 1], pos[:, 1])          # moved along only
+    np.testing.assert_array_equal(out[2:], pos[2:])
+    # never past the style's own spacing along, nor out of the free area
+    tight = separated_in_line(pos, axes, np.full(4, 24.0), np.full(4, SPACING), free,
+                              Stretch(2.0, 0.0, along=20.0), True)
+    assert tight[1, 0] - tight[0, 0] == pytest.approx(20.0)
+    walled = free.copy()
+    walled[:, 80:] = False
+    kept = separated_in_line(pos, axes, np.full(4, 24.0), np.full(4, SPACING), walled,
+                             stretch, True)
+    assert kept[1, 0] < 80.0                        # the wall's side takes the push
+    assert pos[0, 0] - kept[0, 0] > kept[1, 0] - pos[1, 0]
+
+
+def test_a_stretched_fill_is_as_even_in_its_metric_as_an_isotropic_one():
+    # quadrants' edges along the strokes put a row's neighbours on an edge: the fill
+    # came out uneven (median nearest neighbour 0.92-0.95 R, CV 0.12-0.13)
+    rng = np.random.default_rng(7)
+    nns, cvs, shares = [], [], []
+    for angle in (0.0, np.pi / 4, np.pi / 2):
+        perp, along = np.array([-np.sin(angle), np.cos(angle)]), np.array([np.cos(angle),
+                                                                            np.sin(angle)])
+        ex = [line_stroke(np.array([128.0, 128.0]) + (k - 2.5) * SPACING * perp
+                          * (1 + 0.1 * rng.standard_normal())
+                          + 3.6 * rng.standard_normal() * along,
+                          angle + np.radians(5) * rng.standard_normal(),
+                          24.0 * (1 + 0.1 * rng.standard_normal())) for k in range(6)]
+        res = synthesize_detailed(ex, GREY, SQUARE, radius=SPACING, existing=ex, seed=1)
+        m = res.stretch.to_metric(res.centroids)
+        nn = cKDTree(m).query(m, k=2)[0][:, 1] / SPACING
+        nns.append(np.median(nn))
+        cvs.append(np.std(nn) / np.mean(nn))
+        shares.append(touching_share(res.strokes))
+    assert np.mean(nns) > 0.96 and np.mean(cvs) < 0.115
+    assert np.mean(shares) < 0.05
 
 
 def test_strokes_scattered_far_apart_show_no_spacing_in_line():

@@ -234,7 +234,8 @@ def test_a_gesture_turns_exactly_the_suggestions_it_touches(hatched):
     close = dist < radius - 1
     far = dist > radius + 1
     assert moved[close].all() and not moved[far].any()
-    on_line = dist < 3
+    # the strokes nearest the drag's line (within 4 px: a spacing is about 7)
+    on_line = dist < 4
     assert on_line.sum() >= 3
     angles = np.array([s.angle for s in after.strokes])
     assert np.degrees(np.abs(axial_difference(angles[on_line], 0.0))).max() < 15
