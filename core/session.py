@@ -98,7 +98,11 @@ class Suggestion:
     stretch : Stretch
         How the fill spaced its strokes along their axis (:mod:`core.anisotropy`):
         ``stretch.along`` px between centres in line, ``stretch.factor`` times the spacing;
-        a factor of 1 for strokes spaced alike every way.
+        a factor of 1 for strokes spaced alike every way.  Of a fill made in sectors of
+        the flow's angle, the first sector's.
+    sectors : list of Stretch
+        The metric of each sector when the fill was made in sectors of the flow's angle
+        (``core.synthesis.SynthesisResult.sectors``); empty for a fill made whole.
     """
 
     exemplar: list[int]
@@ -116,6 +120,7 @@ class Suggestion:
     notes: list = field(default_factory=list)
     limited_from: float | None = None
     stretch: Stretch = field(default_factory=Stretch)
+    sectors: list = field(default_factory=list)
 
     def __len__(self) -> int:
         return len(self.strokes)
@@ -647,7 +652,7 @@ class Autocompleter:
         return Suggestion(list(exemplar_idx), shown, strokes, params, orientation,
                           inferred_region=region, timings=timings, sources=res.source,
                           limited_from=res.limited_from, notes=layered,
-                          stretch=res.stretch)
+                          stretch=res.stretch, sectors=list(res.sectors))
 
     def _own_layer(self, existing: list[Stroke], exemplar: Sequence[Stroke], orientation,
                    radius) -> tuple[list[Stroke], list[str]]:

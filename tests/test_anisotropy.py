@@ -195,6 +195,22 @@ def test_a_fill_made_in_sectors_keeps_apart_when_carried_along_a_shot():
     assert touching_share(last.strokes) < 0.1
 
 
+def test_a_suggestion_round_a_ball_says_it_was_made_in_sectors():
+    from core import Autocompleter
+    from fixtures.scenes import sphere_scene
+    img, _ = sphere_scene(320, 120)
+    ac = Autocompleter(Reference.from_array(img), seed=0)
+    for arc in ring_arcs(160, (80.0, 88.0, 96.0, 104.0), 19.2, 8.0):
+        sug = ac.add_stroke(arc)
+    assert sug.params.follow_flow and len(sug.sectors) == 6
+    assert sug.stretch is sug.sectors[0] and touching_share(sug.strokes) < 0.15
+    # a straight hatch is made whole
+    flat = Autocompleter(GREY, seed=0)
+    for stroke in row(np.pi / 4, 3 * SPACING):
+        sug = flat.add_stroke(stroke)
+    assert not sug.sectors and sug.stretch.factor > 2.0
+
+
 def test_a_gently_turning_flow_is_filled_whole():
     yy, xx = np.mgrid[:H, :W]
     flow = np.pi / 2 + 0.3 * (xx - 128) / 128            # 34 degrees from side to side
