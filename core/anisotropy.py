@@ -358,8 +358,7 @@ line, which the next round parts."""
 
 
 def separated_in_line(pos: np.ndarray, axes: np.ndarray, lengths: np.ndarray,
-                      spacing: np.ndarray, free: np.ndarray, stretch: Stretch,
-                      global_frame: bool) -> np.ndarray:
+                      spacing: np.ndarray, free: np.ndarray, stretch: Stretch) -> np.ndarray:
     """The fill's centroids with strokes in line with each other moved apart along their
     axis until the gap between their ends is :data:`SEPARATION_GAP` R.
 
@@ -378,10 +377,8 @@ def separated_in_line(pos: np.ndarray, axes: np.ndarray, lengths: np.ndarray,
     lengths : (N,) float array, pixels, each output's extent along its axis
     spacing : (N,) float array, pixels, R at each output
     free : (H, W) bool array, where centroids may go
-    stretch : Stretch, the fill's metric (not the identity)
-    global_frame : bool
-        Every stroke has the metric's axis (no orientation field): the pairs are looked
-        for in the metric, where those in line are near (about R); else in pixels.
+    stretch : Stretch, the fill's metric, where the pairs are looked for: strokes in
+        line along the metric's axis are near there (about R apart)
 
     Returns
     -------
@@ -395,12 +392,11 @@ def separated_in_line(pos: np.ndarray, axes: np.ndarray, lengths: np.ndarray,
     if stretch.along > 0:
         need_max = min(need_max, float(stretch.along))
     across_max = 0.3 * float(np.max(spacing))
-    if global_frame:
-        # an offset along the axis shrinks by the factor in the metric, one across not
-        reach = need_max / stretch.factor + across_max
-        a, b = fast_tree(stretch.to_metric(pos)).query_pairs(reach, output_type="ndarray").T
-    else:
-        a, b = fast_tree(pos).query_pairs(need_max + across_max, output_type="ndarray").T
+    # an offset along a stroke's axis shrinks in the metric by as much as the axis lies
+    # along the metric's (by the factor for the metric's own axis; not at all across it)
+    shrink = float(np.max(np.hypot(*stretch.to_metric(axes).T)))
+    reach = need_max * shrink + across_max
+    a, b = fast_tree(stretch.to_metric(pos)).query_pairs(reach, output_type="ndarray").T
     if not len(a):
         return pos
     # each pair's mean axis, the two axes turned to agree (an axis is a line)

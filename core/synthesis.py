@@ -408,8 +408,7 @@ def synthesize_detailed(exemplar: Sequence[Stroke], reference: Reference, region
         ex_axes = stroke_axes(job.exemplar, model.directions)
         turned = _rotate(ex_axes[source], solver.turn(sample_field(job.ofield, pos), source))
         pos = separated_in_line(pos, turned, stroke_lengths(job.exemplar, ex_axes)[source],
-                                sample_field(job.rfield, pos), free, stretch,
-                                np.ndim(job.ofield) == 0)
+                                sample_field(job.rfield, pos), free, stretch)
     timings["update"] += time.perf_counter() - t0
     t0 = time.perf_counter()
     if order is not None:                       # back in the darts' order

@@ -227,19 +227,18 @@ def test_strokes_in_line_are_parted_to_a_quarter_spacing_and_no_others_move():
     # a pair in line 18 px apart (24 px strokes: they overlap), a pair side by side
     pos = np.array([[60.0, 30.0], [78.0, 30.0], [60.0, 70.0], [60.0, 78.0]])
     axes = np.tile([1.0, 0.0], (4, 1))
-    out = separated_in_line(pos, axes, np.full(4, 24.0), np.full(4, SPACING), free, stretch,
-                            True)
+    out = separated_in_line(pos, axes, np.full(4, 24.0), np.full(4, SPACING), free, stretch)
     assert out[1, 0] - out[0, 0] == pytest.approx(24.0 + SEPARATION_GAP * SPACING)
     np.testing.assert_array_equal(out[:, 1], pos[:, 1])          # moved along only
     np.testing.assert_array_equal(out[2:], pos[2:])
     # never past the style's own spacing along, nor out of the free area
     tight = separated_in_line(pos, axes, np.full(4, 24.0), np.full(4, SPACING), free,
-                              Stretch(2.0, 0.0, along=20.0), True)
+                              Stretch(2.0, 0.0, along=20.0))
     assert tight[1, 0] - tight[0, 0] == pytest.approx(20.0)
     walled = free.copy()
     walled[:, 80:] = False
     kept = separated_in_line(pos, axes, np.full(4, 24.0), np.full(4, SPACING), walled,
-                             stretch, True)
+                             stretch)
     assert kept[1, 0] < 80.0                        # the wall's side takes the push
     assert pos[0, 0] - kept[0, 0] > kept[1, 0] - pos[1, 0]
 
