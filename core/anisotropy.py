@@ -25,7 +25,7 @@ from .spatial import fast_tree
 from .stroke import Stroke
 
 __all__ = ["ALONG_GAP", "IN_LINE", "IN_LINE_GAP", "MAX_STRETCH", "MIN_STRETCH", "RAMP_END",
-           "SEPARATION_GAP", "SEPARATION_ROUNDS", "Stretch",
+           "SEPARATION_GAP", "SEPARATION_MIN_GAP", "SEPARATION_ROUNDS", "Stretch",
            "along_spacing", "fill_stretch", "separated_in_line", "stroke_axes",
            "stroke_lengths", "stroke_stretch"]
 
@@ -350,11 +350,17 @@ def _angles_over(ofield: np.ndarray, region: np.ndarray) -> np.ndarray:
 SEPARATION_GAP = 0.25
 """The least gap, in units of R, between the ends of two strokes of a stretched fill in
 line with each other (:func:`separated_in_line`): a quarter spacing reads as two strokes,
-not one broken one."""
+not one broken one..."""
 
-SEPARATION_ROUNDS = 3
-"""Rounds of :func:`separated_in_line`; a push can bring a stroke near its next one in
-line, which the next round parts."""
+SEPARATION_MIN_GAP = 2.0
+"""...and at least this many pixels: ink has a width whatever the spacing, and at 4 px a
+quarter spacing left ends 1 px apart that read as one stroke (6-12% of a fill)."""
+
+SEPARATION_ROUNDS = 10
+"""Rounds of :func:`separated_in_line` at most; a stroke between two in line is pushed
+both ways, and a push can bring a stroke near its next one, which the next rounds part.
+4 px spacing, 24 px strokes: 4.1% of the fill touching after 3 rounds, 1.1% after 6,
+0.2% after 10."""
 
 
 def separated_in_line(pos: np.ndarray, axes: np.ndarray, lengths: np.ndarray,
@@ -365,10 +371,14 @@ def separated_in_line(pos: np.ndarray, axes: np.ndarray, lengths: np.ndarray,
     A relaxed fill, even in the metric, still holds pairs closer than R: on a fill of
     long strokes, the ones nearly in line (within 20 degrees of the axis, 0.6-0.95 R in
     the metric) then overlap end to end.  Two strokes are in line when their centres lie
-    less than 0.3 R apart across their mean axis; each moves half of what their gap
-    lacks, never past the fill's own spacing along the strokes (``stretch.along``: a
-    style drawn tighter keeps its gaps), and a move that would leave the free area is
-    not made.
+    less than 0.3 R (or :data:`SEPARATION_MIN_GAP`) apart across their mean axis; each
+    moves half of what their gap
+    lacks (:data:`SEPARATION_GAP`, :data:`SEPARATION_MIN_GAP`), never past the spacing
+    the fill has along the strokes (``stretch.factor`` R: a style drawn tighter keeps
+    its gaps, and a stretch its turning reduced is not undone, where pushing to the
+    strokes' lengths ran strokes into their next ones), and a move that would leave the
+    free area is not made.  A fill stretched by no more than :data:`MIN_STRETCH` is
+    left as it is.
 
     Parameters
     ----------
@@ -385,13 +395,13 @@ def separated_in_line(pos: np.ndarray, axes: np.ndarray, lengths: np.ndarray,
     (N, 2) float array, pixels
     """
     pos = np.asarray(pos, np.float64)
-    if len(pos) < 2:
+    if len(pos) < 2 or stretch.factor <= MIN_STRETCH:
         return pos
-    gap = SEPARATION_GAP * spacing
-    need_max = float(np.max(lengths) + np.max(gap))
-    if stretch.along > 0:
-        need_max = min(need_max, float(stretch.along))
-    across_max = 0.3 * float(np.max(spacing))
+    gap = np.maximum(SEPARATION_GAP * spacing, SEPARATION_MIN_GAP)
+    room = stretch.factor * spacing               # the fill's spacing along the strokes
+    need_max = float(min(np.max(lengths) + np.max(gap), np.max(room)))
+    # in line: centres closer across than 0.3 R, or than the least gap (ink's width)
+    across_max = max(0.3 * float(np.max(spacing)), SEPARATION_MIN_GAP)
     # an offset along a stroke's axis shrinks in the metric by as much as the axis lies
     # along the metric's (by the factor for the metric's own axis; not at all across it)
     shrink = float(np.max(np.hypot(*stretch.to_metric(axes).T)))
@@ -403,15 +413,19 @@ def separated_in_line(pos: np.ndarray, axes: np.ndarray, lengths: np.ndarray,
     agree = np.where((axes[a] * axes[b]).sum(axis=1) < 0, -1.0, 1.0)
     mean = axes[a] + agree[:, None] * axes[b]
     mean /= np.maximum(np.hypot(mean[:, 0], mean[:, 1]), 1e-12)[:, None]
-    need = 0.5 * (lengths[a] + lengths[b]) + 0.5 * (gap[a] + gap[b])
-    if stretch.along > 0:
-        need = np.minimum(need, float(stretch.along))
+    need = np.minimum(0.5 * (lengths[a] + lengths[b]) + 0.5 * (gap[a] + gap[b]),
+                      0.5 * (room[a] + room[b]))
+    tolerance = np.maximum(0.15 * (spacing[a] + spacing[b]), SEPARATION_MIN_GAP)
+    # the pushes run along the axis, so only pairs in line now can be in line later
+    d = pos[b] - pos[a]
+    lined = np.abs(d[:, 0] * mean[:, 1] - d[:, 1] * mean[:, 0]) < tolerance
+    a, b, mean, need, tolerance = a[lined], b[lined], mean[lined], need[lined], tolerance[lined]
     h, w = free.shape
     for _ in range(SEPARATION_ROUNDS):
         d = pos[b] - pos[a]
         along = (d * mean).sum(axis=1)
         across = np.abs(d[:, 0] * mean[:, 1] - d[:, 1] * mean[:, 0])
-        short = (across < 0.15 * (spacing[a] + spacing[b])) & (np.abs(along) < need)
+        short = (across < tolerance) & (np.abs(along) < need)
         if not short.any():
             break
         push = 0.5 * (need[short] - np.abs(along[short])) * np.where(along[short] < 0, -1.0,

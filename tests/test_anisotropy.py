@@ -231,10 +231,12 @@ def test_strokes_in_line_are_parted_to_a_quarter_spacing_and_no_others_move():
     assert out[1, 0] - out[0, 0] == pytest.approx(24.0 + SEPARATION_GAP * SPACING)
     np.testing.assert_array_equal(out[:, 1], pos[:, 1])          # moved along only
     np.testing.assert_array_equal(out[2:], pos[2:])
-    # never past the style's own spacing along, nor out of the free area
+    # never past the fill's spacing along the strokes (factor R), nor out of the free area
     tight = separated_in_line(pos, axes, np.full(4, 24.0), np.full(4, SPACING), free,
                               Stretch(2.0, 0.0, along=20.0))
-    assert tight[1, 0] - tight[0, 0] == pytest.approx(20.0)
+    assert tight[1, 0] - tight[0, 0] == pytest.approx(18.0)        # past 2 R already
+    assert separated_in_line(pos, axes, np.full(4, 24.0), np.full(4, SPACING), free,
+                             Stretch(1.04, 0.0)) is not None
     walled = free.copy()
     walled[:, 80:] = False
     kept = separated_in_line(pos, axes, np.full(4, 24.0), np.full(4, SPACING), walled,

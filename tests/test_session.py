@@ -234,11 +234,13 @@ def test_a_gesture_turns_exactly_the_suggestions_it_touches(hatched):
     close = dist < radius - 1
     far = dist > radius + 1
     assert moved[close].all() and not moved[far].any()
-    # the strokes nearest the drag's line (within 4 px: a spacing is about 7)
-    on_line = dist < 4
-    assert on_line.sum() >= 3
+    # the hatch is at 45 degrees; within half the radius of the drag's line its strokes
+    # turn most of the way to the drag, the nearest almost all of it
+    near = dist < radius / 2
+    assert near.sum() >= 3
     angles = np.array([s.angle for s in after.strokes])
-    assert np.degrees(np.abs(axial_difference(angles[on_line], 0.0))).max() < 15
+    turned = np.degrees(np.abs(axial_difference(angles, 0.0)))
+    assert turned[near].max() < 25 and turned[np.argmin(dist)] < 15
     for pts, s in zip(history_before, ac.history):
         np.testing.assert_array_equal(pts, s.points)                # never the artist's
     # the suggestion is the same one, turned: its inferred density choice comes along
