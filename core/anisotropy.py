@@ -115,7 +115,7 @@ class Stretch:
         0.92-0.96 R in the metric, CV 0.12-0.13, against 0.98-0.99 R and 0.10) and the
         matching at 100,000 strokes took 20% longer.  The edges along the strokes did
         keep long strokes from touching end to end more often (0.4-2.9% of a fill
-        against 1.3-7.1%); :func:`separated_in_line` now does that (0-1.7%)."""
+        against 1.3-7.1%); :func:`separated_in_line` now does that (0-1.4%)."""
         return -self.axis - self.frames + np.pi / 4
 
     def at_spacing(self, old: float, new: float) -> "Stretch":
