@@ -452,10 +452,12 @@ class SessionMachine(RuleBasedStateMachine):
         # were checked against the strokes the fill kept off, which the bent frame would
         # sort into crossing and not crossing differently (a fuzz walk found one 2.9 px
         # "too deep" after a bend, its centres unmoved)
-        centres = key[1:], np.array([st.centroid for st in sug.strokes]).tobytes()
-        if getattr(self, "_centres_checked", None) == centres:
-            return
-        self._centres_checked = centres
+        centres = np.array([st.centroid for st in sug.strokes]).reshape(-1, 2)
+        last = getattr(self, "_centres_checked", None)
+        if last is not None and last[0] == key[1:] and np.allclose(last[1], centres,
+                                                                   rtol=0, atol=1e-6):
+            return                  # turned about its centres (to rounding)
+        self._centres_checked = key[1:], centres
         kept = self.model
         if any(n.startswith(CROSSING_NOTE) for n in sug.notes):
             # laid across earlier hatching, which it does not avoid: off its own
